@@ -1,0 +1,1 @@
+"""arm_executive package."""
