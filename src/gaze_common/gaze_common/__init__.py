@@ -1,1 +1,1 @@
-"""gaze_common package."""
+"""Shared ROS-free pieces of the gaze graph: DDS guard, observation model, conversions."""

@@ -1,0 +1,19 @@
+# One arm executive's status: its SMDP state and the Q-MDP values of eq. 1.
+std_msgs/Header header
+uint32 trial_id
+string arm                       # "right" or "left"
+string arm_position              # onObject | onTable | onContainer | outsideTable
+string hand_status               # grasping | empty
+string table_status              # objectsOnTable | empty
+string state                     # the three joined by "/"
+bool executing                   # an option is running
+bool waiting                     # no belief to act on (no object or container known)
+string current_option            # running or last chosen option ("" if none)
+uint32 target_entity             # the entity that option aims at (0: none or exactly known)
+string[] option_names            # moveToObject, moveToTable, moveToContainer, graspObject, releaseObject
+float64[] option_values          # V^o_ms for each option (eq. 1); -inf where inadmissible
+uint32[] option_targets          # target entity of each option (0: none or exactly known)
+bool[] option_admissible
+float64[] q_values               # Q_ms(s, o) for each option
+float64 max_value                # max_o V^o_ms
+float64 threshold                # reach/grasp sensitivity (m)

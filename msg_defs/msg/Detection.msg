@@ -1,0 +1,12 @@
+# One entity seen during a fixation. Identity is noiseless (the simulator's
+# segmentation mask); the position is the monocular table-plane estimate.
+uint8 KIND_OBJECT=0
+uint8 KIND_CONTAINER=1
+
+uint32 entity_id             # > 0, unique within a trial
+uint8 kind                   # KIND_OBJECT or KIND_CONTAINER
+geometry_msgs/Point position # estimated centre on the table plane, robot frame (m); z = table height
+bool cut_by_border           # the entity's image region touches the image border
+uint32 pixel_count           # size of its segmentation region
+float64 pixel_u              # centroid column (px)
+float64 pixel_v              # centroid row (px)

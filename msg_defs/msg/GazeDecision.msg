@@ -1,0 +1,13 @@
+# One decision of the gaze arbiter (eqs. 2-4 for the reward-based strategy).
+std_msgs/Header header
+uint32 trial_id
+string strategy                  # reward | random | round_robin
+bool searching                   # systematic table search (no object in memory)
+string ms_f                      # motor system that gains most ("" if none)
+uint32 p_f_entity                # fixated entity (0 while searching)
+geometry_msgs/Point fixation_point
+string[] arms
+float64[] gains                  # max_p V^p_ms - max_o V^o_ms per arm
+uint32[] candidate_entities      # the perceptual actions P
+float64[] candidate_values       # V^p_{ms_f} per candidate
+float64 decision_time            # s (wall clock)

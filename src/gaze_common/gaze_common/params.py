@@ -1,0 +1,110 @@
+"""Declared, ranged and validated ROS parameters, as in ros2/demos.
+
+Every node lists its parameters once as :class:`Param` specs. They are declared
+with descriptors (description and ranges, so ``ros2 param describe`` shows them),
+checked once at start (an invalid value stops the node with a message naming the
+parameter and its allowed range) and checked again in a set-parameters callback
+(a run-time change to an invalid value is refused with the same message).
+"""
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional, Sequence
+
+from gaze_common.rosnode import ParameterError
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    default: Any
+    description: str
+    low: Optional[float] = None      # inclusive
+    high: Optional[float] = None     # inclusive
+    choices: Sequence[Any] = field(default_factory=tuple)
+    read_only: bool = False
+    check: Optional[Callable[[Any], Optional[str]]] = None  # returns a reason or None
+
+    def allowed(self):
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.low is not None or self.high is not None:
+            lo = "-inf" if self.low is None else repr(self.low)
+            hi = "inf" if self.high is None else repr(self.high)
+            return f"in [{lo}, {hi}]"
+        return "any value of its type"
+
+    def validate(self, value):
+        """Return None if ``value`` is acceptable, else a message naming the parameter."""
+        if isinstance(self.default, bool):
+            if not isinstance(value, bool):
+                return f"parameter '{self.name}' must be a bool, got {value!r}"
+        elif isinstance(self.default, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                return f"parameter '{self.name}' must be a number {self.allowed()}, got {value!r}"
+            if isinstance(self.default, int) and not isinstance(value, int):
+                return f"parameter '{self.name}' must be an integer {self.allowed()}, got {value!r}"
+            if not math.isfinite(value):
+                return f"parameter '{self.name}' must be finite, {self.allowed()}; got {value!r}"
+            if (self.low is not None and value < self.low) or (
+                    self.high is not None and value > self.high):
+                return f"parameter '{self.name}' must be {self.allowed()}, got {value!r}"
+        if self.choices and value not in self.choices:
+            return f"parameter '{self.name}' must be {self.allowed()}, got {value!r}"
+        if self.check is not None:
+            reason = self.check(value)
+            if reason:
+                return f"parameter '{self.name}': {reason}, got {value!r}"
+        return None
+
+
+def declare_and_validate(node, specs):
+    """Declare ``specs`` on ``node``; return {name: value}; raise ParameterError if invalid.
+
+    Also installs the run-time validation callback.
+    """
+    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
+                                    ParameterDescriptor, SetParametersResult)
+
+    by_name = {spec.name: spec for spec in specs}
+    values = {}
+    for spec in specs:
+        desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+        if spec.choices:
+            desc.additional_constraints = "allowed: " + spec.allowed()
+        elif isinstance(spec.default, bool):
+            pass
+        elif isinstance(spec.default, int) and (spec.low is not None or spec.high is not None):
+            desc.integer_range = [IntegerRange(
+                from_value=int(spec.low if spec.low is not None else -2**63),
+                to_value=int(spec.high if spec.high is not None else 2**63 - 1), step=0)]
+        elif isinstance(spec.default, float) and (spec.low is not None or spec.high is not None):
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low if spec.low is not None else -math.inf),
+                to_value=float(spec.high if spec.high is not None else math.inf), step=0.0)]
+        try:
+            # Ranges in the descriptor would make rclpy raise its own, vaguer,
+            # error on a bad override; validate first with ours.
+            node.declare_parameter(spec.name, spec.default, desc,
+                                   ignore_override=False)
+        except Exception as err:  # rclpy's InvalidParameterValueException & co.
+            raise ParameterError(
+                f"parameter '{spec.name}' rejected: must be {spec.allowed()} ({err})") from None
+        value = node.get_parameter(spec.name).value
+        reason = spec.validate(value)
+        if reason:
+            raise ParameterError(reason)
+        values[spec.name] = value
+
+    def on_set(parameters):
+        for param in parameters:
+            spec = by_name.get(param.name)
+            if spec is None:
+                continue
+            reason = spec.validate(param.value)
+            if reason:
+                node.get_logger().warning(f"refused: {reason}")
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values

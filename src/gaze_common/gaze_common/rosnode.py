@@ -1,0 +1,52 @@
+"""The few lines every node's ``main()`` shares: loopback guard, init, spin, clean exit.
+
+Follows ros2/examples: init, build the node, spin, and turn SIGINT/SIGTERM
+(``KeyboardInterrupt`` / ``ExternalShutdownException``) into exit code 0. It
+spins with ``spin_once`` in a loop because ``EventsExecutor.spin()`` of rclpy
+7.1.6 deadlocks on shutdown.
+"""
+import sys
+
+from gaze_common.ros_env import ensure_localhost
+
+
+def run_node(node_factory, args=None, spin_period=0.05):
+    """Create the node(s) returned by ``node_factory()`` and spin until shutdown.
+
+    ``node_factory`` may return one node or a list of nodes (composed in one
+    process on one executor, as in ros2/examples' composed.py). Returns the
+    process exit code.
+    """
+    ensure_localhost()
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=args)
+    nodes = []
+    code = 0
+    try:
+        try:
+            made = node_factory()
+        except ParameterError as err:
+            print(f"[ERROR] {err}", file=sys.stderr)
+            return 2
+        nodes = list(made) if isinstance(made, (list, tuple)) else [made]
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=spin_period)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+class ParameterError(ValueError):
+    """An invalid parameter value at start: the message names it and its range."""

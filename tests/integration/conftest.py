@@ -1,0 +1,30 @@
+"""Fixtures of the integration tests: a log folder per test and an rclpy node in-process."""
+import os
+
+import pytest
+
+from gaze_common.ros_env import ensure_localhost
+
+
+@pytest.fixture
+def logdir(tmp_path):
+    return tmp_path
+
+
+@pytest.fixture
+def ros_node():
+    """A plain rclpy node of the test itself, on its own context, spun by the test."""
+    ensure_localhost()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(f"test_probe_{os.getpid()}", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    node.executor_for_test = executor
+    yield node
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)

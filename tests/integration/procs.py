@@ -1,0 +1,81 @@
+"""Start graph processes the way `ros2 run` would, and stop exactly those, by PID.
+
+Every process gets the test's environment (loopback-only DDS, the test's
+ROS_DOMAIN_ID). Stopping is SIGINT, a bounded wait, then SIGKILL of the same
+PID; nothing is ever stopped by name.
+"""
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+INSTALL = ROOT / "install"
+
+
+def executable(package, exe):
+    path = INSTALL / "lib" / package / exe
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not installed: run tools/setup")
+    return path
+
+
+class Proc:
+    """One started process with its output captured to a file under ``logdir``."""
+
+    def __init__(self, argv, logdir, name, env=None):
+        self.name = name
+        self.log_path = Path(logdir) / f"{name}.log"
+        self._log = open(self.log_path, "wb")
+        self.popen = subprocess.Popen(
+            [str(a) for a in argv], stdout=self._log, stderr=subprocess.STDOUT,
+            env=env if env is not None else os.environ.copy(), cwd=str(logdir),
+            start_new_session=True)
+        self.pid = self.popen.pid
+
+    def output(self):
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def alive(self):
+        return self.popen.poll() is None
+
+    def stop(self, sig=signal.SIGINT, timeout=5.0):
+        """Send ``sig`` to this PID, wait up to ``timeout`` s, SIGKILL if still alive.
+
+        Returns (exit code, seconds it took to exit)."""
+        t0 = time.monotonic()
+        if self.alive():
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                self.popen.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                os.kill(self.pid, signal.SIGKILL)
+                self.popen.wait(timeout=5.0)
+        self._log.close()
+        return self.popen.returncode, time.monotonic() - t0
+
+
+def start_node(package, exe, logdir, name=None, ros_args=(), args=(), env=None):
+    argv = [executable(package, exe), *args]
+    if ros_args:
+        argv += ["--ros-args", *ros_args]
+    return Proc(argv, logdir, name or exe, env=env)
+
+
+def start_python(script, logdir, name, args=(), env=None):
+    return Proc([ROOT / ".venv" / "bin" / "python", script, *args], logdir, name, env=env)
+
+
+def spin_until(node, predicate, timeout, period=0.02):
+    """Spin ``node``'s executor until ``predicate()`` is true; return whether it became true."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        node.executor_for_test.spin_once(timeout_sec=period)
+    return predicate()
