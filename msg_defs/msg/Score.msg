@@ -9,3 +9,13 @@ uint32 placed_wrong
 uint32 dropped
 uint32 spawned
 uint32 spawns_skipped            # spawns that found the table full
+# Sim-time honesty: how long (sim s) the graph took to answer the simulator.
+# gaze: from a fixation reached to the next Fixate request; arms: from an
+# option's outcome to that arm's next ExecuteOption request while it had work.
+float64 gaze_latency_mean
+float64 gaze_latency_max
+float64 arm_latency_mean
+float64 arm_latency_max
+uint32 fixations
+uint32 options_executed
+float64 real_time_factor         # sim s per wall s over the trial so far
