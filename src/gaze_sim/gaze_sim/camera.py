@@ -1,0 +1,209 @@
+"""The right-eye camera: rendering, noiseless detection and monocular location estimates.
+
+Detection is noiseless, as in the paper (the simulator says which entity a pixel shows:
+the segmentation mask). The location is not: each entity's table-plane position is
+estimated from its mask centroid by intersecting that pixel's ray with the horizontal
+plane at the entity's mid-height (table top + half its known height). The centroid of
+a solid's image is not the image of its centre, so the estimate is biased, most of all
+away from the fixation point and for entities cut by the image border: the error the
+observation model learns. Ground-truth positions are never used for an estimate.
+
+Pixel convention (OpenCV): u to the right, v down, pixel centres at integer
+coordinates, so ``cx = (W - 1) / 2``; camera frame x right, y down, z along the optical
+axis, which is the frame of the ``r_eye`` link.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._bullet import pb
+
+KIND_OBJECT = 0
+KIND_CONTAINER = 1
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def as_tuple(self) -> tuple:
+        return (self.fx, self.fy, self.cx, self.cy)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One entity seen in a frame. ``estimate_xy`` is in the robot frame (m)."""
+
+    entity_id: int
+    kind: int
+    estimate_xy: np.ndarray
+    cut_by_border: bool
+    pixel_count: int
+    centroid_px: tuple                   # (u, v)
+
+
+@dataclass
+class CameraFrame:
+    """A rendered eye image with its detections and the camera it was taken with."""
+
+    t: float
+    rgb: np.ndarray                      # (H, W, 3) uint8
+    seg: np.ndarray                      # (H, W) int32: entity id, 0 = no entity
+    table_mask: np.ndarray               # (H, W) bool: table pixels
+    detections: list = field(default_factory=list)
+    intrinsics: Intrinsics | None = None
+    camera_position: np.ndarray | None = None     # (3,) robot frame
+    camera_rotation: np.ndarray | None = None     # (3, 3) columns = camera x, y, z axes
+    fixation_point: np.ndarray | None = None
+
+
+def intrinsics_from_fov(hfov: float, vfov: float, width: int, height: int) -> Intrinsics:
+    """Pinhole intrinsics of a pybullet projection with aspect tan(hfov/2)/tan(vfov/2).
+
+    With that aspect the image spans exactly hfov x vfov whatever its pixel size, so
+    pixels are square only when width/height equals the aspect.
+    """
+    return Intrinsics(width, height, fx=width / (2.0 * np.tan(hfov / 2.0)),
+                      fy=height / (2.0 * np.tan(vfov / 2.0)),
+                      cx=(width - 1) / 2.0, cy=(height - 1) / 2.0)
+
+
+def pixel_rays_to_plane(pixels_uv, intr: Intrinsics, cam_pos, cam_rot, plane_z):
+    """Intersect the rays through pixels (N, 2) with horizontal planes z = plane_z.
+
+    ``plane_z`` is a scalar or (N,). Returns (N, 3) points and an (N,) bool mask that is
+    False where the ray is parallel to the plane or meets it behind the camera.
+    """
+    uv = np.atleast_2d(np.asarray(pixels_uv, dtype=float))
+    d_cam = np.column_stack([(uv[:, 0] - intr.cx) / intr.fx, (uv[:, 1] - intr.cy) / intr.fy,
+                             np.ones(len(uv))])
+    d = d_cam @ np.asarray(cam_rot, dtype=float).T
+    o = np.asarray(cam_pos, dtype=float)
+    plane_z = np.broadcast_to(np.asarray(plane_z, dtype=float), (len(uv),))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (plane_z - o[2]) / d[:, 2]
+    ok = np.isfinite(s) & (s > 0.0)
+    pts = o + np.where(ok, s, np.nan)[:, None] * d
+    return pts, ok
+
+
+def project_points(points_xyz, intr: Intrinsics, cam_pos, cam_rot):
+    """Pixel coordinates (N, 2) and depths (N,) of world points (inverse of the above)."""
+    p = (np.atleast_2d(np.asarray(points_xyz, dtype=float)) - np.asarray(cam_pos)) @ np.asarray(cam_rot)
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = np.column_stack([intr.fx * p[:, 0] / z + intr.cx, intr.fy * p[:, 1] / z + intr.cy])
+    return uv, z
+
+
+def extra_noise(obs_model, camera_xyz, fixation_xyz, estimates_xy, k: float, rng):
+    """Perturb estimates so their error follows the observation model scaled by ``k``.
+
+    The rendered estimate already carries the k = 1 error; adding zero-mean Gaussian
+    noise of covariance (k^2 - 1) * Sigma_cell makes the total covariance k^2 * Sigma
+    (paper-notes, "Decide"). The cell is looked up from the estimate, since the camera
+    does not know the true location. No model, or k <= 1, returns the estimates as is.
+    """
+    est = np.atleast_2d(np.asarray(estimates_xy, dtype=float))
+    if obs_model is None or k <= 1.0 or len(est) == 0:
+        return est.copy()
+    _, cov = obs_model.error_mean_cov(np.asarray(camera_xyz, float), np.asarray(fixation_xyz, float),
+                                      est, 1.0)
+    cov = (k * k - 1.0) * np.asarray(cov, dtype=float).reshape(len(est), 2, 2)
+    # eigen-decomposition instead of Cholesky: tolerates singular cells
+    w, v = np.linalg.eigh(cov)
+    z = rng.standard_normal((len(est), 2)) * np.sqrt(np.clip(w, 0.0, None))
+    return est + np.einsum("nij,nj->ni", v, z)
+
+
+class EyeCamera:
+    """Renders the right-eye view with ER_TINY_RENDERER from the physics client.
+
+    The robot is not a body of the physics client (world.py keeps it kinematic), so the
+    image shows table, containers and objects only: 15 ms per 320x240 frame instead of 80
+    with the robot meshes. The camera sits ``offset`` m along the optical axis from the
+    eye centre, as the pupil mesh would otherwise fill the image.
+    """
+
+    def __init__(self, hfov: float = np.radians(60.0), vfov: float = np.radians(40.0),
+                 width: int = 320, height: int = 240, offset: float = 0.04,
+                 near: float = 0.01, far: float = 3.0):
+        if not (0.0 < hfov < np.pi and 0.0 < vfov < np.pi):
+            raise ValueError("field of view angles must be in (0, pi) rad")
+        if width < 8 or height < 8:
+            raise ValueError("image too small")
+        self.hfov, self.vfov = float(hfov), float(vfov)
+        self.width, self.height = int(width), int(height)
+        self.offset, self.near, self.far = float(offset), float(near), float(far)
+        self.intrinsics = intrinsics_from_fov(self.hfov, self.vfov, self.width, self.height)
+        aspect = np.tan(self.hfov / 2.0) / np.tan(self.vfov / 2.0)
+        self._proj = pb.computeProjectionMatrixFOV(np.degrees(self.vfov), aspect, self.near, self.far)
+
+    def pose(self, eye_pos, eye_rot) -> tuple[np.ndarray, np.ndarray]:
+        """Camera position and rotation from the eye link frame."""
+        eye_rot = np.asarray(eye_rot, dtype=float)
+        return np.asarray(eye_pos, dtype=float) + self.offset * eye_rot[:, 2], eye_rot
+
+    def render(self, client: int, cam_pos, cam_rot) -> tuple[np.ndarray, np.ndarray]:
+        """RGB (H, W, 3) uint8 and the raw segmentation mask (H, W) of body ids (-1 none)."""
+        cam_rot = np.asarray(cam_rot)
+        view = pb.computeViewMatrix(cameraEyePosition=list(cam_pos),
+                                    cameraTargetPosition=list(np.asarray(cam_pos) + cam_rot[:, 2]),
+                                    cameraUpVector=list(-cam_rot[:, 1]))
+        _, _, rgba, _, seg = pb.getCameraImage(self.width, self.height, view, self._proj,
+                                               renderer=pb.ER_TINY_RENDERER, shadow=0,
+                                               physicsClientId=client)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
+        return np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width)
+
+
+def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot):
+    """Detections from a raw segmentation mask.
+
+    ``body_entity`` maps a pybullet body id to ``(entity_id, kind, plane_z)``, plane_z
+    being the entity's known mid-height. Returns the list of detections (sorted by id)
+    and the mask relabelled with entity ids (0 where no entity).
+    """
+    h, w = seg_body.shape
+    bodies = np.array(sorted(body_entity), dtype=np.int64)
+    if len(bodies) == 0:
+        return [], np.zeros_like(seg_body)
+    ent_of = np.array([body_entity[b][0] for b in bodies], dtype=np.int32)
+    flat = seg_body.ravel().astype(np.int64)
+    pos = np.searchsorted(bodies, flat)
+    pos = np.clip(pos, 0, len(bodies) - 1)
+    hit = bodies[pos] == flat
+    label = np.where(hit, pos + 1, 0)                       # 0 = none, i+1 = bodies[i]
+    seg_entity = np.where(hit, ent_of[pos], 0).reshape(h, w).astype(np.int32)
+    n = len(bodies) + 1
+    counts = np.bincount(label, minlength=n)
+    vv, uu = np.divmod(np.arange(h * w), w)
+    su = np.bincount(label, weights=uu, minlength=n)
+    sv = np.bincount(label, weights=vv, minlength=n)
+    lab2d = label.reshape(h, w)
+    border = np.zeros(n, dtype=bool)
+    border[np.concatenate([lab2d[0], lab2d[-1], lab2d[:, 0], lab2d[:, -1]])] = True
+    seen = np.flatnonzero(counts[1:]) + 1
+    if len(seen) == 0:
+        return [], seg_entity
+    uv = np.column_stack([su[seen] / counts[seen], sv[seen] / counts[seen]])
+    info = [body_entity[int(bodies[i - 1])] for i in seen]
+    plane = np.array([x[2] for x in info])
+    pts, ok = pixel_rays_to_plane(uv, intr, cam_pos, cam_rot, plane)
+    dets = []
+    for j, i in enumerate(seen):
+        if not ok[j]:
+            continue
+        ent, kind, _ = info[j]
+        dets.append(Detection(entity_id=int(ent), kind=int(kind), estimate_xy=pts[j, :2].copy(),
+                              cut_by_border=bool(border[i]), pixel_count=int(counts[i]),
+                              centroid_px=(float(uv[j, 0]), float(uv[j, 1]))))
+    dets.sort(key=lambda d: d.entity_id)
+    return dets, seg_entity

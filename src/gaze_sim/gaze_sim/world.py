@@ -1,0 +1,567 @@
+"""The task world: an iCub at a table, cylinders to sort into two containers.
+
+Layout (robot frame: x forward, y left, z up; metres). The sizes the paper gives are
+kept (cylinders 4 cm across, containers 10 x 10 x 3 cm); the rest is chosen to fit the
+iCub's small reach, measured by IK sweeps with the torso leant forward 0.35 rad:
+
+- table top at z = TABLE_Z = -0.12 (12 cm below the iCub root), x in [0.12, 0.52],
+  y in [-0.45, 0.45]; its centre (0.32, 0) is the one place the robot knows exactly;
+- cylinders 6 cm tall, 50 g; containers: open boxes, right one centred at (0.26, -0.30),
+  left one mirrored (y > 0), both within reach of their arm at hover height;
+- new objects appear uniformly in a rectangle of their side, x in [0.22, 0.30],
+  |y| in [0.04, 0.22], where the grasp point reaches both grasp and hover heights
+  (verified by IK), at least 6 cm (centre to centre) from any other object.
+
+The robot is kinematic and is not a body of the physics client: its joint vector is
+numpy, driven by min-jerk trajectories (perfect position control), and its FK runs on a
+robot-only client (kinematics.py). It touches objects only through the magnet: a
+fixed constraint with limited force between the object and the hand's grasp point.
+This keeps physics at the cost of a few rigid bodies (physics cost follows the robot's
+joint count: 10x real time with the robot as a multibody, see notes) and lets the camera
+render the physics client directly without drawing the robot.
+
+Spawning (paper-notes "Decide"): ``initial_objects`` at reset, one more every
+``spawn_period`` s of sim time and one after every correct or wrong placement; the side
+is drawn uniformly at random for each new object (falling back to the other side when
+its region has no room). When ``max_objects_on_table`` objects are already there, or no
+free spot is found, the spawn is skipped and counted. A placed object is removed from
+the world (so containers never fill up) and counted once. A released object that lands
+outside both containers is a drop; it stays on the table as an object again, unless it
+fell off the table, where it is removed.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ._bullet import pb
+from .camera import KIND_CONTAINER, KIND_OBJECT, CameraFrame, EyeCamera, detect, extra_noise
+from .gaze import GAZE_JOINTS, GazeController, GazeResult
+from .kinematics import Kinematics, slots
+from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult
+from .robot_model import ACTIVE_JOINTS, ARM_JOINTS, TORSO_JOINTS, connect_direct
+
+SIDES = ("right", "left")
+TABLE_Z = -0.12
+TABLE_X = (0.12, 0.52)
+TABLE_Y = (-0.45, 0.45)
+TABLE_CENTRE = np.array([0.32, 0.0, TABLE_Z])
+TABLE_THICKNESS = 0.04
+OBJECT_RADIUS = 0.02
+OBJECT_HEIGHT = 0.06
+OBJECT_MASS = 0.05
+CONTAINER_SIZE = 0.10
+CONTAINER_HEIGHT = 0.03
+CONTAINER_WALL = 0.005
+CONTAINER_XY = {"right": np.array([0.26, -0.30]), "left": np.array([0.26, 0.30])}
+SPAWN_X = (0.22, 0.30)
+SPAWN_ABS_Y = (0.04, 0.22)
+MIN_OBJECT_SPACING = 2 * OBJECT_RADIUS + 0.02
+TORSO_LEAN = 0.35                       # rad of torso pitch: brings the table into reach
+GRASP_Z = TABLE_Z + OBJECT_HEIGHT - 0.015   # grasp point 1.5 cm below an object's top
+HOVER_Z = TABLE_Z + 0.12                # carrying height: a held object clears the others
+HOME_HAND = {"right": np.array([0.06, -0.22, 0.0]), "left": np.array([0.06, 0.22, 0.0])}
+TABLE_POSE = {s: np.array([0.26, sg * 0.13, HOVER_Z]) for s, sg in (("right", -1), ("left", 1))}
+MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
+PLANE_Z = {KIND_OBJECT: TABLE_Z + OBJECT_HEIGHT / 2, KIND_CONTAINER: TABLE_Z + CONTAINER_HEIGHT / 2}
+KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
+# collision groups: static (table, containers), free objects, held objects;
+# a held object passes through free objects, so carrying never knocks another one over
+_G_STATIC, _G_FREE, _G_HELD = 1, 2, 4
+
+
+def side_of(y: float) -> str:
+    return "right" if y < 0.0 else "left"
+
+
+@dataclass
+class TrialConditions:
+    """Everything that defines one trial (paper defaults)."""
+
+    seed: int = 0
+    threshold: float = 0.01              # m, reach/grasp sensitivity
+    noise_factor: float = 1.0            # k
+    fov_h: float = float(np.radians(60.0))
+    fov_v: float = float(np.radians(40.0))
+    trial_length: float = 300.0          # s
+    initial_objects: int = 4
+    spawn_period: float = 60.0           # s
+    max_objects_on_table: int = 8
+
+    @classmethod
+    def make(cls, conditions=None, **overrides) -> "TrialConditions":
+        if conditions is None:
+            base = {}
+        elif isinstance(conditions, TrialConditions):
+            base = asdict(conditions)
+        elif isinstance(conditions, dict):
+            base = dict(conditions)
+        else:
+            raise ValueError("conditions must be a TrialConditions, a dict or None")
+        base.update(overrides)
+        unknown = set(base) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise ValueError(f"unknown trial conditions: {sorted(unknown)}")
+        c = cls(**base)
+        c.validate()
+        return c
+
+    def validate(self) -> None:
+        if not (0.0 < self.threshold < 0.2):
+            raise ValueError("threshold must be in (0, 0.2) m")
+        if not self.noise_factor >= 1.0:
+            raise ValueError("noise_factor must be >= 1")
+        if not (0.0 < self.fov_h < np.pi and 0.0 < self.fov_v < np.pi):
+            raise ValueError("FoV angles must be in (0, pi) rad")
+        if self.trial_length <= 0 or self.spawn_period <= 0:
+            raise ValueError("trial_length and spawn_period must be positive")
+        if self.initial_objects < 0 or self.max_objects_on_table < 0:
+            raise ValueError("object counts must be >= 0")
+
+
+@dataclass
+class Entity:
+    entity_id: int
+    kind: int
+    body: int
+    side: str                      # containers: their side; objects: the half they lie in
+    alive: bool = True
+    held_by: str = ""
+
+    @property
+    def kind_name(self) -> str:
+        return KIND_NAMES[self.kind]
+
+
+@dataclass
+class Score:
+    correct: int = 0
+    wrong: int = 0
+    drops: int = 0
+    fallen: int = 0                # drops that left the table (removed)
+    spawned: int = 0
+    spawn_skipped: int = 0
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something the world did: spawn, spawn_skipped, placement, drop, fallen, option_done."""
+
+    t: float
+    kind: str
+    entity_id: int = 0
+    side: str = ""
+    xyz: tuple = ()
+    detail: str = ""
+    outcome: OptionOutcome | None = None
+
+
+class TableWorld:
+    """Physics of the table scene, the kinematic iCub, its gaze, eye camera and arms."""
+
+    def __init__(self, dt: float = 1.0 / 120.0, image_size=(320, 240),
+                 timing: OptionTiming | None = None, near_radius: float = 0.06,
+                 solver_iterations: int = 20, observation_model=None):
+        self.dt = float(dt)
+        self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.near_radius = float(near_radius)
+        self.solver_iterations = int(solver_iterations)
+        self.observation_model = observation_model
+        self.client = connect_direct()
+        self.kin = Kinematics()
+        self.q = np.zeros(len(ACTIVE_JOINTS))
+        self.q[slots(TORSO_JOINTS)] = (TORSO_LEAN, 0.0, 0.0)
+        self.kin.sync(self.q)
+        self.hover_z = HOVER_Z
+        self.container_hover_z = HOVER_Z
+        self.grasp_z = GRASP_Z
+        self.table_pose_point = {s: p.copy() for s, p in TABLE_POSE.items()}
+        self.ready_q, self.home_q = {}, {}
+        for side in SIDES:
+            seed0 = np.array([-0.5, 0.3, 0.0, 1.0, 0.0, 0.0, 0.0])
+            self.ready_q[side] = self.kin.solve_arm(side, TABLE_POSE[side], [seed0]).q
+            self.home_q[side] = self.kin.solve_arm(side, HOME_HAND[side], [self.ready_q[side], seed0]).q
+        self.gaze = GazeController(self.kin)
+        self.arms = {s: ArmController(self, s, timing) for s in SIDES}
+        self.camera: EyeCamera | None = None
+        self.conditions = TrialConditions()
+        self.t = 0.0
+        self.steps = 0
+        self.frames = 0
+        self.entities: dict[int, Entity] = {}
+        self.score = Score()
+        self.events: list[Event] = []
+        self._pending: list[Event] = []
+        self.reset()
+
+    # ---- trial set-up ---------------------------------------------------------------
+    def reset(self, conditions=None, **overrides) -> None:
+        """Rebuild the world for a new trial (same conditions => same world)."""
+        c = TrialConditions.make(conditions, **overrides)
+        self.conditions = c
+        ss = np.random.SeedSequence(int(c.seed))
+        self.rng_spawn, self.rng_noise = (np.random.default_rng(s) for s in ss.spawn(2))
+        cam = self.camera
+        if cam is None or (cam.hfov, cam.vfov) != (c.fov_h, c.fov_v):
+            self.camera = EyeCamera(c.fov_h, c.fov_v, *self.image_size)
+        cid = self.client
+        pb.resetSimulation(physicsClientId=cid)
+        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=self.solver_iterations,
+                                     physicsClientId=cid)
+        self._build_static_scene()
+        self.t, self.steps, self.frames = 0.0, 0, 0
+        self.score = Score()
+        self.events, self._pending = [], []
+        self._constraints: dict[str, int] = {}
+        self._hold_orn: dict[str, tuple] = {}
+        for side in SIDES:
+            self.arms[side].reset()
+            self.q[self.arms[side].idx] = self.home_q[side]
+        res = self.gaze.solve(TABLE_CENTRE, self.q)
+        self.gaze.set_immediately(res.q if res.accepted else np.zeros(len(GAZE_JOINTS)))
+        self.gaze.fixation_point = TABLE_CENTRE.copy() if res.accepted else None
+        self.q[slots(GAZE_JOINTS)] = self.gaze.q
+        self.kin.sync(self.q)
+        self._next_spawn_t = c.spawn_period
+        self._next_fall_check = 0.5
+        for _ in range(c.initial_objects):
+            self._spawn("initial")
+        self._flush_events()
+
+    @property
+    def threshold(self) -> float:
+        return self.conditions.threshold
+
+    @property
+    def trial_over(self) -> bool:
+        return self.t >= self.conditions.trial_length - 1e-9
+
+    def _build_static_scene(self) -> None:
+        cid = self.client
+        self.entities = {}
+        self._next_id = 1
+        self._body_entity: dict[int, tuple] = {}
+        half = [(TABLE_X[1] - TABLE_X[0]) / 2, (TABLE_Y[1] - TABLE_Y[0]) / 2, TABLE_THICKNESS / 2]
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.72, 0.56, 0.38, 1),
+                                   physicsClientId=cid)
+        centre = [(TABLE_X[0] + TABLE_X[1]) / 2, (TABLE_Y[0] + TABLE_Y[1]) / 2, TABLE_Z - TABLE_THICKNESS / 2]
+        self.table_body = pb.createMultiBody(0, col, vis, centre, physicsClientId=cid)
+        pb.setCollisionFilterGroupMask(self.table_body, -1, _G_STATIC, _G_FREE | _G_HELD, physicsClientId=cid)
+        # open box: floor + four walls as one static compound body
+        s, hgt, wall = CONTAINER_SIZE / 2, CONTAINER_HEIGHT, CONTAINER_WALL
+        halves = [[s, s, wall / 2], [wall / 2, s, hgt / 2], [wall / 2, s, hgt / 2],
+                  [s, wall / 2, hgt / 2], [s, wall / 2, hgt / 2]]
+        offs = [[0, 0, wall / 2], [s - wall / 2, 0, hgt / 2], [-s + wall / 2, 0, hgt / 2],
+                [0, s - wall / 2, hgt / 2], [0, -s + wall / 2, hgt / 2]]
+        for side in SIDES:
+            col = pb.createCollisionShapeArray([pb.GEOM_BOX] * 5, halfExtents=halves,
+                                               collisionFramePositions=offs, physicsClientId=cid)
+            vis = pb.createVisualShapeArray([pb.GEOM_BOX] * 5, halfExtents=halves,
+                                            visualFramePositions=offs,
+                                            rgbaColors=[(0.15, 0.35, 0.85, 1)] * 5, physicsClientId=cid)
+            xy = CONTAINER_XY[side]
+            body = pb.createMultiBody(0, col, vis, [xy[0], xy[1], TABLE_Z], physicsClientId=cid)
+            pb.setCollisionFilterGroupMask(body, -1, _G_STATIC, _G_FREE | _G_HELD, physicsClientId=cid)
+            self._add_entity(KIND_CONTAINER, body, side)
+        self._obj_col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=OBJECT_RADIUS, height=OBJECT_HEIGHT,
+                                                physicsClientId=cid)
+        self._obj_vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=OBJECT_RADIUS, length=OBJECT_HEIGHT,
+                                             rgbaColor=(0.85, 0.15, 0.1, 1), physicsClientId=cid)
+
+    def _add_entity(self, kind: int, body: int, side: str) -> Entity:
+        ent = Entity(self._next_id, kind, body, side)
+        self._next_id += 1
+        self.entities[ent.entity_id] = ent
+        self._body_entity[body] = (ent.entity_id, kind, PLANE_Z[kind])
+        return ent
+
+    # ---- spawning -------------------------------------------------------------------
+    def _free_spot(self, side: str):
+        sg = -1.0 if side == "right" else 1.0
+        others = np.array([self.true_xyz(e.entity_id)[:2] for e in self.objects()]).reshape(-1, 2)
+        for _ in range(60):
+            xy = np.array([self.rng_spawn.uniform(*SPAWN_X), sg * self.rng_spawn.uniform(*SPAWN_ABS_Y)])
+            if len(others) == 0 or np.min(np.linalg.norm(others - xy, axis=1)) >= MIN_OBJECT_SPACING:
+                return xy
+        return None
+
+    def _spawn(self, reason: str) -> Event:
+        c = self.conditions
+        if len(self.objects()) >= c.max_objects_on_table:
+            self.score.spawn_skipped += 1
+            return self._event("spawn_skipped", detail=f"{reason}: table full ({c.max_objects_on_table} objects)")
+        first = SIDES[int(self.rng_spawn.integers(2))]
+        for side in (first, SIDES[1 - SIDES.index(first)]):
+            xy = self._free_spot(side)
+            if xy is not None:
+                break
+        else:
+            self.score.spawn_skipped += 1
+            return self._event("spawn_skipped", detail=f"{reason}: no free spot")
+        pos = [xy[0], xy[1], TABLE_Z + OBJECT_HEIGHT / 2]
+        body = pb.createMultiBody(OBJECT_MASS, self._obj_col, self._obj_vis, pos,
+                                  physicsClientId=self.client)
+        pb.changeDynamics(body, -1, lateralFriction=0.8, rollingFriction=0.001, spinningFriction=0.001,
+                          restitution=0.0, physicsClientId=self.client)
+        pb.setCollisionFilterGroupMask(body, -1, _G_FREE, _G_STATIC | _G_FREE, physicsClientId=self.client)
+        # resting objects sleep (a step costs a third); contacts and the magnet wake them
+        pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
+                          physicsClientId=self.client)
+        ent = self._add_entity(KIND_OBJECT, body, side)
+        self.score.spawned += 1
+        return self._event("spawn", ent.entity_id, side, tuple(pos), reason)
+
+    def _event(self, kind, entity_id=0, side="", xyz=(), detail="", outcome=None) -> Event:
+        ev = Event(self.t, kind, int(entity_id), side, tuple(float(v) for v in xyz), detail, outcome)
+        self._pending.append(ev)
+        return ev
+
+    def _flush_events(self) -> list:
+        out, self._pending = self._pending, []
+        self.events.extend(out)
+        return out
+
+    # ---- stepping -------------------------------------------------------------------
+    def step(self, n: int = 1) -> list:
+        """Advance ``n`` physics steps; returns the events that happened meanwhile."""
+        cid = self.client
+        gaze_idx = slots(GAZE_JOINTS)
+        for _ in range(int(n)):
+            self.steps += 1
+            self.t = self.steps * self.dt
+            for side, arm in self.arms.items():
+                if arm.busy:
+                    out = arm.tick(self.t)
+                    if out is not None:
+                        self._event("option_done", out.entity_id, side, detail=out.reason, outcome=out)
+                if side in self._constraints and arm.pivot is not None:
+                    pb.changeConstraint(self._constraints[side], jointChildPivot=arm.pivot.tolist(),
+                                        jointChildFrameOrientation=self._hold_orn[side],
+                                        maxForce=MAGNET_FORCE, physicsClientId=cid)
+            if not self.gaze.motion_done:
+                self.q[gaze_idx] = self.gaze.tick(self.t)
+            pb.stepSimulation(physicsClientId=cid)
+            if self.t >= self._next_spawn_t - 1e-9:
+                self._next_spawn_t += self.conditions.spawn_period
+                self._spawn("period")
+            if self.t >= self._next_fall_check:
+                self._next_fall_check += 0.5
+                self._remove_fallen()
+        return self._flush_events()
+
+    def run_until(self, predicate, timeout: float) -> bool:
+        """Step until ``predicate()`` is true or ``timeout`` sim seconds pass."""
+        end = self.t + timeout
+        while self.t < end - 1e-9:
+            if predicate():
+                return True
+            self.step()
+        return bool(predicate())
+
+    def _remove_fallen(self) -> None:
+        for ent in self.objects():
+            if ent.held_by:
+                continue
+            xyz = self.true_xyz(ent.entity_id)
+            if xyz[2] < TABLE_Z - 0.05:
+                self._remove(ent)
+                self.score.fallen += 1
+                self._event("fallen", ent.entity_id, ent.side, xyz, "fell off the table")
+
+    def _remove(self, ent: Entity) -> None:
+        pb.removeBody(ent.body, physicsClientId=self.client)
+        self._body_entity.pop(ent.body, None)
+        ent.alive = False
+
+    # ---- arms -----------------------------------------------------------------------
+    def start_option(self, side: str, option: str, target_xyz=None, entity_id: int = 0) -> StartResult:
+        """Start an option on one arm (non-blocking); outcomes come as option_done events."""
+        if side not in self.arms:
+            return StartResult(False, f"unknown side {side!r}; expected 'right' or 'left'")
+        return self.arms[side].start(option, target_xyz, entity_id)
+
+    def arm_busy(self, side: str) -> bool:
+        return self.arms[side].busy
+
+    def kin_solve(self, side, point, seeds):
+        self.kin.sync(self.q)
+        return self.kin.solve_arm(side, np.asarray(point, dtype=float), list(seeds))
+
+    def grasp_point(self, side: str) -> np.ndarray:
+        """True position of ``side``'s palm grasp point now."""
+        self.kin.sync(self.q)
+        return self.kin.grasp_point(side)
+
+    def attach(self, side: str, entity_id: int) -> bool:
+        """Magnet on: fix the object to the grasp point where they are now (limited force)."""
+        ent = self.entities.get(entity_id)
+        if ent is None or not ent.alive or ent.held_by or side in self._constraints:
+            return False
+        cid = self.client
+        pos, orn = pb.getBasePositionAndOrientation(ent.body, physicsClientId=cid)
+        hand = self.grasp_point(side)
+        rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        local = rot.T @ (hand - np.array(pos))
+        # a held object must never sleep, or it stops following the magnet
+        pb.changeDynamics(ent.body, -1, activationState=pb.ACTIVATION_STATE_WAKE_UP, physicsClientId=cid)
+        pb.changeDynamics(ent.body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                          physicsClientId=cid)
+        cons = pb.createConstraint(ent.body, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], local.tolist(),
+                                   hand.tolist(), childFrameOrientation=orn, physicsClientId=cid)
+        pb.changeConstraint(cons, maxForce=MAGNET_FORCE, physicsClientId=cid)
+        pb.setCollisionFilterGroupMask(ent.body, -1, _G_HELD, _G_STATIC, physicsClientId=cid)
+        self._constraints[side] = cons
+        self._hold_orn[side] = orn
+        ent.held_by = side
+        ent.side = side_of(pos[1])        # an object belongs to the half it was picked up from
+        return True
+
+    def detach(self, side: str) -> int:
+        """Magnet off: the object falls where it is. Returns its id (0 if none)."""
+        cons = self._constraints.pop(side, None)
+        self._hold_orn.pop(side, None)
+        if cons is None:
+            return 0
+        pb.removeConstraint(cons, physicsClientId=self.client)
+        for ent in self.objects():
+            if ent.held_by == side:
+                ent.held_by = ""
+                pb.setCollisionFilterGroupMask(ent.body, -1, _G_FREE, _G_STATIC | _G_FREE,
+                                               physicsClientId=self.client)
+                pb.changeDynamics(ent.body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
+                                  physicsClientId=self.client)
+                return ent.entity_id
+        return 0
+
+    def is_held(self, entity_id: int) -> bool:
+        ent = self.entities.get(entity_id)
+        return bool(ent and ent.alive and ent.held_by)
+
+    def judge_release(self, entity_id: int) -> tuple[str, int]:
+        """Where a released object came to rest: ('correct'|'wrong'|'drop', container id)."""
+        ent = self.entities.get(entity_id)
+        if ent is None or not ent.alive:
+            return "drop", 0
+        xyz = self.true_xyz(entity_id)
+        inner = CONTAINER_SIZE / 2 - CONTAINER_WALL
+        for cont in self.containers():
+            cxy = CONTAINER_XY[cont.side]
+            if (abs(xyz[0] - cxy[0]) <= inner and abs(xyz[1] - cxy[1]) <= inner
+                    and xyz[2] < TABLE_Z + CONTAINER_HEIGHT + OBJECT_HEIGHT / 2):
+                placement = "correct" if cont.side == ent.side else "wrong"
+                if placement == "correct":
+                    self.score.correct += 1
+                else:
+                    self.score.wrong += 1
+                self._remove(ent)
+                self._event("placement", entity_id, ent.side, xyz, f"{placement} (container {cont.entity_id})")
+                self._spawn("placement")
+                return placement, cont.entity_id
+        self.score.drops += 1
+        self._event("drop", entity_id, ent.side, xyz, "released outside the containers")
+        if xyz[2] < TABLE_Z - 0.05:
+            self._remove(ent)
+            self.score.fallen += 1
+        else:
+            ent.side = side_of(xyz[1])
+        return "drop", 0
+
+    # ---- ground truth -----------------------------------------------------------------
+    def objects(self) -> list:
+        return [e for e in self.entities.values() if e.alive and e.kind == KIND_OBJECT]
+
+    def containers(self) -> list:
+        return [e for e in self.entities.values() if e.alive and e.kind == KIND_CONTAINER]
+
+    def true_xyz(self, entity_id: int):
+        """True centre of an entity (containers: their floor centre at the table top)."""
+        ent = self.entities.get(int(entity_id))
+        if ent is None or not ent.alive:
+            return None
+        pos, _ = pb.getBasePositionAndOrientation(ent.body, physicsClientId=self.client)
+        return np.array(pos)
+
+    def true_positions(self) -> dict:
+        """{entity id: true (x, y, z)} of every entity in the world."""
+        return {i: self.true_xyz(i) for i, e in self.entities.items() if e.alive}
+
+    def held(self) -> dict:
+        """{side: entity id held by that hand, 0 when empty}."""
+        return {s: self.arms[s].held for s in SIDES}
+
+    def nearest_entity(self, xy, kind: str, free_only: bool = False) -> int:
+        pool = self.objects() if kind == "object" else self.containers()
+        if free_only:
+            pool = [e for e in pool if not e.held_by]
+        if not pool:
+            return 0
+        d = [np.hypot(*(self.true_xyz(e.entity_id)[:2] - np.asarray(xy)[:2])) for e in pool]
+        return pool[int(np.argmin(d))].entity_id
+
+    def free_objects_near(self, xy, radius: float) -> list:
+        return [e.entity_id for e in self.objects() if not e.held_by
+                and np.hypot(*(self.true_xyz(e.entity_id)[:2] - np.asarray(xy)[:2])) <= radius]
+
+    def joint_positions(self) -> dict:
+        """{joint name: position (rad)} of the 23 robot joints."""
+        return dict(zip(ACTIVE_JOINTS, self.q.tolist()))
+
+    # ---- gaze and camera ------------------------------------------------------------
+    def look_at(self, point) -> GazeResult:
+        """Command a fixation point (robot frame); see ``gaze_motion_done``."""
+        return self.gaze.look_at(point, self.t, self.q)
+
+    @property
+    def gaze_motion_done(self) -> bool:
+        return self.gaze.motion_done
+
+    @property
+    def fixation_point(self):
+        return None if self.gaze.fixation_point is None else self.gaze.fixation_point.copy()
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Right-eye camera position and rotation now (columns: x right, y down, z axis)."""
+        self.kin.sync(self.q)
+        return self.camera.pose(*self.kin.eye_pose())
+
+    def capture(self, observation_model=None, with_noise: bool = True) -> CameraFrame:
+        """Render the eye image and detect entities, with the trial's extra noise.
+
+        Extra noise (k > 1) needs an observation model: the one passed here, else
+        ``self.observation_model``; without one the estimates carry only the
+        rendering error.
+        """
+        pos, rot = self.camera_pose()
+        rgb, seg = self.camera.render(self.client, pos, rot)
+        self.frames += 1
+        dets, seg_ent = detect(seg, self._body_entity, self.camera.intrinsics, pos, rot)
+        model = observation_model if observation_model is not None else self.observation_model
+        k = self.conditions.noise_factor
+        fix = self.fixation_point
+        if with_noise and dets and model is not None and k > 1.0 and fix is not None:
+            est = np.array([d.estimate_xy for d in dets])
+            noisy = extra_noise(model, pos, fix, est, k, self.rng_noise)
+            dets = [type(d)(d.entity_id, d.kind, noisy[i], d.cut_by_border, d.pixel_count, d.centroid_px)
+                    for i, d in enumerate(dets)]
+        return CameraFrame(t=self.t, rgb=rgb, seg=seg_ent, table_mask=seg == self.table_body,
+                           detections=dets, intrinsics=self.camera.intrinsics, camera_position=pos,
+                           camera_rotation=rot, fixation_point=fix)
+
+    def close(self) -> None:
+        if self.client is not None and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = None
+        self.kin.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+__all__ = ["TableWorld", "TrialConditions", "Score", "Event", "Entity", "OPTIONS", "SIDES",
+           "TABLE_Z", "TABLE_CENTRE", "CONTAINER_XY", "OBJECT_HEIGHT", "OBJECT_RADIUS", "side_of"]
