@@ -1,0 +1,477 @@
+"""Visual memory VM = {(e_i, bel(e_i))} (paper Sec. 2.2 and "Visual Analysis").
+
+Every entity (object or container) is added the first time it is seen; its belief
+over its table-plane location (robot frame, metres) is a particle filter G_i of
+``n_particles`` weighted particles. All entities share one (E, P, 2) particle array
+and one (E, P) log-weight array, so an observation of many entities is one
+vectorised update (no Python loop per entity or particle).
+
+Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
+
+* Update: during a fixation every detection passed in (fixated or peripheral) is used
+  (paper: "every entity inside the field of view is updated"). A known entity's
+  weights are multiplied by the observation model's likelihood
+  N(estimate; g + mean_cell(g), k^2 Sigma_cell(g)), in log space with max
+  subtraction, so weights never underflow to zero.
+* First detection: particles = estimate - error, error ~ N(mean, k^2 Sigma) of the
+  cell at the estimate (the inverse of the observation model), uniform weights.
+* Re-initialisation: if the observation is outside the gate of every particle
+  (min Mahalanobis^2 > -2 ln(reinit_gate_p), default p = 1e-6, i.e. no particle
+  closer than ~5.3 sigma), the entity is taken to have moved and its belief is
+  re-initialised from this observation, as for a first detection (reported in
+  ``ObserveReport.reinitialised``). Reweighting would otherwise put all the weight
+  on the least-wrong particle: a confident belief in the wrong place.
+* Resampling: systematic, when ESS < resample_ess_fraction * P, followed by Liu-West
+  kernel regularisation x' = a x + (1 - a) mean + h L eps (a = sqrt(1 - h^2), L the
+  Cholesky of the weighted covariance, h Silverman's bandwidth (1/P)^(1/6) for 2-D by
+  default). It keeps the cloud's mean and covariance but restores distinct
+  particles; without it, a still object fixated many times (no diffusion within
+  1.5 s) collapses onto a few duplicates and the filter becomes overconfident.
+* Border-cut detections (entity cut by the image border): the centroid of the
+  visible part is biased toward the image centre by up to about one object radius
+  (shared/notes/simulation.md: 9 mm mean, 27 mm max error with cut objects vs 2 mm
+  without). They are used with an extra isotropic variance border_cut_sigma_m^2
+  (default (2 cm)^2) added to k^2 Sigma: a new entity is still added (so the gaze
+  arbiter can fixate it), a known one gets a weak update. They do not refresh
+  last_seen (they do not stop diffusion). border_cut_sigma_m=None skips cut
+  detections of known entities instead (reported in ``ObserveReport.skipped``).
+* Diffusion (prediction step): an entity not seen for more than diffusion_after_s
+  (1.5 s) gets zero-mean Gaussian noise of diffusion_sigma_m (1 cm) std added to
+  every particle, once per elapsed interval of diffusion_interval_s (default
+  1.5 s): at 1.5+ s, 3.0+ s, ... after last_seen. Missed intervals are caught up in
+  one draw of std sigma * sqrt(n), so the result does not depend on how often
+  ``diffuse`` is called. ``observe(t, ...)`` runs ``diffuse(t)`` first (predict,
+  then correct).
+* Validation: a detection with a non-finite estimate, an unknown kind, id 0 or a
+  non-integer / out-of-range id, a kind that contradicts the known kind of that id,
+  or a second detection of the same id in one call is rejected with a reason and
+  touches no belief (``ObserveReport.rejected``: list of (entity_id, reason)).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .resampling import effective_sample_size, systematic_resample
+
+KIND_OBJECT = 0
+KIND_CONTAINER = 1
+KINDS = (KIND_OBJECT, KIND_CONTAINER)
+MAX_ENTITY_ID = 2 ** 32 - 1
+
+
+@dataclass(frozen=True)
+class Detections:
+    """Detections of one camera frame as arrays (the fast path for the node).
+
+    entity_ids (D,), kinds (D,), estimates_xy (D, 2) table-plane estimates in the
+    robot frame, cut_by_border (D,) bool.
+    """
+    entity_ids: np.ndarray
+    kinds: np.ndarray
+    estimates_xy: np.ndarray
+    cut_by_border: np.ndarray
+
+    @classmethod
+    def empty(cls) -> "Detections":
+        return cls(np.zeros(0), np.zeros(0), np.zeros((0, 2)), np.zeros(0, bool))
+
+
+@dataclass(frozen=True)
+class EntitySummary:
+    """Belief moments of one entity: weighted mean (2,), covariance (2, 2), ESS."""
+    id: int
+    kind: int
+    mean: np.ndarray
+    cov: np.ndarray
+    ess: float
+    n_particles: int
+    last_seen: float
+
+
+@dataclass(frozen=True)
+class Entity:
+    """One entity e_i with its belief: particles (P, 2), normalised weights (P,)."""
+    id: int
+    kind: int
+    particles: np.ndarray
+    weights: np.ndarray
+    last_seen: float
+
+
+@dataclass
+class ObserveReport:
+    """What one ``observe`` call did, per entity id."""
+    t: float
+    added: list = field(default_factory=list)
+    updated: list = field(default_factory=list)
+    reinitialised: list = field(default_factory=list)
+    resampled: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)      # (entity_id, reason)
+    rejected: list = field(default_factory=list)     # (entity_id, reason)
+
+
+def _parse_detections(detections):
+    """-> ids (D,) float, kinds (D,) float, estimates (D,2), cut (D,) bool, malformed (D,)."""
+    if isinstance(detections, Detections) or isinstance(detections, Mapping):
+        get = (detections.__getitem__ if isinstance(detections, Mapping)
+               else lambda k: getattr(detections, k))
+        ids = np.asarray(get("entity_ids"), dtype=float).reshape(-1)
+        d = ids.shape[0]
+        kinds = np.asarray(get("kinds"), dtype=float).reshape(d)
+        est = np.asarray(get("estimates_xy"), dtype=float).reshape(d, 2)
+        cut = np.asarray(get("cut_by_border"), dtype=bool).reshape(d)
+        return ids, kinds, est, cut, np.zeros(d, bool)
+    d = len(detections)
+    ids = np.full(d, np.nan)
+    kinds = np.full(d, np.nan)
+    est = np.full((d, 2), np.nan)
+    cut = np.zeros(d, bool)
+    malformed = np.zeros(d, bool)
+    for i, det in enumerate(detections):
+        try:
+            eid, kind, xy, c = det
+            ids[i] = float(eid)
+            kinds[i] = float(kind)
+            est[i] = np.asarray(xy, dtype=float).reshape(2)
+            cut[i] = bool(c)
+        except (TypeError, ValueError):
+            malformed[i] = True
+    return ids, kinds, est, cut, malformed
+
+
+def _id_repr(value: float):
+    return int(value) if np.isfinite(value) and value == int(value) else float(value)
+
+
+class VisualMemory:
+    """Visual memory of objects and containers, one particle filter per entity.
+
+    Parameters: model (gaze_common ObservationModel, or anything with its
+    ``log_likelihood_parts`` and ``sample_error``), n_particles P, resample when
+    ESS < resample_ess_fraction * P, diffusion_after_s / diffusion_sigma_m /
+    diffusion_interval_s (paper: 1.5 s, 1 cm), noise_factor k (covariance k^2 Sigma),
+    seed of the memory's own generator, border_cut_sigma_m, reinit_gate_p,
+    regularisation_bandwidth h (None: Silverman's (1/P)^(1/6); 0: off). See the
+    module docstring for why each rule.
+    """
+
+    def __init__(self, model, n_particles: int = 500, resample_ess_fraction: float = 0.5,
+                 diffusion_after_s: float = 1.5, diffusion_sigma_m: float = 0.01,
+                 noise_factor: float = 1.0, seed: int | None = None,
+                 diffusion_interval_s: float | None = None,
+                 border_cut_sigma_m: float | None = 0.02, reinit_gate_p: float = 1e-6,
+                 regularisation_bandwidth: float | None = None):
+        if n_particles < 2:
+            raise ValueError("n_particles must be >= 2")
+        if not 0.0 <= resample_ess_fraction <= 1.0:
+            raise ValueError("resample_ess_fraction must be in [0, 1]")
+        if diffusion_after_s < 0 or diffusion_sigma_m < 0 or noise_factor <= 0:
+            raise ValueError("diffusion_after_s, diffusion_sigma_m >= 0 and noise_factor > 0")
+        if not 0.0 < reinit_gate_p < 1.0:
+            raise ValueError("reinit_gate_p must be in (0, 1)")
+        self.model = model
+        self.n_particles = int(n_particles)
+        self.resample_ess_fraction = float(resample_ess_fraction)
+        self.diffusion_after_s = float(diffusion_after_s)
+        self.diffusion_interval_s = float(diffusion_interval_s if diffusion_interval_s
+                                          is not None else diffusion_after_s)
+        if self.diffusion_interval_s <= 0:
+            raise ValueError("diffusion_interval_s must be > 0")
+        self.diffusion_sigma_m = float(diffusion_sigma_m)
+        self.noise_factor = float(noise_factor)
+        self.border_cut_sigma_m = None if border_cut_sigma_m is None else float(border_cut_sigma_m)
+        self.reinit_gate_maha2 = -2.0 * math.log(reinit_gate_p)   # chi2_2 survival exp(-x/2)
+        h = (1.0 / n_particles) ** (1.0 / 6.0) if regularisation_bandwidth is None \
+            else float(regularisation_bandwidth)
+        if not 0.0 <= h < 1.0:
+            raise ValueError("regularisation_bandwidth must be in [0, 1)")
+        self.regularisation_bandwidth = h
+        self.rng = np.random.default_rng(seed)
+        self.last_report: ObserveReport | None = None
+        self.clear()
+
+    # ------------------------------------------------------------------ state
+    def clear(self) -> None:
+        """Forget every entity (new trial)."""
+        p = self.n_particles
+        self._ids = np.zeros(0, np.int64)
+        self._kinds = np.zeros(0, np.int64)
+        self._particles = np.zeros((0, p, 2))
+        self._logw = np.zeros((0, p))
+        self._last_seen = np.zeros(0)
+        self._diffused = np.zeros(0, np.int64)      # noise intervals applied since last_seen
+        self._row: dict[int, int] = {}
+
+    def __len__(self) -> int:
+        return int(self._ids.shape[0])
+
+    def __contains__(self, entity_id) -> bool:
+        return int(entity_id) in self._row
+
+    def ids(self) -> list[int]:
+        """Entity ids in order of first detection."""
+        return self._ids.tolist()
+
+    def _index(self, entity_id) -> int:
+        try:
+            return self._row[int(entity_id)]
+        except KeyError:
+            raise KeyError(f"entity {entity_id} is not in visual memory") from None
+
+    def particles(self, entity_id) -> np.ndarray:
+        """(P, 2) copy of the entity's particles."""
+        return self._particles[self._index(entity_id)].copy()
+
+    def weights(self, entity_id) -> np.ndarray:
+        """(P,) normalised weights of the entity's particles."""
+        return np.exp(self._logw[self._index(entity_id)])
+
+    def entity(self, entity_id) -> Entity:
+        r = self._index(entity_id)
+        return Entity(int(self._ids[r]), int(self._kinds[r]), self._particles[r].copy(),
+                      np.exp(self._logw[r]), float(self._last_seen[r]))
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """Copies of all beliefs as arrays, for vectorised eqs. 1-4 in the arbiter.
+
+        ids (E,), kinds (E,), particles (E, P, 2), weights (E, P), last_seen (E,).
+        """
+        return {"ids": self._ids.copy(), "kinds": self._kinds.copy(),
+                "particles": self._particles.copy(), "weights": np.exp(self._logw),
+                "last_seen": self._last_seen.copy()}
+
+    def summaries(self) -> list[EntitySummary]:
+        """Weighted mean, covariance and ESS of every belief (vectorised over entities)."""
+        if len(self) == 0:
+            return []
+        w = np.exp(self._logw)
+        mean, cov = self._moments(self._particles, w)
+        ess = np.minimum(effective_sample_size(w), self.n_particles)   # round-off
+        return [EntitySummary(int(i), int(k), mean[r], cov[r], float(ess[r]),
+                              self.n_particles, float(s))
+                for r, (i, k, s) in enumerate(zip(self._ids, self._kinds, self._last_seen))]
+
+    def summary(self, entity_id) -> EntitySummary:
+        r = self._index(entity_id)
+        w = np.exp(self._logw[r:r + 1])
+        mean, cov = self._moments(self._particles[r:r + 1], w)
+        return EntitySummary(int(self._ids[r]), int(self._kinds[r]), mean[0], cov[0],
+                             min(float(effective_sample_size(w[0])), self.n_particles),
+                             self.n_particles,
+                             float(self._last_seen[r]))
+
+    @staticmethod
+    def _moments(x, w):
+        """Weighted mean (R, 2) and covariance (R, 2, 2) of particles (R, P, 2)."""
+        mean = np.matmul(w[:, None, :], x)[:, 0, :]
+        d = x - mean[:, None, :]
+        cov = np.matmul(np.swapaxes(d * w[..., None], 1, 2), d)
+        return mean, cov
+
+    def remove(self, entity_id) -> bool:
+        """Drop an entity (an arm reported a placement). False if it was unknown."""
+        r = self._row.get(int(entity_id))
+        if r is None:
+            return False
+        keep = np.arange(len(self)) != r
+        self._ids, self._kinds = self._ids[keep], self._kinds[keep]
+        self._particles, self._logw = self._particles[keep], self._logw[keep]
+        self._last_seen, self._diffused = self._last_seen[keep], self._diffused[keep]
+        self._row = {int(i): j for j, i in enumerate(self._ids)}
+        return True
+
+    # ------------------------------------------------------------------ diffusion
+    def diffuse(self, t: float) -> list[int]:
+        """Prediction step: noise for entities unseen for more than diffusion_after_s.
+
+        Event j (j = 1, 2, ...) falls at last_seen + diffusion_after_s +
+        (j - 1) * diffusion_interval_s; all events due by t and not yet applied are
+        applied as one zero-mean Gaussian of std sigma * sqrt(n_new) per particle,
+        so the result is independent of the call rate. Returns the diffused ids.
+        """
+        if len(self) == 0 or self.diffusion_sigma_m == 0.0:
+            return []
+        late = float(t) - self._last_seen - self.diffusion_after_s
+        due = np.where(late > 0, np.ceil(late / self.diffusion_interval_s), 0).astype(np.int64)
+        new = due - self._diffused
+        rows = np.flatnonzero(new > 0)
+        if rows.size == 0:
+            return []
+        scale = self.diffusion_sigma_m * np.sqrt(new[rows])
+        noise = self.rng.standard_normal((rows.size, self.n_particles, 2))
+        self._particles[rows] += scale[:, None, None] * noise
+        self._diffused[rows] = due[rows]
+        return self._ids[rows].tolist()
+
+    # ------------------------------------------------------------------ observation
+    def observe(self, t: float, camera_xyz, fixation_xyz, detections) -> ObserveReport:
+        """Fold one camera frame's detections into the memory (paper Sec. 2.2).
+
+        detections: a Detections, a mapping with the same keys, or a sequence of
+        (entity_id, kind, estimate_xy, cut_by_border). camera_xyz / fixation_xyz
+        (3,) are the oculomotor state of this frame. Runs diffuse(t) first.
+        Returns (and keeps as last_report) an ObserveReport.
+        """
+        t = float(t)
+        cam = np.asarray(camera_xyz, dtype=float).reshape(3)
+        fix = np.asarray(fixation_xyz, dtype=float).reshape(3)
+        if not (math.isfinite(t) and np.isfinite(cam).all() and np.isfinite(fix).all()):
+            raise ValueError("t, camera_xyz and fixation_xyz must be finite")
+        report = ObserveReport(t)
+        self.last_report = report
+        ids_f, kinds_f, est, cut, malformed = _parse_detections(detections)
+        self.diffuse(t)
+        if ids_f.size == 0:
+            return report
+
+        valid, rows = self._validate(ids_f, kinds_f, est, malformed, report)
+        ids = np.where(valid, ids_f, 0).astype(np.int64)
+        kinds = np.where(valid, kinds_f, 0).astype(np.int64)
+        extra_var = np.zeros(ids.shape)
+        if self.border_cut_sigma_m is not None:
+            extra_var[cut] = self.border_cut_sigma_m ** 2
+        known = valid & (rows >= 0)
+        if self.border_cut_sigma_m is None:
+            for i in np.flatnonzero(known & cut):
+                report.skipped.append((int(ids[i]), "cut by the image border"))
+            known &= ~cut
+        new = valid & (rows < 0)
+
+        reinit_det = np.zeros(0, np.intp)
+        if known.any():
+            reinit_det = self._update_known(np.flatnonzero(known), rows, ids, est, cut,
+                                            extra_var, cam, fix, t, report)
+        if new.any() or reinit_det.size:
+            self._initialise(np.flatnonzero(new), reinit_det, rows, ids, kinds, est,
+                             extra_var, cam, fix, t, report)
+        return report
+
+    def _validate(self, ids_f, kinds_f, est, malformed, report):
+        """Vectorised checks; reasons are built only for the rejected detections."""
+        finite_id = np.isfinite(ids_f)
+        bad_id = ~finite_id | (ids_f != np.round(np.where(finite_id, ids_f, 0))) \
+            | (ids_f < 0) | (ids_f > MAX_ENTITY_ID)
+        id_zero = ids_f == 0
+        bad_kind = (kinds_f != KIND_OBJECT) & (kinds_f != KIND_CONTAINER)
+        bad_est = ~np.isfinite(est).all(axis=1)
+        invalid = malformed | bad_id | id_zero | bad_kind | bad_est
+        safe_ids = np.where(invalid, 0, ids_f).astype(np.int64)
+        rows = np.array([self._row.get(i, -1) for i in safe_ids.tolist()], dtype=np.intp)
+        rows[invalid] = -1
+        known = rows >= 0
+        contradicts = np.zeros_like(invalid)
+        if known.any():
+            contradicts[known] = self._kinds[rows[known]] != kinds_f[known]
+        invalid |= contradicts
+        duplicate = np.zeros_like(invalid)
+        ok = np.flatnonzero(~invalid)
+        if ok.size > 1:
+            order = ok[np.argsort(safe_ids[ok], kind="stable")]
+            same = safe_ids[order[1:]] == safe_ids[order[:-1]]
+            duplicate[order[1:][same]] = True       # keep the first of equal ids
+        invalid |= duplicate
+        for i in np.flatnonzero(invalid):
+            if malformed[i]:
+                reason = "malformed detection: expected (entity_id, kind, (x, y), cut_by_border)"
+            elif id_zero[i]:
+                reason = "id 0 means none"
+            elif bad_id[i]:
+                reason = f"id must be an integer in 1..{MAX_ENTITY_ID}"
+            elif bad_kind[i]:
+                reason = f"unknown kind {kinds_f[i]!r}: expected 0 (object) or 1 (container)"
+            elif bad_est[i]:
+                reason = "non-finite estimate"
+            elif contradicts[i]:
+                reason = (f"kind {int(kinds_f[i])} contradicts known kind "
+                          f"{int(self._kinds[rows[i]])} of this id")
+            else:
+                reason = "duplicate id in one observation"
+            report.rejected.append((_id_repr(ids_f[i]), reason))
+        rows[invalid] = -1
+        return ~invalid, rows
+
+    def _update_known(self, det, rows, ids, est, cut, extra_var, cam, fix, t, report):
+        """Reweight (in log space), gate, resample. Returns detections to re-initialise."""
+        r = rows[det]
+        ev = extra_var[det]
+        ev = ev[:, None] if ev.any() else 0.0
+        maha2, log_norm = self.model.log_likelihood_parts(
+            est[det][:, None, :], self._particles[r], cam, fix, self.noise_factor, ev)
+        moved = maha2.min(axis=1) > self.reinit_gate_maha2
+        logw = maha2
+        logw *= -0.5
+        logw += log_norm
+        logw += self._logw[r]
+        logw -= logw.max(axis=1, keepdims=True)     # max subtraction: no underflow
+        w = np.exp(logw)
+        total = w.sum(axis=1, keepdims=True)
+        w /= total
+        logw -= np.log(total)
+        stay = ~moved
+        r_stay = r[stay]
+        self._logw[r_stay] = logw[stay]
+        seen = r[stay & ~cut[det]]
+        self._last_seen[seen] = t
+        self._diffused[seen] = 0
+        report.updated.extend(ids[det[stay]].tolist())
+
+        ess = 1.0 / np.sum(w * w, axis=1)
+        res = stay & (ess < self.resample_ess_fraction * self.n_particles)
+        if res.any():
+            self._resample(r[res], w[res])
+            report.resampled.extend(ids[det[res]].tolist())
+        return det[moved]
+
+    def _resample(self, r, w):
+        """Systematic resampling of rows r, then Liu-West regularisation (module doc)."""
+        x = self._particles[r]
+        idx = systematic_resample(w, self.rng)
+        xr = np.take_along_axis(x, idx[..., None], axis=1)
+        h = self.regularisation_bandwidth
+        if h > 0.0:
+            mean, cov = self._moments(x, w)
+            a = math.sqrt(1.0 - h * h)
+            l11 = np.sqrt(np.maximum(cov[:, 0, 0], 1e-18))
+            l21 = cov[:, 1, 0] / l11
+            l22 = np.sqrt(np.maximum(cov[:, 1, 1] - l21 * l21, 1e-18))
+            z = self.rng.standard_normal(xr.shape)
+            xr = a * xr + (1.0 - a) * mean[:, None, :]
+            xr[..., 0] += h * l11[:, None] * z[..., 0]
+            xr[..., 1] += h * (l21[:, None] * z[..., 0] + l22[:, None] * z[..., 1])
+        self._particles[r] = xr
+        self._logw[r] = -math.log(self.n_particles)
+
+    def _initialise(self, new_det, reinit_det, rows, ids, kinds, est, extra_var, cam, fix,
+                    t, report):
+        """Particles = estimate - error, error ~ N(mean, k^2 Sigma [+ cut var]) at estimate."""
+        det = np.concatenate([new_det, reinit_det])
+        p = self.n_particles
+        loc = np.broadcast_to(est[det][:, None, :], (det.size, p, 2))
+        ev = extra_var[det]
+        ev = ev[:, None] if ev.any() else 0.0
+        err = self.model.sample_error(loc, cam, fix, self.rng, self.noise_factor, ev)
+        particles = loc - err
+        logw = np.full((det.size, p), -math.log(p))
+        n_new = new_det.size
+        if reinit_det.size:
+            r = rows[reinit_det]
+            self._particles[r] = particles[n_new:]
+            self._logw[r] = logw[n_new:]
+            self._last_seen[r] = t
+            self._diffused[r] = 0
+            report.reinitialised.extend(ids[reinit_det].tolist())
+        if n_new:
+            start = len(self)
+            self._ids = np.concatenate([self._ids, ids[new_det]])
+            self._kinds = np.concatenate([self._kinds, kinds[new_det]])
+            self._particles = np.concatenate([self._particles, particles[:n_new]])
+            self._logw = np.concatenate([self._logw, logw[:n_new]])
+            self._last_seen = np.concatenate([self._last_seen, np.full(n_new, t)])
+            self._diffused = np.concatenate([self._diffused, np.zeros(n_new, np.int64)])
+            for j, i in enumerate(ids[new_det].tolist()):
+                self._row[i] = start + j
+            report.added.extend(ids[new_det].tolist())
