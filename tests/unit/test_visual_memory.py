@@ -55,7 +55,8 @@ def test_systematic_counts_are_floor_or_ceil_of_p_w():
         counts = np.bincount(systematic_resample(w, rng), minlength=p)
         target = p * w / w.sum()
         assert counts.sum() == p
-        assert np.all(counts >= np.floor(target) - 1e-9) and np.all(counts <= np.ceil(target) + 1e-9)
+        assert np.all(counts >= np.floor(target) - 1e-9)
+        assert np.all(counts <= np.ceil(target) + 1e-9)
         assert np.all(counts[w == 0] == 0)
 
 

@@ -429,8 +429,10 @@ class VisualMemory:
     def _resample(self, r, w):
         """Systematic resampling of rows r, then Liu-West regularisation (module doc)."""
         x = self._particles[r]
+        p = self.n_particles
         idx = systematic_resample(w, self.rng)
-        xr = np.take_along_axis(x, idx[..., None], axis=1)
+        idx += (np.arange(r.size) * p)[:, None]
+        xr = x.reshape(-1, 2).take(idx.ravel(), axis=0).reshape(x.shape)
         h = self.regularisation_bandwidth
         if h > 0.0:
             mean, cov = self._moments(x, w)

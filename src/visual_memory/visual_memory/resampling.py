@@ -56,11 +56,21 @@ def _invert_cdf(cdf: np.ndarray, pointers: np.ndarray) -> np.ndarray:
 
 
 def systematic_resample(weights, rng: np.random.Generator) -> np.ndarray:
-    """Indices by systematic resampling: pointers (u + j) / P, one u ~ U[0,1) per row."""
+    """Indices by systematic resampling: pointers (u + j) / P, one u ~ U[0,1) per row.
+
+    Computed from copy counts, not a search: particle i is hit by the pointers j
+    with P cdf[i-1] - u <= j < P cdf[i] - u, i.e. ceil(P cdf[i] - u) - ceil(P cdf[i-1]
+    - u) of them; np.repeat then lays out the sorted indices in O(P).
+    """
     cdf = _normalised_cumsum(weights)
     n = cdf.shape[-1]
-    u = rng.random(cdf.shape[:-1] + (1,))
-    return _invert_cdf(cdf, (u + np.arange(n)) / n)
+    rows = cdf.reshape(-1, n)
+    u = rng.random((rows.shape[0], 1))
+    edges = np.ceil(rows * n - u)                 # pointers below each cdf step
+    edges[:, -1] = n                              # cdf[-1] = 1 exactly: all n pointers
+    counts = np.diff(edges, axis=1, prepend=0.0).astype(np.intp)
+    idx = np.repeat(np.tile(np.arange(n), rows.shape[0]), counts.ravel())
+    return idx.reshape(cdf.shape)
 
 
 def stratified_resample(weights, rng: np.random.Generator) -> np.ndarray:
