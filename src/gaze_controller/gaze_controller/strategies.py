@@ -1,0 +1,492 @@
+"""Gaze allocation strategies (paper Sec. 2.4 "Gaze Coordination", Sec. 3), ROS-free.
+
+One interface, :meth:`GazeStrategy.decide` ``(GazeContext) -> GazeDecision``, and
+three strategies: :class:`RewardBasedStrategy` (eqs. 2-4), :class:`RandomStrategy`
+and :class:`RoundRobinStrategy` (the paper's baselines). All of them run the
+systematic :class:`~gaze_controller.search.TableSearch` instead when the search
+condition holds.
+
+Search condition (``search_when``): the paper searches "every time the visual memory
+is empty". Default ``"no_objects"``: search when the memory holds no *object*
+(containers alone give no arm anything to do, and with only containers known the
+reward-based arbiter would stare at them for ever, never finding an object). The
+literal reading is ``"empty_memory"``. A side without objects does not trigger the
+search: that arm idles, which is the paper's own explanation of finding 4 (with a
+small FoV the reward-based strategy loses more because "the left arm remains idle").
+
+Fixation points: every entity in memory is a perceptual action p; fixating p means
+looking at its belief's weighted mean on the table plane (z = ``table_z``).
+"""
+from __future__ import annotations
+
+import abc
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+
+import numpy as np
+
+from gaze_controller.search import InView, TableSearch
+
+KIND_OBJECT = 0
+KIND_CONTAINER = 1
+N_OPTIONS = 5
+_TIE = 1e-12
+_LOG0 = -1e30        # log weight of a padding particle (finite, so matmuls stay NaN-free)
+
+
+@dataclass
+class EntityBelief:
+    """One visual-memory entry: particles (P, 2) on the table plane, weights (P,)."""
+
+    entity_id: int
+    kind: int
+    particles: np.ndarray
+    weights: Optional[np.ndarray] = None
+
+
+@dataclass
+class ArmStatus:
+    """What the gaze arbiter needs of one arm (motor system ms).
+
+    ``option_targets``: (5,) entity id per option in design order; 0 for an exactly
+    known target (moveToTable: table centre) or none (releaseObject).
+    ``admissible``: (5,) bool, default where ``q_row`` is finite.
+    ``current_value``: max_o V^o_ms from eq. 1, cached by the arm executive; computed
+    here from the beliefs when None.
+    """
+
+    name: str
+    state: int
+    q_row: np.ndarray
+    option_targets: Sequence[int]
+    admissible: Optional[np.ndarray] = None
+    threshold: float = 0.01
+    current_value: Optional[float] = None
+
+
+@dataclass
+class GazeContext:
+    """Everything a strategy may use for one decision.
+
+    ``model``: observation model (docs/design.md API). ``in_view(fixation_xyz,
+    points_xy) -> (N,) bool`` (see :func:`gaze_controller.search.make_in_view`);
+    None means everything is visible. ``camera_for_fixation(fixation_xyz) ->
+    camera_xyz`` gives the imagined oculomotor position for an imagined fixation; None
+    uses ``camera_xyz``. ``rng`` overrides the strategy's own generator.
+    """
+
+    beliefs: Sequence[EntityBelief]
+    arms: Sequence[ArmStatus]
+    camera_xyz: np.ndarray
+    fixation_xyz: Optional[np.ndarray] = None
+    model: Any = None
+    k: float = 1.0
+    n_imagined: int = 20
+    rng: Optional[np.random.Generator] = None
+    in_view: Optional[InView] = None
+    table_z: Optional[float] = None
+    camera_for_fixation: Optional[Callable[[np.ndarray], np.ndarray]] = None
+
+
+@dataclass
+class GazeDecision:
+    """Where to look next and why.
+
+    ``arm``: ms_f ('' for the baselines and the search); ``entity_id``: p_f (0 when
+    searching); ``gains``: eq. 2's bracket per arm; ``values``: V^p per arm, aligned
+    with ``entity_ids``; ``current_values``: max_o V^o per arm;
+    ``decision_time_s``: wall time of decide() (time.perf_counter).
+    """
+
+    strategy: str
+    fixation_xyz: np.ndarray
+    entity_id: int = 0
+    arm: str = ""
+    searching: bool = False
+    gains: Dict[str, float] = field(default_factory=dict)
+    entity_ids: Tuple[int, ...] = ()
+    values: Dict[str, np.ndarray] = field(default_factory=dict)
+    current_values: Dict[str, float] = field(default_factory=dict)
+    decision_time_s: float = 0.0
+
+
+def _weights(b: EntityBelief) -> np.ndarray:
+    n = len(b.particles)
+    if b.weights is None:
+        return np.full(n, 1.0 / n)
+    w = np.asarray(b.weights, dtype=float)
+    s = w.sum()
+    return w / s if np.isfinite(s) and s > 0 else np.full(n, 1.0 / n)
+
+
+def _sorted_beliefs(beliefs) -> list:
+    return sorted(beliefs, key=lambda b: int(b.entity_id))
+
+
+class GazeStrategy(abc.ABC):
+    """Common part: search condition, fixation points, timing of decide()."""
+
+    name = "base"
+
+    def __init__(self, search: Optional[TableSearch] = None,
+                 search_when: str = "no_objects", seed: int = 0):
+        if search_when not in ("no_objects", "empty_memory"):
+            raise ValueError("search_when must be 'no_objects' or 'empty_memory'")
+        self.search = search
+        self.search_when = search_when
+        self.rng = np.random.default_rng(seed)
+
+    def needs_search(self, context: GazeContext) -> bool:
+        """The search condition of the module doc."""
+        if self.search_when == "empty_memory":
+            return len(context.beliefs) == 0
+        return not any(int(b.kind) == KIND_OBJECT for b in context.beliefs)
+
+    def _table_z(self, context: GazeContext) -> float:
+        if context.table_z is not None:
+            return float(context.table_z)
+        return float(self.search.table.z) if self.search is not None else 0.0
+
+    def fixation_of(self, belief: EntityBelief, table_z: float) -> np.ndarray:
+        """(3,) fixation point of an entity: its belief mean on the table plane."""
+        mean = _weights(belief) @ np.asarray(belief.particles, dtype=float)
+        return np.array([mean[0], mean[1], table_z])
+
+    def decide(self, context: GazeContext) -> GazeDecision:
+        t0 = time.perf_counter()
+        if self.needs_search(context):
+            if self.search is not None:
+                fix = self.search.next_fixation()
+            elif context.fixation_xyz is not None:
+                fix = np.asarray(context.fixation_xyz, dtype=float).copy()
+            else:
+                fix = np.zeros(3)
+            decision = GazeDecision(self.name, fix, searching=True)
+        else:
+            decision = self._choose(context)
+        decision.decision_time_s = time.perf_counter() - t0
+        return decision
+
+    @abc.abstractmethod
+    def _choose(self, context: GazeContext) -> GazeDecision:
+        """Pick a fixation among the entities in memory (memory not empty)."""
+
+    def _rng(self, context: GazeContext) -> np.random.Generator:
+        return context.rng if context.rng is not None else self.rng
+
+
+class RandomStrategy(GazeStrategy):
+    """Baseline: an entity of the visual memory drawn uniformly (seeded)."""
+
+    name = "random"
+
+    def _choose(self, context):
+        beliefs = _sorted_beliefs(context.beliefs)
+        b = beliefs[int(self._rng(context).integers(len(beliefs)))]
+        return GazeDecision(self.name, self.fixation_of(b, self._table_z(context)),
+                            entity_id=int(b.entity_id),
+                            entity_ids=tuple(int(x.entity_id) for x in beliefs))
+
+
+class RoundRobinStrategy(GazeStrategy):
+    """Baseline: entities in ascending id order, cyclically.
+
+    The next entity is the one with the smallest id above the last fixated id
+    (wrapping to the smallest), so new entities join the cycle in id order and
+    removed ones simply drop out; no entity is skipped or repeated within a cycle.
+    """
+
+    name = "round_robin"
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self.last_id = 0
+
+    def _choose(self, context):
+        beliefs = _sorted_beliefs(context.beliefs)
+        ids = [int(b.entity_id) for b in beliefs]
+        later = [i for i, e in enumerate(ids) if e > self.last_id]
+        b = beliefs[later[0] if later else 0]
+        self.last_id = int(b.entity_id)
+        return GazeDecision(self.name, self.fixation_of(b, self._table_z(context)),
+                            entity_id=self.last_id, entity_ids=tuple(ids))
+
+
+class RewardBasedStrategy(GazeStrategy):
+    """The paper's reward-based arbiter, eqs. 2-4.
+
+    For every arm ms and fixation point p (every entity in memory)::
+
+        V^p_ms = (1/|Omega|) sum_omega max_o [ sum_g w(g | omega) cost_omega(g, o) ]   (3)
+        ms_f   = argmax_ms [ max_p V^p_ms - max_o V^o_ms ]                               (2)
+        p_f    = argmax_p V^p_{ms_f}                                                     (4)
+
+    Eq. 3 per option o whose target entity e is visible from p (its belief mean is in
+    the FoV when fixating mean(G_p); the fixated entity always is): imagined
+    observations omega_j of e are sampled from the observation model, each for a
+    particle g_j drawn by weight (= uniformly from the resampled particle set the
+    paper assumes) and the imagined fixation p; w(g | omega) is the prior weight
+    times the model's likelihood, renormalised; cost_omega(g, o) is Q(s, o) if g is
+    within the threshold of the POSTERIOR weighted mean (the hand target after the
+    observation), else min_o' Q(s, o'). As in eq. 1 that sum equals
+    ``minQ + (Q(s,o) - minQ) * P_within(omega)``. Looking raises value because the
+    posterior concentrates, so more mass falls within the threshold of the new mean.
+    Options whose target is not visible from p, or is known exactly (target id 0),
+    keep their current eq.-1 value. Several visible entities are imagined jointly
+    (the j-th imagined observation of each is one joint outcome omega_j).
+
+    Computation: one imagined update per (p, targeted entity) pair, shared by every
+    option and arm that targets the entity, vectorised over all pairs at once:
+    omegas (K, M, 2) x particles (K, N, 2) -> log-likelihoods (K, M, N) as one
+    batched matmul of quadratic features, posterior weights, posterior means
+    (K, M, 2), within-threshold masses (K, M) per distinct threshold. With a model
+    exposing ``error_mean_cov`` (design API, row-wise batched) the Gaussians of all
+    pairs come from one call; otherwise ``sample`` and ``log_likelihood_many`` /
+    ``log_likelihood`` are called per pair (slower, same result in distribution).
+
+    Ties: ms_f goes to the arm listed first in ``context.arms`` (the node passes
+    right, then left); p_f to the lowest entity id. Arms with no admissible option
+    are not candidates for ms_f; if no arm is, the lowest-id entity is fixated with
+    ``arm = ''``.
+    """
+
+    name = "reward_based"
+
+    def __init__(self, *args, batched_moments: Optional[bool] = None, **kw):
+        super().__init__(*args, **kw)
+        self.batched_moments = batched_moments   # None: try the row-wise batch once
+
+    # ---- eq. 1 for the current beliefs ----------------------------------------------
+    @staticmethod
+    def _arm_option_values(arm: ArmStatus, index: Dict[int, int], p_cur) -> tuple:
+        q = np.asarray(arm.q_row, dtype=float).reshape(N_OPTIONS)
+        adm = np.isfinite(q)
+        if arm.admissible is not None:
+            adm &= np.asarray(arm.admissible, dtype=bool).reshape(N_OPTIONS)
+        v = np.full(N_OPTIONS, -np.inf)
+        if not adm.any():
+            return q, adm, -np.inf, v, {}
+        q_min = float(q[adm].min())
+        targets = {}
+        for o in np.flatnonzero(adm):
+            e = int(arm.option_targets[o])
+            if e != 0 and e in index:
+                targets[int(o)] = index[e]
+                v[o] = q_min + (q[o] - q_min) * p_cur(index[e], float(arm.threshold))
+            else:
+                v[o] = q[o]
+        return q, adm, q_min, v, targets
+
+    def _choose(self, context):
+        beliefs = _sorted_beliefs(context.beliefs)
+        ids = tuple(int(b.entity_id) for b in beliefs)
+        index = {e: i for i, e in enumerate(ids)}
+        z = self._table_z(context)
+        w_all = [_weights(b) for b in beliefs]
+        g_all = [np.asarray(b.particles, dtype=float).reshape(-1, 2) for b in beliefs]
+        means = np.array([w @ g for w, g in zip(w_all, g_all)])
+        fixations = np.column_stack([means, np.full(len(ids), z)])
+
+        cache = {}
+
+        def p_cur(i, thr):   # eq. 1's P_within for the current belief of entity i
+            key = (i, thr)
+            if key not in cache:
+                d2 = ((g_all[i] - means[i]) ** 2).sum(1)
+                cache[key] = float(w_all[i][d2 <= thr * thr].sum())
+            return cache[key]
+
+        arm_info = [self._arm_option_values(a, index, p_cur) for a in context.arms]
+        current = []
+        for a, (_, adm, _, v, _) in zip(context.arms, arm_info):
+            if a.current_value is not None:
+                current.append(float(a.current_value))
+            else:
+                current.append(float(v.max()) if adm.any() else -np.inf)
+
+        # targeted entities and the (fixation, target) pairs where the target is seen
+        targ = sorted({i for info in arm_info for i in info[4].values()})
+        tpos = {i: t for t, i in enumerate(targ)}
+        n_p, n_t = len(ids), len(targ)
+        vis = np.zeros((n_p, n_t), dtype=bool)
+        if n_t:
+            for p in range(n_p):
+                vis[p] = True if context.in_view is None else \
+                    np.asarray(context.in_view(fixations[p], means[targ]), dtype=bool)
+                if p in tpos:
+                    vis[p, tpos[p]] = True
+        pairs = np.argwhere(vis)                    # (K, 2): fixation p, target slot t
+        thresholds = sorted({float(a.threshold) for a in context.arms})
+        if len(pairs):
+            p_within = self._imagine(context, pairs, targ, g_all, w_all, means,
+                                     fixations, thresholds)   # (K, n_thr, M)
+        pair_of = -np.ones((n_p, n_t), dtype=np.int64)
+        pair_of[pairs[:, 0], pairs[:, 1]] = np.arange(len(pairs))
+
+        values, gains = {}, {}
+        m = max(1, int(context.n_imagined))
+        for a, (q, adm, q_min, v_cur, targets), cur in zip(context.arms, arm_info, current):
+            if not adm.any():
+                values[a.name] = np.full(n_p, -np.inf)
+                gains[a.name] = -np.inf
+                continue
+            vo = np.broadcast_to(v_cur, (n_p, m, N_OPTIONS)).copy()
+            ti = thresholds.index(float(a.threshold))
+            for o, i in targets.items():
+                k_idx = pair_of[:, tpos[i]]
+                seen = k_idx >= 0
+                if seen.any():
+                    vo[seen, :, o] = q_min + (q[o] - q_min) * p_within[k_idx[seen], ti, :]
+            vp = vo.max(axis=2).mean(axis=1)
+            values[a.name] = vp
+            gains[a.name] = float(vp.max() - cur)
+
+        names = [a.name for a in context.arms]
+        cand = [n for n in names if np.isfinite(gains[n])]
+        if not cand:
+            return GazeDecision(self.name, fixations[0], entity_id=ids[0], gains=gains,
+                                entity_ids=ids, values=values,
+                                current_values=dict(zip(names, current)))
+        top = max(gains[n] for n in cand)
+        ms_f = next(n for n in cand if gains[n] >= top - _TIE)
+        vp = values[ms_f]
+        p_f = int(np.flatnonzero(vp >= vp.max() - _TIE)[0])
+        return GazeDecision(self.name, fixations[p_f], entity_id=ids[p_f], arm=ms_f,
+                            gains=gains, entity_ids=ids, values=values,
+                            current_values=dict(zip(names, current)))
+
+    # ---- imagined observations (eq. 3) ----------------------------------------------
+    def _imagine(self, context, pairs, targ, g_all, w_all, means, fixations,
+                 thresholds) -> np.ndarray:
+        """(K, n_thresholds, M) within-threshold posterior mass per pair and omega."""
+        rng = self._rng(context)
+        model = context.model
+        k = float(context.k)
+        m = max(1, int(context.n_imagined))
+        n_max = max(len(g_all[i]) for i in targ)
+        n_t = len(targ)
+        # targets padded to n_max particles, centred on their mean (small numbers
+        # keep the quadratic-feature matmul exact to ~1e-12)
+        xc = np.zeros((n_t, n_max, 2))
+        wt = np.zeros((n_t, n_max))
+        for t, i in enumerate(targ):
+            n = len(g_all[i])
+            xc[t, :n] = g_all[i] - means[i]
+            wt[t, :n] = w_all[i]
+            if n < n_max:
+                xc[t, n:] = xc[t, :1]
+        logw = np.where(wt > 0, np.log(np.where(wt > 0, wt, 1.0)), _LOG0)
+        kk = len(pairs)
+        pp, tt = pairs[:, 0], pairs[:, 1]
+        x = xc[tt]                                   # (K, N, 2) centred particles
+        centre = means[np.asarray(targ)[tt]]         # (K, 2)
+        fix = fixations[pp]                          # (K, 3)
+        if context.camera_for_fixation is None:
+            cam = np.broadcast_to(np.asarray(context.camera_xyz, dtype=float), (kk, 3))
+        else:
+            cam = np.array([context.camera_for_fixation(f) for f in fix], dtype=float)
+
+        # particles g_j by weight, one inverse-CDF search per target entity
+        u = rng.random((kk, m))
+        j = np.empty((kk, m), dtype=np.int64)
+        for t in range(n_t):
+            rows = tt == t
+            if rows.any():
+                cdf = np.cumsum(wt[t])
+                j[rows] = np.minimum(np.searchsorted(cdf, u[rows] * cdf[-1], side="right"),
+                                     n_max - 1)
+
+        if hasattr(model, "error_mean_cov"):
+            mu, cov = self._moments(model, cam, fix, x + centre[:, None, :], k)
+            h = x + mu                                         # predicted observations
+            a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+            kidx = np.arange(kk)[:, None]
+            aj, bj, cj, hj = a[kidx, j], b[kidx, j], c[kidx, j], h[kidx, j]
+            z = rng.standard_normal((kk, m, 2))
+            l11 = np.sqrt(aj)
+            l21 = bj / l11
+            l22 = np.sqrt(np.maximum(cj - l21 * l21, 0.0))
+            ox = hj[..., 0] + l11 * z[..., 0]
+            oy = hj[..., 1] + l21 * z[..., 0] + l22 * z[..., 1]
+            det = a * c - b * b
+            pa, pb, pc = c / det, -b / det, a / det
+            hx, hy = h[..., 0], h[..., 1]
+            phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
+            coef = np.stack([-0.5 * pa, -pb, -0.5 * pc, phx, phy,
+                             -0.5 * (hx * phx + hy * phy) - 0.5 * np.log(det) + logw[tt]],
+                            axis=1)                             # (K, 6, N)
+            feat = np.stack([ox * ox, ox * oy, oy * oy, ox, oy, np.ones_like(ox)],
+                            axis=2)                             # (K, M, 6)
+            # Shift each row by the log-likelihood of the particle omega came from
+            # (without its weight, with the largest weight instead) rather than by the
+            # row max: that particle is within a few Mahalanobis units of the best, so
+            # exp() cannot overflow, and the shift costs (K, M, 6) instead of two
+            # passes over (K, M, N). Rows that still underflow are redone exactly.
+            coef_j = np.take_along_axis(coef, j[:, None, :], axis=2)     # (K, 6, M)
+            ref = np.einsum("kmf,kfm->km", feat, coef_j) \
+                - np.take_along_axis(logw[tt], j, axis=1) + logw[tt].max(axis=1)[:, None]
+            ll = feat @ coef                                    # (K, M, N)
+            ll -= ref[..., None]
+            return self._posterior_mass(ll, x, thresholds, shifted=True)
+        else:
+            ll = np.empty((kk, m, n_max))
+            for r in range(kk):
+                g_abs = x[r] + centre[r]
+                omega = np.asarray(model.sample(g_abs[j[r]], cam[r], fix[r], rng, k),
+                                   dtype=float)
+                if hasattr(model, "log_likelihood_many"):
+                    ll[r] = model.log_likelihood_many(omega, g_abs, cam[r], fix[r], k)
+                else:
+                    ll[r] = np.stack([model.log_likelihood(o, g_abs, cam[r], fix[r], k)
+                                      for o in omega])
+            ll += logw[tt][:, None, :]
+        return self._posterior_mass(ll, x, thresholds)
+
+    def _moments(self, model, cam, fix, loc, k):
+        """Error mean (K, N, 2) and covariance (K, N, 2, 2) for every pair's particles."""
+        kk, n = loc.shape[:2]
+        if self.batched_moments is not False:
+            try:
+                mu, cov = model.error_mean_cov(
+                    np.repeat(cam, n, axis=0), np.repeat(fix, n, axis=0),
+                    loc.reshape(kk * n, 2), k)
+                mu = np.asarray(mu, dtype=float).reshape(kk, n, 2)
+                cov = np.asarray(cov, dtype=float).reshape(kk, n, 2, 2)
+                self.batched_moments = True
+                return mu, cov
+            except (ValueError, TypeError, IndexError):
+                if self.batched_moments:
+                    raise
+                self.batched_moments = False
+        mus, covs = zip(*(model.error_mean_cov(cam[r], fix[r], loc[r], k)
+                          for r in range(kk)))
+        return np.asarray(mus, dtype=float), np.asarray(covs, dtype=float)
+
+    @staticmethod
+    def _posterior_mass(ll, x, thresholds, shifted=False) -> np.ndarray:
+        """Posterior weights from log-likelihoods (K, M, N) -> P_within (K, n_thr, M).
+
+        ``shifted``: rows already shifted so that their max is moderate (see
+        ``_imagine``); otherwise the row max is subtracted first.
+        """
+        if not shifted:
+            ll -= ll.max(axis=2, keepdims=True)
+        with np.errstate(over="ignore", under="ignore"):
+            w = np.exp(ll)                                      # unnormalised weights
+        s = w.sum(axis=2)                                       # (K, M)
+        bad = ~(np.isfinite(s) & (s > 0))
+        if bad.any():        # extreme models only: redo those rows with the row max
+            rows = ll[bad]
+            w[bad] = np.exp(rows - rows.max(axis=1, keepdims=True))
+            s[bad] = w[bad].sum(axis=1)
+        pm = (w @ x) / s[..., None]                             # posterior means (K, M, 2)
+        # ||pm - g||^2 <= t^2  <=>  2 pm.g - |g|^2 >= |pm|^2 - t^2: one matmul
+        aug = np.concatenate([2.0 * pm, -np.ones(pm.shape[:2] + (1,))], axis=2)
+        xa = np.concatenate([x, (x * x).sum(2, keepdims=True)], axis=2)   # (K, N, 3)
+        lhs = aug @ np.swapaxes(xa, 1, 2)                                # (K, M, N)
+        pm2 = (pm * pm).sum(2)[..., None]
+        out = np.empty((ll.shape[0], len(thresholds), ll.shape[1]))
+        for i, thr in enumerate(thresholds):
+            out[:, i, :] = np.einsum("kmn,kmn->km", w, lhs >= pm2 - thr * thr) / s
+        return out
