@@ -255,7 +255,8 @@ class SubTaskEnv(Protocol):
     ``step(option) -> (next_state, reward, duration_s, done, info)`` runs one option to
     its end: ``reward`` is the option's cumulative discounted reward (here -1),
     ``duration_s`` its execution time tau in seconds (discount gamma**tau),
-    ``done`` True when the episode ended; ``info`` may hold ``"truncated": True`` when
+    ``done`` True when the episode ended (for learning: when an object was placed,
+    see :mod:`arm_executive.qlearning`, "Episodes"); ``info`` may hold ``"truncated": True`` when
     it ended on a time or step limit rather than on task completion (the learner then
     bootstraps from ``next_state``), ``"success"``, ``"placed"``, ``"dropped"``.
     An optional attribute ``conditions`` (dict) is recorded with a learnt Q-table.
