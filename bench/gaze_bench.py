@@ -1,0 +1,162 @@
+#!/usr/bin/env python3
+"""Decision time of the gaze strategies (paper: reward-based took 0.65 s on average).
+
+Prints JSON lines {"name", "value", "unit"} on stdout: median and p95 decision time
+of RewardBasedStrategy.decide() for several sizes (entities x particles x |Omega|,
+2 arms, each arm targeting one object and its container, FoV 60 x 40 deg), and for
+10 x 200 x 20 exactly ``gaze.decision_ms.median`` / ``gaze.decision_ms.p95`` (goal:
+median < 5 ms). Diagnostics (which observation model was used) go to stderr.
+
+Observation model: gaze_common's ObservationModel when importable, loaded from the
+shipped file if present, else fitted on synthetic calibration samples drawn from the
+stand-in below; if gaze_common is not importable, the stand-in itself.
+"""
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+for _pkg in ("gaze_common", "gaze_controller", "arm_executive"):
+    _p = os.path.join(_ROOT, "src", _pkg)
+    if _p not in sys.path:
+        sys.path.insert(0, _p)
+
+from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
+from gaze_controller.strategies import (KIND_CONTAINER, KIND_OBJECT, ArmStatus,  # noqa: E402
+                                        EntityBelief, GazeContext, RandomStrategy,
+                                        RewardBasedStrategy, RoundRobinStrategy)
+
+TABLE = TableGeometry(centre_xy=(0.30, 0.0), size_xy=(0.40, 0.80), z=0.0)
+CAMERA = np.array([0.0, -0.03, 0.35])
+NAN = float("nan")
+Q_ROW = np.array([-4.0, -5.0, -5.5, NAN, NAN])   # onTable/empty/objectsOnTable-like
+
+
+class SyntheticIsotropicModel:
+    """SYNTHETIC stand-in for the observation model (bench only): isotropic zero-mean
+    Gaussian, sigma = k * (sigma0 + slope * distance from the fixation point)."""
+
+    def __init__(self, sigma0=0.003, slope=0.05):
+        self.sigma0, self.slope = sigma0, slope
+
+    def _sigma(self, fixation_xyz, xy, k):
+        fix = np.asarray(fixation_xyz, dtype=float)[..., :2]
+        return k * (self.sigma0 + self.slope * np.linalg.norm(
+            np.asarray(xy, dtype=float) - fix, axis=-1))
+
+    def error_mean_cov(self, camera_xyz, fixation_xyz, locations_xy, k=1.0):
+        loc = np.asarray(locations_xy, dtype=float)
+        s2 = self._sigma(fixation_xyz, loc, k) ** 2
+        cov = np.zeros(loc.shape[:-1] + (2, 2))
+        cov[..., 0, 0] = s2
+        cov[..., 1, 1] = s2
+        return np.zeros_like(loc), cov
+
+    def log_likelihood(self, observation_xy, hypotheses_xy, camera_xyz, fixation_xyz, k=1.0):
+        hyp = np.asarray(hypotheses_xy, dtype=float)
+        s2 = self._sigma(fixation_xyz, hyp, k) ** 2
+        r2 = ((np.asarray(observation_xy, dtype=float) - hyp) ** 2).sum(-1)
+        return -0.5 * r2 / s2 - np.log(2.0 * math.pi * s2)
+
+    def sample(self, hypotheses_xy, camera_xyz, fixation_xyz, rng, k=1.0):
+        hyp = np.asarray(hypotheses_xy, dtype=float)
+        return hyp + self._sigma(fixation_xyz, hyp, k)[..., None] * rng.standard_normal(hyp.shape)
+
+
+def observation_model():
+    stand_in = SyntheticIsotropicModel()
+    try:
+        from gaze_common.observation_model import ObservationModel
+    except Exception as err:                       # not written yet / not importable
+        print(f"[gaze_bench] observation model: synthetic stand-in ({err})", file=sys.stderr)
+        return stand_in
+    try:
+        model = ObservationModel.load()
+        print(f"[gaze_bench] observation model: shipped file {ObservationModel.default_path()}",
+              file=sys.stderr)
+        return model
+    except Exception as err:
+        print(f"[gaze_bench] no shipped observation model ({err.__class__.__name__}); "
+              "fitting gaze_common ObservationModel on synthetic samples", file=sys.stderr)
+    rng = np.random.default_rng(0)
+    n = 20000
+    (x0, x1), (y0, y1) = TABLE.bounds
+    fix = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), np.zeros(n)])
+    true = fix[:, :2] + rng.uniform(-0.2, 0.2, (n, 2))
+    cam = np.tile(CAMERA, (n, 1))
+    est = stand_in.sample(true, cam, fix, rng)
+    return ObservationModel.fit({"camera_xyz": cam, "fixation_xyz": fix, "true_xy": true,
+                                 "estimate_xy": est}, created_by="gaze_bench synthetic",
+                                seed=0)
+
+
+def scene(rng, n_entities, n_particles):
+    """Containers 1 (right) and 2 (left), objects 3.. on both sides, mixed spreads."""
+    (x0, x1), (y0, y1) = TABLE.bounds
+    beliefs = []
+    for i in range(n_entities):
+        eid = i + 1
+        side = -1.0 if i % 2 == 0 else 1.0
+        if i < 2:
+            centre, sigma, kind = (0.30, side * 0.3), 0.004, KIND_CONTAINER
+        else:
+            centre = (rng.uniform(x0 + 0.03, x1 - 0.03), side * rng.uniform(0.03, y1 - 0.03))
+            sigma, kind = rng.uniform(0.002, 0.03), KIND_OBJECT
+        parts = np.asarray(centre) + sigma * rng.standard_normal((n_particles, 2))
+        beliefs.append(EntityBelief(eid, kind, parts, rng.uniform(0.5, 1.5, n_particles)))
+    obj_r = next((b.entity_id for b in beliefs[2:] if b.particles[:, 1].mean() < 0), 0)
+    obj_l = next((b.entity_id for b in beliefs[2:] if b.particles[:, 1].mean() > 0), 0)
+    arms = [ArmStatus("right", 5, Q_ROW, [obj_r, 0, 1, 0, 0], threshold=0.01),
+            ArmStatus("left", 5, Q_ROW, [obj_l, 0, 2 if n_entities > 1 else 0, 0, 0],
+                      threshold=0.01)]
+    return beliefs, arms
+
+
+def time_strategy(strategy, model, in_view, n_entities, n_particles, n_omega, decisions,
+                  seed=0):
+    rng = np.random.default_rng(seed)
+    times = []
+    for d in range(decisions):
+        if d % 20 == 0:
+            beliefs, arms = scene(rng, n_entities, n_particles)
+        c = GazeContext(beliefs=beliefs, arms=arms, camera_xyz=CAMERA,
+                        fixation_xyz=np.array([0.3, 0.0, 0.0]), model=model, k=1.0,
+                        n_imagined=n_omega, rng=rng, in_view=in_view, table_z=TABLE.z)
+        times.append(strategy.decide(c).decision_time_s * 1e3)
+    return float(np.median(times)), float(np.percentile(times, 95))
+
+
+def emit(name, value, unit="ms"):
+    print(json.dumps({"name": name, "value": round(value, 4), "unit": unit}), flush=True)
+
+
+def main():
+    model = observation_model()
+    in_view = make_in_view(CAMERA, 60.0, 40.0, TABLE.z)
+    search = TableSearch(TABLE, in_view)
+    t0 = time.perf_counter()
+    sizes = [(3, 100, 10, 200), (5, 200, 20, 200), (10, 200, 20, 400), (10, 500, 20, 100),
+             (20, 200, 20, 100), (10, 200, 50, 100)]
+    for n_e, n_p, n_o, decisions in sizes:
+        strategy = RewardBasedStrategy(search=search, seed=1)
+        time_strategy(strategy, model, in_view, n_e, n_p, n_o, 10)        # warm-up
+        med, p95 = time_strategy(strategy, model, in_view, n_e, n_p, n_o, decisions)
+        tag = f"e{n_e}_p{n_p}_o{n_o}"
+        emit(f"gaze.decision_ms.median.{tag}", med)
+        emit(f"gaze.decision_ms.p95.{tag}", p95)
+        if (n_e, n_p, n_o) == (10, 200, 20):
+            emit("gaze.decision_ms.median", med)
+            emit("gaze.decision_ms.p95", p95)
+    for cls in (RandomStrategy, RoundRobinStrategy):
+        med, p95 = time_strategy(cls(search=search, seed=1), model, in_view, 10, 200, 20, 400)
+        emit(f"gaze.decision_ms.median.{cls.name}", med)
+        emit(f"gaze.decision_ms.p95.{cls.name}", p95)
+    print(f"[gaze_bench] done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
