@@ -247,6 +247,9 @@ class ObservationModel:
                                   dtype=object)
         self.floored = np.asarray(floored if floored is not None else np.zeros(N_CELLS, bool),
                                   dtype=bool)
+        if not (set(self.fills) <= set(_FILLS) and set(self.parents) <= set(_PARENTS)
+                and self.fills.shape == self.parents.shape == self.floored.shape == (N_CELLS,)):
+            raise ValueError(f"fills must be in {_FILLS} and parents in {_PARENTS}, one per cell")
         self.meta = dict(meta or {})
         # Per-cell parameter rows, gathered with one take(cell, axis=1) per query so
         # every parameter comes out contiguous (faster than strided columns):

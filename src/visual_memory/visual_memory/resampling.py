@@ -31,10 +31,12 @@ def _normalised_cumsum(weights) -> np.ndarray:
     w = np.asarray(weights, dtype=float)
     if w.ndim not in (1, 2) or w.shape[-1] == 0:
         raise ValueError("weights must have shape (P,) or (R, P) with P > 0")
-    total = w.sum(axis=-1, keepdims=True)
-    if not (np.isfinite(w).all() and np.all(w >= 0) and np.all(total > 0)):
+    cdf = np.cumsum(w, axis=-1)
+    total = cdf[..., -1:].copy()
+    # A nan or inf weight makes its row's total non-finite: two cheap checks suffice.
+    if not (np.all(np.isfinite(total)) and np.all(total > 0) and w.min() >= 0):
         raise ValueError("weights must be finite, non-negative, with a positive sum")
-    cdf = np.cumsum(w / total, axis=-1)
+    cdf /= total
     cdf[..., -1] = 1.0                     # no pointer may fall past the end by round-off
     return cdf
 
