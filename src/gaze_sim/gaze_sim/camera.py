@@ -8,6 +8,17 @@ a solid's image is not the image of its centre, so the estimate is biased, most 
 away from the fixation point and for entities cut by the image border: the error the
 observation model learns. Ground-truth positions are never used for an estimate.
 
+Away from the fixation point the estimate is worse also because the lens is not a
+perfect pinhole: the measured centroid is displaced by a radial (barrel) distortion,
+``lens_k1``, that the estimate does not correct, as an uncalibrated eye camera would.
+The error it adds is zero at the image centre and grows with the square of the
+eccentricity; k1 = -0.4 (the world's default) is of the order of the barrel
+distortion of iCub's own eye cameras. Measured at 60 x 40 deg: objects fully in view
+err 4 mm (mean) within 40 % of the half-image from the centre and 7 mm (max 15) at
+60-80 %; objects cut by the border 2-3 cm. Without distortion the mask-centroid
+error is an almost constant 4 mm bias along the view, so peripheral observations would
+be as good as foveal ones. The rendered image itself stays an ideal pinhole view.
+
 Pixel convention (OpenCV): u to the right, v down, pixel centres at integer
 coordinates, so ``cx = (W - 1) / 2``; camera frame x right, y down, z along the optical
 axis, which is the frame of the ``r_eye`` link.
@@ -94,6 +105,17 @@ def pixel_rays_to_plane(pixels_uv, intr: Intrinsics, cam_pos, cam_rot, plane_z):
     return pts, ok
 
 
+def distort_pixels(pixels_uv, intr: Intrinsics, k1: float):
+    """Apply radial distortion x_d = x (1 + k1 r^2) in normalised image coordinates."""
+    uv = np.atleast_2d(np.asarray(pixels_uv, dtype=float))
+    if k1 == 0.0:
+        return uv.copy()
+    xn = (uv[:, 0] - intr.cx) / intr.fx
+    yn = (uv[:, 1] - intr.cy) / intr.fy
+    f = 1.0 + k1 * (xn * xn + yn * yn)
+    return np.column_stack([xn * f * intr.fx + intr.cx, yn * f * intr.fy + intr.cy])
+
+
 def project_points(points_xyz, intr: Intrinsics, cam_pos, cam_rot):
     """Pixel coordinates (N, 2) and depths (N,) of world points (inverse of the above)."""
     p = (np.atleast_2d(np.asarray(points_xyz, dtype=float)) - np.asarray(cam_pos)) @ np.asarray(cam_rot)
@@ -164,12 +186,15 @@ class EyeCamera:
         return np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width)
 
 
-def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot):
+def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot,
+           lens_k1: float = 0.0):
     """Detections from a raw segmentation mask.
 
     ``body_entity`` maps a pybullet body id to ``(entity_id, kind, plane_z)``, plane_z
-    being the entity's known mid-height. Returns the list of detections (sorted by id)
-    and the mask relabelled with entity ids (0 where no entity).
+    being the entity's known mid-height. The mask centroid, displaced by the lens
+    distortion ``lens_k1``, is cast onto that plane. Returns the list of detections
+    (sorted by id; ``centroid_px`` is the measured, distorted centroid) and the mask
+    relabelled with entity ids (0 where no entity).
     """
     h, w = seg_body.shape
     bodies = np.array(sorted(body_entity), dtype=np.int64)
@@ -193,7 +218,7 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
     seen = np.flatnonzero(counts[1:]) + 1
     if len(seen) == 0:
         return [], seg_entity
-    uv = np.column_stack([su[seen] / counts[seen], sv[seen] / counts[seen]])
+    uv = distort_pixels(np.column_stack([su[seen] / counts[seen], sv[seen] / counts[seen]]), intr, lens_k1)
     info = [body_entity[int(bodies[i - 1])] for i in seen]
     plane = np.array([x[2] for x in info])
     pts, ok = pixel_rays_to_plane(uv, intr, cam_pos, cam_rot, plane)

@@ -61,7 +61,9 @@ MIN_OBJECT_SPACING = 2 * OBJECT_RADIUS + 0.02
 TORSO_LEAN = 0.35                       # rad of torso pitch: brings the table into reach
 GRASP_Z = TABLE_Z + OBJECT_HEIGHT - 0.015   # grasp point 1.5 cm below an object's top
 HOVER_Z = TABLE_Z + 0.12                # carrying height: a held object clears the others
-HOME_HAND = {"right": np.array([0.06, -0.22, 0.0]), "left": np.array([0.06, 0.22, 0.0])}
+# arms down beside the body, elbows a little bent: the hand is below the table top and
+# behind its near edge (armPosition outsideTable); the arms reach nothing nearer the body
+HOME_ARM_Q = np.array([0.0, 0.3, 0.0, 0.5, 0.0, 0.0, 0.0])
 TABLE_POSE = {s: np.array([0.26, sg * 0.13, HOVER_Z]) for s, sg in (("right", -1), ("left", 1))}
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
 PLANE_Z = {KIND_OBJECT: TABLE_Z + OBJECT_HEIGHT / 2, KIND_CONTAINER: TABLE_Z + CONTAINER_HEIGHT / 2}
@@ -88,6 +90,7 @@ class TrialConditions:
     initial_objects: int = 4
     spawn_period: float = 60.0           # s
     max_objects_on_table: int = 8
+    lens_k1: float = -0.4                # radial lens distortion the estimates do not correct (camera.py)
 
     @classmethod
     def make(cls, conditions=None, **overrides) -> "TrialConditions":
@@ -181,7 +184,7 @@ class TableWorld:
         for side in SIDES:
             seed0 = np.array([-0.5, 0.3, 0.0, 1.0, 0.0, 0.0, 0.0])
             self.ready_q[side] = self.kin.solve_arm(side, TABLE_POSE[side], [seed0]).q
-            self.home_q[side] = self.kin.solve_arm(side, HOME_HAND[side], [self.ready_q[side], seed0]).q
+            self.home_q[side] = HOME_ARM_Q.copy()
         self.gaze = GazeController(self.kin)
         self.arms = {s: ArmController(self, s, timing) for s in SIDES}
         self.camera: EyeCamera | None = None
@@ -537,7 +540,8 @@ class TableWorld:
         pos, rot = self.camera_pose()
         rgb, seg = self.camera.render(self.client, pos, rot)
         self.frames += 1
-        dets, seg_ent = detect(seg, self._body_entity, self.camera.intrinsics, pos, rot)
+        dets, seg_ent = detect(seg, self._body_entity, self.camera.intrinsics, pos, rot,
+                               self.conditions.lens_k1)
         model = observation_model if observation_model is not None else self.observation_model
         k = self.conditions.noise_factor
         fix = self.fixation_point
