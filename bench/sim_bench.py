@@ -22,7 +22,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "gaze_sim"))
 
 from gaze_sim.options import OPTIONS  # noqa: E402
-from gaze_sim.world import SIDES, TableWorld, TrialConditions  # noqa: E402
+from gaze_sim.world import SIDES, TABLE_Z, TableWorld, TrialConditions  # noqa: E402
 
 
 class ScriptedArm:
@@ -63,8 +63,8 @@ class ScriptedArm:
 def write_eye_png(path: str) -> None:
     import cv2
     with TableWorld() as w:
-        w.reset(TrialConditions(seed=3, initial_objects=6))
-        w.look_at([0.27, 0.0, -0.09])
+        w.reset(TrialConditions(seed=0, initial_objects=6))
+        w.look_at([0.27, -0.20, TABLE_Z])           # right half: objects and the right container
         w.run_until(lambda: w.gaze_motion_done, 2.0)
         frame = w.capture()
         cv2.imwrite(path, cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR))
@@ -76,6 +76,7 @@ def main() -> int:
     ap.add_argument("--sim-time", type=float, default=60.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fixation-period", type=float, default=1.0)
+    ap.add_argument("--dt", type=float, default=1.0 / 120.0, help="physics step (s)")
     ap.add_argument("--write-eye-png", metavar="PATH")
     args = ap.parse_args()
     if args.write_eye_png:
@@ -83,7 +84,7 @@ def main() -> int:
         return 0
 
     t_wall0 = time.perf_counter()
-    w = TableWorld()
+    w = TableWorld(dt=args.dt)
     setup_s = time.perf_counter() - t_wall0
     w.reset(TrialConditions(seed=args.seed, trial_length=args.sim_time, initial_objects=6))
     rng = np.random.default_rng(args.seed)

@@ -88,13 +88,29 @@ def test_ik_reaches_the_spawn_region_at_grasp_and_hover_height():
                     for z in (GRASP_Z, HOVER_Z):
                         worst = max(worst, kin.solve_arm(side, [x, sg * y, z], [seed]).error)
         assert worst < 1e-3
+        # with the torso free the arm reaches further forward than the fixed lean allows
+        far = [0.40, -0.12, HOVER_Z]
+        arm_only = kin.solve_arm("right", far, [seed])
+        with_torso = kin.solve_arm("right", far, [np.r_[TORSO_LEAN, 0.0, 0.0, seed]], use_torso=True)
+        assert with_torso.error < 1e-3 < arm_only.error
+        assert with_torso.joints[:3] == TORSO_JOINTS and len(with_torso.q) == 10
     finally:
         kin.close()
 
 
+def test_conditions_accept_dicts_and_reject_unknown_keys(world):
+    world.reset({"seed": 4, "threshold": 0.02}, initial_objects=1)
+    assert world.threshold == 0.02 and len(world.objects()) == 1
+    with pytest.raises(ValueError):
+        world.reset({"sed": 4})
+    with pytest.raises(ValueError):
+        world.reset(threshold=-1.0)
+
+
 def test_spawn_schedule_period_and_cap(world):
     w = world
-    w.reset(seed=2, initial_objects=2, max_objects_on_table=3)
+    first = w.reset(seed=2, initial_objects=2, max_objects_on_table=3)
+    assert [(e.kind, e.detail) for e in first] == [("spawn", "initial")] * 2
     assert len(w.objects()) == 2 and w.score.spawned == 2
     events = w.step(int(round(59.9 / w.dt)))
     assert len(w.objects()) == 2 and not [e for e in events if e.kind.startswith("spawn")]

@@ -31,7 +31,7 @@ fell off the table, where it is removed.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -40,7 +40,7 @@ from .camera import KIND_CONTAINER, KIND_OBJECT, CameraFrame, EyeCamera, detect,
 from .gaze import GAZE_JOINTS, GazeController, GazeResult
 from .kinematics import Kinematics, slots
 from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult
-from .robot_model import ACTIVE_JOINTS, ARM_JOINTS, TORSO_JOINTS, connect_direct
+from .robot_model import ACTIVE_JOINTS, TORSO_JOINTS, connect_direct
 
 SIDES = ("right", "left")
 TABLE_Z = -0.12
@@ -199,8 +199,13 @@ class TableWorld:
         self.reset()
 
     # ---- trial set-up ---------------------------------------------------------------
-    def reset(self, conditions=None, **overrides) -> None:
-        """Rebuild the world for a new trial (same conditions => same world)."""
+    def reset(self, conditions=None, **overrides) -> list:
+        """Rebuild the world for a new trial (same conditions => same world).
+
+        ``conditions`` is a TrialConditions, a dict or None (defaults), updated by the
+        keyword overrides; invalid values raise ValueError before anything changes.
+        Returns the events of the reset (the initial spawns).
+        """
         c = TrialConditions.make(conditions, **overrides)
         self.conditions = c
         ss = np.random.SeedSequence(int(c.seed))
@@ -231,7 +236,7 @@ class TableWorld:
         self._next_fall_check = 0.5
         for _ in range(c.initial_objects):
             self._spawn("initial")
-        self._flush_events()
+        return self._flush_events()
 
     @property
     def threshold(self) -> float:
