@@ -1,0 +1,183 @@
+"""arm_executive node: one per arm (parameter ``arm``), wiring around ArmExecutiveCore.
+
+Subscribes  /visual_memory/beliefs (gaze_interfaces/Beliefs)
+            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  threshold, new trial
+Publishes   /<arm>_arm/status      (gaze_interfaces/ArmStatus)  after every decision and at status_rate_hz
+            /arm_events            (gaze_interfaces/ArmEvent)   grasps, placements, drops
+Calls       /<arm>_arm/execute_option (gaze_interfaces/ExecuteOption)  answered when the option ends
+
+Each decision takes the option of highest V^o (eq. 1) over the current beliefs; see
+:mod:`arm_executive.executive` for targets and waiting.
+"""
+import math
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from arm_executive import smdp
+from arm_executive.executive import ArmExecutiveCore, Belief
+from arm_executive.qlearning import QTable
+from gaze_common.convert import belief_arrays, to_point
+from gaze_common.graphnode import GraphNode
+from gaze_common.params import Param, declare_and_validate
+from gaze_common.rosnode import ParameterError, run_node
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMS = [
+    Param("arm", "right", "which arm this executive drives", choices=("right", "left"),
+          read_only=True),
+    Param("policy_file", "", "learnt Q-table JSON ('' = the shipped one)", read_only=True),
+    Param("threshold", 0.01, "reach/grasp sensitivity (m); trial conditions override it", 0.001, 0.2),
+    Param("table_centre_x", 0.35, "x (m) of the table centre, the one location known exactly", -2.0, 2.0),
+    Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0),
+    Param("decision_period_s", 0.05, "sim-time period of the decision loop while idle", 0.001, 10.0),
+    Param("status_rate_hz", 5.0, "sim-time rate of status publication", 0.1, 100.0),
+    Param("service_timeout_s", 30.0, "wall time to wait for an option's answer before giving up", 1.0, 3600.0),
+]
+
+
+def default_policy_path():
+    from importlib import resources
+    return resources.files("arm_executive") / "data" / "policy.json"
+
+
+class ArmExecutiveNode(GraphNode):
+    def __init__(self):
+        # Two instances run side by side: start them with
+        # `--ros-args -r __node:=right_arm_executive -p arm:=right` (and left).
+        super().__init__("arm_executive")
+        p = declare_and_validate(self, PARAMS)
+        self.arm = p["arm"]
+        path = p["policy_file"] or str(default_policy_path())
+        try:
+            qtable = QTable.load(path)
+        except (OSError, ValueError, KeyError) as err:
+            raise ParameterError(f"parameter 'policy_file': cannot load {path}: {err}")
+        self.p = p
+        self.core = ArmExecutiveCore(self.arm, qtable, p["threshold"],
+                                     (p["table_centre_x"], p["table_centre_y"]))
+        self.trial_id = 0
+        self.beliefs = []
+        self.decision = None
+        self.pending = None          # (future, decision, wall start)
+        self.request_id = 0
+        from gaze_interfaces.msg import ArmEvent, ArmStatus
+        from gaze_interfaces.srv import ExecuteOption
+        self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", 10)
+        self.event_pub = self.create_publisher(ArmEvent, "/arm_events", 20)
+        self.client = self.create_client(ExecuteOption, f"/{self.arm}_arm/execute_option")
+        from gaze_interfaces.msg import Beliefs, TrialConditions
+        self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
+        self.create_subscription(TrialConditions, "/trial/conditions", self.on_conditions, LATCHED)
+        self.create_timer(p["decision_period_s"], self.step)
+        self.create_timer(1.0 / p["status_rate_hz"], self.publish_status)
+        self.add_on_set_parameters_callback(self._on_threshold)
+
+    def _on_threshold(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        for prm in params:
+            if prm.name == "threshold":
+                self.core.threshold = float(prm.value)
+        return SetParametersResult(successful=True)
+
+    # -- inputs ------------------------------------------------------------
+    def on_conditions(self, msg):
+        if msg.trial_id == self.trial_id:
+            return
+        if not (math.isfinite(msg.threshold) and 0.001 <= msg.threshold <= 0.2):
+            self.get_logger().error(f"trial {msg.trial_id}: refused threshold {msg.threshold} m")
+            return
+        self.trial_id = msg.trial_id
+        self.core.reset()
+        self.core.threshold = float(msg.threshold)
+        self.beliefs = []
+        self.pending = None
+        self.get_logger().info(f"trial {msg.trial_id}: threshold {msg.threshold * 100:.2f} cm")
+
+    def on_beliefs(self, msg):
+        if msg.trial_id != self.trial_id:
+            return
+        beliefs = []
+        for b in msg.beliefs:
+            particles, weights, reason = belief_arrays(b)
+            if reason:
+                self.get_logger().warning(f"belief refused: {reason}")
+                continue
+            beliefs.append(Belief(int(b.entity_id), int(b.kind), particles, weights))
+        self.beliefs = beliefs
+
+    # -- the decision loop ---------------------------------------------------
+    def step(self):
+        if self.pending is not None:
+            future, decision, trial = self.pending
+            if future.done():
+                self.pending = None
+                self.on_outcome(future, decision, trial)
+            return
+        if self.trial_id == 0 or not self.client.service_is_ready():
+            return
+        self.decision = d = self.core.decide(self.beliefs)
+        if d.option < 0:
+            return
+        from gaze_interfaces.srv import ExecuteOption
+        self.request_id += 1
+        xy = d.target_xy if d.target_xy is not None else np.zeros(2)
+        request = ExecuteOption.Request(option=smdp.OPTIONS[d.option],
+                                        target=to_point((xy[0], xy[1], 0.0)),
+                                        target_entity=int(d.target_entity))
+        self.pending = (self.client.call_async(request), d, self.trial_id)
+        self.publish_status()
+
+    def on_outcome(self, future, decision, trial):
+        if trial != self.trial_id:
+            return
+        try:
+            response = future.result()
+        except Exception as err:  # the server died mid-call
+            self.get_logger().warning(f"{smdp.OPTIONS[decision.option]}: no answer ({err})")
+            return
+        if not response.accepted:
+            self.get_logger().warning(
+                f"{smdp.OPTIONS[decision.option]} refused by the arm: {response.reason}")
+            return
+        out = response.outcome
+        self.core.apply_outcome(decision, out.success, out.grasped_entity, out.placed_entity,
+                                out.dropped_entity)
+        from gaze_interfaces.msg import ArmEvent
+        for entity, event in ((out.grasped_entity, ArmEvent.GRASPED),
+                              (out.placed_entity, ArmEvent.PLACED),
+                              (out.dropped_entity, ArmEvent.DROPPED)):
+            if entity:
+                msg = ArmEvent(trial_id=self.trial_id, arm=self.arm, event=event, entity_id=entity)
+                msg.header.stamp = self.get_clock().now().to_msg()
+                self.event_pub.publish(msg)
+                if event == ArmEvent.PLACED:   # do not act on its stale belief meanwhile
+                    self.beliefs = [b for b in self.beliefs if b.entity_id != entity]
+        self.publish_status()
+
+    def publish_status(self):
+        from gaze_interfaces.msg import ArmStatus
+        d = self.decision if self.decision is not None else self.core.decide(self.beliefs)
+        pos, hand, table = self.core.names(self.core.state(self.beliefs))
+        msg = ArmStatus(trial_id=self.trial_id, arm=self.arm, arm_position=pos, hand_status=hand,
+                        table_status=table, state=f"{pos}/{hand}/{table}",
+                        executing=self.pending is not None, waiting=d.waiting,
+                        current_option=smdp.OPTIONS[d.option] if d.option >= 0 else "",
+                        target_entity=int(d.target_entity), option_names=list(smdp.OPTIONS),
+                        option_values=[float(v) for v in d.values],
+                        option_targets=[int(t) for t in d.option_targets],
+                        option_admissible=[bool(a) for a in d.admissible],
+                        q_values=[float(q) if np.isfinite(q) else float("-inf") for q in d.q_row],
+                        max_value=d.max_value, threshold=self.core.threshold)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.status_pub.publish(msg)
+
+
+def main(args=None):
+    return run_node(ArmExecutiveNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""Conversions between gaze_interfaces messages and the cores' numpy types.
+
+Flat float64 arrays are assigned through ``array.array('d', nd.tobytes())`` (about
+2 us) rather than from numpy or lists (about 130 us), as measured on these machines.
+Importing message classes does not start DDS; nothing here imports rclpy.
+"""
+from array import array
+
+import numpy as np
+
+KIND_OBJECT = 0
+KIND_CONTAINER = 1
+KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
+
+
+def flat(nd) -> array:
+    """A numpy array as the array.array('d') that rosidl takes for float64[] fields."""
+    return array("d", np.ascontiguousarray(nd, dtype=np.float64).tobytes())
+
+
+def time_to_s(stamp) -> float:
+    """builtin_interfaces/Time -> seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def s_to_time(t: float):
+    from builtin_interfaces.msg import Time
+    sec = int(np.floor(t))
+    return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
+
+
+def point_xyz(point) -> np.ndarray:
+    return np.array([point.x, point.y, point.z], dtype=float)
+
+
+def to_point(xyz):
+    from geometry_msgs.msg import Point
+    return Point(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
+
+
+def belief_msg(entity_id, kind, particles, weights, mean, cov, ess, last_seen_s):
+    from gaze_interfaces.msg import Belief
+    msg = Belief(entity_id=int(entity_id), kind=int(kind), mean_x=float(mean[0]),
+                 mean_y=float(mean[1]), effective_sample_size=float(ess),
+                 last_seen=s_to_time(max(0.0, last_seen_s)))
+    msg.covariance = np.asarray(cov, dtype=float).reshape(4)
+    msg.particles = flat(particles)
+    msg.weights = flat(weights)
+    return msg
+
+
+def belief_arrays(msg):
+    """(particles (N, 2), weights (N,)) of a Belief message, or a reason it is malformed."""
+    particles = np.frombuffer(msg.particles, dtype=np.float64) if isinstance(
+        msg.particles, array) else np.asarray(msg.particles, dtype=np.float64)
+    weights = np.frombuffer(msg.weights, dtype=np.float64) if isinstance(
+        msg.weights, array) else np.asarray(msg.weights, dtype=np.float64)
+    n = weights.shape[0]
+    if n == 0 or particles.shape[0] != 2 * n:
+        return None, None, f"entity {msg.entity_id}: {particles.shape[0]} particle values for {n} weights"
+    if not (np.all(np.isfinite(particles)) and np.all(np.isfinite(weights))
+            and np.all(weights >= 0) and weights.sum() > 0):
+        return None, None, f"entity {msg.entity_id}: non-finite or negative particles/weights"
+    return particles.reshape(n, 2), weights, None

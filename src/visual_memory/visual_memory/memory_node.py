@@ -1,0 +1,176 @@
+"""visual_memory node: wiring around :class:`visual_memory.memory.VisualMemory`.
+
+Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame updates the beliefs
+            /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
+            /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
+Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   after each update and at publish_rate_hz
+Services    /visual_memory/clear   (std_srvs/Trigger)
+            /visual_memory/query   (gaze_interfaces/QueryBeliefs)
+            /visual_memory/remove  (gaze_interfaces/RemoveEntity)
+
+How the memory learns that an object left the table: the arm executive that
+released it into a container publishes an ArmEvent PLACED with the entity id (the
+simulator's outcome names it); the memory drops that entity. A grasped object stays
+in memory (the arm executive ignores the one it holds) until it is placed or
+dropped; a DROPPED object stays, since it may still lie on the table, and fresh
+detections re-initialise its belief where it landed.
+"""
+import numpy as np
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from gaze_common.graphnode import GraphNode
+from gaze_common.convert import belief_msg, point_xyz, time_to_s
+from gaze_common.observation_model import ObservationModel
+from gaze_common.params import Param, declare_and_validate
+from gaze_common.rosnode import ParameterError, run_node
+from visual_memory.memory import Detections, VisualMemory
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMS = [
+    Param("n_particles", 500, "particles per entity", 10, 100000),
+    Param("resample_ess_fraction", 0.5, "resample when ESS < this fraction of the particles", 0.0, 1.0),
+    Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse", 0.0, 600.0),
+    Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval", 0.0, 0.5),
+    Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)", 0.1, 10.0),
+    Param("border_cut_sigma_m", 0.02, "extra std dev (m) for detections cut by the image border", 0.0, 1.0),
+    Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
+    Param("model_file", "", "observation model JSON ('' = the shipped one)"),
+    Param("publish_rate_hz", 5.0, "rate (sim time) of belief publication and diffusion", 0.1, 200.0),
+]
+
+
+class VisualMemoryNode(GraphNode):
+    def __init__(self):
+        super().__init__("visual_memory")
+        p = declare_and_validate(self, PARAMS)
+        try:
+            self.model = ObservationModel.load(p["model_file"] or None)
+        except (OSError, ValueError) as err:
+            raise ParameterError(f"parameter 'model_file': cannot load observation model: {err}")
+        self.p = p
+        self.trial_id = 0
+        self.update_seq = 0
+        self.memory = self._new_memory(p["noise_factor"])
+        self.pub = self.create_publisher(_msgs().Beliefs, "/visual_memory/beliefs", 10)
+        self.create_subscription(_msgs().Detections, "/camera/detections", self.on_detections, 10)
+        self.create_subscription(_msgs().ArmEvent, "/arm_events", self.on_arm_event, 20)
+        self.create_subscription(_msgs().TrialConditions, "/trial/conditions",
+                                 self.on_conditions, LATCHED)
+        from std_srvs.srv import Trigger
+        from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
+        self.create_service(Trigger, "/visual_memory/clear", self.on_clear)
+        self.create_service(QueryBeliefs, "/visual_memory/query", self.on_query)
+        self.create_service(RemoveEntity, "/visual_memory/remove", self.on_remove)
+        self.create_timer(1.0 / p["publish_rate_hz"], self.on_timer)
+
+    def _new_memory(self, k):
+        p = self.p
+        return VisualMemory(self.model, n_particles=p["n_particles"],
+                            resample_ess_fraction=p["resample_ess_fraction"],
+                            diffusion_after_s=p["diffusion_after_s"],
+                            diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k,
+                            seed=p["seed"] + self.trial_id,
+                            border_cut_sigma_m=p["border_cut_sigma_m"])
+
+    # -- callbacks ---------------------------------------------------------
+    def on_conditions(self, msg):
+        if msg.trial_id == self.trial_id:
+            return
+        if not (np.isfinite(msg.noise_factor) and 0.1 <= msg.noise_factor <= 10.0):
+            self.get_logger().error(f"trial {msg.trial_id}: refused noise_factor {msg.noise_factor}")
+            return
+        self.trial_id = msg.trial_id
+        self.memory = self._new_memory(float(msg.noise_factor))
+        self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}")
+        self.publish()
+
+    def on_detections(self, msg):
+        if msg.trial_id != self.trial_id:
+            return  # a frame of another trial (before or after a reset)
+        camera = point_xyz(msg.oculomotor.camera_position)
+        fixation = point_xyz(msg.fixation_point)
+        if not (np.all(np.isfinite(camera)) and np.all(np.isfinite(fixation))):
+            self.get_logger().warning("detections refused: non-finite camera or fixation point")
+            return
+        d = msg.detections
+        dets = Detections(
+            entity_ids=np.array([x.entity_id for x in d], dtype=float),
+            kinds=np.array([x.kind for x in d], dtype=float),
+            estimates_xy=np.array([[x.position.x, x.position.y] for x in d], dtype=float).reshape(-1, 2),
+            cut_by_border=np.array([x.cut_by_border for x in d], dtype=bool))
+        report = self.memory.observe(time_to_s(msg.header.stamp), camera, fixation, dets)
+        for entity_id, reason in report.rejected:
+            self.get_logger().warning(f"detection of entity {entity_id} refused: {reason}")
+        if report.reinitialised:
+            self.get_logger().info(f"beliefs re-initialised (moved?): {list(report.reinitialised)}")
+        self.publish()
+
+    def on_arm_event(self, msg):
+        from gaze_interfaces.msg import ArmEvent
+        if msg.trial_id != self.trial_id:
+            return
+        if msg.event == ArmEvent.PLACED:
+            if self.memory.remove(msg.entity_id):
+                self.get_logger().info(f"entity {msg.entity_id} placed by the {msg.arm} arm: removed")
+                self.publish()
+
+    def on_timer(self):
+        self.memory.diffuse(self.now_s())
+        self.publish()
+
+    def on_clear(self, request, response):
+        self.memory.clear()
+        self.publish()
+        response.success, response.message = True, "visual memory cleared"
+        return response
+
+    def on_query(self, request, response):
+        known = set(self.memory.ids())
+        unknown = [int(i) for i in request.entity_ids if int(i) not in known]
+        if unknown:
+            response.success, response.reason = False, f"unknown entity ids: {unknown}"
+        else:
+            response.success, response.reason = True, ""
+        response.beliefs = self.beliefs_msg(list(request.entity_ids) or None)
+        return response
+
+    def on_remove(self, request, response):
+        if self.memory.remove(request.entity_id):
+            response.success, response.reason = True, ""
+            self.publish()
+        else:
+            response.success, response.reason = False, f"unknown entity id {request.entity_id}"
+        return response
+
+    # -- publication -------------------------------------------------------
+    def beliefs_msg(self, ids=None):
+        msg = _msgs().Beliefs(trial_id=self.trial_id, update_seq=self.update_seq)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = "base"
+        wanted = None if ids is None else {int(i) for i in ids}
+        for s in self.memory.summaries():
+            if wanted is not None and s.id not in wanted:
+                continue
+            msg.beliefs.append(belief_msg(s.id, s.kind, self.memory.particles(s.id),
+                                          self.memory.weights(s.id), s.mean, s.cov, s.ess,
+                                          s.last_seen))
+        return msg
+
+    def publish(self):
+        self.update_seq += 1
+        self.pub.publish(self.beliefs_msg())
+
+
+def _msgs():
+    import gaze_interfaces.msg as m
+    return m
+
+
+def main(args=None):
+    return run_node(VisualMemoryNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
