@@ -38,6 +38,11 @@ def run_node(node_factory, args=None, spin_period=0.05):
             executor.spin_once(timeout_sec=spin_period)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # A signal shuts the context down under a running callback, whose next
+        # publish then fails: that is a clean stop, not an error.
+        if rclpy.ok():
+            raise
     finally:
         for node in nodes:
             close = getattr(node, "close", None)

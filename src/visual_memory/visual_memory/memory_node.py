@@ -10,10 +10,11 @@ Services    /visual_memory/clear   (std_srvs/Trigger)
 
 How the memory learns that an object left the table: the arm executive that
 released it into a container publishes an ArmEvent PLACED with the entity id (the
-simulator's outcome names it); the memory drops that entity. A grasped object stays
-in memory (the arm executive ignores the one it holds) until it is placed or
-dropped; a DROPPED object stays, since it may still lie on the table, and fresh
-detections re-initialise its belief where it landed.
+simulator's outcome names it); the memory drops that entity. A GRASPED object stays
+in memory (the arm executive ignores the one it holds) but its detections are
+ignored until it is placed or dropped, since a monocular table-plane estimate of an
+object in the air is wrong; a DROPPED object stays, since it may still lie on the
+table, and fresh detections re-initialise its belief where it landed.
 """
 import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -52,6 +53,8 @@ class VisualMemoryNode(GraphNode):
         self.p = p
         self.trial_id = 0
         self.update_seq = 0
+        self.fixation_seq = 0
+        self.held = set()               # objects in a hand: their plane estimates are wrong
         self.memory = self._new_memory(p["noise_factor"])
         self.pub = self.create_publisher(_msgs().Beliefs, "/visual_memory/beliefs", 10)
         self.create_subscription(_msgs().Detections, "/camera/detections", self.on_detections, 10)
@@ -82,6 +85,8 @@ class VisualMemoryNode(GraphNode):
             self.get_logger().error(f"trial {msg.trial_id}: refused noise_factor {msg.noise_factor}")
             return
         self.trial_id = msg.trial_id
+        self.fixation_seq = 0
+        self.held = set()
         self.memory = self._new_memory(float(msg.noise_factor))
         self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}")
         self.publish()
@@ -94,12 +99,13 @@ class VisualMemoryNode(GraphNode):
         if not (np.all(np.isfinite(camera)) and np.all(np.isfinite(fixation))):
             self.get_logger().warning("detections refused: non-finite camera or fixation point")
             return
-        d = msg.detections
+        d = [x for x in msg.detections if x.entity_id not in self.held]
         dets = Detections(
             entity_ids=np.array([x.entity_id for x in d], dtype=float),
             kinds=np.array([x.kind for x in d], dtype=float),
             estimates_xy=np.array([[x.position.x, x.position.y] for x in d], dtype=float).reshape(-1, 2),
             cut_by_border=np.array([x.cut_by_border for x in d], dtype=bool))
+        self.fixation_seq = max(self.fixation_seq, msg.fixation_seq) if msg.at_fixation else self.fixation_seq
         report = self.memory.observe(time_to_s(msg.header.stamp), camera, fixation, dets)
         for entity_id, reason in report.rejected:
             self.get_logger().warning(f"detection of entity {entity_id} refused: {reason}")
@@ -111,6 +117,10 @@ class VisualMemoryNode(GraphNode):
         from gaze_interfaces.msg import ArmEvent
         if msg.trial_id != self.trial_id:
             return
+        if msg.event == ArmEvent.GRASPED:
+            self.held.add(msg.entity_id)
+        else:
+            self.held.discard(msg.entity_id)
         if msg.event == ArmEvent.PLACED:
             if self.memory.remove(msg.entity_id):
                 self.get_logger().info(f"entity {msg.entity_id} placed by the {msg.arm} arm: removed")
@@ -146,7 +156,8 @@ class VisualMemoryNode(GraphNode):
 
     # -- publication -------------------------------------------------------
     def beliefs_msg(self, ids=None):
-        msg = _msgs().Beliefs(trial_id=self.trial_id, update_seq=self.update_seq)
+        msg = _msgs().Beliefs(trial_id=self.trial_id, update_seq=self.update_seq,
+                              fixation_seq=self.fixation_seq)
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = "base"
         wanted = None if ids is None else {int(i) for i in ids}

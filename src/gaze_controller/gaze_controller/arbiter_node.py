@@ -1,0 +1,205 @@
+"""gaze_arbiter node: decides where to look each time a fixation completes.
+
+Subscribes  /gaze/state            (gaze_interfaces/GazeState)   a new reached fixation triggers a decision
+            /visual_memory/beliefs (gaze_interfaces/Beliefs)
+            /right_arm/status, /left_arm/status (gaze_interfaces/ArmStatus)
+            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, FoV, k
+Publishes   /gaze/decision         (gaze_interfaces/GazeDecision) one per decision
+Calls       /gaze/fixate           (gaze_interfaces/Fixate)
+
+A decision waits until the visual memory has folded in the detections of the
+fixation just reached (Beliefs.fixation_seq), or ``belief_wait_s`` of sim time,
+so that eq. 3 imagines from the beliefs the last look produced. The strategies are
+in :mod:`gaze_controller.strategies` (ROS-free).
+"""
+import math
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from gaze_common.convert import belief_arrays, point_xyz, to_point
+from gaze_common.graphnode import GraphNode
+from gaze_common.observation_model import ObservationModel
+from gaze_common.params import Param, declare_and_validate
+from gaze_common.rosnode import ParameterError, run_node
+from gaze_controller.search import TableGeometry, TableSearch, make_in_view
+from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, RandomStrategy,
+                                        RewardBasedStrategy, RoundRobinStrategy)
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STRATEGIES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
+              "round_robin": RoundRobinStrategy}
+ARMS = ("right", "left")
+
+PARAMS = [
+    Param("strategy", "reward", "gaze strategy (trial conditions override it)",
+          choices=tuple(STRATEGIES)),
+    Param("n_imagined", 20, "|Omega|: imagined observations per perceptual action (eq. 3)", 1, 1000),
+    Param("seed", 0, "seed of imagined observations and of the random strategy", 0, 2**31 - 1),
+    Param("model_file", "", "observation model JSON ('' = the shipped one)"),
+    Param("search_when", "no_objects", "when to run the table search",
+          choices=("no_objects", "empty_memory")),
+    Param("table_centre_x", 0.32, "table centre x (m), robot frame", -2.0, 2.0),
+    Param("table_centre_y", 0.0, "table centre y (m)", -2.0, 2.0),
+    Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0),
+    Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0),
+    Param("table_z", -0.12, "table top height (m)", -2.0, 2.0),
+    Param("belief_wait_s", 0.2, "sim s to wait for the beliefs of the fixation just reached", 0.0, 5.0),
+]
+
+
+class GazeArbiterNode(GraphNode):
+    def __init__(self):
+        super().__init__("gaze_arbiter")
+        p = declare_and_validate(self, PARAMS)
+        try:
+            self.model = ObservationModel.load(p["model_file"] or None)
+        except (OSError, ValueError) as err:
+            raise ParameterError(f"parameter 'model_file': cannot load observation model: {err}")
+        self.p = p
+        self.table = TableGeometry(np.array([p["table_centre_x"], p["table_centre_y"]]),
+                                   np.array([p["table_size_x"], p["table_size_y"]]), p["table_z"])
+        self.trial_id = 0
+        self.k = 1.0
+        self.fov_deg = (60.0, 40.0)
+        self.strategy_name = p["strategy"]
+        self.strategy = None
+        self.beliefs = []
+        self.beliefs_fixation_seq = -1
+        self.arms = {}
+        self.gaze = None               # last GazeState
+        self.waiting_since = None      # sim time a decision became due
+        self.decided_seq = -1
+        self.request = None
+        from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
+        from gaze_interfaces.msg import Beliefs, GazeDecision, GazeState, TrialConditions
+        from gaze_interfaces.srv import Fixate
+        self.decision_pub = self.create_publisher(GazeDecision, "/gaze/decision", 10)
+        self.fixate = self.create_client(Fixate, "/gaze/fixate")
+        self.create_subscription(GazeState, "/gaze/state", self.on_gaze_state, 10)
+        self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
+        for arm in ARMS:
+            self.create_subscription(ArmStatusMsg, f"/{arm}_arm/status", self.on_arm_status, 10)
+        self.create_subscription(TrialConditions, "/trial/conditions", self.on_conditions, LATCHED)
+        self.create_timer(0.02, self.maybe_decide)
+
+    # -- inputs ------------------------------------------------------------
+    def on_conditions(self, msg):
+        if msg.trial_id == self.trial_id:
+            return
+        if msg.strategy not in STRATEGIES:
+            self.get_logger().error(f"trial {msg.trial_id}: unknown strategy {msg.strategy!r}")
+            return
+        self.trial_id = msg.trial_id
+        self.k = float(msg.noise_factor)
+        self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
+        self.strategy_name = msg.strategy
+        self.strategy = None           # built once the camera position is known
+        self.beliefs, self.arms, self.gaze = [], {}, None
+        self.beliefs_fixation_seq, self.decided_seq = -1, -1
+        self.waiting_since, self.request = None, None
+        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
+
+    def on_beliefs(self, msg):
+        if msg.trial_id != self.trial_id:
+            return
+        beliefs = []
+        for b in msg.beliefs:
+            particles, weights, reason = belief_arrays(b)
+            if reason:
+                self.get_logger().warning(f"belief refused: {reason}")
+                continue
+            beliefs.append(EntityBelief(int(b.entity_id), int(b.kind), particles, weights))
+        self.beliefs = beliefs
+        self.beliefs_fixation_seq = msg.fixation_seq
+
+    def on_arm_status(self, msg):
+        if msg.trial_id != self.trial_id or msg.arm not in ARMS:
+            return
+        if not (len(msg.q_values) == len(msg.option_targets) == len(msg.option_admissible) == 5):
+            self.get_logger().warning(f"{msg.arm} arm status refused: option arrays must have 5 entries")
+            return
+        q = np.array(msg.q_values, dtype=float)
+        q[~np.isfinite(q)] = np.nan
+        self.arms[msg.arm] = ArmStatus(
+            name=msg.arm, state=0, q_row=q, option_targets=[int(t) for t in msg.option_targets],
+            admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
+            current_value=float(msg.max_value) if math.isfinite(msg.max_value) else None)
+
+    def on_gaze_state(self, msg):
+        if msg.trial_id != self.trial_id:
+            return
+        self.gaze = msg
+        if msg.motion_done and msg.fixation_seq > self.decided_seq and self.waiting_since is None:
+            self.waiting_since = self.now_s()
+
+    # -- deciding ------------------------------------------------------------
+    def _build_strategy(self, camera_xyz):
+        in_view = make_in_view(camera_xyz, *self.fov_deg, table_z=self.table.z)
+        search = TableSearch(self.table, in_view)
+        cls = STRATEGIES[self.strategy_name]
+        self.strategy = cls(search=search, search_when=self.p["search_when"],
+                            seed=self.p["seed"] + self.trial_id)
+        self.in_view = in_view
+
+    def maybe_decide(self):
+        if self.waiting_since is None or self.request is not None or self.gaze is None:
+            return
+        fresh = self.beliefs_fixation_seq >= self.gaze.fixation_seq
+        if not fresh and self.now_s() - self.waiting_since < self.p["belief_wait_s"]:
+            return
+        if not self.fixate.service_is_ready():
+            return
+        camera = point_xyz(self.gaze.oculomotor.camera_position)
+        if self.strategy is None:
+            self._build_strategy(camera)
+        context = GazeContext(beliefs=self.beliefs, arms=[self.arms[a] for a in ARMS if a in self.arms],
+                              camera_xyz=camera, fixation_xyz=point_xyz(self.gaze.fixation_point),
+                              model=self.model, k=self.k, n_imagined=self.p["n_imagined"],
+                              in_view=self.in_view, table_z=self.table.z)
+        decision = self.strategy.decide(context)
+        self.decided_seq = self.gaze.fixation_seq
+        self.waiting_since = None
+        self.publish_decision(decision)
+        from gaze_interfaces.srv import Fixate
+        request = Fixate.Request(target=to_point(decision.fixation_xyz))
+        self.request = self.fixate.call_async(request)
+        self.request.add_done_callback(self.on_fixate_done)
+
+    def on_fixate_done(self, future):
+        self.request = None
+        try:
+            response = future.result()
+        except Exception as err:
+            self.get_logger().warning(f"fixate failed: {err}")
+            return
+        if not response.accepted:
+            # An unreachable point (a belief far off the table): look at the table
+            # centre instead, which is always reachable, and decide again from there.
+            self.get_logger().warning(f"fixation refused: {response.reason}; looking at the table centre")
+            from gaze_interfaces.srv import Fixate
+            centre = (self.table.centre_xy[0], self.table.centre_xy[1], self.table.z)
+            self.request = self.fixate.call_async(Fixate.Request(target=to_point(centre)))
+            self.request.add_done_callback(lambda f: setattr(self, "request", None))
+
+    def publish_decision(self, d):
+        from gaze_interfaces.msg import GazeDecision
+        arms = [a for a in ARMS if a in d.gains]
+        msg = GazeDecision(trial_id=self.trial_id, strategy=self.strategy_name, searching=d.searching,
+                           ms_f=d.arm, p_f_entity=int(d.entity_id),
+                           fixation_point=to_point(d.fixation_xyz), arms=arms,
+                           gains=[float(d.gains[a]) for a in arms],
+                           candidate_entities=[int(e) for e in d.entity_ids],
+                           candidate_values=[float(v) for v in d.values.get(d.arm, [])],
+                           decision_time=float(d.decision_time_s))
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.decision_pub.publish(msg)
+
+
+def main(args=None):
+    return run_node(GazeArbiterNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,490 @@
+"""gaze_sim node: the table-top world on sim time, wiring around gaze_sim.world.TableWorld.
+
+This node is the clock of the graph and the part a real iCub bridge replaces; a
+bridge offers the same topics and services (README, "Topics and services").
+
+Publishes   /clock                  rosgraph_msgs/Clock            every clock_step_s of sim time
+            /trial/conditions       gaze_interfaces/TrialConditions latched, on every reset
+            /camera/detections      gaze_interfaces/Detections     at every fixation reached
+            /camera/image_raw       sensor_msgs/Image              at fixations (and image_rate_hz)
+            /camera/camera_info     sensor_msgs/CameraInfo         with every image
+            /gaze/state             gaze_interfaces/GazeState      at fixations and gaze_state_rate_hz
+            /ground_truth           gaze_interfaces/GroundTruth    ground_truth_rate_hz (evaluation only)
+            /score                  gaze_interfaces/Score          score_rate_hz, on change and at the end
+            /<arm>_arm/option_outcome gaze_interfaces/OptionOutcome when an option ends
+Services    /gaze_sim/reset_trial   gaze_interfaces/ResetTrial     new trial with conditions
+            /gaze/fixate            gaze_interfaces/Fixate         fixation point (answers at once)
+            /<arm>_arm/execute_option gaze_interfaces/ExecuteOption answers when the option ends
+
+The simulator does not use sim time itself: a steady wall-clock timer advances the
+physics at ``real_time_factor`` (0: as fast as it can) and publishes /clock.
+"""
+import math
+import time
+
+import numpy as np
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+
+from gaze_common.convert import s_to_time, to_point
+from gaze_common.params import Param, declare_and_validate
+from gaze_common.rosnode import ParameterError, run_node
+from gaze_sim import world as W
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STRATEGIES = ("reward", "random", "round_robin")
+
+PARAMS = [
+    Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
+    Param("clock_step_s", 0.025, "sim time between /clock messages; keep <= the graph's shortest timer",
+          0.001, 0.1),
+    Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
+    Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
+    Param("publish_image", True, "publish the eye image and camera info at every fixation"),
+    Param("image_rate_hz", 0.0, "extra image rate for viewing, sim time (0: fixations only)", 0.0, 30.0),
+    Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time)", 0.1, 100.0),
+    Param("ground_truth_rate_hz", 10.0, "ground truth rate (sim time)", 0.1, 100.0),
+    Param("score_rate_hz", 1.0, "score rate (sim time)", 0.1, 100.0),
+    Param("neck_time", 0.7, "neck trajectory time (s), as iKinGazeCtrl", 0.05, 5.0),
+    Param("eyes_time", 0.2, "eyes trajectory time (s), as iKinGazeCtrl", 0.02, 5.0),
+    Param("observation_model_file", "", "model for the extra noise of k > 1 ('' = the shipped one)"),
+    Param("autostart", True, "start a trial with the conditions below at start-up"),
+    # Default trial conditions (the paper's); a reset request carries its own.
+    Param("seed", 0, "seed of the first trial", 0, 2**31 - 1),
+    Param("threshold", 0.01, "reach/grasp sensitivity (m)", 0.001, 0.2),
+    Param("noise_factor", 1.0, "observation noise factor k", 1.0, 10.0),
+    Param("fov_horizontal", math.radians(60.0), "horizontal field of view (rad)", 0.05, 2.5),
+    Param("fov_vertical", math.radians(40.0), "vertical field of view (rad)", 0.05, 2.5),
+    Param("trial_length", 300.0, "trial length (sim s)", 1.0, 36000.0),
+    Param("initial_objects", 4, "objects on the table at the start", 0, 20),
+    Param("spawn_period", 60.0, "a new object every this many sim s", 1.0, 36000.0),
+    Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this", 0, 20),
+    Param("strategy", "reward", "gaze strategy announced to the arbiter", choices=STRATEGIES),
+]
+
+
+def _finite(*values):
+    return all(math.isfinite(v) for v in values)
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__("gaze_sim")
+        p = declare_and_validate(self, PARAMS)
+        self.p = p
+        self.model = None
+        if p["observation_model_file"] or p["noise_factor"] > 1.0:
+            self.model = self._load_model(p["observation_model_file"])
+        self.world = W.TableWorld(image_size=(p["image_width"], p["image_height"]),
+                                  observation_model=self.model)
+        self.world.gaze.neck_time, self.world.gaze.eyes_time = p["neck_time"], p["eyes_time"]
+        self.steps_per_clock = max(1, int(round(p["clock_step_s"] / self.world.dt)))
+        self.trial_id = 0
+        self.running = False
+        self.conditions_msg = None
+        self.fixation_seq = 0
+        self.gaze_target = None
+        self.t_fixation_done = None
+        self.pending = {}                   # side -> (Future, request_id)
+        self.t_option_done = {}             # side -> sim time of the last outcome
+        self.latency = {"gaze": [], "arm": []}
+        self.options_executed = 0
+        self.request_id = 0
+        self._score_key = None
+        self._next = {}
+        self._wall_anchor = None
+        self._wall_start = None
+
+        from gaze_interfaces import msg as M
+        from gaze_interfaces import srv as S
+        from rosgraph_msgs.msg import Clock as ClockMsg
+        from sensor_msgs.msg import CameraInfo, Image
+        self.M = M
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        self.conditions_pub = self.create_publisher(M.TrialConditions, "/trial/conditions", LATCHED)
+        self.det_pub = self.create_publisher(M.Detections, "/camera/detections", 10)
+        self.image_pub = self.create_publisher(Image, "/camera/image_raw", 2)
+        self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", 2)
+        self.gaze_pub = self.create_publisher(M.GazeState, "/gaze/state", 10)
+        self.truth_pub = self.create_publisher(M.GroundTruth, "/ground_truth", 10)
+        self.score_pub = self.create_publisher(M.Score, "/score", LATCHED)
+        self.outcome_pub = {s: self.create_publisher(M.OptionOutcome, f"/{s}_arm/option_outcome", 10)
+                            for s in W.SIDES}
+        self.create_service(S.ResetTrial, "/gaze_sim/reset_trial", self.on_reset)
+        self.create_service(S.Fixate, "/gaze/fixate", self.on_fixate)
+        # An option's handler awaits its outcome, which the stepping timer produces:
+        # in the default (mutually exclusive) group the pending handler would block
+        # the timer for ever, so the option services get a reentrant group.
+        options_group = ReentrantCallbackGroup()
+        for side in W.SIDES:
+            self.create_service(S.ExecuteOption, f"/{side}_arm/execute_option",
+                                self._option_handler(side), callback_group=options_group)
+        # The simulator is the clock: it steps on the steady wall clock.
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.002, self.tick, clock=self._steady)
+        if p["autostart"]:
+            ok, reason = self.start_trial(self._default_conditions())
+            if not ok:
+                raise ParameterError(reason)
+
+    def _load_model(self, path):
+        from gaze_common.observation_model import ObservationModel
+        try:
+            return ObservationModel.load(path or None)
+        except (OSError, ValueError) as err:
+            raise ParameterError(f"parameter 'observation_model_file': cannot load: {err}")
+
+    def _default_conditions(self):
+        p = self.p
+        return self.M.TrialConditions(
+            seed=p["seed"], threshold=p["threshold"], noise_factor=p["noise_factor"],
+            fov_horizontal=p["fov_horizontal"], fov_vertical=p["fov_vertical"],
+            trial_length=p["trial_length"], initial_objects=p["initial_objects"],
+            strategy=p["strategy"])
+
+    # -- trials --------------------------------------------------------------
+    def validate_conditions(self, c):
+        if not _finite(c.threshold, c.noise_factor, c.fov_horizontal, c.fov_vertical, c.trial_length):
+            return "conditions must be finite numbers"
+        checks = [("threshold", c.threshold, 0.001, 0.2), ("noise_factor", c.noise_factor, 1.0, 10.0),
+                  ("fov_horizontal", c.fov_horizontal, 0.05, 2.5),
+                  ("fov_vertical", c.fov_vertical, 0.05, 2.5),
+                  ("trial_length", c.trial_length, 1.0, 36000.0),
+                  ("initial_objects", c.initial_objects, 0, 20)]
+        for name, value, lo, hi in checks:
+            if not lo <= value <= hi:
+                return f"{name} must be in [{lo}, {hi}], got {value}"
+        if c.strategy not in STRATEGIES:
+            return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy!r}"
+        if c.noise_factor > 1.0 and self.model is None:
+            try:
+                self.model = self._load_model(self.p["observation_model_file"])
+                self.world.observation_model = self.model
+            except ParameterError as err:
+                return f"noise_factor > 1 needs the observation model: {err}"
+        return None
+
+    def start_trial(self, c):
+        reason = self.validate_conditions(c)
+        if reason:
+            return False, reason
+        try:
+            events = self.world.reset(
+                seed=int(c.seed), threshold=float(c.threshold), noise_factor=float(c.noise_factor),
+                fov_h=float(c.fov_horizontal), fov_v=float(c.fov_vertical),
+                trial_length=float(c.trial_length), initial_objects=int(c.initial_objects),
+                spawn_period=float(self.p["spawn_period"]),
+                max_objects_on_table=int(self.p["max_objects_on_table"]))
+        except ValueError as err:
+            return False, str(err)
+        for side, (future, _) in list(self.pending.items()):
+            self._finish_option(side, None, "trial reset")
+        self.trial_id += 1
+        self.running = True
+        self.fixation_seq = 0
+        self.gaze_target = self.world.fixation_point
+        self.t_fixation_done = None
+        self.t_option_done = {}
+        self.latency = {"gaze": [], "arm": []}
+        self.options_executed = 0
+        self._next = {}
+        self._wall_anchor = None
+        self._wall_start = time.monotonic()
+        self._score_key = None
+        msg = self.M.TrialConditions()
+        for field in ("seed", "threshold", "noise_factor", "fov_horizontal", "fov_vertical",
+                      "trial_length", "initial_objects", "strategy"):
+            setattr(msg, field, getattr(c, field))
+        msg.trial_id = self.trial_id
+        self.conditions_msg = msg
+        self.publish_clock()
+        self.conditions_pub.publish(msg)
+        self.get_logger().info(
+            f"trial {self.trial_id}: seed {c.seed}, threshold {c.threshold * 100:.1f} cm, k {c.noise_factor}, "
+            f"FoV {math.degrees(c.fov_horizontal):.0f}x{math.degrees(c.fov_vertical):.0f} deg, "
+            f"{c.trial_length:.0f} s, {len(events)} objects")
+        self.on_fixation_reached()   # the reset pose looks at the table centre
+        self.publish_score(force=True)
+        return True, ""
+
+    def on_reset(self, request, response):
+        ok, reason = self.start_trial(request.conditions)
+        response.success, response.reason = ok, reason
+        if ok:
+            response.conditions = self.conditions_msg
+        else:
+            self.get_logger().warning(f"reset refused: {reason}")
+        return response
+
+    # -- the loop ------------------------------------------------------------
+    def tick(self):
+        if not self.running:
+            return
+        rtf = self.get_parameter("real_time_factor").value   # may change at run time
+        now = time.monotonic()
+        if self._wall_anchor is None:
+            self._wall_anchor = (now, self.world.t)
+        budget_end = now + 0.02           # keep services and subscriptions responsive
+        while time.monotonic() < budget_end and self.running:
+            if rtf > 0.0:
+                wall0, sim0 = self._wall_anchor
+                if self.world.t >= sim0 + rtf * (time.monotonic() - wall0):
+                    break
+            self.advance()
+            if rtf == 0.0:
+                break
+        if rtf > 0.0:
+            wall0, sim0 = self._wall_anchor
+            if self.world.t + 0.5 < sim0 + rtf * (time.monotonic() - wall0):
+                self._wall_anchor = (time.monotonic(), self.world.t)   # cannot keep up: re-anchor
+
+    def advance(self):
+        """Step one clock period of physics and publish what happened."""
+        events = self.world.step(self.steps_per_clock)
+        self.publish_clock()
+        t = self.world.t
+        for ev in events:
+            if ev.kind == "option_done":
+                self._finish_option(ev.side, ev.outcome, "")
+        if self.gaze_target is not None and self.t_fixation_done is None and self.world.gaze_motion_done:
+            self.on_fixation_reached()
+        if self._due("gaze", self.p["gaze_state_rate_hz"]):
+            self.publish_gaze_state()
+        if self._due("truth", self.p["ground_truth_rate_hz"]):
+            self.publish_ground_truth()
+        if self.p["image_rate_hz"] > 0 and self._due("image", self.p["image_rate_hz"]):
+            self.publish_frame(self.world.capture(), at_fixation=False, detections=False)
+        self.publish_score(force=self._due("score", self.p["score_rate_hz"]))
+        if self.world.trial_over:
+            self.end_trial()
+        return t
+
+    def _due(self, key, rate):
+        t = self.world.t
+        if t + 1e-9 >= self._next.get(key, 0.0):
+            self._next[key] = t + 1.0 / rate
+            return True
+        return False
+
+    def end_trial(self):
+        self.running = False
+        for side in list(self.pending):
+            self._finish_option(side, None, "trial ended")
+        self.publish_score(force=True)
+        s = self.world.score
+        self.get_logger().info(f"trial {self.trial_id} ended at {self.world.t:.1f} s: "
+                               f"{s.correct} correct, {s.wrong} wrong, {s.drops} dropped")
+
+    # -- gaze ----------------------------------------------------------------
+    def on_fixate(self, request, response):
+        target = (request.target.x, request.target.y, request.target.z)
+        if not self.running:
+            response.accepted, response.reason = False, "no trial running"
+            return response
+        if not _finite(*target, request.neck_time, request.eyes_time):
+            response.accepted, response.reason = False, f"non-finite fixation request {target}"
+            return response
+        gaze = self.world.gaze
+        gaze.neck_time = request.neck_time if request.neck_time > 0 else self.p["neck_time"]
+        gaze.eyes_time = request.eyes_time if request.eyes_time > 0 else self.p["eyes_time"]
+        result = self.world.look_at(np.array(target))
+        if not result.accepted:
+            response.accepted, response.reason = False, result.reason
+            return response
+        if self.t_fixation_done is not None:
+            self.latency["gaze"].append(self.world.t - self.t_fixation_done)
+        self.fixation_seq += 1
+        self.gaze_target = np.array(target)
+        self.t_fixation_done = None
+        response.accepted, response.fixation_seq = True, self.fixation_seq
+        return response
+
+    def on_fixation_reached(self):
+        self.t_fixation_done = self.world.t
+        frame = self.world.capture()
+        self.publish_frame(frame, at_fixation=True, detections=True)
+        self.publish_gaze_state()
+
+    def oculomotor_msg(self, frame=None):
+        msg = self.M.OculomotorState()
+        q = self.world.joint_positions()
+        names = [n for n in q if "neck" in n or "eye" in n]
+        msg.joint_names = names
+        msg.joint_positions = [float(q[n]) for n in names]
+        pos, rot = (frame.camera_position, frame.camera_rotation) if frame else self.world.camera_pose()
+        msg.camera_position = to_point(pos)
+        axis = np.asarray(rot)[:, 2]
+        msg.optical_axis.x, msg.optical_axis.y, msg.optical_axis.z = (float(a) for a in axis)
+        return msg
+
+    def publish_frame(self, frame, at_fixation, detections):
+        stamp = s_to_time(frame.t)
+        if detections:
+            msg = self.M.Detections(trial_id=self.trial_id, at_fixation=at_fixation,
+                                    fixation_seq=self.fixation_seq)
+            msg.header.stamp, msg.header.frame_id = stamp, "base"
+            msg.oculomotor = self.oculomotor_msg(frame)
+            fix = frame.fixation_point if frame.fixation_point is not None else W.TABLE_CENTRE
+            msg.fixation_point = to_point(fix)
+            c = self.world.conditions
+            msg.fov_horizontal, msg.fov_vertical = float(c.fov_h), float(c.fov_v)
+            held = {e for e in self.world.held().values() if e}
+            for d in frame.detections:
+                if d.entity_id in held:
+                    continue   # an object in the hand is no table entity (its plane estimate is wrong)
+                msg.detections.append(self.M.Detection(
+                    entity_id=int(d.entity_id), kind=int(d.kind),
+                    position=to_point((d.estimate_xy[0], d.estimate_xy[1], W.TABLE_Z)),
+                    cut_by_border=bool(d.cut_by_border), pixel_count=int(d.pixel_count),
+                    pixel_u=float(d.centroid_px[0]), pixel_v=float(d.centroid_px[1])))
+            self.det_pub.publish(msg)
+        if self.p["publish_image"] and frame.rgb is not None:
+            from sensor_msgs.msg import CameraInfo, Image
+            h, w = frame.rgb.shape[:2]
+            img = Image(height=h, width=w, encoding="rgb8", is_bigendian=0, step=3 * w)
+            img.header.stamp, img.header.frame_id = stamp, "r_eye_camera"
+            img.data = np.ascontiguousarray(frame.rgb[:, :, :3], dtype=np.uint8).tobytes()
+            self.image_pub.publish(img)
+            intr = frame.intrinsics
+            info = CameraInfo(height=h, width=w, distortion_model="plumb_bob")
+            info.header = img.header
+            info.d = [float(self.world.conditions.lens_k1), 0.0, 0.0, 0.0, 0.0]
+            info.k = [intr.fx, 0.0, intr.cx, 0.0, intr.fy, intr.cy, 0.0, 0.0, 1.0]
+            info.p = [intr.fx, 0.0, intr.cx, 0.0, 0.0, intr.fy, intr.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+            info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+            self.info_pub.publish(info)
+
+    def publish_gaze_state(self):
+        msg = self.M.GazeState(trial_id=self.trial_id, motion_done=bool(self.world.gaze_motion_done),
+                               fixation_seq=self.fixation_seq)
+        msg.header.stamp, msg.header.frame_id = s_to_time(self.world.t), "base"
+        target = self.gaze_target if self.gaze_target is not None else W.TABLE_CENTRE
+        msg.target = to_point(target)
+        fix = self.world.fixation_point
+        msg.fixation_point = to_point(fix if fix is not None else target)
+        msg.oculomotor = self.oculomotor_msg()
+        self.gaze_pub.publish(msg)
+
+    # -- arms ----------------------------------------------------------------
+    def _option_handler(self, side):
+        async def handler(request, response):
+            return await self.on_execute(side, request, response)
+        return handler
+
+    async def on_execute(self, side, request, response):
+        target = (request.target.x, request.target.y, request.target.z)
+        if not self.running:
+            response.accepted, response.reason = False, "no trial running"
+            return response
+        if request.option not in W.OPTIONS:
+            response.accepted = False
+            response.reason = f"unknown option {request.option!r}; expected one of {', '.join(W.OPTIONS)}"
+            return response
+        if not _finite(*target):
+            response.accepted, response.reason = False, f"non-finite target {target}"
+            return response
+        if side in self.pending:
+            response.accepted, response.reason = False, f"{side} arm is busy"
+            return response
+        started = self.world.start_option(side, request.option, np.array(target),
+                                          int(request.target_entity))
+        if not started.accepted:
+            response.accepted, response.reason = False, started.reason
+            return response
+        if side in self.t_option_done:
+            self.latency["arm"].append(self.world.t - self.t_option_done.pop(side))
+        self.request_id += 1
+        future = Future()
+        self.pending[side] = (future, self.request_id)
+        outcome_msg, reason = await future
+        response.accepted = outcome_msg is not None
+        response.reason = reason
+        if outcome_msg is not None:
+            response.outcome = outcome_msg
+        return response
+
+    def _finish_option(self, side, outcome, reason):
+        entry = self.pending.pop(side, None)
+        if outcome is None:
+            if entry is not None and not entry[0].done():
+                entry[0].set_result((None, reason))
+            return
+        self.options_executed += 1
+        self.t_option_done[side] = self.world.t
+        msg = self.M.OptionOutcome(trial_id=self.trial_id, arm=side,
+                                   request_id=entry[1] if entry else 0, option=outcome.option,
+                                   target_entity=int(outcome.entity_id), success=bool(outcome.success),
+                                   reason=outcome.reason, duration=float(outcome.duration),
+                                   final_offset=float(outcome.final_offset)
+                                   if math.isfinite(outcome.final_offset) else -1.0)
+        msg.header.stamp = s_to_time(self.world.t)
+        if outcome.option == "graspObject" and outcome.success:
+            msg.grasped_entity = int(outcome.entity_id)
+        if outcome.option == "releaseObject" and outcome.entity_id:
+            if outcome.placement in ("correct", "wrong"):
+                msg.placed_entity = int(outcome.entity_id)
+                msg.placed_correctly = outcome.placement == "correct"
+            else:
+                msg.dropped_entity = int(outcome.entity_id)
+        self.outcome_pub[side].publish(msg)
+        if entry is not None and not entry[0].done():
+            entry[0].set_result((msg, ""))
+
+    # -- clock, truth, score ---------------------------------------------------
+    def publish_clock(self):
+        from rosgraph_msgs.msg import Clock as ClockMsg
+        self.clock_pub.publish(ClockMsg(clock=s_to_time(self.world.t)))
+
+    def publish_ground_truth(self):
+        msg = self.M.GroundTruth(trial_id=self.trial_id)
+        msg.header.stamp, msg.header.frame_id = s_to_time(self.world.t), "base"
+        pos = self.world.true_positions()
+        ents = [self.world.entities[i] for i in pos]
+        msg.entity_ids = [int(e.entity_id) for e in ents]
+        msg.kinds = [int(e.kind) for e in ents]
+        msg.positions = [float(v) for i in pos for v in pos[i]]
+        msg.sides = [e.side for e in ents]
+        held = self.world.held()
+        msg.right_hand_holding, msg.left_hand_holding = int(held["right"]), int(held["left"])
+        msg.right_hand = to_point(self.world.grasp_point("right"))
+        msg.left_hand = to_point(self.world.grasp_point("left"))
+        self.truth_pub.publish(msg)
+
+    def score_msg(self):
+        s = self.world.score
+        g, a = self.latency["gaze"], self.latency["arm"]
+        wall = time.monotonic() - self._wall_start if self._wall_start else 0.0
+        msg = self.M.Score(trial_id=self.trial_id, running=self.running, elapsed=float(self.world.t),
+                           trial_length=float(self.world.conditions.trial_length),
+                           placed_correct=s.correct, placed_wrong=s.wrong, dropped=s.drops,
+                           spawned=s.spawned, spawns_skipped=s.spawn_skipped,
+                           gaze_latency_mean=float(np.mean(g)) if g else 0.0,
+                           gaze_latency_max=float(np.max(g)) if g else 0.0,
+                           arm_latency_mean=float(np.mean(a)) if a else 0.0,
+                           arm_latency_max=float(np.max(a)) if a else 0.0,
+                           fixations=self.fixation_seq, options_executed=self.options_executed,
+                           real_time_factor=float(self.world.t / wall) if wall > 0 else 0.0)
+        msg.header.stamp = s_to_time(self.world.t)
+        return msg
+
+    def publish_score(self, force=False):
+        s = self.world.score
+        key = (self.trial_id, self.running, s.correct, s.wrong, s.drops, s.spawned, s.spawn_skipped)
+        if force or key != self._score_key:
+            self._score_key = key
+            self.score_pub.publish(self.score_msg())
+
+    def close(self):
+        self.world.close()
+
+
+def main(args=None):
+    return run_node(SimNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
