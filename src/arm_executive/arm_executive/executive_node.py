@@ -38,9 +38,9 @@ PARAMS = [
 ]
 
 
-def default_policy_path():
+def default_policy_path(arm="right"):
     from importlib import resources
-    return resources.files("arm_executive") / "data" / "policy.json"
+    return resources.files("arm_executive") / "data" / f"policy_{arm}.json"
 
 
 class ArmExecutiveNode(GraphNode):
@@ -50,7 +50,7 @@ class ArmExecutiveNode(GraphNode):
         super().__init__("arm_executive")
         p = declare_and_validate(self, PARAMS)
         self.arm = p["arm"]
-        path = p["policy_file"] or str(default_policy_path())
+        path = p["policy_file"] or str(default_policy_path(self.arm))
         try:
             qtable = QTable.load(path)
         except (OSError, ValueError, KeyError) as err:
