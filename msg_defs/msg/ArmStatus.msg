@@ -17,3 +17,4 @@ bool[] option_admissible
 float64[] q_values               # Q_ms(s, o) for each option
 float64 max_value                # max_o V^o_ms
 float64 threshold                # reach/grasp sensitivity (m)
+uint32 last_request_id           # OptionOutcome.request_id of the last outcome received

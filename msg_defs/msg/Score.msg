@@ -19,3 +19,5 @@ float64 arm_latency_max
 uint32 fixations
 uint32 options_executed
 float64 real_time_factor         # sim s per wall s over the trial so far
+bool lockstep                    # the clock was held while the graph decided
+uint32 hold_timeouts             # holds released because no answer came in time

@@ -62,7 +62,7 @@ class ArmExecutiveNode(GraphNode):
         self.beliefs = []
         self.decision = None
         self.pending = None          # (future, decision, wall start)
-        self.request_id = 0
+        self.last_request_id = 0
         from gaze_interfaces.msg import ArmEvent, ArmStatus
         from gaze_interfaces.srv import ExecuteOption
         self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", 10)
@@ -107,6 +107,8 @@ class ArmExecutiveNode(GraphNode):
                 continue
             beliefs.append(Belief(int(b.entity_id), int(b.kind), particles, weights))
         self.beliefs = beliefs
+        if self.pending is None:
+            self.step()    # act on new beliefs at once, not at the next timer tick
 
     # -- the decision loop ---------------------------------------------------
     def step(self):
@@ -122,12 +124,15 @@ class ArmExecutiveNode(GraphNode):
         if d.option < 0:
             return
         from gaze_interfaces.srv import ExecuteOption
-        self.request_id += 1
         xy = d.target_xy if d.target_xy is not None else np.zeros(2)
         request = ExecuteOption.Request(option=smdp.OPTIONS[d.option],
                                         target=to_point((xy[0], xy[1], 0.0)),
                                         target_entity=int(d.target_entity))
-        self.pending = (self.client.call_async(request), d, self.trial_id)
+        future = self.client.call_async(request)
+        self.pending = (future, d, self.trial_id)
+        # The outcome is handled the moment it arrives: in lockstep the simulator
+        # holds its clock until this arm answers, so sim-time timers do not fire.
+        future.add_done_callback(lambda f: self.step())
         self.publish_status()
 
     def on_outcome(self, future, decision, trial):
@@ -143,6 +148,7 @@ class ArmExecutiveNode(GraphNode):
                 f"{smdp.OPTIONS[decision.option]} refused by the arm: {response.reason}")
             return
         out = response.outcome
+        self.last_request_id = out.request_id
         self.core.apply_outcome(decision, out.success, out.grasped_entity, out.placed_entity,
                                 out.dropped_entity)
         from gaze_interfaces.msg import ArmEvent
@@ -155,7 +161,9 @@ class ArmExecutiveNode(GraphNode):
                 self.event_pub.publish(msg)
                 if event == ArmEvent.PLACED:   # do not act on its stale belief meanwhile
                     self.beliefs = [b for b in self.beliefs if b.entity_id != entity]
-        self.publish_status()
+        self.step()                # the next option at once
+        if self.pending is None:   # nothing to do: say so, so the simulator stops waiting
+            self.publish_status()
 
     def publish_status(self):
         from gaze_interfaces.msg import ArmStatus
@@ -170,7 +178,8 @@ class ArmExecutiveNode(GraphNode):
                         option_targets=[int(t) for t in d.option_targets],
                         option_admissible=[bool(a) for a in d.admissible],
                         q_values=[float(q) if np.isfinite(q) else float("-inf") for q in d.q_row],
-                        max_value=d.max_value, threshold=self.core.threshold)
+                        max_value=d.max_value, threshold=self.core.threshold,
+                        last_request_id=self.last_request_id)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.status_pub.publish(msg)
 

@@ -113,6 +113,7 @@ class GazeArbiterNode(GraphNode):
             beliefs.append(EntityBelief(int(b.entity_id), int(b.kind), particles, weights))
         self.beliefs = beliefs
         self.beliefs_fixation_seq = msg.fixation_seq
+        self.maybe_decide()   # in lockstep the clock is held: decide on the event itself
 
     def on_arm_status(self, msg):
         if msg.trial_id != self.trial_id or msg.arm not in ARMS:
@@ -133,6 +134,7 @@ class GazeArbiterNode(GraphNode):
         self.gaze = msg
         if msg.motion_done and msg.fixation_seq > self.decided_seq and self.waiting_since is None:
             self.waiting_since = self.now_s()
+            self.maybe_decide()
 
     # -- deciding ------------------------------------------------------------
     def _build_strategy(self, camera_xyz):

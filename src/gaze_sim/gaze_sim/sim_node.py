@@ -42,6 +42,8 @@ PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
     Param("clock_step_s", 0.025, "sim time between /clock messages; keep <= the graph's shortest timer",
           0.001, 0.1),
+    Param("lockstep", True, "hold the clock while the graph decides (after a fixation or an outcome)"),
+    Param("hold_timeout_s", 2.0, "wall s to hold for a decision before going on without it", 0.05, 60.0),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
     Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
@@ -98,6 +100,10 @@ class SimNode(Node):
         self._next = {}
         self._wall_anchor = None
         self._wall_start = None
+        self.hold_gaze = False
+        self.hold_arm = {}                  # side -> request_id of the outcome awaiting a reply
+        self.hold_since = None              # wall time the current hold began
+        self.hold_timeouts = 0
 
         from gaze_interfaces import msg as M
         from gaze_interfaces import srv as S
@@ -114,6 +120,8 @@ class SimNode(Node):
         self.score_pub = self.create_publisher(M.Score, "/score", LATCHED)
         self.outcome_pub = {s: self.create_publisher(M.OptionOutcome, f"/{s}_arm/option_outcome", 10)
                             for s in W.SIDES}
+        for side in W.SIDES:
+            self.create_subscription(M.ArmStatus, f"/{side}_arm/status", self.on_arm_status, 10)
         self.create_service(S.ResetTrial, "/gaze_sim/reset_trial", self.on_reset)
         self.create_service(S.Fixate, "/gaze/fixate", self.on_fixate)
         # An option's handler awaits its outcome, which the stepping timer produces:
@@ -191,6 +199,7 @@ class SimNode(Node):
         self.t_option_done = {}
         self.latency = {"gaze": [], "arm": []}
         self.options_executed = 0
+        self.hold_gaze, self.hold_arm, self.hold_since, self.hold_timeouts = False, {}, None, 0
         self._next = {}
         self._wall_anchor = None
         self._wall_start = time.monotonic()
@@ -230,6 +239,9 @@ class SimNode(Node):
             self._wall_anchor = (now, self.world.t)
         budget_end = now + 0.02           # keep services and subscriptions responsive
         while time.monotonic() < budget_end and self.running:
+            if self.holding():
+                self._wall_anchor = None      # the held wall time is not owed to the sim
+                return
             if rtf > 0.0:
                 wall0, sim0 = self._wall_anchor
                 if self.world.t >= sim0 + rtf * (time.monotonic() - wall0):
@@ -241,6 +253,44 @@ class SimNode(Node):
             wall0, sim0 = self._wall_anchor
             if self.world.t + 0.5 < sim0 + rtf * (time.monotonic() - wall0):
                 self._wall_anchor = (time.monotonic(), self.world.t)   # cannot keep up: re-anchor
+
+    def holding(self):
+        """Lockstep: is a decision of the graph pending (and not timed out)?
+
+        After a fixation is reached the clock waits for the arbiter's next Fixate;
+        after an option's outcome it waits for that arm's next request or for its
+        status saying it has nothing to do. Thinking then costs no task time, so a
+        trial's result does not depend on the real-time factor or the machine load.
+        A hold longer than hold_timeout_s (a dead or absent node) is released.
+        """
+        if not self.p["lockstep"] or not (self.hold_gaze or self.hold_arm):
+            self.hold_since = None
+            return False
+        now = time.monotonic()
+        if self.hold_since is None:
+            self.hold_since = now
+        if now - self.hold_since > self.p["hold_timeout_s"]:
+            self.hold_timeouts += 1
+            self.get_logger().warning(
+                f"lockstep: no answer within {self.p['hold_timeout_s']} s "
+                f"(gaze {self.hold_gaze}, arms {sorted(self.hold_arm)}); going on")
+            self.hold_gaze, self.hold_arm, self.hold_since = False, {}, None
+            return False
+        return True
+
+    def _release(self, what):
+        if what == "gaze":
+            self.hold_gaze = False
+        else:
+            self.hold_arm.pop(what, None)
+        if not (self.hold_gaze or self.hold_arm):
+            self.hold_since = None
+
+    def on_arm_status(self, msg):
+        side = msg.arm
+        if (msg.trial_id == self.trial_id and side in self.hold_arm and not msg.executing
+                and msg.last_request_id == self.hold_arm[side]):
+            self._release(side)   # the arm has nothing to do for now
 
     def advance(self):
         """Step one clock period of physics and publish what happened."""
@@ -297,6 +347,7 @@ class SimNode(Node):
             return response
         if self.t_fixation_done is not None:
             self.latency["gaze"].append(self.world.t - self.t_fixation_done)
+        self._release("gaze")
         self.fixation_seq += 1
         self.gaze_target = np.array(target)
         self.t_fixation_done = None
@@ -305,6 +356,7 @@ class SimNode(Node):
 
     def on_fixation_reached(self):
         self.t_fixation_done = self.world.t
+        self.hold_gaze = self.count_clients("/gaze/fixate") > 0
         frame = self.world.capture()
         self.publish_frame(frame, at_fixation=True, detections=True)
         self.publish_gaze_state()
@@ -387,6 +439,7 @@ class SimNode(Node):
         if not _finite(*target):
             response.accepted, response.reason = False, f"non-finite target {target}"
             return response
+        self._release(side)
         if side in self.pending:
             response.accepted, response.reason = False, f"{side} arm is busy"
             return response
@@ -415,6 +468,8 @@ class SimNode(Node):
             return
         self.options_executed += 1
         self.t_option_done[side] = self.world.t
+        if entry is not None:
+            self.hold_arm[side] = entry[1]
         msg = self.M.OptionOutcome(trial_id=self.trial_id, arm=side,
                                    request_id=entry[1] if entry else 0, option=outcome.option,
                                    target_entity=int(outcome.entity_id), success=bool(outcome.success),
@@ -467,7 +522,8 @@ class SimNode(Node):
                            arm_latency_mean=float(np.mean(a)) if a else 0.0,
                            arm_latency_max=float(np.max(a)) if a else 0.0,
                            fixations=self.fixation_seq, options_executed=self.options_executed,
-                           real_time_factor=float(self.world.t / wall) if wall > 0 else 0.0)
+                           real_time_factor=float(self.world.t / wall) if wall > 0 else 0.0,
+                           lockstep=bool(self.p["lockstep"]), hold_timeouts=self.hold_timeouts)
         msg.header.stamp = s_to_time(self.world.t)
         return msg
 
