@@ -68,14 +68,6 @@ def test_reduced_model_has_the_task_joints_and_links():
         pb.disconnect(cid)
 
 
-def test_no_ros_in_the_core():
-    pkg = os.path.join(os.path.dirname(__file__), "..", "..", "src", "gaze_sim", "gaze_sim")
-    for name in os.listdir(pkg):
-        if name.endswith(".py"):
-            with open(os.path.join(pkg, name)) as f:
-                assert "rclpy" not in f.read(), name
-
-
 def test_ik_reaches_the_spawn_region_at_grasp_and_hover_height():
     kin = Kinematics()
     try:

@@ -7,7 +7,10 @@ unit test, a benchmark or a real-robot bridge can drive it the same way.
 Targets of the options (paper section 2.2, eq. 1):
 - moveToObject: one of the known objects on the arm's side, the one of highest
   V^o (``qmdp.choose_object_target``: the object most likely within the threshold
-  of its own estimate; ties to the nearest, then the lowest id);
+  of its own estimate; ties to the lowest id). An object the arm failed to reach
+  or grasp ``max_failures`` times in a row is given up for the rest of the trial
+  (a dropped object can come to rest out of reach; the paper has no such case,
+  and without the rule the arm would retry it for ever);
 - graspObject: the object the last successful moveToObject reached;
 - moveToContainer: the container on the arm's side;
 - moveToTable: the centre of the table, the one location known exactly;
@@ -30,6 +33,12 @@ from arm_executive.qmdp import choose_object_target, on_side, option_values, wei
 
 KIND_OBJECT = 0
 KIND_CONTAINER = 1
+
+
+def default_policy_path(arm: str = "right"):
+    """The shipped Q-table of one arm, learnt by ``learn_policy`` (arm_executive.learn)."""
+    from importlib import resources
+    return resources.files("arm_executive") / "data" / f"policy_{arm}.json"
 
 
 @dataclass
@@ -73,9 +82,10 @@ class ArmExecutiveCore:
     table_centre_xy: Sequence[float] = (0.0, 0.0)
     arm_position: int = smdp.ARM_POSITIONS.index("outsideTable")
     hand: int = smdp.HAND_STATUSES.index("empty")
+    max_failures: int = 3
     held_entity: int = 0
     reached_object: int = 0                    # target of the last successful moveToObject
-    _last: Dict[str, object] = field(default_factory=dict)
+    failures: Dict[int, int] = field(default_factory=dict)   # object -> failures in a row
 
     def __post_init__(self):
         if self.side not in ("right", "left"):
@@ -87,11 +97,15 @@ class ArmExecutiveCore:
         self.hand = smdp.HAND_STATUSES.index("empty")
         self.held_entity = 0
         self.reached_object = 0
+        self.failures = {}
+
+    def given_up(self, entity_id: int) -> bool:
+        return self.failures.get(entity_id, 0) >= self.max_failures
 
     # -- state -------------------------------------------------------------
     def my_objects(self, beliefs: Sequence[Belief]):
         return [b for b in beliefs if b.kind == KIND_OBJECT and b.entity_id != self.held_entity
-                and bool(on_side(self.side, b.mean)[0])]
+                and not self.given_up(b.entity_id) and bool(on_side(self.side, b.mean)[0])]
 
     def my_container(self, beliefs: Sequence[Belief]) -> Optional[Belief]:
         mine = [b for b in beliefs if b.kind == KIND_CONTAINER and bool(on_side(self.side, b.mean)[0])]
@@ -154,6 +168,9 @@ class ArmExecutiveCore:
         d = smdp.decode(s_next)
         self.arm_position, self.hand = d.arm, d.hand
         o = decision.option
+        if o in (smdp.MOVE_TO_OBJECT, smdp.GRASP_OBJECT) and decision.target_entity:
+            e = decision.target_entity
+            self.failures[e] = 0 if success else self.failures.get(e, 0) + 1
         if o == smdp.MOVE_TO_OBJECT:
             self.reached_object = decision.target_entity if success else 0
         elif o == smdp.GRASP_OBJECT:

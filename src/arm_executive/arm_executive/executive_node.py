@@ -15,7 +15,7 @@ import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from arm_executive import smdp
-from arm_executive.executive import ArmExecutiveCore, Belief
+from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_path
 from arm_executive.qlearning import QTable
 from gaze_common.convert import belief_arrays, to_point
 from gaze_common.graphnode import GraphNode
@@ -30,17 +30,13 @@ PARAMS = [
           read_only=True),
     Param("policy_file", "", "learnt Q-table JSON ('' = the shipped one)", read_only=True),
     Param("threshold", 0.01, "reach/grasp sensitivity (m); trial conditions override it", 0.001, 0.2),
-    Param("table_centre_x", 0.35, "x (m) of the table centre, the one location known exactly", -2.0, 2.0),
+    Param("table_centre_x", 0.32, "x (m) of the table centre, the one location known exactly", -2.0, 2.0),
     Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0),
+    Param("max_failures", 3, "give an object up after this many failed reaches/grasps in a row", 1, 1000),
     Param("decision_period_s", 0.05, "sim-time period of the decision loop while idle", 0.001, 10.0),
     Param("status_rate_hz", 5.0, "sim-time rate of status publication", 0.1, 100.0),
     Param("service_timeout_s", 30.0, "wall time to wait for an option's answer before giving up", 1.0, 3600.0),
 ]
-
-
-def default_policy_path(arm="right"):
-    from importlib import resources
-    return resources.files("arm_executive") / "data" / f"policy_{arm}.json"
 
 
 class ArmExecutiveNode(GraphNode):
@@ -57,7 +53,8 @@ class ArmExecutiveNode(GraphNode):
             raise ParameterError(f"parameter 'policy_file': cannot load {path}: {err}")
         self.p = p
         self.core = ArmExecutiveCore(self.arm, qtable, p["threshold"],
-                                     (p["table_centre_x"], p["table_centre_y"]))
+                                     (p["table_centre_x"], p["table_centre_y"]),
+                                     max_failures=p["max_failures"])
         self.trial_id = 0
         self.beliefs = []
         self.decision = None
