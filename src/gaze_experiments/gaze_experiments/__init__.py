@@ -1,0 +1,1 @@
+"""Trials and experiments of the gaze graph."""

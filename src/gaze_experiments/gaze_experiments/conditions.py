@@ -1,0 +1,78 @@
+"""Trial conditions as plain data: defaults (the paper's), parsing and validation. ROS-free.
+
+Units are SI (REP-103): threshold in metres, fields of view in radians, times in
+seconds. The command line and YAML files also accept ``fov: 60x40`` in degrees,
+the way the paper names its conditions.
+"""
+import math
+from dataclasses import asdict, dataclass, fields
+
+STRATEGIES = ("reward", "random", "round_robin")
+
+
+@dataclass(frozen=True)
+class Conditions:
+    seed: int = 0
+    threshold: float = 0.01          # m
+    noise_factor: float = 1.0        # k
+    fov_horizontal: float = math.radians(60.0)
+    fov_vertical: float = math.radians(40.0)
+    trial_length: float = 300.0      # s of sim time
+    initial_objects: int = 4
+    strategy: str = "reward"
+
+    @property
+    def fov_deg(self):
+        return (round(math.degrees(self.fov_horizontal), 3), round(math.degrees(self.fov_vertical), 3))
+
+    def validate(self):
+        """Raise ValueError naming the first invalid field."""
+        checks = [("threshold", 0.001, 0.2), ("noise_factor", 1.0, 10.0),
+                  ("fov_horizontal", 0.05, 2.5), ("fov_vertical", 0.05, 2.5),
+                  ("trial_length", 1.0, 36000.0), ("initial_objects", 0, 20), ("seed", 0, 2**31 - 1)]
+        for name, lo, hi in checks:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        return self
+
+    def as_dict(self):
+        return asdict(self)
+
+    def key(self):
+        """A stable identity of the conditions (for resuming sweeps)."""
+        d = self.as_dict()
+        return tuple((k, round(v, 9) if isinstance(v, float) else v) for k, v in sorted(d.items()))
+
+
+def parse_fov(text):
+    """'60x40' (degrees) -> (h, v) in radians."""
+    try:
+        h, v = (float(x) for x in str(text).lower().split("x"))
+    except ValueError:
+        raise ValueError(f"fov must look like 60x40 (degrees), got {text!r}") from None
+    return math.radians(h), math.radians(v)
+
+
+def make_conditions(mapping=None, **overrides):
+    """Conditions from a mapping (YAML) and keyword overrides; unknown keys are errors."""
+    data = dict(mapping or {})
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    if "fov" in data:
+        data["fov_horizontal"], data["fov_vertical"] = parse_fov(data.pop("fov"))
+    if "noise" in data:
+        data["noise_factor"] = data.pop("noise")
+    known = {f.name for f in fields(Conditions)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"unknown condition(s) {unknown}; known: {sorted(known | {'fov', 'noise'})}")
+    for f in fields(Conditions):
+        if f.name in data and f.type in ("float", float):
+            data[f.name] = float(data[f.name])
+        if f.name in data and f.type in ("int", int):
+            if float(data[f.name]) != int(data[f.name]):
+                raise ValueError(f"{f.name} must be an integer, got {data[f.name]!r}")
+            data[f.name] = int(data[f.name])
+    return Conditions(**data).validate()

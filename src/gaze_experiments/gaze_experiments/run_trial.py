@@ -1,0 +1,87 @@
+"""run_trial: run one trial on a running graph and print its score.
+
+    run_trial [--config conditions.yaml] [--seed N] [--threshold M] [--noise K]
+              [--fov HxV] [--length S] [--initial-objects N] [--strategy NAME] [--json]
+
+The graph (gaze_sim, visual_memory, gaze_arbiter, two arm executives) must be
+running; tools/trial starts it, runs this and stops it again.
+"""
+import argparse
+import json
+import sys
+import time
+
+import yaml
+
+from gaze_common.ros_env import ensure_localhost
+from gaze_experiments.conditions import STRATEGIES, make_conditions
+
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(prog="run_trial", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", help="YAML file of conditions (keys as below, fov as 60x40)")
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--threshold", type=float, help="reach/grasp sensitivity (m), e.g. 0.01")
+    ap.add_argument("--noise", type=float, help="observation noise factor k")
+    ap.add_argument("--fov", help="field of view HxV in degrees, e.g. 60x40")
+    ap.add_argument("--length", type=float, help="trial length (sim s)")
+    ap.add_argument("--initial-objects", type=int)
+    ap.add_argument("--strategy", choices=STRATEGIES)
+    ap.add_argument("--graph-timeout", type=float, default=60.0, help="wall s to wait for the graph")
+    ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        base = {}
+        if args.config:
+            with open(args.config) as f:
+                base = yaml.safe_load(f) or {}
+            if not isinstance(base, dict):
+                raise ValueError(f"{args.config}: expected a mapping of conditions")
+        conditions = make_conditions(base, seed=args.seed, threshold=args.threshold,
+                                     noise_factor=args.noise, fov=args.fov,
+                                     trial_length=args.length,
+                                     initial_objects=args.initial_objects, strategy=args.strategy)
+    except (OSError, ValueError, yaml.YAMLError) as err:
+        print(f"run_trial: {err}", file=sys.stderr)
+        return 2
+    ensure_localhost()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from gaze_experiments.trial_client import TrialClient, TrialError, score_row
+
+    rclpy.init()
+    client = TrialClient()
+    executor = SingleThreadedExecutor()
+    executor.add_node(client)
+    try:
+        client.wait_for_graph(timeout=args.graph_timeout)
+        h, v = conditions.fov_deg
+        print(f"trial: strategy {conditions.strategy}, seed {conditions.seed}, threshold "
+              f"{conditions.threshold * 100:g} cm, noise {conditions.noise_factor:g}, FoV {h:g}x{v:g} deg, "
+              f"{conditions.trial_length:g} s", file=sys.stderr)
+        t0 = time.monotonic()
+        _, score = client.run(conditions, progress=lambda s: print(
+            f"  t = {s.elapsed:5.0f} s: {s.placed_correct} placed", file=sys.stderr))
+        row = score_row(conditions, score, time.monotonic() - t0)
+    except TrialError as err:
+        print(f"run_trial: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        client.destroy_node()
+        rclpy.try_shutdown()
+    print(f"score: {row['placed_correct']} objects correctly placed in {row['sim_s']:g} s "
+          f"({row['placed_wrong']} wrong, {row['dropped']} dropped, {row['fixations']} fixations; "
+          f"{row['wall_s']:g} s wall, {row['real_time_factor']:g}x real time)")
+    if args.json:
+        print(json.dumps(row))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

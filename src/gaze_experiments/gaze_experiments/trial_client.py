@@ -1,0 +1,94 @@
+"""Run trials on a running graph: reset the simulator with conditions, wait for the score.
+
+The client is a plain (wall-clock) rclpy node; the graph itself runs on sim time.
+"""
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+GRAPH_NODES = ("gaze_sim", "visual_memory", "gaze_arbiter", "right_arm_executive",
+               "left_arm_executive")
+
+
+class TrialError(RuntimeError):
+    pass
+
+
+class TrialClient(Node):
+    def __init__(self, name="trial_client"):
+        super().__init__(name)
+        from gaze_interfaces.msg import Score
+        from gaze_interfaces.srv import ResetTrial
+        self.reset = self.create_client(ResetTrial, "/gaze_sim/reset_trial")
+        self.scores = {}
+        self.create_subscription(Score, "/score", self._on_score, LATCHED)
+
+    def _on_score(self, msg):
+        self.scores[msg.trial_id] = msg
+
+    def spin_for(self, predicate, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return predicate()
+
+    def wait_for_graph(self, nodes=GRAPH_NODES, timeout=30.0):
+        """Wait until every node of the graph is visible and the reset service is up."""
+        def ready():
+            names = {n for n, _ in self.get_node_names_and_namespaces()}
+            return set(nodes) <= names and self.reset.service_is_ready()
+        if not self.spin_for(ready, timeout):
+            names = {n for n, _ in self.get_node_names_and_namespaces()}
+            raise TrialError(f"graph not ready after {timeout} s; missing nodes "
+                             f"{sorted(set(nodes) - names)}, reset service ready: "
+                             f"{self.reset.service_is_ready()}")
+
+    def run(self, conditions, timeout=None, progress=None):
+        """Run one trial; return (conditions message as accepted, final Score message)."""
+        from gaze_interfaces.msg import TrialConditions
+        from gaze_interfaces.srv import ResetTrial
+        c = conditions
+        request = ResetTrial.Request(conditions=TrialConditions(
+            seed=c.seed, threshold=c.threshold, noise_factor=c.noise_factor,
+            fov_horizontal=c.fov_horizontal, fov_vertical=c.fov_vertical,
+            trial_length=c.trial_length, initial_objects=c.initial_objects, strategy=c.strategy))
+        future = self.reset.call_async(request)
+        if not self.spin_for(future.done, 30.0):
+            raise TrialError("reset service did not answer in 30 s")
+        response = future.result()
+        if not response.success:
+            raise TrialError(f"reset refused: {response.reason}")
+        trial = response.conditions.trial_id
+        timeout = timeout if timeout is not None else 60.0 + 10.0 * c.trial_length
+        last = [time.monotonic(), -1.0]
+
+        def done():
+            s = self.scores.get(trial)
+            if s is not None and progress is not None and s.elapsed - last[1] >= 10.0:
+                last[1] = s.elapsed
+                progress(s)
+            return s is not None and not s.running
+        if not self.spin_for(done, timeout):
+            raise TrialError(f"trial {trial} did not end within {timeout:.0f} s wall")
+        return response.conditions, self.scores[trial]
+
+
+def score_row(conditions, score, wall_s):
+    """One flat result row (a dict) of a finished trial."""
+    row = dict(conditions.as_dict())
+    row.update(trial_id=score.trial_id, placed_correct=score.placed_correct,
+               placed_wrong=score.placed_wrong, dropped=score.dropped, spawned=score.spawned,
+               spawns_skipped=score.spawns_skipped, fixations=score.fixations,
+               options_executed=score.options_executed, sim_s=round(score.elapsed, 3),
+               wall_s=round(wall_s, 3), real_time_factor=round(score.real_time_factor, 3),
+               lockstep=score.lockstep, hold_timeouts=score.hold_timeouts,
+               gaze_latency_mean=round(score.gaze_latency_mean, 4),
+               gaze_latency_max=round(score.gaze_latency_max, 4),
+               arm_latency_mean=round(score.arm_latency_mean, 4),
+               arm_latency_max=round(score.arm_latency_max, 4))
+    return row
