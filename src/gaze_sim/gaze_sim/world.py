@@ -322,6 +322,37 @@ class TableWorld:
         self.score.spawned += 1
         return self._event("spawn", ent.entity_id, side, tuple(pos), reason)
 
+    def place_object(self, xy, entity_id: int = 0) -> int:
+        """Put an object upright at rest height at table-plane ``xy`` (no event, no score).
+
+        ``entity_id`` 0 adds a new object (same body as a spawned one) and returns its
+        id; otherwise the existing free object is moved there, at zero velocity. For
+        calibration and tests: it does not check the table, other bodies or the
+        spawn rules, and a caller that takes frames without stepping in between sees
+        the object exactly where it was put. ``reset`` removes such objects too.
+        """
+        xy = np.asarray(xy, dtype=float).reshape(2)
+        if not np.all(np.isfinite(xy)):
+            raise ValueError("object position must be finite")
+        pos = [float(xy[0]), float(xy[1]), TABLE_Z + OBJECT_HEIGHT / 2]
+        cid = self.client
+        if entity_id == 0:
+            body = pb.createMultiBody(OBJECT_MASS, self._obj_col, self._obj_vis, pos, physicsClientId=cid)
+            pb.changeDynamics(body, -1, lateralFriction=0.8, rollingFriction=0.001, spinningFriction=0.001,
+                              restitution=0.0, physicsClientId=cid)
+            pb.setCollisionFilterGroupMask(body, -1, _G_FREE, _G_STATIC | _G_FREE, physicsClientId=cid)
+            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
+                              physicsClientId=cid)
+            side = side_of(pos[1])
+            return self._add_entity(KIND_OBJECT, body, side).entity_id
+        ent = self.entities.get(int(entity_id))
+        if ent is None or not ent.alive or ent.kind != KIND_OBJECT or ent.held_by:
+            raise ValueError(f"entity {entity_id} is not a free object of this world")
+        pb.resetBasePositionAndOrientation(ent.body, pos, [0, 0, 0, 1], physicsClientId=cid)
+        pb.resetBaseVelocity(ent.body, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+        ent.side = side_of(pos[1])
+        return ent.entity_id
+
     def _event(self, kind, entity_id=0, side="", xyz=(), detail="", outcome=None) -> Event:
         ev = Event(self.t, kind, int(entity_id), side, tuple(float(v) for v in xyz), detail, outcome)
         self._pending.append(ev)
