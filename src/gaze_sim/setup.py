@@ -24,6 +24,7 @@ setup(
     entry_points={
         "console_scripts": [
             "sim = gaze_sim.sim_node:main",
+            "calibrate_obsmodel = gaze_sim.calibrate:main",
         ],
     },
 )

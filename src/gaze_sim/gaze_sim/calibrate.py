@@ -1,0 +1,475 @@
+"""Offline calibration of the observation model on the simulator's own camera.
+
+Paper Sec. 2 ("Visual Analysis", Fig. 2 A): move the gaze and an object
+systematically, record (oculomotor position, fixation point, object location,
+estimated location) and fit 405 bivariate Gaussians
+(``gaze_common.observation_model.ObservationModel.fit``). Here everything runs in the
+real pybullet world (``TableWorld``) with the real camera pipeline: ``capture()`` once
+the gaze motion is done, default 60 x 40 deg FoV, noise factor k = 1, default lens.
+
+Design (all seeded; see ``CalibrationDesign`` for the numbers):
+
+* Fixations: a jittered grid over the table (rows along x, columns along y), one
+  fixation point per grid cell, on the table plane z = TABLE_Z as the gaze arbiter
+  fixates. A point the gaze cannot reach (joint limits) is redrawn inside its cell a
+  few times, then the cell is skipped. Each fixation f draws everything it needs
+  (its jitter, whether it is held out, its object layout) from its own stream
+  ``SeedSequence(seed, spawn_key=(f,))``, and the world is reset before it, so a
+  fixation's samples do not depend on which other fixations run: a run restricted
+  to a few fixations (``--only-fixations``) reproduces the full run's samples for
+  them bit for bit.
+* Objects: a grid of object positions aligned with the gaze (depth x lateral around
+  the fixation point, spacing ``obj_spacing``, random phase, per-point jitter)
+  covering the field of view. Kept: positions where the object rests on the table,
+  clear of the containers, whose image footprint (bounding box of the projected
+  cylinder) lies inside the image and covers no container pixel (from one frame
+  taken without objects at each fixation). They are packed into frames greedily so that
+  no two objects' image footprints overlap (no occlusion), up to ``max_per_frame``
+  objects per frame; one frame per packing, without stepping the physics between
+  placing and capturing, so every object is exactly where it was put.
+* Only objects are calibrated, not containers: the two containers never move, so
+  they could only give samples at two places per fixation, and they are larger
+  and lower (the model is meant for the 4 cm cylinders the task moves). They stay in
+  the scene (as in a trial); no object is placed where it would overlap one in the
+  image.
+* Only detections not cut by the image border enter the fit: the visual memory
+  treats border-cut detections separately (the model plus an extra isotropic
+  variance, visual_memory/memory.py), and their centroid error (2-3 cm) would
+  inflate the peripheral cells. So no object is placed where its footprint would
+  cross the border (no frame space is spent on them); the flag is still recorded
+  (``cut_by_border``) and any cut detection is left out of the fit.
+* Hold-out: each fixation is held out with probability ``holdout`` (20 %), from
+  its own stream, so training and held-out samples never share a fixation (the
+  validation measures generalisation to new oculomotor states, not only new
+  object positions). The held-out coverage95 and log-likelihood gain over one
+  global Gaussian go to stderr and into the model file's ``fit.validation``.
+
+The model file also records, under ``fit``: the design (``calibration``), the
+baseline global Gaussian fitted on the same training samples
+(``baseline_global_gaussian``, for bench/obsmodel_bench.py) and one digest row per
+fixation (``calibration.fixations``: index, held out, samples used, samples cut,
+fixation xy, camera xyz, mean error xy) so that tests can check that the command
+with the file's seed reproduces it.
+
+    calibrate_obsmodel [--seed 1] [--out PATH] [--samples-out PATH.npz] [--quick]
+    python -m gaze_sim.calibrate ...   (same, from the source tree)
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from .camera import KIND_OBJECT, project_points
+from .world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS, TABLE_X, TABLE_Y,
+                    TABLE_Z, TableWorld)
+
+DEFAULT_SEED = 1
+#: where the shipped model lives in the source tree (gaze_common/data, see its README)
+SHIPPED_MODEL_PATH = (Path(__file__).resolve().parents[2] / "gaze_common" / "gaze_common" / "data"
+                      / "observation_model.json")
+
+
+def default_out_path() -> Path:
+    """The shipped file in the source tree; from an installed package (no source tree
+    beside it), the installed gaze_common's data file."""
+    if SHIPPED_MODEL_PATH.parent.is_dir():
+        return SHIPPED_MODEL_PATH
+    from gaze_common.observation_model import ObservationModel
+    return ObservationModel.default_path()
+PARK_XY = (-3.0, 0.0)          # unused calibration objects wait far behind the robot
+_DIGEST_COLUMNS = ("fixation", "held_out", "n_used", "n_cut", "fix_x", "fix_y",
+                   "cam_x", "cam_y", "cam_z", "mean_err_x", "mean_err_y")
+
+
+@dataclass(frozen=True)
+class CalibrationDesign:
+    """How the gaze and the calibration objects are moved (metres)."""
+
+    fix_x: tuple = (0.16, 0.50)          # fixation grid extent along x (depth from the robot)
+    fix_y: tuple = (-0.42, 0.42)         # ... and along y
+    fix_nx: int = 14                     # grid rows (along x)
+    fix_ny: int = 24                     # grid columns (along y)
+    fix_tries: int = 8                   # redraws of an unreachable fixation inside its cell
+    obj_spacing: float = 0.025           # object grid spacing around a fixation
+    obj_jitter: float = 0.3              # per-point jitter, fraction of the spacing (+-)
+    obj_reach: float = 0.6               # object grid half-extent around the fixation
+    max_per_frame: int = 20
+    margin_px: float = 2.0               # gap between image footprints
+    table_margin: float = 0.005          # object edge to table edge / container wall
+    holdout: float = 0.2
+
+    @classmethod
+    def quick(cls) -> "CalibrationDesign":
+        return cls(fix_nx=3, fix_ny=4)
+
+    def n_fixations(self) -> int:
+        return self.fix_nx * self.fix_ny
+
+
+@dataclass
+class Samples:
+    """Everything recorded, one row per detected calibration object."""
+
+    fixation: np.ndarray        # (N,) int fixation index
+    frame: np.ndarray           # (N,) int frame index within the fixation
+    held_out: np.ndarray        # (N,) bool
+    camera_xyz: np.ndarray      # (N, 3)
+    fixation_xyz: np.ndarray    # (N, 3)
+    true_xy: np.ndarray         # (N, 2)
+    estimate_xy: np.ndarray     # (N, 2)
+    cut_by_border: np.ndarray   # (N,) bool
+    pixel_count: np.ndarray     # (N,) int
+
+    FIELDS = ("fixation", "frame", "held_out", "camera_xyz", "fixation_xyz", "true_xy",
+              "estimate_xy", "cut_by_border", "pixel_count")
+
+    @classmethod
+    def concat(cls, rows: list[dict]) -> "Samples":
+        empty = {"fixation": np.zeros(0, int), "frame": np.zeros(0, int),
+                 "held_out": np.zeros(0, bool), "camera_xyz": np.zeros((0, 3)),
+                 "fixation_xyz": np.zeros((0, 3)), "true_xy": np.zeros((0, 2)),
+                 "estimate_xy": np.zeros((0, 2)), "cut_by_border": np.zeros(0, bool),
+                 "pixel_count": np.zeros(0, int)}
+        out = {k: np.concatenate([empty[k]] + [np.asarray(r[k]).reshape((-1,) + empty[k].shape[1:])
+                                               .astype(empty[k].dtype) for r in rows])
+               for k in cls.FIELDS}
+        return cls(**out)
+
+    def __len__(self) -> int:
+        return len(self.fixation)
+
+    def select(self, mask) -> "Samples":
+        mask = np.asarray(mask)
+        return Samples(**{k: getattr(self, k)[mask] for k in self.FIELDS})
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.FIELDS}
+
+    def fit_set(self) -> "Samples":
+        """Training samples used by the fit: not held out, not cut by the border."""
+        return self.select(~self.held_out & ~self.cut_by_border)
+
+    def validation_set(self) -> "Samples":
+        """Held-out samples not cut by the border."""
+        return self.select(self.held_out & ~self.cut_by_border)
+
+    def digest(self) -> str:
+        """sha256 of every array (bit-exact fingerprint)."""
+        h = hashlib.sha256()
+        for k in self.FIELDS:
+            h.update(np.ascontiguousarray(getattr(self, k)).tobytes())
+        return h.hexdigest()
+
+
+@dataclass
+class RunReport:
+    seconds: float = 0.0
+    frames: int = 0
+    fixations_run: int = 0
+    fixations_skipped: list = field(default_factory=list)
+    candidates_dropped: int = 0        # positions that could never be packed
+    missed: int = 0                    # placed in view but not detected
+    digest_rows: list = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------
+# Geometry helpers
+# ----------------------------------------------------------------------------
+_RING = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+
+
+def object_boxes(xy, intr, cam_pos, cam_rot):
+    """Image bounding boxes (N, 4: u0, v0, u1, v1) of upright cylinders at xy, and
+    whether all of each cylinder is in front of the camera."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    ring = np.column_stack([np.cos(_RING), np.sin(_RING)]) * OBJECT_RADIUS
+    pts = []
+    for z in (TABLE_Z, TABLE_Z + OBJECT_HEIGHT):
+        p = xy[:, None, :] + ring[None]
+        pts.append(np.concatenate([p, np.full(p.shape[:2] + (1,), z)], axis=-1))
+    pts = np.concatenate(pts, axis=1)                          # (N, 48, 3)
+    uv, depth = project_points(pts.reshape(-1, 3), intr, cam_pos, cam_rot)
+    uv = uv.reshape(len(xy), -1, 2)
+    front = (depth.reshape(len(xy), -1) > 0.02).all(axis=1)
+    boxes = np.concatenate([uv.min(axis=1), uv.max(axis=1)], axis=1)
+    return boxes, front
+
+
+def mask_hits(boxes, mask, margin):
+    """(N,) bool: some pixel of ``mask`` (H, W) lies inside each box grown by ``margin``."""
+    h, w = mask.shape
+    integral = np.zeros((h + 1, w + 1), np.int64)
+    integral[1:, 1:] = np.cumsum(np.cumsum(mask, axis=0), axis=1)
+    u0 = np.clip(np.floor(boxes[:, 0] - margin), 0, w).astype(int)
+    v0 = np.clip(np.floor(boxes[:, 1] - margin), 0, h).astype(int)
+    u1 = np.clip(np.ceil(boxes[:, 2] + margin) + 1, 0, w).astype(int)
+    v1 = np.clip(np.ceil(boxes[:, 3] + margin) + 1, 0, h).astype(int)
+    return (integral[v1, u1] - integral[v0, u1] - integral[v1, u0] + integral[v0, u0]) > 0
+
+
+def _overlap(box, boxes, margin):
+    if len(boxes) == 0:
+        return np.zeros(0, bool)
+    return ~((boxes[:, 2] + margin < box[0]) | (box[2] + margin < boxes[:, 0])
+             | (boxes[:, 3] + margin < box[1]) | (box[3] + margin < boxes[:, 1]))
+
+
+def candidate_positions(design: CalibrationDesign, rng, fix_xy, cam_pos, cam_rot, intr,
+                        occupied=None):
+    """Jittered gaze-aligned grid of object positions around the fixation, filtered.
+
+    ``occupied``: (H, W) bool image of what must not be covered (the containers, from
+    a frame without objects). Returns positions, image boxes, sub-lattice ids and the
+    number of positions dropped because they would overlap ``occupied``."""
+    d = np.asarray(fix_xy) - np.asarray(cam_pos[:2])
+    u = d / max(np.hypot(*d), 1e-9)
+    lat = np.array([-u[1], u[0]])
+    s = design.obj_spacing
+    n = int(np.ceil(design.obj_reach / s))
+    phase = rng.uniform(0.0, s, 2)
+    k = np.arange(-n, n + 1) * s
+    gd, gl = np.meshgrid(k + phase[0], k + phase[1], indexing="ij")
+    ia, ib = np.meshgrid(np.arange(2 * n + 1), np.arange(2 * n + 1), indexing="ij")
+    sub = (ia.ravel() % 3) * 3 + ib.ravel() % 3      # 9 interleaved sub-lattices, 3 spacings apart
+    off = np.column_stack([gd.ravel(), gl.ravel()])
+    off += rng.uniform(-design.obj_jitter, design.obj_jitter, off.shape) * s
+    xy = np.asarray(fix_xy) + off[:, :1] * u + off[:, 1:] * lat
+    r = OBJECT_RADIUS + design.table_margin
+    on_table = ((xy[:, 0] >= TABLE_X[0] + r) & (xy[:, 0] <= TABLE_X[1] - r)
+                & (xy[:, 1] >= TABLE_Y[0] + r) & (xy[:, 1] <= TABLE_Y[1] - r))
+    clear = np.ones(len(xy), bool)
+    for cxy in CONTAINER_XY.values():
+        gap = np.maximum(np.abs(xy - cxy) - CONTAINER_SIZE / 2, 0.0)
+        clear &= np.hypot(gap[:, 0], gap[:, 1]) > r
+    keep = on_table & clear
+    xy, sub = xy[keep], sub[keep]
+    boxes, front = object_boxes(xy, intr, cam_pos, cam_rot)
+    m = design.margin_px
+    in_image = (front & (boxes[:, 0] >= m) & (boxes[:, 1] >= m)
+                & (boxes[:, 2] <= intr.width - 1 - m) & (boxes[:, 3] <= intr.height - 1 - m))
+    xy, boxes, sub = xy[in_image], boxes[in_image], sub[in_image]
+    free = (np.ones(len(xy), bool) if occupied is None or len(xy) == 0
+            else ~mask_hits(boxes, occupied, m))
+    return xy[free], boxes[free], sub[free], int((~free).sum())
+
+
+def pack_frames(boxes, order, max_per_frame, margin):
+    """Greedy packing of candidates (in ``order``) into frames without footprint overlap."""
+    remaining = list(order)
+    frames = []
+    while remaining:
+        chosen, left = [], []
+        chosen_boxes = np.zeros((0, 4))
+        for i in remaining:
+            if len(chosen) < max_per_frame and not _overlap(boxes[i], chosen_boxes, margin).any():
+                chosen.append(i)
+                chosen_boxes = np.vstack([chosen_boxes, boxes[i]])
+            else:
+                left.append(i)
+        frames.append(chosen)
+        remaining = left
+    return frames
+
+
+# ----------------------------------------------------------------------------
+# The calibration run
+# ----------------------------------------------------------------------------
+def fixation_stream(seed: int, index: int) -> np.random.Generator:
+    """The fixation's own generator: independent of every other fixation."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
+
+
+def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None = None,
+                    only_fixations=None, world: TableWorld | None = None,
+                    log=None) -> tuple[Samples, RunReport]:
+    """Drive the simulator over the design; returns the samples and a run report."""
+    design = design or CalibrationDesign()
+    own_world = world is None
+    w = world or TableWorld()
+    report = RunReport()
+    rows = []
+    t0 = time.perf_counter()
+    indices = range(design.n_fixations()) if only_fixations is None else sorted(set(only_fixations))
+    cx = np.linspace(*design.fix_x, design.fix_nx + 1)
+    cy = np.linspace(*design.fix_y, design.fix_ny + 1)
+    try:
+        for f in indices:
+            if not 0 <= f < design.n_fixations():
+                raise ValueError(f"fixation index {f} outside 0..{design.n_fixations() - 1}")
+            rng = fixation_stream(seed, f)
+            held = bool(rng.random() < design.holdout)
+            i, j = divmod(f, design.fix_ny)
+            w.reset(initial_objects=0, spawn_period=1e9, trial_length=1e9, seed=0)
+            fix = None
+            for _ in range(design.fix_tries):
+                p = np.array([rng.uniform(cx[i], cx[i + 1]), rng.uniform(cy[j], cy[j + 1]), TABLE_Z])
+                if w.look_at(p).accepted:
+                    fix = p
+                    break
+            if fix is None:
+                report.fixations_skipped.append(f)
+                continue
+            w.run_until(lambda: w.gaze_motion_done, 5.0)
+            cam_pos, cam_rot = w.camera_pose()
+            intr = w.camera.intrinsics
+            empty = w.capture()                    # the containers' pixels, to keep clear of
+            report.frames += 1
+            xy, boxes, sub, dropped = candidate_positions(design, rng, fix[:2], cam_pos, cam_rot, intr,
+                                                          empty.seg != 0)
+            report.candidates_dropped += dropped
+            # sub-lattice by sub-lattice (in a random order), shuffled within each: far-apart
+            # objects first, so the greedy packing fills frames well
+            order = np.lexsort((rng.random(len(xy)), rng.permutation(9)[sub]))
+            frames = pack_frames(boxes, order, design.max_per_frame, design.margin_px)
+            pool: list[int] = []
+            f_rows = []
+            for fr, chosen in enumerate(frames):
+                while len(pool) < len(chosen):
+                    pool.append(w.place_object(PARK_XY))
+                for slot, ent in enumerate(pool):
+                    w.place_object(xy[chosen[slot]] if slot < len(chosen) else PARK_XY, ent)
+                frame = w.capture()
+                report.frames += 1
+                cam = frame.camera_position
+                det = {d.entity_id: d for d in frame.detections if d.kind == KIND_OBJECT}
+                for slot, c in enumerate(chosen):
+                    d = det.get(pool[slot])
+                    if d is None:
+                        report.missed += 1
+                        continue
+                    f_rows.append({"fixation": f, "frame": fr, "held_out": held, "camera_xyz": cam,
+                                   "fixation_xyz": fix, "true_xy": xy[c], "estimate_xy": d.estimate_xy,
+                                   "cut_by_border": d.cut_by_border, "pixel_count": d.pixel_count})
+                parked = set(pool[len(chosen):]) & set(det)
+                if parked:
+                    raise RuntimeError(f"parked calibration objects {parked} are in view")
+            rows.extend(f_rows)
+            report.fixations_run += 1
+            used = [r for r in f_rows if not r["cut_by_border"]]
+            err = (np.mean([r["estimate_xy"] - r["true_xy"] for r in used], axis=0)
+                   if used else np.zeros(2))
+            report.digest_rows.append([int(f), held, len(used), len(f_rows) - len(used),
+                                       *fix[:2].tolist(), *cam_pos.tolist(), *err.tolist()])
+            if log is not None and report.fixations_run % 50 == 0:
+                print(f"[calibrate] {report.fixations_run} fixations, {report.frames} frames, "
+                      f"{len(rows)} samples, {time.perf_counter() - t0:.0f} s", file=log, flush=True)
+    finally:
+        if own_world:
+            w.close()
+    report.seconds = time.perf_counter() - t0
+    if not rows:
+        return Samples.concat([]), report
+    cols = {k: [r[k] for r in rows] for k in Samples.FIELDS}
+    return Samples.concat([cols]), report
+
+
+def fit_model(samples: Samples, report: RunReport, seed: int, design: CalibrationDesign,
+              created_by: str = "gaze_sim.calibrate", cov_floor_m: float | None = None):
+    """Fit the 405 cells on the training samples (default bin edges and fit settings of
+    observation_model.py; azimuth / elevation edges = tertiles of the training gaze
+    directions) and record the provenance, the baseline and the held-out validation."""
+    from gaze_common.observation_model import (DEFAULT_COV_FLOOR_M, GlobalGaussian,
+                                               ObservationModel, loglik_gain)
+    train, valid = samples.fit_set(), samples.validation_set()
+    floor = DEFAULT_COV_FLOOR_M if cov_floor_m is None else float(cov_floor_m)
+    model = ObservationModel.fit(train.as_dict(), created_by=created_by, seed=int(seed),
+                                 cov_floor_m=floor)
+    baseline = GlobalGaussian.fit(train.as_dict())
+    validation = {"n_held_out": len(valid)}
+    if len(valid):
+        validation.update(coverage95=model.coverage95(valid.as_dict()),
+                          loglik_gain=loglik_gain(model, baseline, valid.as_dict()),
+                          baseline_coverage95=baseline.coverage95(valid.as_dict()))
+    rnd = lambda v: round(float(v), 7)   # noqa: E731  (um: the digest's resolution)
+    model.meta.update(
+        calibration={"design": {k: list(v) if isinstance(v, tuple) else v
+                                for k, v in asdict(design).items()},
+                     "view": "fov 60 x 40 deg, k = 1, lens_k1 = -0.4 (TrialConditions defaults)",
+                     "samples": "objects only; detections cut by the image border excluded",
+                     "seconds": round(report.seconds, 1), "frames": report.frames,
+                     "fixations_run": report.fixations_run,
+                     "fixations_skipped": report.fixations_skipped,
+                     "n_recorded": len(samples), "n_cut": int(samples.cut_by_border.sum()),
+                     "fixation_columns": list(_DIGEST_COLUMNS),
+                     "fixations": [[r[0], bool(r[1]), r[2], r[3]] + [rnd(v) for v in r[4:]]
+                                   for r in report.digest_rows]},
+        baseline_global_gaussian={"mean": baseline.mean.tolist(), "cov": baseline.cov.tolist(),
+                                  "frame": "robot (x, y)"},
+        validation=validation)
+    return model, baseline, validation
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="calibrate_obsmodel", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    ap.add_argument("--out", type=Path, default=None,
+                    help="model JSON to write (default: the shipped file in the source tree)")
+    ap.add_argument("--samples-out", type=Path, default=None,
+                    help="also write every recorded sample (with held_out / cut_by_border flags) "
+                         "to this .npz")
+    ap.add_argument("--quick", action="store_true", help="small run (3 x 4 fixations)")
+    d = CalibrationDesign()
+    ap.add_argument("--fix-nx", type=int, help=f"fixation grid rows along x (default {d.fix_nx})")
+    ap.add_argument("--fix-ny", type=int, help=f"fixation grid columns along y (default {d.fix_ny})")
+    ap.add_argument("--obj-spacing", type=float, help=f"object grid spacing, m (default {d.obj_spacing})")
+    ap.add_argument("--max-per-frame", type=int, help=f"objects per frame (default {d.max_per_frame})")
+    ap.add_argument("--holdout", type=float, help=f"held-out fraction of fixations (default {d.holdout})")
+    ap.add_argument("--only-fixations", type=str, default=None,
+                    help="comma-separated fixation indices: run only these (same samples as the full run)")
+    ap.add_argument("--cov-floor-m", type=float, default=None,
+                    help="eigenvalue floor of the cell covariances, as a std dev in m "
+                         "(default: observation_model.DEFAULT_COV_FLOOR_M, 1 mm)")
+    ap.add_argument("--no-model", action="store_true", help="record samples only, do not fit or write the model")
+    return ap
+
+
+def design_from_args(args) -> CalibrationDesign:
+    design = CalibrationDesign.quick() if args.quick else CalibrationDesign()
+    over = {k: getattr(args, k) for k in ("fix_nx", "fix_ny", "obj_spacing", "max_per_frame", "holdout")
+            if getattr(args, k) is not None}
+    return replace(design, **over)
+
+
+def save_samples(path: Path, samples: Samples, seed: int, design: CalibrationDesign) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, seed=np.int64(seed), design=str(asdict(design)), **samples.as_dict())
+    return path
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    design = design_from_args(args)
+    only = None if args.only_fixations is None else [int(v) for v in args.only_fixations.split(",") if v]
+    err = sys.stderr
+    print(f"[calibrate] seed {args.seed}, {design.n_fixations()} fixation cells"
+          f"{'' if only is None else f' (only {len(only)})'}", file=err, flush=True)
+    samples, report = run_calibration(args.seed, design, only, log=err)
+    n_cut = int(samples.cut_by_border.sum())
+    print(f"[calibrate] {report.seconds:.1f} s: {report.fixations_run} fixations "
+          f"({len(report.fixations_skipped)} unreachable), {report.frames} frames, "
+          f"{len(samples)} samples ({n_cut} cut by the border, {report.missed} missed), "
+          f"{len(samples.fit_set())} used for the fit, {len(samples.validation_set())} held out",
+          file=err, flush=True)
+    if args.samples_out is not None:
+        print(f"[calibrate] wrote {save_samples(args.samples_out, samples, args.seed, design)}", file=err)
+    if args.no_model:
+        return 0
+    model, _, validation = fit_model(samples, report, args.seed, design, cov_floor_m=args.cov_floor_m)
+    path = model.save(args.out if args.out is not None else default_out_path())
+    size = path.stat().st_size
+    print(f"[calibrate] cells with data {int((model.fills == 'data').sum())}/405, "
+          f"with any sample {int((model.counts > 0).sum())}; held-out {validation}", file=err)
+    print(f"[calibrate] wrote {path} ({size / 1024:.0f} KiB)", file=err)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
