@@ -82,7 +82,7 @@ class GazeArbiterNode(GraphNode):
         for arm in ARMS:
             self.create_subscription(ArmStatusMsg, f"/{arm}_arm/status", self.on_arm_status, 10)
         self.create_subscription(TrialConditions, "/trial/conditions", self.on_conditions, LATCHED)
-        self.create_timer(0.02, self.maybe_decide)
+        self.create_timer(0.05, self.maybe_decide)   # decisions are event-driven; this only times out waits
 
     # -- inputs ------------------------------------------------------------
     def on_conditions(self, msg):

@@ -40,7 +40,7 @@ STRATEGIES = ("reward", "random", "round_robin")
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
-    Param("clock_step_s", 0.025, "sim time between /clock messages; keep <= the graph's shortest timer",
+    Param("clock_step_s", 0.05, "sim time between /clock messages; keep <= the graph's shortest timer",
           0.001, 0.1),
     Param("lockstep", True, "hold the clock while the graph decides (after a fixation or an outcome)"),
     Param("hold_timeout_s", 2.0, "wall s to hold for a decision before going on without it", 0.05, 60.0),
@@ -100,10 +100,12 @@ class SimNode(Node):
         self._next = {}
         self._wall_anchor = None
         self._wall_start = None
+        self._last_tick = None
         self.hold_gaze = False
         self.hold_arm = {}                  # side -> request_id of the outcome awaiting a reply
         self.hold_since = None              # wall time the current hold began
         self.hold_timeouts = 0
+        self.wall = {"hold": 0.0, "step": 0.0, "camera": 0.0}   # where the trial's wall time went
 
         from gaze_interfaces import msg as M
         from gaze_interfaces import srv as S
@@ -200,6 +202,7 @@ class SimNode(Node):
         self.latency = {"gaze": [], "arm": []}
         self.options_executed = 0
         self.hold_gaze, self.hold_arm, self.hold_since, self.hold_timeouts = False, {}, None, 0
+        self.wall = {"hold": 0.0, "step": 0.0, "camera": 0.0}
         self._next = {}
         self._wall_anchor = None
         self._wall_start = time.monotonic()
@@ -237,18 +240,21 @@ class SimNode(Node):
         now = time.monotonic()
         if self._wall_anchor is None:
             self._wall_anchor = (now, self.world.t)
+        if not self.holding():
+            self._last_tick = None
         budget_end = now + 0.02           # keep services and subscriptions responsive
         while time.monotonic() < budget_end and self.running:
             if self.holding():
                 self._wall_anchor = None      # the held wall time is not owed to the sim
+                if self._last_tick is not None:
+                    self.wall["hold"] += now - self._last_tick
+                self._last_tick = now
                 return
             if rtf > 0.0:
                 wall0, sim0 = self._wall_anchor
                 if self.world.t >= sim0 + rtf * (time.monotonic() - wall0):
                     break
             self.advance()
-            if rtf == 0.0:
-                break
         if rtf > 0.0:
             wall0, sim0 = self._wall_anchor
             if self.world.t + 0.5 < sim0 + rtf * (time.monotonic() - wall0):
@@ -294,7 +300,9 @@ class SimNode(Node):
 
     def advance(self):
         """Step one clock period of physics and publish what happened."""
+        t0 = time.monotonic()
         events = self.world.step(self.steps_per_clock)
+        self.wall["step"] += time.monotonic() - t0
         self.publish_clock()
         t = self.world.t
         for ev in events:
@@ -304,7 +312,7 @@ class SimNode(Node):
             self.on_fixation_reached()
         if self._due("gaze", self.p["gaze_state_rate_hz"]):
             self.publish_gaze_state()
-        if self._due("truth", self.p["ground_truth_rate_hz"]):
+        if self._due("truth", self.p["ground_truth_rate_hz"]) and self.truth_pub.get_subscription_count():
             self.publish_ground_truth()
         if self.p["image_rate_hz"] > 0 and self._due("image", self.p["image_rate_hz"]):
             self.publish_frame(self.world.capture(), at_fixation=False, detections=False)
@@ -326,8 +334,12 @@ class SimNode(Node):
             self._finish_option(side, None, "trial ended")
         self.publish_score(force=True)
         s = self.world.score
-        self.get_logger().info(f"trial {self.trial_id} ended at {self.world.t:.1f} s: "
-                               f"{s.correct} correct, {s.wrong} wrong, {s.drops} dropped")
+        wall = time.monotonic() - self._wall_start
+        w = self.wall
+        self.get_logger().info(
+            f"trial {self.trial_id} ended at {self.world.t:.1f} s: {s.correct} correct, {s.wrong} wrong, "
+            f"{s.drops} dropped; wall {wall:.1f} s = physics {w['step']:.1f} + camera {w['camera']:.1f} "
+            f"+ held for decisions {w['hold']:.1f} + other {wall - w['step'] - w['camera'] - w['hold']:.1f}")
 
     # -- gaze ----------------------------------------------------------------
     def on_fixate(self, request, response):
@@ -357,7 +369,9 @@ class SimNode(Node):
     def on_fixation_reached(self):
         self.t_fixation_done = self.world.t
         self.hold_gaze = self.count_clients("/gaze/fixate") > 0
+        t0 = time.monotonic()
         frame = self.world.capture()
+        self.wall["camera"] += time.monotonic() - t0
         self.publish_frame(frame, at_fixation=True, detections=True)
         self.publish_gaze_state()
 
@@ -394,7 +408,9 @@ class SimNode(Node):
                     cut_by_border=bool(d.cut_by_border), pixel_count=int(d.pixel_count),
                     pixel_u=float(d.centroid_px[0]), pixel_v=float(d.centroid_px[1])))
             self.det_pub.publish(msg)
-        if self.p["publish_image"] and frame.rgb is not None:
+        # Converting a 230 KB image costs milliseconds: only when someone looks.
+        if (self.p["publish_image"] and frame.rgb is not None
+                and self.image_pub.get_subscription_count() + self.info_pub.get_subscription_count()):
             from sensor_msgs.msg import CameraInfo, Image
             h, w = frame.rgb.shape[:2]
             img = Image(height=h, width=w, encoding="rgb8", is_bigendian=0, step=3 * w)
