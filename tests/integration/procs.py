@@ -35,7 +35,8 @@ class Proc:
         self.pid = self.popen.pid
 
     def output(self):
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def alive(self):
