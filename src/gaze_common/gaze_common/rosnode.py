@@ -39,9 +39,10 @@ def run_node(node_factory, args=None, spin_period=0.05):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        # A signal shuts the context down under a running callback, whose next
-        # publish then fails: that is a clean stop, not an error.
-        if rclpy.ok():
+        # A signal shuts the context down under a running callback or the wait,
+        # which then fails: that is a clean stop, not an error. rclpy shuts down
+        # from its own signal thread, so give ok() a moment to turn false.
+        if not _shutting_down(rclpy):
             raise
     finally:
         for node in nodes:
@@ -51,6 +52,14 @@ def run_node(node_factory, args=None, spin_period=0.05):
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _shutting_down(rclpy, wait_s=1.0):
+    import time
+    deadline = time.monotonic() + wait_s
+    while rclpy.ok() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return not rclpy.ok()
 
 
 class ParameterError(ValueError):

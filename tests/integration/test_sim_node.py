@@ -1,0 +1,115 @@
+"""Issue 3 on the real graph: the simulator node's services and topics over DDS.
+
+Trial reset with conditions (refusals with reasons, same seed -> same world), the
+gaze service and its reached-fixation detections, the arm option service
+(refusals, a real option with its outcome), /clock and the end of a trial.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from procs import spin_until, start_node
+
+
+@pytest.fixture
+def sim(logdir):
+    proc = start_node("gaze_sim", "sim", logdir, ros_args=[
+        "-p", "real_time_factor:=0.0", "-p", "autostart:=false", "-p", "lockstep:=false"])
+    yield proc
+    code, _ = proc.stop()
+    assert code == 0, proc.output()
+
+
+def _call(node, client, request, timeout=20.0):
+    assert spin_until(node, client.service_is_ready, 20.0), "service not available"
+    future = client.call_async(request)
+    assert spin_until(node, future.done, timeout), "no answer"
+    return future.result()
+
+
+def _conditions(**kw):
+    from gaze_interfaces.msg import TrialConditions
+    c = dict(seed=3, threshold=0.01, noise_factor=1.0, fov_horizontal=math.radians(60),
+             fov_vertical=math.radians(40), trial_length=20.0, initial_objects=4, strategy="reward")
+    c.update(kw)
+    return TrialConditions(**c)
+
+
+def _collect(node, msg_type, topic, qos=10):
+    got = []
+    node.create_subscription(msg_type, topic, got.append, qos)
+    return got
+
+
+def test_reset_refuses_bad_conditions_and_same_seed_gives_same_world(ros_node, sim):
+    from gaze_interfaces.msg import GroundTruth
+    from gaze_interfaces.srv import ResetTrial
+    reset = ros_node.create_client(ResetTrial, "/gaze_sim/reset_trial")
+    for bad, word in ((dict(threshold=float("nan")), "finite"), (dict(threshold=0.5), "threshold"),
+                      (dict(strategy="greedy"), "strategy"), (dict(fov_vertical=-1.0), "fov_vertical")):
+        r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(**bad)))
+        assert not r.success and word in r.reason, (bad, r.reason)
+    truths = _collect(ros_node, GroundTruth, "/ground_truth")
+    worlds = []
+    for seed in (3, 4, 3):
+        r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(seed=seed)))
+        assert r.success, r.reason
+        trial = r.conditions.trial_id
+        assert spin_until(ros_node, lambda: any(t.trial_id == trial for t in truths), 20.0)
+        first = next(t for t in truths if t.trial_id == trial)
+        worlds.append(np.array(first.positions).reshape(-1, 3)[np.array(first.kinds) == 0])
+    assert worlds[0].shape == (4, 3)
+    np.testing.assert_allclose(worlds[0], worlds[2], atol=1e-3)   # objects settle the same way
+    assert np.abs(worlds[0] - worlds[1]).max() > 0.01
+
+
+def test_fixation_is_reached_and_detections_come_with_it(ros_node, sim):
+    from gaze_interfaces.msg import Detections, GazeState
+    from gaze_interfaces.srv import Fixate, ResetTrial
+    from geometry_msgs.msg import Point
+    reset = ros_node.create_client(ResetTrial, "/gaze_sim/reset_trial")
+    fixate = ros_node.create_client(Fixate, "/gaze/fixate")
+    states = _collect(ros_node, GazeState, "/gaze/state")
+    dets = _collect(ros_node, Detections, "/camera/detections")
+    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(trial_length=60.0)))
+    assert r.success
+    bad = _call(ros_node, fixate, Fixate.Request(target=Point(x=float("inf"), y=0.0, z=-0.12)))
+    assert not bad.accepted and "non-finite" in bad.reason
+    target = Point(x=0.26, y=-0.13, z=-0.12)
+    ok = _call(ros_node, fixate, Fixate.Request(target=target))
+    assert ok.accepted, ok.reason
+    seq = ok.fixation_seq
+    assert spin_until(ros_node, lambda: any(d.fixation_seq == seq and d.at_fixation for d in dets), 20.0)
+    assert spin_until(ros_node, lambda: any(s.fixation_seq == seq and s.motion_done for s in states), 20.0)
+    frame = next(d for d in dets if d.fixation_seq == seq)
+    assert frame.trial_id == r.conditions.trial_id and frame.detections
+    assert math.isclose(frame.fixation_point.x, 0.26, abs_tol=0.01)
+    for d in frame.detections:
+        assert d.entity_id > 0 and d.kind in (0, 1) and math.isfinite(d.position.x)
+
+
+def test_option_service_refuses_bad_requests_and_runs_an_option(ros_node, sim):
+    from gaze_interfaces.msg import Score
+    from gaze_interfaces.srv import ExecuteOption, ResetTrial
+    from geometry_msgs.msg import Point
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    reset = ros_node.create_client(ResetTrial, "/gaze_sim/reset_trial")
+    arm = ros_node.create_client(ExecuteOption, "/right_arm/execute_option")
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    scores = _collect(ros_node, Score, "/score", latched)
+    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(trial_length=400.0)))
+    assert r.success
+    for option, target, word in (("fly", Point(), "unknown option"),
+                                 ("moveToObject", Point(x=float("nan")), "non-finite"),
+                                 ("releaseObject", Point(), "")):
+        resp = _call(ros_node, arm, ExecuteOption.Request(option=option, target=target))
+        assert not resp.accepted and resp.reason and word in resp.reason, (option, resp.reason)
+    resp = _call(ros_node, arm, ExecuteOption.Request(option="moveToTable", target=Point()))
+    assert resp.accepted and resp.outcome.success, resp.reason
+    assert resp.outcome.duration == pytest.approx(2.95, rel=0.1)
+    trial = r.conditions.trial_id
+    assert spin_until(ros_node, lambda: any(s.trial_id == trial and not s.running for s in scores), 60.0)
+    final = [s for s in scores if s.trial_id == trial][-1]
+    assert final.elapsed == pytest.approx(400.0, abs=0.1) and final.options_executed == 1
