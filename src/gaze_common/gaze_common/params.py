@@ -25,6 +25,8 @@ class Param:
     check: Optional[Callable[[Any], Optional[str]]] = None  # returns a reason or None
 
     def allowed(self):
+        if isinstance(self.default, bool):
+            return "true or false"
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.low is not None or self.high is not None:
