@@ -64,8 +64,7 @@ def declare_and_validate(node, specs):
 
     Also installs the run-time validation callback.
     """
-    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange,
-                                    ParameterDescriptor, SetParametersResult)
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 
     by_name = {spec.name: spec for spec in specs}
     values = {}
@@ -79,10 +78,12 @@ def declare_and_validate(node, specs):
             desc.integer_range = [IntegerRange(
                 from_value=int(spec.low if spec.low is not None else -2**63),
                 to_value=int(spec.high if spec.high is not None else 2**63 - 1), step=0)]
-        elif isinstance(spec.default, float) and (spec.low is not None or spec.high is not None):
-            desc.floating_point_range = [FloatingPointRange(
-                from_value=float(spec.low if spec.low is not None else -math.inf),
-                to_value=float(spec.high if spec.high is not None else math.inf), step=0.0)]
+        elif isinstance(spec.default, float):
+            # Accept `-p x:=2` for a float parameter (rclpy would refuse the integer);
+            # the range is then checked here rather than by the descriptor.
+            desc.dynamic_typing = True
+            if spec.low is not None or spec.high is not None:
+                desc.additional_constraints = spec.allowed()
         try:
             # Ranges in the descriptor would make rclpy raise its own, vaguer,
             # error on a bad override; validate first with ours.
@@ -95,6 +96,8 @@ def declare_and_validate(node, specs):
         reason = spec.validate(value)
         if reason:
             raise ParameterError(reason)
+        if isinstance(spec.default, float):
+            value = float(value)
         values[spec.name] = value
 
     def on_set(parameters):

@@ -29,6 +29,7 @@ def parse_args(argv):
     ap.add_argument("--strategy", choices=STRATEGIES)
     ap.add_argument("--graph-timeout", type=float, default=60.0, help="wall s to wait for the graph")
     ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
+    ap.add_argument("--check", action="store_true", help="only validate the conditions and exit")
     return ap.parse_args(argv)
 
 
@@ -48,6 +49,8 @@ def main(argv=None):
     except (OSError, ValueError, yaml.YAMLError) as err:
         print(f"run_trial: {err}", file=sys.stderr)
         return 2
+    if args.check:
+        return 0
     ensure_localhost()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
