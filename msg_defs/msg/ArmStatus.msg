@@ -1,4 +1,7 @@
 # One arm executive's status: its SMDP state and the Q-MDP values of eq. 1.
+# While an option runs (executing), the option values, targets, Q-values and
+# max_value are those of the decision that will follow its success: that is the
+# decision looking can still improve.
 std_msgs/Header header
 uint32 trial_id
 string arm                       # "right" or "left"

@@ -22,6 +22,7 @@ while the memory holds an object on the arm's side that the hand does not hold.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import Dict, Optional, Sequence
 
@@ -148,8 +149,14 @@ class ArmExecutiveCore:
         if smdp.is_terminal(s):
             return Decision(s, -1, False, "sub-task complete: nothing on this side", 0, None,
                             values, q_row, admissible, targets)
-        if best < 0:
-            return Decision(s, -1, True, "waiting: no belief to act on", 0, None,
+        # The policy's own choice needs a target the memory does not hold (say the
+        # container while grasping): wait for vision instead of falling back to a
+        # wasteful option or acting blind.
+        by_state = smdp.admissible_mask(s) & np.isfinite(q_row)
+        greedy = int(np.argmax(np.where(by_state, q_row, -np.inf))) if by_state.any() else -1
+        if best < 0 or (greedy >= 0 and not admissible[greedy]):
+            what = smdp.OPTIONS[greedy] if greedy >= 0 else "any option"
+            return Decision(s, -1, True, f"waiting: no belief for the target of {what}", 0, None,
                             values, q_row, admissible, targets)
         if best == smdp.MOVE_TO_TABLE:
             target_xy = np.asarray(self.table_centre_xy, dtype=float)
@@ -159,6 +166,18 @@ class ArmExecutiveCore:
             target_xy = None
         return Decision(s, best, False, "", int(targets[best]), target_xy,
                         values, q_row, admissible, targets)
+
+    def decide_next(self, running: Decision, beliefs: Sequence[Belief]) -> Decision:
+        """The decision that will follow if the running option succeeds.
+
+        While an arm executes an option, its next decision is the one looking can
+        still improve (the container while the hand closes on an object), so the
+        status the gaze arbiter reads carries these values.
+        """
+        twin = copy.copy(self)
+        twin.failures = dict(self.failures)
+        twin.apply_outcome(running, True)
+        return twin.decide(beliefs)
 
     # -- outcomes ----------------------------------------------------------
     def apply_outcome(self, decision: Decision, success: bool, grasped_entity: int = 0,

@@ -57,7 +57,6 @@ class ArmExecutiveNode(GraphNode):
                                      max_failures=p["max_failures"])
         self.trial_id = 0
         self.beliefs = []
-        self.decision = None
         self.pending = None          # (future, decision, wall start)
         self.last_request_id = 0
         from gaze_interfaces.msg import ArmEvent, ArmStatus
@@ -117,7 +116,7 @@ class ArmExecutiveNode(GraphNode):
             return
         if self.trial_id == 0 or not self.client.service_is_ready():
             return
-        self.decision = d = self.core.decide(self.beliefs)
+        d = self.core.decide(self.beliefs)
         if d.option < 0:
             return
         from gaze_interfaces.srv import ExecuteOption
@@ -164,13 +163,18 @@ class ArmExecutiveNode(GraphNode):
 
     def publish_status(self):
         from gaze_interfaces.msg import ArmStatus
-        d = self.decision if self.decision is not None else self.core.decide(self.beliefs)
+        if self.pending is not None:
+            # Values of the decision that follows the running option (ArmStatus.msg).
+            running = self.pending[1]
+            d = self.core.decide_next(running, self.beliefs)
+        else:
+            running = d = self.core.decide(self.beliefs)
         pos, hand, table = self.core.names(self.core.state(self.beliefs))
         msg = ArmStatus(trial_id=self.trial_id, arm=self.arm, arm_position=pos, hand_status=hand,
                         table_status=table, state=f"{pos}/{hand}/{table}",
-                        executing=self.pending is not None, waiting=d.waiting,
-                        current_option=smdp.OPTIONS[d.option] if d.option >= 0 else "",
-                        target_entity=int(d.target_entity), option_names=list(smdp.OPTIONS),
+                        executing=self.pending is not None, waiting=d.waiting and self.pending is None,
+                        current_option=smdp.OPTIONS[running.option] if running.option >= 0 else "",
+                        target_entity=int(running.target_entity), option_names=list(smdp.OPTIONS),
                         option_values=[float(v) for v in d.values],
                         option_targets=[int(t) for t in d.option_targets],
                         option_admissible=[bool(a) for a in d.admissible],

@@ -126,7 +126,9 @@ class GazeArbiterNode(GraphNode):
         self.arms[msg.arm] = ArmStatus(
             name=msg.arm, state=0, q_row=q, option_targets=[int(t) for t in msg.option_targets],
             admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
-            current_value=float(msg.max_value) if math.isfinite(msg.max_value) else None)
+            # max_o V^o is recomputed from the very beliefs V^p is imagined from: the
+            # executive's cached value is up to one status period older than them.
+            current_value=None)
 
     def on_gaze_state(self, msg):
         if msg.trial_id != self.trial_id:

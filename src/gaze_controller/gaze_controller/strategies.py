@@ -246,8 +246,9 @@ class RewardBasedStrategy(GazeStrategy):
     ``log_likelihood`` are called per pair (slower, same result in distribution).
 
     Ties: ms_f goes to the arm listed first in ``context.arms`` (the node passes
-    right, then left); p_f to the lowest entity id. Arms with no admissible option
-    are not candidates for ms_f; if no arm is, the lowest-id entity is fixated with
+    right, then left); p_f to the most uncertain of the tied entities (largest
+    trace of the belief covariance). Arms with no admissible option are not
+    candidates for ms_f; if no arm is, the most uncertain entity is fixated with
     ``arm = ''``.
     """
 
@@ -345,13 +346,19 @@ class RewardBasedStrategy(GazeStrategy):
         names = [a.name for a in context.arms]
         cand = [n for n in names if np.isfinite(gains[n])]
         if not cand:
-            return GazeDecision(self.name, fixations[0], entity_id=ids[0], gains=gains,
+            p = int(np.argmax([w @ ((g - mu) ** 2).sum(1) for w, g, mu in zip(w_all, g_all, means)]))
+            return GazeDecision(self.name, fixations[p], entity_id=ids[p], gains=gains,
                                 entity_ids=ids, values=values,
                                 current_values=dict(zip(names, current)))
         top = max(gains[n] for n in cand)
         ms_f = next(n for n in cand if gains[n] >= top - _TIE)
         vp = values[ms_f]
-        p_f = int(np.flatnonzero(vp >= vp.max() - _TIE)[0])
+        # Ties (typically: nothing to gain, every V^p equal) go to the most uncertain
+        # entity, not the lowest id: staring at one tight belief while the others
+        # diffuse throws away the looks that later decisions will need.
+        tied = np.flatnonzero(vp >= vp.max() - _TIE)
+        spread = np.array([w_all[i] @ ((g_all[i] - means[i]) ** 2).sum(1) for i in tied])
+        p_f = int(tied[int(np.argmax(spread))])
         return GazeDecision(self.name, fixations[p_f], entity_id=ids[p_f], arm=ms_f,
                             gains=gains, entity_ids=ids, values=values,
                             current_values=dict(zip(names, current)))
