@@ -80,3 +80,43 @@ def spin_until(node, predicate, timeout, period=0.02):
             return True
         node.executor_for_test.spin_once(timeout_sec=period)
     return predicate()
+
+
+GRAPH = {  # name: (package, executable, ros args)
+    "gaze_sim": ("gaze_sim", "sim", ["-p", "autostart:=false", "-p", "real_time_factor:=0.0"]),
+    "visual_memory": ("visual_memory", "visual_memory", []),
+    "gaze_arbiter": ("gaze_controller", "gaze_arbiter", []),
+    "right_arm_executive": ("arm_executive", "arm_executive",
+                            ["-r", "__node:=right_arm_executive", "-p", "arm:=right"]),
+    "left_arm_executive": ("arm_executive", "arm_executive",
+                           ["-r", "__node:=left_arm_executive", "-p", "arm:=left"]),
+}
+
+
+class Graph:
+    """Some or all of the graph's nodes as separate processes, stopped together by PID."""
+
+    def __init__(self, logdir, names=tuple(GRAPH), extra_args=None):
+        self.procs = {}
+        extra_args = extra_args or {}
+        try:
+            for name in names:
+                package, exe, args = GRAPH[name]
+                self.procs[name] = start_node(package, exe, logdir, name=name,
+                                              ros_args=args + list(extra_args.get(name, ())))
+        except Exception:
+            self.stop()
+            raise
+
+    def wait_visible(self, node, timeout=30.0):
+        names = set(self.procs)
+        ok = spin_until(node, lambda: names <= {n for n, _ in node.get_node_names_and_namespaces()},
+                        timeout)
+        assert ok, self.outputs()
+
+    def outputs(self):
+        return "\n".join(f"--- {n}\n{p.output()[-3000:]}" for n, p in self.procs.items())
+
+    def stop(self):
+        codes = {name: proc.stop()[0] for name, proc in self.procs.items()}
+        return codes
