@@ -24,6 +24,8 @@ setup(
     entry_points={
         "console_scripts": [
             "run_trial = gaze_experiments.run_trial:main",
+            "sweep = gaze_experiments.sweep:main",
+            "fig3 = gaze_experiments.fig3:main",
         ],
     },
 )

@@ -23,11 +23,23 @@ class TrialClient(Node):
         from gaze_interfaces.msg import Score
         from gaze_interfaces.srv import ResetTrial
         self.reset = self.create_client(ResetTrial, "/gaze_sim/reset_trial")
+        from gaze_interfaces.msg import GazeDecision
         self.scores = {}
+        self.decisions = {}            # trial_id -> DecisionStats
         self.create_subscription(Score, "/score", self._on_score, LATCHED)
+        self.create_subscription(GazeDecision, "/gaze/decision", self._on_decision,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
     def _on_score(self, msg):
         self.scores[msg.trial_id] = msg
+
+    def _on_decision(self, msg):
+        self.decisions.setdefault(msg.trial_id, DecisionStats()).add(msg)
+
+    def forget(self):
+        """Drop what was heard so far (a restarted simulator counts trial ids from 1 again)."""
+        self.scores.clear()
+        self.decisions.clear()
 
     def spin_for(self, predicate, timeout):
         deadline = time.monotonic() + timeout
@@ -48,8 +60,13 @@ class TrialClient(Node):
                              f"{sorted(set(nodes) - names)}, reset service ready: "
                              f"{self.reset.service_is_ready()}")
 
-    def run(self, conditions, timeout=None, progress=None):
-        """Run one trial; return (conditions message as accepted, final Score message)."""
+    def run(self, conditions, timeout=None, progress=None, should_abort=None, drain_s=0.2):
+        """Run one trial; return (conditions message as accepted, final Score message).
+
+        ``should_abort()`` (optional) is polled while waiting; a true value (a reason)
+        raises TrialError. The gaze decisions of the trial are in
+        ``self.decisions[trial_id]`` afterwards (``drain_s`` more wall s are spun after
+        the final score so the last decisions in flight arrive)."""
         from gaze_interfaces.msg import TrialConditions
         from gaze_interfaces.srv import ResetTrial
         c = conditions
@@ -67,7 +84,13 @@ class TrialClient(Node):
         timeout = timeout if timeout is not None else 60.0 + 10.0 * c.trial_length
         last = [time.monotonic(), -1.0]
 
+        aborted = [None]
+
         def done():
+            if should_abort is not None:
+                aborted[0] = should_abort()
+                if aborted[0]:
+                    return True
             s = self.scores.get(trial)
             if s is not None and progress is not None and s.elapsed - last[1] >= 10.0:
                 last[1] = s.elapsed
@@ -75,11 +98,45 @@ class TrialClient(Node):
             return s is not None and not s.running
         if not self.spin_for(done, timeout):
             raise TrialError(f"trial {trial} did not end within {timeout:.0f} s wall")
+        if aborted[0]:
+            raise TrialError(f"trial {trial} aborted: {aborted[0]}")
+        if drain_s > 0:
+            self.spin_for(lambda: False, drain_s)
         return response.conditions, self.scores[trial]
 
 
-def score_row(conditions, score, wall_s):
-    """One flat result row (a dict) of a finished trial."""
+class DecisionStats:
+    """Running count, mean and max of GazeDecision.decision_time of one trial."""
+
+    def __init__(self):
+        self.n = 0
+        self.total = 0.0
+        self.max = 0.0
+        self.searching = 0
+        self.informed_n = 0          # decisions that chose among entities (not the table search)
+        self.informed_total = 0.0
+
+    def add(self, msg):
+        t = float(msg.decision_time)
+        self.n += 1
+        self.total += t
+        self.max = max(self.max, t)
+        if msg.searching:
+            self.searching += 1
+        else:
+            self.informed_n += 1
+            self.informed_total += t
+
+    def row(self):
+        return dict(decisions=self.n, decisions_searching=self.searching,
+                    decision_time_mean=round(self.total / self.n, 6) if self.n else 0.0,
+                    decision_time_max=round(self.max, 6),
+                    decision_time_informed_mean=(round(self.informed_total / self.informed_n, 6)
+                                                 if self.informed_n else 0.0))
+
+
+def score_row(conditions, score, wall_s, decisions=None):
+    """One flat result row (a dict) of a finished trial (with its decision times if given)."""
     row = dict(conditions.as_dict())
     row.update(trial_id=score.trial_id, placed_correct=score.placed_correct,
                placed_wrong=score.placed_wrong, dropped=score.dropped, spawned=score.spawned,
@@ -91,4 +148,6 @@ def score_row(conditions, score, wall_s):
                gaze_latency_max=round(score.gaze_latency_max, 4),
                arm_latency_mean=round(score.arm_latency_mean, 4),
                arm_latency_max=round(score.arm_latency_max, 4))
+    if decisions is not None:
+        row.update(decisions.row())
     return row

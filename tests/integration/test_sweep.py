@@ -1,0 +1,193 @@
+"""The sweep runner on the real graph: rows written as trials finish, a SIGKILL mid-trial
+loses no finished row, corrupts nothing and leaves no process, and --resume completes
+the sweep without redoing finished trials."""
+import os
+import re
+import signal
+import subprocess
+import threading
+import time
+
+import psutil
+import pytest
+
+from procs import INSTALL
+from gaze_experiments.sweep import read_results
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
+SWEEP = INSTALL / "lib" / "gaze_experiments" / "sweep"
+
+
+class Watch:
+    """Every descendant of ``root`` seen while it runs (PID + start time) and the
+    /dev/shm files they map, so the test can tell exactly what it started."""
+
+    def __init__(self, root):
+        self.root = psutil.Process(root)
+        self.seen = {}              # pid -> (psutil.Process, name)
+        self.shm = set()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            self.scan()
+            time.sleep(0.2)
+
+    def scan(self):
+        try:
+            procs = [self.root] + self.root.children(recursive=True)
+        except psutil.Error:
+            procs = []
+        for p in procs:
+            try:
+                name = p.name()
+                self.seen.setdefault(p.pid, (p, name))
+                with open(f"/proc/{p.pid}/maps") as f:
+                    for line in f:
+                        if "/dev/shm/" in line:
+                            self.shm.add(line.split("/dev/shm/", 1)[1].split()[0])
+            except (psutil.Error, OSError):
+                pass
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def alive(self):
+        out = []
+        for pid, (p, name) in self.seen.items():
+            try:
+                if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
+                    out.append((pid, name))
+            except psutil.Error:
+                pass
+        return out
+
+    def wait_gone(self, timeout):
+        deadline = time.monotonic() + timeout
+        while self.alive() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        return self.alive()
+
+    def kill_leftovers(self):
+        """Clean up, by PID (and start time: is_running checks it), what the test started."""
+        for pid, (p, name) in self.seen.items():
+            try:
+                if p.is_running():
+                    p.kill()
+            except psutil.Error:
+                pass
+
+    def shm_leftovers(self, before, domains):
+        """Fast DDS files created during the test by these processes that are still there.
+
+        Participant segments (fastrtps_<guid>*) count, and port segments of our own
+        domains (port 7400 + 250 d ... + 249). The low ports (fastrtps_port7000 + n) do
+        not depend on the domain: every Fast DDS process on the machine (any user, any
+        network namespace) shares them, so they say nothing about these processes."""
+        def ours(f):
+            m = re.search(r"fastrtps_port(\d+)", f)
+            if m is None:
+                return True
+            port = int(m.group(1))
+            return any(7400 + 250 * d <= port < 7400 + 250 * (d + 1) for d in domains)
+        now = set(os.listdir("/dev/shm"))
+        return sorted(f for f in (now - before) if ours(f) and any(
+            f == s or f.startswith(s) or f == f"sem.{s}_mutex" for s in self.shm))
+
+
+def _domain(offset):
+    base = int(os.environ.get("ROS_DOMAIN_ID", "1"))
+    return 1 + (base + offset) % 220
+
+
+def _data_rows(path):
+    try:
+        return max(0, path.read_bytes().count(b"\n") - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def test_sweep_is_crash_safe_and_resumes(tmp_path):
+    out = tmp_path / "results.csv"
+    argv = [str(SWEEP), "--out", str(out), "--trials", "2", "--strategies", "reward,random",
+            "--length", "20", "--jobs", "2", "--domain-base", str(_domain(101)),
+            "--progress-every", "2", "--logs", str(tmp_path / "logs")]
+    shm_before = set(os.listdir("/dev/shm"))
+    err1 = tmp_path / "sweep1.err"
+    t0 = time.monotonic()
+    with open(err1, "wb") as err:
+        runner = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+    watch = Watch(runner.pid)
+    try:
+        # Wait for the first finished row, then SIGKILL the runner in the middle of the
+        # trials that follow it.
+        deadline = time.monotonic() + 120
+        while _data_rows(out) < 1 and runner.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert runner.poll() is None, f"the sweep ended early:\n{err1.read_text()}"
+        assert _data_rows(out) >= 1, f"no row after 120 s:\n{err1.read_text()}"
+        time.sleep(1.0)
+        watch.scan()
+        before_kill = read_results(out).rows
+        assert len(before_kill) < 4, "every trial finished before the kill: the test proves nothing"
+        nodes = [n for _, n in watch.alive() if n in ("sim", "visual_memory", "gaze_arbiter", "arm_executive")]
+        assert len(nodes) == 10, f"expected two graphs of five nodes, saw {watch.alive()}"
+        os.kill(runner.pid, signal.SIGKILL)
+        runner.wait(timeout=10)
+        kill_time = time.monotonic() - t0
+
+        # No finished row lost, nothing torn: every trial the runner reported done is there.
+        state = read_results(out)
+        reported = len(re.findall(r"\] done ", err1.read_text()))
+        assert state.header_ok and state.torn == b"" and state.bad_lines == 0
+        assert {r["key"] for r in before_kill} <= state.keys
+        assert len(state.rows) >= reported >= 1
+        k = len(state.rows)
+        assert k < 4
+
+        # The workers die with the runner (death signal), and take their nodes with them.
+        leftovers = watch.wait_gone(25)
+        assert not leftovers, f"processes left after the runner was killed: {leftovers}"
+    finally:
+        watch.stop()
+        watch.kill_leftovers()
+
+    # Resume: only the missing trials run; the finished rows stay as they were.
+    err2 = tmp_path / "sweep2.err"
+    with open(err2, "wb") as err:
+        resumed = subprocess.Popen(argv + ["--resume"], stdout=subprocess.DEVNULL, stderr=err,
+                                   start_new_session=True)
+    watch2 = Watch(resumed.pid)
+    try:
+        assert resumed.wait(timeout=150) == 0, err2.read_text()
+        assert not watch2.wait_gone(15), "the sweep left processes behind"
+    finally:
+        watch2.stop()
+        watch2.kill_leftovers()
+    text = err2.read_text()
+    assert f"4 trials planned, {k} already in" in text, text
+    assert len(re.findall(r"\] done ", text)) == 4 - k
+    final = read_results(out)
+    assert final.torn == b"" and final.bad_lines == 0 and len(final.rows) == 4
+    assert len(final.keys) == 4
+    assert final.rows[:k] == state.rows               # untouched
+    # Seeds and conditions are recorded; both strategies ran the same seeds.
+    seeds = {s: sorted(r["seed"] for r in final.rows if r["strategy"] == s) for s in ("reward", "random")}
+    assert seeds == {"reward": [1000, 1001], "random": [1000, 1001]}
+    for r in final.rows:
+        assert r["seed"] == r["base_seed"] + r["trial_index"]
+        assert (r["threshold"], r["noise_factor"], r["fov_h_deg"], r["fov_v_deg"], r["trial_length"]) == \
+            (0.01, 1.0, 60.0, 40.0, 20.0)
+        assert r["sim_s"] == pytest.approx(20.0, abs=0.1) and r["lockstep"] is True
+        assert r["decisions"] > 0
+    assert all(r["decision_time_mean"] > 0 for r in final.rows if r["strategy"] == "reward")
+    # Nothing of either run is left in /dev/shm.
+    domains = {r["domain"] for r in final.rows} | {_domain(101), _domain(101) + 1}
+    for w in (watch, watch2):
+        left = w.shm_leftovers(shm_before, domains)
+        assert not left, f"/dev/shm leftovers: {left}"
+    print(f"killed at {kill_time:.1f} s with {k} rows; whole test {time.monotonic() - t0:.1f} s")
