@@ -1,0 +1,73 @@
+"""tools/trial end to end, as CI runs it: one short trial prints its score and leaves no
+process and no /dev/shm file behind, also when SIGINT interrupts it halfway."""
+import os
+import re
+import signal
+import subprocess
+import time
+
+import pytest
+
+from procs import ROOT
+from test_sweep import Watch, _domain
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
+TRIAL = ROOT / "tools" / "trial"
+NODES = ("sim", "visual_memory", "gaze_arbiter", "arm_executive", "run_trial")
+
+
+def _start(args, tmp_path, offset):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(offset)))
+    out, err = tmp_path / "trial.out", tmp_path / "trial.err"
+    with open(out, "wb") as o, open(err, "wb") as e:
+        p = subprocess.Popen([str(TRIAL), *args], stdout=o, stderr=e, env=env, cwd=str(tmp_path),
+                             start_new_session=True)
+    return p, out, err
+
+
+def test_tools_trial_prints_a_score_and_leaves_nothing(tmp_path):
+    shm_before = set(os.listdir("/dev/shm"))
+    p, out, err = _start(["--length", "20"], tmp_path, 111)
+    watch = Watch(p.pid)
+    try:
+        rc = p.wait(timeout=120)
+        left = watch.wait_gone(10)
+    finally:
+        watch.stop()
+        watch.kill_leftovers()
+    assert rc == 0, err.read_text()
+    assert re.search(r"^score: \d+ objects correctly placed in 20 s", out.read_text(), re.M), out.read_text()
+    started = {n for _, n in watch.seen.values()}
+    assert {"sim", "gaze_arbiter", "run_trial"} <= started, started
+    assert not left, f"tools/trial left processes: {left}"
+    left = watch.shm_leftovers(shm_before, {_domain(111)})
+    assert not left, f"/dev/shm leftovers: {left}"
+
+
+def test_tools_trial_stops_everything_on_sigint_halfway(tmp_path):
+    shm_before = set(os.listdir("/dev/shm"))
+    p, out, err = _start(["--length", "60"], tmp_path, 112)
+    watch = Watch(p.pid)
+    try:
+        deadline = time.monotonic() + 90
+        while "t =" not in err.read_text() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert p.poll() is None and "t =" in err.read_text(), f"the trial did not get going:\n{err.read_text()}"
+        watch.scan()
+        running = sorted({n for _, n in watch.alive()} & set(NODES))
+        assert running == sorted(NODES), f"expected the graph and run_trial running, saw {watch.alive()}"
+        t_int = time.monotonic()
+        os.kill(p.pid, signal.SIGINT)           # the script's PID only, as a user's kill -INT would
+        rc = p.wait(timeout=60)
+        stop_s = time.monotonic() - t_int
+        left = watch.wait_gone(10)
+    finally:
+        watch.stop()
+        watch.kill_leftovers()
+    assert rc == 130, (rc, err.read_text())
+    assert "score:" not in out.read_text(), "the trial ran to its end: SIGINT did not interrupt it"
+    assert stop_s < 20, f"tools/trial took {stop_s:.1f} s to stop"
+    assert not left, f"tools/trial left processes after SIGINT: {left}"
+    shm = watch.shm_leftovers(shm_before, {_domain(112)})
+    assert not shm, f"/dev/shm leftovers: {shm}"
