@@ -253,3 +253,60 @@ def test_plan_pairs_seeds_across_strategies_and_merges_duplicates():
         seeds[(p.conditions.threshold, p.conditions.strategy)].append(p.conditions.seed)
     assert seeds[(0.01, "reward")] == seeds[(0.01, "random")] == [50, 51, 52]
     assert len({p.key for p in plan}) == len(plan)
+
+
+# -- fig3's summaries and verdicts on synthetic rows ---------------------------------------
+
+def _synthetic_rows(panels, score):
+    rows = []
+    for p in panels:
+        for spec in p.plan():
+            c = spec.conditions
+            rows.append(dict(key=spec.key, strategy=c.strategy, seed=c.seed, trial_index=spec.index,
+                             base_seed=spec.base_seed, threshold=c.threshold, noise_factor=c.noise_factor,
+                             fov_horizontal=c.fov_horizontal, fov_vertical=c.fov_vertical,
+                             trial_length=c.trial_length, initial_objects=c.initial_objects,
+                             placed_correct=score(c, spec.index), fixations=100, decisions=100,
+                             decisions_searching=10, decision_time_mean=0.009,
+                             decision_time_informed_mean=0.01, decision_time_max=0.05))
+    return rows
+
+
+def test_fig3_summary_and_findings_on_synthetic_rows():
+    from gaze_experiments import fig3
+    panels = fig3.make_panels("all", quick=True, trials=6)
+    bonus = {"reward": 4, "random": 0, "round_robin": 1}
+
+    def score(c, i):     # better with a looser threshold, less noise, a wider FoV; reward best
+        base = 10 + 200 * c.threshold - 2 * c.noise_factor + 3 * c.fov_horizontal
+        return int(round(base + bonus[c.strategy] + (i % 3) - 1))
+    rows = _synthetic_rows(panels, score)
+    summary = fig3.summarise(panels, rows)
+    cell = next(r for r in summary if r["panel"] == "A" and r["condition"] == "3" and r["strategy"] == "reward")
+    xs = [score(make_conditions(threshold=0.03, strategy="reward", trial_length=30), i) for i in range(6)]
+    s = stats.mean_ci(xs)
+    assert cell["n"] == 6 and cell["mean"] == pytest.approx(s.mean) and cell["ci_low"] == pytest.approx(s.low)
+    # The shared condition (1 cm, k 1, 60x40) counts in panels B and C from the same rows.
+    b = next(r for r in summary if r["panel"] == "B" and r["condition"] == "1" and r["strategy"] == "random")
+    c = next(r for r in summary if r["panel"] == "C" and r["condition"] == "60x40" and r["strategy"] == "random")
+    assert b["n"] == c["n"] == 6 and b["mean"] == c["mean"]
+    text = fig3.findings_report(panels, rows, summary)
+    f1 = text.split("## Finding 1")[1].split("## Finding 2")[0]
+    f2 = text.split("## Finding 2")[1].split("## Finding 3")[0]
+    assert "**Verdict (all conditions but threshold 3.0 cm vs round-robin): HOLDS.**" in f1
+    assert "is NOT seen" in f1                  # reward still beats round-robin at 3 cm here
+    assert "**Verdict: HOLDS.**" in f2
+    f5 = text.split("## Finding 5")[1]
+    assert "mean 10.0 ms" in f5 and "DOES NOT HOLD as a number" in f5
+
+
+def test_fig3_verdict_says_when_a_finding_goes_the_other_way():
+    from gaze_experiments import fig3
+    panels = fig3.make_panels("A", quick=True, trials=6)
+    rows = _synthetic_rows(panels, lambda c, i: (10 if c.strategy == "random" else 5) + (i % 2))
+    text = fig3.findings_report(panels, rows, fig3.summarise(panels, rows))
+    f1 = text.split("## Finding 1")[1].split("## Finding 2")[0]
+    # reward - random is -5 at both thresholds (significant), reward - round-robin 0 at 0.5 cm
+    # (no difference); 3 cm vs round-robin is the paper's exception, reported apart.
+    assert "+0.00 [+0.00, +0.00]" in f1 and "-5.00 [-5.00, -5.00] *" in f1
+    assert "DOES NOT HOLD (2 of 3 tests significantly the other way)" in f1
