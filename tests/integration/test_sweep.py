@@ -44,7 +44,8 @@ class Watch:
         for p in procs:
             try:
                 name = p.name()
-                self.seen.setdefault(p.pid, (p, name))
+                # ros2run is bash until it execs the node: keep the latest name.
+                self.seen[p.pid] = (self.seen.get(p.pid, (p, name))[0], name)
                 with open(f"/proc/{p.pid}/maps") as f:
                     for line in f:
                         if "/dev/shm/" in line:
