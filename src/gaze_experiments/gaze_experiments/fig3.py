@@ -9,7 +9,7 @@ Panels (three strategies, reward / random / round_robin; 300 s trials):
   B  noise 1.0, 1.5, 2.0, 2.5; threshold 1 cm; FoV 60x40; 15 trials
   C  FoV 60x40, 50x35, 40x30, 35x25, 25x20; threshold 1 cm; noise 1; 10 trials
 ``--quick`` (for CI): 2 trials of 30 s and 2 conditions (the extremes) per panel,
-into results/fig3-quick by default.
+into results/fig3/quick by default.
 
 Every panel's trials go into one results file, ``DIR/results.csv`` (the sweep's
 crash-safe CSV); a trial shared by panels (threshold 1 cm, noise 1, FoV 60x40, same
@@ -479,7 +479,7 @@ def report(panels, out, which):
 
 
 def cmd_panels(args):
-    out = Path(args.out or ("results/fig3-quick" if args.quick else "results/fig3"))
+    out = Path(args.out or ("results/fig3/quick" if args.quick else "results/fig3"))
     out.mkdir(parents=True, exist_ok=True)
     panels = make_panels(args.panel, args.quick, args.trials, args.length, args.base_seed)
     code = 0
@@ -512,7 +512,7 @@ def cmd_panels(args):
 
 
 def cmd_rtf_check(args):
-    out = Path(args.out or "results/rtf-check")
+    out = Path(args.out or "results/fig3/rtf-check")
     out.mkdir(parents=True, exist_ok=True)
     cond = make_conditions(dict(trial_length=args.length))
     plan = build_plan([cond], ["reward"], args.trials, args.base_seed)
@@ -568,7 +568,7 @@ def parse_args(argv):
     ap.add_argument("panel", choices=["A", "B", "C", "all", "rtf-check"])
     ap.add_argument("--quick", action="store_true", help="2 trials of 30 s, 2 conditions per panel")
     ap.add_argument("--jobs", type=int, default=available_cores())
-    ap.add_argument("--out", help="output folder (default results/fig3, results/fig3-quick, results/rtf-check)")
+    ap.add_argument("--out", help="output folder (default results/fig3, results/fig3/quick, results/fig3/rtf-check)")
     ap.add_argument("--resume", action="store_true", help="continue DIR/results.csv")
     ap.add_argument("--report-only", action="store_true", help="no trials: summarise the rows there are")
     ap.add_argument("--trials", type=int, help="trials per cell (default: the paper's, 2 with --quick; "
