@@ -268,7 +268,8 @@ def _synthetic_rows(panels, score):
                              trial_length=c.trial_length, initial_objects=c.initial_objects,
                              placed_correct=score(c, spec.index), fixations=100, decisions=100,
                              decisions_searching=10, decision_time_mean=0.009,
-                             decision_time_informed_mean=0.01, decision_time_max=0.05))
+                             decision_time_informed_mean=0.01, decision_time_max=0.05,
+                             hold_timeouts=0, lockstep=True))
     return rows
 
 
@@ -296,6 +297,7 @@ def test_fig3_summary_and_findings_on_synthetic_rows():
     assert "**Verdict (all conditions but threshold 3.0 cm vs round-robin): HOLDS.**" in f1
     assert "is NOT seen" in f1                  # reward still beats round-robin at 3 cm here
     assert "**Verdict: HOLDS.**" in f2
+    assert "Sim-time honesty: 90 trials, all in lockstep; 0 with lockstep hold timeouts" in text
     f5 = text.split("## Finding 5")[1]
     assert "mean 10.0 ms" in f5 and "DOES NOT HOLD as a number" in f5
 

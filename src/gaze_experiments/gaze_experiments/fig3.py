@@ -299,6 +299,15 @@ def findings_report(panels, rows, summary, partial_note=""):
           "excludes 0. Trends are least-squares slopes over the trials of a panel with their 95% CI. "
           "Verdicts: HOLDS = every test in the paper's direction and significant; HOLDS IN DIRECTION "
           "ONLY = every test in the paper's direction, not all significant; PARTLY; DOES NOT HOLD.", ""]
+    used = {r["key"]: r for p in panels for rs in p.cells(rows).values() for r in rs}
+    held = [r for r in used.values() if r["hold_timeouts"]]
+    honesty = (f"Sim-time honesty: {len(used)} trials, "
+               + ("all in lockstep" if all(r["lockstep"] for r in used.values()) else "NOT all in lockstep")
+               + f"; {len(held)} with lockstep hold timeouts (a node that did not answer within the "
+               "hold timeout, so sim time ran on without its decision)")
+    if held:
+        honesty += ": " + ", ".join(f"{r['key']} ({r['hold_timeouts']})" for r in held[:10])
+    L += [honesty + ".", ""]
     L += ["## Summary", "", summary_markdown(panels, summary)]
 
     # Finding 1
