@@ -26,6 +26,7 @@ setup(
             "run_trial = gaze_experiments.run_trial:main",
             "sweep = gaze_experiments.sweep:main",
             "fig3 = gaze_experiments.fig3:main",
+            "rerun_logger = gaze_experiments.rerun_logger:main",
         ],
     },
 )
