@@ -9,10 +9,7 @@ Calls       /<arm>_arm/execute_option (gaze_interfaces/ExecuteOption)  answered 
 Each decision takes the option of highest V^o (eq. 1) over the current beliefs; see
 :mod:`arm_executive.executive` for targets and waiting.
 """
-import math
-
 import numpy as np
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_path
@@ -21,9 +18,6 @@ from gaze_common.convert import belief_arrays, to_point
 from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
-
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMS = [
     Param("arm", "right", "which arm this executive drives", choices=("right", "left"),
@@ -64,9 +58,9 @@ class ArmExecutiveNode(GraphNode):
         self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", 10)
         self.event_pub = self.create_publisher(ArmEvent, "/arm_events", 20)
         self.client = self.create_client(ExecuteOption, f"/{self.arm}_arm/execute_option")
-        from gaze_interfaces.msg import Beliefs, TrialConditions
+        from gaze_interfaces.msg import Beliefs
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
-        self.create_subscription(TrialConditions, "/trial/conditions", self.on_conditions, LATCHED)
+        self.follow_trials(self.on_new_trial)
         self.create_timer(p["decision_period_s"], self.step)
         self.create_timer(1.0 / p["status_rate_hz"], self.publish_status)
         self.add_on_set_parameters_callback(self._on_threshold)
@@ -79,13 +73,7 @@ class ArmExecutiveNode(GraphNode):
         return SetParametersResult(successful=True)
 
     # -- inputs ------------------------------------------------------------
-    def on_conditions(self, msg):
-        if msg.trial_id == self.trial_id:
-            return
-        if not (math.isfinite(msg.threshold) and 0.001 <= msg.threshold <= 0.2):
-            self.get_logger().error(f"trial {msg.trial_id}: refused threshold {msg.threshold} m")
-            return
-        self.trial_id = msg.trial_id
+    def on_new_trial(self, msg):
         self.core.reset()
         self.core.threshold = float(msg.threshold)
         self.beliefs = []

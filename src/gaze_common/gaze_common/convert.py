@@ -11,6 +11,11 @@ import numpy as np
 KIND_OBJECT = 0
 KIND_CONTAINER = 1
 KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
+#: Trial conditions accepted by every node (the simulator refuses others at reset).
+CONDITION_RANGES = (("threshold", 0.001, 0.2), ("noise_factor", 1.0, 10.0),
+                    ("fov_horizontal", 0.05, 2.5), ("fov_vertical", 0.05, 2.5),
+                    ("trial_length", 1.0, 36000.0), ("initial_objects", 0, 20))
+STRATEGIES = ("reward", "random", "round_robin")
 
 
 def flat(nd) -> array:
@@ -47,6 +52,21 @@ def belief_msg(entity_id, kind, particles, weights, mean, cov, ess, last_seen_s)
     msg.particles = flat(particles)
     msg.weights = flat(weights)
     return msg
+
+
+def conditions_reason(c, check_trial_id=True):
+    """None if a TrialConditions message is acceptable, else the first reason it is not."""
+    if not all(np.isfinite([getattr(c, name) for name, _, _ in CONDITION_RANGES])):
+        return "conditions must be finite numbers"
+    for name, lo, hi in CONDITION_RANGES:
+        value = getattr(c, name)
+        if not lo <= value <= hi:
+            return f"{name} must be in [{lo}, {hi}], got {value}"
+    if c.strategy not in STRATEGIES:
+        return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy[:40]!r}"
+    if check_trial_id and c.trial_id == 0:
+        return "trial_id 0 means no trial"
+    return None
 
 
 def belief_arrays(msg):

@@ -15,7 +15,6 @@ in :mod:`gaze_controller.strategies` (ROS-free).
 import math
 
 import numpy as np
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from gaze_common.convert import belief_arrays, point_xyz, to_point
 from gaze_common.graphnode import GraphNode
@@ -26,8 +25,6 @@ from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, RandomStrategy,
                                         RewardBasedStrategy, RoundRobinStrategy)
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STRATEGIES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
               "round_robin": RoundRobinStrategy}
 ARMS = ("right", "left")
@@ -73,7 +70,7 @@ class GazeArbiterNode(GraphNode):
         self.decided_seq = -1
         self.request = None
         from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
-        from gaze_interfaces.msg import Beliefs, GazeDecision, GazeState, TrialConditions
+        from gaze_interfaces.msg import Beliefs, GazeDecision, GazeState
         from gaze_interfaces.srv import Fixate
         self.decision_pub = self.create_publisher(GazeDecision, "/gaze/decision", 10)
         self.fixate = self.create_client(Fixate, "/gaze/fixate")
@@ -81,17 +78,11 @@ class GazeArbiterNode(GraphNode):
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
         for arm in ARMS:
             self.create_subscription(ArmStatusMsg, f"/{arm}_arm/status", self.on_arm_status, 10)
-        self.create_subscription(TrialConditions, "/trial/conditions", self.on_conditions, LATCHED)
+        self.follow_trials(self.on_new_trial)
         self.create_timer(0.05, self.maybe_decide)   # decisions are event-driven; this only times out waits
 
     # -- inputs ------------------------------------------------------------
-    def on_conditions(self, msg):
-        if msg.trial_id == self.trial_id:
-            return
-        if msg.strategy not in STRATEGIES:
-            self.get_logger().error(f"trial {msg.trial_id}: unknown strategy {msg.strategy!r}")
-            return
-        self.trial_id = msg.trial_id
+    def on_new_trial(self, msg):
         self.k = float(msg.noise_factor)
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy

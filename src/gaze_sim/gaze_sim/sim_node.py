@@ -29,14 +29,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
-from gaze_common.convert import s_to_time, to_point
+from gaze_common.convert import STRATEGIES, conditions_reason, s_to_time, to_point
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_sim import world as W
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STRATEGIES = ("reward", "random", "round_robin")
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
@@ -158,18 +157,9 @@ class SimNode(Node):
 
     # -- trials --------------------------------------------------------------
     def validate_conditions(self, c):
-        if not _finite(c.threshold, c.noise_factor, c.fov_horizontal, c.fov_vertical, c.trial_length):
-            return "conditions must be finite numbers"
-        checks = [("threshold", c.threshold, 0.001, 0.2), ("noise_factor", c.noise_factor, 1.0, 10.0),
-                  ("fov_horizontal", c.fov_horizontal, 0.05, 2.5),
-                  ("fov_vertical", c.fov_vertical, 0.05, 2.5),
-                  ("trial_length", c.trial_length, 1.0, 36000.0),
-                  ("initial_objects", c.initial_objects, 0, 20)]
-        for name, value, lo, hi in checks:
-            if not lo <= value <= hi:
-                return f"{name} must be in [{lo}, {hi}], got {value}"
-        if c.strategy not in STRATEGIES:
-            return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy!r}"
+        reason = conditions_reason(c, check_trial_id=False)   # the ranges every node checks
+        if reason:
+            return reason
         if c.noise_factor > 1.0 and self.model is None:
             try:
                 self.model = self._load_model(self.p["observation_model_file"])

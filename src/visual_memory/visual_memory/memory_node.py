@@ -17,7 +17,6 @@ object in the air is wrong; a DROPPED object stays, since it may still lie on th
 table, and fresh detections re-initialise its belief where it landed.
 """
 import numpy as np
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from gaze_common.graphnode import GraphNode
 from gaze_common.convert import belief_msg, point_xyz, time_to_s
@@ -26,8 +25,6 @@ from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from visual_memory.memory import Detections, VisualMemory
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMS = [
     Param("n_particles", 500, "particles per entity", 10, 100000),
@@ -59,8 +56,7 @@ class VisualMemoryNode(GraphNode):
         self.pub = self.create_publisher(_msgs().Beliefs, "/visual_memory/beliefs", 10)
         self.create_subscription(_msgs().Detections, "/camera/detections", self.on_detections, 10)
         self.create_subscription(_msgs().ArmEvent, "/arm_events", self.on_arm_event, 20)
-        self.create_subscription(_msgs().TrialConditions, "/trial/conditions",
-                                 self.on_conditions, LATCHED)
+        self.follow_trials(self.on_new_trial)
         from std_srvs.srv import Trigger
         from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
         self.create_service(Trigger, "/visual_memory/clear", self.on_clear)
@@ -78,13 +74,7 @@ class VisualMemoryNode(GraphNode):
                             border_cut_sigma_m=p["border_cut_sigma_m"])
 
     # -- callbacks ---------------------------------------------------------
-    def on_conditions(self, msg):
-        if msg.trial_id == self.trial_id:
-            return
-        if not (np.isfinite(msg.noise_factor) and 0.1 <= msg.noise_factor <= 10.0):
-            self.get_logger().error(f"trial {msg.trial_id}: refused noise_factor {msg.noise_factor}")
-            return
-        self.trial_id = msg.trial_id
+    def on_new_trial(self, msg):
         self.fixation_seq = 0
         self.held = set()
         self.memory = self._new_memory(float(msg.noise_factor))
