@@ -5,9 +5,13 @@ user set it (``-p use_sim_time:=false`` for a real robot with real time). rclpy
 lets constructor overrides beat command-line ones, so the default is applied
 after construction, only when the command line and parameter files were silent.
 
-Which trial the graph is in (:meth:`GraphNode.follow_trials`): the trial_id of the
-last valid /trial/conditions message; every node checks all the conditions, so an
-invalid announcement moves none of them to a trial the others refused.
+Which trial the graph is in (:meth:`GraphNode.follow_trials`): a trial is the pair
+(trial_id, source timestamp of its /trial/conditions message); every node checks
+all the conditions, so an invalid announcement moves none of them to a trial the
+others refused. A restarted simulator counts trial ids from 1 again; its new trial
+1 was published at another time, so the nodes do not take it for the trial 1 they
+were in. The same sample delivered twice (a latched message to a re-matched
+reader) keeps its timestamp and is not a new trial.
 
 Refusals (:class:`RefusalLog`): every input a node refuses is logged with the
 reason, "refused <what>: <why>".
@@ -57,6 +61,7 @@ class GraphNode(Node):
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.refuse = RefusalLog(self.get_logger())
         self.trial_id = 0
+        self.trial_stamp_ns = 0          # source timestamp of the current trial's conditions
 
     def now_s(self) -> float:
         """The node's time in seconds (sim time on the graph)."""
@@ -64,19 +69,20 @@ class GraphNode(Node):
 
     def follow_trials(self, on_new_trial):
         """Subscribe to /trial/conditions; call ``on_new_trial(msg)`` for every new trial
-        whose conditions are valid, after setting ``trial_id``; refuse invalid ones with
-        their reason."""
+        (see the module doc) whose conditions are valid, after setting ``trial_id``;
+        refuse invalid ones with their reason."""
         from gaze_common.convert import conditions_reason
         from gaze_interfaces.msg import TrialConditions
 
-        def on_conditions(msg):
-            if msg.trial_id == self.trial_id:
+        def on_conditions(msg, info):
+            stamp = int(info.get("source_timestamp") or 0)
+            if (msg.trial_id, stamp) == (self.trial_id, self.trial_stamp_ns):
                 return
             reason = conditions_reason(msg)
             if reason:
                 self.refuse(f"trial conditions (trial {msg.trial_id}): {reason}", level="error")
                 return
-            self.trial_id = msg.trial_id
+            self.trial_id, self.trial_stamp_ns = msg.trial_id, stamp
             on_new_trial(msg)
 
         return self.create_subscription(TrialConditions, "/trial/conditions", on_conditions, LATCHED)
