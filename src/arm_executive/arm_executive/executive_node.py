@@ -81,7 +81,7 @@ class ArmExecutiveNode(GraphNode):
         self.get_logger().info(f"trial {msg.trial_id}: threshold {msg.threshold * 100:.2f} cm")
 
     def on_beliefs(self, msg):
-        if msg.trial_id != self.trial_id:
+        if not self.of_this_trial("beliefs", msg.trial_id):
             return
         beliefs = []
         for b in msg.beliefs:

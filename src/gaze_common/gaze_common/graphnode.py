@@ -86,3 +86,13 @@ class GraphNode(Node):
             on_new_trial(msg)
 
         return self.create_subscription(TrialConditions, "/trial/conditions", on_conditions, LATCHED)
+
+    def of_this_trial(self, what, trial_id):
+        """Whether a message of trial ``trial_id`` belongs to the current trial; if not,
+        say so (messages of an earlier trial in flight at a reset, or any before this
+        node has heard of a trial, are normal: info)."""
+        if trial_id == self.trial_id:
+            return True
+        level = "info" if 0 < trial_id < self.trial_id or self.trial_id == 0 else "warning"
+        self.refuse(f"{what} of trial {trial_id}: the current trial is {self.trial_id}", level=level)
+        return False

@@ -93,7 +93,7 @@ class GazeArbiterNode(GraphNode):
         self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
 
     def on_beliefs(self, msg):
-        if msg.trial_id != self.trial_id:
+        if not self.of_this_trial("beliefs", msg.trial_id):
             return
         beliefs = []
         for b in msg.beliefs:
@@ -107,7 +107,7 @@ class GazeArbiterNode(GraphNode):
         self.maybe_decide()   # in lockstep the clock is held: decide on the event itself
 
     def on_arm_status(self, msg):
-        if msg.trial_id != self.trial_id or msg.arm not in ARMS:
+        if not self.of_this_trial(f"{msg.arm[:20]} arm status", msg.trial_id) or msg.arm not in ARMS:
             return
         if not (len(msg.q_values) == len(msg.option_targets) == len(msg.option_admissible) == 5):
             self.get_logger().warning(f"{msg.arm} arm status refused: option arrays must have 5 entries")
@@ -122,7 +122,7 @@ class GazeArbiterNode(GraphNode):
             current_value=None)
 
     def on_gaze_state(self, msg):
-        if msg.trial_id != self.trial_id:
+        if not self.of_this_trial("gaze state", msg.trial_id):
             return
         self.gaze = msg
         if msg.motion_done and msg.fixation_seq > self.decided_seq and self.waiting_since is None:

@@ -82,7 +82,7 @@ class VisualMemoryNode(GraphNode):
         self.publish()
 
     def on_detections(self, msg):
-        if msg.trial_id != self.trial_id:
+        if not self.of_this_trial("detections", msg.trial_id):
             return  # a frame of another trial (before or after a reset)
         camera = point_xyz(msg.oculomotor.camera_position)
         fixation = point_xyz(msg.fixation_point)
@@ -105,7 +105,7 @@ class VisualMemoryNode(GraphNode):
 
     def on_arm_event(self, msg):
         from gaze_interfaces.msg import ArmEvent
-        if msg.trial_id != self.trial_id:
+        if not self.of_this_trial("arm event", msg.trial_id):
             return
         if msg.event == ArmEvent.GRASPED:
             self.held.add(msg.entity_id)
