@@ -14,7 +14,7 @@ import numpy as np
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_path
 from arm_executive.qlearning import QTable
-from gaze_common.convert import belief_arrays, to_point
+from gaze_common.convert import beliefs_from_msg, to_point
 from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
@@ -83,14 +83,10 @@ class ArmExecutiveNode(GraphNode):
     def on_beliefs(self, msg):
         if not self.of_this_trial("beliefs", msg.trial_id):
             return
-        beliefs = []
-        for b in msg.beliefs:
-            particles, weights, reason = belief_arrays(b)
-            if reason:
-                self.get_logger().warning(f"belief refused: {reason}")
-                continue
-            beliefs.append(Belief(int(b.entity_id), int(b.kind), particles, weights))
-        self.beliefs = beliefs
+        beliefs, refused = beliefs_from_msg(msg)
+        for reason in refused:
+            self.refuse(f"belief: {reason}")
+        self.beliefs = [Belief(*b) for b in beliefs]
         if self.pending is None:
             self.step()    # act on new beliefs at once, not at the next timer tick
 

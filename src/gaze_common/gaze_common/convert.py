@@ -16,6 +16,9 @@ CONDITION_RANGES = (("threshold", 0.001, 0.2), ("noise_factor", 1.0, 10.0),
                     ("fov_horizontal", 0.05, 2.5), ("fov_vertical", 0.05, 2.5),
                     ("trial_length", 1.0, 36000.0), ("initial_objects", 0, 20))
 STRATEGIES = ("reward", "random", "round_robin")
+#: Positions in messages (robot frame) farther than this from the robot are refused:
+#: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.
+MAX_RANGE_M = 10.0
 
 
 def flat(nd) -> array:
@@ -69,8 +72,30 @@ def conditions_reason(c, check_trial_id=True):
     return None
 
 
+def beliefs_from_msg(msg):
+    """[(entity_id, kind, particles (N, 2), weights (N,))] of a Beliefs message, and the
+    reasons the beliefs left out were refused (each names its entity)."""
+    out, reasons, seen = [], [], set()
+    for b in msg.beliefs:
+        particles, weights, reason = belief_arrays(b)
+        if reason is None and b.entity_id in seen:
+            reason = f"entity {b.entity_id}: a second belief in the same message"
+        if reason:
+            reasons.append(reason)
+            continue
+        seen.add(b.entity_id)
+        out.append((int(b.entity_id), int(b.kind), particles, weights))
+    return out, reasons
+
+
 def belief_arrays(msg):
-    """(particles (N, 2), weights (N,)) of a Belief message, or a reason it is malformed."""
+    """(particles (N, 2), weights (N,)) of a Belief message, or a reason it is malformed:
+    id 0 or an unknown kind, 2N particle values for N weights, finite values within
+    MAX_RANGE_M, non-negative weights of a positive finite sum."""
+    if msg.entity_id == 0:
+        return None, None, "entity 0: id 0 means none"
+    if msg.kind not in KIND_NAMES:
+        return None, None, f"entity {msg.entity_id}: unknown kind {msg.kind}"
     particles = np.frombuffer(msg.particles, dtype=np.float64) if isinstance(
         msg.particles, array) else np.asarray(msg.particles, dtype=np.float64)
     weights = np.frombuffer(msg.weights, dtype=np.float64) if isinstance(
@@ -78,7 +103,12 @@ def belief_arrays(msg):
     n = weights.shape[0]
     if n == 0 or particles.shape[0] != 2 * n:
         return None, None, f"entity {msg.entity_id}: {particles.shape[0]} particle values for {n} weights"
-    if not (np.all(np.isfinite(particles)) and np.all(np.isfinite(weights))
-            and np.all(weights >= 0) and weights.sum() > 0):
+    if not (np.all(np.isfinite(particles)) and np.all(np.isfinite(weights)) and np.all(weights >= 0)):
         return None, None, f"entity {msg.entity_id}: non-finite or negative particles/weights"
+    with np.errstate(over="ignore"):
+        total = weights.sum()
+    if not (np.isfinite(total) and total > 0):
+        return None, None, f"entity {msg.entity_id}: weights sum to {total}, not a positive number"
+    if np.abs(particles).max() > MAX_RANGE_M:
+        return None, None, f"entity {msg.entity_id}: particles more than {MAX_RANGE_M:g} m from the robot"
     return particles.reshape(n, 2), weights, None

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from gaze_common.convert import belief_arrays, point_xyz, to_point
+from gaze_common.convert import beliefs_from_msg, point_xyz, to_point
 from gaze_common.graphnode import GraphNode
 from gaze_common.observation_model import ObservationModel
 from gaze_common.params import Param, declare_and_validate
@@ -95,14 +95,10 @@ class GazeArbiterNode(GraphNode):
     def on_beliefs(self, msg):
         if not self.of_this_trial("beliefs", msg.trial_id):
             return
-        beliefs = []
-        for b in msg.beliefs:
-            particles, weights, reason = belief_arrays(b)
-            if reason:
-                self.get_logger().warning(f"belief refused: {reason}")
-                continue
-            beliefs.append(EntityBelief(int(b.entity_id), int(b.kind), particles, weights))
-        self.beliefs = beliefs
+        beliefs, refused = beliefs_from_msg(msg)
+        for reason in refused:
+            self.refuse(f"belief: {reason}")
+        self.beliefs = [EntityBelief(*b) for b in beliefs]
         self.beliefs_fixation_seq = msg.fixation_seq
         self.maybe_decide()   # in lockstep the clock is held: decide on the event itself
 
