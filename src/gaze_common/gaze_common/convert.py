@@ -19,6 +19,9 @@ STRATEGIES = ("reward", "random", "round_robin")
 #: Positions in messages (robot frame) farther than this from the robot are refused:
 #: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.
 MAX_RANGE_M = 10.0
+#: Q-values (sums of -1 per option, discounted) beyond this are not Q-values.
+MAX_ABS_Q = 1e6
+N_OPTIONS = 5
 
 
 def flat(nd) -> array:
@@ -69,6 +72,21 @@ def conditions_reason(c, check_trial_id=True):
         return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy[:40]!r}"
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
+    return None
+
+
+def arm_status_reason(msg, arm):
+    """None if an ArmStatus received on ``arm``'s topic is sound, else why not."""
+    if msg.arm != arm:
+        return f"status on the {arm} arm's topic says arm {msg.arm[:40]!r}"
+    if not (len(msg.q_values) == len(msg.option_targets) == len(msg.option_admissible) == N_OPTIONS):
+        return f"option arrays must have {N_OPTIONS} entries"
+    lo, hi = CONDITION_RANGES[0][1:]
+    if not (np.isfinite(msg.threshold) and lo <= msg.threshold <= hi):
+        return f"threshold {msg.threshold} m is not in [{lo}, {hi}]"
+    q = np.asarray(msg.q_values, dtype=float)
+    if not np.all((q == -np.inf) | (np.isfinite(q) & (np.abs(q) <= MAX_ABS_Q))):
+        return f"Q-values must be within +-{MAX_ABS_Q:g} (or -inf: inadmissible), got {q.tolist()}"
     return None
 
 

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from gaze_common.convert import beliefs_from_msg, point_xyz, to_point
+from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_xyz, to_point
 from gaze_common.graphnode import GraphNode
 from gaze_common.observation_model import ObservationModel
 from gaze_common.params import Param, declare_and_validate
@@ -77,7 +77,8 @@ class GazeArbiterNode(GraphNode):
         self.create_subscription(GazeState, "/gaze/state", self.on_gaze_state, 10)
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
         for arm in ARMS:
-            self.create_subscription(ArmStatusMsg, f"/{arm}_arm/status", self.on_arm_status, 10)
+            self.create_subscription(ArmStatusMsg, f"/{arm}_arm/status",
+                                     lambda msg, arm=arm: self.on_arm_status(arm, msg), 10)
         self.follow_trials(self.on_new_trial)
         self.create_timer(0.05, self.maybe_decide)   # decisions are event-driven; this only times out waits
 
@@ -102,16 +103,17 @@ class GazeArbiterNode(GraphNode):
         self.beliefs_fixation_seq = msg.fixation_seq
         self.maybe_decide()   # in lockstep the clock is held: decide on the event itself
 
-    def on_arm_status(self, msg):
-        if not self.of_this_trial(f"{msg.arm[:20]} arm status", msg.trial_id) or msg.arm not in ARMS:
+    def on_arm_status(self, arm, msg):
+        if not self.of_this_trial(f"{arm} arm status", msg.trial_id):
             return
-        if not (len(msg.q_values) == len(msg.option_targets) == len(msg.option_admissible) == 5):
-            self.get_logger().warning(f"{msg.arm} arm status refused: option arrays must have 5 entries")
+        reason = arm_status_reason(msg, arm)
+        if reason:
+            self.refuse(f"{arm} arm status: {reason}")
             return
         q = np.array(msg.q_values, dtype=float)
         q[~np.isfinite(q)] = np.nan
-        self.arms[msg.arm] = ArmStatus(
-            name=msg.arm, state=0, q_row=q, option_targets=[int(t) for t in msg.option_targets],
+        self.arms[arm] = ArmStatus(
+            name=arm, state=0, q_row=q, option_targets=[int(t) for t in msg.option_targets],
             admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
             # max_o V^o is recomputed from the very beliefs V^p is imagined from: the
             # executive's cached value is up to one status period older than them.

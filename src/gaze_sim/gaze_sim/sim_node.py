@@ -30,6 +30,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from gaze_common.convert import STRATEGIES, conditions_reason, s_to_time, to_point
+from gaze_common.graphnode import RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_sim import world as W
@@ -77,6 +78,7 @@ class SimNode(Node):
         super().__init__("gaze_sim")
         p = declare_and_validate(self, PARAMS)
         self.p = p
+        self.refuse = RefusalLog(self.get_logger())
         self.model = None
         if p["observation_model_file"] or p["noise_factor"] > 1.0:
             self.model = self._load_model(p["observation_model_file"])
@@ -122,7 +124,8 @@ class SimNode(Node):
         self.outcome_pub = {s: self.create_publisher(M.OptionOutcome, f"/{s}_arm/option_outcome", 10)
                             for s in W.SIDES}
         for side in W.SIDES:
-            self.create_subscription(M.ArmStatus, f"/{side}_arm/status", self.on_arm_status, 10)
+            self.create_subscription(M.ArmStatus, f"/{side}_arm/status",
+                                     lambda msg, side=side: self.on_arm_status(side, msg), 10)
         self.create_service(S.ResetTrial, "/gaze_sim/reset_trial", self.on_reset)
         self.create_service(S.Fixate, "/gaze/fixate", self.on_fixate)
         # An option's handler awaits its outcome, which the stepping timer produces:
@@ -282,8 +285,10 @@ class SimNode(Node):
         if not (self.hold_gaze or self.hold_arm):
             self.hold_since = None
 
-    def on_arm_status(self, msg):
-        side = msg.arm
+    def on_arm_status(self, side, msg):
+        if msg.arm != side:
+            self.refuse(f"status on the {side} arm's topic: it says arm {msg.arm[:40]!r}")
+            return
         if (msg.trial_id == self.trial_id and side in self.hold_arm and not msg.executing
                 and msg.last_request_id == self.hold_arm[side]):
             self._release(side)   # the arm has nothing to do for now
