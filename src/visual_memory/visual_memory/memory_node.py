@@ -107,6 +107,13 @@ class VisualMemoryNode(GraphNode):
         from gaze_interfaces.msg import ArmEvent
         if not self.of_this_trial("arm event", msg.trial_id):
             return
+        events = (ArmEvent.GRASPED, ArmEvent.PLACED, ArmEvent.DROPPED)
+        reason = (f"unknown event {msg.event}: expected {events}" if msg.event not in events
+                  else f"unknown arm {msg.arm[:40]!r}" if msg.arm not in ("right", "left")
+                  else "entity 0 means none" if msg.entity_id == 0 else None)
+        if reason:
+            self.refuse(f"arm event: {reason}")
+            return
         if msg.event == ArmEvent.GRASPED:
             self.held.add(msg.entity_id)
         else:
@@ -115,6 +122,9 @@ class VisualMemoryNode(GraphNode):
             if self.memory.remove(msg.entity_id):
                 self.get_logger().info(f"entity {msg.entity_id} placed by the {msg.arm} arm: removed")
                 self.publish()
+            else:
+                self.refuse(f"placement of entity {msg.entity_id}: not in memory, nothing to remove",
+                            level="info")
 
     def on_timer(self):
         self.memory.diffuse(self.now_s())
