@@ -60,6 +60,16 @@ def belief_msg(entity_id, kind, particles, weights, mean, cov, ess, last_seen_s)
     return msg
 
 
+def point_reason(point, what):
+    """None if a geometry_msgs/Point is finite and within MAX_RANGE_M, else why not."""
+    xyz = (point.x, point.y, point.z)
+    if not all(np.isfinite(xyz)):
+        return f"{what} {xyz} is not finite"
+    if max(abs(v) for v in xyz) > MAX_RANGE_M:
+        return f"{what} {xyz} is more than {MAX_RANGE_M:g} m from the robot"
+    return None
+
+
 def conditions_reason(c, check_trial_id=True):
     """None if a TrialConditions message is acceptable, else the first reason it is not."""
     if not all(np.isfinite([getattr(c, name) for name, _, _ in CONDITION_RANGES])):

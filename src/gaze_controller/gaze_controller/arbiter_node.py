@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_xyz, to_point
+from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, to_point
 from gaze_common.graphnode import GraphNode
 from gaze_common.observation_model import ObservationModel
 from gaze_common.params import Param, declare_and_validate
@@ -121,6 +121,11 @@ class GazeArbiterNode(GraphNode):
 
     def on_gaze_state(self, msg):
         if not self.of_this_trial("gaze state", msg.trial_id):
+            return
+        reason = (point_reason(msg.oculomotor.camera_position, "camera position")
+                  or point_reason(msg.fixation_point, "fixation point"))
+        if reason:   # the strategy's field of view is built from the first camera position
+            self.refuse(f"gaze state: {reason}")
             return
         self.gaze = msg
         if msg.motion_done and msg.fixation_seq > self.decided_seq and self.waiting_since is None:
