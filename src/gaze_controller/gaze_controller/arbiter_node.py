@@ -128,7 +128,9 @@ class GazeArbiterNode(GraphNode):
             self.refuse(f"gaze state: {reason}")
             return
         self.gaze = msg
-        if msg.motion_done and msg.fixation_seq > self.decided_seq and self.waiting_since is None:
+        # A reached fixation other than the one last decided on (not "a later one": one
+        # state claiming fixation 4e9 would otherwise stop every decision of the trial).
+        if msg.motion_done and msg.fixation_seq != self.decided_seq and self.waiting_since is None:
             self.waiting_since = self.now_s()
             self.maybe_decide()
 
