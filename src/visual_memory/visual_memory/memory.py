@@ -42,10 +42,12 @@ Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
   one draw of std sigma * sqrt(n), so the result does not depend on how often
   ``diffuse`` is called. ``observe(t, ...)`` runs ``diffuse(t)`` first (predict,
   then correct).
-* Validation: a detection with a non-finite estimate, an unknown kind, id 0 or a
-  non-integer / out-of-range id, a kind that contradicts the known kind of that id,
-  or a second detection of the same id in one call is rejected with a reason and
-  touches no belief (``ObserveReport.rejected``: list of (entity_id, reason)).
+* Validation: a detection with a non-finite estimate or one farther than
+  max_range_m (10 m) from the robot (the table is within 1 m; squaring 1e200 would
+  overflow the likelihoods), an unknown kind, id 0 or a non-integer / out-of-range
+  id, a kind that contradicts the known kind of that id, or a second detection of
+  the same id in one call is rejected with a reason and touches no belief
+  (``ObserveReport.rejected``: list of (entity_id, reason)).
 """
 from __future__ import annotations
 
@@ -164,7 +166,7 @@ class VisualMemory:
                  noise_factor: float = 1.0, seed: int | None = None,
                  diffusion_interval_s: float | None = None,
                  border_cut_sigma_m: float | None = 0.02, reinit_gate_p: float = 1e-6,
-                 regularisation_bandwidth: float | None = None):
+                 regularisation_bandwidth: float | None = None, max_range_m: float = 10.0):
         if n_particles < 2:
             raise ValueError("n_particles must be >= 2")
         if not 0.0 <= resample_ess_fraction <= 1.0:
@@ -185,6 +187,9 @@ class VisualMemory:
         self.noise_factor = float(noise_factor)
         self.border_cut_sigma_m = None if border_cut_sigma_m is None else float(border_cut_sigma_m)
         self.reinit_gate_maha2 = -2.0 * math.log(reinit_gate_p)   # chi2_2 survival exp(-x/2)
+        if not max_range_m > 0:
+            raise ValueError("max_range_m must be > 0")
+        self.max_range_m = float(max_range_m)
         h = (1.0 / n_particles) ** (1.0 / 6.0) if regularisation_bandwidth is None \
             else float(regularisation_bandwidth)
         if not 0.0 <= h < 1.0:
@@ -358,7 +363,10 @@ class VisualMemory:
         id_zero = ids_f == 0
         bad_kind = (kinds_f != KIND_OBJECT) & (kinds_f != KIND_CONTAINER)
         bad_est = ~np.isfinite(est).all(axis=1)
-        invalid = malformed | bad_id | id_zero | bad_kind | bad_est
+        with np.errstate(invalid="ignore"):
+            far = ~bad_est & (np.abs(np.where(np.isfinite(est), est, 0.0)).max(axis=1, initial=0.0)
+                              > self.max_range_m)
+        invalid = malformed | bad_id | id_zero | bad_kind | bad_est | far
         safe_ids = np.where(invalid, 0, ids_f).astype(np.int64)
         rows = np.array([self._row.get(i, -1) for i in safe_ids.tolist()], dtype=np.intp)
         rows[invalid] = -1
@@ -385,6 +393,9 @@ class VisualMemory:
                 reason = f"unknown kind {kinds_f[i]!r}: expected 0 (object) or 1 (container)"
             elif bad_est[i]:
                 reason = "non-finite estimate"
+            elif far[i]:
+                reason = (f"estimate ({est[i, 0]:.3g}, {est[i, 1]:.3g}) is more than "
+                          f"{self.max_range_m:g} m from the robot")
             elif contradicts[i]:
                 reason = (f"kind {int(kinds_f[i])} contradicts known kind "
                           f"{int(self._kinds[rows[i]])} of this id")

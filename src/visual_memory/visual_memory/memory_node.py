@@ -19,7 +19,7 @@ table, and fresh detections re-initialise its belief where it landed.
 import numpy as np
 
 from gaze_common.graphnode import GraphNode
-from gaze_common.convert import belief_msg, point_xyz, time_to_s
+from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
 from gaze_common.observation_model import ObservationModel
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
@@ -84,11 +84,13 @@ class VisualMemoryNode(GraphNode):
     def on_detections(self, msg):
         if not self.of_this_trial("detections", msg.trial_id):
             return  # a frame of another trial (before or after a reset)
+        reason = (point_reason(msg.oculomotor.camera_position, "camera position")
+                  or point_reason(msg.fixation_point, "fixation point"))
+        if reason:
+            self.refuse(f"detections: {reason}")
+            return
         camera = point_xyz(msg.oculomotor.camera_position)
         fixation = point_xyz(msg.fixation_point)
-        if not (np.all(np.isfinite(camera)) and np.all(np.isfinite(fixation))):
-            self.get_logger().warning("detections refused: non-finite camera or fixation point")
-            return
         d = [x for x in msg.detections if x.entity_id not in self.held]
         dets = Detections(
             entity_ids=np.array([x.entity_id for x in d], dtype=float),
@@ -98,7 +100,7 @@ class VisualMemoryNode(GraphNode):
         self.fixation_seq = max(self.fixation_seq, msg.fixation_seq) if msg.at_fixation else self.fixation_seq
         report = self.memory.observe(time_to_s(msg.header.stamp), camera, fixation, dets)
         for entity_id, reason in report.rejected:
-            self.get_logger().warning(f"detection of entity {entity_id} refused: {reason}")
+            self.refuse(f"detection of entity {entity_id}: {reason}")
         if report.reinitialised:
             self.get_logger().info(f"beliefs re-initialised (moved?): {list(report.reinitialised)}")
         self.publish()
