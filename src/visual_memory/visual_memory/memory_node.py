@@ -97,7 +97,10 @@ class VisualMemoryNode(GraphNode):
             kinds=np.array([x.kind for x in d], dtype=float),
             estimates_xy=np.array([[x.position.x, x.position.y] for x in d], dtype=float).reshape(-1, 2),
             cut_by_border=np.array([x.cut_by_border for x in d], dtype=bool))
-        self.fixation_seq = max(self.fixation_seq, msg.fixation_seq) if msg.at_fixation else self.fixation_seq
+        if msg.at_fixation:
+            # The latest, not the largest: the simulator's frames come in order, and one
+            # frame claiming fixation 4e9 must not mark every later one as folded in.
+            self.fixation_seq = msg.fixation_seq
         report = self.memory.observe(time_to_s(msg.header.stamp), camera, fixation, dets)
         for entity_id, reason in report.rejected:
             self.refuse(f"detection of entity {entity_id}: {reason}")
