@@ -270,6 +270,10 @@ GRAPH = [  # name, package, executable, ros args (as tools/trial starts them)
      ["-r", "__node:=left_arm_executive", "-p", "arm:=left"]),
 ]
 MAX_DOMAIN = 232
+# Lockstep holds the clock until the graph answers; the simulator's default gives up
+# after 2 wall s (meant for a dead node). On a loaded machine a live node can take
+# longer, and the sweep watches for dead nodes itself, so its graphs wait longer.
+HOLD_TIMEOUT = 10.0
 
 
 def _pdeathsig_prefix(sig="TERM"):
@@ -280,7 +284,7 @@ def _pdeathsig_prefix(sig="TERM"):
 class Worker:
     """The runner's handle on one worker agent (a subprocess in its own session)."""
 
-    def __init__(self, index, domain, logdir, rtf, lockstep):
+    def __init__(self, index, domain, logdir, rtf, lockstep, hold_timeout=None):
         self.index, self.domain = index, domain
         self.logdir = Path(logdir) / f"w{index}"
         self.logdir.mkdir(parents=True, exist_ok=True)
@@ -293,7 +297,8 @@ class Worker:
         self.started_trial = None
         self.pids = {}
         self.eof = False
-        config = dict(index=index, domain=domain, logdir=str(self.logdir), rtf=rtf, lockstep=lockstep)
+        config = dict(index=index, domain=domain, logdir=str(self.logdir), rtf=rtf, lockstep=lockstep,
+                      hold_timeout=hold_timeout)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
         self.log = open(self.logdir / "agent.log", "ab")
         self.proc = subprocess.Popen(
@@ -377,12 +382,14 @@ class Interrupted(Exception):
 
 class Sweep:
     def __init__(self, plan, out, jobs=None, resume=False, rtf=0.0, lockstep=True, logdir=None,
-                 domain_base=None, max_attempts=3, progress_every=10.0, log=None, label="sweep"):
+                 domain_base=None, max_attempts=3, progress_every=10.0, log=None, label="sweep",
+                 hold_timeout=HOLD_TIMEOUT):
         self.plan = list(plan)
         self.out = Path(out)
         self.jobs = max(1, int(jobs or available_cores()))
         self.resume = resume
         self.rtf, self.lockstep = float(rtf), bool(lockstep)
+        self.hold_timeout = hold_timeout
         self.logdir = Path(logdir) if logdir else self.out.parent / (self.out.stem + "-logs")
         if domain_base is None:
             domain_base = int(os.environ.get("ROS_DOMAIN_ID", "100") or 100)
@@ -428,7 +435,7 @@ class Sweep:
         last_progress = 0.0
         try:
             for i in range(min(self.jobs, len(queue))):
-                workers[i] = Worker(i, self._domain(), self.logdir, self.rtf, self.lockstep)
+                workers[i] = Worker(i, self._domain(), self.logdir, self.rtf, self.lockstep, self.hold_timeout)
             while queue or any(w.spec for w in workers.values()):
                 if not workers:
                     raise RuntimeError("no worker left")
@@ -458,7 +465,7 @@ class Sweep:
                         respawns[w.index] = respawns.get(w.index, 0) + 1
                         if (queue or any(x.spec for x in workers.values())) and respawns[w.index] <= 5:
                             workers[w.index] = Worker(w.index, self._domain(), self.logdir,
-                                                      self.rtf, self.lockstep)
+                                                      self.rtf, self.lockstep, self.hold_timeout)
                 now = time.monotonic()
                 if now - last_progress >= self.progress_every:
                     last_progress = now
@@ -570,9 +577,9 @@ def params_file(package):
 class Graph:
     """The five node processes of one worker, started and stopped by PID."""
 
-    def __init__(self, logdir, rtf, lockstep):
+    def __init__(self, logdir, rtf, lockstep, hold_timeout=None):
         self.logdir = Path(logdir)
-        self.rtf, self.lockstep = rtf, lockstep
+        self.rtf, self.lockstep, self.hold_timeout = rtf, lockstep, hold_timeout
         self.procs = {}
         self.logs = {}
 
@@ -581,6 +588,8 @@ class Graph:
         if ros_args is None:   # the simulator
             ros_args = ["-p", "autostart:=false", "-p", f"real_time_factor:={float(self.rtf)}",
                         "-p", f"lockstep:={'true' if self.lockstep else 'false'}"]
+            if self.hold_timeout is not None:
+                ros_args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
         params = params_file(pkg)
         files = ["--params-file", params] if params else []
         # The nodes get SIGTERM if the agent dies (a clean rclpy shutdown).
@@ -658,7 +667,7 @@ def agent_main(config):
     from rclpy.signals import SignalHandlerOptions
     from gaze_experiments.trial_client import GRAPH_NODES, DecisionStats, TrialClient, TrialError, score_row
 
-    graph = Graph(config["logdir"], config["rtf"], config["lockstep"])
+    graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     client = TrialClient(name=f"sweep_worker_{config['index']}")
     executor = SingleThreadedExecutor()
@@ -808,6 +817,8 @@ def parse_args(argv):
     ap.add_argument("--free-running", action="store_true", help="turn the lockstep clock off")
     ap.add_argument("--logs", help="folder of the node logs (default: next to --out)")
     ap.add_argument("--domain-base", type=int, help="first ROS domain of the workers (default: $ROS_DOMAIN_ID)")
+    ap.add_argument("--hold-timeout", type=float, default=HOLD_TIMEOUT,
+                    help="wall s the lockstep clock waits for a node's answer (simulator hold_timeout_s)")
     ap.add_argument("--max-attempts", type=int, default=3)
     ap.add_argument("--progress-every", type=float, default=10.0, help="wall s between progress lines")
     return ap.parse_args(argv)
@@ -826,7 +837,8 @@ def main(argv=None):
         plan = build_plan(conditions_from_args(args), strategies, args.trials, args.base_seed)
         return run_sweep(plan, args.out, jobs=args.jobs, resume=args.resume, rtf=args.rtf,
                          lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
-                         max_attempts=args.max_attempts, progress_every=args.progress_every)
+                         max_attempts=args.max_attempts, progress_every=args.progress_every,
+                         hold_timeout=args.hold_timeout)
     except (OSError, ValueError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2
