@@ -451,10 +451,26 @@ def findings_report(panels, rows, summary, partial_note=""):
 
 # -- commands ---------------------------------------------------------------------------
 
+def code_version():
+    """The git commit the installed code was built from, as far as we can tell ('+dirty': the
+    tree had uncommitted changes to tracked files)."""
+    import subprocess
+    root = os.environ.get("GAZE_ROOT") or str(Path(__file__).resolve().parents[3])
+    try:
+        head = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (head or "unknown") + ("+dirty" if dirty else "")
+
+
 def append_run_log(out, entry):
     path = Path(out) / "runs.csv"
     new = not path.exists()
-    cols = ["started_at", "finished_at", "wall_s", "command", "rows_before", "rows_after", "exit_code"]
+    cols = ["started_at", "finished_at", "wall_s", "command", "rows_before", "rows_after", "exit_code",
+            "code_version"]
     line = ",".join(str(entry[c]).replace(",", ";") for c in cols) + "\n"
     fd = os.open(str(path), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     try:
@@ -504,6 +520,7 @@ def cmd_panels(args):
         plan.sort(key=lambda s: s.index)
         before = len(read_results(out / "results.csv").rows)
         started, t0 = time.strftime("%Y-%m-%dT%H:%M:%S"), time.monotonic()
+        version = code_version()
         code = 1
         try:
             code = run_sweep(plan, out / "results.csv", jobs=args.jobs, resume=args.resume,
@@ -513,7 +530,8 @@ def cmd_panels(args):
             append_run_log(out, dict(started_at=started, finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"),
                                      wall_s=round(time.monotonic() - t0, 1),
                                      command=" ".join(["fig3"] + sys.argv[1:]) if sys.argv else "fig3",
-                                     rows_before=before, rows_after=after, exit_code=code))
+                                     rows_before=before, rows_after=after, exit_code=code,
+                                     code_version=version))
     summary = report(panels, out, args.panel)
     print(summary_markdown(panels, summary))
     print(f"fig3: wrote {out}/summary.csv, summary.md, report.md and the plots", file=sys.stderr)
