@@ -16,7 +16,6 @@ reader) keeps its timestamp and is not a new trial.
 Refusals (:class:`RefusalLog`): every input a node refuses is logged with the
 reason, "refused <what>: <why>".
 """
-import re
 import time
 
 from rclpy.node import Node
@@ -28,28 +27,41 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 
 class RefusalLog:
-    """Log why an input was refused: each kind of refusal at once, its repeats at most
-    every ``every_s`` wall seconds with the count left out, so a flood of bad messages
-    cannot flood the log. The kind is the text with its numbers taken out."""
+    """Log why an input was refused, "refused <what>: <why>", so that a flood of bad
+    messages cannot flood the log: the same line at most once every ``every_s`` wall
+    seconds, and at most ``rate`` lines a second overall (bursts of ``burst``); the
+    next line logged says how many were left out."""
 
-    def __init__(self, logger, every_s=5.0, max_kinds=1000):
+    def __init__(self, logger, every_s=5.0, rate=10.0, burst=50, max_lines=1000):
         self.logger = logger
-        self.every_s = every_s
-        self.max_kinds = max_kinds
-        self._seen = {}             # kind -> [wall time last logged, repeats left out]
+        self.every_s, self.rate, self.burst, self.max_lines = every_s, rate, burst, max_lines
+        self._last = {}             # line -> wall time it was last logged
+        self._tokens, self._t = float(burst), time.monotonic()
+        self.left_out = 0
 
     def __call__(self, text, level="warning"):
-        kind = re.sub(r"[-+]?\d[\d.e+-]*", "#", text)
         now = time.monotonic()
-        seen = self._seen.get(kind)
-        if seen is not None and now - seen[0] < self.every_s:
-            seen[1] += 1
+        self._tokens = min(self.burst, self._tokens + (now - self._t) * self.rate)
+        self._t = now
+        last = self._last.get(text)
+        if (last is not None and now - last < self.every_s) or self._tokens < 1.0:
+            self.left_out += 1
             return False
-        if len(self._seen) >= self.max_kinds:
-            self._seen.clear()
-        more = f" ({seen[1]} more like it since)" if seen is not None and seen[1] else ""
-        getattr(self.logger, level)(f"refused {text}{more}")
-        self._seen[kind] = [now, 0]
+        self._tokens -= 1.0
+        if len(self._last) >= self.max_lines:
+            self._last.clear()
+        self._last[text] = now
+        line = f"refused {text}"
+        if self.left_out:
+            line += f" ({self.left_out} refusals left out of the log before this one)"
+            self.left_out = 0
+        # rclpy's logger insists on one severity per call site: one line each.
+        if level == "info":
+            self.logger.info(line)
+        elif level == "error":
+            self.logger.error(line)
+        else:
+            self.logger.warning(line)
         return True
 
 
