@@ -131,8 +131,10 @@ def belief_arrays(msg):
     n = weights.shape[0]
     if n == 0 or particles.shape[0] != 2 * n:
         return None, None, f"entity {msg.entity_id}: {particles.shape[0]} particle values for {n} weights"
-    if not (np.all(np.isfinite(particles)) and np.all(np.isfinite(weights)) and np.all(weights >= 0)):
-        return None, None, f"entity {msg.entity_id}: non-finite or negative particles/weights"
+    if not (np.all(np.isfinite(particles)) and np.all(np.isfinite(weights))):
+        return None, None, f"entity {msg.entity_id}: non-finite particles or weights"
+    if not np.all(weights >= 0):
+        return None, None, f"entity {msg.entity_id}: negative weights"
     with np.errstate(over="ignore"):
         total = weights.sum()
     if not (np.isfinite(total) and total > 0):
