@@ -390,7 +390,7 @@ class VisualMemory:
             elif bad_id[i]:
                 reason = f"id must be an integer in 1..{MAX_ENTITY_ID}"
             elif bad_kind[i]:
-                reason = f"unknown kind {kinds_f[i]!r}: expected 0 (object) or 1 (container)"
+                reason = f"unknown kind {_id_repr(kinds_f[i])!r}: expected 0 (object) or 1 (container)"
             elif bad_est[i]:
                 reason = "non-finite estimate"
             elif far[i]:
