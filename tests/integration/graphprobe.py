@@ -1,0 +1,235 @@
+"""Helpers shared by the fault and bad-input tests (issue 10) on the real graph.
+
+- :class:`Probe`: the test process's subscriptions and clients (reset a trial, fixate,
+  query beliefs, read scores), after tests/integration/test_graph.py.
+- :class:`FaultGraph`: a :class:`procs.Graph` whose nodes can be SIGKILLed and started
+  again under the same node name; it cleans the Fast DDS shared-memory files that
+  the killed processes could not remove themselves (only those files, by name, and
+  only once no process maps them any more).
+- :func:`wait_log`: wait until a node's log output says something.
+"""
+import math
+import os
+import re
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from procs import GRAPH, Graph, spin_until, start_node
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class Probe:
+    """Subscriptions and clients of the test process on the running graph."""
+
+    def __init__(self, node):
+        from gaze_interfaces.msg import ArmStatus, Beliefs, GazeDecision, GazeState, Score
+        from gaze_interfaces.srv import Fixate, QueryBeliefs, ResetTrial
+        self.node = node
+        self.beliefs, self.states, self.scores, self.decisions = [], [], [], []
+        self.status = {"right": [], "left": []}
+        node.create_subscription(Beliefs, "/visual_memory/beliefs", self.beliefs.append, 10)
+        node.create_subscription(GazeState, "/gaze/state", self.states.append, 10)
+        node.create_subscription(Score, "/score", self.scores.append, LATCHED)
+        node.create_subscription(GazeDecision, "/gaze/decision", self.decisions.append, 10)
+        for arm in self.status:
+            node.create_subscription(ArmStatus, f"/{arm}_arm/status", self.status[arm].append, 10)
+        self.reset_client = node.create_client(ResetTrial, "/gaze_sim/reset_trial")
+        self.fixate_client = node.create_client(Fixate, "/gaze/fixate")
+        self.query_client = node.create_client(QueryBeliefs, "/visual_memory/query")
+
+    def spin(self, predicate, timeout):
+        return spin_until(self.node, predicate, timeout)
+
+    def call(self, client, request, timeout=30.0):
+        assert spin_until(self.node, client.service_is_ready, 30.0), f"{client.srv_name} not ready"
+        future = client.call_async(request)
+        assert spin_until(self.node, future.done, timeout), f"{client.srv_name}: no answer"
+        return future.result()
+
+    @staticmethod
+    def conditions(**kw):
+        from gaze_interfaces.msg import TrialConditions
+        c = dict(seed=5, threshold=0.01, noise_factor=1.0, fov_horizontal=math.radians(60),
+                 fov_vertical=math.radians(40), trial_length=60.0, initial_objects=4,
+                 strategy="reward")
+        c.update(kw)
+        return TrialConditions(**c)
+
+    def reset(self, **kw):
+        from gaze_interfaces.srv import ResetTrial
+        r = self.call(self.reset_client, ResetTrial.Request(conditions=self.conditions(**kw)))
+        assert r.success, r.reason
+        return r.conditions.trial_id
+
+    def fixate(self, xyz, trial):
+        """Fixate a point and wait until the memory has folded in what was seen there."""
+        from gaze_interfaces.srv import Fixate
+        from geometry_msgs.msg import Point
+        r = self.call(self.fixate_client, Fixate.Request(target=Point(x=xyz[0], y=xyz[1], z=xyz[2])))
+        assert r.accepted, r.reason
+        seq = r.fixation_seq
+        return spin_until(self.node, lambda: any(
+            b.trial_id == trial and b.fixation_seq >= seq for b in self.beliefs), 30.0)
+
+    def score(self, trial):
+        mine = [s for s in self.scores if s.trial_id == trial]
+        return mine[-1] if mine else None
+
+    def final_score(self, trial, timeout=120.0):
+        assert spin_until(self.node, lambda: any(
+            s.trial_id == trial and not s.running for s in self.scores), timeout), \
+            f"trial {trial} did not end within {timeout} s"
+        return [s for s in self.scores if s.trial_id == trial and not s.running][-1]
+
+    def query(self, ids=()):
+        from gaze_interfaces.srv import QueryBeliefs
+        return self.call(self.query_client, QueryBeliefs.Request(entity_ids=list(ids)))
+
+
+def belief_problems(beliefs_msg):
+    """What is wrong with the beliefs of a Beliefs message ([] when every one is sound:
+    2N finite particles within the table's reach, N finite weights summing to 1)."""
+    problems = []
+    for b in beliefs_msg.beliefs:
+        p, w = np.asarray(b.particles), np.asarray(b.weights)
+        if w.size == 0 or p.size != 2 * w.size:
+            problems.append(f"entity {b.entity_id}: {p.size} particle values, {w.size} weights")
+        elif not (np.isfinite(p).all() and np.isfinite(w).all()):
+            problems.append(f"entity {b.entity_id}: non-finite values")
+        elif abs(w.sum() - 1.0) > 1e-6 or (w < 0).any():
+            problems.append(f"entity {b.entity_id}: weights sum to {w.sum()}")
+        elif np.abs(p).max() > 2.0:
+            problems.append(f"entity {b.entity_id}: particles off the table ({np.abs(p).max():.3g} m)")
+        elif not (math.isfinite(b.mean_x) and math.isfinite(b.mean_y)):
+            problems.append(f"entity {b.entity_id}: non-finite mean")
+    return problems
+
+
+def wait_log(node, proc, pattern, start=0, timeout=10.0):
+    """Spin until ``pattern`` (a regex) appears in ``proc``'s output after offset
+    ``start``; return the matching line or None."""
+    rx = re.compile(pattern)
+    found = [None]
+
+    def seen():
+        text = proc.output()[start:]
+        m = rx.search(text)
+        if m:
+            line_start = text.rfind("\n", 0, m.start()) + 1
+            line_end = text.find("\n", m.end())
+            found[0] = text[line_start:line_end if line_end >= 0 else None]
+        return found[0] is not None
+    spin_until(node, seen, timeout)
+    return found[0]
+
+
+# -- shared memory left by SIGKILLed processes ---------------------------------------
+SHM = Path("/dev/shm")
+
+
+def _mapped_shm(pid):
+    """Names of the /dev/shm files a process maps or holds open."""
+    names = set()
+    try:
+        with open(f"/proc/{pid}/maps") as f:
+            for line in f:
+                if "/dev/shm/" in line:
+                    names.add(line.split("/dev/shm/", 1)[1].split()[0])
+    except OSError:
+        return names
+    try:
+        for fd in os.listdir(f"/proc/{pid}/fd"):
+            try:
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if target.startswith("/dev/shm/"):
+                names.add(target[len("/dev/shm/"):])
+    except OSError:
+        pass
+    return names
+
+
+def _in_use(names):
+    """The subset of ``names`` some live process maps or holds open."""
+    used = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            used |= _mapped_shm(int(entry)) & names
+    return used
+
+
+def fastdds_files(names):
+    """The Fast DDS files among ``names``, with their lock (_el) and mutex companions.
+
+    Low port segments (fastrtps_port7000 + n) are shared by every Fast DDS process
+    of the machine whatever its domain: they are never counted as ours."""
+    out = set()
+    for n in names:
+        m = re.fullmatch(r"(fastrtps_[0-9a-z]+?)(_el)?", n)
+        if not m:
+            continue
+        base = m.group(1)
+        port = re.fullmatch(r"fastrtps_port(\d+)", base)
+        if port and int(port.group(1)) < 7400:
+            continue
+        out |= {base, f"{base}_el", f"sem.{base}_mutex"}
+    return out
+
+
+class FaultGraph(Graph):
+    """A Graph whose nodes can be SIGKILLed and restarted (same node name, new log)."""
+
+    def __init__(self, logdir, names=tuple(GRAPH), extra_args=None):
+        self.logdir = Path(logdir)
+        self.extra_args = dict(extra_args or {})
+        self.killed_shm = set()
+        self.restarts = {}
+        super().__init__(logdir, names, extra_args)
+
+    def kill(self, name):
+        """SIGKILL one node by PID; remember its shared-memory files for cleanup."""
+        proc = self.procs[name]
+        self.killed_shm |= fastdds_files(_mapped_shm(proc.pid))
+        code, _ = proc.stop(signal.SIGKILL)
+        self.procs[f"{name}#{self.restarts.get(name, 0)}"] = self.procs.pop(name)
+        return code
+
+    def start(self, name, extra=()):
+        """Start ``name`` again (after kill) under its node name; its log gets a suffix."""
+        n = self.restarts[name] = self.restarts.get(name, 0) + 1
+        package, exe, args = GRAPH[name]
+        self.procs[name] = start_node(package, exe, self.logdir, name=f"{name}.{n}",
+                                      ros_args=args + list(self.extra_args.get(name, ())) + list(extra))
+        return self.procs[name]
+
+    def stop(self):
+        codes = super().stop()
+        self.clean_shm()
+        return codes
+
+    def clean_shm(self, timeout=5.0):
+        """Remove the killed processes' Fast DDS files that no process uses any more."""
+        deadline = time.monotonic() + timeout
+        left = {n for n in self.killed_shm if (SHM / n).exists()}
+        while left:
+            free = left - _in_use(left)
+            for n in free:
+                try:
+                    (SHM / n).unlink()
+                except FileNotFoundError:
+                    pass
+            left = {n for n in left if (SHM / n).exists()}
+            if not left or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
+        return sorted(left)
+
+    def shm_leftovers(self):
+        return sorted(n for n in self.killed_shm if (SHM / n).exists())
