@@ -166,7 +166,8 @@ def test_a_trial_recorded_from_plain_messages_reads_back_in_sim_time(tmp_path):
               motion_done=True, fixation_seq=1, oculomotor=_ocu())
     det = NS(header=_hdr(0.6), trial_id=1, at_fixation=True, fixation_seq=1, oculomotor=_ocu(),
              fixation_point=_pt(0.32, 0, -0.12), fov_horizontal=1.0, fov_vertical=0.7,
-             detections=[NS(entity_id=3, kind=0, position=_pt(0.25, -0.1, -0.12))])
+             detections=[NS(entity_id=3, kind=0, position=_pt(0.25, -0.1, -0.12), cut_by_border=False,
+                            pixel_u=100.0, pixel_v=150.0)])
     info = NS(width=320, height=240, k=[277.0, 0, 160, 0, 277.0, 120, 0, 0, 1])
     image = NS(header=_hdr(0.6), encoding="rgb8", height=240, width=320, step=960,
                data=np.full((240, 320, 3), 120, np.uint8).tobytes())
@@ -243,3 +244,35 @@ def test_a_new_trial_opens_its_own_subtree(tmp_path):
 def test_blueprint_shows_the_trial():
     bp = S.blueprint(7)
     assert isinstance(bp, rr.blueprint.Blueprint)
+
+
+def test_roll_estimate_recovers_the_simulated_eye_camera():
+    """The messages carry the optical axis only; the eye rolls by tens of degrees (torso,
+    neck). The roll estimated from a frame's detections gives the camera's full rotation."""
+    world_mod = pytest.importorskip("gaze_sim.world")
+    w = world_mod.TableWorld()
+    try:
+        w.reset(seed=3, initial_objects=6)
+        checked = 0
+        for target in [(0.32, 0.0), (0.2, -0.3), (0.15, 0.4), (0.26, 0.15)]:
+            w.look_at(np.array([target[0], target[1], world_mod.TABLE_Z]))
+            for _ in range(300):
+                w.step()
+            f = w.capture()
+            dets = [d for d in f.detections if not d.cut_by_border]
+            if not dets:
+                continue
+            i = f.intrinsics
+            axis = f.camera_rotation[:, 2]
+            pixels = [d.centroid_px for d in dets]
+            for points, tol in (([(*d.estimate_xy, world_mod.PLANE_Z[d.kind]) for d in dets], 0.5),
+                                ([(*w.true_xyz(d.entity_id)[:2], world_mod.PLANE_Z[d.kind]) for d in dets], 3.0)):
+                phi = S.estimate_roll(f.camera_position, axis, (i.fx, i.fy, i.cx, i.cy), pixels, points)
+                r = S.camera_rotation(axis) @ S.roll_about_axis(phi)
+                err = np.degrees(np.arccos(np.clip((np.trace(r.T @ f.camera_rotation) - 1) / 2, -1, 1)))
+                assert err < tol, (target, err)
+            checked += 1
+        assert checked >= 3
+    finally:
+        w.close()
+    assert S.estimate_roll((0, 0, 0), (1, 0, 0), (300, 300, 160, 120), [(160, 120)], [(1, 0, 0)]) is None

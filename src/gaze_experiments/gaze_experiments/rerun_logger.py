@@ -81,7 +81,7 @@ PARAMS = [
     Param("image_every_n", 1, "log every Nth eye image (0: none)", 0, 1000, read_only=True),
     Param("particles_max", 100, "particles logged per entity (0: none)", 0, 100000),
     Param("image_jpeg_quality", 80, "JPEG quality of logged eye images (0: raw RGB)", 0, 100),
-    Param("belief_period_s", 0.2, "sim s between logged belief sets (new fixations always logged)",
+    Param("belief_period_s", 0.5, "sim s between logged belief sets (new fixations always logged)",
           0.0, 60.0),
 ]
 

@@ -17,7 +17,8 @@ Entity paths (``P`` = ``trial_N``)::
     P/world/truth/objects            Cylinders3D: true objects (red; orange when held), /ground_truth
     P/world/truth/containers         Boxes3D: true container walls (blue), /ground_truth
     P/world/hands/{right,left}       Points3D with label "<arm>: <current option>"
-    P/world/camera                   Transform3D of the right-eye camera (GazeState / Detections)
+    P/world/camera                   Transform3D of the right-eye camera (Detections, GazeState;
+                                     roll estimated from each fixation's detections)
     P/world/camera/eye               Pinhole (CameraInfo, else the trial's FoV) + Image (eye image)
     P/world/gaze/fixation            Points3D: where the optical axis meets the target's depth
     P/world/gaze/target              Points3D: the commanded fixation point
@@ -161,6 +162,40 @@ def camera_rotation(optical_axis, up=(0.0, 0.0, 1.0)) -> np.ndarray | None:
     return np.column_stack([right, down, f])
 
 
+def roll_about_axis(phi: float) -> np.ndarray:
+    """Rotation by ``phi`` about the camera's z (optical) axis."""
+    c, s_ = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def estimate_roll(camera_position, optical_axis, intrinsics, pixels_uv, points_xyz,
+                  min_radius_px: float = 8.0):
+    """Roll (rad) of the camera about its optical axis, from points seen at known pixels.
+
+    The messages give the camera's position and optical axis but not its roll, and the
+    iCub's eye does roll (torso and neck): tens of degrees away from the table centre.
+    With ``R0 = camera_rotation(axis)`` the camera is ``R0 @ roll_about_axis(phi)``; each
+    point seen off the image centre gives ``phi`` as the difference between its polar angle
+    about the principal point predicted by R0 and the one observed (radial lens distortion
+    keeps polar angles). Returns the weighted circular mean (weights: distance from the
+    centre in pixels), or None without a usable point."""
+    r0 = camera_rotation(optical_axis)
+    if r0 is None:
+        return None
+    fx, fy, cx, cy = (float(v) for v in intrinsics)
+    uv = np.asarray(pixels_uv, dtype=float).reshape(-1, 2)
+    d0 = (np.asarray(points_xyz, dtype=float).reshape(-1, 3) - np.asarray(camera_position, dtype=float)) @ r0
+    xn, yn = (uv[:, 0] - cx) / fx, (uv[:, 1] - cy) / fy
+    radius = np.hypot(uv[:, 0] - cx, uv[:, 1] - cy)
+    ok = (d0[:, 2] > 1e-6) & (radius >= min_radius_px) & np.all(np.isfinite(uv), axis=1) \
+        & np.all(np.isfinite(d0), axis=1)
+    if not np.any(ok):
+        return None
+    diff = np.arctan2(d0[ok, 1], d0[ok, 0]) - np.arctan2(yn[ok], xn[ok])
+    w = radius[ok]
+    return float(math.atan2(np.sum(w * np.sin(diff)), np.sum(w * np.cos(diff))))
+
+
 def container_walls(xy, g: Geometry):
     """(centres (4, 3), sizes (4, 3)) of the four walls of an open container at ``xy``."""
     s, h, t = g.container_size, g.container_height, g.container_wall
@@ -232,7 +267,7 @@ class SceneLog:
 
     def __init__(self, rec: rr.RecordingStream, geometry: Geometry = Geometry(),
                  particles_max: int = 100, image_every_n: int = 1, jpeg_quality: int = 80,
-                 belief_period_s: float = 0.2, image_size=(320, 240), send_blueprints: bool = True):
+                 belief_period_s: float = 0.5, image_size=(320, 240), send_blueprints: bool = True):
         self.rec = rec
         self.g = geometry
         self.particles_max = int(particles_max)
@@ -242,12 +277,16 @@ class SceneLog:
         self.send_blueprints = send_blueprints
         self.trial = 0                 # the newest trial seen
         self.fov = (math.radians(60.0), math.radians(40.0))
+        self.noise_factor = 1.0
         self.image_size = tuple(image_size)
         self._pinhole_key = {}         # trial -> what its Pinhole was made from
         self._entities = {}            # trial -> entity names drawn in the world
         self._belief_last = {}         # trial -> (sim s, fixation_seq) of the last beliefs logged
         self._option = {}              # (trial, arm) -> (current_option, target) last logged
         self._hand_label = {}          # arm -> label of its hand
+        self._truth = {}               # trial -> {entity id: true xyz} of the latest ground truth
+        self._roll = {}                # trial -> (roll, optical axis) of the latest fixation frame
+        self._intrinsics = None        # (fx, fy, cx, cy) of the latest CameraInfo
         self._images_seen = 0
         self.counts = {}               # what was logged, by kind (for tests and the node's log)
 
@@ -308,6 +347,8 @@ class SceneLog:
         if not (math.isfinite(msg.fov_horizontal) and math.isfinite(msg.fov_vertical)):
             return
         self.fov = (float(msg.fov_horizontal), float(msg.fov_vertical))
+        if math.isfinite(msg.noise_factor):
+            self.noise_factor = float(msg.noise_factor)
         if not self._accept(msg.trial_id):
             return
         text = "\n".join([
@@ -334,6 +375,7 @@ class SceneLog:
         kinds = np.asarray(msg.kinds, dtype=int)[:n]
         ids = np.asarray(msg.entity_ids, dtype=int)[:n]
         held = {int(msg.right_hand_holding), int(msg.left_hand_holding)} - {0}
+        self._truth[int(msg.trial_id)] = {int(i): xyz for i, xyz in zip(ids, pos)}
         obj = kinds == KIND_OBJECT
         colors = [HELD_OBJECT_RGB if int(i) in held else OBJECT_RGB for i in ids[obj]]
         self.rec.log(f"{p}/truth/objects", rr.Cylinders3D(
@@ -358,14 +400,59 @@ class SceneLog:
                 labels=[self._hand_label.get(arm, arm)], show_labels=True))
         self._count("ground_truth")
 
-    def _log_camera(self, trial_id, oculomotor) -> np.ndarray | None:
+    def _camera_intrinsics(self):
+        if self._intrinsics is not None:
+            return self._intrinsics
+        w, h = self.image_size
+        return ((w / 2) / math.tan(self.fov[0] / 2), (h / 2) / math.tan(self.fov[1] / 2), w / 2, h / 2)
+
+    def _frame_roll(self, trial_id, cam, axis, detections):
+        """Roll of a fixation frame's camera from its detections. The simulator's estimate is
+        the pixel's ray met with the plane at the kind's mid-height, so at noise factor 1 the
+        estimates give the roll exactly; with extra noise (k > 1) the true positions of the
+        ground truth are better (within about 2 deg)."""
+        truth = self._truth.get(int(trial_id), {}) if self.noise_factor > 1.0 else {}
+        pixels, points = [], []
+        for d in detections:
+            if d.cut_by_border:
+                continue
+            mid = self.g.object_height / 2 if int(d.kind) == KIND_OBJECT else self.g.container_height / 2
+            xyz = truth.get(int(d.entity_id))
+            if xyz is not None:
+                xyz = (xyz[0], xyz[1], self.g.table_z + mid)
+            else:
+                xyz = (d.position.x, d.position.y, self.g.table_z + mid)
+            pixels.append((d.pixel_u, d.pixel_v))
+            points.append(xyz)
+        if not pixels:
+            return None
+        return estimate_roll(cam, axis, self._camera_intrinsics(), pixels, points)
+
+    def _log_camera(self, trial_id, oculomotor, detections=None) -> np.ndarray | None:
+        """The camera's Transform3D. At a fixation frame (``detections`` given) its roll is
+        estimated from what it saw; a gaze state reuses the last frame's roll while the axis
+        stays within 2 deg of that frame's, and otherwise leaves the frustum where it was
+        (the camera is moving: its roll is unknown). Returns the camera position."""
         cam = np.array([oculomotor.camera_position.x, oculomotor.camera_position.y,
                         oculomotor.camera_position.z], dtype=float)
-        axis = (oculomotor.optical_axis.x, oculomotor.optical_axis.y, oculomotor.optical_axis.z)
+        axis = np.array([oculomotor.optical_axis.x, oculomotor.optical_axis.y, oculomotor.optical_axis.z])
         rot = camera_rotation(axis)
         if rot is None or not np.all(np.isfinite(cam)):
             return None
-        self.rec.log(f"trial_{trial_id}/world/camera", rr.Transform3D(translation=cam, mat3x3=rot))
+        axis = axis / np.linalg.norm(axis)
+        if detections is not None:
+            phi = self._frame_roll(trial_id, cam, axis, detections)
+            if phi is None:
+                last = self._roll.get(int(trial_id))
+                phi = last[0] if last is not None and float(np.dot(last[1], axis)) > math.cos(math.radians(2.0)) else 0.0
+            self._roll[int(trial_id)] = (phi, axis)
+        else:
+            last = self._roll.get(int(trial_id))
+            if last is None or float(np.dot(last[1], axis)) < math.cos(math.radians(2.0)):
+                return cam
+            phi = last[0]
+        self.rec.log(f"trial_{trial_id}/world/camera",
+                     rr.Transform3D(translation=cam, mat3x3=rot @ roll_about_axis(phi)))
         return cam
 
     def on_gaze_state(self, msg) -> None:
@@ -392,7 +479,7 @@ class SceneLog:
             return
         p = f"trial_{msg.trial_id}/world"
         self._at(msg.header.stamp)
-        self._log_camera(msg.trial_id, msg.oculomotor)
+        self._log_camera(msg.trial_id, msg.oculomotor, msg.detections)
         pts = np.array([[d.position.x, d.position.y, d.position.z + self.g.lift] for d in msg.detections],
                        dtype=float).reshape(-1, 3)
         labels = [entity_name(d.kind, d.entity_id) for d in msg.detections]
@@ -401,6 +488,8 @@ class SceneLog:
         self._count("detections")
 
     def on_camera_info(self, msg) -> None:
+        if float(msg.k[0]) > 0 and float(msg.k[4]) > 0:
+            self._intrinsics = (float(msg.k[0]), float(msg.k[4]), float(msg.k[2]), float(msg.k[5]))
         if self.trial:
             self.image_size = (int(msg.width), int(msg.height))
             self._log_pinhole(self.trial, msg)
