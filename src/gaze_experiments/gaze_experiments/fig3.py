@@ -489,10 +489,15 @@ def report(panels, out, which):
     write_summary_csv(out / "summary.csv", summary)
     planned = sum(len(p.values) * len(STRATEGIES) * p.trials for p in panels)
     have = sum(r["n"] for r in summary)
+    distinct = {s.key for p in panels for s in p.plan()}
+    done = distinct & {r["key"] for r in rows}
     partial = ""
     if have < planned:
-        partial = (f"**PARTIAL RESULTS: {have} of {planned} planned panel cells' trials are in "
-                   f"(cells have n below the paper's 15/15/10 trials); verdicts are on these numbers "
+        ns = [r["n"] for r in summary]
+        partial = (f"**PARTIAL RESULTS: {len(done)} of the {len(distinct)} distinct trials are in "
+                   f"({have} of {planned} panel-cell entries; a trial of the shared condition counts in "
+                   f"each panel); cells have n = {min(ns)}-{max(ns)} instead of the paper's "
+                   f"{'/'.join(str(p.trials) for p in panels)}. The verdicts below are on these numbers "
                    f"only.**")
     (out / "summary.md").write_text(("" if not partial else partial + "\n\n") + summary_markdown(panels, summary))
     for p in panels:
