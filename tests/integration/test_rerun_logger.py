@@ -125,10 +125,9 @@ def _contents(path):
 
 
 EXPECTED = [  # entity (under /trial_1/), least number of sim-time rows in a 20 s trial
-    ("world/truth/objects", 20), ("world/truth/containers", 20), ("world/hands/right", 20),
-    ("world/hands/left", 20), ("world/camera", 20), ("world/camera/eye", 5), ("world/gaze/fixation", 20),
-    ("world/gaze/ray", 20), ("world/detections", 5), ("gaze/gain/right", 5), ("gaze/gain/left", 5),
-    ("gaze/decision_time", 5), ("gaze/p_f", 5), ("gaze/log", 5), ("score/placed_correct", 2),
+    ("world/truth/objects", 5), ("world/truth/containers", 1), ("world/hands", 20),
+    ("world/camera", 10), ("world/camera/eye", 5), ("world/gaze", 20), ("world/detections", 5),
+    ("gaze/gain/right", 5), ("gaze/gain/left", 5), ("gaze/decision_time", 5), ("gaze/p_f", 5), ("gaze/log", 5), ("score/placed_correct", 2),
     ("score/spawned", 2), ("arms/right/log", 2), ("arms/left/log", 2),
 ]
 
@@ -143,8 +142,7 @@ def test_recording_holds_the_scene_in_sim_time(trial):
     beliefs = {k.split("/")[4] for k in times if k.startswith(f"{p}/world/beliefs/")}
     assert any(b.startswith("container_") for b in beliefs) and any(b.startswith("object_") for b in beliefs)
     for b in beliefs:
-        if f"{p}/world/beliefs/{b}/particles" in times:
-            assert f"{p}/world/beliefs/{b}/ellipse" in times and f"{p}/beliefs/spread/{b}" in times
+        assert f"{p}/beliefs/spread/{b}" in times, b
     # Sim time, not wall time: every stamp within the trial, and the trial covered to its end.
     every = [t for v in times.values() for t in v]
     assert min(every) >= 0.0 and max(every) <= TRIAL_S + 0.5

@@ -139,13 +139,16 @@ def _record(path, feed, **kwargs):
     return log
 
 
-def _contents(path):
-    """{entity path: sorted sim times (s)} of temporal data, and the set of static paths."""
+def _contents(path, columns=None):
+    """{entity path: sorted sim times (s)} of temporal data, and the set of static paths;
+    ``columns`` (a dict) gets {entity path: column names}."""
     store = RrdReader(str(path)).store()
     times, static = {}, set()
     for chunk in store.stream():
         batch = chunk.to_record_batch()
         path_ = batch.schema.metadata[b"rerun:entity_path"].decode()
+        if columns is not None:
+            columns.setdefault(path_, set()).update(batch.schema.names)
         if S.TIMELINE in batch.schema.names:
             col = batch.column(S.TIMELINE).cast("int64").to_pylist()
             times.setdefault(path_, []).extend(v * 1e-9 for v in col)
@@ -185,6 +188,7 @@ def test_a_trial_recorded_from_plain_messages_reads_back_in_sim_time(tmp_path):
         log.on_ground_truth(NS(**dict(vars(truth), trial_id=0)))   # before any trial: ignored
         log.on_conditions(conditions)
         log.on_ground_truth(truth)
+        log.on_ground_truth(NS(**dict(vars(truth), header=_hdr(0.55))))   # nothing moved: not logged again
         log.on_gaze_state(gaze)
         log.on_detections(det)
         log.on_camera_info(info)
@@ -203,12 +207,12 @@ def test_a_trial_recorded_from_plain_messages_reads_back_in_sim_time(tmp_path):
 
     log = _record(path, feed, image_every_n=2, particles_max=50, belief_period_s=0.2)
     assert log.counts["trials"] == 1 and log.counts["images"] == 1 and log.counts["beliefs"] == 3
-    times, static = _contents(path)
+    columns = {}
+    times, static = _contents(path, columns)
     p = "/trial_1"
-    for entity in ("world/truth/objects", "world/truth/containers", "world/hands/right", "world/hands/left",
-                   "world/camera", "world/camera/eye", "world/gaze/fixation", "world/gaze/ray",
-                   "world/detections", "world/beliefs/object_3/particles", "world/beliefs/object_3/mean",
-                   "world/beliefs/object_3/ellipse", "world/beliefs/container_1/particles",
+    for entity in ("world/truth/objects", "world/truth/containers", "world/hands",
+                   "world/camera", "world/camera/eye", "world/gaze",
+                   "world/detections", "world/beliefs/object_3", "world/beliefs/container_1",
                    "beliefs/spread/object_3", "beliefs/spread/container_1", "score/placed_correct",
                    "score/spawned", "gaze/gain/right", "gaze/gain/left", "gaze/decision_time", "gaze/p_f",
                    "gaze/log", "arms/right/log"):
@@ -219,8 +223,10 @@ def test_a_trial_recorded_from_plain_messages_reads_back_in_sim_time(tmp_path):
     assert times[f"{p}/world/truth/objects"] == [pytest.approx(0.5)]
     assert times[f"{p}/world/camera/eye"] == [pytest.approx(0.6)]            # the one image logged
     assert times[f"{p}/arms/right/log"] == [pytest.approx(0.7), pytest.approx(1.9)]
-    assert times[f"{p}/world/beliefs/container_1/particles"] == pytest.approx([0.6, 0.75, 1.0])
-    assert times[f"{p}/world/beliefs/object_3"] == [pytest.approx(1.0)]      # the Clear
+    assert times[f"{p}/world/beliefs/container_1"] == pytest.approx([0.6, 0.75, 1.0])
+    assert times[f"{p}/world/beliefs/object_3"] == pytest.approx([0.6, 0.75, 1.0])   # the last: a Clear
+    assert any("Clear" in c for c in columns[f"{p}/world/beliefs/object_3"])
+    assert {"Points3D:positions", "LineStrips3D:strips"} <= columns[f"{p}/world/beliefs/container_1"]
     assert len(times) and all(0.0 <= t <= 2.0 for v in times.values() for t in v)
 
 

@@ -16,17 +16,17 @@ Entity paths (``P`` = ``trial_N``)::
     P/world/table                    Boxes3D, static (brown, top at TABLE_Z)
     P/world/truth/objects            Cylinders3D: true objects (red; orange when held), /ground_truth
     P/world/truth/containers         Boxes3D: true container walls (blue), /ground_truth
-    P/world/hands/{right,left}       Points3D with label "<arm>: <current option>"
+    P/world/hands                    Points3D, both hands, labels "<arm>: <current option> -> <target>"
     P/world/camera                   Transform3D of the right-eye camera (Detections, GazeState;
                                      roll estimated from each fixation's detections)
     P/world/camera/eye               Pinhole (CameraInfo, else the trial's FoV) + Image (eye image)
-    P/world/gaze/fixation            Points3D: where the optical axis meets the target's depth
-    P/world/gaze/target              Points3D: the commanded fixation point
-    P/world/gaze/ray                 LineStrips3D camera -> fixation point
+    P/world/gaze                     Points3D fixation point (yellow: where the optical axis meets
+                                     the target's depth) and target (white); LineStrips3D ray
+                                     camera -> fixation point
     P/world/detections               Points3D: the last fixation's detections (estimates)
-    P/world/beliefs/<kind>_<id>/particles   Points3D coloured by weight (dark = low, yellow = high)
-    P/world/beliefs/<kind>_<id>/mean        Points3D with label
-    P/world/beliefs/<kind>_<id>/ellipse     LineStrips3D: 2-sigma covariance ellipse
+    P/world/beliefs/<kind>_<id>      Points3D: particles coloured by weight (dark violet = low,
+                                     yellow = high); LineStrips3D: 2-sigma covariance ellipse and
+                                     a cross at the mean (orange: objects, cyan: containers)
     P/beliefs/spread/<kind>_<id>     Scalars: sqrt(trace covariance) (m)
     P/score/{placed_correct,placed_wrong,dropped,spawned}   Scalars
     P/gaze/gain/<arm>                Scalars: max_p V^p - max_o V^o per arm (eq. 4)
@@ -35,7 +35,8 @@ Entity paths (``P`` = ``trial_N``)::
     P/gaze/log                       TextLog: one line per gaze decision
     P/arms/<arm>/log                 TextLog: option changes and outcomes
 
-Beliefs and particles are drawn on the table plane, 1 mm above TABLE_Z so the table top
+State that did not change since it was last logged (resting objects, a fixating camera)
+is not logged again. Beliefs and particles are drawn on the table plane, 1 mm above TABLE_Z so the table top
 does not hide them.
 """
 from __future__ import annotations
@@ -285,6 +286,7 @@ class SceneLog:
         self._option = {}              # (trial, arm) -> (current_option, target) last logged
         self._hand_label = {}          # arm -> label of its hand
         self._truth = {}               # trial -> {entity id: true xyz} of the latest ground truth
+        self._last = {}                # what was logged last, to skip unchanged state
         self._roll = {}                # trial -> (roll, optical axis) of the latest fixation frame
         self._intrinsics = None        # (fx, fy, cx, cy) of the latest CameraInfo
         self._images_seen = 0
@@ -364,40 +366,59 @@ class SceneLog:
             self._log_pinhole(int(msg.trial_id), None)
         self._count("conditions")
 
+    def _changed(self, key, value) -> bool:
+        """Whether ``value`` (numbers, or any comparable) differs from the last one logged
+        under ``key``; records it. Unchanged state is not logged again: the viewer shows
+        the latest value anyway, and every log call costs the logger about a millisecond."""
+        last = self._last.get(key)
+        if isinstance(value, np.ndarray):
+            same = isinstance(last, np.ndarray) and last.shape == value.shape and np.allclose(last, value, atol=2e-4)
+        else:
+            same = last == value
+        if not same:
+            self._last[key] = value
+        return not same
+
     def on_ground_truth(self, msg) -> None:
-        """/ground_truth: true objects, containers and both hands."""
+        """/ground_truth: true objects, containers and both hands (each when it changed)."""
         if not self._accept(msg.trial_id):
             return
-        p = f"trial_{msg.trial_id}/world"
+        trial = int(msg.trial_id)
+        p = f"trial_{trial}/world"
         self._at(msg.header.stamp)
         n = len(msg.entity_ids)
         pos = np.asarray(msg.positions, dtype=float).reshape(-1, 3)[:n]
         kinds = np.asarray(msg.kinds, dtype=int)[:n]
         ids = np.asarray(msg.entity_ids, dtype=int)[:n]
         held = {int(msg.right_hand_holding), int(msg.left_hand_holding)} - {0}
-        self._truth[int(msg.trial_id)] = {int(i): xyz for i, xyz in zip(ids, pos)}
+        self._truth[trial] = {int(i): xyz for i, xyz in zip(ids, pos)}
         obj = kinds == KIND_OBJECT
-        colors = [HELD_OBJECT_RGB if int(i) in held else OBJECT_RGB for i in ids[obj]]
-        self.rec.log(f"{p}/truth/objects", rr.Cylinders3D(
-            centers=pos[obj], lengths=np.full(int(obj.sum()), self.g.object_height),
-            radii=np.full(int(obj.sum()), self.g.object_radius), colors=colors,
-            labels=[str(int(i)) for i in ids[obj]], fill_mode="solid", show_labels=False))
-        centres, sizes = [], []
-        for xyz in pos[kinds == KIND_CONTAINER]:
-            c, s = container_walls(xyz[:2], self.g)
-            centres.append(c)
-            sizes.append(s)
-        self.rec.log(f"{p}/truth/containers", rr.Boxes3D(
-            centers=np.concatenate(centres) if centres else np.zeros((0, 3)),
-            sizes=np.concatenate(sizes) if sizes else np.zeros((0, 3)),
-            colors=[CONTAINER_RGB], fill_mode="solid"))
-        for arm, point in (("right", msg.right_hand), ("left", msg.left_hand)):
-            xyz = [point.x, point.y, point.z]
-            if not all(math.isfinite(v) for v in xyz):
-                continue
-            self.rec.log(f"{p}/hands/{arm}", rr.Points3D(
-                [xyz], radii=[0.012], colors=[HAND_RGB[arm]],
-                labels=[self._hand_label.get(arm, arm)], show_labels=True))
+        is_held = np.array([int(i) in held for i in ids[obj]], dtype=float)
+        if self._changed((trial, "objects", int(obj.sum())),
+                         np.concatenate([ids[obj].astype(float) * 1e3, is_held * 1e3, pos[obj].reshape(-1)])):
+            colors = [HELD_OBJECT_RGB if int(i) in held else OBJECT_RGB for i in ids[obj]]
+            self.rec.log(f"{p}/truth/objects", rr.Cylinders3D(
+                centers=pos[obj], lengths=np.full(int(obj.sum()), self.g.object_height),
+                radii=np.full(int(obj.sum()), self.g.object_radius), colors=colors,
+                labels=[str(int(i)) for i in ids[obj]], fill_mode="solid", show_labels=False))
+        cont = pos[kinds == KIND_CONTAINER]
+        if self._changed((trial, "containers", len(cont)), cont):
+            centres, sizes = [], []
+            for xyz in cont:
+                c, s = container_walls(xyz[:2], self.g)
+                centres.append(c)
+                sizes.append(s)
+            self.rec.log(f"{p}/truth/containers", rr.Boxes3D(
+                centers=np.concatenate(centres) if centres else np.zeros((0, 3)),
+                sizes=np.concatenate(sizes) if sizes else np.zeros((0, 3)),
+                colors=[CONTAINER_RGB], fill_mode="solid"))
+        hands = [(arm, [pt.x, pt.y, pt.z]) for arm, pt in (("right", msg.right_hand), ("left", msg.left_hand))]
+        hands = [(arm, xyz) for arm, xyz in hands if all(math.isfinite(v) for v in xyz)]
+        labels = [self._hand_label.get(arm, arm) for arm, _ in hands]
+        xyz = np.array([h[1] for h in hands], dtype=float).reshape(-1, 3)
+        if self._changed((trial, "hands", len(hands)), xyz) | self._changed((trial, "hand labels"), labels):
+            self.rec.log(f"{p}/hands", rr.Points3D(
+                xyz, radii=[0.012], colors=[HAND_RGB[arm] for arm, _ in hands], labels=labels, show_labels=True))
         self._count("ground_truth")
 
     def _camera_intrinsics(self):
@@ -451,26 +472,29 @@ class SceneLog:
             if last is None or float(np.dot(last[1], axis)) < math.cos(math.radians(2.0)):
                 return cam
             phi = last[0]
-        self.rec.log(f"trial_{trial_id}/world/camera",
-                     rr.Transform3D(translation=cam, mat3x3=rot @ roll_about_axis(phi)))
+        full = rot @ roll_about_axis(phi)
+        if self._changed((int(trial_id), "camera"), np.concatenate([cam, full.reshape(-1)])):
+            self.rec.log(f"trial_{trial_id}/world/camera", rr.Transform3D(translation=cam, mat3x3=full))
         return cam
 
     def on_gaze_state(self, msg) -> None:
-        """/gaze/state: camera pose, fixation point, target and the ray between."""
+        """/gaze/state: camera pose, and at P/world/gaze the fixation point (yellow), the
+        target (white) and the ray camera -> fixation point; only what changed."""
         if not self._accept(msg.trial_id):
             return
-        p = f"trial_{msg.trial_id}/world"
+        trial = int(msg.trial_id)
         self._at(msg.header.stamp)
-        cam = self._log_camera(msg.trial_id, msg.oculomotor)
+        cam = self._log_camera(trial, msg.oculomotor)
         fix = np.array([msg.fixation_point.x, msg.fixation_point.y, msg.fixation_point.z])
         target = np.array([msg.target.x, msg.target.y, msg.target.z])
-        if np.all(np.isfinite(fix)):
-            self.rec.log(f"{p}/gaze/fixation", rr.Points3D([fix], radii=[0.008], colors=[FIXATION_RGB]))
-            if cam is not None:
-                self.rec.log(f"{p}/gaze/ray", rr.LineStrips3D([[cam, fix]], radii=[0.0015],
-                                                              colors=[FIXATION_RGB]))
-        if np.all(np.isfinite(target)):
-            self.rec.log(f"{p}/gaze/target", rr.Points3D([target], radii=[0.004], colors=[TARGET_RGB]))
+        if not (np.all(np.isfinite(fix)) and np.all(np.isfinite(target))):
+            return
+        ray_from = cam if cam is not None else np.full(3, np.nan)
+        if self._changed((trial, "gaze"), np.concatenate([fix, target, ray_from])):
+            extra = [rr.LineStrips3D([[cam, fix]], radii=[0.0015], colors=[FIXATION_RGB])] if cam is not None else []
+            self.rec.log(f"trial_{trial}/world/gaze", rr.Points3D(
+                [fix, target], radii=[0.008, 0.004], colors=[FIXATION_RGB, TARGET_RGB],
+                labels=["fixation", "target"], show_labels=False), *extra)
         self._count("gaze_state")
 
     def on_detections(self, msg) -> None:
@@ -535,19 +559,24 @@ class SceneLog:
             base = f"{p}/world/beliefs/{name}"
             particles, weights = subsample(np.asarray(b.particles, dtype=float),
                                            np.asarray(b.weights, dtype=float), self.particles_max)
-            if len(particles) and len(particles) == len(weights):
-                self.rec.log(f"{base}/particles", rr.Points3D(
-                    np.column_stack([particles, np.full(len(particles), z)]), radii=[0.003],
-                    colors=weight_colors(weights)))
             mean = (b.mean_x, b.mean_y)
-            if all(math.isfinite(v) for v in mean):
-                self.rec.log(f"{base}/mean", rr.Points3D(
-                    [[mean[0], mean[1], z + 0.002]], radii=[0.005], colors=[ELLIPSE_RGB.get(int(b.kind), (255, 255, 255))],
-                    labels=[name], show_labels=False))
-            ring = covariance_ellipse(mean, b.covariance, z)
+            colour = ELLIPSE_RGB.get(int(b.kind), (255, 255, 255))
+            strips = []
+            ring = covariance_ellipse(mean, b.covariance, z + 0.0015)    # just above the particles
             if ring is not None:
-                self.rec.log(f"{base}/ellipse", rr.LineStrips3D(
-                    [ring], radii=[0.0018], colors=[ELLIPSE_RGB.get(int(b.kind), (255, 255, 255))]))
+                strips.append(ring)
+            if all(math.isfinite(v) for v in mean):
+                m, c = np.array([mean[0], mean[1], z + 0.0015]), 0.008
+                strips += [[m - (c, 0, 0), m + (c, 0, 0)], [m - (0, c, 0), m + (0, c, 0)]]
+            parts = []
+            if len(particles) and len(particles) == len(weights):
+                parts.append(rr.Points3D(np.column_stack([particles, np.full(len(particles), z)]),
+                                         radii=[0.003], colors=weight_colors(weights)))
+            if strips:
+                parts.append(rr.LineStrips3D(strips, radii=[0.0018], colors=[colour],
+                                             labels=[name], show_labels=False))
+            if parts:
+                self.rec.log(base, *parts)
             s = spread(b.covariance)
             if math.isfinite(s):
                 self.rec.log(f"{p}/beliefs/spread/{name}", rr.Scalars(s))
