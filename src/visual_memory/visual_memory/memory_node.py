@@ -169,6 +169,8 @@ class VisualMemoryNode(GraphNode):
         for s in self.memory.summaries():
             if wanted is not None and s.id not in wanted:
                 continue
+            if wanted is None and s.id in self.held:
+                continue   # in a hand: no table entity to look at or reach for (query still shows it)
             msg.beliefs.append(belief_msg(s.id, s.kind, self.memory.particles(s.id),
                                           self.memory.weights(s.id), s.mean, s.cov, s.ess,
                                           s.last_seen))
