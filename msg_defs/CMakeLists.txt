@@ -17,6 +17,7 @@ set(msg_files
   msg/GazeDecision.msg
   msg/GazeState.msg
   msg/GroundTruth.msg
+  msg/HandState.msg
   msg/OculomotorState.msg
   msg/OptionOutcome.msg
   msg/Score.msg

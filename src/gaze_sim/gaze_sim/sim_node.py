@@ -12,6 +12,7 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
             /ground_truth           gaze_interfaces/GroundTruth    ground_truth_rate_hz (evaluation only)
             /score                  gaze_interfaces/Score          score_rate_hz, on change and at the end
             /<arm>_arm/option_outcome gaze_interfaces/OptionOutcome when an option ends
+            /<arm>_arm/hand_state   gaze_interfaces/HandState      latched, on every change
 Services    /gaze_sim/reset_trial   gaze_interfaces/ResetTrial     new trial with conditions
             /gaze/fixate            gaze_interfaces/Fixate         fixation point (answers at once)
             /<arm>_arm/execute_option gaze_interfaces/ExecuteOption answers when the option ends
@@ -123,6 +124,12 @@ class SimNode(Node):
         self.score_pub = self.create_publisher(M.Score, "/score", LATCHED)
         self.outcome_pub = {s: self.create_publisher(M.OptionOutcome, f"/{s}_arm/option_outcome", 10)
                             for s in W.SIDES}
+        # What each hand holds and whether it moves, as a robot reports it: an
+        # executive (re)started mid-trial recovers its state from it.
+        self.hand_pub = {s: self.create_publisher(M.HandState, f"/{s}_arm/hand_state", LATCHED)
+                         for s in W.SIDES}
+        self._hand_key = {}
+        self.last_request = {}              # side -> request_id of the last outcome
         for side in W.SIDES:
             self.create_subscription(M.ArmStatus, f"/{side}_arm/status",
                                      lambda msg, side=side: self.on_arm_status(side, msg), 10)
@@ -208,6 +215,9 @@ class SimNode(Node):
         self.conditions_msg = msg
         self.publish_clock()
         self.conditions_pub.publish(msg)
+        self.last_request = {}
+        for side in W.SIDES:            # after the conditions: executives order them so
+            self.publish_hand_state(side)
         self.get_logger().info(
             f"trial {self.trial_id}: seed {c.seed}, threshold {c.threshold * 100:.1f} cm, k {c.noise_factor}, "
             f"FoV {math.degrees(c.fov_horizontal):.0f}x{math.degrees(c.fov_vertical):.0f} deg, "
@@ -464,6 +474,7 @@ class SimNode(Node):
         self.request_id += 1
         future = Future()
         self.pending[side] = (future, self.request_id)
+        self.publish_hand_state(side)
         outcome_msg, reason = await future
         response.accepted = outcome_msg is not None
         response.reason = reason
@@ -476,7 +487,10 @@ class SimNode(Node):
         if outcome is None:
             if entry is not None and not entry[0].done():
                 entry[0].set_result((None, reason))
+            self.publish_hand_state(side)
             return
+        if entry is not None:
+            self.last_request[side] = entry[1]
         self.options_executed += 1
         self.t_option_done[side] = self.world.t
         if entry is not None:
@@ -497,8 +511,24 @@ class SimNode(Node):
             else:
                 msg.dropped_entity = int(outcome.entity_id)
         self.outcome_pub[side].publish(msg)
+        self.publish_hand_state(side)
         if entry is not None and not entry[0].done():
             entry[0].set_result((msg, ""))
+
+    def publish_hand_state(self, side):
+        """HandState of one arm, when it differs from the last one published."""
+        arm = self.world.arms[side]
+        at_home = bool(np.allclose(self.world.q[arm.idx], self.world.home_q[side], atol=1e-6))
+        key = (self.trial_id, int(arm.held), side in self.pending, arm.option, at_home,
+               self.last_request.get(side, 0))
+        if key == self._hand_key.get(side):
+            return
+        self._hand_key[side] = key
+        msg = self.M.HandState(trial_id=self.trial_id, arm=side, held_entity=int(arm.held),
+                               executing=side in self.pending, option=arm.option if side in self.pending else "",
+                               at_home=at_home, last_request_id=self.last_request.get(side, 0))
+        msg.header.stamp = s_to_time(self.world.t)
+        self.hand_pub[side].publish(msg)
 
     # -- clock, truth, score ---------------------------------------------------
     def publish_clock(self):
