@@ -100,6 +100,23 @@ class ArmExecutiveCore:
         self.reached_object = 0
         self.failures = {}
 
+    def recover(self, held_entity: int, at_home: bool):
+        """Take the state from the hand's own report (a start or restart mid-trial).
+
+        handStatus is what the grasp holds. armPosition is outsideTable while the arm
+        is still in its start pose, else onTable: the hand may be over an object or a
+        container, but from onTable the policy's next option (moveToObject with an
+        empty hand, moveToContainer with an object) is right wherever the hand really
+        is, at the cost of at most one move; onObject or onContainer could make it
+        grasp at, or release over, the wrong place.
+        """
+        self.reset()
+        if not at_home:
+            self.arm_position = smdp.ARM_POSITIONS.index("onTable")
+        if held_entity:
+            self.hand = smdp.HAND_STATUSES.index("grasping")
+            self.held_entity = int(held_entity)
+
     def given_up(self, entity_id: int) -> bool:
         return self.failures.get(entity_id, 0) >= self.max_failures
 

@@ -2,12 +2,20 @@
 
 Subscribes  /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /trial/conditions      (gaze_interfaces/TrialConditions, latched)  threshold, new trial
+            /<arm>_arm/hand_state  (gaze_interfaces/HandState, latched)  the state at start
 Publishes   /<arm>_arm/status      (gaze_interfaces/ArmStatus)  after every decision and at status_rate_hz
             /arm_events            (gaze_interfaces/ArmEvent)   grasps, placements, drops
 Calls       /<arm>_arm/execute_option (gaze_interfaces/ExecuteOption)  answered when the option ends
 
 Each decision takes the option of highest V^o (eq. 1) over the current beliefs; see
 :mod:`arm_executive.executive` for targets and waiting.
+
+State at start: at every new trial, and when the executive (re)starts mid-trial, it
+takes armPosition and handStatus from the hand's own report, /<arm>_arm/hand_state
+(``ArmExecutiveCore.recover``: outsideTable while the arm is in its start pose,
+else onTable; grasping when the grasp holds an object), once that report belongs to
+the trial (published after its conditions) and no option is running; it acts on
+nothing before. Option outcomes keep the state from then on.
 """
 import numpy as np
 
@@ -53,13 +61,17 @@ class ArmExecutiveNode(GraphNode):
         self.beliefs = []
         self.pending = None          # (future, decision, wall start)
         self.last_request_id = 0
+        self.hand = None             # (last HandState, its source timestamp ns)
+        self.synced = False          # state taken from a HandState of this trial
         from gaze_interfaces.msg import ArmEvent, ArmStatus
         from gaze_interfaces.srv import ExecuteOption
         self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", 10)
         self.event_pub = self.create_publisher(ArmEvent, "/arm_events", 20)
         self.client = self.create_client(ExecuteOption, f"/{self.arm}_arm/execute_option")
-        from gaze_interfaces.msg import Beliefs
+        from gaze_interfaces.msg import Beliefs, HandState
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
+        from gaze_common.graphnode import LATCHED
+        self.create_subscription(HandState, f"/{self.arm}_arm/hand_state", self.on_hand_state, LATCHED)
         self.follow_trials(self.on_new_trial)
         self.create_timer(p["decision_period_s"], self.step)
         self.create_timer(1.0 / p["status_rate_hz"], self.publish_status)
@@ -78,6 +90,8 @@ class ArmExecutiveNode(GraphNode):
         self.core.threshold = float(msg.threshold)
         self.beliefs = []
         self.pending = None
+        self.synced = False
+        self.sync()
         self.get_logger().info(f"trial {msg.trial_id}: threshold {msg.threshold * 100:.2f} cm")
 
     def on_beliefs(self, msg):
@@ -90,6 +104,31 @@ class ArmExecutiveNode(GraphNode):
         if self.pending is None:
             self.step()    # act on new beliefs at once, not at the next timer tick
 
+    def on_hand_state(self, msg, info):
+        if msg.arm != self.arm:
+            self.refuse(f"hand state on the {self.arm} arm's topic: it says arm {msg.arm[:40]!r}")
+            return
+        self.hand = (msg, int(info.get("source_timestamp") or 0))
+        if not self.synced and self.sync():
+            self.step()
+            if self.pending is None:   # say so at once: the simulator may hold for this arm
+                self.publish_status()
+
+    def sync(self):
+        """Take the state from the hand's report once it is of this trial and idle."""
+        if self.synced or self.hand is None or self.trial_id == 0:
+            return self.synced
+        msg, stamp = self.hand
+        if msg.trial_id != self.trial_id or stamp < self.trial_stamp_ns or msg.executing:
+            return False
+        self.core.recover(int(msg.held_entity), bool(msg.at_home))
+        self.last_request_id = int(msg.last_request_id)
+        self.synced = True
+        pos, hand, _ = self.core.names(self.core.state(self.beliefs))
+        self.get_logger().info(f"trial {self.trial_id}: state from the hand: {pos}/{hand}"
+                               + (f" (holding {msg.held_entity})" if msg.held_entity else ""))
+        return True
+
     # -- the decision loop ---------------------------------------------------
     def step(self):
         if self.pending is not None:
@@ -98,7 +137,7 @@ class ArmExecutiveNode(GraphNode):
                 self.pending = None
                 self.on_outcome(future, decision, trial)
             return
-        if self.trial_id == 0 or not self.client.service_is_ready():
+        if self.trial_id == 0 or not self.sync() or not self.client.service_is_ready():
             return
         d = self.core.decide(self.beliefs)
         if d.option < 0:
