@@ -28,20 +28,27 @@ class Probe:
     """Subscriptions and clients of the test process on the running graph."""
 
     def __init__(self, node):
-        from gaze_interfaces.msg import ArmStatus, Beliefs, GazeDecision, GazeState, Score
+        from gaze_interfaces.msg import (ArmStatus, Beliefs, GazeDecision, GazeState, HandState,
+                                         OptionOutcome, Score)
         from gaze_interfaces.srv import Fixate, QueryBeliefs, ResetTrial
         self.node = node
         self.beliefs, self.states, self.scores, self.decisions = [], [], [], []
         self.status = {"right": [], "left": []}
+        self.outcomes = {"right": [], "left": []}
+        self.hands = {"right": [], "left": []}
         node.create_subscription(Beliefs, "/visual_memory/beliefs", self.beliefs.append, 10)
         node.create_subscription(GazeState, "/gaze/state", self.states.append, 10)
         node.create_subscription(Score, "/score", self.scores.append, LATCHED)
         node.create_subscription(GazeDecision, "/gaze/decision", self.decisions.append, 10)
         for arm in self.status:
             node.create_subscription(ArmStatus, f"/{arm}_arm/status", self.status[arm].append, 10)
+            node.create_subscription(OptionOutcome, f"/{arm}_arm/option_outcome",
+                                     self.outcomes[arm].append, 10)
+            node.create_subscription(HandState, f"/{arm}_arm/hand_state", self.hands[arm].append, LATCHED)
         self.reset_client = node.create_client(ResetTrial, "/gaze_sim/reset_trial")
         self.fixate_client = node.create_client(Fixate, "/gaze/fixate")
         self.query_client = node.create_client(QueryBeliefs, "/visual_memory/query")
+        self._param_clients = {}
 
     def spin(self, predicate, timeout):
         return spin_until(self.node, predicate, timeout)
@@ -87,6 +94,18 @@ class Probe:
             f"trial {trial} did not end within {timeout} s"
         return [s for s in self.scores if s.trial_id == trial and not s.running][-1]
 
+    def set_params(self, node_name, values, timeout=10.0):
+        """SetParameters on /<node_name>/set_parameters; returns the results (one per value)."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        client = self._param_clients.get(node_name)
+        if client is None:
+            client = self._param_clients[node_name] = self.node.create_client(
+                SetParameters, f"/{node_name}/set_parameters")
+        request = SetParameters.Request(parameters=[
+            Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
+        return self.call(client, request, timeout).results
+
     def query(self, ids=()):
         from gaze_interfaces.srv import QueryBeliefs
         return self.call(self.query_client, QueryBeliefs.Request(entity_ids=list(ids)))
@@ -127,6 +146,13 @@ def wait_log(node, proc, pattern, start=0, timeout=10.0):
         return found[0] is not None
     spin_until(node, seen, timeout)
     return found[0]
+
+
+def _param_service_gids(node, name):
+    """Endpoint ids of the request readers of ``name``'s parameter service (every node
+    has one, created with the node)."""
+    infos = node.get_subscriptions_info_by_topic(f"rq/{name}/get_parametersRequest", no_mangle=True)
+    return {bytes(i.endpoint_gid) for i in infos}
 
 
 # -- shared memory left by SIGKILLed processes ---------------------------------------
@@ -193,20 +219,39 @@ class FaultGraph(Graph):
         self.restarts = {}
         super().__init__(logdir, names, extra_args)
 
-    def kill(self, name):
-        """SIGKILL one node by PID; remember its shared-memory files for cleanup."""
+    def wait_visible(self, node, timeout=30.0):
+        names = {n for n in self.procs if "#" not in n}
+        ok = spin_until(node, lambda: names <= {n for n, _ in node.get_node_names_and_namespaces()},
+                        timeout)
+        assert ok, self.outputs()
+
+    def kill(self, name, node=None):
+        """SIGKILL one node by PID; remember its shared-memory files for cleanup (and,
+        given the test's ``node``, its endpoints, so that ``start`` can tell the new
+        process's from those the dead one leaves in the graph until its lease ends)."""
         proc = self.procs[name]
+        if node is not None:
+            self._dead_gids = _param_service_gids(node, name)
         self.killed_shm |= fastdds_files(_mapped_shm(proc.pid))
         code, _ = proc.stop(signal.SIGKILL)
         self.procs[f"{name}#{self.restarts.get(name, 0)}"] = self.procs.pop(name)
         return code
 
-    def start(self, name, extra=()):
-        """Start ``name`` again (after kill) under its node name; its log gets a suffix."""
+    def start(self, name, extra=(), node=None, timeout=30.0):
+        """Start ``name`` again (after kill) under its node name; its log gets a suffix.
+
+        Given the test's ``node``, wait until the new process's services are in the
+        graph: a service client is 'ready' with the dead process's endpoints alone,
+        and a request sent then is lost."""
         n = self.restarts[name] = self.restarts.get(name, 0) + 1
         package, exe, args = GRAPH[name]
         self.procs[name] = start_node(package, exe, self.logdir, name=f"{name}.{n}",
                                       ros_args=args + list(self.extra_args.get(name, ())) + list(extra))
+        if node is not None:
+            dead = getattr(self, "_dead_gids", set())
+            assert spin_until(node, lambda: _param_service_gids(node, name) - dead, timeout), \
+                self.procs[name].output()
+            spin_until(node, lambda: False, 0.2)    # the match follows the graph update
         return self.procs[name]
 
     def stop(self):
