@@ -39,7 +39,11 @@ class Param:
         """Return None if ``value`` is acceptable, else a message naming the parameter."""
         if isinstance(self.default, bool):
             if not isinstance(value, bool):
-                return f"parameter '{self.name}' must be a bool, got {value!r}"
+                return f"parameter '{self.name}' must be {self.allowed()}, got {value!r}"
+        elif isinstance(self.default, str):
+            if not isinstance(value, str):
+                which = f", {self.allowed()}" if self.choices else ""
+                return f"parameter '{self.name}' must be a string{which}, got {value!r}"
         elif isinstance(self.default, (int, float)):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 return f"parameter '{self.name}' must be a number {self.allowed()}, got {value!r}"
@@ -60,16 +64,21 @@ class Param:
 
 
 def declare_and_validate(node, specs):
-    """Declare ``specs`` on ``node``; return {name: value}; raise ParameterError if invalid.
+    """Declare ``specs`` on ``node``; return {name: value}; raise ParameterError if invalid,
+    with one line for every invalid parameter (not only the first).
 
-    Also installs the run-time validation callback.
+    Also installs the run-time validation callback. Every parameter is declared with
+    dynamic typing so that a value of the wrong type reaches :meth:`Param.validate`,
+    whose message names the parameter (rclpy's own type error does not).
     """
     from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 
     by_name = {spec.name: spec for spec in specs}
     values = {}
+    reasons = []
     for spec in specs:
-        desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+        desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
+                                   dynamic_typing=True)
         if spec.choices:
             desc.additional_constraints = "allowed: " + spec.allowed()
         elif isinstance(spec.default, bool):
@@ -79,26 +88,26 @@ def declare_and_validate(node, specs):
                 from_value=int(spec.low if spec.low is not None else -2**63),
                 to_value=int(spec.high if spec.high is not None else 2**63 - 1), step=0)]
         elif isinstance(spec.default, float):
-            # Accept `-p x:=2` for a float parameter (rclpy would refuse the integer);
-            # the range is then checked here rather than by the descriptor.
-            desc.dynamic_typing = True
+            # Dynamic typing also accepts `-p x:=2` for a float parameter (rclpy would
+            # refuse the integer); the range is checked here, not by the descriptor.
             if spec.low is not None or spec.high is not None:
                 desc.additional_constraints = spec.allowed()
         try:
-            # Ranges in the descriptor would make rclpy raise its own, vaguer,
-            # error on a bad override; validate first with ours.
             node.declare_parameter(spec.name, spec.default, desc,
                                    ignore_override=False)
         except Exception as err:  # rclpy's InvalidParameterValueException & co.
-            raise ParameterError(
-                f"parameter '{spec.name}' rejected: must be {spec.allowed()} ({err})") from None
+            reasons.append(f"parameter '{spec.name}' rejected: must be {spec.allowed()} ({err})")
+            continue
         value = node.get_parameter(spec.name).value
         reason = spec.validate(value)
         if reason:
-            raise ParameterError(reason)
+            reasons.append(reason)
+            continue
         if isinstance(spec.default, float):
             value = float(value)
         values[spec.name] = value
+    if reasons:
+        raise ParameterError("\n".join(reasons))
 
     def on_set(parameters):
         for param in parameters:

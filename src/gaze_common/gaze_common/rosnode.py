@@ -28,7 +28,8 @@ def run_node(node_factory, args=None, spin_period=0.05):
         try:
             made = node_factory()
         except ParameterError as err:
-            print(f"[ERROR] {err}", file=sys.stderr)
+            for line in str(err).splitlines():
+                print(f"[ERROR] {line}", file=sys.stderr)
             return 2
         nodes = list(made) if isinstance(made, (list, tuple)) else [made]
         executor = SingleThreadedExecutor()
