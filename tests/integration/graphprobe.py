@@ -278,3 +278,55 @@ class FaultGraph(Graph):
 
     def shm_leftovers(self):
         return sorted(n for n in self.killed_shm if (SHM / n).exists())
+
+
+# -- parameters -------------------------------------------------------------------
+NODE_MODULES = {  # node executable: (package, executable, module with PARAMS, node name, ros args)
+    "sim": ("gaze_sim", "sim", "gaze_sim.sim_node", "gaze_sim", ["-p", "autostart:=false"]),
+    "visual_memory": ("visual_memory", "visual_memory", "visual_memory.memory_node", "visual_memory", []),
+    "gaze_arbiter": ("gaze_controller", "gaze_arbiter", "gaze_controller.arbiter_node", "gaze_arbiter", []),
+    "arm_executive": ("arm_executive", "arm_executive", "arm_executive.executive_node",
+                      "right_arm_executive", ["-r", "__node:=right_arm_executive"]),
+}
+CASES = ("below", "above", "wrong_type", "bad_choice")
+
+
+def param_specs(exe):
+    import importlib
+    return importlib.import_module(NODE_MODULES[exe][2]).PARAMS
+
+
+def bad_values(spec):
+    """{case: an invalid value of ``spec``} for the cases of CASES that apply to it:
+    out of range below and above, of the wrong type, not one of its choices."""
+    d = spec.default
+    out = {}
+    if isinstance(d, bool):
+        out["wrong_type"] = "yes please"
+    elif isinstance(d, (int, float)):
+        if spec.low is not None:
+            out["below"] = spec.low - 1 if isinstance(d, int) else float(spec.low) - 1.0
+        if spec.high is not None:
+            out["above"] = spec.high + 1 if isinstance(d, int) else float(spec.high) + 1.0
+        out["wrong_type"] = 1.5 if isinstance(d, int) else "ten"
+    elif isinstance(d, str):
+        out["wrong_type"] = 5
+        if spec.choices:
+            out["bad_choice"] = "not_" + str(spec.choices[0])
+    return out
+
+
+def expected_words(spec):
+    """What a refusal of ``spec`` must say: its name and its allowed values."""
+    allowed = spec.allowed()
+    if isinstance(spec.default, str) and not spec.choices:
+        allowed = "a string"
+    return f"'{spec.name}'", allowed
+
+
+def cli_value(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)

@@ -50,17 +50,40 @@ def test_node_joins_the_graph_and_exits_cleanly_on_sigint(ros_node, logdir, pack
     assert took < 2.0, f"{exe} took {took:.2f} s to exit after SIGINT"
 
 
-@pytest.mark.parametrize("package,exe,param,value,expect", [
-    ("visual_memory", "visual_memory", "n_particles", "-5", "in [10, 100000]"),
-    ("gaze_controller", "gaze_arbiter", "strategy", "greedy", "one of 'reward'"),
-    ("arm_executive", "arm_executive", "threshold", "0.5", "in [0.001, 0.2]"),
-    ("gaze_sim", "sim", "real_time_factor", "-1.0", "in [0.0, 1000.0]"),
-])
-def test_invalid_parameter_is_refused_at_start_naming_it(logdir, package, exe, param, value, expect):
-    proc = start_node(package, exe, logdir, name=f"{exe}_bad", ros_args=["-p", f"{param}:={value}"])
+def _start_batches():
+    """(exe, case, [(spec, bad value)]): one start per node and kind of invalid value, every
+    declared parameter of the node's PARAMS that the case applies to in the same start."""
+    from graphprobe import CASES, NODE_MODULES, bad_values, param_specs
+    for exe in NODE_MODULES:
+        for case in CASES:
+            batch = [(spec, bad_values(spec)[case]) for spec in param_specs(exe) if case in bad_values(spec)]
+            if batch:
+                yield exe, case, batch
+
+
+@pytest.mark.parametrize("exe,case,batch", list(_start_batches()),
+                         ids=[f"{e}-{c}" for e, c, _ in _start_batches()])
+def test_invalid_parameter_is_refused_at_start_naming_it(logdir, exe, case, batch):
+    """Every invalid value (out of range below and above, wrong type, bad choice) of every
+    declared parameter stops the node with exit code 2 and a line naming the parameter
+    and its allowed values; all the invalid parameters of one start are reported."""
+    from graphprobe import NODE_MODULES, cli_value, expected_words
+    package, exe_name, _, _, base = NODE_MODULES[exe]
+    names = {spec.name for spec, _ in batch}
+    args = [a for i, a in enumerate(base) if not (a.split(":=")[0] in names or (
+        a == "-p" and i + 1 < len(base) and base[i + 1].split(":=")[0] in names))]
+    for spec, value in batch:
+        args += ["-p", f"{spec.name}:={cli_value(value)}"]
+    proc = start_node(package, exe_name, logdir, name=f"{exe}_{case}", ros_args=args)
     proc.popen.wait(timeout=30)
     code, _ = proc.stop()
     out = proc.output()
-    assert code != 0, out
-    assert f"'{param}'" in out and expect in out, out
+    assert code == 2, out
     assert "Traceback" not in out, out
+    lines = out.splitlines()
+    missing = []
+    for spec, value in batch:
+        name, allowed = expected_words(spec)
+        if not any(name in line and allowed in line for line in lines):
+            missing.append(f"{spec.name}={value!r}: no line with {name} and {allowed!r}")
+    assert not missing, "\n".join(missing) + "\n" + out
