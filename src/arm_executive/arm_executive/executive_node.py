@@ -75,14 +75,14 @@ class ArmExecutiveNode(GraphNode):
         self.follow_trials(self.on_new_trial)
         self.create_timer(p["decision_period_s"], self.step)
         self.create_timer(1.0 / p["status_rate_hz"], self.publish_status)
-        self.add_on_set_parameters_callback(self._on_threshold)
+        # After the parameters are set, never before: rclpy calls on-set callbacks
+        # newest first, so this one would see (and apply) values validation refuses.
+        self.add_post_set_parameters_callback(self._on_threshold)
 
     def _on_threshold(self, params):
-        from rcl_interfaces.msg import SetParametersResult
         for prm in params:
             if prm.name == "threshold":
                 self.core.threshold = float(prm.value)
-        return SetParametersResult(successful=True)
 
     # -- inputs ------------------------------------------------------------
     def on_new_trial(self, msg):
