@@ -1,0 +1,105 @@
+"""Issue 10: every invalid parameter value set at run time is refused.
+
+Through rcl_interfaces/srv/SetParameters on /<node>/set_parameters, as `ros2 param
+set` does: for every declared parameter of every node (generated from each node
+module's PARAMS, like the start-time test in test_nodes.py), out of range below and
+above, wrong type and bad choice are refused (successful false, a reason naming the
+parameter and its allowed values), read-only parameters refuse any value, and the
+value stays as it was (GetParameters). A refused threshold must not reach the
+executive's decisions either (its ArmStatus.threshold).
+"""
+import pytest
+
+from graphprobe import CASES, NODE_MODULES, Probe, bad_values, expected_words, param_specs
+from procs import spin_until, start_node
+
+pytestmark = [pytest.mark.graph]
+
+
+@pytest.fixture(scope="module")
+def nodes(tmp_path_factory):
+    logdir = tmp_path_factory.mktemp("params_runtime")
+    procs = {}
+    try:
+        for exe, (package, exe_name, _, _, args) in NODE_MODULES.items():
+            extra = ["-p", "real_time_factor:=1.0"] if exe == "sim" else []
+            procs[exe] = start_node(package, exe_name, logdir, name=exe, ros_args=args + extra)
+        yield procs
+    finally:
+        codes = {n: p.stop()[0] for n, p in procs.items()}
+    assert all(c == 0 for c in codes.values()), codes
+
+
+def _get(probe, node_name, names):
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    client = probe.node.create_client(GetParameters, f"/{node_name}/get_parameters")
+    values = probe.call(client, GetParameters.Request(names=list(names))).values
+    probe.node.destroy_client(client)
+    return dict(zip(names, (parameter_value_to_python(v) for v in values)))
+
+
+def _says(reason, spec):
+    name, allowed = expected_words(spec)
+    if name.strip("'") not in reason:
+        return False
+    bounds = spec.low is not None and str(spec.low) in reason and str(spec.high) in reason
+    return allowed in reason or bounds     # rclpy's own integer-range refusal: "Min: 10, Max: 100"
+
+
+@pytest.mark.parametrize("exe", list(NODE_MODULES))
+def test_invalid_values_set_at_run_time_are_refused_and_change_nothing(ros_node, nodes, exe):
+    probe = Probe(ros_node)
+    node_name = NODE_MODULES[exe][3]
+    specs = param_specs(exe)
+    assert spin_until(ros_node, lambda: node_name in {n for n, _ in ros_node.get_node_names_and_namespaces()},
+                      30.0), nodes[exe].output()
+    before = _get(probe, node_name, [s.name for s in specs])
+    problems, refused = [], 0
+    for case in CASES:
+        batch = [(s, bad_values(s)[case]) for s in specs if case in bad_values(s) and not s.read_only]
+        if not batch:
+            continue
+        results = probe.set_params(node_name, {s.name: v for s, v in batch})
+        for (spec, value), r in zip(batch, results):
+            refused += not r.successful
+            if r.successful or not _says(r.reason, spec):
+                problems.append(f"{spec.name}={value!r} ({case}): successful={r.successful}, "
+                                f"reason {r.reason!r}")
+    # Read-only parameters refuse any value, even a valid one.
+    for spec in (s for s in specs if s.read_only):
+        value = spec.choices[-1] if spec.choices else (spec.default + 1 if isinstance(spec.default, int)
+                                                       else "other")
+        r = probe.set_params(node_name, {spec.name: value})[0]
+        refused += not r.successful
+        if r.successful or spec.name not in r.reason:
+            problems.append(f"read-only {spec.name}={value!r}: successful={r.successful}, reason {r.reason!r}")
+    after = _get(probe, node_name, [s.name for s in specs])
+    changed = {k: (before[k], after[k]) for k in before if before[k] != after[k]}
+    print(f"{node_name}: {refused} invalid values refused at run time; changed: {changed or 'nothing'}")
+    assert not problems, "\n".join(problems)
+    assert not changed
+    assert nodes[exe].alive() and "Traceback" not in nodes[exe].output()
+
+
+def test_a_refused_threshold_does_not_reach_the_executive(ros_node, nodes):
+    """The executive copies 'threshold' into its core when it is set: only once valid."""
+    from gaze_interfaces.msg import ArmStatus
+    probe = Probe(ros_node)
+    statuses = []
+    ros_node.create_subscription(ArmStatus, "/right_arm/status", statuses.append, 10)
+    trial = probe.reset(trial_length=600.0)
+
+    def threshold_now(timeout=10.0):
+        mark = len(statuses)
+        assert probe.spin(lambda: any(s.trial_id == trial for s in statuses[mark:]), timeout), \
+            nodes["arm_executive"].output()
+        return [s for s in statuses[mark:] if s.trial_id == trial][-1].threshold
+
+    assert threshold_now() == pytest.approx(0.01)
+    for bad in (0.5, -1.0, "ten"):
+        r = probe.set_params("right_arm_executive", {"threshold": bad})[0]
+        assert not r.successful and "threshold" in r.reason
+        assert threshold_now() == pytest.approx(0.01), f"refused threshold {bad!r} reached the core"
+    assert probe.set_params("right_arm_executive", {"threshold": 0.02})[0].successful
+    assert threshold_now() == pytest.approx(0.02)
