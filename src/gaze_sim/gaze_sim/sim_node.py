@@ -30,7 +30,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
-from gaze_common.convert import STRATEGIES, conditions_reason, s_to_time, to_point
+from gaze_common.convert import STRATEGIES, conditions_reason, point_reason, s_to_time, to_point
 from gaze_common.graphnode import RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
@@ -354,6 +354,14 @@ class SimNode(Node):
             return response
         if not _finite(*target, request.neck_time, request.eyes_time):
             response.accepted, response.reason = False, f"non-finite fixation request {target}"
+            return response
+        reason = point_reason(request.target, "fixation point")   # > 10 m: no table to see
+        for name in ("neck_time", "eyes_time"):
+            value, spec = getattr(request, name), next(s for s in PARAMS if s.name == name)
+            if value > 0 and not spec.low <= value <= spec.high:   # a gaze that never arrives
+                reason = reason or f"{name} {value} s: must be <= 0 (the default) or in [{spec.low}, {spec.high}]"
+        if reason:
+            response.accepted, response.reason = False, reason
             return response
         gaze = self.world.gaze
         gaze.neck_time = request.neck_time if request.neck_time > 0 else self.p["neck_time"]
