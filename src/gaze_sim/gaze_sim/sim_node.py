@@ -463,7 +463,7 @@ class SimNode(Node):
             return response
         if request.option not in W.OPTIONS:
             response.accepted = False
-            response.reason = f"unknown option {request.option!r}; expected one of {', '.join(W.OPTIONS)}"
+            response.reason = f"unknown option {request.option[:40]!r}; expected one of {', '.join(W.OPTIONS)}"
             return response
         if not _finite(*target):
             response.accepted, response.reason = False, f"non-finite target {target}"
