@@ -345,8 +345,16 @@ class Worker:
         return self.proc.poll() is None
 
     def stop(self, timeout=15.0):
-        """Ask the agent to stop its graph and exit; SIGKILL its whole group if it does not."""
+        """Ask the agent to stop its graph and exit; SIGKILL its whole group if it does not.
+
+        An idle agent reads 'quit'; one in a trial reads nothing until the trial ends, so
+        it gets SIGTERM (it stops its nodes the same way)."""
         if self.alive():
+            if self.spec is not None:
+                try:
+                    os.kill(self.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
             self.send({"op": "quit"})
             try:
                 self.proc.stdin.close()
