@@ -151,21 +151,35 @@ def _clamp_eigen(a, b, c, floor_var):
     return a_new, b_new, c_new, both | one
 
 
+def _overflow_to_inf(maha2):
+    """A Mahalanobis^2 whose terms overflowed (residuals beyond ~1e150 m give inf,
+    inf - inf, -inf) is +inf: such an observation has likelihood 0, never NaN or +inf."""
+    bad = ~np.isfinite(maha2)
+    if not bad.any():
+        return maha2
+    if np.ndim(maha2) == 0:
+        return np.float64(np.inf)
+    maha2[bad] = np.inf
+    return maha2
+
+
 def _maha_from_inverse(q, rd, rl, k):
     """Mahalanobis^2 and log normaliser from precomputed rows q (see _inv_table).
 
     (k^2 S)^-1 = S^-1 / k^2 and det(k^2 S) = k^4 det S. rd, rl are modified in place.
     """
-    rd -= q[0]
-    rl -= q[1]
-    maha2 = rd * rd
-    maha2 *= q[2]
-    cross = rd * rl
-    cross *= q[3]
-    maha2 += cross
-    np.multiply(rl, rl, out=cross)
-    cross *= q[4]
-    maha2 += cross
+    with np.errstate(over="ignore", invalid="ignore"):
+        rd -= q[0]
+        rl -= q[1]
+        maha2 = rd * rd
+        maha2 *= q[2]
+        cross = rd * rl
+        cross *= q[3]
+        maha2 += cross
+        np.multiply(rl, rl, out=cross)
+        cross *= q[4]
+        maha2 += cross
+        maha2 = _overflow_to_inf(maha2)
     k = float(k)
     if k == 1.0:
         return maha2, q[5]
@@ -175,14 +189,15 @@ def _maha_from_inverse(q, rd, rl, k):
 
 def _maha_from_cov(p, rd, rl, k, extra_var):
     """Mahalanobis^2 and log normaliser of k^2 S + extra_var I (closed-form 2x2)."""
-    rd = rd - p[0]
-    rl = rl - p[1]
     k2 = float(k) ** 2
     a = k2 * p[2] + extra_var
     b = k2 * p[3]
     c = k2 * p[4] + extra_var
     det = a * c - b * b
-    maha2 = (c * rd * rd - 2.0 * b * rd * rl + a * rl * rl) / det
+    with np.errstate(over="ignore", invalid="ignore"):
+        rd = rd - p[0]
+        rl = rl - p[1]
+        maha2 = _overflow_to_inf((c * rd * rd - 2.0 * b * rd * rl + a * rl * rl) / det)
     return maha2, -_LOG_2PI - 0.5 * np.log(det)
 
 
