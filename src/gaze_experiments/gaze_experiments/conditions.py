@@ -69,10 +69,22 @@ def make_conditions(mapping=None, **overrides):
     if unknown:
         raise ValueError(f"unknown condition(s) {unknown}; known: {sorted(known | {'fov', 'noise'})}")
     for f in fields(Conditions):
-        if f.name in data and f.type in ("float", float):
-            data[f.name] = float(data[f.name])
-        if f.name in data and f.type in ("int", int):
-            if float(data[f.name]) != int(data[f.name]):
-                raise ValueError(f"{f.name} must be an integer, got {data[f.name]!r}")
-            data[f.name] = int(data[f.name])
+        if f.name not in data or f.type not in ("float", float, "int", int):
+            continue
+        value = data[f.name]
+        try:
+            if isinstance(value, bool):
+                raise TypeError
+            number = float(value)
+            if f.type in ("int", int):
+                if not math.isfinite(number) or number != int(number):
+                    raise ValueError(f"{f.name} must be an integer, got {value!r}")
+                number = int(number)
+        except (TypeError, OverflowError):
+            raise ValueError(f"{f.name} must be a number, got {value!r}") from None
+        except ValueError as err:
+            if str(err).startswith(f.name):
+                raise
+            raise ValueError(f"{f.name} must be a number, got {value!r}") from None
+        data[f.name] = number
     return Conditions(**data).validate()
