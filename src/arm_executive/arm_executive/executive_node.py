@@ -17,6 +17,8 @@ else onTable; grasping when the grasp holds an object), once that report belongs
 the trial (published after its conditions) and no option is running; it acts on
 nothing before. Option outcomes keep the state from then on.
 """
+import time
+
 import numpy as np
 
 from arm_executive import smdp
@@ -59,7 +61,8 @@ class ArmExecutiveNode(GraphNode):
                                      max_failures=p["max_failures"])
         self.trial_id = 0
         self.beliefs = []
-        self.pending = None          # (future, decision, wall start)
+        self.pending = None          # (future, decision, trial id)
+        self.pending_since = 0.0     # wall time the pending request was sent
         self.last_request_id = 0
         self.hand = None             # (last HandState, its source timestamp ns)
         self.synced = False          # state taken from a HandState of this trial
@@ -74,6 +77,9 @@ class ArmExecutiveNode(GraphNode):
         self.create_subscription(HandState, f"/{self.arm}_arm/hand_state", self.on_hand_state, LATCHED)
         self.follow_trials(self.on_new_trial)
         self.create_timer(p["decision_period_s"], self.step)
+        # On the wall clock: sim-time timers stop with /clock when the simulator dies.
+        from rclpy.clock import Clock, ClockType
+        self.create_timer(1.0, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0 / p["status_rate_hz"], self.publish_status)
         # After the parameters are set, never before: rclpy calls on-set callbacks
         # newest first, so this one would see (and apply) values validation refuses.
@@ -149,10 +155,28 @@ class ArmExecutiveNode(GraphNode):
                                         target_entity=int(d.target_entity))
         future = self.client.call_async(request)
         self.pending = (future, d, self.trial_id)
+        self.pending_since = time.monotonic()
         # The outcome is handled the moment it arrives: in lockstep the simulator
         # holds its clock until this arm answers, so sim-time timers do not fire.
         future.add_done_callback(lambda f: self.step())
         self.publish_status()
+
+    def watchdog(self):
+        """Give up on an option whose answer has not come in service_timeout_s of wall
+        time (the simulator died): the arm would wait for ever. What the arm did
+        meanwhile is unknown, so the state is taken from the hand again."""
+        if self.pending is None or self.pending[0].done():
+            return
+        waited = time.monotonic() - self.pending_since
+        if waited < self.p["service_timeout_s"]:
+            return
+        future, decision, _ = self.pending
+        self.pending = None
+        self.synced = False
+        self.client.remove_pending_request(future)
+        self.get_logger().warning(
+            f"{smdp.OPTIONS[decision.option]}: no answer within {self.p['service_timeout_s']} s "
+            f"(simulator gone?); given up, the state comes from the hand when it reports again")
 
     def on_outcome(self, future, decision, trial):
         if trial != self.trial_id:
