@@ -186,9 +186,8 @@ class ArmExecutiveNode(GraphNode):
         except Exception as err:  # the server died mid-call
             self.get_logger().warning(f"{smdp.OPTIONS[decision.option]}: no answer ({err})")
             return
-        if not response.accepted:
-            self.get_logger().warning(
-                f"{smdp.OPTIONS[decision.option]} refused by the arm: {response.reason}")
+        if not response.accepted:   # through RefusalLog: it is asked again at every decision
+            self.refuse(f"by the {self.arm} arm: {smdp.OPTIONS[decision.option]}: {response.reason}")
             return
         out = response.outcome
         self.last_request_id = out.request_id
