@@ -148,10 +148,17 @@ def wait_log(node, proc, pattern, start=0, timeout=10.0):
     return found[0]
 
 
+# The request topic of the service a restarted node offers last (the parameter
+# services come with the node, before it loads its world or model).
+READY_TOPIC = {"gaze_sim": "rq/gaze_sim/reset_trialRequest",
+               "visual_memory": "rq/visual_memory/queryRequest"}
+
+
 def _param_service_gids(node, name):
-    """Endpoint ids of the request readers of ``name``'s parameter service (every node
-    has one, created with the node)."""
-    infos = node.get_subscriptions_info_by_topic(f"rq/{name}/get_parametersRequest", no_mangle=True)
+    """Endpoint ids of the request readers of ``name``'s last service (READY_TOPIC, else its
+    parameter service)."""
+    topic = READY_TOPIC.get(name, f"rq/{name}/get_parametersRequest")
+    infos = node.get_subscriptions_info_by_topic(topic, no_mangle=True)
     return {bytes(i.endpoint_gid) for i in infos}
 
 
