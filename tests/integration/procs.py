@@ -83,7 +83,9 @@ def spin_until(node, predicate, timeout, period=0.02):
 
 
 GRAPH = {  # name: (package, executable, ros args)
-    "gaze_sim": ("gaze_sim", "sim", ["-p", "autostart:=false", "-p", "real_time_factor:=0.0"]),
+    # A loaded machine (CI, a sweep beside) can take over 2 s to answer: hold longer.
+    "gaze_sim": ("gaze_sim", "sim", ["-p", "autostart:=false", "-p", "real_time_factor:=0.0",
+                                     "-p", "hold_timeout_s:=10.0"]),
     "visual_memory": ("visual_memory", "visual_memory", []),
     "gaze_arbiter": ("gaze_controller", "gaze_arbiter", []),
     "right_arm_executive": ("arm_executive", "arm_executive",
