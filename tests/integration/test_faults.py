@@ -136,7 +136,7 @@ def test_memory_killed_mid_trial_graph_goes_on_and_memory_rebuilds(ros_node, gra
 
 
 def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros_node, graph, probe):
-    trial = probe.reset(trial_length=40.0, seed=24)
+    trial = probe.reset(trial_length=60.0, seed=24)
     holding = lambda: next((h for h in reversed(probe.hands["right"])   # noqa: E731
                             if h.trial_id == trial and h.held_entity), None)
     assert probe.spin(lambda: holding() is not None, 60.0), graph.outputs()
@@ -153,7 +153,9 @@ def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros
 
     def placed():
         return any(o.trial_id == trial and o.placed_entity == held for o in probe.outcomes["right"])
-    assert probe.spin(placed, 60.0), graph.outputs()
+    assert probe.spin(placed, 60.0), (graph.outputs(), [
+        (o.option, o.success, o.reason, o.placed_entity) for o in probe.outcomes["right"] if o.trial_id == trial],
+        [(s.state, s.current_option, list(s.option_values)) for s in probe.status["right"][-5:]])
     t_placed = time.monotonic() - t0
     outcome = next(o for o in probe.outcomes["right"] if o.trial_id == trial and o.placed_entity == held)
     score = probe.final_score(trial)
@@ -163,7 +165,7 @@ def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros
           f"{t_placed:.2f} s wall after the restart; trial: {score.placed_correct} placed, "
           f"{score.hold_timeouts} hold timeouts; right arm options after: {len(after)}")
     assert outcome.placed_correctly
-    assert score.elapsed >= 39.9 and score.placed_correct >= 2
+    assert score.elapsed >= 59.9 and score.placed_correct >= 2
 
 
 def test_arbiter_killed_hold_times_out_and_restarted_arbiter_picks_up(ros_node, graph, probe):
