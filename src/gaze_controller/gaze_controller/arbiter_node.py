@@ -13,6 +13,7 @@ so that eq. 3 imagines from the beliefs the last look produced. The strategies a
 in :mod:`gaze_controller.strategies` (ROS-free).
 """
 import math
+import time
 
 import numpy as np
 
@@ -22,7 +23,8 @@ from gaze_common.observation_model import ObservationModel
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, RandomStrategy,
+from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision,
+                                        RandomStrategy,
                                         RewardBasedStrategy, RoundRobinStrategy)
 
 STRATEGIES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
@@ -58,6 +60,8 @@ class GazeArbiterNode(GraphNode):
         self.table = TableGeometry(np.array([p["table_centre_x"], p["table_centre_y"]]),
                                    np.array([p["table_size_x"], p["table_size_y"]]), p["table_z"])
         self.trial_id = 0
+        self.trial_seed = 0
+        self.waiting = {}              # arm -> its status says it waits for a missing entity
         self.k = 1.0
         self.fov_deg = (60.0, 40.0)
         self.strategy_name = p["strategy"]
@@ -84,11 +88,13 @@ class GazeArbiterNode(GraphNode):
 
     # -- inputs ------------------------------------------------------------
     def on_new_trial(self, msg):
+        self.trial_seed = int(msg.seed)
         self.k = float(msg.noise_factor)
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy
         self.strategy = None           # built once the camera position is known
         self.beliefs, self.arms, self.gaze = [], {}, None
+        self.waiting = {}
         self.beliefs_fixation_seq, self.decided_seq = -1, -1
         self.waiting_since, self.request = None, None
         self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
@@ -112,6 +118,7 @@ class GazeArbiterNode(GraphNode):
             return
         q = np.array(msg.q_values, dtype=float)
         q[~np.isfinite(q)] = np.nan
+        self.waiting[arm] = bool(msg.waiting)
         self.arms[arm] = ArmStatus(
             name=arm, state=0, q_row=q, option_targets=[int(t) for t in msg.option_targets],
             admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
@@ -140,7 +147,7 @@ class GazeArbiterNode(GraphNode):
         search = TableSearch(self.table, in_view)
         cls = STRATEGIES[self.strategy_name]
         self.strategy = cls(search=search, search_when=self.p["search_when"],
-                            seed=self.p["seed"] + self.trial_id)
+                            seed=self.p["seed"] + self.trial_seed)   # reproducible from the trial's seed
         self.in_view = in_view
 
     def maybe_decide(self):
@@ -158,7 +165,16 @@ class GazeArbiterNode(GraphNode):
                               camera_xyz=camera, fixation_xyz=point_xyz(self.gaze.fixation_point),
                               model=self.model, k=self.k, n_imagined=self.p["n_imagined"],
                               in_view=self.in_view, table_z=self.table.z)
-        decision = self.strategy.decide(context)
+        waiting = sorted(a for a, w in self.waiting.items() if w)
+        if waiting and self.strategy.search is not None:
+            # An arm waits for an entity the memory has never held (say its container):
+            # no fixation among the known entities can find it, so search the table.
+            t0 = time.perf_counter()
+            decision = GazeDecision(self.strategy.name, self.strategy.search.next_fixation(),
+                                    searching=True)
+            decision.decision_time_s = time.perf_counter() - t0
+        else:
+            decision = self.strategy.decide(context)
         self.decided_seq = self.gaze.fixation_seq
         self.waiting_since = None
         self.publish_decision(decision)

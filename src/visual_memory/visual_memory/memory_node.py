@@ -64,20 +64,20 @@ class VisualMemoryNode(GraphNode):
         self.create_service(RemoveEntity, "/visual_memory/remove", self.on_remove)
         self.create_timer(1.0 / p["publish_rate_hz"], self.on_timer)
 
-    def _new_memory(self, k):
+    def _new_memory(self, k, trial_seed=0):
         p = self.p
         return VisualMemory(self.model, n_particles=p["n_particles"],
                             resample_ess_fraction=p["resample_ess_fraction"],
                             diffusion_after_s=p["diffusion_after_s"],
                             diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k,
-                            seed=p["seed"] + self.trial_id,
+                            seed=p["seed"] + int(trial_seed),   # the trial's seed: reproducible
                             border_cut_sigma_m=p["border_cut_sigma_m"])
 
     # -- callbacks ---------------------------------------------------------
     def on_new_trial(self, msg):
         self.fixation_seq = 0
         self.held = set()
-        self.memory = self._new_memory(float(msg.noise_factor))
+        self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
         self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}")
         self.publish()
 
