@@ -160,6 +160,9 @@ def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros
     outcome = next(o for o in probe.outcomes["right"] if o.trial_id == trial and o.placed_entity == held)
     score = probe.final_score(trial)
     after = [o for o in probe.outcomes["right"] if o.trial_id == trial and _t(o.header.stamp) >= _t(outcome.header.stamp)]
+    around = [f"{o.option}{'' if o.success else '(failed)'}" for o in probe.outcomes["right"]
+              if o.trial_id == trial and _t(o.header.stamp) <= _t(outcome.header.stamp)][-6:]
+    print("right arm options up to the placement:", " ".join(around))
     print(f"executive restart: killed holding entity {held}, dead {t0 - t_kill:.2f} s wall; state "
           f"recovered {t_sync:.2f} s and the object placed ({'correctly' if outcome.placed_correctly else 'WRONG'}) "
           f"{t_placed:.2f} s wall after the restart; trial: {score.placed_correct} placed, "
