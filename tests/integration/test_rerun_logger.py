@@ -106,7 +106,9 @@ def trial(tmp_path_factory):
     run = subprocess.CompletedProcess(trial.args, trial.returncode, out.read_text(), err.read_text())
     assert run.returncode == 0, run.stdout + run.stderr
     time.sleep(0.2)
-    shm_left = {n for n in shm_used if (SHM / n).exists()} - _shm_in_use()
+    # fastrtps_port<N> segments (and their mutexes) are keyed by port, not domain, and
+    # shared machine-wide across network namespaces: another graph may hold them.
+    shm_left = {n for n in shm_used if (SHM / n).exists() and "fastrtps_port" not in n} - _shm_in_use()
     return {"rrd": rrd, "logs": logs, "wall": wall, "stdout": run.stdout, "stderr": run.stderr, "shm_left": shm_left, "tmp": tmp,
             "tmp_left": _rerun_tmp() - tmp_before, "shm_used": shm_used}
 
