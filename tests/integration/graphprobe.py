@@ -294,6 +294,9 @@ NODE_MODULES = {  # node executable: (package, executable, module with PARAMS, n
     "gaze_arbiter": ("gaze_controller", "gaze_arbiter", "gaze_controller.arbiter_node", "gaze_arbiter", []),
     "arm_executive": ("arm_executive", "arm_executive", "arm_executive.executive_node",
                       "right_arm_executive", ["-r", "__node:=right_arm_executive"]),
+    # writes into the test's log folder (the process's working directory)
+    "rerun_logger": ("gaze_experiments", "rerun_logger", "gaze_experiments.rerun_logger", "rerun_logger",
+                     ["-p", "output:=params_probe.rrd"]),
 }
 CASES = ("below", "above", "wrong_type", "bad_choice")
 

@@ -15,6 +15,7 @@ NODES = [  # package, executable, node name, ros args
     ("gaze_controller", "gaze_arbiter", "gaze_arbiter", []),
     ("arm_executive", "arm_executive", "left_arm_executive",
      ["-r", "__node:=left_arm_executive", "-p", "arm:=left"]),
+    ("gaze_experiments", "rerun_logger", "rerun_logger", ["-p", "output:=nodes_probe.rrd"]),
 ]
 
 

@@ -108,7 +108,9 @@ class RerunLoggerNode(GraphNode):
         self._closed = False
         self.scene = SceneLog(self.rec, particles_max=p["particles_max"], image_every_n=p["image_every_n"],
                               jpeg_quality=p["image_jpeg_quality"], belief_period_s=p["belief_period_s"])
-        self.add_on_set_parameters_callback(self._on_params)
+        # After the set, not on it: rclpy runs the newest on-set callback first, so a
+        # wrong-typed value would reach the scene before declare_and_validate refused it.
+        self.add_post_set_parameters_callback(self._on_params)
 
         from gaze_interfaces import msg as M
         from sensor_msgs.msg import CameraInfo, Image
@@ -131,7 +133,7 @@ class RerunLoggerNode(GraphNode):
                                f"{p['particles_max']} particles per entity)")
 
     def _on_params(self, params):
-        from rcl_interfaces.msg import SetParametersResult
+        """Apply the parameters just set (and validated) to the scene log."""
         for prm in params:
             if prm.name == "particles_max":
                 self.scene.particles_max = int(prm.value)
@@ -139,7 +141,6 @@ class RerunLoggerNode(GraphNode):
                 self.scene.jpeg_quality = int(prm.value)
             elif prm.name == "belief_period_s":
                 self.scene.belief_period_s = float(prm.value)
-        return SetParametersResult(successful=True)
 
     def _guard(self, handler):
         """A malformed message is logged and skipped: the recording goes on."""
