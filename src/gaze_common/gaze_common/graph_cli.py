@@ -34,6 +34,7 @@ The conversion work (types, YAML, msg <-> dict) lives in
 imported after :func:`gaze_common.ros_env.ensure_localhost`.
 """
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -250,6 +251,19 @@ def _interrupted(err):
     return isinstance(err, KeyboardInterrupt) or type(err).__name__ == "ExternalShutdownException"
 
 
+@contextlib.contextmanager
+def _until_interrupted():
+    """Let a verb's loop end quietly on Ctrl-C or rclpy's shutdown (any other error goes
+    on): the ending ``topic echo``, ``topic pub`` and ``service call`` share."""
+    try:
+        yield
+    except Exception as err:  # noqa: BLE001  (Ctrl-C arrives as rclpy's own exception)
+        if not _interrupted(err):
+            raise
+    except KeyboardInterrupt:
+        pass
+
+
 # ------------------------------------------------------------------- verbs
 
 def cmd_node_list(graph, args):
@@ -287,21 +301,25 @@ def cmd_service_list(graph, args):
                        args.include_hidden_services)
 
 
-def cmd_topic_type(graph, args):
-    topic = expand_name(args.topic)
-    types = graph.spin_until(lambda: graph.topic_types(topic), _discovery_wait(args))
+def _graph_types(graph, kind, name, args):
+    """The types of the topic or service ``name`` (``kind``), waited for in the graph;
+    a CliError if it does not appear. The lookup of the ``type`` verbs and ``topic info``."""
+    lookup = graph.topic_types if kind == "topic" else graph.service_types
+    types = graph.spin_until(lambda: lookup(name), _discovery_wait(args))
     if not types:
-        raise CliError(f"topic '{topic}' not found in the graph")
-    for t in types:
+        raise CliError(f"{kind} '{name}' not found in the graph")
+    return types
+
+
+def cmd_topic_type(graph, args):
+    for t in _graph_types(graph, "topic", expand_name(args.topic), args):
         out(t)
     return 0
 
 
 def cmd_topic_info(graph, args):
     topic = expand_name(args.topic)
-    types = graph.spin_until(lambda: graph.topic_types(topic), _discovery_wait(args))
-    if not types:
-        raise CliError(f"topic '{topic}' not found in the graph")
+    types = _graph_types(graph, "topic", topic, args)
     graph.spin_for(min(args.spin_time, 0.2))   # let the other endpoints arrive too
     pubs = graph.node.get_publishers_info_by_topic(topic)
     subs = graph.node.get_subscriptions_info_by_topic(topic)
@@ -342,7 +360,7 @@ def cmd_topic_echo(graph, args):
 
     graph.node.create_subscription(cls, topic, callback, _qos(graph, topic, args, 10))
     start = time.monotonic()
-    try:
+    with _until_interrupted():
         while not wanted or received[0] < wanted:
             if args.timeout is not None:
                 left = start + args.timeout - time.monotonic()
@@ -353,11 +371,6 @@ def cmd_topic_echo(graph, args):
                 graph.spin_once(min(0.1, left))
             else:
                 graph.spin_once(0.1)
-    except Exception as err:  # noqa: BLE001  (Ctrl-C arrives as rclpy's own exception)
-        if not _interrupted(err):
-            raise
-    except KeyboardInterrupt:
-        pass
     return 0
 
 
@@ -440,7 +453,7 @@ def cmd_topic_pub(graph, args):
                      reliability=ReliabilityPolicy[(args.qos_reliability or "reliable").upper()],
                      durability=DurabilityPolicy[(args.qos_durability or "volatile").upper()])
     pub = graph.node.create_publisher(cls, topic, qos)
-    try:
+    with _until_interrupted():
         if wait_subs:
             note(f"Waiting for at least {wait_subs} matching subscription(s)...")
             if not graph.spin_until(lambda: pub.get_subscription_count() >= wait_subs,
@@ -466,20 +479,11 @@ def cmd_topic_pub(graph, args):
             while time.monotonic() < next_time:
                 graph.spin_once(min(0.05, next_time - time.monotonic()))
         graph.spin_for(args.keep_alive)
-    except Exception as err:  # noqa: BLE001
-        if not _interrupted(err):
-            raise
-    except KeyboardInterrupt:
-        pass
     return 0
 
 
 def cmd_service_type(graph, args):
-    service = expand_name(args.service)
-    types = graph.spin_until(lambda: graph.service_types(service), _discovery_wait(args))
-    if not types:
-        raise CliError(f"service '{service}' not found in the graph")
-    for t in types:
+    for t in _graph_types(graph, "service", expand_name(args.service), args):
         out(t)
     return 0
 
@@ -502,7 +506,7 @@ def cmd_service_call(graph, args):
     if not known or not graph.spin_until(client.service_is_ready, left):
         raise CliError(f"service '{service}' not available after {args.timeout:g} s")
     period = 1.0 / args.rate if args.rate else None
-    try:
+    with _until_interrupted():
         while True:
             start = time.monotonic()
             out("requester: making request:")
@@ -520,11 +524,6 @@ def cmd_service_call(graph, args):
             if period is None:
                 return 0
             graph.spin_for(max(0.0, start + period - time.monotonic()))
-    except Exception as err:  # noqa: BLE001
-        if not _interrupted(err):
-            raise
-    except KeyboardInterrupt:
-        pass
     return 0
 
 
@@ -630,6 +629,22 @@ def build_parser():
         p.set_defaults(func=func, ros=ros)
         return p
 
+    def list_verb(sub, kind, func):
+        """``topic list`` and ``service list``: ros2's -t, -c and hidden-name options,
+        the same for both kinds but for the kind in their names."""
+        p = verb(sub, "list", func, f"list the {kind}s")
+        p.add_argument("-t", "--show-types", action="store_true", help=f"add each {kind}'s type")
+        p.add_argument("-c", f"--count-{kind}s", dest="count", action="store_true",
+                       help="print only the count")
+        p.add_argument(f"--include-hidden-{kind}s", action="store_true")
+        _add_spin_time(p)
+
+    def type_verb(sub, kind, func):
+        """``topic type`` and ``service type``: one name, waited for in the graph."""
+        p = verb(sub, "type", func, f"print a {kind}'s type")
+        p.add_argument(kind)
+        _add_spin_time(p, DEFAULT_DISCOVERY_WAIT)
+
     nodes = group("node", "nodes of the graph")
     p = verb(nodes, "list", cmd_node_list, "list the nodes (fully qualified names)")
     p.add_argument("-a", "--all", action="store_true", help="include hidden nodes")
@@ -637,16 +652,8 @@ def build_parser():
     _add_spin_time(p)
 
     topics = group("topic", "topics of the graph")
-    p = verb(topics, "list", cmd_topic_list, "list the topics")
-    p.add_argument("-t", "--show-types", action="store_true", help="add each topic's type")
-    p.add_argument("-c", "--count-topics", dest="count", action="store_true",
-                   help="print only the count")
-    p.add_argument("--include-hidden-topics", action="store_true")
-    _add_spin_time(p)
-
-    p = verb(topics, "type", cmd_topic_type, "print a topic's type")
-    p.add_argument("topic")
-    _add_spin_time(p, DEFAULT_DISCOVERY_WAIT)
+    list_verb(topics, "topic", cmd_topic_list)
+    type_verb(topics, "topic", cmd_topic_type)
 
     p = verb(topics, "info", cmd_topic_info, "type, publisher and subscription counts")
     p.add_argument("topic")
@@ -709,16 +716,8 @@ def build_parser():
     _add_qos(p)
 
     services = group("service", "services of the graph")
-    p = verb(services, "list", cmd_service_list, "list the services")
-    p.add_argument("-t", "--show-types", action="store_true", help="add each service's type")
-    p.add_argument("-c", "--count-services", dest="count", action="store_true",
-                   help="print only the count")
-    p.add_argument("--include-hidden-services", action="store_true")
-    _add_spin_time(p)
-
-    p = verb(services, "type", cmd_service_type, "print a service's type")
-    p.add_argument("service")
-    _add_spin_time(p, DEFAULT_DISCOVERY_WAIT)
+    list_verb(services, "service", cmd_service_list)
+    type_verb(services, "service", cmd_service_type)
 
     p = verb(services, "call", cmd_service_call, "call a service; print request and response")
     p.add_argument("service")
