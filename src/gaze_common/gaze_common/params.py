@@ -122,3 +122,15 @@ def declare_and_validate(node, specs):
 
     node.add_on_set_parameters_callback(on_set)
     return values
+
+
+def load_observation_model(path, param="model_file"):
+    """The observation model in the JSON file ``path`` ('' = the shipped one), or a
+    ParameterError naming the node's parameter ``param``: the arbiter and the visual
+    memory load their model at start the same way."""
+    from gaze_common.observation_model import ObservationModel
+
+    try:
+        return ObservationModel.load(path or None)
+    except (OSError, ValueError) as err:
+        raise ParameterError(f"parameter '{param}': cannot load observation model: {err}")

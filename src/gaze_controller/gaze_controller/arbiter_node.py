@@ -19,9 +19,8 @@ import numpy as np
 
 from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, to_point
 from gaze_common.graphnode import GraphNode
-from gaze_common.observation_model import ObservationModel
-from gaze_common.params import Param, declare_and_validate
-from gaze_common.rosnode import ParameterError, run_node
+from gaze_common.params import Param, declare_and_validate, load_observation_model
+from gaze_common.rosnode import run_node
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision,
                                         RandomStrategy,
@@ -52,10 +51,7 @@ class GazeArbiterNode(GraphNode):
     def __init__(self):
         super().__init__("gaze_arbiter")
         p = declare_and_validate(self, PARAMS)
-        try:
-            self.model = ObservationModel.load(p["model_file"] or None)
-        except (OSError, ValueError) as err:
-            raise ParameterError(f"parameter 'model_file': cannot load observation model: {err}")
+        self.model = load_observation_model(p["model_file"])
         self.p = p
         self.table = TableGeometry(np.array([p["table_centre_x"], p["table_centre_y"]]),
                                    np.array([p["table_size_x"], p["table_size_y"]]), p["table_z"])

@@ -27,17 +27,13 @@ import numpy as np
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from gaze_common.convert import STRATEGIES, conditions_reason, point_reason, s_to_time, to_point
-from gaze_common.graphnode import RefusalLog
+from gaze_common.graphnode import LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_sim import world as W
-
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),

@@ -20,9 +20,8 @@ import numpy as np
 
 from gaze_common.graphnode import GraphNode
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
-from gaze_common.observation_model import ObservationModel
-from gaze_common.params import Param, declare_and_validate
-from gaze_common.rosnode import ParameterError, run_node
+from gaze_common.params import Param, declare_and_validate, load_observation_model
+from gaze_common.rosnode import run_node
 from visual_memory.memory import Detections, VisualMemory
 
 
@@ -43,10 +42,7 @@ class VisualMemoryNode(GraphNode):
     def __init__(self):
         super().__init__("visual_memory")
         p = declare_and_validate(self, PARAMS)
-        try:
-            self.model = ObservationModel.load(p["model_file"] or None)
-        except (OSError, ValueError) as err:
-            raise ParameterError(f"parameter 'model_file': cannot load observation model: {err}")
+        self.model = load_observation_model(p["model_file"])
         self.p = p
         self.trial_id = 0
         self.update_seq = 0
