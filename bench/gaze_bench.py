@@ -7,12 +7,11 @@ of RewardBasedStrategy.decide() for several sizes (entities x particles x |Omega
 10 x 200 x 20 exactly ``gaze.decision_ms.median`` / ``gaze.decision_ms.p95`` (goal:
 median < 5 ms). Diagnostics (which observation model was used) go to stderr.
 
-Observation model: gaze_common's ObservationModel when importable, loaded from the
-shipped file if present, else fitted on synthetic calibration samples drawn from the
-stand-in below; if gaze_common is not importable, the stand-in itself.
+Observation model: gaze_common's ObservationModel, loaded from the shipped file if
+present, else fitted on synthetic calibration samples drawn from gaze_common's
+SyntheticIsotropicModel.
 """
 import json
-import math
 import os
 import sys
 import time
@@ -25,6 +24,7 @@ for _pkg in ("gaze_common", "gaze_controller", "arm_executive"):
     if _p not in sys.path:
         sys.path.insert(0, _p)
 
+from gaze_common.observation_model import ObservationModel, SyntheticIsotropicModel  # noqa: E402
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
 from gaze_controller.strategies import (KIND_CONTAINER, KIND_OBJECT, ArmStatus,  # noqa: E402
                                         EntityBelief, GazeContext, RandomStrategy,
@@ -36,44 +36,7 @@ NAN = float("nan")
 Q_ROW = np.array([-4.0, -5.0, -5.5, NAN, NAN])   # onTable/empty/objectsOnTable-like
 
 
-class SyntheticIsotropicModel:
-    """SYNTHETIC stand-in for the observation model (bench only): isotropic zero-mean
-    Gaussian, sigma = k * (sigma0 + slope * distance from the fixation point)."""
-
-    def __init__(self, sigma0=0.003, slope=0.05):
-        self.sigma0, self.slope = sigma0, slope
-
-    def _sigma(self, fixation_xyz, xy, k):
-        fix = np.asarray(fixation_xyz, dtype=float)[..., :2]
-        return k * (self.sigma0 + self.slope * np.linalg.norm(
-            np.asarray(xy, dtype=float) - fix, axis=-1))
-
-    def error_mean_cov(self, camera_xyz, fixation_xyz, locations_xy, k=1.0):
-        loc = np.asarray(locations_xy, dtype=float)
-        s2 = self._sigma(fixation_xyz, loc, k) ** 2
-        cov = np.zeros(loc.shape[:-1] + (2, 2))
-        cov[..., 0, 0] = s2
-        cov[..., 1, 1] = s2
-        return np.zeros_like(loc), cov
-
-    def log_likelihood(self, observation_xy, hypotheses_xy, camera_xyz, fixation_xyz, k=1.0):
-        hyp = np.asarray(hypotheses_xy, dtype=float)
-        s2 = self._sigma(fixation_xyz, hyp, k) ** 2
-        r2 = ((np.asarray(observation_xy, dtype=float) - hyp) ** 2).sum(-1)
-        return -0.5 * r2 / s2 - np.log(2.0 * math.pi * s2)
-
-    def sample(self, hypotheses_xy, camera_xyz, fixation_xyz, rng, k=1.0):
-        hyp = np.asarray(hypotheses_xy, dtype=float)
-        return hyp + self._sigma(fixation_xyz, hyp, k)[..., None] * rng.standard_normal(hyp.shape)
-
-
 def observation_model():
-    stand_in = SyntheticIsotropicModel()
-    try:
-        from gaze_common.observation_model import ObservationModel
-    except Exception as err:                       # not written yet / not importable
-        print(f"[gaze_bench] observation model: synthetic stand-in ({err})", file=sys.stderr)
-        return stand_in
     try:
         model = ObservationModel.load()
         print(f"[gaze_bench] observation model: shipped file {ObservationModel.default_path()}",
@@ -88,7 +51,7 @@ def observation_model():
     fix = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n), np.zeros(n)])
     true = fix[:, :2] + rng.uniform(-0.2, 0.2, (n, 2))
     cam = np.tile(CAMERA, (n, 1))
-    est = stand_in.sample(true, cam, fix, rng)
+    est = SyntheticIsotropicModel().sample(true, cam, fix, rng)
     return ObservationModel.fit({"camera_xyz": cam, "fixation_xyz": fix, "true_xy": true,
                                  "estimate_xy": est}, created_by="gaze_bench synthetic",
                                 seed=0)

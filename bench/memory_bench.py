@@ -27,7 +27,7 @@ _ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 for _pkg in ("gaze_common", "visual_memory"):
     sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
 
-from gaze_common.observation_model import ObservationModel, gaze_axes  # noqa: E402
+from gaze_common.observation_model import ObservationModel, synthetic_calibration  # noqa: E402
 from visual_memory.memory import Detections, VisualMemory  # noqa: E402
 
 CAMERA = np.array([-0.03, -0.034, 0.40])
@@ -36,18 +36,7 @@ SIZES = [(5, 500), (10, 500), (20, 500), (20, 1000), (50, 500)]
 
 def synthetic_model(rng: np.random.Generator, n: int = 40000) -> ObservationModel:
     """A stand-in model: error std grows with the offset lateral to the fixation."""
-    cam = CAMERA + rng.normal(0.0, 0.01, (n, 3))
-    fix = np.column_stack([rng.uniform(0.2, 0.5, n), rng.uniform(-0.3, 0.3, n), np.zeros(n)])
-    true = fix[:, :2] + rng.uniform(-0.2, 0.2, (n, 2))
-    u, _, _ = gaze_axes(cam, fix)
-    rel = true - fix[:, :2]
-    lateral = -rel[:, 0] * u[:, 1] + rel[:, 1] * u[:, 0]
-    sd = 0.003 + 0.05 * np.abs(lateral)
-    e_d = 0.001 + sd * rng.standard_normal(n)
-    e_l = 0.5 * sd * rng.standard_normal(n)
-    err = np.column_stack([e_d * u[:, 0] - e_l * u[:, 1], e_d * u[:, 1] + e_l * u[:, 0]])
-    return ObservationModel.fit({"camera_xyz": cam, "fixation_xyz": fix, "true_xy": true,
-                                 "estimate_xy": true + err},
+    return ObservationModel.fit(synthetic_calibration(rng, n, CAMERA),
                                 created_by="bench/memory_bench.py synthetic", seed=0)
 
 

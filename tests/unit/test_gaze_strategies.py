@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from arm_executive import qmdp
+from gaze_common.observation_model import SyntheticIsotropicModel
 from gaze_controller.search import TableGeometry, TableSearch, fov_mask, make_in_view
 from gaze_controller.strategies import (KIND_CONTAINER, KIND_OBJECT, ArmStatus,
                                         EntityBelief, GazeContext, RandomStrategy,
@@ -14,46 +15,6 @@ TABLE = TableGeometry(centre_xy=(0.30, 0.0), size_xy=(0.40, 0.80), z=0.0)
 CAMERA = np.array([0.0, -0.03, 0.35])
 THR = 0.01
 NAN = float("nan")
-
-
-class SyntheticIsotropicModel:
-    """SYNTHETIC stand-in for gaze_common's ObservationModel (tests only).
-
-    Isotropic zero-mean Gaussian error whose standard deviation grows with the
-    distance from the fixation point: sigma = k * (sigma0 + slope * distance).
-    Same method names as docs/design.md; camera/fixation may be (3,) or (N, 3).
-    """
-
-    def __init__(self, sigma0=0.003, slope=0.05):
-        self.sigma0, self.slope = sigma0, slope
-
-    def _sigma(self, fixation_xyz, xy, k):
-        fix = np.asarray(fixation_xyz, dtype=float)[..., :2]
-        d = np.linalg.norm(np.asarray(xy, dtype=float) - fix, axis=-1)
-        return k * (self.sigma0 + self.slope * d)
-
-    def cell_index(self, camera_xyz, fixation_xyz, locations_xy):
-        return np.zeros(len(np.asarray(locations_xy).reshape(-1, 2)), dtype=int)
-
-    def error_mean_cov(self, camera_xyz, fixation_xyz, locations_xy, k=1.0):
-        loc = np.asarray(locations_xy, dtype=float)
-        s2 = self._sigma(fixation_xyz, loc, k) ** 2
-        cov = np.zeros(loc.shape[:-1] + (2, 2))
-        cov[..., 0, 0] = s2
-        cov[..., 1, 1] = s2
-        return np.zeros_like(loc), cov
-
-    def log_likelihood(self, observation_xy, hypotheses_xy, camera_xyz, fixation_xyz,
-                       k=1.0):
-        hyp = np.asarray(hypotheses_xy, dtype=float)
-        s2 = self._sigma(fixation_xyz, hyp, k) ** 2
-        r2 = ((np.asarray(observation_xy, dtype=float) - hyp) ** 2).sum(-1)
-        return -0.5 * r2 / s2 - np.log(2.0 * math.pi * s2)
-
-    def sample(self, hypotheses_xy, camera_xyz, fixation_xyz, rng, k=1.0):
-        hyp = np.asarray(hypotheses_xy, dtype=float)
-        s = self._sigma(fixation_xyz, hyp, k)
-        return hyp + s[..., None] * rng.standard_normal(hyp.shape)
 
 
 class NonBatchedModel:

@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gaze_common.observation_model import (
-    CHI2_2_95, N_CELLS, GlobalGaussian, ObservationModel, gaze_axes, loglik_gain)
+    CHI2_2_95, N_CELLS, GlobalGaussian, ObservationModel, gaze_axes, loglik_gain,
+    synthetic_calibration)
 
 CAMERA = np.array([-0.03, -0.034, 0.40])
 EDGES = {"azimuth": [-0.3, 0.3], "elevation": [-0.95, -0.7]}
@@ -21,21 +22,18 @@ def synthetic_samples(rng, n, noiseless=False):
     in-line bin, bias along depth is proportional to the signed lateral bin, so the
     405-cell model is exact for these data and a single Gaussian is not.
     """
-    cam = CAMERA + rng.normal(0.0, 0.01, (n, 3))
-    fix = np.column_stack([rng.uniform(0.2, 0.5, n), rng.uniform(-0.3, 0.3, n), np.zeros(n)])
-    true = fix[:, :2] + rng.uniform(-0.2, 0.2, (n, 2))
-    u, _, _ = gaze_axes(cam, fix)
-    rel = true - fix[:, :2]
-    lateral = -rel[:, 0] * u[:, 1] + rel[:, 1] * u[:, 0]
-    lat_bin = np.searchsorted([-0.15, -0.10, -0.06, -0.02, 0.02, 0.06, 0.10, 0.15],
-                              lateral, side="right") - 4
-    sd_d = 0.002 + 0.003 * np.abs(lat_bin)
-    sd_l = 0.0015 + 0.001 * np.abs(lat_bin)
     scale = 0.0 if noiseless else 1.0
-    e_d = 0.001 * lat_bin + scale * sd_d * rng.standard_normal(n)
-    e_l = -0.0005 * lat_bin + scale * sd_l * rng.standard_normal(n)
-    err = np.column_stack([e_d * u[:, 0] - e_l * u[:, 1], e_d * u[:, 1] + e_l * u[:, 0]])
-    return {"camera_xyz": cam, "fixation_xyz": fix, "true_xy": true, "estimate_xy": true + err}
+
+    def constant_per_cell(lateral, rng):
+        lat_bin = np.searchsorted([-0.15, -0.10, -0.06, -0.02, 0.02, 0.06, 0.10, 0.15],
+                                  lateral, side="right") - 4
+        sd_d = 0.002 + 0.003 * np.abs(lat_bin)
+        sd_l = 0.0015 + 0.001 * np.abs(lat_bin)
+        e_d = 0.001 * lat_bin + scale * sd_d * rng.standard_normal(n)
+        e_l = -0.0005 * lat_bin + scale * sd_l * rng.standard_normal(n)
+        return e_d, e_l
+
+    return synthetic_calibration(rng, n, CAMERA, constant_per_cell)
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gaze_common.observation_model import ObservationModel, gaze_axes
+from gaze_common.observation_model import ObservationModel, synthetic_calibration
 from visual_memory.memory import Detections, VisualMemory
 from visual_memory.resampling import (effective_sample_size, stratified_resample,
                                       systematic_resample)
@@ -15,24 +15,10 @@ CAMERA = np.array([-0.03, -0.034, 0.40])
 FIX = np.array([0.35, 0.0, 0.0])
 
 
-def synthetic_samples(rng, n):
-    """Calibration-like samples: error std grows with the lateral offset."""
-    cam = CAMERA + rng.normal(0.0, 0.01, (n, 3))
-    fix = np.column_stack([rng.uniform(0.2, 0.5, n), rng.uniform(-0.3, 0.3, n), np.zeros(n)])
-    true = fix[:, :2] + rng.uniform(-0.2, 0.2, (n, 2))
-    u, _, _ = gaze_axes(cam, fix)
-    rel = true - fix[:, :2]
-    lateral = -rel[:, 0] * u[:, 1] + rel[:, 1] * u[:, 0]
-    sd = 0.003 + 0.05 * np.abs(lateral)
-    e_d = 0.001 + sd * rng.standard_normal(n)
-    e_l = 0.5 * sd * rng.standard_normal(n)
-    err = np.column_stack([e_d * u[:, 0] - e_l * u[:, 1], e_d * u[:, 1] + e_l * u[:, 0]])
-    return {"camera_xyz": cam, "fixation_xyz": fix, "true_xy": true, "estimate_xy": true + err}
-
-
 @pytest.fixture(scope="module")
 def model():
-    return ObservationModel.fit(synthetic_samples(np.random.default_rng(0), 30000),
+    # Calibration-like samples: error std grows with the lateral offset.
+    return ObservationModel.fit(synthetic_calibration(np.random.default_rng(0), 30000, CAMERA),
                                 edges={"azimuth": [-0.3, 0.3], "elevation": [-0.95, -0.7]})
 
 
