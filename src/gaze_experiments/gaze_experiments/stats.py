@@ -148,8 +148,22 @@ def mean_ci(x, level=0.95):
     return Summary(n, m, sd, se, hw, m - hw, m + hw, level)
 
 
+class _Tested:
+    """``significant`` and ``as_dict`` of a test result with fields ``p`` and ``level``,
+    the same for a comparison of means and for a trend."""
+
+    @property
+    def significant(self):
+        return bool(self.p < 1.0 - self.level) if math.isfinite(self.p) else False
+
+    def as_dict(self):
+        d = asdict(self)
+        d["significant"] = self.significant
+        return d
+
+
 @dataclass(frozen=True)
-class Comparison:
+class Comparison(_Tested):
     """mean(x) - mean(y) with its CI and a two-sided t test."""
     kind: str               # welch | paired
     n_x: int
@@ -162,15 +176,6 @@ class Comparison:
     low: float
     high: float
     level: float = 0.95
-
-    @property
-    def significant(self):
-        return bool(self.p < 1.0 - self.level) if math.isfinite(self.p) else False
-
-    def as_dict(self):
-        d = asdict(self)
-        d["significant"] = self.significant
-        return d
 
 
 def _comparison(kind, nx, ny, diff, se, df, level):
@@ -220,7 +225,7 @@ def paired_test(x, y, level=0.95):
 
 
 @dataclass(frozen=True)
-class Trend:
+class Trend(_Tested):
     """Least-squares line y = intercept + slope * x, the slope's CI and two-sided p."""
     n: int
     slope: float
@@ -230,15 +235,6 @@ class Trend:
     high: float
     p: float
     level: float = 0.95
-
-    @property
-    def significant(self):
-        return bool(self.p < 1.0 - self.level) if math.isfinite(self.p) else False
-
-    def as_dict(self):
-        d = asdict(self)
-        d["significant"] = self.significant
-        return d
 
 
 def linregress(x, y, level=0.95):
