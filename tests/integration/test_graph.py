@@ -4,24 +4,24 @@ under a scripted gaze (issue 6), and the full graph with each gaze strategy (iss
 The test process plays the parts that are not started: a scripted gaze calls
 /gaze/fixate itself, and it reads /ground_truth only to evaluate.
 """
-import math
-
 import numpy as np
 import pytest
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+import graphprobe
+from graphprobe import LATCHED
 from procs import Graph, spin_until
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Fixations of the scripted gaze: each arm's object region and each container.
 SCRIPT = [(0.26, -0.13, -0.12), (0.26, -0.30, -0.12), (0.26, 0.13, -0.12), (0.26, 0.30, -0.12)]
 
 
-class Probe:
-    """Subscriptions and clients of the test process on the running graph."""
+class Probe(graphprobe.Probe):
+    """Subscriptions and clients of the test process on the running graph.
 
-    def __init__(self, node):
+    call, reset, fixate and final_score are graphprobe's; the endpoints are only the
+    ones these tests use, plus /ground_truth for :meth:`belief_errors`."""
+
+    def __init__(self, node):  # not graphprobe's: fewer endpoints
         from gaze_interfaces.msg import Beliefs, GazeDecision, GazeState, GroundTruth, Score
         from gaze_interfaces.srv import Fixate, ResetTrial
         self.node = node
@@ -33,38 +33,6 @@ class Probe:
         node.create_subscription(GazeDecision, "/gaze/decision", self.decisions.append, 10)
         self.reset_client = node.create_client(ResetTrial, "/gaze_sim/reset_trial")
         self.fixate_client = node.create_client(Fixate, "/gaze/fixate")
-
-    def call(self, client, request, timeout=30.0):
-        assert spin_until(self.node, client.service_is_ready, 30.0)
-        future = client.call_async(request)
-        assert spin_until(self.node, future.done, timeout)
-        return future.result()
-
-    def reset(self, **kw):
-        from gaze_interfaces.msg import TrialConditions
-        from gaze_interfaces.srv import ResetTrial
-        c = dict(seed=5, threshold=0.01, noise_factor=1.0, fov_horizontal=math.radians(60),
-                 fov_vertical=math.radians(40), trial_length=60.0, initial_objects=4,
-                 strategy="reward")
-        c.update(kw)
-        r = self.call(self.reset_client, ResetTrial.Request(conditions=TrialConditions(**c)))
-        assert r.success, r.reason
-        return r.conditions.trial_id
-
-    def fixate(self, xyz, trial):
-        """Fixate a point and wait until the memory has folded in what was seen there."""
-        from gaze_interfaces.srv import Fixate
-        from geometry_msgs.msg import Point
-        r = self.call(self.fixate_client, Fixate.Request(target=Point(x=xyz[0], y=xyz[1], z=xyz[2])))
-        assert r.accepted, r.reason
-        seq = r.fixation_seq
-        return spin_until(self.node, lambda: any(
-            b.trial_id == trial and b.fixation_seq >= seq for b in self.beliefs), 30.0)
-
-    def final_score(self, trial, timeout=120.0):
-        assert spin_until(self.node, lambda: any(
-            s.trial_id == trial and not s.running for s in self.scores), timeout)
-        return [s for s in self.scores if s.trial_id == trial and not s.running][-1]
 
     def belief_errors(self, trial, seen_within_s=None):
         """{entity id: (kind, error of the belief mean to the true position in m)}.
