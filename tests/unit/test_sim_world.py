@@ -265,6 +265,40 @@ def test_estimates_are_accurate_near_the_fixation_and_worse_towards_the_border(w
     assert cut.mean() > far.mean()
 
 
+def test_an_object_held_over_a_container_occludes_it_and_displaces_its_estimate(world):
+    """The failure the occluded flag exists for: the hand brings its object over the
+    container, and the container's visible centroid moves by about a centimetre."""
+    w = world
+    w.reset(seed=0, initial_objects=1)
+    cont = container_of(w, "right")
+    cxy = w.true_xyz(cont)[:2]
+    assert w.look_at([cxy[0], cxy[1], TABLE_Z]).accepted
+    w.run_until(lambda: w.gaze_motion_done, 2.0)
+
+    def view():
+        d = {x.entity_id: x for x in w.capture(with_noise=False).detections}
+        return d, float(np.hypot(*(d[cont].estimate_xy - cxy)))
+
+    clear, clear_err = view()
+    assert not clear[cont].occluded
+    obj = w.objects()[0]
+    # where a carried object passes on its way to the container: in front of it, at hover height
+    pb.resetBasePositionAndOrientation(obj.body, [cxy[0] - 0.03, cxy[1], HOVER_Z - 0.03], [0, 0, 0, 1],
+                                       physicsClientId=w.client)
+    placed, _ = view()
+    assert not placed[cont].occluded       # an entity on the table in front does not count ...
+    w.arms["right"].held = obj.entity_id   # ... one in the hand does
+    try:
+        held, held_err = view()
+    finally:
+        w.arms["right"].held = 0
+    print(f"container estimate error: clear {clear_err * 1000:.1f} mm, behind the held object "
+          f"{held_err * 1000:.1f} mm (pixels {clear[cont].pixel_count} -> {held[cont].pixel_count})")
+    assert held[cont].occluded and not held[obj.entity_id].occluded
+    assert held[cont].pixel_count < clear[cont].pixel_count
+    assert held_err > clear_err + 0.003
+
+
 def test_smaller_fov_detects_fewer_entities(world):
     w = world
     counts = {}

@@ -58,6 +58,7 @@ class Detection:
     cut_by_border: bool
     pixel_count: int
     centroid_px: tuple                   # (u, v)
+    occluded: bool = False               # part of its outline is hidden by a held object
 
 
 @dataclass
@@ -173,21 +174,23 @@ class EyeCamera:
         eye_rot = np.asarray(eye_rot, dtype=float)
         return np.asarray(eye_pos, dtype=float) + self.offset * eye_rot[:, 2], eye_rot
 
-    def render(self, client: int, cam_pos, cam_rot) -> tuple[np.ndarray, np.ndarray]:
-        """RGB (H, W, 3) uint8 and the raw segmentation mask (H, W) of body ids (-1 none)."""
+    def render(self, client: int, cam_pos, cam_rot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RGB (H, W, 3) uint8, the raw segmentation mask (H, W) of body ids (-1 none) and the
+        depth buffer (H, W) float32 (nonlinear in distance, but monotonic: nearer is smaller)."""
         cam_rot = np.asarray(cam_rot)
         view = pb.computeViewMatrix(cameraEyePosition=list(cam_pos),
                                     cameraTargetPosition=list(np.asarray(cam_pos) + cam_rot[:, 2]),
                                     cameraUpVector=list(-cam_rot[:, 1]))
-        _, _, rgba, _, seg = pb.getCameraImage(self.width, self.height, view, self._proj,
+        _, _, rgba, depth, seg = pb.getCameraImage(self.width, self.height, view, self._proj,
                                                renderer=pb.ER_TINY_RENDERER, shadow=0,
                                                physicsClientId=client)
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
-        return np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width)
+        return (np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width),
+                np.asarray(depth, dtype=np.float32).reshape(self.height, self.width))
 
 
 def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot,
-           lens_k1: float = 0.0):
+           lens_k1: float = 0.0, depth: np.ndarray | None = None, occluders=()):
     """Detections from a raw segmentation mask.
 
     ``body_entity`` maps a pybullet body id to ``(entity_id, kind, plane_z)``, plane_z
@@ -195,6 +198,14 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
     distortion ``lens_k1``, is cast onto that plane. Returns the list of detections
     (sorted by id; ``centroid_px`` is the measured, distorted centroid) and the mask
     relabelled with entity ids (0 where no entity).
+
+    With the ``depth`` buffer, a detection is ``occluded`` when its region shares an
+    edge with the region of one of the ``occluders`` (body ids: the objects the hands
+    hold) that is nearer the camera there. A hand bringing its object over a container
+    hides part of it and moves its visible centroid by about a centimetre, at every look
+    (bench/partial_views_bench.py); the robot knows what it holds, as a real one would
+    mask its own arm. Entities hiding each other on the table are not flagged: their
+    errors stay close to those of full views (same bench).
     """
     h, w = seg_body.shape
     bodies = np.array(sorted(body_entity), dtype=np.int64)
@@ -215,6 +226,15 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
     lab2d = label.reshape(h, w)
     border = np.zeros(n, dtype=bool)
     border[np.concatenate([lab2d[0], lab2d[-1], lab2d[:, 0], lab2d[:, -1]])] = True
+    occluded = np.zeros(n, dtype=bool)
+    occ_labels = np.searchsorted(bodies, [b for b in occluders if b in body_entity]) + 1
+    if depth is not None and occ_labels.size:
+        z = np.asarray(depth).reshape(h, w)
+        for a, b, za, zb in ((lab2d[:, :-1], lab2d[:, 1:], z[:, :-1], z[:, 1:]),
+                             (lab2d[:-1], lab2d[1:], z[:-1], z[1:])):
+            edge = (a != b) & (a > 0) & (b > 0)
+            occluded[a[edge & (za > zb) & np.isin(b, occ_labels)]] = True   # the farther side is hidden
+            occluded[b[edge & (zb > za) & np.isin(a, occ_labels)]] = True
     seen = np.flatnonzero(counts[1:]) + 1
     if len(seen) == 0:
         return [], seg_entity
@@ -229,6 +249,7 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
         ent, kind, _ = info[j]
         dets.append(Detection(entity_id=int(ent), kind=int(kind), estimate_xy=pts[j, :2].copy(),
                               cut_by_border=bool(border[i]), pixel_count=int(counts[i]),
-                              centroid_px=(float(uv[j, 0]), float(uv[j, 1]))))
+                              centroid_px=(float(uv[j, 0]), float(uv[j, 1])),
+                              occluded=bool(occluded[i])))
     dets.sort(key=lambda d: d.entity_id)
     return dets, seg_entity

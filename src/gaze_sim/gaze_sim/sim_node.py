@@ -414,7 +414,8 @@ class SimNode(Node):
                 msg.detections.append(self.M.Detection(
                     entity_id=int(d.entity_id), kind=int(d.kind),
                     position=to_point((d.estimate_xy[0], d.estimate_xy[1], W.TABLE_Z)),
-                    cut_by_border=bool(d.cut_by_border), pixel_count=int(d.pixel_count),
+                    cut_by_border=bool(d.cut_by_border), occluded=bool(d.occluded),
+                    pixel_count=int(d.pixel_count),
                     pixel_u=float(d.centroid_px[0]), pixel_v=float(d.centroid_px[1])))
             self.det_pub.publish(msg)
         # Converting a 230 KB image costs milliseconds: only when someone looks.

@@ -574,17 +574,19 @@ class TableWorld:
         rendering error.
         """
         pos, rot = self.camera_pose()
-        rgb, seg = self.camera.render(self.client, pos, rot)
+        rgb, seg, depth = self.camera.render(self.client, pos, rot)
         self.frames += 1
         dets, seg_ent = detect(seg, self._body_entity, self.camera.intrinsics, pos, rot,
-                               self.conditions.lens_k1)
+                               self.conditions.lens_k1, depth,
+                               occluders=[self.entities[e].body for e in self.held().values() if e])
         model = observation_model if observation_model is not None else self.observation_model
         k = self.conditions.noise_factor
         fix = self.fixation_point
         if with_noise and dets and model is not None and k > 1.0 and fix is not None:
             est = np.array([d.estimate_xy for d in dets])
             noisy = extra_noise(model, pos, fix, est, k, self.rng_noise)
-            dets = [type(d)(d.entity_id, d.kind, noisy[i], d.cut_by_border, d.pixel_count, d.centroid_px)
+            dets = [type(d)(d.entity_id, d.kind, noisy[i], d.cut_by_border, d.pixel_count, d.centroid_px,
+                            d.occluded)
                     for i, d in enumerate(dets)]
         return CameraFrame(t=self.t, rgb=rgb, seg=seg_ent, table_mask=seg == self.table_body,
                            detections=dets, intrinsics=self.camera.intrinsics, camera_position=pos,

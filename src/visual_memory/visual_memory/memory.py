@@ -27,14 +27,22 @@ Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
   default). It keeps the cloud's mean and covariance but restores distinct
   particles; without it, a still object fixated many times (no diffusion within
   1.5 s) collapses onto a few duplicates and the filter becomes overconfident.
-* Border-cut detections (entity cut by the image border): the centroid of the
-  visible part is biased toward the image centre by up to about one object radius
-  (shared/notes/simulation.md: 9 mm mean, 27 mm max error with cut objects vs 2 mm
-  without). They are used with an extra isotropic variance border_cut_sigma_m^2
-  (default (2 cm)^2) added to k^2 Sigma: a new entity is still added (so the gaze
-  arbiter can fixate it), a known one gets a weak update. They do not refresh
-  last_seen (they do not stop diffusion). border_cut_sigma_m=None skips cut
-  detections of known entities instead (reported in ``ObserveReport.skipped``).
+* Partial views: detections cut by the image border, or occluded (their region
+  borders a nearer entity's, e.g. an object in front or the one a hand holds). The
+  centroid of the visible part is displaced: by up to about one object radius for a
+  cut object (shared/notes/simulation.md: 9 mm mean, 27 mm max error vs 2 mm
+  without), about 1 cm for a container behind the held object and several cm for a
+  cut container (``bench/partial_views_bench.py`` prints the errors). The bias
+  repeats at every look from the same place, so reweighting on such views, however
+  weakly, makes the belief converge on the biased point (the reward-based gaze then
+  looks again and again at a container the hand keeps missing). So a partial view of
+  a known entity is skipped (reported in ``ObserveReport.skipped``); a new entity is
+  still added from one, with an extra isotropic variance border_cut_sigma_m^2
+  (default (2 cm)^2) added to k^2 Sigma, so the gaze arbiter can fixate it.
+  ``update_on_partial=True`` reweights known entities on partial views with that
+  extra variance instead (the earlier rule). Partial views do not refresh last_seen
+  (they do not stop diffusion). border_cut_sigma_m=None: no extra variance, and
+  partial views of known entities are skipped.
 * Diffusion (prediction step): an entity not seen for more than diffusion_after_s
   (1.5 s) gets zero-mean Gaussian noise of diffusion_sigma_m (1 cm) std added to
   every particle, once per elapsed interval of diffusion_interval_s (default
@@ -70,12 +78,13 @@ class Detections:
     """Detections of one camera frame as arrays (the fast path for the node).
 
     entity_ids (D,), kinds (D,), estimates_xy (D, 2) table-plane estimates in the
-    robot frame, cut_by_border (D,) bool.
+    robot frame, cut_by_border (D,) bool, occluded (D,) bool or None (none occluded).
     """
     entity_ids: np.ndarray
     kinds: np.ndarray
     estimates_xy: np.ndarray
     cut_by_border: np.ndarray
+    occluded: np.ndarray | None = None
 
     @classmethod
     def empty(cls) -> "Detections":
@@ -117,7 +126,8 @@ class ObserveReport:
 
 
 def _parse_detections(detections):
-    """-> ids (D,) float, kinds (D,) float, estimates (D,2), cut (D,) bool, malformed (D,)."""
+    """-> ids (D,) float, kinds (D,) float, estimates (D,2), cut (D,) bool, occluded (D,)
+    bool, malformed (D,). Tuples are (id, kind, xy, cut_by_border[, occluded])."""
     if isinstance(detections, Detections) or isinstance(detections, Mapping):
         get = (detections.__getitem__ if isinstance(detections, Mapping)
                else lambda k: getattr(detections, k))
@@ -126,23 +136,30 @@ def _parse_detections(detections):
         kinds = np.asarray(get("kinds"), dtype=float).reshape(d)
         est = np.asarray(get("estimates_xy"), dtype=float).reshape(d, 2)
         cut = np.asarray(get("cut_by_border"), dtype=bool).reshape(d)
-        return ids, kinds, est, cut, np.zeros(d, bool)
+        occ = (detections.get("occluded") if isinstance(detections, Mapping)
+               else detections.occluded)
+        occ = np.zeros(d, bool) if occ is None else np.asarray(occ, dtype=bool).reshape(d)
+        return ids, kinds, est, cut, occ, np.zeros(d, bool)
     d = len(detections)
     ids = np.full(d, np.nan)
     kinds = np.full(d, np.nan)
     est = np.full((d, 2), np.nan)
     cut = np.zeros(d, bool)
+    occ = np.zeros(d, bool)
     malformed = np.zeros(d, bool)
     for i, det in enumerate(detections):
         try:
-            eid, kind, xy, c = det
+            eid, kind, xy, c, *o = det
+            if len(o) > 1:
+                raise ValueError("too many fields")
             ids[i] = float(eid)
             kinds[i] = float(kind)
             est[i] = np.asarray(xy, dtype=float).reshape(2)
             cut[i] = bool(c)
+            occ[i] = bool(o[0]) if o else False
         except (TypeError, ValueError):
             malformed[i] = True
-    return ids, kinds, est, cut, malformed
+    return ids, kinds, est, cut, occ, malformed
 
 
 def _id_repr(value: float):
@@ -156,7 +173,7 @@ class VisualMemory:
     ``log_likelihood_parts`` and ``sample_error``), n_particles P, resample when
     ESS < resample_ess_fraction * P, diffusion_after_s / diffusion_sigma_m /
     diffusion_interval_s (paper: 1.5 s, 1 cm), noise_factor k (covariance k^2 Sigma),
-    seed of the memory's own generator, border_cut_sigma_m, reinit_gate_p,
+    seed of the memory's own generator, border_cut_sigma_m, update_on_partial, reinit_gate_p,
     regularisation_bandwidth h (None: Silverman's (1/P)^(1/6); 0: off). See the
     module docstring for why each rule.
     """
@@ -165,7 +182,8 @@ class VisualMemory:
                  diffusion_after_s: float = 1.5, diffusion_sigma_m: float = 0.01,
                  noise_factor: float = 1.0, seed: int | None = None,
                  diffusion_interval_s: float | None = None,
-                 border_cut_sigma_m: float | None = 0.02, reinit_gate_p: float = 1e-6,
+                 border_cut_sigma_m: float | None = 0.02, update_on_partial: bool = False,
+                 reinit_gate_p: float = 1e-6,
                  regularisation_bandwidth: float | None = None, max_range_m: float = 10.0):
         if n_particles < 2:
             raise ValueError("n_particles must be >= 2")
@@ -186,6 +204,7 @@ class VisualMemory:
         self.diffusion_sigma_m = float(diffusion_sigma_m)
         self.noise_factor = float(noise_factor)
         self.border_cut_sigma_m = None if border_cut_sigma_m is None else float(border_cut_sigma_m)
+        self.update_on_partial = bool(update_on_partial) and self.border_cut_sigma_m is not None
         self.reinit_gate_maha2 = -2.0 * math.log(reinit_gate_p)   # chi2_2 survival exp(-x/2)
         if not max_range_m > 0:
             raise ValueError("max_range_m must be > 0")
@@ -317,7 +336,7 @@ class VisualMemory:
         """Fold one camera frame's detections into the memory (paper Sec. 2.2).
 
         detections: a Detections, a mapping with the same keys, or a sequence of
-        (entity_id, kind, estimate_xy, cut_by_border). camera_xyz / fixation_xyz
+        (entity_id, kind, estimate_xy, cut_by_border[, occluded]). camera_xyz / fixation_xyz
         (3,) are the oculomotor state of this frame. Runs diffuse(t) first.
         Returns (and keeps as last_report) an ObserveReport.
         """
@@ -328,7 +347,7 @@ class VisualMemory:
             raise ValueError("t, camera_xyz and fixation_xyz must be finite")
         report = ObserveReport(t)
         self.last_report = report
-        ids_f, kinds_f, est, cut, malformed = _parse_detections(detections)
+        ids_f, kinds_f, est, cut, occ, malformed = _parse_detections(detections)
         self.diffuse(t)
         if ids_f.size == 0:
             return report
@@ -336,19 +355,20 @@ class VisualMemory:
         valid, rows = self._validate(ids_f, kinds_f, est, malformed, report)
         ids = np.where(valid, ids_f, 0).astype(np.int64)
         kinds = np.where(valid, kinds_f, 0).astype(np.int64)
+        partial = cut | occ
         extra_var = np.zeros(ids.shape)
         if self.border_cut_sigma_m is not None:
-            extra_var[cut] = self.border_cut_sigma_m ** 2
+            extra_var[partial] = self.border_cut_sigma_m ** 2
         known = valid & (rows >= 0)
-        if self.border_cut_sigma_m is None:
-            for i in np.flatnonzero(known & cut):
-                report.skipped.append((int(ids[i]), "cut by the image border"))
-            known &= ~cut
+        if not self.update_on_partial:
+            for i in np.flatnonzero(known & partial):
+                report.skipped.append((int(ids[i]), "cut by the image border" if cut[i] else "occluded"))
+            known &= ~partial
         new = valid & (rows < 0)
 
         reinit_det = np.zeros(0, np.intp)
         if known.any():
-            reinit_det = self._update_known(np.flatnonzero(known), rows, ids, est, cut,
+            reinit_det = self._update_known(np.flatnonzero(known), rows, ids, est, partial,
                                             extra_var, cam, fix, t, report)
         if new.any() or reinit_det.size:
             self._initialise(np.flatnonzero(new), reinit_det, rows, ids, kinds, est,
@@ -384,7 +404,7 @@ class VisualMemory:
         invalid |= duplicate
         for i in np.flatnonzero(invalid):
             if malformed[i]:
-                reason = "malformed detection: expected (entity_id, kind, (x, y), cut_by_border)"
+                reason = "malformed detection: expected (entity_id, kind, (x, y), cut_by_border[, occluded])"
             elif id_zero[i]:
                 reason = "id 0 means none"
             elif bad_id[i]:
@@ -405,7 +425,7 @@ class VisualMemory:
         rows[invalid] = -1
         return ~invalid, rows
 
-    def _update_known(self, det, rows, ids, est, cut, extra_var, cam, fix, t, report):
+    def _update_known(self, det, rows, ids, est, partial, extra_var, cam, fix, t, report):
         """Reweight (in log space), gate, resample. Returns detections to re-initialise."""
         r = rows[det]
         ev = extra_var[det]
@@ -425,7 +445,7 @@ class VisualMemory:
         stay = ~moved
         r_stay = r[stay]
         self._logw[r_stay] = logw[stay]
-        seen = r[stay & ~cut[det]]
+        seen = r[stay & ~partial[det]]
         self._last_seen[seen] = t
         self._diffused[seen] = 0
         report.updated.extend(ids[det[stay]].tolist())

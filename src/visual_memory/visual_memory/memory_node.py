@@ -31,7 +31,10 @@ PARAMS = [
     Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse", 0.0, 600.0),
     Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval", 0.0, 0.5),
     Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)", 0.1, 10.0),
-    Param("border_cut_sigma_m", 0.02, "extra std dev (m) for detections cut by the image border", 0.0, 1.0),
+    Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a partial view (cut by the image border or "
+          "occluded): for a new entity, and for a known one with update_on_partial", 0.0, 1.0),
+    Param("update_on_partial", False, "reweight known entities on partial views too (their bias repeats "
+          "at every look, so the default skips them)"),
     Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
     Param("model_file", "", "observation model JSON ('' = the shipped one)"),
     Param("publish_rate_hz", 5.0, "rate (sim time) of belief publication and diffusion", 0.1, 200.0),
@@ -67,7 +70,8 @@ class VisualMemoryNode(GraphNode):
                             diffusion_after_s=p["diffusion_after_s"],
                             diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k,
                             seed=p["seed"] + int(trial_seed),   # the trial's seed: reproducible
-                            border_cut_sigma_m=p["border_cut_sigma_m"])
+                            border_cut_sigma_m=p["border_cut_sigma_m"],
+                            update_on_partial=p["update_on_partial"])
 
     # -- callbacks ---------------------------------------------------------
     def on_new_trial(self, msg):
@@ -92,7 +96,8 @@ class VisualMemoryNode(GraphNode):
             entity_ids=np.array([x.entity_id for x in d], dtype=float),
             kinds=np.array([x.kind for x in d], dtype=float),
             estimates_xy=np.array([[x.position.x, x.position.y] for x in d], dtype=float).reshape(-1, 2),
-            cut_by_border=np.array([x.cut_by_border for x in d], dtype=bool))
+            cut_by_border=np.array([x.cut_by_border for x in d], dtype=bool),
+            occluded=np.array([x.occluded for x in d], dtype=bool))
         if msg.at_fixation:
             # The latest, not the largest: the simulator's frames come in order, and one
             # frame claiming fixation 4e9 must not mark every later one as folded in.
