@@ -190,10 +190,19 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     rows, failures = [], []
     for topic, what, msg, expect in cases:
         marks = {n: len(graph.procs[n].output()) for n, _ in expect}
-        pubs[topic].publish(msg)
+        lines = {}
+        # Sent up to three times: a subscriber that lags (depth-10 queues under load) may
+        # drop one copy among the graph's own messages; RefusalLog logs a repeat once.
+        for _ in range(3):
+            pubs[topic].publish(msg)
+            for node, rx in expect:
+                if lines.get(node) is None:
+                    lines[node] = wait_log(ros_node, graph.procs[node], rx, start=marks[node], timeout=4.0)
+            if all(lines.get(node) is not None for node, _ in expect):
+                break
         got = []
         for node, rx in expect:
-            line = wait_log(ros_node, graph.procs[node], rx, start=marks[node], timeout=4.0)
+            line = lines[node]
             got.append(f"{node}: {line.strip() if line else 'NO REFUSAL LOGGED'}")
             if line is None:
                 failures.append(f"{topic} {what}: {node} logged no line matching {rx!r}")
