@@ -15,7 +15,7 @@ printed as JSON lines {"name", "value", "unit"}:
 These are the numbers behind visual_memory's rule for partial views (memory.py,
 "Partial views") and the camera's occlusion flag (camera.detect).
 
-    tools/run python bench/partial_views_bench.py [--seeds 4] [--objects 6]
+    tools/run python bench/partial_views_bench.py [--seeds 6] [--objects 6]
 """
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def collect(world, errors, held=0):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--seeds", type=int, default=6)
     ap.add_argument("--objects", type=int, default=6)
     a = ap.parse_args(argv)
     errors = {}
