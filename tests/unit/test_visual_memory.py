@@ -261,34 +261,40 @@ def test_moved_object_reinitialises_the_belief(model):
     assert s.last_seen == 0.6
 
 
-def test_partial_views_add_new_entities_but_leave_known_ones_alone(model):
-    """Cut by the border or occluded: a new entity is added with an inflated spread, a
-    known one is not reweighted (its biased centroid would repeat at every look)."""
+def test_border_cut_detections(model):
     vm = VisualMemory(model, seed=14)
-    vm.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False), (2, 0, (0.35, 0.1), True),
-                                  (3, 1, (0.30, -0.3), False, True)])
+    vm.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False), (2, 0, (0.35, 0.1), True)])
     assert spread(vm.summary(2)) > 0.02              # added, with the inflated spread
-    assert spread(vm.summary(3)) > 0.02              # occluded: the same
-    x = vm.particles(1)
-    report = vm.observe(0.5, CAMERA, FIX, [(1, 0, (0.36, 0.0), True), (3, 1, (0.31, -0.3), False, True)])
-    assert report.skipped == [(1, "cut by the image border"), (3, "occluded")] and report.updated == []
-    np.testing.assert_array_equal(vm.particles(1), x)
-    assert vm.summary(1).last_seen == 0.0
-    arrays = Detections(np.array([1.0]), np.array([0.0]), np.array([[0.36, 0.0]]), np.array([False]),
-                        occluded=np.array([True]))
-    assert vm.observe(0.6, CAMERA, FIX, arrays).skipped == [(1, "occluded")]
-
-
-def test_update_on_partial_reweights_weakly(model):
-    vm = VisualMemory(model, seed=15, update_on_partial=True)
-    vm.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False)])
     before = vm.summary(1)
     report = vm.observe(1.0, CAMERA, FIX, [(1, 0, (0.352, 0.0), True)])
     assert report.updated == [1]
-    assert vm.summary(1).last_seen == 0.0            # a partial view does not stop diffusion
+    assert vm.summary(1).last_seen == 0.0            # a cut view does not stop diffusion
     assert spread(vm.summary(1)) <= spread(before) * 1.001
-    report = vm.observe(1.1, CAMERA, FIX, [(1, 0, (0.352, 0.0), False, True)])
-    assert report.updated == [1] and vm.summary(1).last_seen == 0.0
+    skip = VisualMemory(model, seed=15, border_cut_sigma_m=None)
+    skip.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False)])
+    x = skip.particles(1)
+    report = skip.observe(0.5, CAMERA, FIX, [(1, 0, (0.36, 0.0), True)])
+    assert report.skipped == [(1, "cut by the image border")] and report.updated == []
+    np.testing.assert_array_equal(skip.particles(1), x)
+
+
+def test_views_occluded_by_a_held_object_add_new_entities_but_leave_known_ones_alone(model):
+    """A known entity is not reweighted on an occluded view (its biased centroid would
+    repeat at every look); a new one is added with the inflated spread."""
+    vm = VisualMemory(model, seed=14)
+    vm.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False), (3, 1, (0.30, -0.3), False, True)])
+    assert spread(vm.summary(3)) > 0.02
+    x = vm.particles(1)
+    report = vm.observe(0.5, CAMERA, FIX, [(1, 0, (0.36, 0.0), False, True), (3, 1, (0.31, -0.3), False, True)])
+    assert report.skipped == [(1, "occluded"), (3, "occluded")] and report.updated == []
+    np.testing.assert_array_equal(vm.particles(1), x)
+    arrays = Detections(np.array([1.0]), np.array([0.0]), np.array([[0.36, 0.0]]), np.array([False]),
+                        occluded=np.array([True]))
+    assert vm.observe(0.6, CAMERA, FIX, arrays).skipped == [(1, "occluded")]
+    weak = VisualMemory(model, seed=15, update_on_occluded=True)
+    weak.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False)])
+    report = weak.observe(1.1, CAMERA, FIX, [(1, 0, (0.352, 0.0), False, True)])
+    assert report.updated == [1] and weak.summary(1).last_seen == 0.0
 
 
 def test_malformed_partial_view_tuple_is_rejected(model):

@@ -27,22 +27,21 @@ Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
   default). It keeps the cloud's mean and covariance but restores distinct
   particles; without it, a still object fixated many times (no diffusion within
   1.5 s) collapses onto a few duplicates and the filter becomes overconfident.
-* Partial views: detections cut by the image border, or occluded (their region
-  borders a nearer entity's, e.g. an object in front or the one a hand holds). The
-  centroid of the visible part is displaced: by up to about one object radius for a
-  cut object (shared/notes/simulation.md: 9 mm mean, 27 mm max error vs 2 mm
-  without), about 1 cm for a container behind the held object and several cm for a
-  cut container (``bench/partial_views_bench.py`` prints the errors). The bias
-  repeats at every look from the same place, so reweighting on such views, however
-  weakly, makes the belief converge on the biased point (the reward-based gaze then
-  looks again and again at a container the hand keeps missing). So a partial view of
-  a known entity is skipped (reported in ``ObserveReport.skipped``); a new entity is
-  still added from one, with an extra isotropic variance border_cut_sigma_m^2
-  (default (2 cm)^2) added to k^2 Sigma, so the gaze arbiter can fixate it.
-  ``update_on_partial=True`` reweights known entities on partial views with that
-  extra variance instead (the earlier rule). Partial views do not refresh last_seen
-  (they do not stop diffusion). border_cut_sigma_m=None: no extra variance, and
-  partial views of known entities are skipped.
+* Border-cut detections (entity cut by the image border): the centroid of the
+  visible part is displaced toward the image centre, by up to about one object radius
+  (``bench/partial_views_bench.py``: objects 28 mm mean error cut vs 4.5 mm full). They
+  are used with an extra isotropic variance border_cut_sigma_m^2 (default (2 cm)^2)
+  added to k^2 Sigma: a new entity is still added (so the gaze arbiter can fixate it),
+  a known one gets a weak update. Skipping them instead (border_cut_sigma_m=None) starves
+  a small field of view, where a container is never seen whole (25 x 20 deg: nothing
+  placed in 300 s). They do not refresh last_seen (they do not stop diffusion).
+* Detections occluded by a held object (``occluded``): a hand bringing its object over
+  a container hides part of it and moves its centroid by about a centimetre (same
+  bench: 12.8 mm mean vs 4.1 mm full), and the bias repeats at every look, so even weak
+  updates make the belief converge on it (the reward-based gaze then looks again and
+  again at a container the hand keeps missing). A known entity is not reweighted on
+  such a view (reported in ``ObserveReport.skipped``); a new one is added with the
+  border-cut variance. ``update_on_occluded=True`` treats them as border-cut views.
 * Diffusion (prediction step): an entity not seen for more than diffusion_after_s
   (1.5 s) gets zero-mean Gaussian noise of diffusion_sigma_m (1 cm) std added to
   every particle, once per elapsed interval of diffusion_interval_s (default
@@ -173,7 +172,7 @@ class VisualMemory:
     ``log_likelihood_parts`` and ``sample_error``), n_particles P, resample when
     ESS < resample_ess_fraction * P, diffusion_after_s / diffusion_sigma_m /
     diffusion_interval_s (paper: 1.5 s, 1 cm), noise_factor k (covariance k^2 Sigma),
-    seed of the memory's own generator, border_cut_sigma_m, update_on_partial, reinit_gate_p,
+    seed of the memory's own generator, border_cut_sigma_m, update_on_occluded, reinit_gate_p,
     regularisation_bandwidth h (None: Silverman's (1/P)^(1/6); 0: off). See the
     module docstring for why each rule.
     """
@@ -182,7 +181,7 @@ class VisualMemory:
                  diffusion_after_s: float = 1.5, diffusion_sigma_m: float = 0.01,
                  noise_factor: float = 1.0, seed: int | None = None,
                  diffusion_interval_s: float | None = None,
-                 border_cut_sigma_m: float | None = 0.02, update_on_partial: bool = False,
+                 border_cut_sigma_m: float | None = 0.02, update_on_occluded: bool = False,
                  reinit_gate_p: float = 1e-6,
                  regularisation_bandwidth: float | None = None, max_range_m: float = 10.0):
         if n_particles < 2:
@@ -204,7 +203,7 @@ class VisualMemory:
         self.diffusion_sigma_m = float(diffusion_sigma_m)
         self.noise_factor = float(noise_factor)
         self.border_cut_sigma_m = None if border_cut_sigma_m is None else float(border_cut_sigma_m)
-        self.update_on_partial = bool(update_on_partial) and self.border_cut_sigma_m is not None
+        self.update_on_occluded = bool(update_on_occluded)
         self.reinit_gate_maha2 = -2.0 * math.log(reinit_gate_p)   # chi2_2 survival exp(-x/2)
         if not max_range_m > 0:
             raise ValueError("max_range_m must be > 0")
@@ -360,10 +359,14 @@ class VisualMemory:
         if self.border_cut_sigma_m is not None:
             extra_var[partial] = self.border_cut_sigma_m ** 2
         known = valid & (rows >= 0)
-        if not self.update_on_partial:
-            for i in np.flatnonzero(known & partial):
-                report.skipped.append((int(ids[i]), "cut by the image border" if cut[i] else "occluded"))
-            known &= ~partial
+        skip = np.zeros_like(known)
+        if self.border_cut_sigma_m is None:
+            skip |= cut
+        if not self.update_on_occluded or self.border_cut_sigma_m is None:
+            skip |= occ & ~cut
+        for i in np.flatnonzero(known & skip):
+            report.skipped.append((int(ids[i]), "cut by the image border" if cut[i] else "occluded"))
+        known &= ~skip
         new = valid & (rows < 0)
 
         reinit_det = np.zeros(0, np.intp)

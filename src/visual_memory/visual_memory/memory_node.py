@@ -31,10 +31,10 @@ PARAMS = [
     Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse", 0.0, 600.0),
     Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval", 0.0, 0.5),
     Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)", 0.1, 10.0),
-    Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a partial view (cut by the image border or "
-          "occluded): for a new entity, and for a known one with update_on_partial", 0.0, 1.0),
-    Param("update_on_partial", False, "reweight known entities on partial views too (their bias repeats "
-          "at every look, so the default skips them)"),
+    Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a partial view (cut by the image border, "
+          "or occluded by a held object: new entities only, unless update_on_occluded)", 0.0, 1.0),
+    Param("update_on_occluded", False, "reweight known entities on views occluded by a held object too "
+          "(their bias repeats at every look, so the default skips them)"),
     Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
     Param("model_file", "", "observation model JSON ('' = the shipped one)"),
     Param("publish_rate_hz", 5.0, "rate (sim time) of belief publication and diffusion", 0.1, 200.0),
@@ -71,7 +71,7 @@ class VisualMemoryNode(GraphNode):
                             diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k,
                             seed=p["seed"] + int(trial_seed),   # the trial's seed: reproducible
                             border_cut_sigma_m=p["border_cut_sigma_m"],
-                            update_on_partial=p["update_on_partial"])
+                            update_on_occluded=p["update_on_occluded"])
 
     # -- callbacks ---------------------------------------------------------
     def on_new_trial(self, msg):
