@@ -60,6 +60,8 @@ def test_memory_converges_on_objects_and_containers_under_scripted_fixations(ros
     graph = Graph(logdir, ["gaze_sim", "visual_memory"])
     try:
         graph.wait_visible(ros_node)
+        # the scripted gaze must be able to answer the lockstep hold the reset starts
+        assert probe.spin(probe.fixate_client.service_is_ready, 30.0), graph.outputs()
         trial = probe.reset(trial_length=600.0)
         for rep in range(3):
             for xyz in SCRIPT:
@@ -78,6 +80,8 @@ def test_executives_place_objects_under_a_scripted_gaze(ros_node, probe, logdir)
     graph = Graph(logdir, ["gaze_sim", "visual_memory", "right_arm_executive", "left_arm_executive"])
     try:
         graph.wait_visible(ros_node)
+        # the scripted gaze must be able to answer the lockstep hold the reset starts
+        assert probe.spin(probe.fixate_client.service_is_ready, 30.0), graph.outputs()
         trial = probe.reset(trial_length=60.0)
         i = 0
         while not any(s.trial_id == trial and not s.running for s in probe.scores):
