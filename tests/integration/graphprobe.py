@@ -53,9 +53,15 @@ class Probe:
     def spin(self, predicate, timeout):
         return spin_until(self.node, predicate, timeout)
 
-    def call(self, client, request, timeout=30.0):
+    def call(self, client, request, timeout=30.0, resend_after=None):
+        """Call and wait for the answer. ``resend_after`` (s, idempotent requests only):
+        send once more if no answer came by then (a response lost in DDS, seen once in a
+        fresh-clone CI run of the generated query requests)."""
         assert spin_until(self.node, client.service_is_ready, 30.0), f"{client.srv_name} not ready"
         future = client.call_async(request)
+        if resend_after is not None and not spin_until(self.node, future.done, resend_after):
+            client.remove_pending_request(future)
+            future = client.call_async(request)
         assert spin_until(self.node, future.done, timeout), f"{client.srv_name}: no answer"
         return future.result()
 
@@ -108,7 +114,7 @@ class Probe:
 
     def query(self, ids=()):
         from gaze_interfaces.srv import QueryBeliefs
-        return self.call(self.query_client, QueryBeliefs.Request(entity_ids=list(ids)))
+        return self.call(self.query_client, QueryBeliefs.Request(entity_ids=list(ids)), resend_after=10.0)
 
 
 def belief_problems(beliefs_msg):
