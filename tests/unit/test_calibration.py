@@ -15,10 +15,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gaze_common.observation_model import N_CELLS, ObservationModel, gaze_axes
+from gaze_common.observation_model import (KIND_CONTAINER, KIND_OBJECT, N_CELLS, ObservationModel,
+                                           gaze_axes)
 from gaze_sim import calibrate
 from gaze_sim.calibrate import CalibrationDesign, Samples, run_calibration
-from gaze_sim.world import OBJECT_HEIGHT, TABLE_Z, TableWorld
+from gaze_sim.world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, TABLE_X, TABLE_Y, TABLE_Z,
+                            TableWorld)
 
 DIGEST_TOL = 1e-6        # m; the digest is rounded to 1e-7
 SHIPPED = ObservationModel.default_path()
@@ -50,6 +52,12 @@ def test_shipped_file_loads_is_small_and_has_405_proper_cells(shipped):
     assert shipped.meta["n_samples"] == shipped.counts.sum()
     raw = json.loads(SHIPPED.read_text())
     assert raw["fit"]["calibration"]["samples"].startswith("objects only")
+    # the containers' own model, from container samples, in the same file
+    cont = shipped.for_kind(KIND_CONTAINER)
+    assert cont is not shipped and shipped.for_kind(KIND_OBJECT) is shipped
+    assert raw["kind_models"]["container"]["fit"]["calibration"]["samples"].startswith("containers only")
+    assert (cont.fills == "data").sum() >= 60 and np.all(np.linalg.eigvalsh(cont.covs) > 0)
+    assert cont.meta["n_samples"] == cont.counts.sum() and cont.meta["seed"] == calibrate.DEFAULT_SEED
 
 
 def test_shipped_model_shows_the_paper_asymmetry(shipped):
@@ -69,7 +77,9 @@ def _digest_rows(model):
     return cols, {int(r[0]): r for r in cal["fixations"]}
 
 
-def test_a_few_fixations_with_the_shipped_seed_reproduce_the_shipped_run(shipped, world):
+@pytest.mark.parametrize("kind", [KIND_OBJECT, KIND_CONTAINER], ids=["objects", "containers"])
+def test_a_few_fixations_with_the_shipped_seed_reproduce_the_shipped_run(shipped, world, kind):
+    shipped = shipped.for_kind(kind)
     cal = shipped.meta["calibration"]
     design = CalibrationDesign(**{k: tuple(v) if isinstance(v, list) else v
                                   for k, v in cal["design"].items()})
@@ -77,7 +87,7 @@ def test_a_few_fixations_with_the_shipped_seed_reproduce_the_shipped_run(shipped
     held = [f for f, r in rows.items() if r[cols.index("held_out")] and r[cols.index("n_used")] > 0]
     train = [f for f, r in rows.items() if not r[cols.index("held_out")] and r[cols.index("n_used")] > 0]
     pick = [train[0], train[len(train) // 2], held[0]]
-    samples, report = run_calibration(shipped.meta["seed"], design, pick, world=world)
+    samples, report = run_calibration(shipped.meta["seed"], design, pick, world=world, kind=kind)
     got = {int(r[0]): r for r in report.digest_rows}
     assert sorted(got) == sorted(pick)
     for f in pick:
@@ -108,6 +118,29 @@ def test_quick_calibration_twice_gives_identical_samples_and_models(tmp_path):
     assert 0 < na["held_out"].mean() < 0.6
     # held-out and training samples never share a fixation
     assert not set(na["fixation"][na["held_out"]]) & set(na["fixation"][~na["held_out"]])
+    # the container pass: its own samples file and sub-model, also bit for bit, on the
+    # same fixations with the same hold-out
+    ca, cb = (np.load(tmp_path / f"{run}_container.npz") for run in ("a", "b"))
+    assert len(ca["true_xy"]) > 100
+    for key in ca.files:
+        assert np.array_equal(ca[key], cb[key]), key
+    assert ja["kind_models"]["container"]["cells"] == jb["kind_models"]["container"]["cells"]
+    held = dict(zip(na["fixation"].tolist(), na["held_out"].tolist()))
+    assert all(held.get(f, h) == h for f, h in zip(ca["fixation"].tolist(), ca["held_out"].tolist()))
+
+
+def test_kind_option_replaces_one_part_of_an_existing_file(tmp_path):
+    out = tmp_path / "om.json"
+    assert calibrate.main(["--quick", "--seed", "7", "--kind", "container", "--out", str(out)]) == 2
+    assert calibrate.main(["--quick", "--seed", "7", "--kind", "object", "--out", str(out)]) == 2
+    assert not out.exists()                                 # nothing to update: refused
+    assert calibrate.main(["--quick", "--seed", "7", "--out", str(out)]) == 0
+    both = json.loads(out.read_text())
+    assert calibrate.main(["--quick", "--seed", "8", "--kind", "container", "--out", str(out)]) == 0
+    mixed = json.loads(out.read_text())
+    assert mixed["cells"] == both["cells"] and mixed["seed"] == 7
+    assert mixed["kind_models"]["container"]["seed"] == 8
+    assert mixed["kind_models"]["container"]["cells"] != both["kind_models"]["container"]["cells"]
 
 
 def test_a_subset_of_fixations_gives_the_full_runs_samples(world):
@@ -152,6 +185,36 @@ def test_frames_have_no_overlapping_objects_and_objects_rest_on_the_table(world)
         world.place_object((0.3, 0.0), entity_id=1)           # a container, not an object
     world.reset(initial_objects=0)
     assert world.objects() == []                                 # reset removes them
+
+
+def test_container_frames_keep_both_containers_on_the_table_in_view_and_apart(world):
+    rng = np.random.default_rng(0)
+    design = CalibrationDesign()
+    world.reset(initial_objects=0, spawn_period=1e9)
+    fix = np.array([0.32, 0.05, TABLE_Z])
+    assert world.look_at(fix).accepted
+    world.run_until(lambda: world.gaze_motion_done, 5.0)
+    pos, rot = world.camera_pose()
+    xy, boxes, _, _ = calibrate.candidate_positions(design, rng, fix[:2], pos, rot, world.camera.intrinsics,
+                                                     None, KIND_CONTAINER)
+    assert len(xy) > 10
+    half = CONTAINER_SIZE / 2
+    assert np.all((xy[:, 0] - half >= TABLE_X[0]) & (xy[:, 0] + half <= TABLE_X[1]))
+    assert np.all((xy[:, 1] - half >= TABLE_Y[0]) & (xy[:, 1] + half <= TABLE_Y[1]))
+    frames = calibrate.pack_frames(boxes, rng.permutation(len(xy)), 2, design.margin_px)
+    ids = [c.entity_id for c in world.containers()]
+    two = next(fr for fr in frames if len(fr) == 2)
+    for ent, i in zip(ids, two):
+        world.place_container(ent, xy[i])
+    seen = {d.entity_id: d for d in world.capture().detections}
+    for ent, i in zip(ids, two):
+        assert ent in seen and not seen[ent].cut_by_border
+        assert np.allclose(world.true_xyz(ent), [xy[i][0], xy[i][1], TABLE_Z])
+        assert np.hypot(*(seen[ent].estimate_xy - xy[i])) < 0.03
+    with pytest.raises(ValueError):
+        world.place_container(99, (0.3, 0.0))
+    world.reset(initial_objects=0)
+    assert np.allclose([world.true_xyz(e)[:2] for e in ids], [CONTAINER_XY["right"], CONTAINER_XY["left"]])
 
 
 # ---------------------------------------------------------------- sampling the shipped model

@@ -319,3 +319,31 @@ def test_runs_with_gaze_common_observation_model():
     assert s.batched_moments is True          # one row-wise error_mean_cov call
     assert d.arm in ("right", "left") and d.entity_id in (1, 2, 3)
     assert all(np.isfinite(v).all() for v in d.values.values())
+
+
+class TwoKindModel(SyntheticIsotropicModel):
+    """Objects: this model; containers (``for_kind(KIND_CONTAINER)``): ``container``."""
+
+    def __init__(self, sigma0, container_sigma0):
+        super().__init__(sigma0=sigma0, slope=0.0)
+        self.container = SyntheticIsotropicModel(sigma0=container_sigma0, slope=0.0)
+
+    def for_kind(self, kind):
+        return self.container if kind == KIND_CONTAINER else self
+
+
+def test_imagined_observations_of_a_container_use_the_containers_model():
+    # moveToContainer (option 2) is the arm's best option if the container's belief is
+    # within the threshold; a look helps only as much as the model that sees it is sharp
+    def gain(model):
+        b = EntityBelief(2, KIND_CONTAINER, cloud((0.26, -0.30), 0.012, seed=4))
+        o = EntityBelief(1, KIND_OBJECT, cloud((0.30, -0.10), 0.001, seed=5))   # no target
+        d = RewardBasedStrategy(seed=1).decide(
+            ctx([o, b], [arm("right", [NAN, -5.0, -3.0, NAN, NAN], [0, 0, 2, 0, 0])], model,
+                n_imagined=200, seed=1))
+        return d.gains["right"]
+
+    sharp_containers = gain(TwoKindModel(sigma0=0.05, container_sigma0=0.002))
+    blurred_containers = gain(TwoKindModel(sigma0=0.002, container_sigma0=0.05))
+    assert sharp_containers > 0.5 and blurred_containers < 0.1 * sharp_containers
+    assert gain(SyntheticIsotropicModel(sigma0=0.002, slope=0.0)) == pytest.approx(sharp_containers, rel=0.2)

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gaze_common.observation_model import (
-    CHI2_2_95, N_CELLS, GlobalGaussian, ObservationModel, gaze_axes, loglik_gain,
-    synthetic_calibration)
+    CHI2_2_95, KIND_CONTAINER, KIND_OBJECT, N_CELLS, GlobalGaussian, ObservationModel, gaze_axes,
+    kind_groups, loglik_gain, per_kind, synthetic_calibration)
 
 CAMERA = np.array([-0.03, -0.034, 0.40])
 EDGES = {"azimuth": [-0.3, 0.3], "elevation": [-0.95, -0.7]}
@@ -268,3 +268,49 @@ def test_log_likelihood_is_finite_for_finite_inputs(model, obs, hyp, fix, k):
     assert ll[0] <= model.log_likelihood(
         np.array(hyp) + model.error_mean_cov(CAMERA, fixation, np.array([hyp]))[0][0],
         np.array([hyp]), CAMERA, fixation, k)[0] + 1e-9       # the mode is the maximum
+
+
+# ---------------------------------------------------------------- per-kind models
+def _constant_model(mean, sd, seed=0):
+    """Every cell the same Gaussian: error ~ N(mean, sd^2 I) in the gaze frame."""
+    cov = np.tile(np.eye(2) * sd * sd, (N_CELLS, 1, 1))
+    return ObservationModel({**EDGES, "lateral": np.linspace(-0.15, 0.15, 8), "depth": [-0.08, -0.03, 0.03, 0.08]},
+                            np.full(N_CELLS, 20), np.tile(mean, (N_CELLS, 1)), cov, meta={"seed": seed})
+
+
+def test_kind_models_route_by_kind_and_survive_save_load(tmp_path):
+    obj = _constant_model([0.001, 0.0], 0.002)
+    cont = _constant_model([-0.004, 0.002], 0.003, seed=1)
+    assert obj.for_kind(KIND_CONTAINER) is obj               # no sub-model: one model serves both
+    obj.with_kind_model(KIND_CONTAINER, cont)
+    assert obj.for_kind(KIND_OBJECT) is obj and obj.for_kind(KIND_CONTAINER) is cont
+    loaded = ObservationModel.load(obj.save(tmp_path / "om.json"))
+    np.testing.assert_array_equal(loaded.for_kind(KIND_CONTAINER).means, cont.means)
+    np.testing.assert_array_equal(loaded.for_kind(KIND_OBJECT).means, obj.means)
+    assert loaded.for_kind(KIND_CONTAINER).meta["seed"] == 1
+    with pytest.raises(ValueError, match="sub-models of its own"):
+        cont.with_kind_model(KIND_CONTAINER, loaded)
+    with pytest.raises(ValueError, match="objects use the model itself"):
+        obj.with_kind_model(KIND_OBJECT, cont)
+    data = json.loads((tmp_path / "om.json").read_text())
+    data["kind_models"]["box"] = data["kind_models"]["container"]
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="unknown kind_models"):
+        ObservationModel.load(tmp_path / "bad.json")
+
+
+def test_per_kind_puts_each_kinds_result_back_in_row_order():
+    obj = _constant_model([0.001, 0.0], 0.002).with_kind_model(KIND_CONTAINER, _constant_model([0.0, 0.005], 0.004))
+    kinds = np.array([1, 0, 1, 0, 0])
+    loc = np.column_stack([np.linspace(0.25, 0.40, 5), np.zeros(5)])
+    mu, cov = per_kind(obj, kinds, lambda m, i: m.error_mean_cov(CAMERA, FIX, loc[i]), 2)
+    mo, co = obj.error_mean_cov(CAMERA, FIX, loc)
+    mc, cc = obj.for_kind(KIND_CONTAINER).error_mean_cov(CAMERA, FIX, loc)
+    for r, k in enumerate(kinds):
+        np.testing.assert_array_equal(mu[r], (mc if k else mo)[r])
+        np.testing.assert_array_equal(cov[r], (cc if k else co)[r])
+    # one model for every row: a single call over all rows
+    calls = []
+    per_kind(obj, np.zeros(5), lambda m, i: calls.append(i) or m.error_mean_cov(CAMERA, FIX, loc[i]), 2)
+    assert calls == [slice(None)]
+    assert [len(r) for _, r in kind_groups(_constant_model([0, 0], 0.002), kinds)] == [5]

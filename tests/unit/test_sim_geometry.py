@@ -81,6 +81,27 @@ def test_extra_noise_scales_the_cell_covariance():
     np.testing.assert_array_equal(extra_noise(None, 0, 0, est[:3], 2.5, rng), est[:3])
 
 
+class TwoKindModel(ConstantCellModel):
+    """Objects: ``cov``; containers (kind 1): ``container_cov``."""
+
+    def __init__(self, cov, container_cov):
+        super().__init__(cov)
+        self.container = ConstantCellModel(container_cov)
+
+    def for_kind(self, kind):
+        return self.container if kind == 1 else self
+
+
+def test_extra_noise_uses_each_kinds_covariance():
+    small, big = np.eye(2) * 1e-6, np.eye(2) * 9e-6
+    est = np.tile([0.3, -0.1], (40000, 1))
+    kinds = np.arange(40000) % 2
+    noisy = extra_noise(TwoKindModel(small, big), [0, 0, 0.3], [0.3, 0, -0.1], est, 2.0,
+                        np.random.default_rng(2), kinds)
+    for k, sigma in ((0, small), (1, big)):
+        np.testing.assert_allclose(np.cov((noisy - est)[kinds == k].T), 3.0 * sigma, atol=0.06 * 3.0 * sigma.max())
+
+
 def test_min_jerk_endpoints_and_shape():
     q0, q1 = np.array([0.0, 1.0, -2.0]), np.array([1.0, 1.0, 2.0])
     np.testing.assert_allclose(min_jerk(q0, q1, 2.0, 0.0), q0)

@@ -344,3 +344,32 @@ def test_weights_stay_normalised_and_finite(model, obs, cut, k):
         w = vm.weights(1)
         assert np.isfinite(w).all() and np.all(w >= 0) and w.sum() == pytest.approx(1.0)
         assert np.isfinite(vm.particles(1)).all()
+
+
+# ---------------------------------------------------------------- per-kind models
+def _biased_model(bias_xy, sd):
+    """Every cell N(bias, sd^2 I); at azimuth 0 the gaze frame is the robot frame."""
+    from gaze_common.observation_model import N_CELLS
+    edges = {"azimuth": [-0.3, 0.3], "elevation": [-0.95, -0.7],
+             "lateral": np.linspace(-0.15, 0.15, 8), "depth": [-0.08, -0.03, 0.03, 0.08]}
+    return ObservationModel(edges, np.full(N_CELLS, 50), np.tile(bias_xy, (N_CELLS, 1)),
+                            np.tile(np.eye(2) * sd * sd, (N_CELLS, 1, 1)))
+
+
+def test_each_kind_is_weighted_and_initialised_with_its_own_model():
+    # objects' error mean +3 mm along depth, containers' -5 mm: the same estimate puts an
+    # object's belief 3 mm behind it and a container's 5 mm ahead of it
+    obj = _biased_model([0.003, 0.0], 0.001)
+    obj.with_kind_model(1, _biased_model([-0.005, 0.0], 0.001))
+    cam, fix = np.array([0.0, 0.0, 0.4]), np.array([0.3, 0.0, 0.0])
+    est = np.array([[0.30, 0.05], [0.30, -0.05]])
+    mem = VisualMemory(obj, n_particles=400, seed=3)
+    for i in range(5):
+        mem.observe(0.2 * i, cam, fix, [(1, 0, est[0], False), (2, 1, est[1], False)])
+    o, c = mem.summary(1), mem.summary(2)
+    np.testing.assert_allclose(o.mean, est[0] - [0.003, 0.0], atol=4e-4)
+    np.testing.assert_allclose(c.mean, est[1] + [0.005, 0.0], atol=4e-4)
+    # without a container sub-model both kinds use the objects' model
+    plain = VisualMemory(_biased_model([0.003, 0.0], 0.001), n_particles=400, seed=3)
+    plain.observe(0.0, cam, fix, [(2, 1, est[1], False)])
+    np.testing.assert_allclose(plain.summary(2).mean, est[1] - [0.003, 0.0], atol=4e-4)

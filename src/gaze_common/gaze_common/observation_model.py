@@ -43,6 +43,17 @@ point; else the pooled oculomotor cell; else the global pool. Finally every
 covariance's eigenvalues are clamped from below at ``cov_floor_m**2`` (default
 (1 mm)^2) so that no cell is singular, even in a noiseless simulator.
 
+Per-kind models: the error depends on the entity's shape as well as on the
+relationship above (a 10 cm open box 3 cm high is not a 4 cm cylinder 6 cm high), so a
+model can carry one sub-model per kind, ``for_kind(kind)`` (paper-notes leave it open;
+the paper calibrates with objects). The objects' model is the model itself; the
+containers' is ``kind_models["container"]``, fitted from container samples and stored in
+the same file. Applying the objects' cell means to containers biased container
+beliefs by 6-7 mm toward the table centre (bench/repeated_looks_bench.py), so every
+moveToContainer failed at a 0.5 cm threshold. A model without a container sub-model
+serves both kinds (synthetic models in tests). ``kind_groups`` splits vectorised calls
+by kind.
+
 All maths on 2x2 matrices is closed form (inverse, determinant, Cholesky, eigen
 clamp) and vectorised over samples; there is no Python loop per sample.
 """
@@ -82,6 +93,11 @@ _LOG_2PI = math.log(2.0 * math.pi)
 _FILLS = ("data", "shrunk", "parent")
 _PARENTS = ("none", "neighbours", "oculomotor", "global")
 _SAMPLE_KEYS = ("camera_xyz", "fixation_xyz", "true_xy", "estimate_xy")
+#: entity kinds (gaze_interfaces/Detection: KIND_OBJECT = 0, KIND_CONTAINER = 1) and the
+#: key of each kind's sub-model in ``ObservationModel.kind_models`` / the model file
+KIND_OBJECT = 0
+KIND_CONTAINER = 1
+KIND_KEYS = {KIND_CONTAINER: "container"}
 
 
 # ----------------------------------------------------------------------------
@@ -266,6 +282,8 @@ class ObservationModel:
                 and self.fills.shape == self.parents.shape == self.floored.shape == (N_CELLS,)):
             raise ValueError(f"fills must be in {_FILLS} and parents in {_PARENTS}, one per cell")
         self.meta = dict(meta or {})
+        #: sub-models by kind key ("container"); the objects' model is self
+        self.kind_models: dict[str, ObservationModel] = {}
         # Per-cell parameter rows, gathered with one take(cell, axis=1) per query so
         # every parameter comes out contiguous (faster than strided columns):
         # _cov_table [mean_d, mean_l, cov_dd, cov_dl, cov_ll] and _inv_table
@@ -277,6 +295,22 @@ class ObservationModel:
         self._inv_table = np.ascontiguousarray(np.stack(
             [self.means[:, 0], self.means[:, 1], c / det, -2.0 * b / det, a / det,
              -_LOG_2PI - 0.5 * np.log(det)]))
+
+    # ---------------------------------------------------------------- kinds
+    def for_kind(self, kind: int) -> "ObservationModel":
+        """The model of entities of ``kind``: its sub-model if it has one, else self."""
+        key = KIND_KEYS.get(int(kind))
+        return self.kind_models.get(key, self) if key is not None else self
+
+    def with_kind_model(self, kind: int, model: "ObservationModel") -> "ObservationModel":
+        """Attach ``model`` as the sub-model of ``kind`` (not of objects); returns self."""
+        key = KIND_KEYS.get(int(kind))
+        if key is None:
+            raise ValueError(f"kind {kind} has no sub-model key (objects use the model itself)")
+        if model.kind_models:
+            raise ValueError("a kind's sub-model cannot have sub-models of its own")
+        self.kind_models[key] = model
+        return self
 
     # ---------------------------------------------------------------- indexing
     def _locate(self, camera_xyz, fixation_xyz, locations_xy):
@@ -560,7 +594,7 @@ class ObservationModel:
                 "floored": bool(self.floored[i]),
             })
         meta = dict(self.meta)
-        return {
+        out = {
             "format_version": FORMAT_VERSION,
             "created_by": meta.pop("created_by", ""),
             "seed": meta.pop("seed", None),
@@ -571,6 +605,9 @@ class ObservationModel:
             "edges": {k: [float(v) for v in e] for k, e in self.edges.items()},
             "cells": cells,
         }
+        if self.kind_models:
+            out["kind_models"] = {k: m.to_dict() for k, m in sorted(self.kind_models.items())}
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ObservationModel":
@@ -583,11 +620,20 @@ class ObservationModel:
         meta = dict(data.get("fit", {}))
         meta.update(created_by=data.get("created_by", ""), seed=data.get("seed"),
                     n_samples=data.get("n_samples"))
-        return cls(data["edges"],
-                   [c["count"] for c in cells], [c["mean"] for c in cells],
-                   [c["cov"] for c in cells], [c.get("fill", "data") for c in cells],
-                   [c.get("parent", "none") for c in cells],
-                   [c.get("floored", False) for c in cells], meta)
+        model = cls(data["edges"],
+                    [c["count"] for c in cells], [c["mean"] for c in cells],
+                    [c["cov"] for c in cells], [c.get("fill", "data") for c in cells],
+                    [c.get("parent", "none") for c in cells],
+                    [c.get("floored", False) for c in cells], meta)
+        subs = data.get("kind_models") or {}
+        known = set(KIND_KEYS.values())
+        if not set(subs) <= known:
+            raise ValueError(f"unknown kind_models {sorted(set(subs) - known)}; known: {sorted(known)}")
+        for key, sub in subs.items():
+            if sub.get("kind_models"):
+                raise ValueError(f"kind_models[{key!r}] cannot have kind_models of its own")
+            model.kind_models[key] = cls.from_dict(sub)
+        return model
 
     def save(self, path) -> Path:
         path = Path(path)
@@ -603,6 +649,40 @@ class ObservationModel:
             raise FileNotFoundError(f"no observation model at {path}: run the calibration "
                                     "command to produce it")
         return cls.from_dict(json.loads(path.read_text()))
+
+
+def kind_groups(model, kinds) -> list:
+    """[(model of a kind, row indices)] covering every row of ``kinds`` (N,), one entry
+    per kind present; one entry (model, all rows) when every row uses one model, so the
+    common case stays a single vectorised call. Models without ``for_kind`` serve all."""
+    kinds = np.asarray(kinds).reshape(-1)
+    rows = np.arange(kinds.size)
+    if not hasattr(model, "for_kind") or kinds.size == 0:
+        return [(model, rows)]
+    groups = {}
+    for k in np.unique(kinds):
+        m = model.for_kind(int(k))
+        groups.setdefault(id(m), [m, []])[1].append(rows[kinds == k])
+    return [(m, np.sort(np.concatenate(r))) for m, r in groups.values()]
+
+
+def per_kind(model, kinds, call, n_out: int = 1):
+    """Run ``call(model_of_kind, rows)`` for each kind group of ``kinds`` and put each
+    of its ``n_out`` outputs (arrays whose first axis is the rows) back in row order."""
+    groups = kind_groups(model, kinds)
+    if len(groups) == 1:
+        m, rows = groups[0]
+        return call(m, slice(None) if rows.size == np.asarray(kinds).size else rows)
+    outs = None
+    n = np.asarray(kinds).size
+    for m, rows in groups:
+        got = call(m, rows)
+        got = (got,) if n_out == 1 else tuple(got)
+        if outs is None:
+            outs = [np.empty((n,) + np.shape(g)[1:], dtype=np.result_type(g)) for g in got]
+        for o, g in zip(outs, got):
+            o[rows] = g
+    return outs[0] if n_out == 1 else tuple(outs)
 
 
 # ----------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
+from gaze_common.observation_model import kind_groups, per_kind
 from gaze_controller.search import InView, TableSearch
 
 KIND_OBJECT = 0
@@ -320,8 +321,9 @@ class RewardBasedStrategy(GazeStrategy):
         pairs = np.argwhere(vis)                    # (K, 2): fixation p, target slot t
         thresholds = sorted({float(a.threshold) for a in context.arms})
         if len(pairs):
+            kinds = np.array([int(beliefs[i].kind) for i in targ])
             p_within = self._imagine(context, pairs, targ, g_all, w_all, means,
-                                     fixations, thresholds)   # (K, n_thr, M)
+                                     fixations, thresholds, kinds)   # (K, n_thr, M)
         pair_of = -np.ones((n_p, n_t), dtype=np.int64)
         pair_of[pairs[:, 0], pairs[:, 1]] = np.arange(len(pairs))
 
@@ -365,8 +367,12 @@ class RewardBasedStrategy(GazeStrategy):
 
     # ---- imagined observations (eq. 3) ----------------------------------------------
     def _imagine(self, context, pairs, targ, g_all, w_all, means, fixations,
-                 thresholds) -> np.ndarray:
-        """(K, n_thresholds, M) within-threshold posterior mass per pair and omega."""
+                 thresholds, kinds=None) -> np.ndarray:
+        """(K, n_thresholds, M) within-threshold posterior mass per pair and omega.
+
+        ``kinds`` (one per target slot): each pair imagines with the model of its
+        target's kind (``model.for_kind``: containers have their own calibration).
+        """
         rng = self._rng(context)
         model = context.model
         k = float(context.k)
@@ -404,8 +410,12 @@ class RewardBasedStrategy(GazeStrategy):
                 j[rows] = np.minimum(np.searchsorted(cdf, u[rows] * cdf[-1], side="right"),
                                      n_max - 1)
 
+        pair_kind = (np.zeros(kk, np.int64) if kinds is None
+                     else np.asarray(kinds, dtype=np.int64)[tt])
         if hasattr(model, "error_mean_cov"):
-            mu, cov = self._moments(model, cam, fix, x + centre[:, None, :], k)
+            loc = x + centre[:, None, :]
+            mu, cov = per_kind(model, pair_kind,
+                               lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
             h = x + mu                                         # predicted observations
             a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
             kidx = np.arange(kk)[:, None]
@@ -439,13 +449,14 @@ class RewardBasedStrategy(GazeStrategy):
         else:
             ll = np.empty((kk, m, n_max))
             for r in range(kk):
+                mk = kind_groups(model, pair_kind[r:r + 1])[0][0]
                 g_abs = x[r] + centre[r]
-                omega = np.asarray(model.sample(g_abs[j[r]], cam[r], fix[r], rng, k),
+                omega = np.asarray(mk.sample(g_abs[j[r]], cam[r], fix[r], rng, k),
                                    dtype=float)
-                if hasattr(model, "log_likelihood_many"):
-                    ll[r] = model.log_likelihood_many(omega, g_abs, cam[r], fix[r], k)
+                if hasattr(mk, "log_likelihood_many"):
+                    ll[r] = mk.log_likelihood_many(omega, g_abs, cam[r], fix[r], k)
                 else:
-                    ll[r] = np.stack([model.log_likelihood(o, g_abs, cam[r], fix[r], k)
+                    ll[r] = np.stack([mk.log_likelihood(o, g_abs, cam[r], fix[r], k)
                                       for o in omega])
             ll += logw[tt][:, None, :]
         return self._posterior_mass(ll, x, thresholds)

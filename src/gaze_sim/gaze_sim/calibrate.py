@@ -27,11 +27,16 @@ Design (all seeded; see ``CalibrationDesign`` for the numbers):
   no two objects' image footprints overlap (no occlusion), up to ``max_per_frame``
   objects per frame; one frame per packing, without stepping the physics between
   placing and capturing, so every object is exactly where it was put.
-* Only objects are calibrated, not containers: the two containers never move, so
-  they could only give samples at two places per fixation, and they are larger
-  and lower (the model is meant for the 4 cm cylinders the task moves). They stay in
-  the scene (as in a trial); no object is placed where it would overlap one in the
-  image.
+* Objects and containers are calibrated separately (``kind``): the error of a 10 cm
+  open box 3 cm high is not that of a 4 cm cylinder 6 cm high, and the objects' cell
+  means applied to containers biased their beliefs by 6-7 mm (a first version
+  calibrated objects only). The object pass keeps the two containers where a trial has
+  them and places no object where it would overlap one in the image. The container
+  pass has no objects; it moves the two containers themselves over a coarser
+  gaze-aligned grid (``cont_spacing``), one or two per frame (image footprints apart),
+  the unused one parked out of view. Its samples fit the model's ``kind_models
+  ["container"]`` (gaze_common.observation_model, "Per-kind models"), saved in the same
+  file; its digest rows are under ``fit.kind_models.container.fit.calibration``.
 * Only detections not cut by the image border enter the fit: the visual memory
   treats border-cut detections separately (the model plus an extra isotropic
   variance, visual_memory/memory.py), and their centroid error (2-3 cm) would
@@ -52,6 +57,7 @@ fixation xy, camera xyz, mean error xy) so that tests can check that the command
 with the file's seed reproduces it.
 
     calibrate_obsmodel [--seed 1] [--out PATH] [--samples-out PATH.npz] [--quick]
+                       [--kind both|object|container]
     python -m gaze_sim.calibrate ...   (same, from the source tree)
 """
 from __future__ import annotations
@@ -65,9 +71,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import KIND_OBJECT, project_points
-from .world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS, TABLE_X, TABLE_Y,
-                    TABLE_Z, TableWorld)
+from .camera import KIND_CONTAINER, KIND_OBJECT, project_points
+from .world import (CONTAINER_HEIGHT, CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS,
+                    TABLE_X, TABLE_Y, TABLE_Z, TableWorld)
 
 DEFAULT_SEED = 1
 #: where the shipped model lives in the source tree (gaze_common/data, see its README)
@@ -103,6 +109,7 @@ class CalibrationDesign:
     margin_px: float = 2.0               # gap between image footprints
     table_margin: float = 0.005          # object edge to table edge / container wall
     holdout: float = 0.2
+    cont_spacing: float = 0.04           # container grid spacing around a fixation
 
     @classmethod
     def quick(cls) -> "CalibrationDesign":
@@ -201,6 +208,21 @@ def object_boxes(xy, intr, cam_pos, cam_rot):
     return boxes, front
 
 
+def container_boxes(xy, intr, cam_pos, cam_rot):
+    """Image bounding boxes (N, 4) of containers (open boxes) at xy, and whether all of
+    each is in front of the camera (as object_boxes)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    h = CONTAINER_SIZE / 2
+    corners = np.array([[sx * h, sy * h, z] for sx in (-1, 1) for sy in (-1, 1)
+                        for z in (TABLE_Z, TABLE_Z + CONTAINER_HEIGHT)])
+    pts = np.concatenate([xy[:, None, :] + corners[None, :, :2],
+                          np.broadcast_to(corners[None, :, 2:], (len(xy), len(corners), 1))], axis=-1)
+    uv, depth = project_points(pts.reshape(-1, 3), intr, cam_pos, cam_rot)
+    uv = uv.reshape(len(xy), -1, 2)
+    front = (depth.reshape(len(xy), -1) > 0.02).all(axis=1)
+    return np.concatenate([uv.min(axis=1), uv.max(axis=1)], axis=1), front
+
+
 def mask_hits(boxes, mask, margin):
     """(N,) bool: some pixel of ``mask`` (H, W) lies inside each box grown by ``margin``."""
     h, w = mask.shape
@@ -221,8 +243,10 @@ def _overlap(box, boxes, margin):
 
 
 def candidate_positions(design: CalibrationDesign, rng, fix_xy, cam_pos, cam_rot, intr,
-                        occupied=None):
-    """Jittered gaze-aligned grid of object positions around the fixation, filtered.
+                        occupied=None, kind: int = KIND_OBJECT):
+    """Jittered gaze-aligned grid of object (or container) positions around the
+    fixation, filtered: on the table (the whole footprint), objects clear of the
+    containers, the image footprint inside the image.
 
     ``occupied``: (H, W) bool image of what must not be covered (the containers, from
     a frame without objects). Returns positions, image boxes, sub-lattice ids and the
@@ -230,7 +254,8 @@ def candidate_positions(design: CalibrationDesign, rng, fix_xy, cam_pos, cam_rot
     d = np.asarray(fix_xy) - np.asarray(cam_pos[:2])
     u = d / max(np.hypot(*d), 1e-9)
     lat = np.array([-u[1], u[0]])
-    s = design.obj_spacing
+    container = kind == KIND_CONTAINER
+    s = design.cont_spacing if container else design.obj_spacing
     n = int(np.ceil(design.obj_reach / s))
     phase = rng.uniform(0.0, s, 2)
     k = np.arange(-n, n + 1) * s
@@ -240,16 +265,16 @@ def candidate_positions(design: CalibrationDesign, rng, fix_xy, cam_pos, cam_rot
     off = np.column_stack([gd.ravel(), gl.ravel()])
     off += rng.uniform(-design.obj_jitter, design.obj_jitter, off.shape) * s
     xy = np.asarray(fix_xy) + off[:, :1] * u + off[:, 1:] * lat
-    r = OBJECT_RADIUS + design.table_margin
+    r = (CONTAINER_SIZE / 2 if container else OBJECT_RADIUS) + design.table_margin
     on_table = ((xy[:, 0] >= TABLE_X[0] + r) & (xy[:, 0] <= TABLE_X[1] - r)
                 & (xy[:, 1] >= TABLE_Y[0] + r) & (xy[:, 1] <= TABLE_Y[1] - r))
     clear = np.ones(len(xy), bool)
-    for cxy in CONTAINER_XY.values():
+    for cxy in () if container else CONTAINER_XY.values():
         gap = np.maximum(np.abs(xy - cxy) - CONTAINER_SIZE / 2, 0.0)
         clear &= np.hypot(gap[:, 0], gap[:, 1]) > r
     keep = on_table & clear
     xy, sub = xy[keep], sub[keep]
-    boxes, front = object_boxes(xy, intr, cam_pos, cam_rot)
+    boxes, front = (container_boxes if container else object_boxes)(xy, intr, cam_pos, cam_rot)
     m = design.margin_px
     in_image = (front & (boxes[:, 0] >= m) & (boxes[:, 1] >= m)
                 & (boxes[:, 2] <= intr.width - 1 - m) & (boxes[:, 3] <= intr.height - 1 - m))
@@ -287,8 +312,13 @@ def fixation_stream(seed: int, index: int) -> np.random.Generator:
 
 def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None = None,
                     only_fixations=None, world: TableWorld | None = None,
-                    log=None) -> tuple[Samples, RunReport]:
-    """Drive the simulator over the design; returns the samples and a run report."""
+                    log=None, kind: int = KIND_OBJECT) -> tuple[Samples, RunReport]:
+    """Drive the simulator over the design for one entity ``kind`` (objects placed
+    around the fixations, or the two containers moved there); returns the samples and
+    a run report. The fixations (and so the gaze) are the same for both kinds."""
+    if kind not in (KIND_OBJECT, KIND_CONTAINER):
+        raise ValueError(f"kind must be {KIND_OBJECT} (object) or {KIND_CONTAINER} (container)")
+    container = kind == KIND_CONTAINER
     design = design or CalibrationDesign()
     own_world = world is None
     w = world or TableWorld()
@@ -304,6 +334,9 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
                 raise ValueError(f"fixation index {f} outside 0..{design.n_fixations() - 1}")
             rng = fixation_stream(seed, f)
             held = bool(rng.random() < design.holdout)
+            # the container pass draws its layout from a stream of its own, after the same
+            # hold-out and fixation draws, so both passes share fixations and hold-out
+            layout_rng = fixation_stream(seed + 1_000_003, f) if container else rng
             i, j = divmod(f, design.fix_ny)
             w.reset(initial_objects=0, spawn_period=1e9, trial_length=1e9, seed=0)
             fix = None
@@ -318,26 +351,32 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
             w.run_until(lambda: w.gaze_motion_done, 5.0)
             cam_pos, cam_rot = w.camera_pose()
             intr = w.camera.intrinsics
-            empty = w.capture()                    # the containers' pixels, to keep clear of
-            report.frames += 1
-            xy, boxes, sub, dropped = candidate_positions(design, rng, fix[:2], cam_pos, cam_rot, intr,
-                                                          empty.seg != 0)
+            if container:
+                occupied = None                    # no objects in this pass
+            else:
+                occupied = w.capture().seg != 0    # the containers' pixels, to keep clear of
+                report.frames += 1
+            xy, boxes, sub, dropped = candidate_positions(design, layout_rng, fix[:2], cam_pos, cam_rot,
+                                                          intr, occupied, kind)
             report.candidates_dropped += dropped
             # sub-lattice by sub-lattice (in a random order), shuffled within each: far-apart
             # objects first, so the greedy packing fills frames well
-            order = np.lexsort((rng.random(len(xy)), rng.permutation(9)[sub]))
-            frames = pack_frames(boxes, order, design.max_per_frame, design.margin_px)
-            pool: list[int] = []
+            order = np.lexsort((layout_rng.random(len(xy)), layout_rng.permutation(9)[sub]))
+            pool: list[int] = [c.entity_id for c in w.containers()] if container else []
+            frames = pack_frames(boxes, order, len(pool) if container else design.max_per_frame,
+                                 design.margin_px)
+            place = w.place_container if container else (lambda e, p: w.place_object(p, e))
+            park = [(PARK_XY[0] - 0.5 * slot, PARK_XY[1]) for slot in range(len(pool))] if container else None
             f_rows = []
             for fr, chosen in enumerate(frames):
                 while len(pool) < len(chosen):
                     pool.append(w.place_object(PARK_XY))
                 for slot, ent in enumerate(pool):
-                    w.place_object(xy[chosen[slot]] if slot < len(chosen) else PARK_XY, ent)
+                    place(ent, xy[chosen[slot]] if slot < len(chosen) else (park[slot] if park else PARK_XY))
                 frame = w.capture()
                 report.frames += 1
                 cam = frame.camera_position
-                det = {d.entity_id: d for d in frame.detections if d.kind == KIND_OBJECT}
+                det = {d.entity_id: d for d in frame.detections if d.kind == kind}
                 for slot, c in enumerate(chosen):
                     d = det.get(pool[slot])
                     if d is None:
@@ -348,7 +387,7 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
                                    "cut_by_border": d.cut_by_border, "pixel_count": d.pixel_count})
                 parked = set(pool[len(chosen):]) & set(det)
                 if parked:
-                    raise RuntimeError(f"parked calibration objects {parked} are in view")
+                    raise RuntimeError(f"parked calibration entities {parked} are in view")
             rows.extend(f_rows)
             report.fixations_run += 1
             used = [r for r in f_rows if not r["cut_by_border"]]
@@ -369,8 +408,15 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
     return Samples.concat([cols]), report
 
 
+KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
+_SAMPLES_NOTE = {KIND_OBJECT: "objects only; detections cut by the image border excluded",
+                 KIND_CONTAINER: "containers only (moved over the table, no objects); detections "
+                                 "cut by the image border excluded"}
+
+
 def fit_model(samples: Samples, report: RunReport, seed: int, design: CalibrationDesign,
-              created_by: str = "gaze_sim.calibrate", cov_floor_m: float | None = None):
+              created_by: str = "gaze_sim.calibrate", cov_floor_m: float | None = None,
+              kind: int = KIND_OBJECT):
     """Fit the 405 cells on the training samples (default bin edges and fit settings of
     observation_model.py; azimuth / elevation edges = tertiles of the training gaze
     directions) and record the provenance, the baseline and the held-out validation."""
@@ -391,7 +437,7 @@ def fit_model(samples: Samples, report: RunReport, seed: int, design: Calibratio
         calibration={"design": {k: list(v) if isinstance(v, tuple) else v
                                 for k, v in asdict(design).items()},
                      "view": "fov 60 x 40 deg, k = 1, lens_k1 = -0.4 (TrialConditions defaults)",
-                     "samples": "objects only; detections cut by the image border excluded",
+                     "samples": _SAMPLES_NOTE[kind],
                      "seconds": round(report.seconds, 1), "frames": report.frames,
                      "fixations_run": report.fixations_run,
                      "fixations_skipped": report.fixations_skipped,
@@ -427,6 +473,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="eigenvalue floor of the cell covariances, as a std dev in m "
                          "(default: observation_model.DEFAULT_COV_FLOOR_M, 1 mm)")
     ap.add_argument("--no-model", action="store_true", help="record samples only, do not fit or write the model")
+    ap.add_argument("--kind", choices=("both", "object", "container"), default="both",
+                    help="which entities to calibrate (default both, a fresh file); 'object' or "
+                         "'container' replaces only that part of the existing --out file")
     return ap
 
 
@@ -435,6 +484,12 @@ def design_from_args(args) -> CalibrationDesign:
     over = {k: getattr(args, k) for k in ("fix_nx", "fix_ny", "obj_spacing", "max_per_frame", "holdout")
             if getattr(args, k) is not None}
     return replace(design, **over)
+
+
+def samples_path(path: Path, kind: int) -> Path:
+    """--samples-out for objects; containers' samples beside it with a _container suffix."""
+    path = Path(path)
+    return path if kind == KIND_OBJECT else path.with_name(f"{path.stem}_container{path.suffix}")
 
 
 def save_samples(path: Path, samples: Samples, seed: int, design: CalibrationDesign) -> Path:
@@ -448,26 +503,50 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     design = design_from_args(args)
     only = None if args.only_fixations is None else [int(v) for v in args.only_fixations.split(",") if v]
+    kinds = {"both": (KIND_OBJECT, KIND_CONTAINER), "object": (KIND_OBJECT,),
+             "container": (KIND_CONTAINER,)}[args.kind]
+    out = args.out if args.out is not None else default_out_path()
     err = sys.stderr
-    print(f"[calibrate] seed {args.seed}, {design.n_fixations()} fixation cells"
-          f"{'' if only is None else f' (only {len(only)})'}", file=err, flush=True)
-    samples, report = run_calibration(args.seed, design, only, log=err)
-    n_cut = int(samples.cut_by_border.sum())
-    print(f"[calibrate] {report.seconds:.1f} s: {report.fixations_run} fixations "
-          f"({len(report.fixations_skipped)} unreachable), {report.frames} frames, "
-          f"{len(samples)} samples ({n_cut} cut by the border, {report.missed} missed), "
-          f"{len(samples.fit_set())} used for the fit, {len(samples.validation_set())} held out",
-          file=err, flush=True)
-    if args.samples_out is not None:
-        print(f"[calibrate] wrote {save_samples(args.samples_out, samples, args.seed, design)}", file=err)
+    base = None
+    if args.kind != "both" and not args.no_model:
+        from gaze_common.observation_model import ObservationModel
+        try:
+            base = ObservationModel.load(out)   # the part not recalibrated is kept
+        except (OSError, ValueError) as exc:
+            print(f"[calibrate] --kind {args.kind} updates an existing model file: {exc}", file=err)
+            return 2
+    models = {}
+    for kind in kinds:
+        name = KIND_NAMES[kind]
+        print(f"[calibrate] {name}s: seed {args.seed}, {design.n_fixations()} fixation cells"
+              f"{'' if only is None else f' (only {len(only)})'}", file=err, flush=True)
+        samples, report = run_calibration(args.seed, design, only, log=err, kind=kind)
+        n_cut = int(samples.cut_by_border.sum())
+        print(f"[calibrate] {name}s: {report.seconds:.1f} s: {report.fixations_run} fixations "
+              f"({len(report.fixations_skipped)} unreachable), {report.frames} frames, "
+              f"{len(samples)} samples ({n_cut} cut by the border, {report.missed} missed), "
+              f"{len(samples.fit_set())} used for the fit, {len(samples.validation_set())} held out",
+              file=err, flush=True)
+        if args.samples_out is not None:
+            path = save_samples(samples_path(args.samples_out, kind), samples, args.seed, design)
+            print(f"[calibrate] wrote {path}", file=err)
+        if args.no_model:
+            continue
+        model, _, validation = fit_model(samples, report, args.seed, design, cov_floor_m=args.cov_floor_m,
+                                         kind=kind)
+        print(f"[calibrate] {name}s: cells with data {int((model.fills == 'data').sum())}/405, "
+              f"with any sample {int((model.counts > 0).sum())}; held-out {validation}", file=err)
+        models[kind] = model
     if args.no_model:
         return 0
-    model, _, validation = fit_model(samples, report, args.seed, design, cov_floor_m=args.cov_floor_m)
-    path = model.save(args.out if args.out is not None else default_out_path())
-    size = path.stat().st_size
-    print(f"[calibrate] cells with data {int((model.fills == 'data').sum())}/405, "
-          f"with any sample {int((model.counts > 0).sum())}; held-out {validation}", file=err)
-    print(f"[calibrate] wrote {path} ({size / 1024:.0f} KiB)", file=err)
+    model = models.get(KIND_OBJECT, base)
+    if KIND_OBJECT in models and base is not None:
+        model.kind_models.update(base.kind_models)
+    if KIND_CONTAINER in models:
+        model.kind_models.pop("container", None)
+        model.with_kind_model(KIND_CONTAINER, models[KIND_CONTAINER])
+    path = model.save(out)
+    print(f"[calibrate] wrote {path} ({path.stat().st_size / 1024:.0f} KiB)", file=err)
     return 0
 
 

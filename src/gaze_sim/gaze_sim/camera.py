@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gaze_common.observation_model import per_kind
+
 from ._bullet import pb
 
 KIND_OBJECT = 0
@@ -126,8 +128,11 @@ def project_points(points_xyz, intr: Intrinsics, cam_pos, cam_rot):
     return uv, z
 
 
-def extra_noise(obs_model, camera_xyz, fixation_xyz, estimates_xy, k: float, rng):
+def extra_noise(obs_model, camera_xyz, fixation_xyz, estimates_xy, k: float, rng, kinds=None):
     """Perturb estimates so their error follows the observation model scaled by ``k``.
+
+    ``kinds`` (one per estimate, default objects): each uses its kind's model
+    (``obs_model.for_kind``: containers have their own calibration).
 
     The rendered estimate already carries the k = 1 error; adding zero-mean Gaussian
     noise of covariance (k^2 - 1) * Sigma_cell makes the total covariance k^2 * Sigma
@@ -137,8 +142,9 @@ def extra_noise(obs_model, camera_xyz, fixation_xyz, estimates_xy, k: float, rng
     est = np.atleast_2d(np.asarray(estimates_xy, dtype=float))
     if obs_model is None or k <= 1.0 or len(est) == 0:
         return est.copy()
-    _, cov = obs_model.error_mean_cov(np.asarray(camera_xyz, float), np.asarray(fixation_xyz, float),
-                                      est, 1.0)
+    cam, fix = np.asarray(camera_xyz, float), np.asarray(fixation_xyz, float)
+    kinds = np.full(len(est), KIND_OBJECT) if kinds is None else np.asarray(kinds).reshape(len(est))
+    cov = per_kind(obs_model, kinds, lambda m, i: m.error_mean_cov(cam, fix, est[i], 1.0)[1])
     cov = (k * k - 1.0) * np.asarray(cov, dtype=float).reshape(len(est), 2, 2)
     # eigen-decomposition instead of Cholesky: tolerates singular cells
     w, v = np.linalg.eigh(cov)

@@ -353,6 +353,18 @@ class TableWorld:
         ent.side = side_of(pos[1])
         return ent.entity_id
 
+    def place_container(self, entity_id: int, xy) -> None:
+        """Move a container to table-plane ``xy`` (for calibration and tests, as
+        ``place_object``: nothing is checked, no event). ``reset`` puts it back."""
+        xy = np.asarray(xy, dtype=float).reshape(2)
+        if not np.all(np.isfinite(xy)):
+            raise ValueError("container position must be finite")
+        ent = self.entities.get(int(entity_id))
+        if ent is None or ent.kind != KIND_CONTAINER:
+            raise ValueError(f"entity {entity_id} is not a container of this world")
+        pb.resetBasePositionAndOrientation(ent.body, [float(xy[0]), float(xy[1]), TABLE_Z], [0, 0, 0, 1],
+                                           physicsClientId=self.client)
+
     def _event(self, kind, entity_id=0, side="", xyz=(), detail="", outcome=None) -> Event:
         ev = Event(self.t, kind, int(entity_id), side, tuple(float(v) for v in xyz), detail, outcome)
         self._pending.append(ev)
@@ -584,7 +596,7 @@ class TableWorld:
         fix = self.fixation_point
         if with_noise and dets and model is not None and k > 1.0 and fix is not None:
             est = np.array([d.estimate_xy for d in dets])
-            noisy = extra_noise(model, pos, fix, est, k, self.rng_noise)
+            noisy = extra_noise(model, pos, fix, est, k, self.rng_noise, [d.kind for d in dets])
             dets = [type(d)(d.entity_id, d.kind, noisy[i], d.cut_by_border, d.pixel_count, d.centroid_px,
                             d.occluded)
                     for i, d in enumerate(dets)]

@@ -49,6 +49,8 @@ Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
   one draw of std sigma * sqrt(n), so the result does not depend on how often
   ``diffuse`` is called. ``observe(t, ...)`` runs ``diffuse(t)`` first (predict,
   then correct).
+* Kinds: each detection is weighted / initialised with the model of its entity's kind
+  (``model.for_kind``: the containers' own calibration when the model has one).
 * Validation: a detection with a non-finite estimate or one farther than
   max_range_m (10 m) from the robot (the table is within 1 m; squaring 1e200 would
   overflow the likelihoods), an unknown kind, id 0 or a non-integer / out-of-range
@@ -63,6 +65,8 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
+
+from gaze_common.observation_model import per_kind
 
 from .resampling import effective_sample_size, systematic_resample
 
@@ -159,6 +163,11 @@ def _parse_detections(detections):
         except (TypeError, ValueError):
             malformed[i] = True
     return ids, kinds, est, cut, occ, malformed
+
+
+def _rows_of(value, rows):
+    """``value[rows]`` for a per-detection array, ``value`` itself for a scalar."""
+    return value[rows] if isinstance(value, np.ndarray) and value.ndim else value
 
 
 def _id_repr(value: float):
@@ -433,8 +442,11 @@ class VisualMemory:
         r = rows[det]
         ev = extra_var[det]
         ev = ev[:, None] if ev.any() else 0.0
-        maha2, log_norm = self.model.log_likelihood_parts(
-            est[det][:, None, :], self._particles[r], cam, fix, self.noise_factor, ev)
+        obs = est[det][:, None, :]
+        maha2, log_norm = per_kind(
+            self.model, self._kinds[r],
+            lambda m, i: m.log_likelihood_parts(obs[i], self._particles[r[i]], cam, fix,
+                                                self.noise_factor, _rows_of(ev, i)), 2)
         moved = maha2.min(axis=1) > self.reinit_gate_maha2
         logw = maha2
         logw *= -0.5
@@ -489,7 +501,9 @@ class VisualMemory:
         loc = np.broadcast_to(est[det][:, None, :], (det.size, p, 2))
         ev = extra_var[det]
         ev = ev[:, None] if ev.any() else 0.0
-        err = self.model.sample_error(loc, cam, fix, self.rng, self.noise_factor, ev)
+        err = per_kind(self.model, kinds[det],
+                       lambda m, i: m.sample_error(loc[i], cam, fix, self.rng, self.noise_factor,
+                                                   _rows_of(ev, i)))
         particles = loc - err
         logw = np.full((det.size, p), -math.log(p))
         n_new = new_det.size
