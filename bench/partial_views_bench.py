@@ -6,14 +6,19 @@ extra noise): for each seed a table of ``--objects`` objects, fixations on a gri
 the table and on both containers, then the same fixations with one object held where a
 hand carries it (over the near edge of its side's container, at hover height). Each
 detection's table-plane error |estimate - truth| is sorted into full / cut (by the image
-border) / occluded (by the held object: the flag the camera sets) / behind_table_entity
-(bordering a nearer entity on the table: not flagged), the first that applies, and
-printed as JSON lines {"name", "value", "unit"}:
+border) / occluded (by the held object) / behind_entity (a nearer entity on the table
+hides part of it), the first that applies (the camera's flags), and printed as JSON
+lines {"name", "value", "unit"}:
 
-  partial.<kind>.<view>.mean_mm / .max_mm / .n
+  partial.<kind>.<view>.mean_mm / .max_mm / .n      the camera's estimate (partial views:
+                                                    the silhouette fit, camera.detect)
+  partial.<kind>.<view>.centroid_mean_mm / _max_mm  the mask centroid instead
+  partial.<kind>.<view>.residual_mean_mm / .centroid_residual_mean_mm
+                      |estimate - truth - the model's cell mean|: the error the visual
+                      memory is left with once the calibrated bias is taken off
 
-These are the numbers behind visual_memory's rule for partial views (memory.py,
-"Partial views") and the camera's occlusion flag (camera.detect).
+These are the numbers behind the camera's silhouette fit of partial views and the
+visual memory's rules for them (memory.py, "Partial views").
 
     tools/run python bench/partial_views_bench.py [--seeds 6] [--objects 6]
 """
@@ -26,13 +31,16 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "gaze_sim"))
+for _pkg in ("gaze_sim", "gaze_common"):
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", _pkg))
 
+from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_sim._bullet import pb  # noqa: E402
 from gaze_sim.camera import KIND_CONTAINER, detect  # noqa: E402
-from gaze_sim.world import CONTAINER_XY, HOVER_Z, TABLE_Z, TableWorld  # noqa: E402
+from gaze_sim.world import CONTAINER_XY, HOVER_Z, OUTLINES, TABLE_Z, TableWorld  # noqa: E402
 
-VIEWS = ("full", "cut", "occluded", "behind_table_entity")
+VIEWS = ("full", "cut", "occluded", "behind_entity")
+MODEL = ObservationModel.load()
 
 
 def fixations():
@@ -41,7 +49,8 @@ def fixations():
 
 
 def collect(world, errors, held=0):
-    """Errors by kind and view at every fixation; ``held``: the entity in a hand (not counted)."""
+    """Errors (camera estimate, centroid) by kind and view at every fixation; ``held``: the
+    entity in a hand (not counted)."""
     body_entity = world._body_entity            # noqa: SLF001 (a bench of the world's internals)
     hand = [world.entities[held].body] if held else []
     for fix in fixations():
@@ -51,16 +60,19 @@ def collect(world, errors, held=0):
         pos, rot = world.camera_pose()
         _, seg, depth = world.camera.render(world.client, pos, rot)
         args = (seg, body_entity, world.camera.intrinsics, pos, rot, world.conditions.lens_k1, depth)
-        by_hand = {d.entity_id: d for d in detect(*args, occluders=hand)[0]}
-        by_any = {d.entity_id: d.occluded for d in detect(*args, occluders=list(body_entity))[0]}
-        for eid, d in by_hand.items():
+        fitted = {d.entity_id: d for d in detect(*args, occluders=hand, shapes=OUTLINES)[0]}
+        centroid = {d.entity_id: d for d in detect(*args, occluders=hand)[0]}
+        for eid, d in fitted.items():
             if eid == held:
                 continue   # in the hand: no table entity (sim_node does not publish it)
             kind = "container" if d.kind == KIND_CONTAINER else "object"
             view = ("cut" if d.cut_by_border else "occluded" if d.occluded
-                    else "behind_table_entity" if by_any[eid] else "full")
-            err = float(np.hypot(*(d.estimate_xy - world.true_xyz(eid)[:2])))
-            errors.setdefault((kind, view), []).append(err)
+                    else "behind_entity" if d.behind_entity else "full")
+            truth = world.true_xyz(eid)[:2]
+            mu = MODEL.for_kind(d.kind).error_mean_cov(pos, np.array(fix), truth[None])[0][0]
+            errors.setdefault((kind, view), []).append(
+                [float(np.hypot(*(e - truth - b))) for b in (0.0, mu)
+                 for e in (d.estimate_xy, centroid[eid].estimate_xy)])
 
 
 def main(argv=None):
@@ -83,10 +95,15 @@ def main(argv=None):
             w.arms[side].held = 0
     for kind in ("object", "container"):
         for view in VIEWS:
-            e = np.array(errors.get((kind, view), []))
-            for stat, value, unit in (("mean_mm", e.mean() * 1000 if e.size else float("nan"), "mm"),
-                                      ("max_mm", e.max() * 1000 if e.size else float("nan"), "mm"),
-                                      ("n", e.size, "detections")):
+            e = np.array(errors.get((kind, view), [])).reshape(-1, 4) * 1000
+            nan = float("nan")
+            for stat, value, unit in (("mean_mm", e[:, 0].mean() if len(e) else nan, "mm"),
+                                      ("max_mm", e[:, 0].max() if len(e) else nan, "mm"),
+                                      ("centroid_mean_mm", e[:, 1].mean() if len(e) else nan, "mm"),
+                                      ("centroid_max_mm", e[:, 1].max() if len(e) else nan, "mm"),
+                                      ("residual_mean_mm", e[:, 2].mean() if len(e) else nan, "mm"),
+                                      ("centroid_residual_mean_mm", e[:, 3].mean() if len(e) else nan, "mm"),
+                                      ("n", len(e), "detections")):
                 print(json.dumps({"name": f"partial.{kind}.{view}.{stat}",
                                   "value": round(float(value), 2), "unit": unit}))
 

@@ -117,9 +117,9 @@ def test_full_graph_with_each_strategy(ros_node, probe, logdir):
               f"{sorted(round(e * 1000, 1) for _, e in errors.values())}")
         assert len(decisions) >= 20 and len(fixations) >= 3, strategy      # the gaze moves
         assert all(d.strategy == strategy for d in decisions)
-        # Objects only: a container's true position is its floor centre, its estimate
-        # the centroid of its walls, which differ by up to ~2 cm by the view.
-        assert np.median([e for k, e in errors.values() if k == 0]) < 0.01, (strategy, errors)
+        # Every entity seen in the last 5 s (containers too, with their own model: at the
+        # end of a trial the gaze may have been on the containers only).
+        assert errors and np.median([e for _, e in errors.values()]) < 0.01, (strategy, errors)
         assert score.placed_correct >= 1 and score.hold_timeouts == 0, (strategy, graph.outputs())
     reward_decisions = results["reward"][1]
     assert any(d.ms_f in ("right", "left") and len(d.gains) == 2 for d in reward_decisions)

@@ -157,7 +157,9 @@ def test_topic_echo_prints_the_custom_messages_as_yaml(peer):
 
 
 def test_topic_hz_measures_the_publisher_rate(peer):
-    result = ros2lite("topic", "hz", TOPIC, "-n", 41, "--timeout", 10)
+    # 61 messages, a 40-interval window: the last report leaves out the first 20, where a
+    # just-matched subscription can get a burst (min 0.000 s; 23.8 Hz once)
+    result = ros2lite("topic", "hz", TOPIC, "-n", 61, "-w", 40, "--timeout", 10)
     assert result.returncode == 0, result.stderr
     rates = [float(r) for r in re.findall(r"average rate: ([0-9.]+)", result.stdout)]
     assert rates, result.stdout

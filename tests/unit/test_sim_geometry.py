@@ -116,3 +116,31 @@ def test_min_jerk_endpoints_and_shape():
     np.testing.assert_allclose(seg.velocity(6.0), 1.875 * (q1 - q0) / 2.0)   # peak 15/8 of mean
     np.testing.assert_allclose(seg.at(6.3), min_jerk(q0, q1, 2.0, 1.3))
     assert seg.done(7.0) and not seg.done(6.9)
+
+
+def test_silhouette_fit_completes_a_view_cut_in_half():
+    """A box seen from above: its silhouette cut by the image border, or half hidden, is
+    completed at its true place; the visible part's centroid is pulled toward what is left."""
+    from gaze_sim.camera import fit_silhouette
+    intr = intrinsics_from_fov(np.radians(60), np.radians(40), 320, 240)
+    cam_pos = np.array([0.0, 0.0, 0.5])
+    cam_rot = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])   # looking straight down
+    h = 0.05
+    offsets = np.array([[sx * h, sy * h, dz] for sx in (-1, 1) for sy in (-1, 1) for dz in (-0.015, 0.015)])
+    true_xy = np.array([0.031, -0.012])
+    corners, _ = project_points(np.column_stack([true_xy + offsets[:, :2], offsets[:, 2]]), intr, cam_pos, cam_rot)
+    uu, vv = np.meshgrid(np.arange(320), np.arange(240))
+    full = ((uu >= corners[:, 0].min()) & (uu <= corners[:, 0].max())
+            & (vv >= corners[:, 1].min()) & (vv <= corners[:, 1].max()))
+    u_mid = int(np.median(np.flatnonzero(full.any(axis=0))))
+    hidden = full & (uu < u_mid)                       # the left half hidden by something nearer
+    for unknown in (hidden, np.zeros_like(full)):
+        visible = full & ~hidden
+        xy, centroid = fit_silhouette(visible, unknown, offsets, true_xy + [0.015, -0.01], 0.0,
+                                      intr, cam_pos, cam_rot)
+        if unknown.any():
+            assert np.hypot(*(xy - true_xy)) < 0.0025             # within 1.5 px (1.8 mm/px)
+            np.testing.assert_allclose(centroid, [np.flatnonzero(full.any(axis=0)).mean(),
+                                                  np.flatnonzero(full.any(axis=1)).mean()], atol=1.0)
+        else:   # nothing may hide it: the visible half is all there is, and the fit shrinks onto it
+            assert np.hypot(*(xy - true_xy)) > 0.01

@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 
-from gaze_sim.camera import KIND_CONTAINER, KIND_OBJECT, project_points
+from gaze_sim.camera import KIND_CONTAINER, KIND_OBJECT, detect, project_points
 from gaze_sim.kinematics import Kinematics, slots
 from gaze_sim.options import OPTIONS, OptionTiming
 from gaze_sim.robot_model import ACTIVE_JOINTS, TORSO_JOINTS, load_robot, connect_direct
@@ -280,23 +280,34 @@ def test_an_object_held_over_a_container_occludes_it_and_displaces_its_estimate(
         return d, float(np.hypot(*(d[cont].estimate_xy - cxy)))
 
     clear, clear_err = view()
-    assert not clear[cont].occluded
+    assert not clear[cont].occluded and not clear[cont].behind_entity
     obj = w.objects()[0]
     # where a carried object passes on its way to the container: in front of it, at hover height
     pb.resetBasePositionAndOrientation(obj.body, [cxy[0] - 0.03, cxy[1], HOVER_Z - 0.03], [0, 0, 0, 1],
                                        physicsClientId=w.client)
     placed, _ = view()
-    assert not placed[cont].occluded       # an entity on the table in front does not count ...
+    assert not placed[cont].occluded       # an entity on the table in front is not a hand ...
+    assert placed[cont].behind_entity      # ... it is flagged apart
     w.arms["right"].held = obj.entity_id   # ... one in the hand does
     try:
         held, held_err = view()
+        pos, rot = w.camera_pose()
+        _, seg, depth = w.camera.render(w.client, pos, rot)
+        visible_part = {d.entity_id: d for d in detect(seg, w._body_entity, w.camera.intrinsics, pos, rot,
+                                                       w.conditions.lens_k1, depth,
+                                                       occluders=[obj.body])[0]}[cont]
     finally:
         w.arms["right"].held = 0
+    part_err = float(np.hypot(*(visible_part.estimate_xy - cxy)))
     print(f"container estimate error: clear {clear_err * 1000:.1f} mm, behind the held object "
-          f"{held_err * 1000:.1f} mm (pixels {clear[cont].pixel_count} -> {held[cont].pixel_count})")
+          f"{held_err * 1000:.1f} mm completed, {part_err * 1000:.1f} mm from the visible part "
+          f"(pixels {clear[cont].pixel_count} -> {held[cont].pixel_count})")
     assert held[cont].occluded and not held[obj.entity_id].occluded
     assert held[cont].pixel_count < clear[cont].pixel_count
-    assert held_err > clear_err + 0.003
+    # the visible part's centroid is about a centimetre off; the completed silhouette (the
+    # camera's estimate) puts it back within a couple of millimetres of the clear view's
+    assert part_err > clear_err + 0.003
+    assert np.hypot(*(held[cont].estimate_xy - clear[cont].estimate_xy)) < 0.002
 
 
 def test_smaller_fov_detects_fewer_entities(world):

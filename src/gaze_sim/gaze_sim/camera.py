@@ -61,6 +61,7 @@ class Detection:
     pixel_count: int
     centroid_px: tuple                   # (u, v)
     occluded: bool = False               # part of its outline is hidden by a held object
+    behind_entity: bool = False          # ... by a nearer entity on the table
 
 
 @dataclass
@@ -195,14 +196,74 @@ class EyeCamera:
                 np.asarray(depth, dtype=np.float32).reshape(self.height, self.width))
 
 
+#: coarse-to-fine grid search of the silhouette fit: (half-width m, points per axis)
+FIT_LEVELS = ((0.02, 5), (0.005, 5), (0.00125, 5))
+
+
+def fit_silhouette(visible, unknown, offsets, xy0, plane_z, intr: Intrinsics, cam_pos, cam_rot,
+                   levels=None):
+    """Complete a partial view: the table-plane position whose projected silhouette best
+    explains it, and that whole silhouette's image centroid (u, v).
+
+    ``visible`` (H, W) bool: the entity's pixels; ``unknown`` (H, W) bool: pixels that
+    may hide it (nearer entities); every other pixel of the image is known not to show
+    it, and nothing is known outside the image. The silhouette of a convex solid is the
+    convex hull of its projected outline points ``offsets`` (M, 3, relative to
+    (x, y, plane_z)); the fit minimises the pixels it gets wrong, |S and not V and not U|
+    + |V and not S|, by a coarse-to-fine grid search around ``xy0``. A centroid ignores
+    what it cannot see: a cut or hidden part pulls it toward the visible part, by up to
+    the entity's radius (bench/partial_views_bench.py). The completed centroid is what a
+    full view would have measured, so the observation model (calibrated on full-view
+    centroids, with their bias) applies to it as to a full view.
+    """
+    import cv2    # opencv-python-headless (design card); only partial views need it
+    h, w = visible.shape
+    rows, cols = np.nonzero(visible | unknown)
+    v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    pad = 12 + int(0.25 * max(v1 - v0, u1 - u0))
+    v0, u0, v1, u1 = max(v0 - pad, 0), max(u0 - pad, 0), min(v1 + pad, h), min(u1 + pad, w)
+    vis = visible[v0:v1, u0:u1]
+    n_vis = int(vis.sum())
+    # cost = n_vis + sum over the silhouette of (+1 known background, -1 visible, 0 unknown)
+    weight = np.where(vis, -1.0, np.where(unknown[v0:v1, u0:u1], 0.0, 1.0)).astype(np.float32).ravel()
+    canvas = np.zeros(vis.shape, np.float32)
+    flat = canvas.ravel()
+    offsets = np.asarray(offsets, dtype=float)
+    best = np.asarray(xy0, dtype=float)
+    for half, n in levels or FIT_LEVELS:
+        grid = np.linspace(-half, half, n)
+        cand = best + np.stack(np.meshgrid(grid, grid, indexing="ij"), -1).reshape(-1, 2)
+        pts = np.concatenate([cand[:, None, :] + offsets[None, :, :2],
+                              np.broadcast_to(plane_z + offsets[None, :, 2:], (len(cand), len(offsets), 1))],
+                             axis=-1)
+        uv, z = project_points(pts.reshape(-1, 3), intr, cam_pos, cam_rot)
+        uv = uv.reshape(len(cand), len(offsets), 2) - [u0, v0]
+        front = (z.reshape(len(cand), -1) > 0).all(axis=1)
+        cost = np.full(len(cand), np.inf)
+        fixed = np.round(uv * 16).astype(np.int32)      # 4 fractional bits (shift=4)
+        for i in np.flatnonzero(front):
+            canvas.fill(0.0)
+            cv2.fillConvexPoly(canvas, cv2.convexHull(fixed[i]), 1.0, lineType=cv2.LINE_8, shift=4)
+            cost[i] = n_vis + float(flat @ weight)
+        if np.isfinite(cost).any():
+            best = cand[int(np.argmin(cost))]
+    pts = np.column_stack([best + offsets[:, :2], plane_z + offsets[:, 2]])
+    hull = cv2.convexHull(project_points(pts, intr, cam_pos, cam_rot)[0].astype(np.float32))
+    m = cv2.moments(hull)
+    centroid = (np.array([m["m10"], m["m01"]]) / m["m00"] if m["m00"] > 0
+                else project_points([[best[0], best[1], plane_z]], intr, cam_pos, cam_rot)[0][0])
+    return best, centroid
+
+
 def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot,
-           lens_k1: float = 0.0, depth: np.ndarray | None = None, occluders=()):
+           lens_k1: float = 0.0, depth: np.ndarray | None = None, occluders=(), shapes=None):
     """Detections from a raw segmentation mask.
 
     ``body_entity`` maps a pybullet body id to ``(entity_id, kind, plane_z)``, plane_z
     being the entity's known mid-height. The mask centroid, displaced by the lens
     distortion ``lens_k1``, is cast onto that plane. Returns the list of detections
-    (sorted by id; ``centroid_px`` is the measured, distorted centroid) and the mask
+    (sorted by id; ``centroid_px`` is the distorted image point that was cast: the
+    centroid, or the fitted centre of a partial view) and the mask
     relabelled with entity ids (0 where no entity).
 
     With the ``depth`` buffer, a detection is ``occluded`` when its region shares an
@@ -210,8 +271,16 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
     hold) that is nearer the camera there. A hand bringing its object over a container
     hides part of it and moves its visible centroid by about a centimetre, at every look
     (bench/partial_views_bench.py); the robot knows what it holds, as a real one would
-    mask its own arm. Entities hiding each other on the table are not flagged: their
-    errors stay close to those of full views (same bench).
+    mask its own arm. A detection that a nearer entity on the table hides in part is
+    ``behind_entity`` instead.
+
+    ``shapes`` ({kind: (M, 3) outline points relative to (x, y, plane_z)}): a partial
+    view (cut by the border, occluded or behind an entity) is then completed
+    (``fit_silhouette``) and the centroid of the completed silhouette is cast instead of
+    the visible part's, through the same lens distortion, so the estimate carries the
+    full-view error the observation model is calibrated on. A table object standing in front of a container hid its near wall at every look
+    from the container's fixation and moved the centroid 7 mm; the belief converged
+    there and a 0.5 cm moveToContainer then failed for the whole trial.
     """
     h, w = seg_body.shape
     bodies = np.array(sorted(body_entity), dtype=np.int64)
@@ -233,20 +302,40 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
     border = np.zeros(n, dtype=bool)
     border[np.concatenate([lab2d[0], lab2d[-1], lab2d[:, 0], lab2d[:, -1]])] = True
     occluded = np.zeros(n, dtype=bool)
+    behind = np.zeros(n, dtype=bool)
+    hidden_by = np.zeros((n, n), dtype=bool)        # [a, b]: b is nearer than a along their edge
     occ_labels = np.searchsorted(bodies, [b for b in occluders if b in body_entity]) + 1
-    if depth is not None and occ_labels.size:
+    if depth is not None:
         z = np.asarray(depth).reshape(h, w)
         for a, b, za, zb in ((lab2d[:, :-1], lab2d[:, 1:], z[:, :-1], z[:, 1:]),
                              (lab2d[:-1], lab2d[1:], z[:-1], z[1:])):
             edge = (a != b) & (a > 0) & (b > 0)
-            occluded[a[edge & (za > zb) & np.isin(b, occ_labels)]] = True   # the farther side is hidden
-            occluded[b[edge & (zb > za) & np.isin(a, occ_labels)]] = True
+            far_a = edge & (za > zb)                 # the farther side is hidden
+            far_b = edge & (zb > za)
+            hidden_by[a[far_a], b[far_a]] = True
+            hidden_by[b[far_b], a[far_b]] = True
+        held = np.zeros(n, dtype=bool)
+        held[occ_labels] = True
+        occluded = (hidden_by & held[None, :]).any(axis=1)
+        behind = (hidden_by & ~held[None, :]).any(axis=1) & ~held
     seen = np.flatnonzero(counts[1:]) + 1
     if len(seen) == 0:
         return [], seg_entity
-    uv = distort_pixels(np.column_stack([su[seen] / counts[seen], sv[seen] / counts[seen]]), intr, lens_k1)
+    uv = np.column_stack([su[seen] / counts[seen], sv[seen] / counts[seen]])
     info = [body_entity[int(bodies[i - 1])] for i in seen]
     plane = np.array([x[2] for x in info])
+    if shapes:
+        partial = [j for j, i in enumerate(seen)
+                   if (border[i] or occluded[i] or behind[i]) and info[j][1] in shapes]
+        if partial:
+            c0, ok0 = pixel_rays_to_plane(uv[partial], intr, cam_pos, cam_rot, plane[partial])
+            for j, p0, good in zip(partial, c0, ok0):
+                if not good:
+                    continue
+                i = seen[j]
+                _, uv[j] = fit_silhouette(lab2d == i, hidden_by[i][lab2d],
+                                          shapes[info[j][1]], p0[:2], plane[j], intr, cam_pos, cam_rot)
+    uv = distort_pixels(uv, intr, lens_k1)
     pts, ok = pixel_rays_to_plane(uv, intr, cam_pos, cam_rot, plane)
     dets = []
     for j, i in enumerate(seen):
@@ -256,6 +345,6 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
         dets.append(Detection(entity_id=int(ent), kind=int(kind), estimate_xy=pts[j, :2].copy(),
                               cut_by_border=bool(border[i]), pixel_count=int(counts[i]),
                               centroid_px=(float(uv[j, 0]), float(uv[j, 1])),
-                              occluded=bool(occluded[i])))
+                              occluded=bool(occluded[i]), behind_entity=bool(behind[i])))
     dets.sort(key=lambda d: d.entity_id)
     return dets, seg_entity

@@ -415,6 +415,7 @@ class SimNode(Node):
                     entity_id=int(d.entity_id), kind=int(d.kind),
                     position=to_point((d.estimate_xy[0], d.estimate_xy[1], W.TABLE_Z)),
                     cut_by_border=bool(d.cut_by_border), occluded=bool(d.occluded),
+                    behind_entity=bool(d.behind_entity),
                     pixel_count=int(d.pixel_count),
                     pixel_u=float(d.centroid_px[0]), pixel_v=float(d.centroid_px[1])))
             self.det_pub.publish(msg)

@@ -67,6 +67,23 @@ HOME_ARM_Q = np.array([0.0, 0.3, 0.0, 0.5, 0.0, 0.0, 0.0])
 TABLE_POSE = {s: np.array([0.26, sg * 0.13, HOVER_Z]) for s, sg in (("right", -1), ("left", 1))}
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
 PLANE_Z = {KIND_OBJECT: TABLE_Z + OBJECT_HEIGHT / 2, KIND_CONTAINER: TABLE_Z + CONTAINER_HEIGHT / 2}
+
+
+def _outline(kind: int) -> np.ndarray:
+    """Outline points (M, 3) of an entity relative to (x, y, PLANE_Z[kind]): the rims of a
+    cylinder, the corners of a box; their projections' convex hull is its silhouette."""
+    if kind == KIND_OBJECT:
+        a = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
+        ring = np.column_stack([OBJECT_RADIUS * np.cos(a), OBJECT_RADIUS * np.sin(a)])
+        return np.vstack([np.column_stack([ring, np.full(len(a), dz)])
+                          for dz in (-OBJECT_HEIGHT / 2, OBJECT_HEIGHT / 2)])
+    h = CONTAINER_SIZE / 2
+    return np.array([[sx * h, sy * h, dz] for sx in (-1, 1) for sy in (-1, 1)
+                     for dz in (-CONTAINER_HEIGHT / 2, CONTAINER_HEIGHT / 2)])
+
+
+#: the camera's silhouette fit of partial views (camera.detect ``shapes``)
+OUTLINES = {k: _outline(k) for k in (KIND_OBJECT, KIND_CONTAINER)}
 KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
 # collision groups: static (table, containers), free objects, held objects;
 # a held object passes through free objects, so carrying never knocks another one over
@@ -590,7 +607,8 @@ class TableWorld:
         self.frames += 1
         dets, seg_ent = detect(seg, self._body_entity, self.camera.intrinsics, pos, rot,
                                self.conditions.lens_k1, depth,
-                               occluders=[self.entities[e].body for e in self.held().values() if e])
+                               occluders=[self.entities[e].body for e in self.held().values() if e],
+                               shapes=OUTLINES)
         model = observation_model if observation_model is not None else self.observation_model
         k = self.conditions.noise_factor
         fix = self.fixation_point
@@ -598,7 +616,7 @@ class TableWorld:
             est = np.array([d.estimate_xy for d in dets])
             noisy = extra_noise(model, pos, fix, est, k, self.rng_noise, [d.kind for d in dets])
             dets = [type(d)(d.entity_id, d.kind, noisy[i], d.cut_by_border, d.pixel_count, d.centroid_px,
-                            d.occluded)
+                            d.occluded, d.behind_entity)
                     for i, d in enumerate(dets)]
         return CameraFrame(t=self.t, rgb=rgb, seg=seg_ent, table_mask=seg == self.table_body,
                            detections=dets, intrinsics=self.camera.intrinsics, camera_position=pos,

@@ -36,12 +36,15 @@ Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
   a small field of view, where a container is never seen whole (25 x 20 deg: nothing
   placed in 300 s). They do not refresh last_seen (they do not stop diffusion).
 * Detections occluded by a held object (``occluded``): a hand bringing its object over
-  a container hides part of it and moves its centroid by about a centimetre (same
-  bench: 12.8 mm mean vs 4.1 mm full), and the bias repeats at every look, so even weak
-  updates make the belief converge on it (the reward-based gaze then looks again and
-  again at a container the hand keeps missing). A known entity is not reweighted on
+  a container hides part of it and moved its centroid by about a centimetre (same
+  bench: 9.9 mm left after the model's mean, 1.6 full), and the bias repeats at every
+  look, so even weak updates made the belief converge on it (the reward-based gaze then
+  looked again and again at a container the hand kept missing). The camera now
+  completes partial views (2.2 mm left), but a known entity is still not reweighted on
   such a view (reported in ``ObserveReport.skipped``); a new one is added with the
   border-cut variance. ``update_on_occluded=True`` treats them as border-cut views.
+  Views behind a nearer entity on the table (``behind_entity``, completed by the
+  camera: 1.5 mm left for objects, 3.8 for containers) count as full views.
 * Diffusion (prediction step): an entity not seen for more than diffusion_after_s
   (1.5 s) gets zero-mean Gaussian noise of diffusion_sigma_m (1 cm) std added to
   every particle, once per elapsed interval of diffusion_interval_s (default
