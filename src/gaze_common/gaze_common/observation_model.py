@@ -48,9 +48,9 @@ relationship above (a 10 cm open box 3 cm high is not a 4 cm cylinder 6 cm high)
 model can carry one sub-model per kind, ``for_kind(kind)`` (paper-notes leave it open;
 the paper calibrates with objects). The objects' model is the model itself; the
 containers' is ``kind_models["container"]``, fitted from container samples and stored in
-the same file. Applying the objects' cell means to containers biased container
-beliefs by 6-7 mm toward the table centre (bench/repeated_looks_bench.py), so every
-moveToContainer failed at a 0.5 cm threshold. A model without a container sub-model
+the same file. Applying the objects' cell means to containers put container beliefs
+5-7 mm off (bench/repeated_looks_bench.py: median 5.9 mm after 10 looks), so almost
+every moveToContainer failed at a 0.5 cm threshold. A model without a container sub-model
 serves both kinds (synthetic models in tests). ``kind_groups`` splits vectorised calls
 by kind.
 

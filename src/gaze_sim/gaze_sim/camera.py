@@ -278,9 +278,10 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
     view (cut by the border, occluded or behind an entity) is then completed
     (``fit_silhouette``) and the centroid of the completed silhouette is cast instead of
     the visible part's, through the same lens distortion, so the estimate carries the
-    full-view error the observation model is calibrated on. A table object standing in front of a container hid its near wall at every look
-    from the container's fixation and moved the centroid 7 mm; the belief converged
-    there and a 0.5 cm moveToContainer then failed for the whole trial.
+    full-view error the observation model is calibrated on. A table object standing in
+    front of a container hid its near wall at every look from the container's fixation
+    and moved the centroid 7 mm; the belief converged there and a 0.5 cm
+    moveToContainer then failed for the whole trial.
     """
     h, w = seg_body.shape
     bodies = np.array(sorted(body_entity), dtype=np.int64)
