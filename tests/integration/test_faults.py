@@ -77,7 +77,9 @@ def test_simulator_restart_others_wait_and_recover_at_the_next_reset(ros_node, g
     graph.start("gaze_sim", node=ros_node)
     probe.scores.clear()
     probe.decisions.clear()
-    trial2 = probe.reset(trial_length=30.0, seed=22)
+    # 60 s: until the others have matched the new process (2.4 s wall once, on a loaded
+    # machine) the simulator holds for nobody and runs ahead; the rest must still place
+    trial2 = probe.reset(trial_length=60.0, seed=22)
     t_reset = time.monotonic() - t0
     assert trial2 == 1                       # the restarted simulator counts from 1 again
     # Every node takes the new trial 1 as new: the memory starts empty, the executives
@@ -93,7 +95,7 @@ def test_simulator_restart_others_wait_and_recover_at_the_next_reset(ros_node, g
     print(f"simulator restart: restart + reset {t_reset:.2f} s wall, first decisions "
           f"{t_decide:.2f} s after the restart; new trial 1: {score.placed_correct} placed, "
           f"{score.fixations} fixations")
-    assert score.placed_correct >= 1 and score.elapsed >= 29.9, graph.outputs()
+    assert score.placed_correct >= 1 and score.elapsed >= 59.9, graph.outputs()
     assert all(_alive(graph, others).values())
 
 
