@@ -47,7 +47,8 @@ def test_tools_trial_prints_a_score_and_leaves_nothing(tmp_path):
 
 def test_tools_trial_stops_everything_on_sigint_halfway(tmp_path):
     shm_before = set(os.listdir("/dev/shm"))
-    p, out, err = _start(["--length", "60"], tmp_path, 112)
+    # 300 s of sim: at 12x a 60 s trial ended (5 s wall) before the scan below was done
+    p, out, err = _start(["--length", "300"], tmp_path, 112)
     watch = Watch(p.pid)
     try:
         deadline = time.monotonic() + 90
