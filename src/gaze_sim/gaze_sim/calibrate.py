@@ -72,7 +72,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import KIND_CONTAINER, KIND_OBJECT, project_points
-from .world import (CONTAINER_HEIGHT, CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS,
+from .world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS, OUTLINES, PLANE_Z,
                     TABLE_X, TABLE_Y, TABLE_Z, TableWorld)
 
 DEFAULT_SEED = 1
@@ -193,7 +193,8 @@ _RING = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
 
 def object_boxes(xy, intr, cam_pos, cam_rot):
     """Image bounding boxes (N, 4: u0, v0, u1, v1) of upright cylinders at xy, and
-    whether all of each cylinder is in front of the camera."""
+    whether all of each cylinder is in front of the camera. (Its own 24-point rims, not
+    world.OUTLINES' 32: the shipped file's object samples were placed with these.)"""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     ring = np.column_stack([np.cos(_RING), np.sin(_RING)]) * OBJECT_RADIUS
     pts = []
@@ -210,11 +211,10 @@ def object_boxes(xy, intr, cam_pos, cam_rot):
 
 def container_boxes(xy, intr, cam_pos, cam_rot):
     """Image bounding boxes (N, 4) of containers (open boxes) at xy, and whether all of
-    each is in front of the camera (as object_boxes)."""
+    each is in front of the camera (as object_boxes), from the outline the camera's
+    completion of partial views uses (world.OUTLINES)."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    h = CONTAINER_SIZE / 2
-    corners = np.array([[sx * h, sy * h, z] for sx in (-1, 1) for sy in (-1, 1)
-                        for z in (TABLE_Z, TABLE_Z + CONTAINER_HEIGHT)])
+    corners = OUTLINES[KIND_CONTAINER] + [0.0, 0.0, PLANE_Z[KIND_CONTAINER]]
     pts = np.concatenate([xy[:, None, :] + corners[None, :, :2],
                           np.broadcast_to(corners[None, :, 2:], (len(xy), len(corners), 1))], axis=-1)
     uv, depth = project_points(pts.reshape(-1, 3), intr, cam_pos, cam_rot)
