@@ -21,8 +21,11 @@ def _start(args, tmp_path, offset):
     env = dict(os.environ, ROS_DOMAIN_ID=str(_domain(offset)))
     out, err = tmp_path / "trial.out", tmp_path / "trial.err"
     with open(out, "wb") as o, open(err, "wb") as e:
+        # SIGINT at its default, as in a terminal: a suite started in the background (`cmd &`
+        # in a script) inherits SIGINT ignored, and bash cannot trap a signal ignored on entry
         p = subprocess.Popen([str(TRIAL), *args], stdout=o, stderr=e, env=env, cwd=str(tmp_path),
-                             start_new_session=True)
+                             start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     return p, out, err
 
 
