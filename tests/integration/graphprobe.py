@@ -9,15 +9,14 @@
 - :func:`wait_log`: wait until a node's log output says something.
 """
 import math
-import os
 import re
 import signal
-import time
 from pathlib import Path
 
 import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from gaze_common.fastdds_shm import SHM, fastdds_files, mapped_shm, reap
 from procs import GRAPH, Graph, spin_until, start_node
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -168,60 +167,7 @@ def _param_service_gids(node, name):
     return {bytes(i.endpoint_gid) for i in infos}
 
 
-# -- shared memory left by SIGKILLed processes ---------------------------------------
-SHM = Path("/dev/shm")
-
-
-def _mapped_shm(pid):
-    """Names of the /dev/shm files a process maps or holds open."""
-    names = set()
-    try:
-        with open(f"/proc/{pid}/maps") as f:
-            for line in f:
-                if "/dev/shm/" in line:
-                    names.add(line.split("/dev/shm/", 1)[1].split()[0])
-    except OSError:
-        return names
-    try:
-        for fd in os.listdir(f"/proc/{pid}/fd"):
-            try:
-                target = os.readlink(f"/proc/{pid}/fd/{fd}")
-            except OSError:
-                continue
-            if target.startswith("/dev/shm/"):
-                names.add(target[len("/dev/shm/"):])
-    except OSError:
-        pass
-    return names
-
-
-def _in_use(names):
-    """The subset of ``names`` some live process maps or holds open."""
-    used = set()
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            used |= _mapped_shm(int(entry)) & names
-    return used
-
-
-def fastdds_files(names):
-    """The Fast DDS files among ``names``, with their lock (_el) and mutex companions.
-
-    Low port segments (fastrtps_port7000 + n) are shared by every Fast DDS process
-    of the machine whatever its domain: they are never counted as ours."""
-    out = set()
-    for n in names:
-        m = re.fullmatch(r"(fastrtps_[0-9a-z]+?)(_el)?", n)
-        if not m:
-            continue
-        base = m.group(1)
-        port = re.fullmatch(r"fastrtps_port(\d+)", base)
-        if port and int(port.group(1)) < 7400:
-            continue
-        out |= {base, f"{base}_el", f"sem.{base}_mutex"}
-    return out
-
-
+# -- nodes that can be killed (their shared-memory files are reaped) ---------------
 class FaultGraph(Graph):
     """A Graph whose nodes can be SIGKILLed and restarted (same node name, new log)."""
 
@@ -245,7 +191,7 @@ class FaultGraph(Graph):
         proc = self.procs[name]
         if node is not None:
             self._dead_gids = _param_service_gids(node, name)
-        self.killed_shm |= fastdds_files(_mapped_shm(proc.pid))
+        self.killed_shm |= fastdds_files(mapped_shm(proc.pid))
         code, _ = proc.stop(signal.SIGKILL)
         self.procs[f"{name}#{self.restarts.get(name, 0)}"] = self.procs.pop(name)
         return code
@@ -274,20 +220,7 @@ class FaultGraph(Graph):
 
     def clean_shm(self, timeout=5.0):
         """Remove the killed processes' Fast DDS files that no process uses any more."""
-        deadline = time.monotonic() + timeout
-        left = {n for n in self.killed_shm if (SHM / n).exists()}
-        while left:
-            free = left - _in_use(left)
-            for n in free:
-                try:
-                    (SHM / n).unlink()
-                except FileNotFoundError:
-                    pass
-            left = {n for n in left if (SHM / n).exists()}
-            if not left or time.monotonic() > deadline:
-                break
-            time.sleep(0.2)
-        return sorted(left)
+        return reap(self.killed_shm, timeout)[1]
 
     def shm_leftovers(self):
         return sorted(n for n in self.killed_shm if (SHM / n).exists())
