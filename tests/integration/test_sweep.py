@@ -26,7 +26,7 @@ class Watch:
     def __init__(self, root):
         self.root = psutil.Process(root)
         self.seen = {}              # pid -> (psutil.Process, name)
-        self.shm = set()
+        self.shm = {}               # /dev/shm file -> names of the processes that mapped it
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -49,7 +49,8 @@ class Watch:
                 with open(f"/proc/{p.pid}/maps") as f:
                     for line in f:
                         if "/dev/shm/" in line:
-                            self.shm.add(line.split("/dev/shm/", 1)[1].split()[0])
+                            f = line.split("/dev/shm/", 1)[1].split()[0]
+                            self.shm.setdefault(f, set()).add(f"{name}[{p.pid}]")
             except (psutil.Error, OSError):
                 pass
 
@@ -96,8 +97,13 @@ class Watch:
             port = int(m.group(1))
             return any(7400 + 250 * d <= port < 7400 + 250 * (d + 1) for d in domains)
         now = set(os.listdir("/dev/shm"))
-        return sorted(f for f in (now - before) if ours(f) and any(
-            f == s or f.startswith(s) or f == f"sem.{s}_mutex" for s in self.shm))
+        left = {}
+        for f in sorted(now - before):
+            users = {u for s, who in self.shm.items()
+                     if f == s or f.startswith(s) or f == f"sem.{s}_mutex" for u in who}
+            if users and ours(f):
+                left[f] = sorted(users)
+        return left
 
 
 def _domain(offset):
@@ -188,7 +194,10 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
     assert all(r["decision_time_mean"] > 0 for r in final.rows if r["strategy"] == "reward")
     # Nothing of either run is left in /dev/shm.
     domains = {r["domain"] for r in final.rows} | {_domain(101), _domain(101) + 1}
-    for w in (watch, watch2):
+    for run, w in (("killed run", watch), ("resumed run", watch2)):
         left = w.shm_leftovers(shm_before, domains)
-        assert not left, f"/dev/shm leftovers: {left}"
+        notes = [line for f in sorted((tmp_path / "logs").rglob("agent.log"))
+                 for line in f.read_text(errors="replace").splitlines() if re.search(r"\[graph\]|\[runner\]|Traceback|Error", line)]
+        assert not left, (f"/dev/shm leftovers of the {run} (file: processes that mapped it): {left}; "
+                          f"agent logs: {notes}")
     print(f"killed at {kill_time:.1f} s with {k} rows; whole test {time.monotonic() - t0:.1f} s")

@@ -28,7 +28,9 @@ never a finished row; a torn last line (a write cut short) is dropped on resume.
 Each agent runs in a new session (process group) of its own, under
 ``setpriv --pdeathsig TERM`` so the kernel signals it when this process dies,
 however it dies; the agent then stops its nodes (SIGINT, then SIGKILL by PID), and
-the nodes themselves carry a death signal to their agent as a second line.
+the nodes themselves carry a death signal to their agent as a second line. Whoever
+stops a process also removes the Fast DDS files in /dev/shm that it leaves behind
+when it dies uncleanly and that no live process uses (gaze_common.fastdds_shm).
 
 Progress (done, running, ETA) goes to stderr.
 """
@@ -47,6 +49,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
 from gaze_experiments.conditions import STRATEGIES, Conditions, make_conditions
 
 # -- the results file (ROS-free) ------------------------------------------------
@@ -348,7 +351,12 @@ class Worker:
         """Ask the agent to stop its graph and exit; SIGKILL its whole group if it does not.
 
         An idle agent reads 'quit'; one in a trial reads nothing until the trial ends, so
-        it gets SIGTERM (it stops its nodes the same way)."""
+        it gets SIGTERM (it stops its nodes the same way). What an agent or node killed
+        here leaves in /dev/shm is removed once nobody uses it."""
+        shm = set()
+        for pid in [self.pid, *self.pids.values()]:
+            shm |= fastdds_files(mapped_shm(pid))
+        killed = False
         if self.alive():
             if self.spec is not None:
                 try:
@@ -369,11 +377,16 @@ class Worker:
                 except (ProcessLookupError, subprocess.TimeoutExpired):
                     pass
         if self.alive() or self._group_alive():
+            killed = True
             try:
                 os.killpg(self.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
             self.proc.wait()
+        if killed:
+            removed, _ = reap(shm, timeout=2.0)
+            if removed:
+                self.log.write(f"[runner] agent {self.pid} SIGKILLed; removed {removed}\n".encode())
         self.log.close()
 
     def _group_alive(self):
@@ -590,6 +603,23 @@ class Graph:
         self.rtf, self.lockstep, self.hold_timeout = rtf, lockstep, hold_timeout
         self.procs = {}
         self.logs = {}
+        self.shm = set()            # Fast DDS files its nodes mapped, reaped once they are gone
+
+    def note_shm(self):
+        """Record the Fast DDS files the running nodes map (each one's participant segment
+        and the port segments of the graph)."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                self.shm |= fastdds_files(mapped_shm(p.pid))
+
+    def reap_shm(self, also=(), timeout=2.0):
+        """Remove what the nodes (and ``also``) left in /dev/shm that nobody uses now."""
+        removed, _ = reap(self.shm | set(also), timeout)
+        if removed:
+            print(f"[graph] removed {len(removed)} Fast DDS files left in /dev/shm: {removed}",
+                  file=sys.stderr, flush=True)
+        self.shm -= set(removed)
+        return removed
 
     def argv(self, name):
         _, pkg, exe, ros_args = next(g for g in GRAPH if g[0] == name)
@@ -621,8 +651,11 @@ class Graph:
     def pids(self):
         return {n: p.pid for n, p in self.procs.items()}
 
-    def stop(self, names=None, timeout=5.0):
+    def stop(self, names=None, timeout=10.0):
+        """SIGINT ``names`` (all), SIGKILL those still running after ``timeout`` s, then
+        reap the Fast DDS files a killed node leaves."""
         names = list(self.procs) if names is None else list(names)
+        self.note_shm()
         for n in names:
             p = self.procs[n]
             if p.poll() is None:
@@ -636,6 +669,8 @@ class Graph:
             try:
                 p.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                print(f"[graph] {n} (pid {p.pid}) still running {timeout:.0f} s after SIGINT: SIGKILL",
+                      file=sys.stderr, flush=True)
                 p.kill()
                 p.wait()
         for n in names:
@@ -643,6 +678,7 @@ class Graph:
             log = self.logs.pop(n, None)
             if log:
                 log.close()
+        self.reap_shm()
 
 
 def agent_main(config):
@@ -692,6 +728,7 @@ def agent_main(config):
             return 3
         graph.start_all()
         client.wait_for_graph(timeout=90.0)
+        graph.note_shm()
         emit(ev="ready", pids=graph.pids())
 
         def heal(reason):
@@ -705,6 +742,7 @@ def agent_main(config):
             for n in names:
                 graph.start(n)
             client.wait_for_graph(timeout=90.0)
+            graph.note_shm()
             emit(ev="restarted", nodes=names, reason=reason or f"{dead} died", pids=graph.pids())
 
         while True:
@@ -755,10 +793,17 @@ def agent_main(config):
         # Once stopping, further signals only note themselves: the clean-up must finish.
         for s in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
             signal.signal(s, lambda *_: None)
-        graph.stop()
-        executor.shutdown(timeout_sec=0.5)
-        client.destroy_node()
-        rclpy.try_shutdown()
+        # Each step runs even if one before it failed: a participant never destroyed
+        # leaves its shared memory behind when the process exits.
+        own = fastdds_files(mapped_shm(os.getpid()))
+        for step in (graph.stop, lambda: executor.shutdown(timeout_sec=0.5), client.destroy_node,
+                     rclpy.try_shutdown, lambda: graph.reap_shm(own)):
+            try:
+                step()
+            except Exception:
+                import traceback
+                print("[graph] clean-up step failed:", file=sys.stderr)
+                traceback.print_exc()
     return code
 
 
