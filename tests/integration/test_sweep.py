@@ -49,8 +49,8 @@ class Watch:
                 with open(f"/proc/{p.pid}/maps") as f:
                     for line in f:
                         if "/dev/shm/" in line:
-                            f = line.split("/dev/shm/", 1)[1].split()[0]
-                            self.shm.setdefault(f, set()).add(f"{name}[{p.pid}]")
+                            shm_name = line.split("/dev/shm/", 1)[1].split()[0]
+                            self.shm.setdefault(shm_name, set()).add(f"{name}[{p.pid}]")
             except (psutil.Error, OSError):
                 pass
 
