@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Validation of the shipped observation model on fresh held-out samples.
 
-Runs a small calibration on the real simulator (gaze_sim.calibrate, the same design
+Runs a small calibration on the real simulator (gaze_offline.calibrate, the same design
 as the shipped run but a coarser fixation grid) with a seed different from the
 shipped model's, so every fixation point and object position is new: none of these
 samples was used to fit the shipped model. Then scores the shipped model
@@ -36,12 +36,12 @@ from dataclasses import replace
 import numpy as np
 
 _ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-for _pkg in ("gaze_sim", "gaze_common"):
+for _pkg in ("gaze_sim", "gaze_common", "gaze_offline"):
     sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
 
 from gaze_common.observation_model import (CHI2_2_95, GlobalGaussian,  # noqa: E402
                                            ObservationModel, loglik_gain)
-from gaze_sim.calibrate import CalibrationDesign, run_calibration  # noqa: E402
+from gaze_offline.calibrate import CalibrationDesign, run_calibration  # noqa: E402
 
 
 def emit(name: str, value, unit: str) -> None:
@@ -64,7 +64,7 @@ def main() -> int:
     base = model.meta.get("baseline_global_gaussian")
     if base is None:
         print("the model file has no fit.baseline_global_gaussian: regenerate it with "
-              "gaze_sim.calibrate", file=sys.stderr)
+              "gaze_offline.calibrate", file=sys.stderr)
         return 2
     baseline = GlobalGaussian(base["mean"], base["cov"])
     shipped = dict(cal.get("design", {}))

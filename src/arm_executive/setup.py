@@ -24,7 +24,6 @@ setup(
     entry_points={
         "console_scripts": [
             "arm_executive = arm_executive.executive_node:main",
-            "learn_policy = arm_executive.learn:main",
         ],
     },
 )

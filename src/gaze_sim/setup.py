@@ -13,7 +13,6 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
-    package_data={package_name: ["data/*.json"]},
     include_package_data=True,
     install_requires=["setuptools"],
     zip_safe=False,
@@ -24,7 +23,6 @@ setup(
     entry_points={
         "console_scripts": [
             "sim = gaze_sim.sim_node:main",
-            "calibrate_obsmodel = gaze_sim.calibrate:main",
         ],
     },
 )

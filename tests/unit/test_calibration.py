@@ -1,4 +1,4 @@
-"""The calibration command (gaze_sim.calibrate) on real pybullet, and the shipped model.
+"""The calibration command (gaze_offline.calibrate) on real pybullet, and the shipped model.
 
 Reproducibility: the simulator is bit-for-bit deterministic in DIRECT mode (the world is
 reset before each fixation and nothing is stepped between placing the objects and
@@ -15,10 +15,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gaze_common.observation_model import (KIND_CONTAINER, KIND_OBJECT, N_CELLS, ObservationModel,
-                                           gaze_axes)
-from gaze_sim import calibrate
-from gaze_sim.calibrate import CalibrationDesign, Samples, run_calibration
+from gaze_common.observation_model import N_CELLS, ObservationModel, gaze_axes
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
+from gaze_offline import calibrate
+from gaze_offline.calibrate import CalibrationDesign, Samples, run_calibration
 from gaze_sim.world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, TABLE_X, TABLE_Y, TABLE_Z,
                             TableWorld)
 

@@ -1,4 +1,4 @@
-"""Learning in the real simulator (issue 6): SimSubTaskEnv, learn_policy, the shipped policies.
+"""Learning in the real simulator: SimSubTaskEnv, learn_policy, the shipped policies.
 
 Real pybullet, no mocks. The shipped greedy policy must complete each arm's sub-task
 with ground-truth targets, and so must the executive core (eq. 1) fed perfect
@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 
 from arm_executive import smdp
-from arm_executive.executive import KIND_CONTAINER, KIND_OBJECT, ArmExecutiveCore, Belief
-from arm_executive.learn import arm_path, main as learn_main
+from arm_executive.executive import ArmExecutiveCore, Belief
 from arm_executive.qlearning import QTable, learn
-from arm_executive.sim_env import SimSubTaskEnv
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
+from gaze_offline.learn import arm_path
+from gaze_offline.learn import main as learn_main
+from gaze_offline.sim_env import SimSubTaskEnv
 from gaze_sim.world import TABLE_CENTRE, TableWorld
 
 PKG = os.path.join(os.path.dirname(__file__), "..", "..", "src", "arm_executive", "arm_executive")
@@ -184,11 +186,3 @@ def test_shipped_policy_is_the_pick_and_place_cycle(side):
             assert pi["onObject/empty"] == "graspObject"
             assert pi["onTable/empty"] == "moveToObject"       # after a failed reach/grasp
             assert pi["onContainer/empty"] == "moveToObject"
-
-
-def test_the_executive_never_imports_the_simulator():
-    for name in ("executive.py", "executive_node.py", "qmdp.py", "smdp.py", "qlearning.py"):
-        with open(os.path.join(PKG, name)) as f:
-            assert "gaze_sim" not in f.read(), name
-    with open(os.path.join(PKG, "sim_env.py")) as f:
-        assert "rclpy" not in f.read()

@@ -31,13 +31,11 @@ import numpy as np
 from arm_executive import smdp
 from arm_executive.qlearning import QTable
 from arm_executive.qmdp import choose_object_target, on_side, option_values, weighted_mean
-
-KIND_OBJECT = 0
-KIND_CONTAINER = 1
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 
 
 def default_policy_path(arm: str = "right"):
-    """The shipped Q-table of one arm, learnt by ``learn_policy`` (arm_executive.learn)."""
+    """The shipped Q-table of one arm, learnt by ``learn_policy`` (gaze_offline.learn)."""
     from importlib import resources
     return resources.files("arm_executive") / "data" / f"policy_{arm}.json"
 

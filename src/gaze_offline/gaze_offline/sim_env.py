@@ -8,8 +8,8 @@ simulator's own rules (IK residual beyond the threshold, an object that slipped,
 The world runs on sim time; no camera frame is ever rendered. Only ``side``'s arm
 acts; the other arm stays at home.
 
-This module imports gaze_sim, so only the offline learning command
-(:mod:`arm_executive.learn`) and tests use it; the executive node must not.
+It lives in gaze_offline because it needs the simulator: the runtime packages
+(arm_executive among them) never import gaze_sim or pybullet.
 
 Discrete state (:mod:`arm_executive.smdp`): armPosition and handStatus follow the
 arm's option outcomes through :func:`smdp.next_state`; tableStatus is the ground
@@ -58,9 +58,9 @@ from typing import Any, Dict, Optional
 import numpy as np
 
 from arm_executive import smdp
+from gaze_common.vocabulary import SIDES
 from gaze_sim.world import TABLE_CENTRE, TableWorld
 
-SIDES = ("right", "left")
 OPTION_TIMEOUT_S = 30.0     # sim s; every option of the world lasts <= 3.25 s
 
 

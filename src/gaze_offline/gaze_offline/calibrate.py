@@ -29,8 +29,7 @@ Design (all seeded; see ``CalibrationDesign`` for the numbers):
   placing and capturing, so every object is exactly where it was put.
 * Objects and containers are calibrated separately (``kind``): the error of a 10 cm
   open box 3 cm high is not that of a 4 cm cylinder 6 cm high, and the objects' cell
-  means applied to containers biased their beliefs by 6-7 mm (a first version
-  calibrated objects only). The object pass keeps the two containers where a trial has
+  means applied to containers bias their beliefs by 6-7 mm. The object pass keeps the two containers where a trial has
   them and places no object where it would overlap one in the image. The container
   pass has no objects; it moves the two containers themselves over a coarser
   gaze-aligned grid (``cont_spacing``), one or two per frame (image footprints apart),
@@ -58,7 +57,7 @@ with the file's seed reproduces it.
 
     calibrate_obsmodel [--seed 1] [--out PATH] [--samples-out PATH.npz] [--quick]
                        [--kind both|object|container]
-    python -m gaze_sim.calibrate ...   (same, from the source tree)
+    python -m gaze_offline.calibrate ...   (same, from the source tree)
 """
 from __future__ import annotations
 
@@ -71,8 +70,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import KIND_CONTAINER, KIND_OBJECT, project_points
-from .world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS, OUTLINES, PLANE_Z,
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_NAMES, KIND_OBJECT, condition_range
+from gaze_sim.camera import project_points
+from gaze_sim.world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS, OUTLINES, PLANE_Z,
                     TABLE_X, TABLE_Y, TABLE_Z, TableWorld)
 
 DEFAULT_SEED = 1
@@ -338,7 +338,7 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
             # hold-out and fixation draws, so both passes share fixations and hold-out
             layout_rng = fixation_stream(seed + 1_000_003, f) if container else rng
             i, j = divmod(f, design.fix_ny)
-            w.reset(initial_objects=0, spawn_period=1e9, trial_length=1e9, seed=0)
+            w.reset(initial_objects=0, spawn_period=1e9, trial_length=condition_range("trial_length")[1], seed=0)
             fix = None
             for _ in range(design.fix_tries):
                 p = np.array([rng.uniform(cx[i], cx[i + 1]), rng.uniform(cy[j], cy[j + 1]), TABLE_Z])
@@ -408,14 +408,13 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
     return Samples.concat([cols]), report
 
 
-KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
 _SAMPLES_NOTE = {KIND_OBJECT: "objects only; detections cut by the image border excluded",
                  KIND_CONTAINER: "containers only (moved over the table, no objects); detections "
                                  "cut by the image border excluded"}
 
 
 def fit_model(samples: Samples, report: RunReport, seed: int, design: CalibrationDesign,
-              created_by: str = "gaze_sim.calibrate", cov_floor_m: float | None = None,
+              created_by: str = "gaze_offline.calibrate", cov_floor_m: float | None = None,
               kind: int = KIND_OBJECT):
     """Fit the 405 cells on the training samples (default bin edges and fit settings of
     observation_model.py; azimuth / elevation edges = tertiles of the training gaze

@@ -1,14 +1,14 @@
 """Learn both arms' SMDP policies in the simulator (paper Sec. 2.3): ``learn_policy``.
 
 Offline command, ROS-free. For each arm it runs SMDP Q-learning
-(:func:`arm_executive.qlearning.learn`) against :class:`arm_executive.sim_env.SimSubTaskEnv`:
+(:func:`arm_executive.qlearning.learn`) against :class:`gaze_offline.sim_env.SimSubTaskEnv`:
 the real pybullet world on sim time, under complete observability (ground-truth
 targets), at most 10 objects appearing per trial, only that arm acting. One Q-table
 per arm is saved, ``data/policy_right.json`` and ``data/policy_left.json`` by
 default (the executive node loads ``data/policy_<arm>.json``).
 
     learn_policy --episodes 400 --seed 0 --threshold 0.01
-    python -m arm_executive.learn --arms right --out /tmp/policy.json   # /tmp/policy_right.json
+    python -m gaze_offline.learn --arms right --out /tmp/policy.json   # /tmp/policy_right.json
 
 Progress and the learning time go to stderr; the greedy policy tables to stdout.
 """
@@ -22,16 +22,21 @@ from typing import Optional, Sequence
 
 from arm_executive import smdp
 from arm_executive.qlearning import QTable, learn
-
-SIDES = ("right", "left")
+from gaze_common.vocabulary import SIDES
 DEFAULT_EPISODES = 400
 
 
+#: where the shipped policies live in the source tree (arm_executive/data)
+SHIPPED_POLICY_DIR = Path(__file__).resolve().parents[2] / "arm_executive" / "arm_executive" / "data"
+
+
 def default_out() -> Path:
-    """data/policy.json of the source tree when run from the repo root, else of this package."""
-    src = Path.cwd() / "src" / "arm_executive" / "arm_executive"
-    base = src if src.is_dir() else Path(__file__).resolve().parent
-    return base / "data" / "policy.json"
+    """data/policy.json of arm_executive in the source tree; from an installed package (no
+    source tree beside it), the installed arm_executive's data folder."""
+    if SHIPPED_POLICY_DIR.is_dir():
+        return SHIPPED_POLICY_DIR / "policy.json"
+    from importlib import resources
+    return Path(str(resources.files("arm_executive"))) / "data" / "policy.json"
 
 
 def arm_path(out, arm: str) -> Path:
@@ -80,7 +85,7 @@ class _Progress:
 def learn_arm(world, arm: str, episodes: int, seed: int, threshold: float,
               max_objects: int = 10, progress_every: int = 50, **env_kw) -> QTable:
     """Learn one arm's Q-table in ``world``; its conditions carry the learning metadata."""
-    from arm_executive.sim_env import SimSubTaskEnv     # imports gaze_sim (offline only)
+    from gaze_offline.sim_env import SimSubTaskEnv
     env = SimSubTaskEnv(world, arm, seed=seed, threshold=threshold,
                         max_objects=max_objects, **env_kw)
     wall0 = time.perf_counter()
@@ -124,7 +129,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ap.error("--episodes must be >= 1")
     out = Path(args.out) if args.out else default_out()
 
-    from gaze_sim.world import TableWorld                 # offline only
+    from gaze_sim.world import TableWorld
     world = TableWorld()
     total_wall, total_sim = 0.0, 0.0
     try:

@@ -1,0 +1,1 @@
+"""gaze_offline package: learning and calibration on the simulator, offline only."""
