@@ -27,7 +27,8 @@ _ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 for _pkg in ("gaze_common", "visual_memory"):
     sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
 
-from gaze_common.observation_model import ObservationModel, synthetic_calibration  # noqa: E402
+from gaze_common.observation_model import ObservationModel  # noqa: E402
+from gaze_common.testing import synthetic_calibration  # noqa: E402
 from visual_memory.memory import Detections, VisualMemory  # noqa: E402
 
 CAMERA = np.array([-0.03, -0.034, 0.40])

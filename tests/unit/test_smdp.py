@@ -6,6 +6,7 @@ import pytest
 
 from arm_executive import qlearning as ql
 from arm_executive import smdp
+from arm_executive.testing import SMDPModelEnv
 from arm_executive.smdp import (GRASP_OBJECT, GRASPING, HAND_EMPTY, MOVE_TO_CONTAINER,
                                 MOVE_TO_OBJECT, MOVE_TO_TABLE, OBJECTS_ON_TABLE,
                                 ON_CONTAINER, ON_OBJECT, ON_TABLE, OUTSIDE_TABLE,
@@ -66,7 +67,7 @@ def test_transitions():
 
 
 def test_model_env_follows_protocol():
-    env = ql.SMDPModelEnv(seed=3)
+    env = SMDPModelEnv(seed=3)
     assert isinstance(env, smdp.SubTaskEnv)
     s = env.reset()
     s2, r, tau, done, info = env.step(MOVE_TO_OBJECT)
@@ -85,7 +86,7 @@ for _arm in range(4):
 
 @pytest.fixture(scope="module")
 def learnt():
-    env = ql.SMDPModelEnv(seed=11, random_start=True)
+    env = SMDPModelEnv(seed=11, random_start=True)
     return ql.learn(env, episodes=300, seed=5)
 
 
@@ -98,7 +99,7 @@ def test_learns_obvious_policy(learnt):
 
 
 def test_greedy_policy_completes_subtask(learnt):
-    env = ql.SMDPModelEnv(seed=99, n_objects=10, episode_end="all_placed")
+    env = SMDPModelEnv(seed=99, n_objects=10, episode_end="all_placed")
     for _ in range(3):
         s, n, done = env.reset(), 0, False
         while not done and n < 200:

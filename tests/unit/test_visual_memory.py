@@ -6,7 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gaze_common.observation_model import ObservationModel, synthetic_calibration
+from gaze_common.observation_model import ObservationModel
+from gaze_common.testing import synthetic_calibration
 from visual_memory.memory import Detections, VisualMemory
 from visual_memory.resampling import (effective_sample_size, stratified_resample,
                                       systematic_resample)
