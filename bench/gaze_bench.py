@@ -24,10 +24,11 @@ for _pkg in ("gaze_common", "gaze_controller", "arm_executive"):
     if _p not in sys.path:
         sys.path.insert(0, _p)
 
-from gaze_common.observation_model import ObservationModel, SyntheticIsotropicModel  # noqa: E402
+from gaze_common.observation_model import ObservationModel  # noqa: E402
+from gaze_common.testing import SyntheticIsotropicModel  # noqa: E402
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
-from gaze_controller.strategies import (KIND_CONTAINER, KIND_OBJECT, ArmStatus,  # noqa: E402
-                                        EntityBelief, GazeContext, RandomStrategy,
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT  # noqa: E402
+from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, RandomStrategy,  # noqa: E402
                                         RewardBasedStrategy, RoundRobinStrategy)
 
 TABLE = TableGeometry(centre_xy=(0.30, 0.0), size_xy=(0.40, 0.80), z=0.0)

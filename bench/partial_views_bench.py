@@ -36,7 +36,8 @@ for _pkg in ("gaze_sim", "gaze_common"):
 
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_sim._bullet import pb  # noqa: E402
-from gaze_sim.camera import KIND_CONTAINER, detect  # noqa: E402
+from gaze_sim.camera import detect  # noqa: E402
+from gaze_common.vocabulary import KIND_CONTAINER  # noqa: E402
 from gaze_sim.world import CONTAINER_XY, HOVER_Z, OUTLINES, TABLE_Z, TableWorld  # noqa: E402
 
 VIEWS = ("full", "cut", "occluded", "behind_entity")

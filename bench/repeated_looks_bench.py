@@ -43,7 +43,7 @@ for pkg in ("gaze_sim", "visual_memory", "gaze_common"):
     sys.path.insert(0, os.path.join(HERE, "..", "src", pkg))
 
 from gaze_common.observation_model import ObservationModel  # noqa: E402
-from gaze_sim.camera import KIND_CONTAINER, KIND_OBJECT  # noqa: E402
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT  # noqa: E402
 from gaze_sim.world import TABLE_X, TABLE_Z, TableWorld  # noqa: E402
 from visual_memory.memory import VisualMemory  # noqa: E402
 

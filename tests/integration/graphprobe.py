@@ -1,4 +1,4 @@
-"""Helpers shared by the fault and bad-input tests (issue 10) on the real graph.
+"""Helpers shared by the fault and bad-input tests on the real graph.
 
 - :class:`Probe`: the test process's subscriptions and clients (reset a trial, fixate,
   query beliefs, read scores), after tests/integration/test_graph.py.
@@ -54,8 +54,8 @@ class Probe:
 
     def call(self, client, request, timeout=30.0, resend_after=None):
         """Call and wait for the answer. ``resend_after`` (s, idempotent requests only):
-        send once more if no answer came by then (a response lost in DDS, seen once in a
-        fresh-clone CI run of the generated query requests)."""
+        send once more if no answer came by then (DDS can lose a service response, for
+        example one sent before the client's response reader was matched)."""
         assert spin_until(self.node, client.service_is_ready, 30.0), f"{client.srv_name} not ready"
         future = client.call_async(request)
         if resend_after is not None and not spin_until(self.node, future.done, resend_after):

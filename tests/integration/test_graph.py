@@ -1,5 +1,5 @@
-"""The real graph over real DDS: memory convergence (issue 5), executives placing objects
-under a scripted gaze (issue 6), and the full graph with each gaze strategy (issue 7).
+"""The real graph over real DDS: memory convergence, executives placing objects under a
+scripted gaze, and the full graph with each gaze strategy.
 
 The test process plays the parts that are not started: a scripted gaze calls
 /gaze/fixate itself, and it reads /ground_truth only to evaluate.

@@ -4,7 +4,8 @@ import os
 import numpy as np
 import pytest
 
-from gaze_sim.camera import KIND_CONTAINER, KIND_OBJECT, detect, project_points
+from gaze_sim.camera import detect, project_points
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 from gaze_sim.kinematics import Kinematics, slots
 from gaze_sim.options import OPTIONS, OptionTiming
 from gaze_sim.robot_model import ACTIVE_JOINTS, TORSO_JOINTS, load_robot, connect_direct
@@ -314,7 +315,7 @@ def test_smaller_fov_detects_fewer_entities(world):
     w = world
     counts = {}
     for fov in ((60, 40), (50, 35), (40, 30), (35, 25), (25, 20)):
-        w.reset(seed=0, initial_objects=6, fov_h=np.radians(fov[0]), fov_v=np.radians(fov[1]))
+        w.reset(seed=0, initial_objects=6, fov_horizontal=np.radians(fov[0]), fov_vertical=np.radians(fov[1]))
         assert w.look_at([0.27, -0.12, TABLE_Z + 0.03]).accepted
         w.run_until(lambda: w.gaze_motion_done, 1.0)
         frame = w.capture()

@@ -20,20 +20,25 @@ nothing before. Option outcomes keep the state from then on.
 import time
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_path
 from arm_executive.qlearning import QTable
 from gaze_common.convert import beliefs_from_msg, to_point
-from gaze_common.graphnode import GraphNode
+from gaze_common.graphnode import LATCHED, GraphNode
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
+from gaze_common.vocabulary import DEFAULT_CONDITIONS, SIDES, condition_range
+from gaze_interfaces.msg import ArmEvent, ArmStatus, Beliefs, HandState
+from gaze_interfaces.srv import ExecuteOption
 
 PARAMS = [
-    Param("arm", "right", "which arm this executive drives", choices=("right", "left"),
+    Param("arm", "right", "which arm this executive drives", choices=SIDES,
           read_only=True),
     Param("policy_file", "", "learnt Q-table JSON ('' = the shipped one)", read_only=True),
-    Param("threshold", 0.01, "reach/grasp sensitivity (m); trial conditions override it", 0.001, 0.2),
+    Param("threshold", DEFAULT_CONDITIONS["threshold"], "reach/grasp sensitivity (m); trial conditions override it",
+          *condition_range("threshold")),
     Param("table_centre_x", 0.32, "x (m) of the table centre, the one location known exactly", -2.0, 2.0),
     Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0),
     Param("max_failures", 3, "give an object up after this many failed reaches/grasps in a row", 1, 1000),
@@ -66,19 +71,14 @@ class ArmExecutiveNode(GraphNode):
         self.last_request_id = 0
         self.hand = None             # (last HandState, its source timestamp ns)
         self.synced = False          # state taken from a HandState of this trial
-        from gaze_interfaces.msg import ArmEvent, ArmStatus
-        from gaze_interfaces.srv import ExecuteOption
         self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", 10)
         self.event_pub = self.create_publisher(ArmEvent, "/arm_events", 20)
         self.client = self.create_client(ExecuteOption, f"/{self.arm}_arm/execute_option")
-        from gaze_interfaces.msg import Beliefs, HandState
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
-        from gaze_common.graphnode import LATCHED
         self.create_subscription(HandState, f"/{self.arm}_arm/hand_state", self.on_hand_state, LATCHED)
         self.follow_trials(self.on_new_trial)
         self.create_timer(p["decision_period_s"], self.step)
         # On the wall clock: sim-time timers stop with /clock when the simulator dies.
-        from rclpy.clock import Clock, ClockType
         self.create_timer(1.0, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_timer(1.0 / p["status_rate_hz"], self.publish_status)
         # After the parameters are set, never before: rclpy calls on-set callbacks
@@ -148,7 +148,6 @@ class ArmExecutiveNode(GraphNode):
         d = self.core.decide(self.beliefs)
         if d.option < 0:
             return
-        from gaze_interfaces.srv import ExecuteOption
         xy = d.target_xy if d.target_xy is not None else np.zeros(2)
         request = ExecuteOption.Request(option=smdp.OPTIONS[d.option],
                                         target=to_point((xy[0], xy[1], 0.0)),
@@ -193,7 +192,6 @@ class ArmExecutiveNode(GraphNode):
         self.last_request_id = out.request_id
         self.core.apply_outcome(decision, out.success, out.grasped_entity, out.placed_entity,
                                 out.dropped_entity)
-        from gaze_interfaces.msg import ArmEvent
         for entity, event in ((out.grasped_entity, ArmEvent.GRASPED),
                               (out.placed_entity, ArmEvent.PLACED),
                               (out.dropped_entity, ArmEvent.DROPPED)):
@@ -208,7 +206,6 @@ class ArmExecutiveNode(GraphNode):
             self.publish_status()
 
     def publish_status(self):
-        from gaze_interfaces.msg import ArmStatus
         if self.pending is not None:
             # Values of the decision that follows the running option (ArmStatus.msg).
             running = self.pending[1]

@@ -55,6 +55,7 @@ from __future__ import annotations
 from typing import Any, Dict, NamedTuple, Protocol, Tuple, runtime_checkable
 
 import numpy as np
+from gaze_common.vocabulary import N_OPTIONS, OPTIONS
 
 # --- state variables ----------------------------------------------------------------
 ARM_POSITIONS = ("onObject", "onTable", "onContainer", "outsideTable")
@@ -68,10 +69,7 @@ OBJECTS_ON_TABLE, TABLE_EMPTY = range(2)
 N_STATES = len(ARM_POSITIONS) * len(HAND_STATUSES) * len(TABLE_STATUSES)  # 16
 
 # --- options ------------------------------------------------------------------------
-OPTIONS = ("moveToObject", "moveToTable", "moveToContainer", "graspObject",
-           "releaseObject")
 MOVE_TO_OBJECT, MOVE_TO_TABLE, MOVE_TO_CONTAINER, GRASP_OBJECT, RELEASE_OBJECT = range(5)
-N_OPTIONS = len(OPTIONS)
 
 #: Mean option durations in seconds (paper Sec. 2.1, measured over 60 min).
 MEAN_DURATIONS_S = {"moveToObject": 2.65, "moveToTable": 2.95,

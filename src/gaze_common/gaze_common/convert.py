@@ -8,20 +8,13 @@ from array import array
 
 import numpy as np
 
-KIND_OBJECT = 0
-KIND_CONTAINER = 1
-KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
-#: Trial conditions accepted by every node (the simulator refuses others at reset).
-CONDITION_RANGES = (("threshold", 0.001, 0.2), ("noise_factor", 1.0, 10.0),
-                    ("fov_horizontal", 0.05, 2.5), ("fov_vertical", 0.05, 2.5),
-                    ("trial_length", 1.0, 36000.0), ("initial_objects", 0, 20))
-STRATEGIES = ("reward", "random", "round_robin")
+from gaze_common.vocabulary import CONDITION_RANGES, KIND_NAMES, N_OPTIONS, STRATEGIES, condition_range
+
 #: Positions in messages (robot frame) farther than this from the robot are refused:
 #: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.
 MAX_RANGE_M = 10.0
 #: Q-values (sums of -1 per option, discounted) beyond this are not Q-values.
 MAX_ABS_Q = 1e6
-N_OPTIONS = 5
 
 
 def flat(nd) -> array:
@@ -91,7 +84,7 @@ def arm_status_reason(msg, arm):
         return f"status on the {arm} arm's topic says arm {msg.arm[:40]!r}"
     if not (len(msg.q_values) == len(msg.option_targets) == len(msg.option_admissible) == N_OPTIONS):
         return f"option arrays must have {N_OPTIONS} entries"
-    lo, hi = CONDITION_RANGES[0][1:]
+    lo, hi = condition_range("threshold")
     if not (np.isfinite(msg.threshold) and lo <= msg.threshold <= hi):
         return f"threshold {msg.threshold} m is not in [{lo}, {hi}]"
     q = np.asarray(msg.q_values, dtype=float)

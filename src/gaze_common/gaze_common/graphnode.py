@@ -21,6 +21,8 @@ import time
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from gaze_common.convert import conditions_reason
+from gaze_interfaces.msg import TrialConditions
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -83,8 +85,6 @@ class GraphNode(Node):
         """Subscribe to /trial/conditions; call ``on_new_trial(msg)`` for every new trial
         (see the module doc) whose conditions are valid, after setting ``trial_id``;
         refuse invalid ones with their reason."""
-        from gaze_common.convert import conditions_reason
-        from gaze_interfaces.msg import TrialConditions
 
         def on_conditions(msg, info):
             stamp = int(info.get("source_timestamp") or 0)

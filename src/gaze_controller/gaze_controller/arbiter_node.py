@@ -21,18 +21,25 @@ from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reaso
 from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
+from gaze_common.vocabulary import SIDES, STRATEGIES
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision,
                                         RandomStrategy,
                                         RewardBasedStrategy, RoundRobinStrategy)
+from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
+from gaze_interfaces.msg import Beliefs, GazeState
+from gaze_interfaces.msg import GazeDecision as GazeDecisionMsg
+from gaze_interfaces.srv import Fixate
 
-STRATEGIES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
-              "round_robin": RoundRobinStrategy}
-ARMS = ("right", "left")
+#: the class of each strategy name of the vocabulary
+STRATEGY_CLASSES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
+                    "round_robin": RoundRobinStrategy}
+if set(STRATEGY_CLASSES) != set(STRATEGIES):
+    raise ImportError(f"strategy classes {sorted(STRATEGY_CLASSES)} do not match the vocabulary's {STRATEGIES}")
 
 PARAMS = [
     Param("strategy", "reward", "gaze strategy (trial conditions override it)",
-          choices=tuple(STRATEGIES)),
+          choices=STRATEGIES),
     Param("n_imagined", 20, "|Omega|: imagined observations per perceptual action (eq. 3)", 1, 1000),
     Param("seed", 0, "seed of imagined observations and of the random strategy", 0, 2**31 - 1),
     Param("model_file", "", "observation model JSON ('' = the shipped one)"),
@@ -69,14 +76,11 @@ class GazeArbiterNode(GraphNode):
         self.waiting_since = None      # sim time a decision became due
         self.decided_seq = -1
         self.request = None
-        from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
-        from gaze_interfaces.msg import Beliefs, GazeDecision, GazeState
-        from gaze_interfaces.srv import Fixate
-        self.decision_pub = self.create_publisher(GazeDecision, "/gaze/decision", 10)
+        self.decision_pub = self.create_publisher(GazeDecisionMsg, "/gaze/decision", 10)
         self.fixate = self.create_client(Fixate, "/gaze/fixate")
         self.create_subscription(GazeState, "/gaze/state", self.on_gaze_state, 10)
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
-        for arm in ARMS:
+        for arm in SIDES:
             self.create_subscription(ArmStatusMsg, f"/{arm}_arm/status",
                                      lambda msg, arm=arm: self.on_arm_status(arm, msg), 10)
         self.follow_trials(self.on_new_trial)
@@ -141,7 +145,7 @@ class GazeArbiterNode(GraphNode):
     def _build_strategy(self, camera_xyz):
         in_view = make_in_view(camera_xyz, *self.fov_deg, table_z=self.table.z)
         search = TableSearch(self.table, in_view)
-        cls = STRATEGIES[self.strategy_name]
+        cls = STRATEGY_CLASSES[self.strategy_name]
         self.strategy = cls(search=search, search_when=self.p["search_when"],
                             seed=self.p["seed"] + self.trial_seed)   # reproducible from the trial's seed
         self.in_view = in_view
@@ -157,7 +161,7 @@ class GazeArbiterNode(GraphNode):
         camera = point_xyz(self.gaze.oculomotor.camera_position)
         if self.strategy is None:
             self._build_strategy(camera)
-        context = GazeContext(beliefs=self.beliefs, arms=[self.arms[a] for a in ARMS if a in self.arms],
+        context = GazeContext(beliefs=self.beliefs, arms=[self.arms[a] for a in SIDES if a in self.arms],
                               camera_xyz=camera, fixation_xyz=point_xyz(self.gaze.fixation_point),
                               model=self.model, k=self.k, n_imagined=self.p["n_imagined"],
                               in_view=self.in_view, table_z=self.table.z)
@@ -174,7 +178,6 @@ class GazeArbiterNode(GraphNode):
         self.decided_seq = self.gaze.fixation_seq
         self.waiting_since = None
         self.publish_decision(decision)
-        from gaze_interfaces.srv import Fixate
         request = Fixate.Request(target=to_point(decision.fixation_xyz))
         self.request = self.fixate.call_async(request)
         self.request.add_done_callback(self.on_fixate_done)
@@ -190,15 +193,13 @@ class GazeArbiterNode(GraphNode):
             # An unreachable point (a belief far off the table): look at the table
             # centre instead, which is always reachable, and decide again from there.
             self.get_logger().warning(f"fixation refused: {response.reason}; looking at the table centre")
-            from gaze_interfaces.srv import Fixate
             centre = (self.table.centre_xy[0], self.table.centre_xy[1], self.table.z)
             self.request = self.fixate.call_async(Fixate.Request(target=to_point(centre)))
             self.request.add_done_callback(lambda f: setattr(self, "request", None))
 
     def publish_decision(self, d):
-        from gaze_interfaces.msg import GazeDecision
-        arms = [a for a in ARMS if a in d.gains]
-        msg = GazeDecision(trial_id=self.trial_id, strategy=self.strategy_name, searching=d.searching,
+        arms = [a for a in SIDES if a in d.gains]
+        msg = GazeDecisionMsg(trial_id=self.trial_id, strategy=self.strategy_name, searching=d.searching,
                            ms_f=d.arm, p_f_entity=int(d.entity_id),
                            fixation_point=to_point(d.fixation_xyz), arms=arms,
                            gains=[float(d.gains[a]) for a in arms],

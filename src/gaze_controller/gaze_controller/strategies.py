@@ -28,10 +28,8 @@ import numpy as np
 
 from gaze_common.observation_model import kind_groups, per_kind
 from gaze_controller.search import InView, TableSearch
+from gaze_common.vocabulary import KIND_OBJECT, N_OPTIONS
 
-KIND_OBJECT = 0
-KIND_CONTAINER = 1
-N_OPTIONS = 5
 _TIE = 1e-12
 _LOG0 = -1e30        # log weight of a padding particle (finite, so matmuls stay NaN-free)
 

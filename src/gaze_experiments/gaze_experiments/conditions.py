@@ -7,19 +7,21 @@ the way the paper names its conditions.
 import math
 from dataclasses import asdict, dataclass, fields
 
-STRATEGIES = ("reward", "random", "round_robin")
+from gaze_common.vocabulary import CONDITION_RANGES, DEFAULT_CONDITIONS, SEED_RANGE, STRATEGIES
+
+_D = DEFAULT_CONDITIONS
 
 
 @dataclass(frozen=True)
 class Conditions:
-    seed: int = 0
-    threshold: float = 0.01          # m
-    noise_factor: float = 1.0        # k
-    fov_horizontal: float = math.radians(60.0)
-    fov_vertical: float = math.radians(40.0)
-    trial_length: float = 300.0      # s of sim time
-    initial_objects: int = 4
-    strategy: str = "reward"
+    seed: int = _D["seed"]
+    threshold: float = _D["threshold"]              # m
+    noise_factor: float = _D["noise_factor"]        # k
+    fov_horizontal: float = _D["fov_horizontal"]    # rad
+    fov_vertical: float = _D["fov_vertical"]        # rad
+    trial_length: float = _D["trial_length"]        # s of sim time
+    initial_objects: int = _D["initial_objects"]
+    strategy: str = _D["strategy"]
 
     @property
     def fov_deg(self):
@@ -27,10 +29,7 @@ class Conditions:
 
     def validate(self):
         """Raise ValueError naming the first invalid field."""
-        checks = [("threshold", 0.001, 0.2), ("noise_factor", 1.0, 10.0),
-                  ("fov_horizontal", 0.05, 2.5), ("fov_vertical", 0.05, 2.5),
-                  ("trial_length", 1.0, 36000.0), ("initial_objects", 0, 20), ("seed", 0, 2**31 - 1)]
-        for name, lo, hi in checks:
+        for name, lo, hi in (*CONDITION_RANGES, ("seed", *SEED_RANGE)):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
                 raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")

@@ -32,11 +32,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
+from gaze_common.vocabulary import SIDES
+from gaze_interfaces import msg as M
+from sensor_msgs.msg import CameraInfo, Image
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 APPLICATION_ID = "gaze_allocation"
-ARMS = ("right", "left")
 
 
 def check_connect_url(url):
@@ -112,8 +114,6 @@ class RerunLoggerNode(GraphNode):
         # wrong-typed value would reach the scene before declare_and_validate refused it.
         self.add_post_set_parameters_callback(self._on_params)
 
-        from gaze_interfaces import msg as M
-        from sensor_msgs.msg import CameraInfo, Image
         sub = self.create_subscription
         sub(M.TrialConditions, "/trial/conditions", self._guard(self.scene.on_conditions), LATCHED)
         sub(M.Score, "/score", self._guard(self.scene.on_score), LATCHED)
@@ -122,7 +122,7 @@ class RerunLoggerNode(GraphNode):
         sub(M.Detections, "/camera/detections", self._guard(self.scene.on_detections), 10)
         sub(M.Beliefs, "/visual_memory/beliefs", self._guard(self.scene.on_beliefs), 10)
         sub(M.GazeDecision, "/gaze/decision", self._guard(self.scene.on_decision), 10)
-        for arm in ARMS:
+        for arm in SIDES:
             sub(M.ArmStatus, f"/{arm}_arm/status", self._guard(self.scene.on_arm_status), 10)
             sub(M.OptionOutcome, f"/{arm}_arm/option_outcome", self._guard(self.scene.on_option_outcome), 10)
         if p["image_every_n"] > 0:

@@ -48,10 +48,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_NAMES, KIND_OBJECT
+
 TIMELINE = "sim_time"
-KIND_OBJECT = 0
-KIND_CONTAINER = 1
-KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
 
 # Colours (RGB). Ground truth uses the simulator's own colours; beliefs never do.
 TABLE_RGB = (184, 143, 97)

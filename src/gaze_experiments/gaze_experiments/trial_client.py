@@ -6,6 +6,8 @@ import time
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from gaze_interfaces.msg import GazeDecision, Score, TrialConditions
+from gaze_interfaces.srv import ResetTrial
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -20,10 +22,7 @@ class TrialError(RuntimeError):
 class TrialClient(Node):
     def __init__(self, name="trial_client"):
         super().__init__(name)
-        from gaze_interfaces.msg import Score
-        from gaze_interfaces.srv import ResetTrial
         self.reset = self.create_client(ResetTrial, "/gaze_sim/reset_trial")
-        from gaze_interfaces.msg import GazeDecision
         self.scores = {}
         self.decisions = {}            # trial_id -> DecisionStats
         self.create_subscription(Score, "/score", self._on_score, LATCHED)
@@ -67,8 +66,6 @@ class TrialClient(Node):
         raises TrialError. The gaze decisions of the trial are in
         ``self.decisions[trial_id]`` afterwards (``drain_s`` more wall s are spun after
         the final score so the last decisions in flight arrive)."""
-        from gaze_interfaces.msg import TrialConditions
-        from gaze_interfaces.srv import ResetTrial
         c = conditions
         request = ResetTrial.Request(conditions=TrialConditions(
             seed=c.seed, threshold=c.threshold, noise_factor=c.noise_factor,

@@ -30,11 +30,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gaze_common.observation_model import per_kind
+from gaze_common.vocabulary import KIND_OBJECT
 
 from ._bullet import pb
 
-KIND_OBJECT = 0
-KIND_CONTAINER = 1
 
 
 @dataclass(frozen=True)
@@ -137,7 +136,7 @@ def extra_noise(obs_model, camera_xyz, fixation_xyz, estimates_xy, k: float, rng
 
     The rendered estimate already carries the k = 1 error; adding zero-mean Gaussian
     noise of covariance (k^2 - 1) * Sigma_cell makes the total covariance k^2 * Sigma
-    (paper-notes, "Decide"). The cell is looked up from the estimate, since the camera
+    (README, "Readings and departures": the paper leaves it open). The cell is looked up from the estimate, since the camera
     does not know the true location. No model, or k <= 1, returns the estimates as is.
     """
     est = np.atleast_2d(np.asarray(estimates_xy, dtype=float))

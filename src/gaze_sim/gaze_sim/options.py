@@ -25,8 +25,8 @@ import numpy as np
 from .kinematics import slots
 from .robot_model import ARM_JOINTS
 from .trajectories import MinJerkSegment
+from gaze_common.vocabulary import OPTIONS  # noqa: F401  (re-exported: world.OPTIONS)
 
-OPTIONS = ("moveToObject", "moveToTable", "moveToContainer", "graspObject", "releaseObject")
 
 
 @dataclass(frozen=True)

@@ -29,11 +29,16 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 
-from gaze_common.convert import STRATEGIES, conditions_reason, point_reason, s_to_time, to_point
+from gaze_common.convert import conditions_reason, point_reason, s_to_time, to_point
 from gaze_common.graphnode import LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
+from gaze_common.vocabulary import DEFAULT_CONDITIONS, SEED_RANGE, SIDES, STRATEGIES, condition_range
 from gaze_sim import world as W
+from gaze_interfaces import msg as M
+from gaze_interfaces import srv as S
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import CameraInfo, Image
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
@@ -53,16 +58,18 @@ PARAMS = [
     Param("observation_model_file", "", "model for the extra noise of k > 1 ('' = the shipped one)"),
     Param("autostart", True, "start a trial with the conditions below at start-up"),
     # Default trial conditions (the paper's); a reset request carries its own.
-    Param("seed", 0, "seed of the first trial", 0, 2**31 - 1),
-    Param("threshold", 0.01, "reach/grasp sensitivity (m)", 0.001, 0.2),
-    Param("noise_factor", 1.0, "observation noise factor k", 1.0, 10.0),
-    Param("fov_horizontal", math.radians(60.0), "horizontal field of view (rad)", 0.05, 2.5),
-    Param("fov_vertical", math.radians(40.0), "vertical field of view (rad)", 0.05, 2.5),
-    Param("trial_length", 300.0, "trial length (sim s)", 1.0, 36000.0),
-    Param("initial_objects", 4, "objects on the table at the start", 0, 20),
+    Param("seed", DEFAULT_CONDITIONS["seed"], "seed of the first trial", *SEED_RANGE),
+    *(Param(name, DEFAULT_CONDITIONS[name], text, *condition_range(name)) for name, text in (
+        ("threshold", "reach/grasp sensitivity (m)"),
+        ("noise_factor", "observation noise factor k"),
+        ("fov_horizontal", "horizontal field of view (rad)"),
+        ("fov_vertical", "vertical field of view (rad)"),
+        ("trial_length", "trial length (sim s)"),
+        ("initial_objects", "objects on the table at the start"))),
     Param("spawn_period", 60.0, "a new object every this many sim s", 1.0, 36000.0),
     Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this", 0, 20),
-    Param("strategy", "reward", "gaze strategy announced to the arbiter", choices=STRATEGIES),
+    Param("strategy", DEFAULT_CONDITIONS["strategy"], "gaze strategy announced to the arbiter",
+          choices=STRATEGIES),
 ]
 
 
@@ -105,10 +112,6 @@ class SimNode(Node):
         self.hold_timeouts = 0
         self.wall = {"hold": 0.0, "step": 0.0, "camera": 0.0}   # where the trial's wall time went
 
-        from gaze_interfaces import msg as M
-        from gaze_interfaces import srv as S
-        from rosgraph_msgs.msg import Clock as ClockMsg
-        from sensor_msgs.msg import CameraInfo, Image
         self.M = M
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self.conditions_pub = self.create_publisher(M.TrialConditions, "/trial/conditions", LATCHED)
@@ -119,14 +122,14 @@ class SimNode(Node):
         self.truth_pub = self.create_publisher(M.GroundTruth, "/ground_truth", 10)
         self.score_pub = self.create_publisher(M.Score, "/score", LATCHED)
         self.outcome_pub = {s: self.create_publisher(M.OptionOutcome, f"/{s}_arm/option_outcome", 10)
-                            for s in W.SIDES}
+                            for s in SIDES}
         # What each hand holds and whether it moves, as a robot reports it: an
         # executive (re)started mid-trial recovers its state from it.
         self.hand_pub = {s: self.create_publisher(M.HandState, f"/{s}_arm/hand_state", LATCHED)
-                         for s in W.SIDES}
+                         for s in SIDES}
         self._hand_key = {}
         self.last_request = {}              # side -> request_id of the last outcome
-        for side in W.SIDES:
+        for side in SIDES:
             self.create_subscription(M.ArmStatus, f"/{side}_arm/status",
                                      lambda msg, side=side: self.on_arm_status(side, msg), 10)
         self.create_service(S.ResetTrial, "/gaze_sim/reset_trial", self.on_reset)
@@ -135,7 +138,7 @@ class SimNode(Node):
         # in the default (mutually exclusive) group the pending handler would block
         # the timer for ever, so the option services get a reentrant group.
         options_group = ReentrantCallbackGroup()
-        for side in W.SIDES:
+        for side in SIDES:
             self.create_service(S.ExecuteOption, f"/{side}_arm/execute_option",
                                 self._option_handler(side), callback_group=options_group)
         # The simulator is the clock: it steps on the steady wall clock.
@@ -181,7 +184,7 @@ class SimNode(Node):
         try:
             events = self.world.reset(
                 seed=int(c.seed), threshold=float(c.threshold), noise_factor=float(c.noise_factor),
-                fov_h=float(c.fov_horizontal), fov_v=float(c.fov_vertical),
+                fov_horizontal=float(c.fov_horizontal), fov_vertical=float(c.fov_vertical),
                 trial_length=float(c.trial_length), initial_objects=int(c.initial_objects),
                 spawn_period=float(self.p["spawn_period"]),
                 max_objects_on_table=int(self.p["max_objects_on_table"]))
@@ -212,7 +215,7 @@ class SimNode(Node):
         self.publish_clock()
         self.conditions_pub.publish(msg)
         self.last_request = {}
-        for side in W.SIDES:            # after the conditions: executives order them so
+        for side in SIDES:            # after the conditions: executives order them so
             self.publish_hand_state(side)
         self.get_logger().info(
             f"trial {self.trial_id}: seed {c.seed}, threshold {c.threshold * 100:.1f} cm, k {c.noise_factor}, "
@@ -406,7 +409,7 @@ class SimNode(Node):
             fix = frame.fixation_point if frame.fixation_point is not None else W.TABLE_CENTRE
             msg.fixation_point = to_point(fix)
             c = self.world.conditions
-            msg.fov_horizontal, msg.fov_vertical = float(c.fov_h), float(c.fov_v)
+            msg.fov_horizontal, msg.fov_vertical = float(c.fov_horizontal), float(c.fov_vertical)
             held = {e for e in self.world.held().values() if e}
             for d in frame.detections:
                 if d.entity_id in held:
@@ -422,7 +425,6 @@ class SimNode(Node):
         # Converting a 230 KB image costs milliseconds: only when someone looks.
         if (self.p["publish_image"] and frame.rgb is not None
                 and self.image_pub.get_subscription_count() + self.info_pub.get_subscription_count()):
-            from sensor_msgs.msg import CameraInfo, Image
             h, w = frame.rgb.shape[:2]
             img = Image(height=h, width=w, encoding="rgb8", is_bigendian=0, step=3 * w)
             img.header.stamp, img.header.frame_id = stamp, "r_eye_camera"
@@ -538,7 +540,6 @@ class SimNode(Node):
 
     # -- clock, truth, score ---------------------------------------------------
     def publish_clock(self):
-        from rosgraph_msgs.msg import Clock as ClockMsg
         self.clock_pub.publish(ClockMsg(clock=s_to_time(self.world.t)))
 
     def publish_ground_truth(self):

@@ -20,7 +20,7 @@ This keeps physics at the cost of a few rigid bodies (physics cost follows the r
 joint count: 10x real time with the robot as a multibody, see notes) and lets the camera
 render the physics client directly without drawing the robot.
 
-Spawning (paper-notes "Decide"): ``initial_objects`` at reset, one more every
+Spawning (the paper leaves it open; README, "Readings and departures"): ``initial_objects`` at reset, one more every
 ``spawn_period`` s of sim time and one after every correct or wrong placement; the side
 is drawn uniformly at random for each new object (falling back to the other side when
 its region has no room). When ``max_objects_on_table`` objects are already there, or no
@@ -31,18 +31,20 @@ fell off the table, where it is removed.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from gaze_common.vocabulary import CONDITION_RANGES, KIND_CONTAINER, KIND_NAMES, KIND_OBJECT, SIDES
+
 from ._bullet import pb
-from .camera import KIND_CONTAINER, KIND_OBJECT, CameraFrame, EyeCamera, detect, extra_noise
+from .camera import CameraFrame, EyeCamera, detect, extra_noise
 from .gaze import GAZE_JOINTS, GazeController, GazeResult
 from .kinematics import Kinematics, slots
 from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult
 from .robot_model import ACTIVE_JOINTS, TORSO_JOINTS, connect_direct
 
-SIDES = ("right", "left")
 TABLE_Z = -0.12
 TABLE_X = (0.12, 0.52)
 TABLE_Y = (-0.45, 0.45)
@@ -84,7 +86,6 @@ def _outline(kind: int) -> np.ndarray:
 
 #: the camera's silhouette fit of partial views (camera.detect ``shapes``)
 OUTLINES = {k: _outline(k) for k in (KIND_OBJECT, KIND_CONTAINER)}
-KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
 # collision groups: static (table, containers), free objects, held objects;
 # a held object passes through free objects, so carrying never knocks another one over
 _G_STATIC, _G_FREE, _G_HELD = 1, 2, 4
@@ -101,8 +102,8 @@ class TrialConditions:
     seed: int = 0
     threshold: float = 0.01              # m, reach/grasp sensitivity
     noise_factor: float = 1.0            # k
-    fov_h: float = float(np.radians(60.0))
-    fov_v: float = float(np.radians(40.0))
+    fov_horizontal: float = float(np.radians(60.0))   # rad
+    fov_vertical: float = float(np.radians(40.0))     # rad
     trial_length: float = 300.0          # s
     initial_objects: int = 4
     spawn_period: float = 60.0           # s
@@ -128,16 +129,16 @@ class TrialConditions:
         return c
 
     def validate(self) -> None:
-        if not (0.0 < self.threshold < 0.2):
-            raise ValueError("threshold must be in (0, 0.2) m")
-        if not self.noise_factor >= 1.0:
-            raise ValueError("noise_factor must be >= 1")
-        if not (0.0 < self.fov_h < np.pi and 0.0 < self.fov_v < np.pi):
-            raise ValueError("FoV angles must be in (0, pi) rad")
-        if self.trial_length <= 0 or self.spawn_period <= 0:
-            raise ValueError("trial_length and spawn_period must be positive")
-        if self.initial_objects < 0 or self.max_objects_on_table < 0:
-            raise ValueError("object counts must be >= 0")
+        """Raise ValueError naming the first field outside the ranges every node checks
+        (gaze_common.vocabulary.CONDITION_RANGES)."""
+        for name, low, high in CONDITION_RANGES:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and low <= value <= high):
+                raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
+        if not (math.isfinite(self.spawn_period) and self.spawn_period > 0):
+            raise ValueError(f"spawn_period must be > 0 s, got {self.spawn_period!r}")
+        if self.max_objects_on_table < 0:
+            raise ValueError(f"max_objects_on_table must be >= 0, got {self.max_objects_on_table!r}")
 
 
 @dataclass
@@ -228,8 +229,8 @@ class TableWorld:
         ss = np.random.SeedSequence(int(c.seed))
         self.rng_spawn, self.rng_noise = (np.random.default_rng(s) for s in ss.spawn(2))
         cam = self.camera
-        if cam is None or (cam.hfov, cam.vfov) != (c.fov_h, c.fov_v):
-            self.camera = EyeCamera(c.fov_h, c.fov_v, *self.image_size)
+        if cam is None or (cam.hfov, cam.vfov) != (c.fov_horizontal, c.fov_vertical):
+            self.camera = EyeCamera(c.fov_horizontal, c.fov_vertical, *self.image_size)
         cid = self.client
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0, 0, -9.81, physicsClientId=cid)

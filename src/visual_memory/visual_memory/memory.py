@@ -6,7 +6,7 @@ over its table-plane location (robot frame, metres) is a particle filter G_i of
 and one (E, P) log-weight array, so an observation of many entities is one
 vectorised update (no Python loop per entity or particle).
 
-Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
+Decisions where the paper is silent (README, "Readings and departures"):
 
 * Update: during a fixation every detection passed in (fixated or peripheral) is used
   (paper: "every entity inside the field of view is updated"). A known entity's
@@ -36,12 +36,11 @@ Decisions where the paper is silent (shared/paper-notes.md, "Visual memory"):
   a small field of view, where a container is never seen whole (25 x 20 deg: nothing
   placed in 300 s). They do not refresh last_seen (they do not stop diffusion).
 * Detections occluded by a held object (``occluded``): a hand bringing its object over
-  a container hides part of it and moved its centroid by about a centimetre (same
-  bench: 9.9 mm left after the model's mean, 1.6 full), and the bias repeats at every
-  look, so even weak updates made the belief converge on it (the reward-based gaze then
-  looked again and again at a container the hand kept missing). The camera now
-  completes partial views (2.2 mm left), but a known entity is still not reweighted on
-  such a view (reported in ``ObserveReport.skipped``); a new one is added with the
+  a container hides part of it and moves the visible part's centroid by about a
+  centimetre (same bench: 9.9 mm left after the model's mean, 1.6 full), a bias that
+  repeats at every look from the same place, so even weak updates would make the belief
+  converge on it. The camera completes partial views (2.2 mm left), and a known entity
+  is still not reweighted on such a view (reported in ``ObserveReport.skipped``); a new one is added with the
   border-cut variance. ``update_on_occluded=True`` treats them as border-cut views.
   Views behind a nearer entity on the table (``behind_entity``, completed by the
   camera: 1.5 mm left for objects, 3.8 for containers) count as full views.
@@ -70,12 +69,10 @@ from typing import Mapping
 import numpy as np
 
 from gaze_common.observation_model import per_kind
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 
 from .resampling import effective_sample_size, systematic_resample
 
-KIND_OBJECT = 0
-KIND_CONTAINER = 1
-KINDS = (KIND_OBJECT, KIND_CONTAINER)
 MAX_ENTITY_ID = 2 ** 32 - 1
 
 

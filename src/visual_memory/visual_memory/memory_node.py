@@ -23,6 +23,9 @@ from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
 from visual_memory.memory import Detections, VisualMemory
+from gaze_interfaces.msg import ArmEvent, Beliefs, Detections as DetectionsMsg
+from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
+from std_srvs.srv import Trigger
 
 
 PARAMS = [
@@ -52,12 +55,10 @@ class VisualMemoryNode(GraphNode):
         self.fixation_seq = 0
         self.held = set()               # objects in a hand: their plane estimates are wrong
         self.memory = self._new_memory(p["noise_factor"])
-        self.pub = self.create_publisher(_msgs().Beliefs, "/visual_memory/beliefs", 10)
-        self.create_subscription(_msgs().Detections, "/camera/detections", self.on_detections, 10)
-        self.create_subscription(_msgs().ArmEvent, "/arm_events", self.on_arm_event, 20)
+        self.pub = self.create_publisher(Beliefs, "/visual_memory/beliefs", 10)
+        self.create_subscription(DetectionsMsg, "/camera/detections", self.on_detections, 10)
+        self.create_subscription(ArmEvent, "/arm_events", self.on_arm_event, 20)
         self.follow_trials(self.on_new_trial)
-        from std_srvs.srv import Trigger
-        from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
         self.create_service(Trigger, "/visual_memory/clear", self.on_clear)
         self.create_service(QueryBeliefs, "/visual_memory/query", self.on_query)
         self.create_service(RemoveEntity, "/visual_memory/remove", self.on_remove)
@@ -110,7 +111,6 @@ class VisualMemoryNode(GraphNode):
         self.publish()
 
     def on_arm_event(self, msg):
-        from gaze_interfaces.msg import ArmEvent
         if not self.of_this_trial("arm event", msg.trial_id):
             return
         events = (ArmEvent.GRASPED, ArmEvent.PLACED, ArmEvent.DROPPED)
@@ -162,7 +162,7 @@ class VisualMemoryNode(GraphNode):
 
     # -- publication -------------------------------------------------------
     def beliefs_msg(self, ids=None):
-        msg = _msgs().Beliefs(trial_id=self.trial_id, update_seq=self.update_seq,
+        msg = Beliefs(trial_id=self.trial_id, update_seq=self.update_seq,
                               fixation_seq=self.fixation_seq)
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = "base"
@@ -180,11 +180,6 @@ class VisualMemoryNode(GraphNode):
     def publish(self):
         self.update_seq += 1
         self.pub.publish(self.beliefs_msg())
-
-
-def _msgs():
-    import gaze_interfaces.msg as m
-    return m
 
 
 def main(args=None):

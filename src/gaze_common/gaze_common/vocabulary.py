@@ -1,0 +1,50 @@
+"""The project's one vocabulary: entity kinds, sides, options, strategies and the
+ranges of the trial conditions. ROS-free; every other module imports these names
+instead of spelling them again, so a new strategy or condition is added here once.
+
+The values match the messages in ``gaze_interfaces`` (``Detection.KIND_*``,
+``TrialConditions``) and the paper's names (options of Sec. 2.3).
+"""
+from __future__ import annotations
+
+import math
+
+# -- entities ------------------------------------------------------------------
+KIND_OBJECT = 0              # a cylinder to sort (Detection.KIND_OBJECT)
+KIND_CONTAINER = 1           # a container, one per side (Detection.KIND_CONTAINER)
+KINDS = (KIND_OBJECT, KIND_CONTAINER)
+KIND_NAMES = {KIND_OBJECT: "object", KIND_CONTAINER: "container"}
+
+# -- motor systems MS (REP-103: the right arm owns y < 0) --------------------------
+SIDES = ("right", "left")    # also the order eq. 2 breaks ties in (the first arm wins)
+
+# -- options of the per-arm SMDP, in the order every array of option values follows --
+OPTIONS = ("moveToObject", "moveToTable", "moveToContainer", "graspObject", "releaseObject")
+N_OPTIONS = len(OPTIONS)
+
+# -- gaze strategies (TrialConditions.strategy) --------------------------------------
+#: the paper's reward-based model (eqs. 2-4; RUG in the authors' follow-up) and its baselines
+STRATEGIES = ("reward", "random", "round_robin")
+
+# -- trial conditions: (field, low, high), inclusive, SI units -----------------------
+CONDITION_RANGES = (("threshold", 0.001, 0.2),        # m, reach/grasp sensitivity
+                    ("noise_factor", 1.0, 10.0),      # k
+                    ("fov_horizontal", 0.05, 2.5),    # rad
+                    ("fov_vertical", 0.05, 2.5),      # rad
+                    ("trial_length", 1.0, 36000.0),   # s of sim time
+                    ("initial_objects", 0, 20))
+SEED_RANGE = (0, 2 ** 31 - 1)
+#: the paper's conditions (Sec. 3): threshold 1 cm, k = 1, FoV 60 x 40 deg, 5 minutes
+DEFAULT_CONDITIONS = {"seed": 0, "threshold": 0.01, "noise_factor": 1.0,
+                      "fov_horizontal": math.radians(60.0), "fov_vertical": math.radians(40.0),
+                      "trial_length": 300.0, "initial_objects": 4, "strategy": "reward"}
+
+
+def condition_range(name: str) -> tuple:
+    """(low, high) of a numeric trial condition."""
+    for field, low, high in CONDITION_RANGES:
+        if field == name:
+            return low, high
+    if name == "seed":
+        return SEED_RANGE
+    raise KeyError(f"no range for trial condition {name!r}")
