@@ -12,6 +12,7 @@ set(msg_files
   msg/ArmStatus.msg
   msg/Belief.msg
   msg/Beliefs.msg
+  msg/DecisionPoint.msg
   msg/Detection.msg
   msg/Detections.msg
   msg/GazeDecision.msg

@@ -21,3 +21,7 @@ float64[] q_values               # Q_ms(s, o) for each option
 float64 max_value                # max_o V^o_ms
 float64 threshold                # reach/grasp sensitivity (m)
 uint32 last_request_id           # OptionOutcome.request_id of the last outcome received
+uint32 decision_seq              # the decision point this status answers (0: a periodic publication)
+uint32 request_decision_seq      # decision point of the running option's request (0: none running)
+float64 option_start            # sim s at which the running option started (0: none running)
+float64 option_duration         # its nominal duration (s; 0: none running)

@@ -3,6 +3,8 @@ std_msgs/Header header
 uint32 trial_id
 string arm
 uint32 request_id
+uint32 decision_seq              # ExecuteOption.decision_seq of its request
+float64 start                    # sim s at which it started
 string option
 uint32 target_entity
 bool success

@@ -21,3 +21,6 @@ uint32 options_executed
 float64 real_time_factor         # sim s per wall s over the trial so far
 bool lockstep                    # the clock was held while the graph decided
 uint32 hold_timeouts             # holds released because no answer came in time
+uint32 decision_points           # decision points announced so far
+uint32 resends                   # decision points announced again (an answer was late or lost)
+string digest                    # sha256 of the ordered fixations, option requests and outcomes

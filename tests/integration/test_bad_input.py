@@ -3,7 +3,7 @@ refused with a logged reason, no node crashes or stops answering, and no belief 
 visual memory is corrupted.
 
 The test process publishes on /camera/detections, /visual_memory/beliefs,
-/right_arm/status, /arm_events, /gaze/state and /trial/conditions while the whole
+/right_arm/status, /arm_events, /decision_point and /trial/conditions while the whole
 graph runs a trial, waits for each subscriber's refusal line in its log, and checks
 at the end that every node is alive and answering, the trial went on, and the
 beliefs read through /visual_memory/query are finite and normalised. (Bad requests
@@ -60,12 +60,12 @@ def _event(trial, event=1, entity=3, arm="right"):
     return ArmEvent(trial_id=trial, arm=arm, event=event, entity_id=entity)
 
 
-def _gaze(trial, seq, camera=(0.0, -0.03, 0.35), fixation=(0.3, 0.0, -0.12)):
-    from gaze_interfaces.msg import GazeState
+def _point(trial, seq, camera=(0.0, -0.03, 0.35), fixation=(0.3, 0.0, -0.12)):
+    from gaze_interfaces.msg import DecisionPoint
     from geometry_msgs.msg import Point
-    msg = GazeState(trial_id=trial, motion_done=True, fixation_seq=seq)
+    msg = DecisionPoint(trial_id=trial, seq=seq, fixation_reached=True, fixation_seq=seq, lockstep=True)
     msg.oculomotor.camera_position = Point(x=camera[0], y=camera[1], z=camera[2])
-    msg.fixation_point = msg.target = Point(x=fixation[0], y=fixation[1], z=fixation[2])
+    msg.fixation_point = Point(x=fixation[0], y=fixation[1], z=fixation[2])
     return msg
 
 
@@ -85,14 +85,15 @@ def graph(tmp_path_factory):
 
 
 def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
-    from gaze_interfaces.msg import ArmEvent, ArmStatus, Beliefs, Detections, GazeState, TrialConditions
+    from gaze_interfaces.msg import ArmEvent, ArmStatus, Beliefs, DecisionPoint, Detections, TrialConditions
+    from gaze_common.graphnode import DECISION_QOS
     probe = Probe(ros_node)
     pubs = {
         "/camera/detections": ros_node.create_publisher(Detections, "/camera/detections", 10),
         "/visual_memory/beliefs": ros_node.create_publisher(Beliefs, "/visual_memory/beliefs", 10),
         "/right_arm/status": ros_node.create_publisher(ArmStatus, "/right_arm/status", 10),
         "/arm_events": ros_node.create_publisher(ArmEvent, "/arm_events", 20),
-        "/gaze/state": ros_node.create_publisher(GazeState, "/gaze/state", 10),
+        "/decision_point": ros_node.create_publisher(DecisionPoint, "/decision_point", DECISION_QOS),
         "/trial/conditions": ros_node.create_publisher(TrialConditions, "/trial/conditions", LATCHED),
     }
     graph.wait_visible(ros_node)
@@ -169,11 +170,12 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
          [(mem, r"refused.*99999")]),
         ("/arm_events", "another trial's event", _event(s + 40, event=2),
          [(mem, r"refused.*trial %d" % (s + 40))]),
-        ("/gaze/state", "NaN camera position", _gaze(s, 10**6, camera=(NAN, 0.0, 0.3)),
+        ("/decision_point", "NaN camera position", _point(s, 10**6, camera=(NAN, 0.0, 0.3)),
          [(arb, r"refused.*camera")]),
-        ("/gaze/state", "fixation point 1e9 m away", _gaze(s, 10**6, fixation=(1e9, 0.0, 0.0)),
+        ("/decision_point", "fixation point 1e9 m away", _point(s, 10**6 + 1, fixation=(1e9, 0.0, 0.0)),
          [(arb, r"refused.*fixation")]),
-        ("/gaze/state", "another trial's gaze", _gaze(s + 40, 3), [(arb, r"refused.*trial %d" % (s + 40))]),
+        ("/decision_point", "another trial's point", _point(s + 40, 3),
+         [(n, r"refused.*trial %d" % (s + 40)) for n in (arb, mem, right)]),
         ("/trial/conditions", "NaN noise factor", _conditions(s + 1, noise_factor=NAN),
          [(n, r"refused.*finite") for n in (mem, arb, right)]),
         ("/trial/conditions", "fov 0 rad", _conditions(s + 1, fov_horizontal=0.0),
@@ -217,10 +219,9 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     pubs["/camera/detections"].publish(_detections(s, [], seq=4_000_000_000, at_fixation=True))
     healed = probe.spin(lambda: any(b.fixation_seq >= 4_000_000_000 for b in probe.beliefs[mark:])
                         and probe.beliefs[-1].fixation_seq < 1_000_000, 20.0)
-    # A reached-fixation state that claims fixation 4e9: the arbiter still decides on the next
-    # real fixations.
+    # A decision point that claims seq 4e9: every node still answers the next real points.
     n_dec = len(probe.decisions)
-    pubs["/gaze/state"].publish(_gaze(s, 4_000_000_000))
+    pubs["/decision_point"].publish(_point(s, 4_000_000_000))
     gaze_goes_on = probe.spin(lambda: len(probe.decisions) >= n_dec + 5, 20.0)
 
     alive = {n: graph.procs[n].alive() for n in ALL}
@@ -232,7 +233,7 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     final = [b for b in probe.beliefs if b.trial_id == trial][-1]
     problems = belief_problems(answer.beliefs) + belief_problems(final)
     print(f"graph went on after the bad input: {ok}; fixation_seq 4e9 frame healed: {healed}; "
-          f"gaze state seq 4e9: decisions go on: {gaze_goes_on}; alive: {alive}; "
+          f"decision point seq 4e9: decisions go on: {gaze_goes_on}; alive: {alive}; "
           f"beliefs after: {len(answer.beliefs.beliefs)} sound: {not problems}")
     assert not failures, "\n".join(failures)
     assert all(alive.values()), graph.outputs()

@@ -198,6 +198,24 @@ def test_diffusion_does_not_depend_on_the_call_rate(model):
             [0.01 * math.sqrt(3)] * 2, rel=0.06)
 
 
+def test_diffusion_is_bit_identical_whatever_the_call_pattern(model):
+    # The decision points and the periodic publication call diffuse() in an order that
+    # depends on message timing: the beliefs at time t must not.
+    runs = []
+    for calls in (np.arange(0.1, 6.05, 0.1), [6.0], [1.6, 2.0, 4.49, 4.51, 6.0]):
+        vm = VisualMemory(model, n_particles=300, seed=(3, 11))
+        vm.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False), (2, 1, (0.3, 0.2), False)])
+        for t in calls:
+            vm.diffuse(t)
+        runs.append(vm.snapshot()["particles"])
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0], runs[2])
+    other = VisualMemory(model, n_particles=300, seed=(3, 12))
+    other.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False), (2, 1, (0.3, 0.2), False)])
+    other.diffuse(6.0)
+    assert not np.array_equal(other.snapshot()["particles"], runs[0])   # another seed, other noise
+
+
 def test_observation_resets_the_diffusion_clock(model):
     vm = VisualMemory(model, seed=9)
     vm.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False)])

@@ -1,14 +1,22 @@
 """arm_executive node: one per arm (parameter ``arm``), wiring around ArmExecutiveCore.
 
-Subscribes  /visual_memory/beliefs (gaze_interfaces/Beliefs)
+Subscribes  /decision_point       (gaze_interfaces/DecisionPoint)  when to decide; the outcomes
+            /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /trial/conditions      (gaze_interfaces/TrialConditions, latched)  threshold, new trial
             /<arm>_arm/hand_state  (gaze_interfaces/HandState, latched)  the state at start
-Publishes   /<arm>_arm/status      (gaze_interfaces/ArmStatus)  after every decision and at status_rate_hz
+Publishes   /<arm>_arm/status      (gaze_interfaces/ArmStatus)  at every decision point and at status_rate_hz
             /arm_events            (gaze_interfaces/ArmEvent)   grasps, placements, drops
 Calls       /<arm>_arm/execute_option (gaze_interfaces/ExecuteOption)  answered when the option ends
 
-Each decision takes the option of highest V^o (eq. 1) over the current beliefs; see
-:mod:`arm_executive.executive` for targets and waiting.
+Each decision takes the option of highest V^o (eq. 1) over the beliefs of a decision
+point; see :mod:`arm_executive.executive` for targets and waiting. Decision points
+(docs/design.md): at each one the executive applies its own outcome (from the point
+itself), waits for the memory's beliefs of that point, and then, if its arm is idle,
+requests the next option (ExecuteOption.decision_seq = the point) or not; either way it
+publishes its status for the point, which the gaze arbiter decides on and which tells
+the simulator that an arm with nothing to do has answered. A repeated announcement of a
+point it answered gets the same answer again (a request the simulator never received
+is sent again).
 
 State at start: at every new trial, and when the executive (re)starts mid-trial, it
 takes armPosition and handStatus from the hand's own report, /<arm>_arm/hand_state
@@ -25,8 +33,8 @@ from rclpy.clock import Clock, ClockType
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_path
 from arm_executive.qlearning import QTable
-from gaze_common.convert import beliefs_from_msg, to_point
-from gaze_common.graphnode import LATCHED, GraphNode
+from gaze_common.convert import beliefs_from_msg, time_to_s, to_point
+from gaze_common.graphnode import DECISION_QOS, LATCHED, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, SIDES, condition_range
@@ -42,9 +50,12 @@ PARAMS = [
     Param("table_centre_x", 0.32, "x (m) of the table centre, the one location known exactly", -2.0, 2.0),
     Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0),
     Param("max_failures", 3, "give an object up after this many failed reaches/grasps in a row", 1, 1000),
-    Param("decision_period_s", 0.05, "sim-time period of the decision loop while idle", 0.001, 10.0),
-    Param("status_rate_hz", 5.0, "sim-time rate of status publication", 0.1, 100.0),
-    Param("service_timeout_s", 30.0, "wall time to wait for an option's answer before giving up", 1.0, 3600.0),
+    Param("status_rate_hz", 5.0, "sim-time rate of the periodic status publication", 0.1, 100.0,
+          read_only=True),
+    Param("service_timeout_s", 30.0, "wall s to wait for an option's outcome before giving up (a dead "
+          "simulator)", 1.0, 3600.0),
+    Param("input_wait_s", 10.0, "wall s a decision point waits for its beliefs before the arm answers "
+          "that it waits (a dead memory)", 0.1, 600.0),
 ]
 
 
@@ -65,25 +76,31 @@ class ArmExecutiveNode(GraphNode):
                                      (p["table_centre_x"], p["table_centre_y"]),
                                      max_failures=p["max_failures"])
         self.trial_id = 0
-        self.beliefs = []
-        self.pending = None          # (future, decision, trial id)
-        self.pending_since = 0.0     # wall time the pending request was sent
-        self.last_request_id = 0
         self.hand = None             # (last HandState, its source timestamp ns)
-        self.synced = False          # state taken from a HandState of this trial
-        self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", 10)
+        self._new_trial_state()
+        self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", DECISION_QOS)
         self.event_pub = self.create_publisher(ArmEvent, "/arm_events", 20)
         self.client = self.create_client(ExecuteOption, f"/{self.arm}_arm/execute_option")
-        self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
+        self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, DECISION_QOS)
         self.create_subscription(HandState, f"/{self.arm}_arm/hand_state", self.on_hand_state, LATCHED)
         self.follow_trials(self.on_new_trial)
-        self.create_timer(p["decision_period_s"], self.step)
+        self.follow_decision_points(self.on_decision_point)
         # On the wall clock: sim-time timers stop with /clock when the simulator dies.
-        self.create_timer(1.0, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_timer(1.0 / p["status_rate_hz"], self.publish_status)
+        self.create_timer(0.2, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0 / p["status_rate_hz"], lambda: self.publish_status(0, self.beliefs))
         # After the parameters are set, never before: rclpy calls on-set callbacks
         # newest first, so this one would see (and apply) values validation refuses.
         self.add_post_set_parameters_callback(self._on_threshold)
+
+    def _new_trial_state(self):
+        self.beliefs = []            # the latest beliefs (periodic status only)
+        self.point_beliefs = {}      # decision seq -> beliefs of that point
+        self.point = None            # the decision point to answer
+        self.point_since = 0.0       # wall s it began to wait
+        self.answered = 0            # the last decision point answered
+        self.pending = None          # the running option: dict(decision, seq, future, sent, start)
+        self.last_request_id = 0
+        self.synced = False          # state taken from a HandState of this trial
 
     def _on_threshold(self, params):
         for prm in params:
@@ -94,9 +111,8 @@ class ArmExecutiveNode(GraphNode):
     def on_new_trial(self, msg):
         self.core.reset()
         self.core.threshold = float(msg.threshold)
-        self.beliefs = []
-        self.pending = None
-        self.synced = False
+        self._drop_pending()
+        self._new_trial_state()
         self.sync()
         self.get_logger().info(f"trial {msg.trial_id}: threshold {msg.threshold * 100:.2f} cm")
 
@@ -106,9 +122,11 @@ class ArmExecutiveNode(GraphNode):
         beliefs, refused = beliefs_from_msg(msg)
         for reason in refused:
             self.refuse(f"belief: {reason}")
-        self.beliefs = [Belief(*b) for b in beliefs]
-        if self.pending is None:
-            self.step()    # act on new beliefs at once, not at the next timer tick
+        beliefs = [Belief(*b) for b in beliefs]
+        self.beliefs = beliefs
+        if msg.decision_seq and msg.decision_seq != self.answered:
+            remember(self.point_beliefs, msg.decision_seq, beliefs)
+            self.act()
 
     def on_hand_state(self, msg, info):
         if msg.arm != self.arm:
@@ -116,9 +134,7 @@ class ArmExecutiveNode(GraphNode):
             return
         self.hand = (msg, int(info.get("source_timestamp") or 0))
         if not self.synced and self.sync():
-            self.step()
-            if self.pending is None:   # say so at once: the simulator may hold for this arm
-                self.publish_status()
+            self.act()
 
     def sync(self):
         """Take the state from the hand's report once it is of this trial and idle."""
@@ -135,95 +151,132 @@ class ArmExecutiveNode(GraphNode):
                                + (f" (holding {msg.held_entity})" if msg.held_entity else ""))
         return True
 
-    # -- the decision loop ---------------------------------------------------
-    def step(self):
-        if self.pending is not None:
-            future, decision, trial = self.pending
-            if future.done():
-                self.pending = None
-                self.on_outcome(future, decision, trial)
+    # -- decision points -----------------------------------------------------
+    def on_decision_point(self, msg):
+        if msg.seq == self.answered:
+            if msg.resend:
+                self.answer_again(msg)
             return
-        if self.trial_id == 0 or not self.sync() or not self.client.service_is_ready():
+        for outcome in msg.outcomes:
+            if outcome.arm == self.arm:
+                self.on_outcome(outcome)
+        self.point, self.point_since = msg, time.monotonic()
+        self.act()
+
+    def act(self):
+        """Answer the waiting decision point once its beliefs (and the hand) are known."""
+        point = self.point
+        if point is None or not self.sync() or point.seq not in self.point_beliefs:
             return
-        d = self.core.decide(self.beliefs)
-        if d.option < 0:
-            return
+        beliefs = self.point_beliefs.pop(point.seq)
+        self.point = None
+        if self.pending is None:
+            d = self.core.decide(beliefs)
+            if d.option >= 0:
+                self.request(d, point)
+        self.answered = point.seq
+        self.publish_status(point.seq, beliefs)
+
+    def request(self, d, point):
         xy = d.target_xy if d.target_xy is not None else np.zeros(2)
-        request = ExecuteOption.Request(option=smdp.OPTIONS[d.option],
-                                        target=to_point((xy[0], xy[1], 0.0)),
-                                        target_entity=int(d.target_entity))
-        future = self.client.call_async(request)
-        self.pending = (future, d, self.trial_id)
-        self.pending_since = time.monotonic()
-        # The outcome is handled the moment it arrives: in lockstep the simulator
-        # holds its clock until this arm answers, so sim-time timers do not fire.
-        future.add_done_callback(lambda f: self.step())
-        self.publish_status()
+        req = ExecuteOption.Request(option=smdp.OPTIONS[d.option], target=to_point((xy[0], xy[1], 0.0)),
+                                    target_entity=int(d.target_entity), decision_seq=point.seq)
+        future = self.client.call_async(req)
+        future.add_done_callback(self.on_response)
+        self.pending = dict(decision=d, seq=point.seq, future=future, request=req, sent=time.monotonic(),
+                            start=time_to_s(point.header.stamp))
 
-    def watchdog(self):
-        """Give up on an option whose answer has not come in service_timeout_s of wall
-        time (the simulator died): the arm would wait for ever. What the arm did
-        meanwhile is unknown, so the state is taken from the hand again."""
-        if self.pending is None or self.pending[0].done():
-            return
-        waited = time.monotonic() - self.pending_since
-        if waited < self.p["service_timeout_s"]:
-            return
-        future, decision, _ = self.pending
-        self.pending = None
-        self.synced = False
-        self.client.remove_pending_request(future)
-        self.get_logger().warning(
-            f"{smdp.OPTIONS[decision.option]}: no answer within {self.p['service_timeout_s']} s "
-            f"(simulator gone?); given up, the state comes from the hand when it reports again")
+    def answer_again(self, msg):
+        """The point we answered is announced again: our answer may have been lost."""
+        if (self.arm in msg.awaiting_arms and self.pending is not None and self.pending["seq"] == msg.seq):
+            # the simulator has not got the request: send it again (it refuses a duplicate)
+            self.client.remove_pending_request(self.pending["future"])
+            self.pending["future"] = self.client.call_async(self.pending["request"])
+            self.pending["future"].add_done_callback(self.on_response)
+        self.publish_status(msg.seq, self.beliefs)
 
-    def on_outcome(self, future, decision, trial):
-        if trial != self.trial_id:
+    def on_response(self, future):
+        """The option service's answer. Outcomes come with the decision points; only a refusal
+        matters here: the arm runs nothing and tries again at the next point."""
+        p = self.pending
+        if p is None or future is not p["future"]:
             return
         try:
             response = future.result()
-        except Exception as err:  # the server died mid-call
-            self.get_logger().warning(f"{smdp.OPTIONS[decision.option]}: no answer ({err})")
+        except Exception as err:   # the server died mid-call
+            self.get_logger().warning(f"{smdp.OPTIONS[p['decision'].option]}: no answer ({err})")
+            self.pending = None
             return
-        if not response.accepted:   # through RefusalLog: it is asked again at every decision
-            self.refuse(f"by the {self.arm} arm: {smdp.OPTIONS[decision.option]}: {response.reason}")
-            return
-        out = response.outcome
+        if not response.accepted and not response.reason.startswith("duplicate"):
+            self.refuse(f"by the {self.arm} arm: {smdp.OPTIONS[p['decision'].option]}: {response.reason}")
+            self.pending = None
+
+    def on_outcome(self, out):
+        """The outcome of our running option, as the decision point reports it."""
+        p = self.pending
+        if p is None or out.decision_seq != p["seq"]:
+            return          # not ours (a request by hand, or one from before a restart)
+        self.pending = None
+        self.client.remove_pending_request(p["future"])
         self.last_request_id = out.request_id
-        self.core.apply_outcome(decision, out.success, out.grasped_entity, out.placed_entity,
+        self.core.apply_outcome(p["decision"], out.success, out.grasped_entity, out.placed_entity,
                                 out.dropped_entity)
         for entity, event in ((out.grasped_entity, ArmEvent.GRASPED),
                               (out.placed_entity, ArmEvent.PLACED),
                               (out.dropped_entity, ArmEvent.DROPPED)):
             if entity:
                 msg = ArmEvent(trial_id=self.trial_id, arm=self.arm, event=event, entity_id=entity)
-                msg.header.stamp = self.get_clock().now().to_msg()
+                msg.header.stamp = out.header.stamp
                 self.event_pub.publish(msg)
-                if event == ArmEvent.PLACED:   # do not act on its stale belief meanwhile
-                    self.beliefs = [b for b in self.beliefs if b.entity_id != entity]
-        self.step()                # the next option at once
-        if self.pending is None:   # nothing to do: say so, so the simulator stops waiting
-            self.publish_status()
 
-    def publish_status(self):
+    def _drop_pending(self):
+        if self.pending is not None:
+            self.client.remove_pending_request(self.pending["future"])
+        self.pending = None
+
+    def watchdog(self):
+        """Wall-clock guards: a decision point whose beliefs never come (a dead memory) is
+        answered as waiting; an option whose outcome never comes in service_timeout_s (a
+        dead simulator) is given up, and the state is taken from the hand again."""
+        now = time.monotonic()
+        if self.point is not None and now - self.point_since > self.p["input_wait_s"]:
+            point, self.point = self.point, None
+            self.get_logger().warning(f"decision point {point.seq}: no beliefs within "
+                                      f"{self.p['input_wait_s']:g} s; the arm waits")
+            self.answered = point.seq
+            self.publish_status(point.seq, self.beliefs, waiting=True)
+        if self.pending is not None and now - self.pending["sent"] > self.p["service_timeout_s"]:
+            option = smdp.OPTIONS[self.pending["decision"].option]
+            self._drop_pending()
+            self.synced = False
+            self.get_logger().warning(
+                f"{option}: no outcome within {self.p['service_timeout_s']} s (simulator gone?); given up, "
+                f"the state comes from the hand when it reports again")
+
+    def publish_status(self, decision_seq, beliefs, waiting=False):
         if self.pending is not None:
             # Values of the decision that follows the running option (ArmStatus.msg).
-            running = self.pending[1]
-            d = self.core.decide_next(running, self.beliefs)
+            running = self.pending["decision"]
+            d = self.core.decide_next(running, beliefs)
         else:
-            running = d = self.core.decide(self.beliefs)
-        pos, hand, table = self.core.names(self.core.state(self.beliefs))
+            running = d = self.core.decide(beliefs)
+        pos, hand, table = self.core.names(self.core.state(beliefs))
+        p = self.pending
+        option = smdp.OPTIONS[running.option] if running.option >= 0 else ""
         msg = ArmStatus(trial_id=self.trial_id, arm=self.arm, arm_position=pos, hand_status=hand,
                         table_status=table, state=f"{pos}/{hand}/{table}",
-                        executing=self.pending is not None, waiting=d.waiting and self.pending is None,
-                        current_option=smdp.OPTIONS[running.option] if running.option >= 0 else "",
-                        target_entity=int(running.target_entity), option_names=list(smdp.OPTIONS),
+                        executing=p is not None, waiting=(d.waiting or waiting) and p is None,
+                        current_option=option, target_entity=int(running.target_entity),
+                        option_names=list(smdp.OPTIONS),
                         option_values=[float(v) for v in d.values],
                         option_targets=[int(t) for t in d.option_targets],
                         option_admissible=[bool(a) for a in d.admissible],
                         q_values=[float(q) if np.isfinite(q) else float("-inf") for q in d.q_row],
                         max_value=d.max_value, threshold=self.core.threshold,
-                        last_request_id=self.last_request_id)
+                        last_request_id=self.last_request_id, decision_seq=int(decision_seq),
+                        request_decision_seq=p["seq"] if p else 0,
+                        option_start=p["start"] if p else 0.0,
+                        option_duration=smdp.MEAN_DURATIONS_S[option] if p else 0.0)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.status_pub.publish(msg)
 

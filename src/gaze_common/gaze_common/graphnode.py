@@ -22,10 +22,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from gaze_common.convert import conditions_reason
-from gaze_interfaces.msg import TrialConditions
+from gaze_interfaces.msg import DecisionPoint, TrialConditions
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: decision points and the answers to them: reliable, and deep enough that a burst of
+#: points (free-running) reaches a slow reader whole; volatile, so a node that starts
+#: late never acts on a point that is long past (a waiting point is announced again).
+DECISION_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 
 
 class RefusalLog:
@@ -67,6 +72,15 @@ class RefusalLog:
         return True
 
 
+def remember(table: dict, key, value, keep: int = 8) -> None:
+    """``table[key] = value``, keeping only the ``keep`` newest keys (inputs stored per
+    decision point: a point that never comes must not make the table grow)."""
+    table.pop(key, None)
+    table[key] = value
+    while len(table) > keep:
+        table.pop(next(iter(table)))
+
+
 class GraphNode(Node):
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
@@ -96,8 +110,38 @@ class GraphNode(Node):
                 return
             self.trial_id, self.trial_stamp_ns = msg.trial_id, stamp
             on_new_trial(msg)
+            self.trial_began()
 
         return self.create_subscription(TrialConditions, "/trial/conditions", on_conditions, LATCHED)
+
+    def follow_decision_points(self, on_point):
+        """Subscribe to /decision_point; call ``on_point(msg)`` for every point of the
+        current trial, in the order announced. A point of a trial this node has not
+        heard of yet (its conditions are still on the way) is kept and delivered once the
+        trial begins here (see :meth:`trial_began`)."""
+        self._early_points = []
+
+        def on_decision_point(msg):
+            if msg.trial_id == self.trial_id:
+                on_point(msg)
+            elif msg.trial_id == self.trial_id + 1 or (self.trial_id == 0 and msg.trial_id > 0):
+                # the next trial's first points can overtake its conditions
+                self._early_points = [m for m in self._early_points[-20:] if m.trial_id == msg.trial_id]
+                self._early_points.append(msg)
+            else:
+                level = "info" if 0 < msg.trial_id < self.trial_id else "warning"
+                self.refuse(f"decision point {msg.seq} of trial {msg.trial_id}: the current trial is "
+                            f"{self.trial_id}", level=level)
+
+        self._on_point = on_point
+        return self.create_subscription(DecisionPoint, "/decision_point", on_decision_point, DECISION_QOS)
+
+    def trial_began(self):
+        """Deliver the decision points of the new trial that came before its conditions."""
+        early = [m for m in getattr(self, "_early_points", []) if m.trial_id == self.trial_id]
+        self._early_points = []
+        for msg in early:
+            self._on_point(msg)
 
     def of_this_trial(self, what, trial_id):
         """Whether a message of trial ``trial_id`` belongs to the current trial; if not,

@@ -1,10 +1,10 @@
-# Parameters of arbiter_node with their defaults (generated once from the
-# node's declarations; tests/integration/test_param_files.py keeps them equal).
+# Parameters of arbiter_node with their defaults (written by tools/param-files
+# from the node's declarations; tests/integration/test_param_files.py keeps them equal).
 # Use: --ros-args --params-file install/share/gaze_controller/config/gaze_controller.yaml
 /gaze_arbiter:
   ros__parameters:
     use_sim_time: true
-    strategy: "reward"  # gaze strategy (trial conditions override it); one of 'reward', 'random', 'round_robin'
+    strategy: "reward"  # gaze strategy (trial conditions override it); one of 'reward', 'random', 'round_robin'; read-only
     n_imagined: 20  # |Omega|: imagined observations per perceptual action (eq. 3); in [1, 1000]
     seed: 0  # seed of imagined observations and of the random strategy; in [0, 2147483647]
     model_file: ""  # observation model JSON ('' = the shipped one); any value of its type
@@ -14,4 +14,4 @@
     table_size_x: 0.4  # table depth (m); in [0.05, 3.0]
     table_size_y: 0.9  # table width (m); in [0.05, 3.0]
     table_z: -0.12  # table top height (m); in [-2.0, 2.0]
-    belief_wait_s: 0.2  # sim s to wait for the beliefs of the fixation just reached; in [0.0, 5.0]
+    input_wait_s: 10.0  # wall s a decision point waits for the beliefs and arm statuses of that point before deciding on the latest ones (a dead node); in [0.1, 600.0]

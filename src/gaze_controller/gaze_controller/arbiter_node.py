@@ -1,33 +1,36 @@
-"""gaze_arbiter node: decides where to look each time a fixation completes.
+"""gaze_arbiter node: decides where to look at every decision point where a fixation is reached.
 
-Subscribes  /gaze/state            (gaze_interfaces/GazeState)   a new reached fixation triggers a decision
+Subscribes  /decision_point        (gaze_interfaces/DecisionPoint)  a fixation reached: decide
             /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /right_arm/status, /left_arm/status (gaze_interfaces/ArmStatus)
             /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, FoV, k
 Publishes   /gaze/decision         (gaze_interfaces/GazeDecision) one per decision
 Calls       /gaze/fixate           (gaze_interfaces/Fixate)
 
-A decision waits until the visual memory has folded in the detections of the
-fixation just reached (Beliefs.fixation_seq), or ``belief_wait_s`` of sim time,
-so that eq. 3 imagines from the beliefs the last look produced. The strategies are
-in :mod:`gaze_controller.strategies` (ROS-free).
+A decision is taken on the inputs of its decision point only (docs/design.md): the
+memory's beliefs of that point (the last frame folded in, diffused to the point's time)
+and the status of every arm for that point, so that eq. 3 imagines from the beliefs the
+last look produced and the same seed gives the same decisions. A repeated announcement
+of a point already decided gets the same Fixate again. The strategies are in
+:mod:`gaze_controller.strategies` (ROS-free).
 """
 import math
 import time
+import zlib
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 
 from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, to_point
-from gaze_common.graphnode import GraphNode
+from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import SIDES, STRATEGIES
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision,
-                                        RandomStrategy,
+from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision, RandomStrategy,
                                         RewardBasedStrategy, RoundRobinStrategy)
 from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
-from gaze_interfaces.msg import Beliefs, GazeState
+from gaze_interfaces.msg import Beliefs
 from gaze_interfaces.msg import GazeDecision as GazeDecisionMsg
 from gaze_interfaces.srv import Fixate
 
@@ -39,7 +42,7 @@ if set(STRATEGY_CLASSES) != set(STRATEGIES):
 
 PARAMS = [
     Param("strategy", "reward", "gaze strategy (trial conditions override it)",
-          choices=STRATEGIES),
+          choices=STRATEGIES, read_only=True),
     Param("n_imagined", 20, "|Omega|: imagined observations per perceptual action (eq. 3)", 1, 1000),
     Param("seed", 0, "seed of imagined observations and of the random strategy", 0, 2**31 - 1),
     Param("model_file", "", "observation model JSON ('' = the shipped one)"),
@@ -50,7 +53,8 @@ PARAMS = [
     Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0),
     Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0),
     Param("table_z", -0.12, "table top height (m)", -2.0, 2.0),
-    Param("belief_wait_s", 0.2, "sim s to wait for the beliefs of the fixation just reached", 0.0, 5.0),
+    Param("input_wait_s", 10.0, "wall s a decision point waits for the beliefs and arm statuses of that "
+          "point before deciding on the latest ones (a dead node)", 0.1, 600.0),
 ]
 
 
@@ -64,27 +68,29 @@ class GazeArbiterNode(GraphNode):
                                    np.array([p["table_size_x"], p["table_size_y"]]), p["table_z"])
         self.trial_id = 0
         self.trial_seed = 0
-        self.waiting = {}              # arm -> its status says it waits for a missing entity
         self.k = 1.0
         self.fov_deg = (60.0, 40.0)
         self.strategy_name = p["strategy"]
-        self.strategy = None
-        self.beliefs = []
-        self.beliefs_fixation_seq = -1
-        self.arms = {}
-        self.gaze = None               # last GazeState
-        self.waiting_since = None      # sim time a decision became due
-        self.decided_seq = -1
-        self.request = None
+        self._new_trial_state()
         self.decision_pub = self.create_publisher(GazeDecisionMsg, "/gaze/decision", 10)
         self.fixate = self.create_client(Fixate, "/gaze/fixate")
-        self.create_subscription(GazeState, "/gaze/state", self.on_gaze_state, 10)
-        self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
+        self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, DECISION_QOS)
         for arm in SIDES:
             self.create_subscription(ArmStatusMsg, f"/{arm}_arm/status",
-                                     lambda msg, arm=arm: self.on_arm_status(arm, msg), 10)
+                                     lambda msg, arm=arm: self.on_arm_status(arm, msg), DECISION_QOS)
         self.follow_trials(self.on_new_trial)
-        self.create_timer(0.05, self.maybe_decide)   # decisions are event-driven; this only times out waits
+        self.follow_decision_points(self.on_decision_point)
+        self.create_timer(0.2, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _new_trial_state(self):
+        self.strategy = None           # built once the camera position is known
+        self.beliefs = []              # the latest beliefs and arm statuses (a fallback only)
+        self.arms, self.waiting = {}, {}
+        self.point_beliefs = {}        # decision seq -> beliefs of that point
+        self.point_arms = {}           # decision seq -> {arm: (ArmStatus, waiting)}
+        self.point = None              # the decision point to decide at
+        self.point_since = 0.0
+        self.decided = None            # (seq, Fixate request) of the last decision
 
     # -- inputs ------------------------------------------------------------
     def on_new_trial(self, msg):
@@ -92,11 +98,7 @@ class GazeArbiterNode(GraphNode):
         self.k = float(msg.noise_factor)
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy
-        self.strategy = None           # built once the camera position is known
-        self.beliefs, self.arms, self.gaze = [], {}, None
-        self.waiting = {}
-        self.beliefs_fixation_seq, self.decided_seq = -1, -1
-        self.waiting_since, self.request = None, None
+        self._new_trial_state()
         self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
 
     def on_beliefs(self, msg):
@@ -106,8 +108,9 @@ class GazeArbiterNode(GraphNode):
         for reason in refused:
             self.refuse(f"belief: {reason}")
         self.beliefs = [EntityBelief(*b) for b in beliefs]
-        self.beliefs_fixation_seq = msg.fixation_seq
-        self.maybe_decide()   # in lockstep the clock is held: decide on the event itself
+        if msg.decision_seq:
+            remember(self.point_beliefs, msg.decision_seq, self.beliefs)
+            self.decide()
 
     def on_arm_status(self, arm, msg):
         if not self.of_this_trial(f"{arm} arm status", msg.trial_id):
@@ -118,95 +121,119 @@ class GazeArbiterNode(GraphNode):
             return
         q = np.array(msg.q_values, dtype=float)
         q[~np.isfinite(q)] = np.nan
-        self.waiting[arm] = bool(msg.waiting)
-        self.arms[arm] = ArmStatus(
+        status = ArmStatus(
             name=arm, state=0, q_row=q, option_targets=[int(t) for t in msg.option_targets],
             admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
             # max_o V^o is recomputed from the very beliefs V^p is imagined from: the
-            # executive's cached value is up to one status period older than them.
+            # executive's value is of the same point, but recomputing keeps one code path.
             current_value=None)
+        self.arms[arm], self.waiting[arm] = status, bool(msg.waiting)
+        if msg.decision_seq:
+            remember(self.point_arms, msg.decision_seq, {**self.point_arms.get(msg.decision_seq, {}),
+                                                          arm: (status, bool(msg.waiting))})
+            self.decide()
 
-    def on_gaze_state(self, msg):
-        if not self.of_this_trial("gaze state", msg.trial_id):
+    def on_decision_point(self, msg):
+        if self.decided is not None and msg.seq == self.decided[0]:
+            if msg.resend and msg.awaiting_gaze:
+                self.send(self.decided[1])       # our Fixate was lost: the same one again
+            return
+        if not msg.fixation_reached:
             return
         reason = (point_reason(msg.oculomotor.camera_position, "camera position")
                   or point_reason(msg.fixation_point, "fixation point"))
-        if reason:   # the strategy's field of view is built from the first camera position
-            self.refuse(f"gaze state: {reason}")
+        if reason:   # the strategy's field of view is built from the camera position
+            self.refuse(f"decision point {msg.seq}: {reason}")
             return
-        self.gaze = msg
-        # A reached fixation other than the one last decided on (not "a later one": one
-        # state claiming fixation 4e9 would otherwise stop every decision of the trial).
-        if msg.motion_done and msg.fixation_seq != self.decided_seq and self.waiting_since is None:
-            self.waiting_since = self.now_s()
-            self.maybe_decide()
+        self.point, self.point_since = msg, time.monotonic()
+        self.decide()
 
     # -- deciding ------------------------------------------------------------
     def _build_strategy(self, camera_xyz):
         in_view = make_in_view(camera_xyz, *self.fov_deg, table_z=self.table.z)
         search = TableSearch(self.table, in_view)
         cls = STRATEGY_CLASSES[self.strategy_name]
-        self.strategy = cls(search=search, search_when=self.p["search_when"],
-                            seed=self.p["seed"] + self.trial_seed)   # reproducible from the trial's seed
+        # the trial's seed and this node's name: the same trial draws the same numbers
+        seed = [int(self.p["seed"]), self.trial_seed, zlib.crc32(self.get_name().encode())]
+        self.strategy = cls(search=search, search_when=self.p["search_when"], seed=seed)
         self.in_view = in_view
 
-    def maybe_decide(self):
-        if self.waiting_since is None or self.request is not None or self.gaze is None:
+    def decide(self, late=False):
+        """Decide at the waiting point once its beliefs and every arm's status for it are
+        in (``late``: with the latest ones, after input_wait_s)."""
+        point = self.point
+        if point is None or not self.fixate.service_is_ready():
             return
-        fresh = self.beliefs_fixation_seq >= self.gaze.fixation_seq
-        if not fresh and self.now_s() - self.waiting_since < self.p["belief_wait_s"]:
+        arms_in = self.point_arms.get(point.seq, {})
+        complete = point.seq in self.point_beliefs and all(a in arms_in for a in point.arms)
+        if not complete and not late:
             return
-        if not self.fixate.service_is_ready():
-            return
-        camera = point_xyz(self.gaze.oculomotor.camera_position)
+        self.point = None
+        if complete:
+            beliefs = self.point_beliefs[point.seq]
+            arms = {a: s for a, (s, _) in arms_in.items()}
+            waiting = {a: w for a, (_, w) in arms_in.items()}
+        else:
+            beliefs, arms, waiting = self.beliefs, dict(self.arms), dict(self.waiting)
+            self.get_logger().warning(f"decision point {point.seq}: decided on the latest inputs (missing "
+                                      f"{'beliefs, ' if point.seq not in self.point_beliefs else ''}"
+                                      f"{sorted(set(point.arms) - set(arms_in))})")
+        camera = point_xyz(point.oculomotor.camera_position)
         if self.strategy is None:
             self._build_strategy(camera)
-        context = GazeContext(beliefs=self.beliefs, arms=[self.arms[a] for a in SIDES if a in self.arms],
-                              camera_xyz=camera, fixation_xyz=point_xyz(self.gaze.fixation_point),
+        context = GazeContext(beliefs=beliefs, arms=[arms[a] for a in SIDES if a in arms],
+                              camera_xyz=camera, fixation_xyz=point_xyz(point.fixation_point),
                               model=self.model, k=self.k, n_imagined=self.p["n_imagined"],
                               in_view=self.in_view, table_z=self.table.z)
-        waiting = sorted(a for a, w in self.waiting.items() if w)
-        if waiting and self.strategy.search is not None:
+        if any(waiting.values()) and self.strategy.search is not None:
             # An arm waits for an entity the memory has never held (say its container):
             # no fixation among the known entities can find it, so search the table.
             t0 = time.perf_counter()
-            decision = GazeDecision(self.strategy.name, self.strategy.search.next_fixation(),
-                                    searching=True)
+            decision = GazeDecision(self.strategy.name, self.strategy.search.next_fixation(), searching=True)
             decision.decision_time_s = time.perf_counter() - t0
         else:
             decision = self.strategy.decide(context)
-        self.decided_seq = self.gaze.fixation_seq
-        self.waiting_since = None
-        self.publish_decision(decision)
-        request = Fixate.Request(target=to_point(decision.fixation_xyz))
-        self.request = self.fixate.call_async(request)
-        self.request.add_done_callback(self.on_fixate_done)
+        self.publish_decision(decision, point)
+        request = Fixate.Request(target=to_point(decision.fixation_xyz), decision_seq=point.seq,
+                                 decision_time=float(decision.decision_time_s))
+        self.decided = (point.seq, request)
+        self.send(request)
 
-    def on_fixate_done(self, future):
-        self.request = None
+    def send(self, request):
+        future = self.fixate.call_async(request)
+        future.add_done_callback(lambda f, r=request: self.on_fixate_done(f, r))
+
+    def on_fixate_done(self, future, request):
         try:
             response = future.result()
         except Exception as err:
             self.get_logger().warning(f"fixate failed: {err}")
             return
-        if not response.accepted:
+        if not response.accepted and self.decided and self.decided[1] is request \
+                and not response.reason.startswith(("decision point", "stale")):
             # An unreachable point (a belief far off the table): look at the table
             # centre instead, which is always reachable, and decide again from there.
             self.get_logger().warning(f"fixation refused: {response.reason}; looking at the table centre")
             centre = (self.table.centre_xy[0], self.table.centre_xy[1], self.table.z)
-            self.request = self.fixate.call_async(Fixate.Request(target=to_point(centre)))
-            self.request.add_done_callback(lambda f: setattr(self, "request", None))
+            fallback = Fixate.Request(target=to_point(centre), decision_seq=request.decision_seq,
+                                      decision_time=request.decision_time)
+            self.decided = (request.decision_seq, fallback)
+            self.send(fallback)
 
-    def publish_decision(self, d):
+    def watchdog(self):
+        if self.point is not None and time.monotonic() - self.point_since > self.p["input_wait_s"]:
+            self.decide(late=True)
+
+    def publish_decision(self, d, point):
         arms = [a for a in SIDES if a in d.gains]
         msg = GazeDecisionMsg(trial_id=self.trial_id, strategy=self.strategy_name, searching=d.searching,
-                           ms_f=d.arm, p_f_entity=int(d.entity_id),
-                           fixation_point=to_point(d.fixation_xyz), arms=arms,
-                           gains=[float(d.gains[a]) for a in arms],
-                           candidate_entities=[int(e) for e in d.entity_ids],
-                           candidate_values=[float(v) for v in d.values.get(d.arm, [])],
-                           decision_time=float(d.decision_time_s))
-        msg.header.stamp = self.get_clock().now().to_msg()
+                              ms_f=d.arm, p_f_entity=int(d.entity_id),
+                              fixation_point=to_point(d.fixation_xyz), arms=arms,
+                              gains=[float(d.gains[a]) for a in arms],
+                              candidate_entities=[int(e) for e in d.entity_ids],
+                              candidate_values=[float(v) for v in d.values.get(d.arm, [])],
+                              decision_time=float(d.decision_time_s))
+        msg.header.stamp = point.header.stamp
         self.decision_pub.publish(msg)
 
 

@@ -81,6 +81,10 @@ def main(argv=None):
     print(f"score: {row['placed_correct']} objects correctly placed in {row['sim_s']:g} s "
           f"({row['placed_wrong']} wrong, {row['dropped']} dropped, {row['fixations']} fixations; "
           f"{row['wall_s']:g} s wall, {row['real_time_factor']:g}x real time)")
+    print(f"trial digest: {row['digest']}")
+    if row["hold_timeouts"]:
+        print(f"run_trial: {row['hold_timeouts']} lockstep hold(s) timed out: a node did not answer; "
+              f"this trial's result depends on timing", file=sys.stderr)
     if args.json:
         print(json.dumps(row))
     return 0

@@ -59,7 +59,8 @@ CONDITION_COLUMNS = ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg
 SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns_skipped",
                  "fixations", "options_executed", "decisions", "decisions_searching",
                  "decision_time_mean", "decision_time_informed_mean", "decision_time_max",
-                 "sim_s", "wall_s", "real_time_factor", "lockstep", "hold_timeouts",
+                 "sim_s", "wall_s", "real_time_factor", "lockstep", "hold_timeouts", "decision_points",
+                 "resends", "digest",
                  "gaze_latency_mean", "gaze_latency_max", "arm_latency_mean", "arm_latency_max"]
 RUN_COLUMNS = ["key", "trial_index", "base_seed", "graph_rtf", "attempt", "worker", "domain",
                "trial_id", "finished_at"]
@@ -67,7 +68,8 @@ COLUMNS = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3:]
 
 INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_correct", "placed_wrong",
                "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",
-               "decisions_searching", "hold_timeouts", "attempt", "worker", "domain", "trial_id"}
+               "decisions_searching", "hold_timeouts", "decision_points", "resends", "attempt", "worker",
+               "domain", "trial_id"}
 FLOAT_COLUMNS = {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length",
                  "fov_horizontal", "fov_vertical", "decision_time_mean", "decision_time_informed_mean",
                  "decision_time_max", "sim_s", "wall_s", "real_time_factor", "gaze_latency_mean",
@@ -133,9 +135,9 @@ def read_results(path, columns=COLUMNS):
     if not lines:
         return ResultsState([], 0, torn, 0, False)
     header = next(csv.reader([lines[0]]))
-    if header != list(columns):
-        raise ValueError(f"{path}: its header is not this sweep's columns "
-                         f"(first difference at {_first_diff(header, columns)}); use another --out")
+    if set(header) - set(columns):
+        raise ValueError(f"{path}: its header has columns this sweep does not know "
+                         f"({sorted(set(header) - set(columns))}); use another --out")
     rows, bad = [], 0
     for line in lines[1:]:
         try:
@@ -143,14 +145,15 @@ def read_results(path, columns=COLUMNS):
         except (csv.Error, StopIteration):
             bad += 1
             continue
-        if len(fields_) != len(columns):
+        if len(fields_) != len(header):
             bad += 1
             continue
         try:
-            rows.append(typed_row(dict(zip(columns, fields_))))
+            # a file of an older sweep lacks the newer columns: they read as ""
+            rows.append(typed_row({**dict.fromkeys(columns, ""), **dict(zip(header, fields_))}))
         except ValueError:
             bad += 1
-    return ResultsState(rows, end, torn, bad, True)
+    return ResultsState(rows, end, torn, bad, header == list(columns))
 
 
 def _first_diff(a, b):
@@ -183,6 +186,9 @@ class ResultsFile:
     def open(self, resume):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         state = read_results(self.path, self.columns)
+        if state.rows and not state.header_ok:
+            raise ValueError(f"{self.path}: written by an older sweep (other columns); it can be read but "
+                             f"not continued: use another output")
         if state.rows and not resume:
             raise FileExistsError(f"{self.path} already has {len(state.rows)} rows: "
                                   f"pass --resume to continue it, or choose another output")

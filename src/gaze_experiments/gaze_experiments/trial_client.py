@@ -141,6 +141,7 @@ def score_row(conditions, score, wall_s, decisions=None):
                options_executed=score.options_executed, sim_s=round(score.elapsed, 3),
                wall_s=round(wall_s, 3), real_time_factor=round(score.real_time_factor, 3),
                lockstep=score.lockstep, hold_timeouts=score.hold_timeouts,
+               decision_points=score.decision_points, resends=score.resends, digest=score.digest,
                gaze_latency_mean=round(score.gaze_latency_mean, 4),
                gaze_latency_max=round(score.gaze_latency_max, 4),
                arm_latency_mean=round(score.arm_latency_mean, 4),

@@ -1,15 +1,16 @@
-# Parameters of sim_node with their defaults (generated once from the
-# node's declarations; tests/integration/test_param_files.py keeps them equal).
+# Parameters of sim_node with their defaults (written by tools/param-files
+# from the node's declarations; tests/integration/test_param_files.py keeps them equal).
 # Use: --ros-args --params-file install/share/gaze_sim/config/gaze_sim.yaml
 /gaze_sim:
   ros__parameters:
     use_sim_time: false
     real_time_factor: 1.0  # sim s per wall s (0: as fast as it can); in [0.0, 1000.0]
     clock_step_s: 0.05  # sim time between /clock messages; keep <= the graph's shortest timer; in [0.001, 0.1]
-    lockstep: true  # hold the clock while the graph decides (after a fixation or an outcome); true or false
-    hold_timeout_s: 2.0  # wall s to hold for a decision before going on without it; in [0.05, 60.0]
-    image_width: 320  # eye camera image width (px); in [16, 1920]
-    image_height: 240  # eye camera image height (px); in [16, 1080]
+    lockstep: true  # hold the clock at every decision point until the graph has answered; true or false; read-only
+    hold_timeout_s: 10.0  # wall s to hold a decision point before going on without the answer (a dead node); in [0.05, 600.0]; read-only
+    resend_after_s: 1.0  # wall s after which a decision point still waiting is announced again; in [0.01, 60.0]; read-only
+    image_width: 320  # eye camera image width (px); in [16, 1920]; read-only
+    image_height: 240  # eye camera image height (px); in [16, 1080]; read-only
     publish_image: true  # publish the eye image and camera info at every fixation; true or false
     image_rate_hz: 0.0  # extra image rate for viewing, sim time (0: fixations only); in [0.0, 30.0]
     gaze_state_rate_hz: 10.0  # gaze state rate (sim time); in [0.1, 100.0]

@@ -4,6 +4,7 @@ This node is the clock of the graph and the part a real iCub bridge replaces; a
 bridge offers the same topics and services (README, "Topics and services").
 
 Publishes   /clock                  rosgraph_msgs/Clock            every clock_step_s of sim time
+            /decision_point         gaze_interfaces/DecisionPoint  a fixation reached, an option ended, a trial began
             /trial/conditions       gaze_interfaces/TrialConditions latched, on every reset
             /camera/detections      gaze_interfaces/Detections     at every fixation reached
             /camera/image_raw       sensor_msgs/Image              at fixations (and image_rate_hz)
@@ -18,7 +19,9 @@ Services    /gaze_sim/reset_trial   gaze_interfaces/ResetTrial     new trial wit
             /<arm>_arm/execute_option gaze_interfaces/ExecuteOption answers when the option ends
 
 The simulator does not use sim time itself: a steady wall-clock timer advances the
-physics at ``real_time_factor`` (0: as fast as it can) and publishes /clock.
+physics at ``real_time_factor`` (0: as fast as it can) and publishes /clock. At every
+decision point it holds the clock (lockstep) until the graph has answered
+(gaze_sim.lockstep; docs/design.md, "Decision points and lockstep").
 """
 import math
 import time
@@ -30,11 +33,12 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from gaze_common.convert import conditions_reason, point_reason, s_to_time, to_point
-from gaze_common.graphnode import LATCHED, RefusalLog
+from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, SEED_RANGE, SIDES, STRATEGIES, condition_range
 from gaze_sim import world as W
+from gaze_sim.lockstep import Lockstep, TrialDigest
 from gaze_interfaces import msg as M
 from gaze_interfaces import srv as S
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -44,8 +48,12 @@ PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
     Param("clock_step_s", 0.05, "sim time between /clock messages; keep <= the graph's shortest timer",
           0.001, 0.1),
-    Param("lockstep", True, "hold the clock while the graph decides (after a fixation or an outcome)"),
-    Param("hold_timeout_s", 2.0, "wall s to hold for a decision before going on without it", 0.05, 60.0),
+    Param("lockstep", True, "hold the clock at every decision point until the graph has answered",
+          read_only=True),
+    Param("hold_timeout_s", 10.0, "wall s to hold a decision point before going on without the answer "
+          "(a dead node)", 0.05, 600.0, read_only=True),
+    Param("resend_after_s", 1.0, "wall s after which a decision point still waiting is announced again",
+          0.01, 60.0, read_only=True),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
     Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
@@ -96,7 +104,7 @@ class SimNode(Node):
         self.fixation_seq = 0
         self.gaze_target = None
         self.t_fixation_done = None
-        self.pending = {}                   # side -> (Future, request_id)
+        self.pending = {}                   # side -> (Future, request_id, decision_seq, start)
         self.t_option_done = {}             # side -> sim time of the last outcome
         self.latency = {"gaze": [], "arm": []}
         self.options_executed = 0
@@ -106,14 +114,15 @@ class SimNode(Node):
         self._wall_anchor = None
         self._wall_start = None
         self._last_tick = None
-        self.hold_gaze = False
-        self.hold_arm = {}                  # side -> request_id of the outcome awaiting a reply
-        self.hold_since = None              # wall time the current hold began
-        self.hold_timeouts = 0
+        self.lockstep = Lockstep(p["lockstep"], p["resend_after_s"], p["hold_timeout_s"])
+        self.digest = TrialDigest()
+        self._fixation_now = False          # this clock step: a fixation was reached
+        self._outcomes_now = []             # ... and these options ended (OptionOutcome messages)
+        self.dp_msg = None                  # the open decision point's message
         self.wall = {"hold": 0.0, "step": 0.0, "camera": 0.0}   # where the trial's wall time went
 
-        self.M = M
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        self.dp_pub = self.create_publisher(M.DecisionPoint, "/decision_point", DECISION_QOS)
         self.conditions_pub = self.create_publisher(M.TrialConditions, "/trial/conditions", LATCHED)
         self.det_pub = self.create_publisher(M.Detections, "/camera/detections", 10)
         self.image_pub = self.create_publisher(Image, "/camera/image_raw", 2)
@@ -158,7 +167,7 @@ class SimNode(Node):
 
     def _default_conditions(self):
         p = self.p
-        return self.M.TrialConditions(
+        return M.TrialConditions(
             seed=p["seed"], threshold=p["threshold"], noise_factor=p["noise_factor"],
             fov_horizontal=p["fov_horizontal"], fov_vertical=p["fov_vertical"],
             trial_length=p["trial_length"], initial_objects=p["initial_objects"],
@@ -200,13 +209,16 @@ class SimNode(Node):
         self.t_option_done = {}
         self.latency = {"gaze": [], "arm": []}
         self.options_executed = 0
-        self.hold_gaze, self.hold_arm, self.hold_since, self.hold_timeouts = False, {}, None, 0
+        self.lockstep.reset()
+        self.digest = TrialDigest()
+        self._outcomes_now = []
+        self.dp_msg = None
         self.wall = {"hold": 0.0, "step": 0.0, "camera": 0.0}
         self._next = {}
         self._wall_anchor = None
         self._wall_start = time.monotonic()
         self._score_key = None
-        msg = self.M.TrialConditions()
+        msg = M.TrialConditions()
         for field in ("seed", "threshold", "noise_factor", "fov_horizontal", "fov_vertical",
                       "trial_length", "initial_objects", "strategy"):
             setattr(msg, field, getattr(c, field))
@@ -222,6 +234,7 @@ class SimNode(Node):
             f"FoV {math.degrees(c.fov_horizontal):.0f}x{math.degrees(c.fov_vertical):.0f} deg, "
             f"{c.trial_length:.0f} s, {len(events)} objects")
         self.on_fixation_reached()   # the reset pose looks at the table centre
+        self.open_decision_point()
         self.publish_score(force=True)
         return True, ""
 
@@ -251,6 +264,8 @@ class SimNode(Node):
                 if self._last_tick is not None:
                     self.wall["hold"] += now - self._last_tick
                 self._last_tick = now
+                if self.lockstep.resend_due(now):
+                    self.publish_decision_point(resend=True)
                 return
             if rtf > 0.0:
                 wall0, sim0 = self._wall_anchor
@@ -263,44 +278,57 @@ class SimNode(Node):
                 self._wall_anchor = (time.monotonic(), self.world.t)   # cannot keep up: re-anchor
 
     def holding(self):
-        """Lockstep: is a decision of the graph pending (and not timed out)?
+        """Lockstep: does the open decision point still wait for an answer?
 
-        After a fixation is reached the clock waits for the arbiter's next Fixate;
-        after an option's outcome it waits for that arm's next request or for its
-        status saying it has nothing to do. Thinking then costs no task time, so a
-        trial's result does not depend on the real-time factor or the machine load.
-        A hold longer than hold_timeout_s (a dead or absent node) is released.
-        """
-        if not self.p["lockstep"] or not (self.hold_gaze or self.hold_arm):
-            self.hold_since = None
-            return False
-        now = time.monotonic()
-        if self.hold_since is None:
-            self.hold_since = now
-        if now - self.hold_since > self.p["hold_timeout_s"]:
-            self.hold_timeouts += 1
-            self.get_logger().warning(
-                f"lockstep: no answer within {self.p['hold_timeout_s']} s "
-                f"(gaze {self.hold_gaze}, arms {sorted(self.hold_arm)}); going on")
-            self.hold_gaze, self.hold_arm, self.hold_since = False, {}, None
-            return False
-        return True
+        Thinking then costs no task time, so a trial's result does not depend on the
+        real-time factor or the machine load. A hold longer than hold_timeout_s (a dead
+        or absent node) is released and counted (Score.hold_timeouts)."""
+        held, why = self.lockstep.holding(time.monotonic())
+        if why:
+            self.get_logger().warning(f"lockstep: {why}")
+        return held
 
-    def _release(self, what):
-        if what == "gaze":
-            self.hold_gaze = False
-        else:
-            self.hold_arm.pop(what, None)
-        if not (self.hold_gaze or self.hold_arm):
-            self.hold_since = None
+    # -- decision points -------------------------------------------------------
+    def arms_taking_part(self):
+        """The arms whose executive is there (a client of its option service)."""
+        return [s for s in SIDES if self.count_clients(f"/{s}_arm/execute_option") > 0]
+
+    def open_decision_point(self):
+        """Announce a decision point: a fixation was reached and/or options ended at this
+        clock step (or the trial began)."""
+        arms = self.arms_taking_part()
+        idle = [s for s in arms if s not in self.pending]
+        self.lockstep.open(self.world.t, self._fixation_now, self.fixation_seq, arms, idle,
+                           self.count_clients("/gaze/fixate") > 0, time.monotonic())
+        msg = M.DecisionPoint(trial_id=self.trial_id, seq=self.lockstep.seq, lockstep=self.lockstep.enabled,
+                              fixation_reached=self._fixation_now, fixation_seq=self.fixation_seq,
+                              outcomes=self._outcomes_now, arms=arms, idle_arms=idle)
+        msg.header.stamp, msg.header.frame_id = s_to_time(self.world.t), "base"
+        fix = self.world.fixation_point
+        msg.fixation_point = to_point(fix if fix is not None else W.TABLE_CENTRE)
+        msg.oculomotor = self.oculomotor_msg()
+        self.dp_msg = msg
+        self._fixation_now, self._outcomes_now = False, []
+        self.publish_decision_point()
+
+    def publish_decision_point(self, resend=False):
+        msg, point = self.dp_msg, self.lockstep.point
+        msg.resend = point.resends
+        msg.awaiting_gaze = point.awaiting_gaze
+        msg.awaiting_arms = sorted(point.awaiting_arms)
+        if resend:
+            self.get_logger().info(f"decision point {point.seq}: announced again (waiting for "
+                                   f"{'the gaze, ' if point.awaiting_gaze else ''}{sorted(point.awaiting_arms)})")
+        self.dp_pub.publish(msg)
 
     def on_arm_status(self, side, msg):
         if msg.arm != side:
             self.refuse(f"status on the {side} arm's topic: it says arm {msg.arm[:40]!r}")
             return
-        if (msg.trial_id == self.trial_id and side in self.hold_arm and not msg.executing
-                and msg.last_request_id == self.hold_arm[side]):
-            self._release(side)   # the arm has nothing to do for now
+        if msg.trial_id == self.trial_id:
+            warning = self.lockstep.on_status(side, msg.decision_seq, msg.executing, msg.request_decision_seq)
+            if warning:
+                self.get_logger().warning(f"lockstep: {warning}")
 
     def advance(self):
         """Step one clock period of physics and publish what happened."""
@@ -314,6 +342,8 @@ class SimNode(Node):
                 self._finish_option(ev.side, ev.outcome, "")
         if self.gaze_target is not None and self.t_fixation_done is None and self.world.gaze_motion_done:
             self.on_fixation_reached()
+        if self._fixation_now or self._outcomes_now:
+            self.open_decision_point()
         if self._due("gaze", self.p["gaze_state_rate_hz"]):
             self.publish_gaze_state()
         if self._due("truth", self.p["ground_truth_rate_hz"]) and self.truth_pub.get_subscription_count():
@@ -362,6 +392,11 @@ class SimNode(Node):
         if reason:
             response.accepted, response.reason = False, reason
             return response
+        verdict = self.lockstep.on_fixate(int(request.decision_seq))
+        if not verdict.apply:
+            response.accepted, response.reason = verdict.duplicate, verdict.reason
+            response.fixation_seq = self.fixation_seq
+            return response
         gaze = self.world.gaze
         gaze.neck_time = request.neck_time if request.neck_time > 0 else self.p["neck_time"]
         gaze.eyes_time = request.eyes_time if request.eyes_time > 0 else self.p["eyes_time"]
@@ -371,7 +406,8 @@ class SimNode(Node):
             return response
         if self.t_fixation_done is not None:
             self.latency["gaze"].append(self.world.t - self.t_fixation_done)
-        self._release("gaze")
+        self.lockstep.fixation_started(int(request.decision_seq))
+        self.digest.add("fixate", self.world.t, *target)
         self.fixation_seq += 1
         self.gaze_target = np.array(target)
         self.t_fixation_done = None
@@ -380,7 +416,7 @@ class SimNode(Node):
 
     def on_fixation_reached(self):
         self.t_fixation_done = self.world.t
-        self.hold_gaze = self.count_clients("/gaze/fixate") > 0
+        self._fixation_now = True
         t0 = time.monotonic()
         frame = self.world.capture()
         self.wall["camera"] += time.monotonic() - t0
@@ -388,7 +424,7 @@ class SimNode(Node):
         self.publish_gaze_state()
 
     def oculomotor_msg(self, frame=None):
-        msg = self.M.OculomotorState()
+        msg = M.OculomotorState()
         q = self.world.joint_positions()
         names = [n for n in q if "neck" in n or "eye" in n]
         msg.joint_names = names
@@ -402,7 +438,7 @@ class SimNode(Node):
     def publish_frame(self, frame, at_fixation, detections):
         stamp = s_to_time(frame.t)
         if detections:
-            msg = self.M.Detections(trial_id=self.trial_id, at_fixation=at_fixation,
+            msg = M.Detections(trial_id=self.trial_id, at_fixation=at_fixation,
                                     fixation_seq=self.fixation_seq)
             msg.header.stamp, msg.header.frame_id = stamp, "base"
             msg.oculomotor = self.oculomotor_msg(frame)
@@ -414,7 +450,7 @@ class SimNode(Node):
             for d in frame.detections:
                 if d.entity_id in held:
                     continue   # an object in the hand is no table entity (its plane estimate is wrong)
-                msg.detections.append(self.M.Detection(
+                msg.detections.append(M.Detection(
                     entity_id=int(d.entity_id), kind=int(d.kind),
                     position=to_point((d.estimate_xy[0], d.estimate_xy[1], W.TABLE_Z)),
                     cut_by_border=bool(d.cut_by_border), occluded=bool(d.occluded),
@@ -440,7 +476,7 @@ class SimNode(Node):
             self.info_pub.publish(info)
 
     def publish_gaze_state(self):
-        msg = self.M.GazeState(trial_id=self.trial_id, motion_done=bool(self.world.gaze_motion_done),
+        msg = M.GazeState(trial_id=self.trial_id, motion_done=bool(self.world.gaze_motion_done),
                                fixation_seq=self.fixation_seq)
         msg.header.stamp, msg.header.frame_id = s_to_time(self.world.t), "base"
         target = self.gaze_target if self.gaze_target is not None else W.TABLE_CENTRE
@@ -468,20 +504,26 @@ class SimNode(Node):
         if not _finite(*target):
             response.accepted, response.reason = False, f"non-finite target {target}"
             return response
-        self._release(side)
+        seq = int(request.decision_seq)
+        verdict = self.lockstep.on_request(side, seq)
+        if not verdict.apply:
+            response.accepted, response.reason = False, verdict.reason
+            return response
         if side in self.pending:
             response.accepted, response.reason = False, f"{side} arm is busy"
             return response
         started = self.world.start_option(side, request.option, np.array(target),
                                           int(request.target_entity))
+        self.lockstep.request_answered(side, seq)     # started or refused: the arm has answered
         if not started.accepted:
             response.accepted, response.reason = False, started.reason
             return response
         if side in self.t_option_done:
             self.latency["arm"].append(self.world.t - self.t_option_done.pop(side))
+        self.digest.add("option", self.world.t, side, request.option, *target, int(request.target_entity))
         self.request_id += 1
         future = Future()
-        self.pending[side] = (future, self.request_id)
+        self.pending[side] = (future, self.request_id, seq, self.world.t)
         self.publish_hand_state(side)
         outcome_msg, reason = await future
         response.accepted = outcome_msg is not None
@@ -501,10 +543,10 @@ class SimNode(Node):
             self.last_request[side] = entry[1]
         self.options_executed += 1
         self.t_option_done[side] = self.world.t
-        if entry is not None:
-            self.hold_arm[side] = entry[1]
-        msg = self.M.OptionOutcome(trial_id=self.trial_id, arm=side,
-                                   request_id=entry[1] if entry else 0, option=outcome.option,
+        msg = M.OptionOutcome(trial_id=self.trial_id, arm=side,
+                                   request_id=entry[1] if entry else 0,
+                                   decision_seq=entry[2] if entry else 0,
+                                   start=float(entry[3]) if entry else 0.0, option=outcome.option,
                                    target_entity=int(outcome.entity_id), success=bool(outcome.success),
                                    reason=outcome.reason, duration=float(outcome.duration),
                                    final_offset=float(outcome.final_offset)
@@ -518,6 +560,9 @@ class SimNode(Node):
                 msg.placed_correctly = outcome.placement == "correct"
             else:
                 msg.dropped_entity = int(outcome.entity_id)
+        self.digest.add("outcome", self.world.t, side, msg.option, msg.success, msg.target_entity,
+                        msg.grasped_entity, msg.placed_entity, msg.dropped_entity)
+        self._outcomes_now.append(msg)
         self.outcome_pub[side].publish(msg)
         self.publish_hand_state(side)
         if entry is not None and not entry[0].done():
@@ -532,7 +577,7 @@ class SimNode(Node):
         if key == self._hand_key.get(side):
             return
         self._hand_key[side] = key
-        msg = self.M.HandState(trial_id=self.trial_id, arm=side, held_entity=int(arm.held),
+        msg = M.HandState(trial_id=self.trial_id, arm=side, held_entity=int(arm.held),
                                executing=side in self.pending, option=arm.option if side in self.pending else "",
                                at_home=at_home, last_request_id=self.last_request.get(side, 0))
         msg.header.stamp = s_to_time(self.world.t)
@@ -543,7 +588,7 @@ class SimNode(Node):
         self.clock_pub.publish(ClockMsg(clock=s_to_time(self.world.t)))
 
     def publish_ground_truth(self):
-        msg = self.M.GroundTruth(trial_id=self.trial_id)
+        msg = M.GroundTruth(trial_id=self.trial_id)
         msg.header.stamp, msg.header.frame_id = s_to_time(self.world.t), "base"
         pos = self.world.true_positions()
         ents = [self.world.entities[i] for i in pos]
@@ -561,7 +606,7 @@ class SimNode(Node):
         s = self.world.score
         g, a = self.latency["gaze"], self.latency["arm"]
         wall = time.monotonic() - self._wall_start if self._wall_start else 0.0
-        msg = self.M.Score(trial_id=self.trial_id, running=self.running, elapsed=float(self.world.t),
+        msg = M.Score(trial_id=self.trial_id, running=self.running, elapsed=float(self.world.t),
                            trial_length=float(self.world.conditions.trial_length),
                            placed_correct=s.correct, placed_wrong=s.wrong, dropped=s.drops,
                            spawned=s.spawned, spawns_skipped=s.spawn_skipped,
@@ -571,7 +616,9 @@ class SimNode(Node):
                            arm_latency_max=float(np.max(a)) if a else 0.0,
                            fixations=self.fixation_seq, options_executed=self.options_executed,
                            real_time_factor=float(self.world.t / wall) if wall > 0 else 0.0,
-                           lockstep=bool(self.p["lockstep"]), hold_timeouts=self.hold_timeouts)
+                           lockstep=bool(self.p["lockstep"]), hold_timeouts=self.lockstep.hold_timeouts,
+                           decision_points=self.lockstep.seq, resends=self.lockstep.resends,
+                           digest=self.digest.hexdigest())
         msg.header.stamp = s_to_time(self.world.t)
         return msg
 

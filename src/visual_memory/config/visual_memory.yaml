@@ -1,5 +1,5 @@
-# Parameters of memory_node with their defaults (generated once from the
-# node's declarations; tests/integration/test_param_files.py keeps them equal).
+# Parameters of memory_node with their defaults (written by tools/param-files
+# from the node's declarations; tests/integration/test_param_files.py keeps them equal).
 # Use: --ros-args --params-file install/share/visual_memory/config/visual_memory.yaml
 /visual_memory:
   ros__parameters:
@@ -13,4 +13,5 @@
     update_on_occluded: false  # reweight known entities on views occluded by a held object too (their bias repeats at every look, so the default skips them); true or false
     seed: 0  # seed of the filter's random numbers; in [0, 2147483647]
     model_file: ""  # observation model JSON ('' = the shipped one); any value of its type
-    publish_rate_hz: 5.0  # rate (sim time) of belief publication and diffusion; in [0.1, 200.0]
+    publish_rate_hz: 5.0  # rate (sim time) of the periodic belief publication; in [0.1, 200.0]; read-only
+    input_wait_s: 10.0  # wall s a decision point waits for its frame before the beliefs go out without it (a lost frame); in [0.1, 600.0]

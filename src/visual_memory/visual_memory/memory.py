@@ -47,10 +47,11 @@ Decisions where the paper is silent (README, "Readings and departures"):
 * Diffusion (prediction step): an entity not seen for more than diffusion_after_s
   (1.5 s) gets zero-mean Gaussian noise of diffusion_sigma_m (1 cm) std added to
   every particle, once per elapsed interval of diffusion_interval_s (default
-  1.5 s): at 1.5+ s, 3.0+ s, ... after last_seen. Missed intervals are caught up in
-  one draw of std sigma * sqrt(n), so the result does not depend on how often
-  ``diffuse`` is called. ``observe(t, ...)`` runs ``diffuse(t)`` first (predict,
-  then correct).
+  1.5 s): at 1.5+ s, 3.0+ s, ... after last_seen. Each event's noise is drawn from a
+  generator keyed by the memory's seed, the entity and the event's time, so the beliefs
+  at time t are the same whenever and however often ``diffuse`` is called (the periodic
+  publication's timer and the decision points can interleave in any order).
+  ``observe(t, ...)`` runs ``diffuse(t)`` first (predict, then correct).
 * Kinds: each detection is weighted / initialised with the model of its entity's kind
   (``model.for_kind``: the containers' own calibration when the model has one).
 * Validation: a detection with a non-finite estimate or one farther than
@@ -223,6 +224,8 @@ class VisualMemory:
             raise ValueError("regularisation_bandwidth must be in [0, 1)")
         self.regularisation_bandwidth = h
         self.rng = np.random.default_rng(seed)
+        entropy = np.random.SeedSequence(seed).entropy      # seed None: fresh entropy, kept
+        self._noise_key = [int(e) for e in np.atleast_1d(entropy)]
         self.last_report: ObserveReport | None = None
         self.clear()
 
@@ -321,23 +324,28 @@ class VisualMemory:
         """Prediction step: noise for entities unseen for more than diffusion_after_s.
 
         Event j (j = 1, 2, ...) falls at last_seen + diffusion_after_s +
-        (j - 1) * diffusion_interval_s; all events due by t and not yet applied are
-        applied as one zero-mean Gaussian of std sigma * sqrt(n_new) per particle,
-        so the result is independent of the call rate. Returns the diffused ids.
+        (j - 1) * diffusion_interval_s; every event due by t and not yet applied adds
+        zero-mean Gaussian noise of std diffusion_sigma_m to each particle, drawn from
+        its own keyed generator (:meth:`_event_noise`), so the result is independent of
+        the call pattern. Returns the diffused ids.
         """
         if len(self) == 0 or self.diffusion_sigma_m == 0.0:
             return []
         late = float(t) - self._last_seen - self.diffusion_after_s
         due = np.where(late > 0, np.ceil(late / self.diffusion_interval_s), 0).astype(np.int64)
-        new = due - self._diffused
-        rows = np.flatnonzero(new > 0)
-        if rows.size == 0:
-            return []
-        scale = self.diffusion_sigma_m * np.sqrt(new[rows])
-        noise = self.rng.standard_normal((rows.size, self.n_particles, 2))
-        self._particles[rows] += scale[:, None, None] * noise
-        self._diffused[rows] = due[rows]
+        rows = np.flatnonzero(due > self._diffused)
+        for r in rows.tolist():
+            for j in range(int(self._diffused[r]) + 1, int(due[r]) + 1):
+                self._particles[r] += self._event_noise(r, j)
+            self._diffused[r] = due[r]
         return self._ids[rows].tolist()
+
+    def _event_noise(self, row: int, j: int) -> np.ndarray:
+        """(P, 2) noise of diffusion event j of the entity in ``row``, from a generator keyed
+        by (memory seed, entity id, event time in microseconds)."""
+        t_event = self._last_seen[row] + self.diffusion_after_s + (j - 1) * self.diffusion_interval_s
+        key = [*self._noise_key, int(self._ids[row]), int(round(t_event * 1e6))]
+        return self.diffusion_sigma_m * np.random.default_rng(key).standard_normal((self.n_particles, 2))
 
     # ------------------------------------------------------------------ observation
     def observe(self, t: float, camera_xyz, fixation_xyz, detections) -> ObserveReport:

@@ -1,29 +1,42 @@
 """visual_memory node: wiring around :class:`visual_memory.memory.VisualMemory`.
 
 Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame updates the beliefs
+            /decision_point    (gaze_interfaces/DecisionPoint) the beliefs of that point
             /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
             /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
-Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   after each update and at publish_rate_hz
+Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   at every decision point and at publish_rate_hz
 Services    /visual_memory/clear   (std_srvs/Trigger)
             /visual_memory/query   (gaze_interfaces/QueryBeliefs)
             /visual_memory/remove  (gaze_interfaces/RemoveEntity)
 
-How the memory learns that an object left the table: the arm executive that
-released it into a container publishes an ArmEvent PLACED with the entity id (the
-simulator's outcome names it); the memory drops that entity. A GRASPED object stays
+Decision points (docs/design.md): frames are folded in when the decision point they
+belong to arrives, in the order the camera took them; then the point's outcomes are
+applied, the beliefs are diffused to the point's time and published with its
+``decision_seq``, the answer the arbiter and the executives wait for. A repeated
+announcement gets the same message again.
+
+How the memory learns that an object left the table: from the outcomes of each decision
+point (a placed object is dropped, a grasped one is held), and from the ArmEvent that
+the executive publishes (PLACED, with the entity id the simulator's outcome names; a
+robot bridge without decision points relies on it); the two are idempotent. A GRASPED object stays
 in memory (the arm executive ignores the one it holds) but its detections are
 ignored until it is placed or dropped, since a monocular table-plane estimate of an
 object in the air is wrong; a DROPPED object stays, since it may still lie on the
 table, and fresh detections re-initialise its belief where it landed.
 """
-import numpy as np
+import time
+import zlib
 
-from gaze_common.graphnode import GraphNode
+import numpy as np
+from rclpy.clock import Clock, ClockType
+
+from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
 from visual_memory.memory import Detections, VisualMemory
-from gaze_interfaces.msg import ArmEvent, Beliefs, Detections as DetectionsMsg
+from gaze_interfaces.msg import ArmEvent, Beliefs
+from gaze_interfaces.msg import Detections as DetectionsMsg
 from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
 from std_srvs.srv import Trigger
 
@@ -40,7 +53,10 @@ PARAMS = [
           "(their bias repeats at every look, so the default skips them)"),
     Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
     Param("model_file", "", "observation model JSON ('' = the shipped one)"),
-    Param("publish_rate_hz", 5.0, "rate (sim time) of belief publication and diffusion", 0.1, 200.0),
+    Param("publish_rate_hz", 5.0, "rate (sim time) of the periodic belief publication", 0.1, 200.0,
+          read_only=True),
+    Param("input_wait_s", 10.0, "wall s a decision point waits for its frame before the beliefs go "
+          "out without it (a lost frame)", 0.1, 600.0),
 ]
 
 
@@ -55,29 +71,43 @@ class VisualMemoryNode(GraphNode):
         self.fixation_seq = 0
         self.held = set()               # objects in a hand: their plane estimates are wrong
         self.memory = self._new_memory(p["noise_factor"])
-        self.pub = self.create_publisher(Beliefs, "/visual_memory/beliefs", 10)
-        self.create_subscription(DetectionsMsg, "/camera/detections", self.on_detections, 10)
+        self._new_trial_state()
+        self.pub = self.create_publisher(Beliefs, "/visual_memory/beliefs", DECISION_QOS)
+        self.create_subscription(DetectionsMsg, "/camera/detections", self.on_detections, DECISION_QOS)
         self.create_subscription(ArmEvent, "/arm_events", self.on_arm_event, 20)
         self.follow_trials(self.on_new_trial)
+        self.follow_decision_points(self.on_decision_point)
         self.create_service(Trigger, "/visual_memory/clear", self.on_clear)
         self.create_service(QueryBeliefs, "/visual_memory/query", self.on_query)
         self.create_service(RemoveEntity, "/visual_memory/remove", self.on_remove)
         self.create_timer(1.0 / p["publish_rate_hz"], self.on_timer)
+        self.create_timer(0.2, self.check_waits, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _new_memory(self, k, trial_seed=0):
         p = self.p
+        # the trial's seed and this node's name: the same trial draws the same numbers
+        seed = [int(p["seed"]), int(trial_seed), zlib.crc32(self.get_name().encode())]
         return VisualMemory(self.model, n_particles=p["n_particles"],
                             resample_ess_fraction=p["resample_ess_fraction"],
                             diffusion_after_s=p["diffusion_after_s"],
-                            diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k,
-                            seed=p["seed"] + int(trial_seed),   # the trial's seed: reproducible
+                            diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k, seed=seed,
                             border_cut_sigma_m=p["border_cut_sigma_m"],
                             update_on_occluded=p["update_on_occluded"])
+
+    def _new_trial_state(self):
+        self.frames = []                # frames not folded in yet (decision points: in order)
+        self.follows_points = False     # this trial has decision points: fold frames at them
+        self.point = None               # the decision point waiting for its frame
+        self.point_since = 0.0          # wall s it began to wait
+        self.answers = {}               # decision seq -> the Beliefs message published for it
+        self.applied = set()            # (event, entity) already applied this trial
+        self.folded = {}                # fixation seqs folded in lately (a point waits for its own)
 
     # -- callbacks ---------------------------------------------------------
     def on_new_trial(self, msg):
         self.fixation_seq = 0
         self.held = set()
+        self._new_trial_state()
         self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
         self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}")
         self.publish()
@@ -90,6 +120,15 @@ class VisualMemoryNode(GraphNode):
         if reason:
             self.refuse(f"detections: {reason}")
             return
+        if self.follows_points:
+            self.frames.append(msg)
+            self.answer_point()
+        else:
+            self.fold(msg)
+            self.publish()
+
+    def fold(self, msg):
+        """Fold one frame's detections into the beliefs."""
         camera = point_xyz(msg.oculomotor.camera_position)
         fixation = point_xyz(msg.fixation_point)
         d = [x for x in msg.detections if x.entity_id not in self.held]
@@ -103,12 +142,55 @@ class VisualMemoryNode(GraphNode):
             # The latest, not the largest: the simulator's frames come in order, and one
             # frame claiming fixation 4e9 must not mark every later one as folded in.
             self.fixation_seq = msg.fixation_seq
+            remember(self.folded, msg.fixation_seq, True, keep=16)
         report = self.memory.observe(time_to_s(msg.header.stamp), camera, fixation, dets)
         for entity_id, reason in report.rejected:
             self.refuse(f"detection of entity {entity_id}: {reason}")
         if report.reinitialised:
             self.get_logger().info(f"beliefs re-initialised (moved?): {list(report.reinitialised)}")
-        self.publish()
+
+    # -- decision points -----------------------------------------------------
+    def on_decision_point(self, msg):
+        self.follows_points = True
+        if msg.seq in self.answers:          # announced again: our answer may have been lost
+            self.pub.publish(self.answers[msg.seq])
+            return
+        if self.point is not None:           # a newer point: the older one cannot wait longer
+            self.get_logger().warning(f"decision point {self.point.seq}: its frame "
+                                      f"{self.point.fixation_seq} never came; answered without it")
+            self.answer_point(force=True)
+        for o in msg.outcomes:               # what the hands did, before this point's frame
+            self.apply_event(o.grasped_entity, ArmEvent.GRASPED)
+            self.apply_event(o.placed_entity, ArmEvent.PLACED)
+            self.apply_event(o.dropped_entity, ArmEvent.DROPPED)
+        self.point, self.point_since = msg, time.monotonic()
+        self.answer_point()
+
+    def answer_point(self, force=False):
+        """Publish the beliefs of the waiting decision point once its frame is folded in."""
+        point = self.point
+        if point is None:
+            return
+        t = time_to_s(point.header.stamp)
+        ready = [f for f in self.frames if time_to_s(f.header.stamp) <= t]   # camera order
+        for frame in ready:
+            self.fold(frame)
+        self.frames = [f for f in self.frames if f not in ready]
+        if point.fixation_reached and point.fixation_seq not in self.folded and not force:
+            return                           # its frame is still on the way
+        self.point = None
+        self.memory.diffuse(t)
+        msg = self.beliefs_msg(stamp=point.header.stamp, decision_seq=point.seq)
+        self.answers = {k: v for k, v in self.answers.items() if k > point.seq - 5}
+        self.answers[point.seq] = msg
+        self.update_seq += 1
+        self.pub.publish(msg)
+
+    def check_waits(self):
+        if self.point is not None and time.monotonic() - self.point_since > self.p["input_wait_s"]:
+            self.get_logger().warning(f"decision point {self.point.seq}: no frame {self.point.fixation_seq} "
+                                      f"within {self.p['input_wait_s']:g} s; answered without it")
+            self.answer_point(force=True)
 
     def on_arm_event(self, msg):
         if not self.of_this_trial("arm event", msg.trial_id):
@@ -120,20 +202,31 @@ class VisualMemoryNode(GraphNode):
         if reason:
             self.refuse(f"arm event: {reason}")
             return
-        if msg.event == ArmEvent.GRASPED:
-            self.held.add(msg.entity_id)
-        else:
-            self.held.discard(msg.entity_id)
-        if msg.event == ArmEvent.PLACED:
-            if self.memory.remove(msg.entity_id):
-                self.get_logger().info(f"entity {msg.entity_id} placed by the {msg.arm} arm: removed")
-                self.publish()
-            else:
-                self.refuse(f"placement of entity {msg.entity_id}: not in memory, nothing to remove",
-                            level="info")
+        if not self.apply_event(msg.entity_id, msg.event) and msg.event == ArmEvent.PLACED \
+                and (msg.event, msg.entity_id) not in self.applied:
+            self.refuse(f"placement of entity {msg.entity_id}: not in memory, nothing to remove", level="info")
+
+    def apply_event(self, entity_id, event):
+        """Apply what an arm did to an entity, once per trial; True if it changed the memory."""
+        if not entity_id or (event, entity_id) in self.applied:
+            return False
+        self.applied.add((event, entity_id))
+        if event == ArmEvent.GRASPED:
+            self.held.add(entity_id)
+            return True
+        self.held.discard(entity_id)
+        if event == ArmEvent.PLACED:
+            if self.memory.remove(entity_id):
+                self.get_logger().info(f"entity {entity_id} placed: removed")
+                return True
+            self.applied.discard((event, entity_id))
+            return False
+        return True
 
     def on_timer(self):
-        self.memory.diffuse(self.now_s())
+        now = self.now_s()
+        if not any(time_to_s(f.header.stamp) <= now for f in self.frames):
+            self.memory.diffuse(now)         # never past a frame that is not folded in yet
         self.publish()
 
     def on_clear(self, request, response):
@@ -161,10 +254,10 @@ class VisualMemoryNode(GraphNode):
         return response
 
     # -- publication -------------------------------------------------------
-    def beliefs_msg(self, ids=None):
-        msg = Beliefs(trial_id=self.trial_id, update_seq=self.update_seq,
-                              fixation_seq=self.fixation_seq)
-        msg.header.stamp = self.get_clock().now().to_msg()
+    def beliefs_msg(self, ids=None, stamp=None, decision_seq=0):
+        msg = Beliefs(trial_id=self.trial_id, update_seq=self.update_seq, fixation_seq=self.fixation_seq,
+                      decision_seq=decision_seq)
+        msg.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
         msg.header.frame_id = "base"
         wanted = None if ids is None else {int(i) for i in ids}
         for s in self.memory.summaries():

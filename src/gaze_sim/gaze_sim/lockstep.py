@@ -1,0 +1,200 @@
+"""The simulator's side of the decision-point protocol, ROS-free (docs/design.md,
+"Decision points and lockstep").
+
+A decision point opens when the gaze reaches a fixation or an option ends (or a trial
+begins). The simulator announces it (DecisionPoint) and, in lockstep, holds its clock
+until every awaited answer has come:
+
+- the gaze arbiter's Fixate for this point, if a fixation was reached and a gaze client
+  is there;
+- for every arm that takes part and has no option running (an idle arm): its
+  ExecuteOption for this point, or its ArmStatus for this point saying it runs nothing.
+
+Answers carry the point's sequence number, so a late answer to an older point can never
+be taken for an answer to the current one, and a repeated answer is recognised. A point
+whose answers are late is announced again every ``resend_after_s`` wall seconds (a lost
+message costs that much, never the trial); after ``hold_timeout_s`` (a dead node) the
+clock goes on and the hold is counted. Free-running (``enabled`` False) points are
+announced the same way, but nothing waits.
+
+:class:`TrialDigest` hashes the ordered fixations, option requests and outcomes of a
+trial, so two runs can be compared at a glance.
+"""
+from __future__ import annotations
+
+import hashlib
+import struct
+from dataclasses import dataclass, field
+
+
+@dataclass
+class DecisionPoint:
+    """One open decision point and what it still waits for."""
+
+    seq: int
+    t: float                              # sim s
+    fixation_reached: bool
+    fixation_seq: int
+    arms: tuple                           # arms taking part
+    idle_arms: tuple                      # arms with no option running
+    awaiting_gaze: bool
+    awaiting_arms: set = field(default_factory=set)
+    answered_by_request: set = field(default_factory=set)   # arms that answered with a request
+    opened_wall: float = 0.0
+    announced_wall: float = 0.0
+    resends: int = 0
+
+    @property
+    def complete(self) -> bool:
+        return not (self.awaiting_gaze or self.awaiting_arms)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What to do with an answer: apply it (start the fixation/option) or not, and why."""
+
+    apply: bool
+    reason: str = ""
+    duplicate: bool = False
+
+
+class Lockstep:
+    """Bookkeeping of the decision points of one trial (see the module doc)."""
+
+    def __init__(self, enabled: bool = True, resend_after_s: float = 1.0, hold_timeout_s: float = 10.0):
+        self.enabled = bool(enabled)
+        self.resend_after_s = float(resend_after_s)
+        self.hold_timeout_s = float(hold_timeout_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self.point: DecisionPoint | None = None
+        self.last_fixation_point = 0      # seq of the latest point at which a fixation was reached
+        self.gaze_answered_seq = 0        # seq of the latest point whose fixation was applied
+        self.seq = 0
+        self.hold_timeouts = 0
+        self.resends = 0
+        self.held_wall = 0.0              # wall s the clock was held, over the trial
+
+    # -- opening -------------------------------------------------------------------
+    def open(self, t: float, fixation_reached: bool, fixation_seq: int, arms, idle_arms,
+             gaze_client: bool, wall: float) -> DecisionPoint:
+        """A new decision point at sim time ``t``; ``arms`` take part, ``idle_arms`` of them
+        run no option, ``gaze_client``: someone can answer a fixation."""
+        self.seq += 1
+        arms = tuple(arms)
+        idle = tuple(a for a in arms if a in set(idle_arms))
+        await_gaze = bool(fixation_reached and gaze_client)
+        point = DecisionPoint(self.seq, float(t), bool(fixation_reached), int(fixation_seq), arms, idle,
+                              awaiting_gaze=await_gaze and self.enabled,
+                              awaiting_arms=set(idle) if self.enabled else set(),
+                              opened_wall=wall, announced_wall=wall)
+        if fixation_reached:
+            self.last_fixation_point = self.seq
+        self.point = point
+        return point
+
+    # -- answers ---------------------------------------------------------------------
+    def on_fixate(self, decision_seq: int) -> Verdict:
+        """A Fixate request for ``decision_seq`` (0: by hand, always applied)."""
+        if decision_seq == 0 or self.point is None or not self.enabled:
+            return Verdict(True)
+        if decision_seq == self.gaze_answered_seq:
+            return Verdict(False, f"decision point {decision_seq} has its fixation already", duplicate=True)
+        if decision_seq != self.last_fixation_point:
+            return Verdict(False, f"stale: answers decision point {decision_seq}, the gaze's latest is "
+                                  f"{self.last_fixation_point}")
+        return Verdict(True)
+
+    def fixation_started(self, decision_seq: int) -> None:
+        """The fixation answering ``decision_seq`` was accepted by the gaze controller."""
+        p = self.point
+        if decision_seq:
+            self.gaze_answered_seq = decision_seq
+        if p is not None and decision_seq in (p.seq, 0):
+            p.awaiting_gaze = False
+
+    def on_request(self, arm: str, decision_seq: int) -> Verdict:
+        """An ExecuteOption request of ``arm`` for ``decision_seq`` (0: by hand)."""
+        p = self.point
+        if decision_seq == 0 or p is None or not self.enabled:
+            return Verdict(True)
+        if decision_seq != p.seq:
+            return Verdict(False, f"stale: answers decision point {decision_seq}, the current one is {p.seq}")
+        if arm in p.answered_by_request:
+            return Verdict(False, f"duplicate: the {arm} arm's request for decision point {p.seq} came already",
+                           duplicate=True)
+        return Verdict(True)
+
+    def request_answered(self, arm: str, decision_seq: int) -> None:
+        """``arm``'s request for ``decision_seq`` was handled (started, or refused by the world:
+        either way the arm has answered this point)."""
+        p = self.point
+        if p is not None and decision_seq in (p.seq, 0):
+            p.awaiting_arms.discard(arm)
+            if decision_seq == p.seq:
+                p.answered_by_request.add(arm)
+
+    def on_status(self, arm: str, decision_seq: int, executing: bool, request_decision_seq: int) -> str:
+        """An ArmStatus for ``decision_seq``; returns '' or a warning to log."""
+        p = self.point
+        if p is None or decision_seq != p.seq or arm not in p.awaiting_arms:
+            return ""
+        if not executing:
+            p.awaiting_arms.discard(arm)            # it runs nothing: it has answered
+            return ""
+        if request_decision_seq == p.seq:
+            return ""                               # its request is on the way
+        p.awaiting_arms.discard(arm)
+        return (f"the {arm} arm says it runs the request of decision point {request_decision_seq} at point "
+                f"{p.seq}, where its last option had ended")
+
+    # -- holding ---------------------------------------------------------------------
+    def holding(self, wall: float) -> tuple[bool, str]:
+        """Whether the clock must wait now; a hold longer than hold_timeout_s is released
+        (returns False and the reason, once)."""
+        p = self.point
+        if not self.enabled or p is None or p.complete:
+            return False, ""
+        if wall - p.opened_wall > self.hold_timeout_s:
+            self.hold_timeouts += 1
+            what = (["the gaze arbiter"] if p.awaiting_gaze else []) + sorted(p.awaiting_arms)
+            p.awaiting_gaze, p.awaiting_arms = False, set()
+            return False, (f"decision point {p.seq}: no answer from {', '.join(what)} within "
+                           f"{self.hold_timeout_s:g} s; going on")
+        return True, ""
+
+    def resend_due(self, wall: float) -> bool:
+        """Whether the open point should be announced again now (and count it)."""
+        p = self.point
+        if not self.enabled or p is None or p.complete or wall - p.announced_wall < self.resend_after_s:
+            return False
+        p.announced_wall = wall
+        p.resends += 1
+        self.resends += 1
+        return True
+
+
+def _canonical(value) -> bytes:
+    if isinstance(value, bool):
+        return b"T" if value else b"F"
+    if isinstance(value, int):
+        return str(value).encode()
+    if isinstance(value, float):
+        return struct.pack("<d", value).hex().encode()    # exact bits, no rounding
+    return str(value).encode()
+
+
+class TrialDigest:
+    """sha256 over the ordered events of a trial (each a tuple of ints, floats, strings)."""
+
+    def __init__(self):
+        self._h = hashlib.sha256()
+        self.events = 0
+
+    def add(self, *fields) -> None:
+        self._h.update(b"|".join(_canonical(f) for f in fields) + b"\n")
+        self.events += 1
+
+    def hexdigest(self) -> str:
+        return self._h.hexdigest()

@@ -1,0 +1,63 @@
+"""Deterministic lockstep on the real graph: the same seed and conditions give the same
+trial, event for event (Score.digest over the fixations, option requests and outcomes),
+whatever the real-time factor and the load on the machine; another seed gives another
+trial. docs/design.md, "Decision points and lockstep"."""
+import os
+import signal
+import subprocess
+import sys
+
+from graphprobe import Probe
+from procs import Graph
+
+LENGTH = 60.0
+
+
+def _trial(probe, seed):
+    trial = probe.reset(trial_length=LENGTH, seed=seed, strategy="reward")
+    score = probe.final_score(trial, timeout=600.0)
+    return score
+
+
+def _burners(n):
+    """CPU-burning processes of the test's own (one per core), stopped by PID."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True)
+            for _ in range(n)]
+
+
+def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_node, logdir):
+    graph = Graph(logdir)
+    probe = Probe(ros_node)
+    runs, burners = {}, []
+    try:
+        graph.wait_visible(ros_node)
+        runs["rtf 0"] = _trial(probe, seed=21)
+        assert probe.set_params("gaze_sim", {"real_time_factor": 2.0})[0].successful
+        runs["rtf 2"] = _trial(probe, seed=21)
+        assert probe.set_params("gaze_sim", {"real_time_factor": 0.0})[0].successful
+        burners = _burners(os.cpu_count() or 2)
+        runs["rtf 0, CPU burners"] = _trial(probe, seed=21)
+        for b in burners:
+            b.send_signal(signal.SIGKILL)
+            b.wait()
+        burners = []
+        other = _trial(probe, seed=22)
+    finally:
+        for b in burners:
+            b.send_signal(signal.SIGKILL)
+            b.wait()
+        codes = graph.stop()
+    for name, s in runs.items():
+        print(f"seed 21, {name}: digest {s.digest[:16]}, {s.placed_correct} placed, {s.fixations} fixations, "
+              f"{s.options_executed} options, {s.decision_points} decision points, {s.resends} resends, "
+              f"rtf {s.real_time_factor:.2f}")
+    print(f"seed 22: digest {other.digest[:16]}, {other.placed_correct} placed, {other.fixations} fixations")
+    first = runs["rtf 0"]
+    for name, s in runs.items():
+        assert (s.digest, s.placed_correct, s.fixations, s.options_executed) == \
+            (first.digest, first.placed_correct, first.fixations, first.options_executed), name
+        assert s.hold_timeouts == 0, name
+        assert len(s.digest) == 64 and s.placed_correct >= 1, name
+    assert runs["rtf 2"].real_time_factor < 2.2          # the cap did hold the simulation back
+    assert other.digest != first.digest
+    assert all(c == 0 for c in codes.values()), graph.outputs()

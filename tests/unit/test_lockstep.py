@@ -1,0 +1,90 @@
+"""The simulator's decision-point bookkeeping (gaze_sim.lockstep), ROS-free."""
+from gaze_sim.lockstep import Lockstep, TrialDigest
+
+
+def test_a_fixation_point_waits_for_the_gaze_and_every_idle_arm():
+    ls = Lockstep(True, resend_after_s=1.0, hold_timeout_s=10.0)
+    p = ls.open(1.0, True, 3, ["right", "left"], ["left"], gaze_client=True, wall=100.0)
+    assert (p.seq, p.awaiting_gaze, p.awaiting_arms) == (1, True, {"left"})
+    assert ls.holding(100.1) == (True, "")
+    assert ls.on_fixate(1).apply
+    ls.fixation_started(1)
+    assert ls.holding(100.2)[0]                      # the idle left arm has not answered
+    assert ls.on_status("left", 1, executing=True, request_decision_seq=1) == ""
+    assert ls.holding(100.3)[0]                      # its request is on the way: still waiting
+    assert ls.on_request("left", 1).apply
+    ls.request_answered("left", 1)
+    assert ls.holding(100.4) == (False, "")
+    assert ls.point.complete
+
+
+def test_an_idle_arm_with_nothing_to_do_answers_with_its_status():
+    ls = Lockstep(True)
+    ls.open(2.0, False, 0, ["right"], ["right"], gaze_client=True, wall=0.0)
+    assert not ls.point.awaiting_gaze                 # no fixation reached: no gaze answer due
+    assert ls.on_status("right", 1, executing=False, request_decision_seq=0) == ""
+    assert not ls.holding(0.1)[0]
+
+
+def test_answers_to_other_points_are_stale_and_repeats_are_duplicates():
+    ls = Lockstep(True)
+    ls.open(1.0, True, 1, ["right"], ["right"], gaze_client=True, wall=0.0)
+    ls.on_fixate(1)
+    ls.fixation_started(1)
+    ls.on_request("right", 1)
+    ls.request_answered("right", 1)
+    ls.open(2.0, True, 2, ["right"], ["right"], gaze_client=True, wall=1.0)
+    stale = ls.on_fixate(1)
+    assert not stale.apply and not stale.duplicate and "stale" in stale.reason
+    assert not ls.on_request("right", 1).apply       # a late request of point 1
+    assert ls.on_status("right", 1, False, 0) == "" and ls.point.awaiting_arms == {"right"}
+    assert ls.on_fixate(2).apply
+    ls.fixation_started(2)
+    dup = ls.on_fixate(2)
+    assert not dup.apply and dup.duplicate
+    assert ls.on_request("right", 2).apply
+    ls.request_answered("right", 2)
+    again = ls.on_request("right", 2)
+    assert not again.apply and again.duplicate
+
+
+def test_by_hand_answers_are_always_applied():
+    ls = Lockstep(True)
+    ls.open(1.0, True, 1, [], [], gaze_client=True, wall=0.0)
+    assert ls.on_fixate(0).apply
+    ls.fixation_started(0)
+    assert not ls.holding(0.0)[0]
+    assert ls.on_request("left", 0).apply
+
+
+def test_a_late_point_is_announced_again_and_a_dead_node_times_out_once():
+    ls = Lockstep(True, resend_after_s=1.0, hold_timeout_s=3.0)
+    ls.open(1.0, True, 1, ["right"], ["right"], gaze_client=True, wall=0.0)
+    assert not ls.resend_due(0.5)
+    assert ls.resend_due(1.1) and ls.point.resends == 1
+    assert not ls.resend_due(1.5)
+    assert ls.resend_due(2.2) and ls.resends == 2
+    held, why = ls.holding(3.5)
+    assert not held and "the gaze arbiter, right" in why and ls.hold_timeouts == 1
+    assert ls.holding(3.6) == (False, "") and ls.hold_timeouts == 1
+
+
+def test_free_running_never_holds():
+    ls = Lockstep(False)
+    ls.open(1.0, True, 1, ["right", "left"], ["right", "left"], gaze_client=True, wall=0.0)
+    assert not ls.holding(100.0)[0] and not ls.resend_due(100.0)
+    assert ls.on_fixate(1).apply and ls.on_request("left", 7).apply
+
+
+def test_the_digest_follows_the_events_exactly():
+    def digest(events):
+        d = TrialDigest()
+        for e in events:
+            d.add(*e)
+        return d.hexdigest()
+    events = [("fixate", 0.05, 0.26, -0.13, -0.12), ("option", 0.1, "right", "moveToObject", 0.25, -0.1, 0.0, 3)]
+    assert digest(events) == digest(list(events))
+    assert digest(events) != digest(events[::-1])                     # order matters
+    nudged = [("fixate", 0.05, 0.26, -0.13 + 1e-15, -0.12), events[1]]
+    assert digest(events) != digest(nudged)                           # exact bits, no rounding
+    assert len(digest(events)) == 64
