@@ -24,3 +24,7 @@ uint32 hold_timeouts             # holds released because no answer came in time
 uint32 decision_points           # decision points announced so far
 uint32 resends                   # decision points announced again (an answer was late or lost)
 string digest                    # sha256 of the ordered fixations, option requests and outcomes
+# Evaluation (ground truth): per arm, the longest span of sim time in which its side had an
+# object to place (on the table or in the hand) and the arm placed none.
+float64 longest_wait_right       # s
+float64 longest_wait_left        # s

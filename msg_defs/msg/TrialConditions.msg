@@ -7,4 +7,7 @@ float64 fov_horizontal           # rad
 float64 fov_vertical             # rad
 float64 trial_length             # s of sim time
 uint32 initial_objects
-string strategy                  # reward | random | round_robin (for the arbiter)
+string strategy                  # reward | random | round_robin | reward_timed | unc | ru, or oracle
+                                 # (the task's upper bound: ground-truth beliefs, not a gaze strategy)
+string decision_time_mode        # free ('' too) | measured | fixed: how a gaze decision costs task time
+float64 decision_time_s          # s the gaze waits per decision in mode fixed (the paper: 0.65)

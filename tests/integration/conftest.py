@@ -28,3 +28,19 @@ def ros_node():
     executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=context)
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How many finished trials the suite checked for lockstep hold timeouts."""
+    try:
+        from graphprobe import HOLD_LEDGER
+    except ImportError:
+        return
+    if not HOLD_LEDGER:
+        return
+    bad = [r for r in HOLD_LEDGER if r[2] and not r[3]]
+    allowed = sum(r[2] for r in HOLD_LEDGER if r[3])
+    terminalreporter.write_line(
+        f"lockstep holds: {len(HOLD_LEDGER)} finished trials checked, {len(bad)} with hold timeouts on "
+        f"graphs whose nodes were not killed" + (f": {bad}" if bad else "")
+        + f"; {allowed} timeouts in fault tests (nodes killed on purpose)")

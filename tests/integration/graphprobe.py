@@ -9,6 +9,7 @@
 - :func:`wait_log`: wait until a node's log output says something.
 """
 import math
+import os
 import re
 import signal
 from pathlib import Path
@@ -23,10 +24,29 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-class Probe:
-    """Subscriptions and clients of the test process on the running graph."""
+#: every finished trial the suite saw: (test, trial id, Score.hold_timeouts, allowed);
+#: conftest reports it, and final_score fails a test whose graph timed a hold out
+#: while none of its nodes was killed on purpose
+HOLD_LEDGER = []
 
-    def __init__(self, node):
+
+def record_holds(trial, hold_timeouts, allowed=False):
+    """Note a finished trial's hold timeouts; fail unless they are allowed (a fault test)."""
+    test = os.environ.get("PYTEST_CURRENT_TEST", "?").split(" ")[0]
+    HOLD_LEDGER.append((test, trial, int(hold_timeouts), bool(allowed)))
+    assert allowed or hold_timeouts == 0, (
+        f"trial {trial}: {hold_timeouts} lockstep hold(s) timed out on a graph whose nodes were not "
+        f"killed: an answer of the decision-point protocol was lost or late")
+
+
+class Probe:
+    """Subscriptions and clients of the test process on the running graph.
+
+    ``hold_timeouts_allowed``: the test kills nodes on purpose, so the simulator may give
+    up waiting for them (Score.hold_timeouts > 0); every other test requires none."""
+
+    def __init__(self, node, hold_timeouts_allowed=False):
+        self.hold_timeouts_allowed = hold_timeouts_allowed
         from gaze_interfaces.msg import (ArmStatus, Beliefs, GazeDecision, GazeState, HandState,
                                          OptionOutcome, Score)
         from gaze_interfaces.srv import Fixate, QueryBeliefs, ResetTrial
@@ -97,7 +117,9 @@ class Probe:
         assert spin_until(self.node, lambda: any(
             s.trial_id == trial and not s.running for s in self.scores), timeout), \
             f"trial {trial} did not end within {timeout} s"
-        return [s for s in self.scores if s.trial_id == trial and not s.running][-1]
+        score = [s for s in self.scores if s.trial_id == trial and not s.running][-1]
+        record_holds(trial, score.hold_timeouts, self.hold_timeouts_allowed)
+        return score
 
     def set_params(self, node_name, values, timeout=10.0):
         """SetParameters on /<node_name>/set_parameters; returns the results (one per value)."""

@@ -213,12 +213,15 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     n_dec, elapsed = len(probe.decisions), probe.score(trial).elapsed
     ok = probe.spin(lambda: len(probe.decisions) >= n_dec + 5
                     and probe.score(trial).elapsed > elapsed + 5.0, 30.0)
-    # A frame that claims fixation 4e9: the memory's fixation_seq comes back down with the
-    # next real fixation (the arbiter syncs decisions on it).
+    # A frame that claims fixation 4e9: the beliefs of the next decision points still follow
+    # the real fixations (the memory folds frames in at the points, in camera order).
     mark = len(probe.beliefs)
     pubs["/camera/detections"].publish(_detections(s, [], seq=4_000_000_000, at_fixation=True))
-    healed = probe.spin(lambda: any(b.fixation_seq >= 4_000_000_000 for b in probe.beliefs[mark:])
-                        and probe.beliefs[-1].fixation_seq < 1_000_000, 20.0)
+
+    def real_points_followed():
+        seqs = [b.fixation_seq for b in probe.beliefs[mark:] if b.decision_seq]
+        return len(seqs) >= 5 and seqs[-3:] == sorted(seqs[-3:]) and seqs[-1] < 1_000_000
+    healed = probe.spin(real_points_followed, 30.0)
     # A decision point that claims seq 4e9: every node still answers the next real points.
     n_dec = len(probe.decisions)
     pubs["/decision_point"].publish(_point(s, 4_000_000_000))
@@ -232,7 +235,7 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     answer = probe.query()
     final = [b for b in probe.beliefs if b.trial_id == trial][-1]
     problems = belief_problems(answer.beliefs) + belief_problems(final)
-    print(f"graph went on after the bad input: {ok}; fixation_seq 4e9 frame healed: {healed}; "
+    print(f"graph went on after the bad input: {ok}; after a fixation_seq 4e9 frame: {healed}; "
           f"decision point seq 4e9: decisions go on: {gaze_goes_on}; alive: {alive}; "
           f"beliefs after: {len(answer.beliefs.beliefs)} sound: {not problems}")
     assert not failures, "\n".join(failures)

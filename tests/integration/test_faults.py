@@ -43,7 +43,7 @@ def graph(tmp_path_factory):
 
 @pytest.fixture
 def probe(ros_node, graph):
-    p = Probe(ros_node)
+    p = Probe(ros_node, hold_timeouts_allowed=True)   # nodes are killed on purpose
     graph.wait_visible(ros_node)
     return p
 
@@ -143,6 +143,7 @@ def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros
                             if h.trial_id == trial and h.held_entity), None)
     assert probe.spin(lambda: holding() is not None, 60.0), graph.outputs()
     held = holding().held_entity
+    _slow(probe, 2.0)
     graph.kill("right_arm_executive", ros_node)
     t_kill = time.monotonic()
     time.sleep(0.5)
@@ -159,6 +160,7 @@ def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros
         (o.option, o.success, o.reason, o.placed_entity) for o in probe.outcomes["right"] if o.trial_id == trial],
         [(s.state, s.current_option, list(s.option_values)) for s in probe.status["right"][-5:]])
     t_placed = time.monotonic() - t0
+    _slow(probe, 0.0)
     outcome = next(o for o in probe.outcomes["right"] if o.trial_id == trial and o.placed_entity == held)
     score = probe.final_score(trial)
     after = [o for o in probe.outcomes["right"] if o.trial_id == trial and _t(o.header.stamp) >= _t(outcome.header.stamp)]

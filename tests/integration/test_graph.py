@@ -25,6 +25,7 @@ class Probe(graphprobe.Probe):
         from gaze_interfaces.msg import Beliefs, GazeDecision, GazeState, GroundTruth, Score
         from gaze_interfaces.srv import Fixate, ResetTrial
         self.node = node
+        self.hold_timeouts_allowed = False
         self.beliefs, self.truth, self.states, self.scores, self.decisions = [], [], [], [], []
         node.create_subscription(Beliefs, "/visual_memory/beliefs", self.beliefs.append, 10)
         node.create_subscription(GroundTruth, "/ground_truth", self.truth.append, 10)

@@ -88,3 +88,14 @@ def test_the_digest_follows_the_events_exactly():
     nudged = [("fixate", 0.05, 0.26, -0.13 + 1e-15, -0.12), events[1]]
     assert digest(events) != digest(nudged)                           # exact bits, no rounding
     assert len(digest(events)) == 64
+
+
+def test_a_fixation_given_up_on_is_still_waiting_at_the_next_points():
+    ls = Lockstep(True, resend_after_s=1.0, hold_timeout_s=2.0)
+    ls.open(1.0, True, 4, [], [], gaze_client=True, wall=0.0)
+    assert not ls.holding(2.5)[0]                      # the arbiter is dead: given up on
+    p = ls.open(3.0, False, 4, ["right"], ["right"], gaze_client=True, wall=3.0)   # an outcome
+    assert p.fixation_reached and p.awaiting_gaze      # the gaze still rests at fixation 4
+    assert ls.on_fixate(p.seq).apply                   # a restarted arbiter answers it
+    ls.fixation_started(p.seq)
+    assert not ls.open(4.0, False, 4, ["right"], [], gaze_client=True, wall=4.0).fixation_reached

@@ -297,10 +297,19 @@ def test_border_cut_detections(model):
     np.testing.assert_array_equal(skip.particles(1), x)
 
 
-def test_views_occluded_by_a_held_object_add_new_entities_but_leave_known_ones_alone(model):
-    """A known entity is not reweighted on an occluded view (its biased centroid would
-    repeat at every look); a new one is added with the inflated spread."""
-    vm = VisualMemory(model, seed=14)
+def test_views_occluded_by_a_held_object_count_as_the_option_says(model):
+    """Default: an occluded view (completed by the camera) is a full view. With "skip" a
+    known entity is not reweighted on it and a new one is added with the inflated spread;
+    with "weak" it is a border-cut view."""
+    full = VisualMemory(model, seed=13)
+    full.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False)])
+    before = full.summary(1)
+    report = full.observe(1.1, CAMERA, FIX, [(1, 0, (0.352, 0.0), False, True)])
+    assert report.updated == [1] and report.skipped == [] and full.summary(1).last_seen == 1.1
+    assert spread(full.summary(1)) < spread(before)
+    with pytest.raises(ValueError, match="occluded_views"):
+        VisualMemory(model, occluded_views="sometimes")
+    vm = VisualMemory(model, seed=14, occluded_views="skip")
     vm.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False), (3, 1, (0.30, -0.3), False, True)])
     assert spread(vm.summary(3)) > 0.02
     x = vm.particles(1)
@@ -310,7 +319,7 @@ def test_views_occluded_by_a_held_object_add_new_entities_but_leave_known_ones_a
     arrays = Detections(np.array([1.0]), np.array([0.0]), np.array([[0.36, 0.0]]), np.array([False]),
                         occluded=np.array([True]))
     assert vm.observe(0.6, CAMERA, FIX, arrays).skipped == [(1, "occluded")]
-    weak = VisualMemory(model, seed=15, update_on_occluded=True)
+    weak = VisualMemory(model, seed=15, occluded_views="weak")
     weak.observe(0.0, CAMERA, FIX, [(1, 0, (0.35, 0.0), False)])
     report = weak.observe(1.1, CAMERA, FIX, [(1, 0, (0.352, 0.0), False, True)])
     assert report.updated == [1] and weak.summary(1).last_seen == 0.0

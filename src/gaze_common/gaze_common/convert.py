@@ -8,7 +8,8 @@ from array import array
 
 import numpy as np
 
-from gaze_common.vocabulary import CONDITION_RANGES, KIND_NAMES, N_OPTIONS, STRATEGIES, condition_range
+from gaze_common.vocabulary import (CONDITION_RANGES, DECISION_TIME_MODES, KIND_NAMES, N_OPTIONS, STRATEGIES,
+                                    condition_range)
 
 #: Positions in messages (robot frame) farther than this from the robot are refused:
 #: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.
@@ -73,6 +74,9 @@ def conditions_reason(c, check_trial_id=True):
             return f"{name} must be in [{lo}, {hi}], got {value}"
     if c.strategy not in STRATEGIES:
         return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy[:40]!r}"
+    if c.decision_time_mode not in ("",) + DECISION_TIME_MODES:
+        return (f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
+                f"got {c.decision_time_mode[:40]!r}")
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
     return None

@@ -24,7 +24,17 @@ N_OPTIONS = len(OPTIONS)
 
 # -- gaze strategies (TrialConditions.strategy) --------------------------------------
 #: the paper's reward-based model (eqs. 2-4; RUG in the authors' follow-up) and its baselines
-STRATEGIES = ("reward", "random", "round_robin")
+PAPER_STRATEGIES = ("reward", "random", "round_robin")
+#: ... and the models beside it: the timing-aware variant of the paper's model, and the
+#: follow-up's Unc and RU (Nunez-Varela & Wyatt, ACM TAP 2013; the paper's model is RUG)
+GAZE_STRATEGIES = PAPER_STRATEGIES + ("reward_timed", "unc", "ru")
+#: not a gaze strategy: the task's upper bound, in which the arms act on ground-truth
+#: beliefs of negligible spread (the visual memory reads the simulator's ground truth)
+ORACLE = "oracle"
+#: every value of TrialConditions.strategy
+STRATEGIES = GAZE_STRATEGIES + (ORACLE,)
+#: the spread (m, standard deviation) of the oracle's beliefs about the true positions
+ORACLE_SPREAD_M = 1e-4
 
 # -- trial conditions: (field, low, high), inclusive, SI units -----------------------
 CONDITION_RANGES = (("threshold", 0.001, 0.2),        # m, reach/grasp sensitivity
@@ -32,12 +42,18 @@ CONDITION_RANGES = (("threshold", 0.001, 0.2),        # m, reach/grasp sensitivi
                     ("fov_horizontal", 0.05, 2.5),    # rad
                     ("fov_vertical", 0.05, 2.5),      # rad
                     ("trial_length", 1.0, 36000.0),   # s of sim time
-                    ("initial_objects", 0, 20))
+                    ("initial_objects", 0, 20),
+                    ("decision_time_s", 0.0, 10.0))   # s charged per gaze decision (mode fixed)
+#: how a gaze decision costs task time: free (lockstep: none), measured (the decision's
+#: own wall time), fixed (decision_time_s, e.g. the paper's 0.65 s); '' in a message is free
+DECISION_TIME_MODES = ("free", "measured", "fixed")
+PAPER_DECISION_TIME_S = 0.65
 SEED_RANGE = (0, 2 ** 31 - 1)
 #: the paper's conditions (Sec. 3): threshold 1 cm, k = 1, FoV 60 x 40 deg, 5 minutes
 DEFAULT_CONDITIONS = {"seed": 0, "threshold": 0.01, "noise_factor": 1.0,
                       "fov_horizontal": math.radians(60.0), "fov_vertical": math.radians(40.0),
-                      "trial_length": 300.0, "initial_objects": 4, "strategy": "reward"}
+                      "trial_length": 300.0, "initial_objects": 4, "strategy": "reward",
+                      "decision_time_mode": "free", "decision_time_s": PAPER_DECISION_TIME_S}
 
 
 def condition_range(name: str) -> tuple:

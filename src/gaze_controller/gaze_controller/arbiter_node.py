@@ -21,22 +21,25 @@ import zlib
 import numpy as np
 from rclpy.clock import Clock, ClockType
 
-from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, to_point
+from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, time_to_s, to_point
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import SIDES, STRATEGIES
+from gaze_common.vocabulary import ORACLE, SIDES, STRATEGIES
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision, RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.strategies import (ArmStatus, Diffusion, EntityBelief, GazeContext, GazeDecision,
+                                        RandomStrategy, RewardBasedStrategy, RoundRobinStrategy, RUStrategy,
+                                        TimedRewardStrategy, UncStrategy)
 from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
 from gaze_interfaces.msg import Beliefs
 from gaze_interfaces.msg import GazeDecision as GazeDecisionMsg
 from gaze_interfaces.srv import Fixate
 
-#: the class of each strategy name of the vocabulary
+#: the class of each strategy name of the vocabulary; the oracle bound's gaze does not
+#: matter (the memory reads the ground truth), so it looks round-robin
 STRATEGY_CLASSES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
-                    "round_robin": RoundRobinStrategy}
+                    "round_robin": RoundRobinStrategy, "reward_timed": TimedRewardStrategy,
+                    "unc": UncStrategy, "ru": RUStrategy, ORACLE: RoundRobinStrategy}
 if set(STRATEGY_CLASSES) != set(STRATEGIES):
     raise ImportError(f"strategy classes {sorted(STRATEGY_CLASSES)} do not match the vocabulary's {STRATEGIES}")
 
@@ -53,6 +56,11 @@ PARAMS = [
     Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0),
     Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0),
     Param("table_z", -0.12, "table top height (m)", -2.0, 2.0),
+    Param("gaze_time_s", 0.7, "reward_timed: sim s from a decision to the fixation reached (the neck's "
+          "trajectory time)", 0.0, 10.0),
+    Param("diffusion_after_s", 1.5, "reward_timed: the memory's diffusion_after_s", 0.0, 600.0),
+    Param("diffusion_interval_s", 1.5, "reward_timed: the memory's diffusion interval (s)", 0.01, 600.0),
+    Param("diffusion_sigma_m", 0.01, "reward_timed: the memory's diffusion_sigma_m", 0.0, 0.5),
     Param("input_wait_s", 10.0, "wall s a decision point waits for the beliefs and arm statuses of that "
           "point before deciding on the latest ones (a dead node)", 0.1, 600.0),
 ]
@@ -71,6 +79,7 @@ class GazeArbiterNode(GraphNode):
         self.k = 1.0
         self.fov_deg = (60.0, 40.0)
         self.strategy_name = p["strategy"]
+        self.decision_delay_s = 0.0
         self._new_trial_state()
         self.decision_pub = self.create_publisher(GazeDecisionMsg, "/gaze/decision", 10)
         self.fixate = self.create_client(Fixate, "/gaze/fixate")
@@ -98,6 +107,7 @@ class GazeArbiterNode(GraphNode):
         self.k = float(msg.noise_factor)
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy
+        self.decision_delay_s = float(msg.decision_time_s) if msg.decision_time_mode == "fixed" else 0.0
         self._new_trial_state()
         self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
 
@@ -107,7 +117,8 @@ class GazeArbiterNode(GraphNode):
         beliefs, refused = beliefs_from_msg(msg)
         for reason in refused:
             self.refuse(f"belief: {reason}")
-        self.beliefs = [EntityBelief(*b) for b in beliefs]
+        seen = {b.entity_id: time_to_s(b.last_seen) for b in msg.beliefs}
+        self.beliefs = [EntityBelief(*b, last_seen=seen[b[0]]) for b in beliefs]
         if msg.decision_seq:
             remember(self.point_beliefs, msg.decision_seq, self.beliefs)
             self.decide()
@@ -126,7 +137,8 @@ class GazeArbiterNode(GraphNode):
             admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
             # max_o V^o is recomputed from the very beliefs V^p is imagined from: the
             # executive's value is of the same point, but recomputing keeps one code path.
-            current_value=None)
+            current_value=None,
+            decision_time=msg.option_start + msg.option_duration if msg.executing else None)
         self.arms[arm], self.waiting[arm] = status, bool(msg.waiting)
         if msg.decision_seq:
             remember(self.point_arms, msg.decision_seq, {**self.point_arms.get(msg.decision_seq, {}),
@@ -155,7 +167,13 @@ class GazeArbiterNode(GraphNode):
         cls = STRATEGY_CLASSES[self.strategy_name]
         # the trial's seed and this node's name: the same trial draws the same numbers
         seed = [int(self.p["seed"]), self.trial_seed, zlib.crc32(self.get_name().encode())]
-        self.strategy = cls(search=search, search_when=self.p["search_when"], seed=seed)
+        extra = {}
+        if cls is TimedRewardStrategy:
+            p = self.p
+            extra = dict(gaze_time_s=p["gaze_time_s"] + self.decision_delay_s,   # a charged decision waits too
+                         diffusion=Diffusion(p["diffusion_after_s"], p["diffusion_interval_s"],
+                                             p["diffusion_sigma_m"]))
+        self.strategy = cls(search=search, search_when=self.p["search_when"], seed=seed, **extra)
         self.in_view = in_view
 
     def decide(self, late=False):
@@ -184,7 +202,7 @@ class GazeArbiterNode(GraphNode):
         context = GazeContext(beliefs=beliefs, arms=[arms[a] for a in SIDES if a in arms],
                               camera_xyz=camera, fixation_xyz=point_xyz(point.fixation_point),
                               model=self.model, k=self.k, n_imagined=self.p["n_imagined"],
-                              in_view=self.in_view, table_z=self.table.z)
+                              in_view=self.in_view, table_z=self.table.z, now=time_to_s(point.header.stamp))
         if any(waiting.values()) and self.strategy.search is not None:
             # An arm waits for an entity the memory has never held (say its container):
             # no fixation among the known entities can find it, so search the table.

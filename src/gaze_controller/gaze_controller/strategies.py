@@ -42,6 +42,7 @@ class EntityBelief:
     kind: int
     particles: np.ndarray
     weights: Optional[np.ndarray] = None
+    last_seen: Optional[float] = None    # sim s of its last full view (its diffusion clock)
 
 
 @dataclass
@@ -62,6 +63,7 @@ class ArmStatus:
     admissible: Optional[np.ndarray] = None
     threshold: float = 0.01
     current_value: Optional[float] = None
+    decision_time: Optional[float] = None   # sim s of its next decision (the running option's end)
 
 
 @dataclass
@@ -86,6 +88,7 @@ class GazeContext:
     in_view: Optional[InView] = None
     table_z: Optional[float] = None
     camera_for_fixation: Optional[Callable[[np.ndarray], np.ndarray]] = None
+    now: Optional[float] = None              # sim s of the decision (the timing-aware variant)
 
 
 @dataclass
@@ -121,6 +124,60 @@ def _weights(b: EntityBelief) -> np.ndarray:
 
 def _sorted_beliefs(beliefs) -> list:
     return sorted(beliefs, key=lambda b: int(b.entity_id))
+
+
+@dataclass(frozen=True)
+class Diffusion:
+    """The visual memory's prediction step (visual_memory.memory: an entity unseen for more
+    than ``after_s`` gets N(0, sigma_m^2) noise per particle, then again every
+    ``interval_s``); the timing-aware variant predicts beliefs with it."""
+
+    after_s: float = 1.5
+    interval_s: float = 1.5
+    sigma_m: float = 0.01
+
+    def events(self, last_seen, t):
+        """Diffusion events due by time ``t`` for an entity last seen at ``last_seen``."""
+        late = np.asarray(t, dtype=float) - np.asarray(last_seen, dtype=float) - self.after_s
+        return np.where(late > 0, np.ceil(late / self.interval_s), 0).astype(np.int64)
+
+
+class _Scene:
+    """The beliefs of one decision as arrays, shared by the steps of a strategy."""
+
+    def __init__(self, context: GazeContext, table_z: float):
+        self.beliefs = _sorted_beliefs(context.beliefs)
+        self.ids = tuple(int(b.entity_id) for b in self.beliefs)
+        self.index = {e: i for i, e in enumerate(self.ids)}
+        self.w = [_weights(b) for b in self.beliefs]
+        self.g = [np.asarray(b.particles, dtype=float).reshape(-1, 2) for b in self.beliefs]
+        self.means = np.array([w @ g for w, g in zip(self.w, self.g)]).reshape(-1, 2)
+        self.fixations = np.column_stack([self.means, np.full(len(self.ids), table_z)])
+        self.cache = {}
+        self.targ, self.pairs = [], np.zeros((0, 2), dtype=np.int64)
+
+    def spread(self, i) -> float:
+        """Trace of entity i's belief covariance (m^2)."""
+        return float(self.w[i] @ ((self.g[i] - self.means[i]) ** 2).sum(1))
+
+    def most_uncertain(self, candidates) -> int:
+        """The entity of largest spread among ``candidates`` (the first of equal ones)."""
+        candidates = list(candidates)
+        return int(candidates[int(np.argmax([self.spread(i) for i in candidates]))])
+
+    def visibility(self, context: GazeContext, entities) -> np.ndarray:
+        """(n_p, len(entities)) bool: entity j's belief mean is in view when fixating p
+        (the fixated entity always is)."""
+        entities = list(entities)
+        vis = np.zeros((len(self.ids), len(entities)), dtype=bool)
+        if entities:
+            slot = {i: t for t, i in enumerate(entities)}
+            for p in range(len(self.ids)):
+                vis[p] = True if context.in_view is None else \
+                    np.asarray(context.in_view(self.fixations[p], self.means[entities]), dtype=bool)
+                if p in slot:
+                    vis[p, slot[p]] = True
+        return vis
 
 
 class GazeStrategy(abc.ABC):
@@ -279,97 +336,96 @@ class RewardBasedStrategy(GazeStrategy):
         return q, adm, q_min, v, targets
 
     def _choose(self, context):
-        beliefs = _sorted_beliefs(context.beliefs)
-        ids = tuple(int(b.entity_id) for b in beliefs)
-        index = {e: i for i, e in enumerate(ids)}
-        z = self._table_z(context)
-        w_all = [_weights(b) for b in beliefs]
-        g_all = [np.asarray(b.particles, dtype=float).reshape(-1, 2) for b in beliefs]
-        means = np.array([w @ g for w, g in zip(w_all, g_all)])
-        fixations = np.column_stack([means, np.full(len(ids), z)])
-
-        cache = {}
-
-        def p_cur(i, thr):   # eq. 1's P_within for the current belief of entity i
-            key = (i, thr)
-            if key not in cache:
-                d2 = ((g_all[i] - means[i]) ** 2).sum(1)
-                cache[key] = float(w_all[i][d2 <= thr * thr].sum())
-            return cache[key]
-
-        arm_info = [self._arm_option_values(a, index, p_cur) for a in context.arms]
-        current = []
-        for a, (_, adm, _, v, _) in zip(context.arms, arm_info):
-            if a.current_value is not None:
-                current.append(float(a.current_value))
-            else:
-                current.append(float(v.max()) if adm.any() else -np.inf)
-
+        sc = _Scene(context, self._table_z(context))
+        arms = list(context.arms)
+        infos = [self._arm_option_values(a, sc.index, lambda i, thr, k=k: self._p_now(context, sc, k, i, thr))
+                 for k, a in enumerate(arms)]
+        current = [float(a.current_value) if a.current_value is not None
+                   else (float(v.max()) if adm.any() else -np.inf)
+                   for a, (_, adm, _, v, _) in zip(arms, infos)]
         # targeted entities and the (fixation, target) pairs where the target is seen
-        targ = sorted({i for info in arm_info for i in info[4].values()})
-        tpos = {i: t for t, i in enumerate(targ)}
-        n_p, n_t = len(ids), len(targ)
-        vis = np.zeros((n_p, n_t), dtype=bool)
-        if n_t:
-            for p in range(n_p):
-                vis[p] = True if context.in_view is None else \
-                    np.asarray(context.in_view(fixations[p], means[targ]), dtype=bool)
-                if p in tpos:
-                    vis[p, tpos[p]] = True
-        pairs = np.argwhere(vis)                    # (K, 2): fixation p, target slot t
-        thresholds = sorted({float(a.threshold) for a in context.arms})
-        if len(pairs):
-            kinds = np.array([int(beliefs[i].kind) for i in targ])
-            p_within = self._imagine(context, pairs, targ, g_all, w_all, means,
-                                     fixations, thresholds, kinds)   # (K, n_thr, M)
-        pair_of = -np.ones((n_p, n_t), dtype=np.int64)
-        pair_of[pairs[:, 0], pairs[:, 1]] = np.arange(len(pairs))
+        sc.targ = sorted({i for info in infos for i in info[4].values()})
+        tpos = {i: t for t, i in enumerate(sc.targ)}
+        vis = sc.visibility(context, sc.targ)
+        sc.pairs = np.argwhere(vis)                 # (K, 2): fixation p, target slot t
+        pair_of = -np.ones(vis.shape, dtype=np.int64)
+        pair_of[sc.pairs[:, 0], sc.pairs[:, 1]] = np.arange(len(sc.pairs))
 
         values, gains = {}, {}
-        m = max(1, int(context.n_imagined))
-        for a, (q, adm, q_min, v_cur, targets), cur in zip(context.arms, arm_info, current):
+        n_p, m = len(sc.ids), max(1, int(context.n_imagined))
+        for k, (a, (q, adm, q_min, v_cur, targets), cur) in enumerate(zip(arms, infos, current)):
             if not adm.any():
                 values[a.name] = np.full(n_p, -np.inf)
                 gains[a.name] = -np.inf
                 continue
             vo = np.broadcast_to(v_cur, (n_p, m, N_OPTIONS)).copy()
-            ti = thresholds.index(float(a.threshold))
+            p_within = self._p_within_pairs(context, sc, k) if len(sc.pairs) else None   # (K, M)
             for o, i in targets.items():
                 k_idx = pair_of[:, tpos[i]]
                 seen = k_idx >= 0
                 if seen.any():
-                    vo[seen, :, o] = q_min + (q[o] - q_min) * p_within[k_idx[seen], ti, :]
+                    vo[seen, :, o] = q_min + (q[o] - q_min) * p_within[k_idx[seen], :]
             vp = vo.max(axis=2).mean(axis=1)
             values[a.name] = vp
             gains[a.name] = float(vp.max() - cur)
+        return self._select(sc, arms, values, gains, current)
 
-        names = [a.name for a in context.arms]
-        cand = [n for n in names if np.isfinite(gains[n])]
+    def _select(self, sc, arms, values, gains, current) -> GazeDecision:
+        """Eqs. 2 and 4: ms_f = argmax_ms [max_p V^p_ms - max_o V^o_ms], p_f = argmax_p V^p_{ms_f}."""
+        return self._pick(sc, arms, values, gains, current, score=gains)
+
+    def _pick(self, sc, arms, values, gains, current, score) -> GazeDecision:
+        """ms_f by ``score`` (ties to the first arm), p_f by its V^p (see :func:`_most_uncertain`)."""
+        names = [a.name for a in arms]
+        cand = [n for n in names if np.isfinite(score[n])]
         if not cand:
-            p = int(np.argmax([w @ ((g - mu) ** 2).sum(1) for w, g, mu in zip(w_all, g_all, means)]))
-            return GazeDecision(self.name, fixations[p], entity_id=ids[p], gains=gains,
-                                entity_ids=ids, values=values,
-                                current_values=dict(zip(names, current)))
-        top = max(gains[n] for n in cand)
-        ms_f = next(n for n in cand if gains[n] >= top - _TIE)
+            p = sc.most_uncertain(range(len(sc.ids)))
+            return GazeDecision(self.name, sc.fixations[p], entity_id=sc.ids[p], gains=gains,
+                                entity_ids=sc.ids, values=values, current_values=dict(zip(names, current)))
+        top = max(score[n] for n in cand)
+        ms_f = next(n for n in cand if score[n] >= top - _TIE)
         vp = values[ms_f]
         # Ties (typically: nothing to gain, every V^p equal) go to the most uncertain
         # entity, not the lowest id: staring at one tight belief while the others
         # diffuse throws away the looks that later decisions will need.
-        tied = np.flatnonzero(vp >= vp.max() - _TIE)
-        spread = np.array([w_all[i] @ ((g_all[i] - means[i]) ** 2).sum(1) for i in tied])
-        p_f = int(tied[int(np.argmax(spread))])
-        return GazeDecision(self.name, fixations[p_f], entity_id=ids[p_f], arm=ms_f,
-                            gains=gains, entity_ids=ids, values=values,
+        p_f = sc.most_uncertain(np.flatnonzero(vp >= vp.max() - _TIE))
+        return GazeDecision(self.name, sc.fixations[p_f], entity_id=sc.ids[p_f], arm=ms_f,
+                            gains=gains, entity_ids=sc.ids, values=values,
                             current_values=dict(zip(names, current)))
+
+    # ---- the two computations a variant may replace -------------------------------------
+    def _p_now(self, context, sc, k, i, thr) -> float:
+        """Eq. 1's P_within for entity i as the arm k decides: its belief now."""
+        key = ("now", i, thr)
+        if key not in sc.cache:
+            d2 = ((sc.g[i] - sc.means[i]) ** 2).sum(1)
+            sc.cache[key] = float(sc.w[i][d2 <= thr * thr].sum())
+        return sc.cache[key]
+
+    def _p_within_pairs(self, context, sc, k) -> np.ndarray:
+        """(K, M) P_within of every pair's target after the imagined observations, at arm
+        k's threshold; one imagined update per pair shared by every arm and option."""
+        if "pairs" not in sc.cache:
+            thresholds = sorted({float(a.threshold) for a in context.arms})
+            kinds = np.array([int(sc.beliefs[i].kind) for i in sc.targ])
+            sc.cache["thresholds"] = thresholds
+            sc.cache["pairs"] = self._imagine(context, sc.pairs, sc.targ, sc.g, sc.w, sc.means,
+                                              sc.fixations, thresholds, kinds)   # (K, n_thr, M)
+        ti = sc.cache["thresholds"].index(float(context.arms[k].threshold))
+        return sc.cache["pairs"][:, ti, :]
 
     # ---- imagined observations (eq. 3) ----------------------------------------------
     def _imagine(self, context, pairs, targ, g_all, w_all, means, fixations,
-                 thresholds, kinds=None) -> np.ndarray:
+                 thresholds, kinds=None, pre_noise=None, post_noise=None, want="mass") -> np.ndarray:
         """(K, n_thresholds, M) within-threshold posterior mass per pair and omega.
 
         ``kinds`` (one per target slot): each pair imagines with the model of its
         target's kind (``model.for_kind``: containers have their own calibration).
+        ``pre_noise`` / ``post_noise`` (one (N, 2) array or None per target slot): the
+        diffusion the belief undergoes before the imagined look and between the look
+        and the decision (the timing-aware variant); the posterior mean is that of the
+        pre-diffused particles, the within-threshold test is on the post-diffused ones.
+        ``want="logdet"``: (K, M) log-determinants of the posterior covariances instead.
         """
         rng = self._rng(context)
         model = context.model
@@ -381,9 +437,14 @@ class RewardBasedStrategy(GazeStrategy):
         # keep the quadratic-feature matmul exact to ~1e-12)
         xc = np.zeros((n_t, n_max, 2))
         wt = np.zeros((n_t, n_max))
+        post = np.zeros((n_t, n_max, 2)) if post_noise is not None else None
         for t, i in enumerate(targ):
             n = len(g_all[i])
             xc[t, :n] = g_all[i] - means[i]
+            if pre_noise is not None and pre_noise[t] is not None:
+                xc[t, :n] += pre_noise[t]
+            if post is not None and post_noise[t] is not None:
+                post[t, :n] = post_noise[t]
             wt[t, :n] = w_all[i]
             if n < n_max:
                 xc[t, n:] = xc[t, :1]
@@ -443,7 +504,10 @@ class RewardBasedStrategy(GazeStrategy):
                 - np.take_along_axis(logw[tt], j, axis=1) + logw[tt].max(axis=1)[:, None]
             ll = feat @ coef                                    # (K, M, N)
             ll -= ref[..., None]
-            return self._posterior_mass(ll, x, thresholds, shifted=True)
+            if want == "logdet":
+                return self._posterior_logdet(ll, x, shifted=True)
+            return self._posterior_mass(ll, x, thresholds, shifted=True,
+                                        x_within=None if post is None else x + post[tt])
         else:
             ll = np.empty((kk, m, n_max))
             for r in range(kk):
@@ -457,7 +521,9 @@ class RewardBasedStrategy(GazeStrategy):
                     ll[r] = np.stack([mk.log_likelihood(o, g_abs, cam[r], fix[r], k)
                                       for o in omega])
             ll += logw[tt][:, None, :]
-        return self._posterior_mass(ll, x, thresholds)
+        if want == "logdet":
+            return self._posterior_logdet(ll, x)
+        return self._posterior_mass(ll, x, thresholds, x_within=None if post is None else x + post[tt])
 
     def _moments(self, model, cam, fix, loc, k):
         """Error mean (K, N, 2) and covariance (K, N, 2, 2) for every pair's particles."""
@@ -480,8 +546,8 @@ class RewardBasedStrategy(GazeStrategy):
         return np.asarray(mus, dtype=float), np.asarray(covs, dtype=float)
 
     @staticmethod
-    def _posterior_mass(ll, x, thresholds, shifted=False) -> np.ndarray:
-        """Posterior weights from log-likelihoods (K, M, N) -> P_within (K, n_thr, M).
+    def _posterior_weights(ll, shifted=False):
+        """Unnormalised posterior weights (K, M, N) from log-likelihoods and their sums (K, M).
 
         ``shifted``: rows already shifted so that their max is moderate (see
         ``_imagine``); otherwise the row max is subtracted first.
@@ -489,20 +555,176 @@ class RewardBasedStrategy(GazeStrategy):
         if not shifted:
             ll -= ll.max(axis=2, keepdims=True)
         with np.errstate(over="ignore", under="ignore"):
-            w = np.exp(ll)                                      # unnormalised weights
-        s = w.sum(axis=2)                                       # (K, M)
+            w = np.exp(ll)
+        s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
             rows = ll[bad]
             w[bad] = np.exp(rows - rows.max(axis=1, keepdims=True))
             s[bad] = w[bad].sum(axis=1)
+        return w, s
+
+    @classmethod
+    def _posterior_logdet(cls, ll, x, shifted=False) -> np.ndarray:
+        """(K, M) log det of each posterior's weighted covariance (floored at (0.1 mm)^4)."""
+        w, s = cls._posterior_weights(ll, shifted)
+        w = w / s[..., None]
+        pm = w @ x                                              # (K, M, 2)
+        ex = np.einsum("kmn,knij->kmij", w, x[..., :, None] * x[..., None, :])
+        cov = ex - pm[..., :, None] * pm[..., None, :]
+        det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] * cov[..., 1, 0]
+        return np.log(np.maximum(det, 1e-16))
+
+    @classmethod
+    def _posterior_mass(cls, ll, x, thresholds, shifted=False, x_within=None) -> np.ndarray:
+        """Posterior weights from log-likelihoods (K, M, N) -> P_within (K, n_thr, M).
+
+        ``x_within`` (K, N, 2): the particles the within-threshold test is made on (the
+        same ones by default; the diffused ones for the timing-aware variant).
+        """
+        w, s = cls._posterior_weights(ll, shifted)
         pm = (w @ x) / s[..., None]                             # posterior means (K, M, 2)
+        xw = x if x_within is None else x_within
         # ||pm - g||^2 <= t^2  <=>  2 pm.g - |g|^2 >= |pm|^2 - t^2: one matmul
         aug = np.concatenate([2.0 * pm, -np.ones(pm.shape[:2] + (1,))], axis=2)
-        xa = np.concatenate([x, (x * x).sum(2, keepdims=True)], axis=2)   # (K, N, 3)
+        xa = np.concatenate([xw, (xw * xw).sum(2, keepdims=True)], axis=2)   # (K, N, 3)
         lhs = aug @ np.swapaxes(xa, 1, 2)                                # (K, M, N)
         pm2 = (pm * pm).sum(2)[..., None]
         out = np.empty((ll.shape[0], len(thresholds), ll.shape[1]))
         for i, thr in enumerate(thresholds):
             out[:, i, :] = np.einsum("kmn,kmn->km", w, lhs >= pm2 - thr * thr) / s
         return out
+
+
+class RUStrategy(RewardBasedStrategy):
+    """RU of the authors' follow-up (Nunez-Varela & Wyatt, ACM TAP 2013): the fixation that
+    maximises the expected value of acting after the look,
+
+        ms_f = argmax_ms max_p V^p_ms,   p_f = argmax_p V^p_{ms_f}
+
+    (eq. 2 without subtracting the current max_o V^o_ms; V^p of eq. 3, the same imagined
+    observations as the paper's model, RUG in that naming). Same ties as RUG."""
+
+    name = "ru"
+
+    def _select(self, sc, arms, values, gains, current) -> GazeDecision:
+        value_of_best_look = {n: float(np.max(v)) if len(v) else -np.inf for n, v in values.items()}
+        return self._pick(sc, arms, values, gains, current, score=value_of_best_look)
+
+
+class TimedRewardStrategy(RewardBasedStrategy):
+    """The paper's model (eqs. 1-3) evaluated on the beliefs as they will be when each arm
+    decides, not as they are now (``reward_timed``; docs/design.md, "The timing-aware
+    variant").
+
+    For arm ms, whose next decision comes at T_ms (ArmStatus.decision_time: the end of
+    its running option; an arm that runs nothing decides at the next decision point,
+    taken as the moment the fixation is reached), every belief is predicted to T_ms by
+    applying the memory's diffusion due by then (:class:`Diffusion`, from each entity's
+    last full view). A look at p is reached at t_look = now + ``gaze_time_s``: the target's
+    belief is diffused to t_look, the imagined observation reweights it (eq. 3), and it
+    is diffused on from t_look (its new last view) to T_ms. A look reached after T_ms
+    cannot inform that decision: its V^p is the no-look prediction. max_o V^o_ms of
+    eq. 2 is the no-look prediction at T_ms. The diffusion noise is sampled once per
+    decision (one draw per particle and entity, the same for every fixation), so the
+    fixations are compared on common random numbers. Without ``context.now`` it is the
+    paper's model."""
+
+    name = "reward_timed"
+
+    def __init__(self, *args, gaze_time_s: float = 0.7, diffusion: Optional[Diffusion] = None, **kw):
+        super().__init__(*args, **kw)
+        if not gaze_time_s >= 0.0:
+            raise ValueError("gaze_time_s must be >= 0")
+        self.gaze_time_s = float(gaze_time_s)
+        self.diffusion = diffusion or Diffusion()
+
+    def _timing(self, context, sc):
+        """Per decision: decision times, diffusion counts and the noise draws."""
+        if "timing" in sc.cache:
+            return sc.cache["timing"]
+        if context.now is None:
+            sc.cache["timing"] = None
+            return None
+        now = float(context.now)
+        t_look = now + self.gaze_time_s
+        d = self.diffusion
+        last = np.array([now if b.last_seen is None else float(b.last_seen) for b in sc.beliefs])
+        applied = d.events(last, now)
+        rng = self._rng(context)
+        t = dict(now=now, t_look=t_look, applied=applied, last=last,
+                 decide=[t_look if a.decision_time is None else max(float(a.decision_time), now)
+                         for a in context.arms],
+                 z_pre=[rng.standard_normal(g.shape) for g in sc.g],
+                 z_post=[[rng.standard_normal(g.shape) for g in sc.g] for _ in context.arms])
+        t["k_pre"] = d.events(last, t_look) - applied                      # to the look
+        t["k_cur"] = [d.events(last, T) - applied for T in t["decide"]]   # no look, to T
+        t["k_post"] = [int(d.events(t_look, T)) for T in t["decide"]]     # after the look
+        sc.cache["timing"] = t
+        return t
+
+    def _noise(self, t, z, k):
+        return None if k <= 0 else (self.diffusion.sigma_m * np.sqrt(k)) * z
+
+    def _p_now(self, context, sc, k, i, thr) -> float:
+        t = self._timing(context, sc)
+        if t is None:
+            return super()._p_now(context, sc, k, i, thr)
+        key = ("at decision", k, i, thr)
+        if key not in sc.cache:
+            noise = self._noise(t, t["z_post"][k][i], int(t["k_cur"][k][i]))
+            g = sc.g[i] if noise is None else sc.g[i] + noise
+            mean = sc.w[i] @ g
+            sc.cache[key] = float(sc.w[i][((g - mean) ** 2).sum(1) <= thr * thr].sum())
+        return sc.cache[key]
+
+    def _p_within_pairs(self, context, sc, k) -> np.ndarray:
+        t = self._timing(context, sc)
+        if t is None:
+            return super()._p_within_pairs(context, sc, k)
+        thr = float(context.arms[k].threshold)
+        m = max(1, int(context.n_imagined))
+        targets = np.asarray(sc.targ)[sc.pairs[:, 1]]
+        if t["t_look"] > t["decide"][k] + 1e-9:       # the look comes after the decision
+            p = np.array([self._p_now(context, sc, k, int(i), thr) for i in targets])
+            return np.repeat(p[:, None], m, axis=1)
+        pre = [self._noise(t, t["z_pre"][i], int(t["k_pre"][i])) for i in sc.targ]
+        post = [self._noise(t, t["z_post"][k][i], t["k_post"][k]) for i in sc.targ]
+        kinds = np.array([int(sc.beliefs[i].kind) for i in sc.targ])
+        return self._imagine(context, sc.pairs, sc.targ, sc.g, sc.w, sc.means, sc.fixations, [thr], kinds,
+                             pre_noise=pre, post_noise=post)[:, 0, :]
+
+
+class UncStrategy(RewardBasedStrategy):
+    """Unc of the authors' follow-up (ACM TAP 2013): the fixation that most reduces the
+    positional uncertainty of the entities it would see, regardless of the task.
+
+    For a fixation p, every entity whose belief mean is in view from p is imagined
+    observed (the same imagined observations as eq. 3: |Omega| draws from the observation
+    model for particles drawn by weight) and its uncertainty is the differential entropy
+    of a Gaussian with the belief's weighted covariance, H = 0.5 log det(2 pi e Sigma).
+    The value of p is the expected entropy reduction summed over those entities,
+    sum_e [0.5 log det Sigma_e - (1/|Omega|) sum_omega 0.5 log det Sigma_e|omega] (nats);
+    p_f maximises it (ties: the most uncertain entity). No arm is consulted: ms_f = ''."""
+
+    name = "unc"
+
+    def _choose(self, context):
+        sc = _Scene(context, self._table_z(context))
+        n = len(sc.ids)
+        sc.targ = list(range(n))
+        pairs = np.argwhere(sc.visibility(context, sc.targ))
+        kinds = np.array([int(b.kind) for b in sc.beliefs])
+        post = self._imagine(context, pairs, sc.targ, sc.g, sc.w, sc.means, sc.fixations, [0.0], kinds,
+                             want="logdet")                                 # (K, M)
+        prior = np.empty(n)
+        for i in range(n):
+            d = sc.g[i] - sc.means[i]
+            cov = (d * sc.w[i][:, None]).T @ d
+            prior[i] = np.log(max(float(np.linalg.det(cov)), 1e-16))
+        reduction = 0.5 * (prior[pairs[:, 1]] - post.mean(axis=1))
+        value = np.zeros(n)
+        np.add.at(value, pairs[:, 0], reduction)
+        p_f = sc.most_uncertain(np.flatnonzero(value >= value.max() - _TIE))
+        return GazeDecision(self.name, sc.fixations[p_f], entity_id=sc.ids[p_f], entity_ids=sc.ids,
+                            values={"": value})

@@ -7,7 +7,7 @@ the way the paper names its conditions.
 import math
 from dataclasses import asdict, dataclass, fields
 
-from gaze_common.vocabulary import CONDITION_RANGES, DEFAULT_CONDITIONS, SEED_RANGE, STRATEGIES
+from gaze_common.vocabulary import CONDITION_RANGES, DECISION_TIME_MODES, DEFAULT_CONDITIONS, SEED_RANGE, STRATEGIES
 
 _D = DEFAULT_CONDITIONS
 
@@ -22,6 +22,8 @@ class Conditions:
     trial_length: float = _D["trial_length"]        # s of sim time
     initial_objects: int = _D["initial_objects"]
     strategy: str = _D["strategy"]
+    decision_time_mode: str = _D["decision_time_mode"]   # free | measured | fixed
+    decision_time_s: float = _D["decision_time_s"]       # s charged per decision when fixed
 
     @property
     def fov_deg(self):
@@ -35,6 +37,9 @@ class Conditions:
                 raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
         if self.strategy not in STRATEGIES:
             raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        if self.decision_time_mode not in DECISION_TIME_MODES:
+            raise ValueError(f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
+                             f"got {self.decision_time_mode!r}")
         return self
 
     def as_dict(self):

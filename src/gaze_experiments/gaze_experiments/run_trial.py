@@ -14,6 +14,7 @@ import time
 import yaml
 
 from gaze_common.ros_env import ensure_localhost
+from gaze_common.vocabulary import DECISION_TIME_MODES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 
 
@@ -26,7 +27,11 @@ def parse_args(argv):
     ap.add_argument("--fov", help="field of view HxV in degrees, e.g. 60x40")
     ap.add_argument("--length", type=float, help="trial length (sim s)")
     ap.add_argument("--initial-objects", type=int)
-    ap.add_argument("--strategy", choices=STRATEGIES)
+    ap.add_argument("--strategy", choices=STRATEGIES,
+                    help="a gaze strategy, or oracle: the task's upper bound (ground-truth beliefs)")
+    ap.add_argument("--decision-time-mode", choices=DECISION_TIME_MODES,
+                    help="how a gaze decision costs task time (default free)")
+    ap.add_argument("--decision-time", type=float, help="s charged per decision in mode fixed (0.65)")
     ap.add_argument("--graph-timeout", type=float, default=60.0, help="wall s to wait for the graph")
     ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
     ap.add_argument("--check", action="store_true", help="only validate the conditions and exit")
@@ -45,7 +50,9 @@ def main(argv=None):
         conditions = make_conditions(base, seed=args.seed, threshold=args.threshold,
                                      noise_factor=args.noise, fov=args.fov,
                                      trial_length=args.length,
-                                     initial_objects=args.initial_objects, strategy=args.strategy)
+                                     initial_objects=args.initial_objects, strategy=args.strategy,
+                                     decision_time_mode=args.decision_time_mode,
+                                     decision_time_s=args.decision_time)
     except (OSError, ValueError, yaml.YAMLError) as err:
         print(f"run_trial: {err}", file=sys.stderr)
         return 2

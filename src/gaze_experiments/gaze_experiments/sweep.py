@@ -50,17 +50,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
+from gaze_common.vocabulary import ORACLE, PAPER_STRATEGIES
 from gaze_experiments.conditions import STRATEGIES, Conditions, make_conditions
 
 # -- the results file (ROS-free) ------------------------------------------------
 
 CONDITION_COLUMNS = ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg", "fov_v_deg",
-                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
+                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical",
+                     "decision_time_mode", "decision_time_s"]
 SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns_skipped",
                  "fixations", "options_executed", "decisions", "decisions_searching",
                  "decision_time_mean", "decision_time_informed_mean", "decision_time_max",
                  "sim_s", "wall_s", "real_time_factor", "lockstep", "hold_timeouts", "decision_points",
-                 "resends", "digest",
+                 "resends", "digest", "longest_wait_right", "longest_wait_left",
                  "gaze_latency_mean", "gaze_latency_max", "arm_latency_mean", "arm_latency_max"]
 RUN_COLUMNS = ["key", "trial_index", "base_seed", "graph_rtf", "attempt", "worker", "domain",
                "trial_id", "finished_at"]
@@ -71,7 +73,9 @@ INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_co
                "decisions_searching", "hold_timeouts", "decision_points", "resends", "attempt", "worker",
                "domain", "trial_id"}
 FLOAT_COLUMNS = {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length",
-                 "fov_horizontal", "fov_vertical", "decision_time_mean", "decision_time_informed_mean",
+                 "fov_horizontal", "fov_vertical", "decision_time_s", "longest_wait_right", "longest_wait_left",
+                 "decision_time_mean",
+                 "decision_time_informed_mean",
                  "decision_time_max", "sim_s", "wall_s", "real_time_factor", "gaze_latency_mean",
                  "gaze_latency_max", "arm_latency_mean", "arm_latency_max", "graph_rtf"}
 
@@ -80,7 +84,9 @@ def trial_key(c):
     """The identity of one trial: its conditions and seed (not how it was run)."""
     h, v = c.fov_deg
     return (f"{c.strategy}|seed={c.seed}|thr={c.threshold:.6g}|k={c.noise_factor:.6g}|fov={h:g}x{v:g}"
-            f"|len={c.trial_length:g}|init={c.initial_objects}")
+            f"|len={c.trial_length:g}|init={c.initial_objects}"
+            # conditions added later appear only when not at their default, so older keys stay valid
+            + (f"|dt={c.decision_time_mode}:{c.decision_time_s:g}" if c.decision_time_mode != "free" else ""))
 
 
 def encode_row(row, columns=COLUMNS):
@@ -231,7 +237,7 @@ class TrialSpec:
     conditions: Conditions
 
 
-def build_plan(conditions, strategies=STRATEGIES, trials=1, base_seed=1000):
+def build_plan(conditions, strategies=PAPER_STRATEGIES, trials=1, base_seed=1000):
     """Trials of every condition x strategy, trial index outermost, duplicates merged.
 
     ``conditions`` are Conditions (their seed and strategy are replaced) or mappings
@@ -842,6 +848,8 @@ def conditions_from_args(args):
         overrides["noise_factor"] = _floats(args.noise)
     if args.fov:
         overrides["fov"] = _list(args.fov)
+    if args.decision_time_mode:
+        overrides["decision_time_mode"] = _list(args.decision_time_mode)
     out = []
     keys = list(overrides)
     for b in base:
@@ -852,6 +860,8 @@ def conditions_from_args(args):
                 m["trial_length"] = args.length
             if args.initial_objects is not None:
                 m["initial_objects"] = args.initial_objects
+            if args.decision_time_s is not None:
+                m["decision_time_s"] = args.decision_time_s
             out.append(make_conditions(m))
     return out
 
@@ -865,12 +875,16 @@ def parse_args(argv):
                     help="graphs in parallel (default: the cores available, %(default)s)")
     ap.add_argument("--trials", type=int, default=1, help="trials per condition and strategy")
     ap.add_argument("--base-seed", type=int, default=1000, help="trial i uses seed base_seed + i")
-    ap.add_argument("--strategies", default=",".join(STRATEGIES))
+    ap.add_argument("--strategies", default=",".join(PAPER_STRATEGIES),
+                    help=f"comma-separated, of {', '.join(STRATEGIES)} (default: the paper's three); "
+                         f"{ORACLE} is the task's upper bound (ground-truth beliefs), not a gaze strategy")
     ap.add_argument("--threshold", help="comma-separated thresholds (m)")
     ap.add_argument("--noise", help="comma-separated noise factors k")
     ap.add_argument("--fov", help="comma-separated fields of view HxV (deg)")
     ap.add_argument("--length", type=float, help="trial length (sim s; default 300)")
     ap.add_argument("--initial-objects", type=int)
+    ap.add_argument("--decision-time-mode", help="comma-separated, of free, measured, fixed (default free)")
+    ap.add_argument("--decision-time-s", type=float, help="s charged per gaze decision in mode fixed (0.65)")
     ap.add_argument("--conditions", help="YAML list of condition mappings (crossed with the lists above)")
     ap.add_argument("--rtf", type=float, default=0.0, help="simulator real-time factor cap (0: unbounded)")
     ap.add_argument("--free-running", action="store_true", help="turn the lockstep clock off")

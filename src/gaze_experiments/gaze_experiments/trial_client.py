@@ -67,10 +67,7 @@ class TrialClient(Node):
         ``self.decisions[trial_id]`` afterwards (``drain_s`` more wall s are spun after
         the final score so the last decisions in flight arrive)."""
         c = conditions
-        request = ResetTrial.Request(conditions=TrialConditions(
-            seed=c.seed, threshold=c.threshold, noise_factor=c.noise_factor,
-            fov_horizontal=c.fov_horizontal, fov_vertical=c.fov_vertical,
-            trial_length=c.trial_length, initial_objects=c.initial_objects, strategy=c.strategy))
+        request = ResetTrial.Request(conditions=TrialConditions(**c.as_dict()))   # the same field names
         future = self.reset.call_async(request)
         if not self.spin_for(future.done, 30.0):
             raise TrialError("reset service did not answer in 30 s")
@@ -142,6 +139,8 @@ def score_row(conditions, score, wall_s, decisions=None):
                wall_s=round(wall_s, 3), real_time_factor=round(score.real_time_factor, 3),
                lockstep=score.lockstep, hold_timeouts=score.hold_timeouts,
                decision_points=score.decision_points, resends=score.resends, digest=score.digest,
+               longest_wait_right=round(score.longest_wait_right, 3),
+               longest_wait_left=round(score.longest_wait_left, 3),
                gaze_latency_mean=round(score.gaze_latency_mean, 4),
                gaze_latency_max=round(score.gaze_latency_max, 4),
                arm_latency_mean=round(score.arm_latency_mean, 4),

@@ -14,8 +14,10 @@ Answers carry the point's sequence number, so a late answer to an older point ca
 be taken for an answer to the current one, and a repeated answer is recognised. A point
 whose answers are late is announced again every ``resend_after_s`` wall seconds (a lost
 message costs that much, never the trial); after ``hold_timeout_s`` (a dead node) the
-clock goes on and the hold is counted. Free-running (``enabled`` False) points are
-announced the same way, but nothing waits.
+clock goes on and the hold is counted. If that was the arbiter's Fixate, the gaze rests
+at its fixation, still waiting: every later point says so (``fixation_reached``) until a
+Fixate comes, so a restarted arbiter picks up at the next point. Free-running
+(``enabled`` False) points are announced the same way, but nothing waits.
 
 :class:`TrialDigest` hashes the ordered fixations, option requests and outcomes of a
 trial, so two runs can be compared at a glance.
@@ -71,6 +73,7 @@ class Lockstep:
         self.point: DecisionPoint | None = None
         self.last_fixation_point = 0      # seq of the latest point at which a fixation was reached
         self.gaze_answered_seq = 0        # seq of the latest point whose fixation was applied
+        self.gaze_orphaned = False        # the arbiter's answer to a fixation was given up on
         self.seq = 0
         self.hold_timeouts = 0
         self.resends = 0
@@ -82,6 +85,7 @@ class Lockstep:
         """A new decision point at sim time ``t``; ``arms`` take part, ``idle_arms`` of them
         run no option, ``gaze_client``: someone can answer a fixation."""
         self.seq += 1
+        fixation_reached = bool(fixation_reached or self.gaze_orphaned)
         arms = tuple(arms)
         idle = tuple(a for a in arms if a in set(idle_arms))
         await_gaze = bool(fixation_reached and gaze_client)
@@ -99,16 +103,17 @@ class Lockstep:
         """A Fixate request for ``decision_seq`` (0: by hand, always applied)."""
         if decision_seq == 0 or self.point is None or not self.enabled:
             return Verdict(True)
-        if decision_seq == self.gaze_answered_seq:
-            return Verdict(False, f"decision point {decision_seq} has its fixation already", duplicate=True)
         if decision_seq != self.last_fixation_point:
             return Verdict(False, f"stale: answers decision point {decision_seq}, the gaze's latest is "
                                   f"{self.last_fixation_point}")
+        if decision_seq == self.gaze_answered_seq:
+            return Verdict(False, f"decision point {decision_seq} has its fixation already", duplicate=True)
         return Verdict(True)
 
     def fixation_started(self, decision_seq: int) -> None:
         """The fixation answering ``decision_seq`` was accepted by the gaze controller."""
         p = self.point
+        self.gaze_orphaned = False
         if decision_seq:
             self.gaze_answered_seq = decision_seq
         if p is not None and decision_seq in (p.seq, 0):
@@ -159,6 +164,7 @@ class Lockstep:
         if wall - p.opened_wall > self.hold_timeout_s:
             self.hold_timeouts += 1
             what = (["the gaze arbiter"] if p.awaiting_gaze else []) + sorted(p.awaiting_arms)
+            self.gaze_orphaned = self.gaze_orphaned or p.awaiting_gaze
             p.awaiting_gaze, p.awaiting_arms = False, set()
             return False, (f"decision point {p.seq}: no answer from {', '.join(what)} within "
                            f"{self.hold_timeout_s:g} s; going on")

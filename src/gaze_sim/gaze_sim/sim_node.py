@@ -36,7 +36,8 @@ from gaze_common.convert import conditions_reason, point_reason, s_to_time, to_p
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
-from gaze_common.vocabulary import DEFAULT_CONDITIONS, SEED_RANGE, SIDES, STRATEGIES, condition_range
+from gaze_common.vocabulary import (DECISION_TIME_MODES, DEFAULT_CONDITIONS, ORACLE, SEED_RANGE, SIDES, STRATEGIES,
+                                    condition_range)
 from gaze_sim import world as W
 from gaze_sim.lockstep import Lockstep, TrialDigest
 from gaze_interfaces import msg as M
@@ -78,6 +79,11 @@ PARAMS = [
     Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this", 0, 20),
     Param("strategy", DEFAULT_CONDITIONS["strategy"], "gaze strategy announced to the arbiter",
           choices=STRATEGIES),
+    Param("decision_time_mode", DEFAULT_CONDITIONS["decision_time_mode"],
+          "how a gaze decision costs task time (the gaze waits that long at its fixation)",
+          choices=DECISION_TIME_MODES),
+    Param("decision_time_s", DEFAULT_CONDITIONS["decision_time_s"], "s charged per decision in mode fixed",
+          *condition_range("decision_time_s")),
 ]
 
 
@@ -171,6 +177,7 @@ class SimNode(Node):
             seed=p["seed"], threshold=p["threshold"], noise_factor=p["noise_factor"],
             fov_horizontal=p["fov_horizontal"], fov_vertical=p["fov_vertical"],
             trial_length=p["trial_length"], initial_objects=p["initial_objects"],
+            decision_time_mode=p["decision_time_mode"], decision_time_s=p["decision_time_s"],
             strategy=p["strategy"])
 
     # -- trials --------------------------------------------------------------
@@ -199,7 +206,7 @@ class SimNode(Node):
                 max_objects_on_table=int(self.p["max_objects_on_table"]))
         except ValueError as err:
             return False, str(err)
-        for side, (future, _) in list(self.pending.items()):
+        for side in list(self.pending):
             self._finish_option(side, None, "trial reset")
         self.trial_id += 1
         self.running = True
@@ -219,9 +226,10 @@ class SimNode(Node):
         self._wall_start = time.monotonic()
         self._score_key = None
         msg = M.TrialConditions()
-        for field in ("seed", "threshold", "noise_factor", "fov_horizontal", "fov_vertical",
-                      "trial_length", "initial_objects", "strategy"):
-            setattr(msg, field, getattr(c, field))
+        for field in msg.get_fields_and_field_types():
+            if field != "trial_id":
+                setattr(msg, field, getattr(c, field))
+        msg.decision_time_mode = msg.decision_time_mode or "free"
         msg.trial_id = self.trial_id
         self.conditions_msg = msg
         self.publish_clock()
@@ -290,18 +298,19 @@ class SimNode(Node):
 
     # -- decision points -------------------------------------------------------
     def arms_taking_part(self):
-        """The arms whose executive is there (a client of its option service)."""
-        return [s for s in SIDES if self.count_clients(f"/{s}_arm/execute_option") > 0]
+        """The arms whose executive is there: it publishes the arm's status, the answer the
+        simulator waits for (a client of the option service alone, say a user's, is not)."""
+        return [s for s in SIDES if self.count_publishers(f"/{s}_arm/status") > 0]
 
     def open_decision_point(self):
         """Announce a decision point: a fixation was reached and/or options ended at this
         clock step (or the trial began)."""
         arms = self.arms_taking_part()
         idle = [s for s in arms if s not in self.pending]
-        self.lockstep.open(self.world.t, self._fixation_now, self.fixation_seq, arms, idle,
-                           self.count_clients("/gaze/fixate") > 0, time.monotonic())
-        msg = M.DecisionPoint(trial_id=self.trial_id, seq=self.lockstep.seq, lockstep=self.lockstep.enabled,
-                              fixation_reached=self._fixation_now, fixation_seq=self.fixation_seq,
+        point = self.lockstep.open(self.world.t, self._fixation_now, self.fixation_seq, arms, idle,
+                                   self.count_clients("/gaze/fixate") > 0, time.monotonic())
+        msg = M.DecisionPoint(trial_id=self.trial_id, seq=point.seq, lockstep=self.lockstep.enabled,
+                              fixation_reached=point.fixation_reached, fixation_seq=self.fixation_seq,
                               outcomes=self._outcomes_now, arms=arms, idle_arms=idle)
         msg.header.stamp, msg.header.frame_id = s_to_time(self.world.t), "base"
         fix = self.world.fixation_point
@@ -309,6 +318,8 @@ class SimNode(Node):
         msg.oculomotor = self.oculomotor_msg()
         self.dp_msg = msg
         self._fixation_now, self._outcomes_now = False, []
+        if self.conditions_msg.strategy == ORACLE:
+            self.publish_ground_truth()      # the oracle bound's memory reads it at every point
         self.publish_decision_point()
 
     def publish_decision_point(self, resend=False):
@@ -400,7 +411,7 @@ class SimNode(Node):
         gaze = self.world.gaze
         gaze.neck_time = request.neck_time if request.neck_time > 0 else self.p["neck_time"]
         gaze.eyes_time = request.eyes_time if request.eyes_time > 0 else self.p["eyes_time"]
-        result = self.world.look_at(np.array(target))
+        result = self.world.look_at(np.array(target), delay=self.decision_delay(request))
         if not result.accepted:
             response.accepted, response.reason = False, result.reason
             return response
@@ -413,6 +424,16 @@ class SimNode(Node):
         self.t_fixation_done = None
         response.accepted, response.fixation_seq = True, self.fixation_seq
         return response
+
+    def decision_delay(self, request):
+        """Sim s the gaze waits at its fixation before it moves: the decision's cost in task
+        time (TrialConditions.decision_time_mode; free: none, as in lockstep)."""
+        c = self.conditions_msg
+        if c.decision_time_mode == "fixed":
+            return float(c.decision_time_s)
+        if c.decision_time_mode == "measured":
+            return max(0.0, float(request.decision_time)) if math.isfinite(request.decision_time) else 0.0
+        return 0.0
 
     def on_fixation_reached(self):
         self.t_fixation_done = self.world.t
@@ -618,7 +639,9 @@ class SimNode(Node):
                            real_time_factor=float(self.world.t / wall) if wall > 0 else 0.0,
                            lockstep=bool(self.p["lockstep"]), hold_timeouts=self.lockstep.hold_timeouts,
                            decision_points=self.lockstep.seq, resends=self.lockstep.resends,
-                           digest=self.digest.hexdigest())
+                           digest=self.digest.hexdigest(),
+                           longest_wait_right=float(s.longest_wait["right"]),
+                           longest_wait_left=float(s.longest_wait["left"]))
         msg.header.stamp = s_to_time(self.world.t)
         return msg
 

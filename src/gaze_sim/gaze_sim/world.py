@@ -32,7 +32,7 @@ fell off the table, where it is removed.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -132,6 +132,8 @@ class TrialConditions:
         """Raise ValueError naming the first field outside the ranges every node checks
         (gaze_common.vocabulary.CONDITION_RANGES)."""
         for name, low, high in CONDITION_RANGES:
+            if name not in self.__dataclass_fields__:
+                continue                  # a condition of the graph, not of the world
             value = getattr(self, name)
             if not (math.isfinite(value) and low <= value <= high):
                 raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
@@ -163,6 +165,9 @@ class Score:
     fallen: int = 0                # drops that left the table (removed)
     spawned: int = 0
     spawn_skipped: int = 0
+    #: per side, the longest sim-time span in which that side had an object to place (on
+    #: the table or in its hand) and its arm placed none (evaluation only: ground truth)
+    longest_wait: dict = field(default_factory=lambda: {s: 0.0 for s in SIDES})
 
 
 @dataclass(frozen=True)
@@ -252,6 +257,7 @@ class TableWorld:
         self.kin.sync(self.q)
         self._next_spawn_t = c.spawn_period
         self._next_fall_check = 0.5
+        self._wait_since: dict = {}
         for _ in range(c.initial_objects):
             self._spawn("initial")
         return self._flush_events()
@@ -419,6 +425,7 @@ class TableWorld:
             if self.t >= self._next_fall_check:
                 self._next_fall_check += 0.5
                 self._remove_fallen()
+                self._track_waits()
         return self._flush_events()
 
     def run_until(self, predicate, timeout: float) -> bool:
@@ -429,6 +436,18 @@ class TableWorld:
                 return True
             self.step()
         return bool(predicate())
+
+    def _track_waits(self, placed_side: str = "") -> None:
+        """Score.longest_wait: how long each side has had work without a placement."""
+        for side in SIDES:
+            has_work = bool(self.arms[side].held) or any(not e.held_by and e.side == side for e in self.objects())
+            since = self._wait_since.get(side)
+            if since is not None:
+                self.score.longest_wait[side] = max(self.score.longest_wait[side], self.t - since)
+            if side == placed_side or not has_work:
+                self._wait_since[side] = self.t if has_work else None
+            elif since is None:
+                self._wait_since[side] = self.t
 
     def _remove_fallen(self) -> None:
         for ent in self.objects():
@@ -521,6 +540,7 @@ class TableWorld:
             if (abs(xyz[0] - cxy[0]) <= inner and abs(xyz[1] - cxy[1]) <= inner
                     and xyz[2] < TABLE_Z + CONTAINER_HEIGHT + OBJECT_HEIGHT / 2):
                 placement = "correct" if cont.side == ent.side else "wrong"
+                self._track_waits(placed_side=ent.side)
                 if placement == "correct":
                     self.score.correct += 1
                 else:
@@ -579,9 +599,10 @@ class TableWorld:
         return dict(zip(ACTIVE_JOINTS, self.q.tolist()))
 
     # ---- gaze and camera ------------------------------------------------------------
-    def look_at(self, point) -> GazeResult:
-        """Command a fixation point (robot frame); see ``gaze_motion_done``."""
-        return self.gaze.look_at(point, self.t, self.q)
+    def look_at(self, point, delay: float = 0.0) -> GazeResult:
+        """Command a fixation point (robot frame), the motion starting ``delay`` s of sim time
+        from now (the gaze rests where it is meanwhile); see ``gaze_motion_done``."""
+        return self.gaze.look_at(point, self.t + max(0.0, float(delay)), self.q)
 
     @property
     def gaze_motion_done(self) -> bool:

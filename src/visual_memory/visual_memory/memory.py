@@ -39,9 +39,13 @@ Decisions where the paper is silent (README, "Readings and departures"):
   a container hides part of it and moves the visible part's centroid by about a
   centimetre (same bench: 9.9 mm left after the model's mean, 1.6 full), a bias that
   repeats at every look from the same place, so even weak updates would make the belief
-  converge on it. The camera completes partial views (2.2 mm left), and a known entity
-  is still not reweighted on such a view (reported in ``ObserveReport.skipped``); a new one is added with the
-  border-cut variance. ``update_on_occluded=True`` treats them as border-cut views.
+  converge on it. The camera completes partial views from the known outline (2.2 mm
+  left), so by default (``occluded_views="full"``) such a view counts as a full view,
+  like a view behind a table entity: skipping them let a held object parked between
+  the eye and its container starve that arm for minutes (the container's belief
+  drifted on the border-cut views alone). ``"weak"`` treats them as border-cut views,
+  ``"skip"`` does not reweight a known entity on them (``ObserveReport.skipped``; a new
+  one is added with the border-cut variance).
   Views behind a nearer entity on the table (``behind_entity``, completed by the
   camera: 1.5 mm left for objects, 3.8 for containers) count as full views.
 * Diffusion (prediction step): an entity not seen for more than diffusion_after_s
@@ -75,6 +79,8 @@ from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 from .resampling import effective_sample_size, systematic_resample
 
 MAX_ENTITY_ID = 2 ** 32 - 1
+#: how a known entity's view occluded by a held object counts (module doc)
+OCCLUDED_VIEWS = ("full", "weak", "skip")
 
 
 @dataclass(frozen=True)
@@ -182,7 +188,7 @@ class VisualMemory:
     ``log_likelihood_parts`` and ``sample_error``), n_particles P, resample when
     ESS < resample_ess_fraction * P, diffusion_after_s / diffusion_sigma_m /
     diffusion_interval_s (paper: 1.5 s, 1 cm), noise_factor k (covariance k^2 Sigma),
-    seed of the memory's own generator, border_cut_sigma_m, update_on_occluded, reinit_gate_p,
+    seed of the memory's own generator, border_cut_sigma_m, occluded_views, reinit_gate_p,
     regularisation_bandwidth h (None: Silverman's (1/P)^(1/6); 0: off). See the
     module docstring for why each rule.
     """
@@ -191,7 +197,7 @@ class VisualMemory:
                  diffusion_after_s: float = 1.5, diffusion_sigma_m: float = 0.01,
                  noise_factor: float = 1.0, seed: int | None = None,
                  diffusion_interval_s: float | None = None,
-                 border_cut_sigma_m: float | None = 0.02, update_on_occluded: bool = False,
+                 border_cut_sigma_m: float | None = 0.02, occluded_views: str = "full",
                  reinit_gate_p: float = 1e-6,
                  regularisation_bandwidth: float | None = None, max_range_m: float = 10.0):
         if n_particles < 2:
@@ -213,7 +219,9 @@ class VisualMemory:
         self.diffusion_sigma_m = float(diffusion_sigma_m)
         self.noise_factor = float(noise_factor)
         self.border_cut_sigma_m = None if border_cut_sigma_m is None else float(border_cut_sigma_m)
-        self.update_on_occluded = bool(update_on_occluded)
+        if occluded_views not in OCCLUDED_VIEWS:
+            raise ValueError(f"occluded_views must be one of {OCCLUDED_VIEWS}, got {occluded_views!r}")
+        self.occluded_views = occluded_views
         self.reinit_gate_maha2 = -2.0 * math.log(reinit_gate_p)   # chi2_2 survival exp(-x/2)
         if not max_range_m > 0:
             raise ValueError("max_range_m must be > 0")
@@ -307,6 +315,24 @@ class VisualMemory:
         cov = np.matmul(np.swapaxes(d * w[..., None], 1, 2), d)
         return mean, cov
 
+    def replace_all(self, t: float, entity_ids, kinds, xy, spread_m: float) -> None:
+        """Forget every belief and hold exactly these entities, each a tight cloud of
+        isotropic spread ``spread_m`` around its position ``xy`` (E, 2), seen at ``t``.
+
+        For the oracle bound (gaze_common.vocabulary.ORACLE): the task's upper bound,
+        with ground-truth beliefs; never part of a gaze strategy."""
+        ids = np.asarray(entity_ids, dtype=np.int64).reshape(-1)
+        xy = np.asarray(xy, dtype=float).reshape(len(ids), 2)
+        self.clear()
+        p = self.n_particles
+        self._ids = ids.copy()
+        self._kinds = np.asarray(kinds, dtype=np.int64).reshape(len(ids)).copy()
+        self._particles = xy[:, None, :] + float(spread_m) * self.rng.standard_normal((len(ids), p, 2))
+        self._logw = np.full((len(ids), p), -math.log(p))
+        self._last_seen = np.full(len(ids), float(t))
+        self._diffused = np.zeros(len(ids), np.int64)
+        self._row = {int(i): j for j, i in enumerate(ids)}
+
     def remove(self, entity_id) -> bool:
         """Drop an entity (an arm reported a placement). False if it was unknown."""
         r = self._row.get(int(entity_id))
@@ -371,7 +397,7 @@ class VisualMemory:
         valid, rows = self._validate(ids_f, kinds_f, est, malformed, report)
         ids = np.where(valid, ids_f, 0).astype(np.int64)
         kinds = np.where(valid, kinds_f, 0).astype(np.int64)
-        partial = cut | occ
+        partial = cut | (occ if self.occluded_views != "full" else False)
         extra_var = np.zeros(ids.shape)
         if self.border_cut_sigma_m is not None:
             extra_var[partial] = self.border_cut_sigma_m ** 2
@@ -379,7 +405,7 @@ class VisualMemory:
         skip = np.zeros_like(known)
         if self.border_cut_sigma_m is None:
             skip |= cut
-        if not self.update_on_occluded or self.border_cut_sigma_m is None:
+        if self.occluded_views == "skip" or (self.occluded_views == "weak" and self.border_cut_sigma_m is None):
             skip |= occ & ~cut
         for i in np.flatnonzero(known & skip):
             report.skipped.append((int(ids[i]), "cut by the image border" if cut[i] else "occluded"))

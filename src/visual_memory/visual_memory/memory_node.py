@@ -1,6 +1,7 @@
 """visual_memory node: wiring around :class:`visual_memory.memory.VisualMemory`.
 
 Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame updates the beliefs
+            /ground_truth      (gaze_interfaces/GroundTruth)   the oracle bound only (see below)
             /decision_point    (gaze_interfaces/DecisionPoint) the beliefs of that point
             /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
             /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
@@ -14,6 +15,12 @@ belong to arrives, in the order the camera took them; then the point's outcomes 
 applied, the beliefs are diffused to the point's time and published with its
 ``decision_seq``, the answer the arbiter and the executives wait for. A repeated
 announcement gets the same message again.
+
+The oracle bound (trial strategy ``oracle``, gaze_common.vocabulary.ORACLE) is not a
+gaze strategy but the task's upper bound: the memory then ignores the camera and, at
+every decision point, holds exactly the entities of the simulator's ground truth of
+that point (held objects left out), each a cloud of ORACLE_SPREAD_M around its true
+position.
 
 How the memory learns that an object left the table: from the outcomes of each decision
 point (a placed object is dropped, a grasped one is held), and from the ArmEvent that
@@ -34,8 +41,9 @@ from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
-from visual_memory.memory import Detections, VisualMemory
-from gaze_interfaces.msg import ArmEvent, Beliefs
+from gaze_common.vocabulary import ORACLE, ORACLE_SPREAD_M
+from visual_memory.memory import OCCLUDED_VIEWS, Detections, VisualMemory
+from gaze_interfaces.msg import ArmEvent, Beliefs, GroundTruth
 from gaze_interfaces.msg import Detections as DetectionsMsg
 from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
 from std_srvs.srv import Trigger
@@ -47,10 +55,10 @@ PARAMS = [
     Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse", 0.0, 600.0),
     Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval", 0.0, 0.5),
     Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)", 0.1, 10.0),
-    Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a partial view (cut by the image border, "
-          "or occluded by a held object: new entities only, unless update_on_occluded)", 0.0, 1.0),
-    Param("update_on_occluded", False, "reweight known entities on views occluded by a held object too "
-          "(their bias repeats at every look, so the default skips them)"),
+    Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a view cut by the image border (and of an "
+          "occluded one, with occluded_views weak)", 0.0, 1.0),
+    Param("occluded_views", "full", "a known entity's view occluded by a held object, completed by the "
+          "camera: full (a full view), weak (as a border-cut view) or skip", choices=OCCLUDED_VIEWS),
     Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
     Param("model_file", "", "observation model JSON ('' = the shipped one)"),
     Param("publish_rate_hz", 5.0, "rate (sim time) of the periodic belief publication", 0.1, 200.0,
@@ -75,6 +83,7 @@ class VisualMemoryNode(GraphNode):
         self.pub = self.create_publisher(Beliefs, "/visual_memory/beliefs", DECISION_QOS)
         self.create_subscription(DetectionsMsg, "/camera/detections", self.on_detections, DECISION_QOS)
         self.create_subscription(ArmEvent, "/arm_events", self.on_arm_event, 20)
+        self.create_subscription(GroundTruth, "/ground_truth", self.on_ground_truth, DECISION_QOS)
         self.follow_trials(self.on_new_trial)
         self.follow_decision_points(self.on_decision_point)
         self.create_service(Trigger, "/visual_memory/clear", self.on_clear)
@@ -92,7 +101,7 @@ class VisualMemoryNode(GraphNode):
                             diffusion_after_s=p["diffusion_after_s"],
                             diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k, seed=seed,
                             border_cut_sigma_m=p["border_cut_sigma_m"],
-                            update_on_occluded=p["update_on_occluded"])
+                            occluded_views=p["occluded_views"])
 
     def _new_trial_state(self):
         self.frames = []                # frames not folded in yet (decision points: in order)
@@ -102,12 +111,15 @@ class VisualMemoryNode(GraphNode):
         self.answers = {}               # decision seq -> the Beliefs message published for it
         self.applied = set()            # (event, entity) already applied this trial
         self.folded = {}                # fixation seqs folded in lately (a point waits for its own)
+        self.oracle = False             # the oracle bound: beliefs from the ground truth
+        self.truths = {}                # stamp (ns) -> GroundTruth of this trial (oracle only)
 
     # -- callbacks ---------------------------------------------------------
     def on_new_trial(self, msg):
         self.fixation_seq = 0
         self.held = set()
         self._new_trial_state()
+        self.oracle = msg.strategy == ORACLE
         self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
         self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}")
         self.publish()
@@ -120,6 +132,8 @@ class VisualMemoryNode(GraphNode):
         if reason:
             self.refuse(f"detections: {reason}")
             return
+        if self.oracle:
+            return               # the oracle bound's beliefs come from the ground truth
         if self.follows_points:
             self.frames.append(msg)
             self.answer_point()
@@ -172,6 +186,12 @@ class VisualMemoryNode(GraphNode):
         if point is None:
             return
         t = time_to_s(point.header.stamp)
+        if self.oracle:
+            truth = self.truths.get(_ns(point.header.stamp))
+            if truth is None and not force:
+                return                       # the ground truth of this point is still on the way
+            if truth is not None:
+                self.hold_the_truth(truth, t)
         ready = [f for f in self.frames if time_to_s(f.header.stamp) <= t]   # camera order
         for frame in ready:
             self.fold(frame)
@@ -185,6 +205,20 @@ class VisualMemoryNode(GraphNode):
         self.answers[point.seq] = msg
         self.update_seq += 1
         self.pub.publish(msg)
+
+    def on_ground_truth(self, msg):
+        if not self.oracle or msg.trial_id != self.trial_id:
+            return
+        remember(self.truths, _ns(msg.header.stamp), msg)
+        self.answer_point()
+
+    def hold_the_truth(self, truth, t):
+        """The oracle bound: the beliefs are the true positions of the table's entities."""
+        held = {truth.right_hand_holding, truth.left_hand_holding} - {0}
+        keep = [i for i, e in enumerate(truth.entity_ids) if e not in held]
+        xyz = np.asarray(truth.positions, dtype=float).reshape(-1, 3)
+        self.memory.replace_all(t, [truth.entity_ids[i] for i in keep], [truth.kinds[i] for i in keep],
+                                xyz[keep, :2], ORACLE_SPREAD_M)
 
     def check_waits(self):
         if self.point is not None and time.monotonic() - self.point_since > self.p["input_wait_s"]:
@@ -273,6 +307,10 @@ class VisualMemoryNode(GraphNode):
     def publish(self):
         self.update_seq += 1
         self.pub.publish(self.beliefs_msg())
+
+
+def _ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def main(args=None):

@@ -1,0 +1,72 @@
+#!/usr/bin/env python3
+"""The task's upper bound: trials of the oracle (the arms act on ground-truth beliefs of
+negligible spread; the gaze does not matter) on the real graph.
+
+Runs a sweep of strategy ``oracle`` (5 seeds, 300 s, the paper's conditions otherwise)
+at each threshold and prints JSON lines {"name", "value", "unit"} on stdout:
+
+  oracle.placed_per_300s.<thr_cm>       mean objects correctly placed per 300 s of task time
+  oracle.placed_per_300s.<thr_cm>.min   the worst seed, and .max the best
+  oracle.hold_timeouts                  lockstep holds that timed out over all trials (should be 0)
+
+Per-seed scores go to stderr.
+
+    tools/run python bench/oracle_bench.py [--seeds 5] [--thresholds 0.005,0.01] [--length 300]
+                                           [--jobs N] [--domain-base D] [--depth-plane table]
+"""
+import _environment  # noqa: F401  (enters the project's environment when run outside it)
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from gaze_experiments.conditions import make_conditions
+from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
+
+
+def emit(name, value, unit):
+    print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=5, help="trials per threshold (seeds base_seed + i)")
+    ap.add_argument("--base-seed", type=int, default=1000)
+    ap.add_argument("--thresholds", default="0.005,0.01", help="comma-separated thresholds (m)")
+    ap.add_argument("--length", type=float, default=300.0, help="trial length (sim s)")
+    ap.add_argument("--jobs", type=int, default=available_cores())
+    ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
+    args = ap.parse_args(argv)
+    thresholds = [float(x) for x in args.thresholds.split(",") if x.strip()]
+    conditions = [make_conditions(threshold=t, trial_length=args.length) for t in thresholds]
+    plan = build_plan(conditions, ["oracle"], args.seeds, args.base_seed)
+    tmp = Path(tempfile.mkdtemp(prefix="oracle-bench-"))
+    try:
+        code = run_sweep(plan, tmp / "oracle.csv", jobs=args.jobs, domain_base=args.domain_base,
+                         label="oracle_bench")
+        rows = read_results(tmp / "oracle.csv").rows
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if code != 0 or len(rows) != len(plan):
+        print(f"[oracle_bench] the sweep ended with {code}, {len(rows)} of {len(plan)} trials", file=sys.stderr)
+        return 1
+    scale = 300.0 / args.length
+    for t in thresholds:
+        mine = sorted((r for r in rows if abs(r["threshold"] - t) < 1e-9), key=lambda r: r["seed"])
+        placed = [r["placed_correct"] * scale for r in mine]
+        print(f"[oracle_bench] threshold {t * 100:g} cm: " + ", ".join(
+            f"seed {r['seed']}: {r['placed_correct']}" for r in mine), file=sys.stderr)
+        key = f"oracle.placed_per_300s.{t * 100:g}cm"
+        emit(key, round(sum(placed) / len(placed), 3), "objects")
+        emit(key + ".min", min(placed), "objects")
+        emit(key + ".max", max(placed), "objects")
+    emit("oracle.hold_timeouts", sum(r["hold_timeouts"] for r in rows), "holds")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

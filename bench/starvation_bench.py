@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Does an arm starve? The longest span in which an arm's side had an object to place and
+the arm placed none (Score.longest_wait_<arm>, from the simulator's ground truth), over
+trials of the real graph.
+
+Runs a sweep (round-robin, threshold 0.5 cm, 5 seeds of 300 s by default: the condition
+in which a held object parked between the eye and its container once starved an arm for
+228 s) and prints JSON lines {"name", "value", "unit"} on stdout:
+
+  starvation.<strategy>.<thr_cm>.longest_wait_s.max     the worst arm of the worst seed
+  starvation.<strategy>.<thr_cm>.longest_wait_s.median  over every arm of every seed
+  starvation.<strategy>.<thr_cm>.over_60s               arms (of 2 x seeds) that waited > 60 s
+
+Per-seed figures go to stderr.
+
+    tools/run python bench/starvation_bench.py [--strategy round_robin] [--threshold 0.005]
+                                               [--seeds 5] [--length 300] [--jobs N]
+"""
+import _environment  # noqa: F401  (enters the project's environment when run outside it)
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+
+from gaze_experiments.conditions import make_conditions
+from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
+
+
+def emit(name, value, unit):
+    print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--strategy", default="round_robin")
+    ap.add_argument("--threshold", type=float, default=0.005, help="m")
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--base-seed", type=int, default=1000)
+    ap.add_argument("--length", type=float, default=300.0, help="trial length (sim s)")
+    ap.add_argument("--jobs", type=int, default=available_cores())
+    ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "160") or 160))
+    args = ap.parse_args(argv)
+    plan = build_plan([make_conditions(threshold=args.threshold, trial_length=args.length)],
+                      [args.strategy], args.seeds, args.base_seed)
+    tmp = Path(tempfile.mkdtemp(prefix="starvation-bench-"))
+    try:
+        code = run_sweep(plan, tmp / "rows.csv", jobs=args.jobs, domain_base=args.domain_base,
+                         label="starvation_bench")
+        rows = read_results(tmp / "rows.csv").rows
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if code != 0 or len(rows) != len(plan):
+        print(f"[starvation_bench] the sweep ended with {code}, {len(rows)} of {len(plan)} trials",
+              file=sys.stderr)
+        return 1
+    waits = []
+    for r in sorted(rows, key=lambda r: r["seed"]):
+        print(f"[starvation_bench] seed {r['seed']}: {r['placed_correct']} placed; longest wait right "
+              f"{r['longest_wait_right']:.1f} s, left {r['longest_wait_left']:.1f} s", file=sys.stderr)
+        waits += [r["longest_wait_right"], r["longest_wait_left"]]
+    key = f"starvation.{args.strategy}.{args.threshold * 100:g}cm.longest_wait_s"
+    emit(key + ".max", round(max(waits), 2), "s")
+    emit(key + ".median", round(statistics.median(waits), 2), "s")
+    emit(f"starvation.{args.strategy}.{args.threshold * 100:g}cm.over_60s", sum(w > 60.0 for w in waits), "arms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,118 @@
+"""The timing-aware variant of the paper's model and the follow-up's Unc and RU (ACM TAP
+2013), on constructed scenes with hand-computable outcomes."""
+import numpy as np
+import pytest
+
+from gaze_common.testing import SyntheticIsotropicModel
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
+from gaze_controller.strategies import (ArmStatus, Diffusion, EntityBelief, GazeContext, RewardBasedStrategy,
+                                        RUStrategy, TimedRewardStrategy, UncStrategy)
+
+CAMERA = np.array([0.0, -0.03, 0.35])
+NAN = float("nan")
+Q = np.array([-4.0, -5.0, -6.0, NAN, NAN])      # moveToObject best, if it succeeds
+
+
+def cloud(centre, sigma, n=300, seed=0):
+    return np.asarray(centre, float) + sigma * np.random.default_rng(seed).standard_normal((n, 2))
+
+
+def near(radius):
+    def in_view(fixation_xyz, points_xy):
+        d = np.asarray(points_xy, float) - np.asarray(fixation_xyz, float)[:2]
+        return np.hypot(d[:, 0], d[:, 1]) <= radius
+    return in_view
+
+
+def ctx(beliefs, arms, now=None, n_imagined=50, seed=0, in_view=None, model=None):
+    return GazeContext(beliefs=beliefs, arms=arms, camera_xyz=CAMERA, fixation_xyz=np.array([0.3, 0.0, 0.0]),
+                       model=model or SyntheticIsotropicModel(sigma0=0.001, slope=0.0), k=1.0,
+                       n_imagined=n_imagined, rng=np.random.default_rng(seed), in_view=in_view,
+                       table_z=0.0, now=now)
+
+
+# --- the diffusion schedule ----------------------------------------------------------------
+def test_diffusion_events_follow_the_memory():
+    d = Diffusion(1.5, 1.5, 0.01)
+    # last seen at 0: events at 1.5+, 3.0+, ... (visual_memory.memory.diffuse)
+    assert list(d.events(0.0, [0.0, 1.5, 1.51, 3.0, 3.01, 10.0])) == [0, 0, 1, 1, 2, 6]
+
+
+# --- reward_timed ----------------------------------------------------------------------------
+def timed_gain(decide_in_s, strategy, now=100.0):
+    """An object seen 1 s ago (5 mm spread; it will diffuse 1 cm at now + 0.5 s) that the
+    right arm reaches when its running option ends, ``decide_in_s`` from now."""
+    b = EntityBelief(1, KIND_OBJECT, cloud((0.3, -0.1), 0.005), last_seen=now - 1.0)
+    a = ArmStatus("right", 5, Q, [1, 0, 0, 0, 0], threshold=0.005, decision_time=now + decide_in_s)
+    return strategy.decide(ctx([b], [a], now=now)).gains["right"]
+
+
+def test_timed_values_a_look_just_before_the_decision_and_not_one_long_before():
+    timed = TimedRewardStrategy(seed=1, gaze_time_s=0.7)
+    just_before = timed_gain(1.0, timed)     # the look (at now + 0.7) comes 0.3 s before the reach
+    long_before = timed_gain(8.0, timed)     # ... 7.3 s before: three more cm-diffusions by then
+    # by hand: just before, the belief diffused once (to ~11 mm) is observed at 1 mm and
+    # stays so until the reach: P_within(5 mm) goes from 1 - exp(-25/250) = 0.10 to ~1, so
+    # moveToObject goes from -6 + 2 * 0.10 to -4 and beats moveToTable's -5: a gain of 1.0;
+    # long before, the look is undone by the diffusion that follows
+    assert just_before == pytest.approx(1.0, abs=0.05)
+    assert abs(long_before) < 0.1 * just_before
+    # the paper's model does not know when the arm decides: the same gain either way
+    paper = [timed_gain(dt, RewardBasedStrategy(seed=1)) for dt in (1.0, 8.0)]
+    assert paper[0] == pytest.approx(paper[1])
+
+
+def test_timed_gives_no_value_to_a_look_that_comes_after_the_decision():
+    timed = TimedRewardStrategy(seed=2, gaze_time_s=0.7)
+    assert timed_gain(0.3, timed) == pytest.approx(0.0, abs=1e-12)   # the reach starts first
+
+
+def test_timed_without_a_clock_is_the_papers_model():
+    b = EntityBelief(1, KIND_OBJECT, cloud((0.3, -0.1), 0.006), last_seen=0.0)
+    a = ArmStatus("right", 5, Q, [1, 0, 0, 0, 0], threshold=0.005, decision_time=3.0)
+    paper = RewardBasedStrategy(seed=3).decide(ctx([b], [a]))
+    timed = TimedRewardStrategy(seed=3).decide(ctx([b], [a]))
+    assert timed.gains == pytest.approx(paper.gains)
+
+
+# --- unc ---------------------------------------------------------------------------------------
+def test_unc_picks_the_widest_belief_in_view():
+    beliefs = [EntityBelief(1, KIND_OBJECT, cloud((0.30, -0.15), 0.004, seed=1)),
+               EntityBelief(2, KIND_OBJECT, cloud((0.30, 0.00), 0.015, seed=2)),     # the widest
+               EntityBelief(3, KIND_CONTAINER, cloud((0.30, 0.15), 0.008, seed=3))]
+    arms = [ArmStatus("right", 5, Q, [1, 0, 0, 0, 0])]    # Unc ignores the arms
+    d = UncStrategy(seed=4).decide(ctx(beliefs, arms, in_view=near(0.05)))
+    assert (d.entity_id, d.arm) == (2, "")
+    v = d.values[""]
+    # by hand: a 1 mm look shrinks a sigma-wide belief to ~1 mm or less (the particle cloud
+    # keeps only the few particles near the observation): 0.5 log det falls by at least
+    # about 2 ln(sigma / 1 mm) nats
+    assert v[1] > 0.9 * 2 * np.log(15.0)
+    assert v[1] > v[2] > v[0] > 0
+
+
+def test_unc_sums_over_every_entity_in_view():
+    beliefs = [EntityBelief(1, KIND_OBJECT, cloud((0.30, -0.02), 0.010, seed=1)),
+               EntityBelief(2, KIND_OBJECT, cloud((0.30, 0.02), 0.010, seed=2)),
+               EntityBelief(3, KIND_OBJECT, cloud((0.30, 0.30), 0.012, seed=3))]   # alone
+    d = UncStrategy(seed=5).decide(ctx(beliefs, [], in_view=near(0.06)))
+    v = d.values[""]
+    assert v[0] == pytest.approx(v[0 + 1], rel=0.2) and v[0] > v[2]   # two 1 cm beliefs beat one 1.2 cm
+    assert d.entity_id in (1, 2)
+
+
+# --- ru ---------------------------------------------------------------------------------------
+def test_ru_differs_from_the_papers_model_when_gain_and_value_disagree():
+    # right: a sure, valuable release over its container (Q -1), a small gain from a look;
+    # left: a poorly known object (Q -4): a large gain, but acting stays worth less
+    container = EntityBelief(1, KIND_CONTAINER, cloud((0.26, -0.30), 0.006, seed=1))
+    obj = EntityBelief(2, KIND_OBJECT, cloud((0.26, 0.13), 0.012, seed=2))
+    right = ArmStatus("right", 5, np.array([NAN, -3.0, -1.0, NAN, NAN]), [0, 0, 1, 0, 0], threshold=0.01)
+    left = ArmStatus("left", 5, np.array([-4.0, -5.0, NAN, NAN, NAN]), [2, 0, 0, 0, 0], threshold=0.01)
+    c = ctx([container, obj], [right, left], in_view=near(0.05))
+    rug = RewardBasedStrategy(seed=6).decide(c)
+    ru = RUStrategy(seed=6).decide(ctx([container, obj], [right, left], in_view=near(0.05)))
+    assert rug.gains["left"] > rug.gains["right"] > 0
+    assert (rug.arm, rug.entity_id) == ("left", 2)               # the largest gain
+    assert max(ru.values["right"]) > max(ru.values["left"])
+    assert (ru.arm, ru.entity_id) == ("right", 1)                # the best value of acting
