@@ -26,9 +26,16 @@ for _pkg in ("gaze_common", "gaze_controller", "arm_executive"):
 
 from gaze_common.observation_model import ObservationModel, SyntheticIsotropicModel  # noqa: E402
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
-from gaze_controller.strategies import (KIND_CONTAINER, KIND_OBJECT, ArmStatus,  # noqa: E402
-                                        EntityBelief, GazeContext, RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.strategies import (  # noqa: E402
+    KIND_CONTAINER,
+    KIND_OBJECT,
+    ArmStatus,
+    EntityBelief,
+    GazeContext,
+    RandomStrategy,
+    RewardBasedStrategy,
+    RoundRobinStrategy,
+)
 
 TABLE = TableGeometry(centre_xy=(0.30, 0.0), size_xy=(0.40, 0.80), z=0.0)
 CAMERA = np.array([0.0, -0.03, 0.35])

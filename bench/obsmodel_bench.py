@@ -39,8 +39,7 @@ _ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 for _pkg in ("gaze_sim", "gaze_common"):
     sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
 
-from gaze_common.observation_model import (CHI2_2_95, GlobalGaussian,  # noqa: E402
-                                           ObservationModel, loglik_gain)
+from gaze_common.observation_model import CHI2_2_95, GlobalGaussian, ObservationModel, loglik_gain  # noqa: E402
 from gaze_sim.calibrate import CalibrationDesign, run_calibration  # noqa: E402
 
 

@@ -34,8 +34,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle, Ellipse, Rectangle  # noqa: E402
 
-from gaze_common.observation_model import (CHI2_2_95, N_DEPTH, N_LATERAL,  # noqa: E402
-                                           ObservationModel, gaze_axes)
+from gaze_common.observation_model import CHI2_2_95, N_DEPTH, N_LATERAL, ObservationModel, gaze_axes  # noqa: E402
 
 TABLE_X, TABLE_Y = (0.12, 0.52), (-0.45, 0.45)          # gaze_sim.world (no pybullet needed here)
 CONTAINERS = ((0.26, -0.30), (0.26, 0.30))

@@ -27,8 +27,7 @@ class Probe:
     """Subscriptions and clients of the test process on the running graph."""
 
     def __init__(self, node):
-        from gaze_interfaces.msg import (ArmStatus, Beliefs, GazeDecision, GazeState, HandState,
-                                         OptionOutcome, Score)
+        from gaze_interfaces.msg import ArmStatus, Beliefs, GazeDecision, GazeState, HandState, OptionOutcome, Score
         from gaze_interfaces.srv import Fixate, QueryBeliefs, ResetTrial
         self.node = node
         self.beliefs, self.states, self.scores, self.decisions = [], [], [], []

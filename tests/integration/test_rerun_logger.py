@@ -176,8 +176,9 @@ def test_headless_viewer_draws_the_scene_not_an_empty_page(trial):
     tmp = trial["tmp"]
     # The reference: the same blueprint and table, nothing else.
     empty = tmp / "empty.rrd"
-    from gaze_experiments.scene_log import SceneLog
     from types import SimpleNamespace as NS
+
+    from gaze_experiments.scene_log import SceneLog
     rec = rr.RecordingStream("gaze_allocation", recording_id="empty")
     rec.set_sinks(rr.FileSink(str(empty)))
     SceneLog(rec).on_conditions(NS(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.047,

@@ -11,8 +11,8 @@ import time
 import psutil
 import pytest
 
-from procs import INSTALL
 from gaze_experiments.sweep import read_results
+from procs import INSTALL
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
 

@@ -15,12 +15,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gaze_common.observation_model import (KIND_CONTAINER, KIND_OBJECT, N_CELLS, ObservationModel,
-                                           gaze_axes)
+from gaze_common.observation_model import KIND_CONTAINER, KIND_OBJECT, N_CELLS, ObservationModel, gaze_axes
 from gaze_sim import calibrate
 from gaze_sim.calibrate import CalibrationDesign, Samples, run_calibration
-from gaze_sim.world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, TABLE_X, TABLE_Y, TABLE_Z,
-                            TableWorld)
+from gaze_sim.world import CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, TABLE_X, TABLE_Y, TABLE_Z, TableWorld
 
 DIGEST_TOL = 1e-6        # m; the digest is rounded to 1e-7
 SHIPPED = ObservationModel.default_path()

@@ -2,8 +2,7 @@
 import numpy as np
 
 from arm_executive import smdp
-from arm_executive.executive import (KIND_CONTAINER, KIND_OBJECT, ArmExecutiveCore, Belief,
-                                      default_policy_path)
+from arm_executive.executive import KIND_CONTAINER, KIND_OBJECT, ArmExecutiveCore, Belief, default_policy_path
 from arm_executive.qlearning import QTable
 
 

@@ -16,8 +16,14 @@ from hypothesis.extra import numpy as hnp
 from arm_executive import qmdp
 from gaze_common.observation_model import ObservationModel
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.strategies import (
+    ArmStatus,
+    EntityBelief,
+    GazeContext,
+    RandomStrategy,
+    RewardBasedStrategy,
+    RoundRobinStrategy,
+)
 from gaze_experiments.conditions import Conditions, make_conditions
 from visual_memory.memory import VisualMemory
 

@@ -7,9 +7,16 @@ import pytest
 from arm_executive import qmdp
 from gaze_common.observation_model import SyntheticIsotropicModel
 from gaze_controller.search import TableGeometry, TableSearch, fov_mask, make_in_view
-from gaze_controller.strategies import (KIND_CONTAINER, KIND_OBJECT, ArmStatus,
-                                        EntityBelief, GazeContext, RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.strategies import (
+    KIND_CONTAINER,
+    KIND_OBJECT,
+    ArmStatus,
+    EntityBelief,
+    GazeContext,
+    RandomStrategy,
+    RewardBasedStrategy,
+    RoundRobinStrategy,
+)
 
 TABLE = TableGeometry(centre_xy=(0.30, 0.0), size_xy=(0.40, 0.80), z=0.0)
 CAMERA = np.array([0.0, -0.03, 0.35])

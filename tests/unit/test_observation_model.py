@@ -8,8 +8,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gaze_common.observation_model import (
-    CHI2_2_95, KIND_CONTAINER, KIND_OBJECT, N_CELLS, GlobalGaussian, ObservationModel, gaze_axes,
-    kind_groups, loglik_gain, per_kind, synthetic_calibration)
+    CHI2_2_95,
+    KIND_CONTAINER,
+    KIND_OBJECT,
+    N_CELLS,
+    GlobalGaussian,
+    ObservationModel,
+    gaze_axes,
+    kind_groups,
+    loglik_gain,
+    per_kind,
+    synthetic_calibration,
+)
 
 CAMERA = np.array([-0.03, -0.034, 0.40])
 EDGES = {"azimuth": [-0.3, 0.3], "elevation": [-0.95, -0.7]}

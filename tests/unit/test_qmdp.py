@@ -3,8 +3,7 @@ import numpy as np
 import pytest
 
 from arm_executive import qmdp
-from arm_executive.smdp import (GRASP_OBJECT, MOVE_TO_CONTAINER, MOVE_TO_OBJECT,
-                                MOVE_TO_TABLE, RELEASE_OBJECT)
+from arm_executive.smdp import GRASP_OBJECT, MOVE_TO_CONTAINER, MOVE_TO_OBJECT, MOVE_TO_TABLE, RELEASE_OBJECT
 
 THR = 0.01
 # onTable/empty/objectsOnTable-like row: moveToObject best, graspObject/release N/A

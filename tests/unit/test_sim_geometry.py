@@ -2,8 +2,14 @@
 import numpy as np
 import pytest
 
-from gaze_sim.camera import (Intrinsics, distort_pixels, extra_noise, intrinsics_from_fov,
-                             pixel_rays_to_plane, project_points)
+from gaze_sim.camera import (
+    Intrinsics,
+    distort_pixels,
+    extra_noise,
+    intrinsics_from_fov,
+    pixel_rays_to_plane,
+    project_points,
+)
 from gaze_sim.trajectories import MinJerkSegment, min_jerk, min_jerk_profile
 
 # camera 1 m above the origin looking straight down; image x = -y_world, image y = -x_world

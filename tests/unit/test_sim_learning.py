@@ -12,7 +12,8 @@ import pytest
 
 from arm_executive import smdp
 from arm_executive.executive import KIND_CONTAINER, KIND_OBJECT, ArmExecutiveCore, Belief
-from arm_executive.learn import arm_path, main as learn_main
+from arm_executive.learn import arm_path
+from arm_executive.learn import main as learn_main
 from arm_executive.qlearning import QTable, learn
 from arm_executive.sim_env import SimSubTaskEnv
 from gaze_sim.world import TABLE_CENTRE, TableWorld

@@ -4,13 +4,12 @@ import os
 import numpy as np
 import pytest
 
+from gaze_sim._bullet import pb
 from gaze_sim.camera import KIND_CONTAINER, KIND_OBJECT, detect, project_points
 from gaze_sim.kinematics import Kinematics, slots
 from gaze_sim.options import OPTIONS, OptionTiming
-from gaze_sim.robot_model import ACTIVE_JOINTS, TORSO_JOINTS, load_robot, connect_direct
-from gaze_sim.world import (GRASP_Z, HOVER_Z, SPAWN_ABS_Y, SPAWN_X, TABLE_CENTRE, TABLE_Z,
-                            TORSO_LEAN, TableWorld)
-from gaze_sim._bullet import pb
+from gaze_sim.robot_model import ACTIVE_JOINTS, TORSO_JOINTS, connect_direct, load_robot
+from gaze_sim.world import GRASP_Z, HOVER_Z, SPAWN_ABS_Y, SPAWN_X, TABLE_CENTRE, TABLE_Z, TORSO_LEAN, TableWorld
 
 PAPER_S = {"moveToObject": 2.65, "moveToTable": 2.95, "moveToContainer": 3.25,
            "graspObject": 2.87, "releaseObject": 1.0}

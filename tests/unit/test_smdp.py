@@ -6,10 +6,22 @@ import pytest
 
 from arm_executive import qlearning as ql
 from arm_executive import smdp
-from arm_executive.smdp import (GRASP_OBJECT, GRASPING, HAND_EMPTY, MOVE_TO_CONTAINER,
-                                MOVE_TO_OBJECT, MOVE_TO_TABLE, OBJECTS_ON_TABLE,
-                                ON_CONTAINER, ON_OBJECT, ON_TABLE, OUTSIDE_TABLE,
-                                RELEASE_OBJECT, TABLE_EMPTY, encode)
+from arm_executive.smdp import (
+    GRASP_OBJECT,
+    GRASPING,
+    HAND_EMPTY,
+    MOVE_TO_CONTAINER,
+    MOVE_TO_OBJECT,
+    MOVE_TO_TABLE,
+    OBJECTS_ON_TABLE,
+    ON_CONTAINER,
+    ON_OBJECT,
+    ON_TABLE,
+    OUTSIDE_TABLE,
+    RELEASE_OBJECT,
+    TABLE_EMPTY,
+    encode,
+)
 
 
 def test_encoding_round_trip_and_names():

@@ -7,9 +7,7 @@ import pytest
 
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
-from gaze_experiments.sweep import (COLUMNS, ResultsFile, build_plan, encode_row, read_results,
-                                    trial_key)
-
+from gaze_experiments.sweep import COLUMNS, ResultsFile, build_plan, encode_row, read_results, trial_key
 
 # -- the t distribution -------------------------------------------------------------
 

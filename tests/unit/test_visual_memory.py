@@ -8,8 +8,7 @@ from hypothesis import strategies as st
 
 from gaze_common.observation_model import ObservationModel, synthetic_calibration
 from visual_memory.memory import Detections, VisualMemory
-from visual_memory.resampling import (effective_sample_size, stratified_resample,
-                                      systematic_resample)
+from visual_memory.resampling import effective_sample_size, stratified_resample, systematic_resample
 
 CAMERA = np.array([-0.03, -0.034, 0.40])
 FIX = np.array([0.35, 0.0, 0.0])

@@ -80,7 +80,7 @@ class _Progress:
 def learn_arm(world, arm: str, episodes: int, seed: int, threshold: float,
               max_objects: int = 10, progress_every: int = 50, **env_kw) -> QTable:
     """Learn one arm's Q-table in ``world``; its conditions carry the learning metadata."""
-    from arm_executive.sim_env import SimSubTaskEnv     # imports gaze_sim (offline only)
+    from arm_executive.sim_env import SimSubTaskEnv  # imports gaze_sim (offline only)
     env = SimSubTaskEnv(world, arm, seed=seed, threshold=threshold,
                         max_objects=max_objects, **env_kw)
     wall0 = time.perf_counter()
@@ -124,7 +124,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ap.error("--episodes must be >= 1")
     out = Path(args.out) if args.out else default_out()
 
-    from gaze_sim.world import TableWorld                 # offline only
+    from gaze_sim.world import TableWorld  # offline only
     world = TableWorld()
     total_wall, total_sim = 0.0, 0.0
     try:

@@ -49,8 +49,7 @@ from typing import Any, Dict, Optional
 import numpy as np
 
 from arm_executive import smdp
-from arm_executive.smdp import (ADMISSIBLE, N_OPTIONS, N_STATES, OPTIONS, STATE_NAMES,
-                                TERMINAL)
+from arm_executive.smdp import ADMISSIBLE, N_OPTIONS, N_STATES, OPTIONS, STATE_NAMES, TERMINAL
 
 FORMAT_VERSION = 1
 FORMAT_KIND = "arm_executive.smdp_q_table"

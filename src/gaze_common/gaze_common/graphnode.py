@@ -83,8 +83,9 @@ class GraphNode(Node):
         """Subscribe to /trial/conditions; call ``on_new_trial(msg)`` for every new trial
         (see the module doc) whose conditions are valid, after setting ``trial_id``;
         refuse invalid ones with their reason."""
-        from gaze_common.convert import conditions_reason
         from gaze_interfaces.msg import TrialConditions
+
+        from gaze_common.convert import conditions_reason
 
         def on_conditions(msg, info):
             stamp = int(info.get("source_timestamp") or 0)

@@ -22,9 +22,15 @@ from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision,
-                                        RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.strategies import (
+    ArmStatus,
+    EntityBelief,
+    GazeContext,
+    GazeDecision,
+    RandomStrategy,
+    RewardBasedStrategy,
+    RoundRobinStrategy,
+)
 
 STRATEGIES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
               "round_robin": RoundRobinStrategy}

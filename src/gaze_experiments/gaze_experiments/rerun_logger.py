@@ -94,6 +94,7 @@ class RerunLoggerNode(GraphNode):
             raise ParameterError("rerun_logger: set parameter 'output' (a .rrd path) and/or "
                                  "'connect' (rerun+http://127.0.0.1:PORT/proxy): nothing to log to")
         import rerun as rr
+
         from gaze_experiments.scene_log import SceneLog
         self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"gaze-{os.getpid()}-{time.time_ns()}")
         # Sim time only: no wall-clock or tick timelines.

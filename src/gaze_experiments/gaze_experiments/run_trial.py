@@ -54,6 +54,7 @@ def main(argv=None):
     ensure_localhost()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+
     from gaze_experiments.trial_client import TrialClient, TrialError, score_row
 
     rclpy.init()

@@ -709,6 +709,7 @@ def agent_main(config):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
+
     from gaze_experiments.trial_client import GRAPH_NODES, DecisionStats, TrialClient, TrialError, score_row
 
     graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"))

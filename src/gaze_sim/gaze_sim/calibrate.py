@@ -72,8 +72,18 @@ from pathlib import Path
 import numpy as np
 
 from .camera import KIND_CONTAINER, KIND_OBJECT, project_points
-from .world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS, OUTLINES, PLANE_Z,
-                    TABLE_X, TABLE_Y, TABLE_Z, TableWorld)
+from .world import (
+    CONTAINER_SIZE,
+    CONTAINER_XY,
+    OBJECT_HEIGHT,
+    OBJECT_RADIUS,
+    OUTLINES,
+    PLANE_Z,
+    TABLE_X,
+    TABLE_Y,
+    TABLE_Z,
+    TableWorld,
+)
 
 DEFAULT_SEED = 1
 #: where the shipped model lives in the source tree (gaze_common/data, see its README)
@@ -420,8 +430,7 @@ def fit_model(samples: Samples, report: RunReport, seed: int, design: Calibratio
     """Fit the 405 cells on the training samples (default bin edges and fit settings of
     observation_model.py; azimuth / elevation edges = tertiles of the training gaze
     directions) and record the provenance, the baseline and the held-out validation."""
-    from gaze_common.observation_model import (DEFAULT_COV_FLOOR_M, GlobalGaussian,
-                                               ObservationModel, loglik_gain)
+    from gaze_common.observation_model import DEFAULT_COV_FLOOR_M, GlobalGaussian, ObservationModel, loglik_gain
     train, valid = samples.fit_set(), samples.validation_set()
     floor = DEFAULT_COV_FLOOR_M if cov_floor_m is None else float(cov_floor_m)
     model = ObservationModel.fit(train.as_dict(), created_by=created_by, seed=int(seed),

@@ -216,7 +216,7 @@ def fit_silhouette(visible, unknown, offsets, xy0, plane_z, intr: Intrinsics, ca
     full view would have measured, so the observation model (calibrated on full-view
     centroids, with their bias) applies to it as to a full view.
     """
-    import cv2    # opencv-python-headless (design card); only partial views need it
+    import cv2  # opencv-python-headless (design card); only partial views need it
     h, w = visible.shape
     rows, cols = np.nonzero(visible | unknown)
     v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1

@@ -15,8 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._bullet import pb
-from .robot_model import (ACTIVE_JOINTS, ARM_JOINTS, EYE_LINK, HAND_LINKS, TORSO_JOINTS,
-                          RobotModel, connect_direct, load_robot)
+from .robot_model import (
+    ACTIVE_JOINTS,
+    ARM_JOINTS,
+    EYE_LINK,
+    HAND_LINKS,
+    TORSO_JOINTS,
+    RobotModel,
+    connect_direct,
+    load_robot,
+)
 
 # Grasp point on each palm, in the hand link frame (the URDF frame of r_hand / l_hand):
 # the centroid of the hand mesh, i.e. the middle of the palm between the fingers, about

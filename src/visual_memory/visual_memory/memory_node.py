@@ -18,12 +18,11 @@ table, and fresh detections re-initialise its belief where it landed.
 """
 import numpy as np
 
-from gaze_common.graphnode import GraphNode
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
+from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
 from visual_memory.memory import Detections, VisualMemory
-
 
 PARAMS = [
     Param("n_particles", 500, "particles per entity", 10, 100000),
@@ -56,8 +55,8 @@ class VisualMemoryNode(GraphNode):
         self.create_subscription(_msgs().Detections, "/camera/detections", self.on_detections, 10)
         self.create_subscription(_msgs().ArmEvent, "/arm_events", self.on_arm_event, 20)
         self.follow_trials(self.on_new_trial)
-        from std_srvs.srv import Trigger
         from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
+        from std_srvs.srv import Trigger
         self.create_service(Trigger, "/visual_memory/clear", self.on_clear)
         self.create_service(QueryBeliefs, "/visual_memory/query", self.on_query)
         self.create_service(RemoveEntity, "/visual_memory/remove", self.on_remove)
