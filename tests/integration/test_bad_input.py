@@ -9,7 +9,6 @@ at the end that every node is alive and answering, the trial went on, and the
 beliefs read through /visual_memory/query are finite and normalised. (Bad requests
 to the services: test_bad_input_services.py.)
 """
-import math
 
 import numpy as np
 import pytest

@@ -1,5 +1,4 @@
 """Issue 2: every custom message and service makes a real cross-process round trip over DDS."""
-import pytest
 
 from msgfill import fill, interface_types, to_plain
 from procs import ROOT, spin_until, start_python

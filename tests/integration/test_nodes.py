@@ -3,7 +3,6 @@ node starts, joins the graph (seen through rclpy's graph API from this process)
 and exits with code 0 within 2 s of SIGINT. Invalid parameters stop a node at
 start with a message that names the parameter and its range."""
 import ast
-from pathlib import Path
 
 import pytest
 

@@ -9,8 +9,6 @@ rounded to 0.1 um); regenerating a few fixations with the file's seed must match
 them within 1 um (DIGEST_TOL) and exactly in the sample counts.
 """
 import json
-import os
-from dataclasses import replace
 
 import numpy as np
 import pytest

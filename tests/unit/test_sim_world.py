@@ -1,5 +1,4 @@
 """gaze_sim on real pybullet: model, spawning, options, gaze, camera, determinism."""
-import os
 
 import numpy as np
 import pytest

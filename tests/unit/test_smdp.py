@@ -12,7 +12,6 @@ from arm_executive.smdp import (
     HAND_EMPTY,
     MOVE_TO_CONTAINER,
     MOVE_TO_OBJECT,
-    MOVE_TO_TABLE,
     OBJECTS_ON_TABLE,
     ON_CONTAINER,
     ON_OBJECT,

@@ -561,7 +561,7 @@ def cmd_rtf_check(args):
         code = code or c
     data = {name: {r["seed"]: r for r in read_results(out / fn).rows} for name, fn, _, _ in sets}
     ref = sets[0][0]
-    L = [f"# Sim-time honesty: the same seeds at different real-time factors", "",
+    L = ["# Sim-time honesty: the same seeds at different real-time factors", "",
          f"{args.trials} trials of {args.length:g} s, reward-based strategy, the paper's conditions "
          f"(threshold 1 cm, k 1, FoV 60x40), seeds {args.base_seed}..{args.base_seed + args.trials - 1} in "
          f"every set.", "",

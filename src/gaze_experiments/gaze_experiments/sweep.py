@@ -46,7 +46,7 @@ import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
@@ -710,7 +710,7 @@ def agent_main(config):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from gaze_experiments.trial_client import GRAPH_NODES, DecisionStats, TrialClient, TrialError, score_row
+    from gaze_experiments.trial_client import DecisionStats, TrialClient, TrialError, score_row
 
     graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
