@@ -62,8 +62,8 @@ def ellipse(ax, centre, cov, scale=1.0, **kw):
 
 def gaze_to_display(vec_dl):
     """Gaze-frame (depth, lateral) -> display (x = right, y = far)."""
-    d, l = vec_dl[..., 0], vec_dl[..., 1]
-    return np.stack([-l, d], axis=-1)
+    d, lat = vec_dl[..., 0], vec_dl[..., 1]
+    return np.stack([-lat, d], axis=-1)
 
 
 def cov_gaze_to_display(cov):

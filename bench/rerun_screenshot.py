@@ -92,10 +92,10 @@ def screenshot(rrd: str, out: str | None = None, view: str | None = None, window
                 try:
                     client = ViewerClient.connect(url)
                     client.get_state()
-                except ConnectionError:
+                except ConnectionError as err:
                     client = None
                     if time.monotonic() > deadline:
-                        raise TimeoutError("headless viewer did not answer")
+                        raise TimeoutError("headless viewer did not answer") from err
                     time.sleep(0.1)
             patiently(client.open, [rrd])
             state = patiently(client.get_state)

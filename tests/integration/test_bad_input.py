@@ -103,7 +103,7 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     obj = next(b for b in known if b.kind == 0)
     cont = next((b for b in known if b.kind == 1), None)
     for topic, pub in pubs.items():
-        assert spin_until(ros_node, lambda: pub.get_subscription_count() >= 1, 10.0), topic
+        assert spin_until(ros_node, lambda: pub.get_subscription_count() >= 1, 10.0), topic  # noqa: B023 (called in this iteration)
 
     s = trial
     mem, arb, sim, right, left = ("visual_memory", "gaze_arbiter", "gaze_sim", "right_arm_executive",

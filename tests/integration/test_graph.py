@@ -63,7 +63,7 @@ def test_memory_converges_on_objects_and_containers_under_scripted_fixations(ros
         # the scripted gaze must be able to answer the lockstep hold the reset starts
         assert probe.spin(probe.fixate_client.service_is_ready, 30.0), graph.outputs()
         trial = probe.reset(trial_length=600.0)
-        for rep in range(3):
+        for _ in range(3):
             for xyz in SCRIPT:
                 assert probe.fixate(xyz, trial), graph.outputs()
         errors = probe.belief_errors(trial)

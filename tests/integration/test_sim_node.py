@@ -56,7 +56,7 @@ def test_reset_refuses_bad_conditions_and_same_seed_gives_same_world(ros_node, s
         r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(seed=seed)))
         assert r.success, r.reason
         trial = r.conditions.trial_id
-        assert spin_until(ros_node, lambda: any(t.trial_id == trial for t in truths), 20.0)
+        assert spin_until(ros_node, lambda: any(t.trial_id == trial for t in truths), 20.0)  # noqa: B023 (called in this iteration)
         first = next(t for t in truths if t.trial_id == trial)
         worlds.append(np.array(first.positions).reshape(-1, 3)[np.array(first.kinds) == 0])
     assert worlds[0].shape == (4, 3)

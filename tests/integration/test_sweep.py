@@ -76,7 +76,7 @@ class Watch:
 
     def kill_leftovers(self):
         """Clean up, by PID (and start time: is_running checks it), what the test started."""
-        for pid, (p, name) in self.seen.items():
+        for p, _name in self.seen.values():
             try:
                 if p.is_running():
                     p.kill()
@@ -197,7 +197,8 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
     for run, w in (("killed run", watch), ("resumed run", watch2)):
         left = w.shm_leftovers(shm_before, domains)
         notes = [line for f in sorted((tmp_path / "logs").rglob("agent.log"))
-                 for line in f.read_text(errors="replace").splitlines() if re.search(r"\[graph\]|\[runner\]|Traceback|Error", line)]
+                 for line in f.read_text(errors="replace").splitlines()
+                 if re.search(r"\[graph\]|\[runner\]|Traceback|Error", line)]
         assert not left, (f"/dev/shm leftovers of the {run} (file: processes that mapped it): {left}; "
                           f"agent logs: {notes}")
     print(f"killed at {kill_time:.1f} s with {k} rows; whole test {time.monotonic() - t0:.1f} s")

@@ -68,7 +68,7 @@ def test_visual_memory_observe_any_detections(frames):
         report = memory.observe(t, CAMERA, fix, dets)
         assert len(report.rejected) + len(set(report.added) | set(report.updated)
                                          | set(report.reinitialised)) <= len(dets) + len(report.skipped)
-        for entity_id, reason in report.rejected:
+        for _entity_id, reason in report.rejected:
             assert isinstance(reason, str) and reason
         _sound(memory)
 

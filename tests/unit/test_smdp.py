@@ -79,7 +79,7 @@ def test_transitions():
 def test_model_env_follows_protocol():
     env = ql.SMDPModelEnv(seed=3)
     assert isinstance(env, smdp.SubTaskEnv)
-    s = env.reset()
+    env.reset()
     s2, r, tau, done, info = env.step(MOVE_TO_OBJECT)
     assert r == -1.0 and tau > 0 and isinstance(info, dict)
     assert smdp.decode(s2).arm in (ON_OBJECT, ON_TABLE)

@@ -54,7 +54,7 @@ class ArmExecutiveNode(GraphNode):
         try:
             qtable = QTable.load(path)
         except (OSError, ValueError, KeyError) as err:
-            raise ParameterError(f"parameter 'policy_file': cannot load {path}: {err}")
+            raise ParameterError(f"parameter 'policy_file': cannot load {path}: {err}") from err
         self.p = p
         self.core = ArmExecutiveCore(self.arm, qtable, p["threshold"],
                                      (p["table_centre_x"], p["table_centre_y"]),

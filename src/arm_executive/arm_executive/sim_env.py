@@ -277,7 +277,6 @@ class SimSubTaskEnv:
         if not smdp.ADMISSIBLE[s, o]:
             raise ValueError(f"{smdp.OPTIONS[o]} not admissible in {smdp.state_name(s)}")
         ent, target = self.target_of(o)
-        t0 = self.world.t
         accepted, outcome, events = (False, "no target", [])
         if not (o in (smdp.MOVE_TO_OBJECT, smdp.GRASP_OBJECT) and not ent):
             accepted, outcome, events = self.run_option(o, ent, target)

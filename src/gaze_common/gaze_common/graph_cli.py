@@ -553,7 +553,7 @@ def _interface_index():
 
 
 def cmd_interface_list(_graph, _args):
-    for pkg, names in sorted(_interface_index().items()):
+    for _pkg, names in sorted(_interface_index().items()):
         for name in names:
             out(name)
     return 0

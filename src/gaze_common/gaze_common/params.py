@@ -133,4 +133,4 @@ def load_observation_model(path, param="model_file"):
     try:
         return ObservationModel.load(path or None)
     except (OSError, ValueError) as err:
-        raise ParameterError(f"parameter '{param}': cannot load observation model: {err}")
+        raise ParameterError(f"parameter '{param}': cannot load observation model: {err}") from err

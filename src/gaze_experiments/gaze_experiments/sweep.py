@@ -698,8 +698,8 @@ def agent_main(config):
     def emit(**message):
         try:
             proto.write(json.dumps(message) + "\n")
-        except (BrokenPipeError, OSError):
-            raise AgentStop("runner gone")
+        except (BrokenPipeError, OSError) as err:
+            raise AgentStop("runner gone") from err
 
     def parent_gone():
         return os.getppid() != parent

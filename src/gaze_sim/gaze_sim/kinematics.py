@@ -153,7 +153,7 @@ class Kinematics:
         zeros = [0.0] * len(full)
         local = GRASP_POINT_LOCAL[side].tolist()
         err, it = np.inf, 0
-        for it in range(1, self.max_iterations + 1):
+        for it in range(1, self.max_iterations + 1):  # noqa: B007 (the count is returned after the loop)
             full[idx] = q
             self.sync(full)
             e = target - self.grasp_point(side)

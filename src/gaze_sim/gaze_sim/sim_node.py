@@ -151,7 +151,7 @@ class SimNode(Node):
         try:
             return ObservationModel.load(path or None)
         except (OSError, ValueError) as err:
-            raise ParameterError(f"parameter 'observation_model_file': cannot load: {err}")
+            raise ParameterError(f"parameter 'observation_model_file': cannot load: {err}") from err
 
     def _default_conditions(self):
         p = self.p
@@ -187,7 +187,7 @@ class SimNode(Node):
                 max_objects_on_table=int(self.p["max_objects_on_table"]))
         except ValueError as err:
             return False, str(err)
-        for side, (future, _) in list(self.pending.items()):
+        for side in list(self.pending):
             self._finish_option(side, None, "trial reset")
         self.trial_id += 1
         self.running = True
