@@ -161,7 +161,8 @@ def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros
     t_placed = time.monotonic() - t0
     outcome = next(o for o in probe.outcomes["right"] if o.trial_id == trial and o.placed_entity == held)
     score = probe.final_score(trial)
-    after = [o for o in probe.outcomes["right"] if o.trial_id == trial and _t(o.header.stamp) >= _t(outcome.header.stamp)]
+    after = [o for o in probe.outcomes["right"]
+             if o.trial_id == trial and _t(o.header.stamp) >= _t(outcome.header.stamp)]
     around = [f"{o.option}{'' if o.success else '(failed)'}" for o in probe.outcomes["right"]
               if o.trial_id == trial and _t(o.header.stamp) <= _t(outcome.header.stamp)][-6:]
     print("right arm options up to the placement:", " ".join(around))

@@ -109,8 +109,8 @@ def trial(tmp_path_factory):
     # fastrtps_port<N> segments (and their mutexes) are keyed by port, not domain, and
     # shared machine-wide across network namespaces: another graph may hold them.
     shm_left = {n for n in shm_used if (SHM / n).exists() and "fastrtps_port" not in n} - _shm_in_use()
-    return {"rrd": rrd, "logs": logs, "wall": wall, "stdout": run.stdout, "stderr": run.stderr, "shm_left": shm_left, "tmp": tmp,
-            "tmp_left": _rerun_tmp() - tmp_before, "shm_used": shm_used}
+    return {"rrd": rrd, "logs": logs, "wall": wall, "stdout": run.stdout, "stderr": run.stderr,
+            "shm_left": shm_left, "tmp": tmp, "tmp_left": _rerun_tmp() - tmp_before, "shm_used": shm_used}
 
 
 def _contents(path):
@@ -129,8 +129,8 @@ def _contents(path):
 EXPECTED = [  # entity (under /trial_1/), least number of sim-time rows in a 20 s trial
     ("world/truth/objects", 5), ("world/truth/containers", 1), ("world/hands", 20),
     ("world/camera", 10), ("world/camera/eye", 5), ("world/gaze", 20), ("world/detections", 5),
-    ("gaze/gain/right", 5), ("gaze/gain/left", 5), ("gaze/decision_time", 5), ("gaze/p_f", 5), ("gaze/log", 5), ("score/placed_correct", 2),
-    ("score/spawned", 2), ("arms/right/log", 2), ("arms/left/log", 2),
+    ("gaze/gain/right", 5), ("gaze/gain/left", 5), ("gaze/decision_time", 5), ("gaze/p_f", 5), ("gaze/log", 5),
+    ("score/placed_correct", 2), ("score/spawned", 2), ("arms/right/log", 2), ("arms/left/log", 2),
 ]
 
 
@@ -190,8 +190,8 @@ def test_headless_viewer_draws_the_scene_not_an_empty_page(trial):
     scene = _classes(shots.screenshot(str(trial["rrd"]), view="3D", window_size="1024x640"))
     base = _classes(shots.screenshot(str(empty), view="3D", window_size="1024x640"))
     render_s = time.monotonic() - t0
-    print(f"trial {trial['wall']:.1f} s wall, {len(trial['shm_used'])} shm files used, {trial['rrd'].stat().st_size / 1e6:.2f} MB; "
-          f"screenshots {render_s:.1f} s; scene {scene}; empty {base}")
+    print(f"trial {trial['wall']:.1f} s wall, {len(trial['shm_used'])} shm files used, "
+          f"{trial['rrd'].stat().st_size / 1e6:.2f} MB; screenshots {render_s:.1f} s; scene {scene}; empty {base}")
     assert base["table"] > 0.05, base            # the reference is rendered at all (no loading page)
     assert scene["table"] > 0.03, scene
     assert scene["red"] > 100 and scene["blue"] > 100 and scene["yellow"] > 20, scene

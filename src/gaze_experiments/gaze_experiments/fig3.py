@@ -103,7 +103,7 @@ class PanelSpec:
         """{(value, strategy): [rows sorted by seed]} of this panel (first row of a key wins)."""
         out = {}
         seen = set()
-        for v, c in zip(self.values, self.conditions):
+        for v, _ in zip(self.values, self.conditions):
             for s in STRATEGIES:
                 out[(label_of(self.name, v), s)] = []
         for r in rows:
@@ -565,7 +565,8 @@ def cmd_rtf_check(args):
          f"{args.trials} trials of {args.length:g} s, reward-based strategy, the paper's conditions "
          f"(threshold 1 cm, k 1, FoV 60x40), seeds {args.base_seed}..{args.base_seed + args.trials - 1} in "
          f"every set.", "",
-         "| set | objects placed, mean [95% CI] | fixations, mean | graph RTF (sim s / wall s) | hold timeouts | wall of the set |",
+         "| set | objects placed, mean [95% CI] | fixations, mean | graph RTF (sim s / wall s) "
+         "| hold timeouts | wall of the set |",
          "|---|---|---|---|---|---|"]
     for name, *_ in sets:
         rs = list(data[name].values())

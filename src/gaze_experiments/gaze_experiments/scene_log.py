@@ -465,7 +465,8 @@ class SceneLog:
             phi = self._frame_roll(trial_id, cam, axis, detections)
             if phi is None:
                 last = self._roll.get(int(trial_id))
-                phi = last[0] if last is not None and float(np.dot(last[1], axis)) > math.cos(math.radians(2.0)) else 0.0
+                same_axis = last is not None and float(np.dot(last[1], axis)) > math.cos(math.radians(2.0))
+                phi = last[0] if same_axis else 0.0
             self._roll[int(trial_id)] = (phi, axis)
         else:
             last = self._roll.get(int(trial_id))
