@@ -11,6 +11,10 @@ Observation model: gaze_common's ObservationModel, loaded from the shipped file 
 present, else fitted on synthetic calibration samples drawn from gaze_common's
 SyntheticIsotropicModel.
 """
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
+import argparse
 import json
 import os
 import sys
@@ -104,7 +108,8 @@ def emit(name, value, unit="ms"):
     print(json.dumps({"name": name, "value": round(value, 4), "unit": unit}), flush=True)
 
 
-def main():
+def main(argv=None):
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     model = observation_model()
     in_view = make_in_view(CAMERA, 60.0, 40.0, TABLE.z)
     search = TableSearch(TABLE, in_view)

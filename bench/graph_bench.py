@@ -19,6 +19,9 @@ Everything else goes to stderr.
 
     tools/run python bench/graph_bench.py [--length 300] [--seed 0] [--strategy reward]
 """
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import os

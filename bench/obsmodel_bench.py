@@ -27,6 +27,9 @@ Prints one JSON line per figure on stdout; everything else goes to stderr.
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import os

@@ -19,6 +19,9 @@ right arm's object region):
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import os
 import sys

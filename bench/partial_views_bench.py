@@ -24,6 +24,9 @@ visual memory's rules for them (memory.py, "Partial views").
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import os

@@ -31,6 +31,9 @@ containers' own calibration, from git history). Printed as JSON lines
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import os

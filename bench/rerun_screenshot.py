@@ -16,6 +16,9 @@ there first), so nothing is written to the user's home; it is stopped by its PID
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import importlib.util
 import io
