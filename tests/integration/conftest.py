@@ -1,9 +1,22 @@
-"""Fixtures of the integration tests: a log folder per test and an rclpy node in-process."""
+"""The integration tests' marker and fixtures: every test here is marked ``graph``; a log
+folder per test and an rclpy node in-process."""
 import os
+from pathlib import Path
 
 import pytest
 
 from gaze_common.ros_env import ensure_localhost
+
+_HERE = Path(__file__).resolve().parent
+
+
+@pytest.hookimpl(tryfirst=True)     # before pytest's own -m selection reads the markers
+def pytest_collection_modifyitems(config, items):
+    """Mark every test collected under tests/integration ``graph`` (it starts real ROS 2
+    processes or a real rclpy node); the hook sees the whole session's items."""
+    for item in items:
+        if _HERE in item.path.resolve().parents:
+            item.add_marker(pytest.mark.graph)
 
 
 @pytest.fixture

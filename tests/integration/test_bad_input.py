@@ -16,7 +16,7 @@ import pytest
 from graphprobe import LATCHED, FaultGraph, Probe, belief_problems, wait_log
 from procs import spin_until
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 NAN, INF = float("nan"), float("inf")
 ALL = ("gaze_sim", "visual_memory", "gaze_arbiter", "right_arm_executive", "left_arm_executive")
 

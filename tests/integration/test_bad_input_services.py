@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from graphprobe import FaultGraph, Probe, belief_problems
 from procs import spin_until
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 OPTIONS = ("moveToObject", "moveToTable", "moveToContainer", "graspObject", "releaseObject")
 EXAMPLES = 40
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=True,

@@ -20,7 +20,7 @@ import pytest
 
 from graphprobe import FaultGraph, Probe, belief_problems, wait_log
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 HOLD_TIMEOUT_S = 1.0
 MOVES = ("moveToObject", "graspObject", "moveToContainer")   # need a belief of their target
 

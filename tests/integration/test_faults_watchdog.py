@@ -5,11 +5,7 @@ simulator (conditions, hand state, an ExecuteOption server that never answers) a
 the visual memory; no other graph runs (see test_faults.py for the real graph)."""
 import time
 
-import pytest
-
 from graphprobe import Probe
-
-pytestmark = [pytest.mark.graph]
 
 
 def test_executive_gives_up_an_option_that_is_never_answered(ros_node, logdir):

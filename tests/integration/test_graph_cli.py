@@ -16,8 +16,6 @@ import yaml
 from gaze_common.ros_env import ensure_localhost
 from procs import INSTALL, ROOT, Proc, start_python
 
-pytestmark = pytest.mark.graph
-
 PEER = ROOT / "tests" / "integration" / "peers" / "cli_peer.py"
 CLI = INSTALL / "lib" / "gaze_common" / "ros2lite"
 RATE_HZ = 20.0

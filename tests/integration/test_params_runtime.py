@@ -13,8 +13,6 @@ import pytest
 from graphprobe import CASES, NODE_MODULES, Probe, bad_values, expected_words, param_specs
 from procs import spin_until, start_node
 
-pytestmark = [pytest.mark.graph]
-
 
 @pytest.fixture(scope="module")
 def nodes(tmp_path_factory):

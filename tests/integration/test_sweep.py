@@ -14,7 +14,7 @@ import pytest
 from gaze_experiments.sweep import read_results
 from procs import INSTALL
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 
 SWEEP = INSTALL / "lib" / "gaze_experiments" / "sweep"
 

@@ -11,7 +11,7 @@ import pytest
 from procs import ROOT
 from test_sweep import Watch, _domain
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 
 TRIAL = ROOT / "tools" / "trial"
 NODES = ("sim", "visual_memory", "gaze_arbiter", "arm_executive", "run_trial")
