@@ -24,6 +24,9 @@ visual memory's rules for them (memory.py, "Partial views").
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import os
@@ -35,9 +38,9 @@ for _pkg in ("gaze_sim", "gaze_common"):
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", _pkg))
 
 from gaze_common.observation_model import ObservationModel  # noqa: E402
+from gaze_common.vocabulary import KIND_CONTAINER  # noqa: E402
 from gaze_sim._bullet import pb  # noqa: E402
 from gaze_sim.camera import detect  # noqa: E402
-from gaze_common.vocabulary import KIND_CONTAINER  # noqa: E402
 from gaze_sim.world import CONTAINER_XY, HOVER_Z, OUTLINES, TABLE_Z, TableWorld  # noqa: E402
 
 VIEWS = ("full", "cut", "occluded", "behind_entity")

@@ -16,6 +16,9 @@ there first), so nothing is written to the user's home; it is stopped by its PID
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import importlib.util
 import io
@@ -92,10 +95,10 @@ def screenshot(rrd: str, out: str | None = None, view: str | None = None, window
                 try:
                     client = ViewerClient.connect(url)
                     client.get_state()
-                except ConnectionError:
+                except ConnectionError as err:
                     client = None
                     if time.monotonic() > deadline:
-                        raise TimeoutError("headless viewer did not answer")
+                        raise TimeoutError("headless viewer did not answer") from err
                     time.sleep(0.1)
             patiently(client.open, [rrd])
             state = patiently(client.get_state)

@@ -9,7 +9,6 @@ at the end that every node is alive and answering, the trial went on, and the
 beliefs read through /visual_memory/query are finite and normalised. (Bad requests
 to the services: test_bad_input_services.py.)
 """
-import math
 
 import numpy as np
 import pytest
@@ -17,7 +16,7 @@ import pytest
 from graphprobe import LATCHED, FaultGraph, Probe, belief_problems, wait_log
 from procs import spin_until
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 NAN, INF = float("nan"), float("inf")
 ALL = ("gaze_sim", "visual_memory", "gaze_arbiter", "right_arm_executive", "left_arm_executive")
 
@@ -86,6 +85,7 @@ def graph(tmp_path_factory):
 
 def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     from gaze_interfaces.msg import ArmEvent, ArmStatus, Beliefs, DecisionPoint, Detections, TrialConditions
+
     from gaze_common.graphnode import DECISION_QOS
     probe = Probe(ros_node)
     pubs = {
@@ -105,7 +105,7 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
     obj = next(b for b in known if b.kind == 0)
     cont = next((b for b in known if b.kind == 1), None)
     for topic, pub in pubs.items():
-        assert spin_until(ros_node, lambda: pub.get_subscription_count() >= 1, 10.0), topic
+        assert spin_until(ros_node, lambda: pub.get_subscription_count() >= 1, 10.0), topic  # noqa: B023 (called in this iteration)
 
     s = trial
     mem, arb, sim, right, left = ("visual_memory", "gaze_arbiter", "gaze_sim", "right_arm_executive",

@@ -8,16 +8,21 @@ out.
 import math
 
 import numpy as np
-import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from arm_executive import qmdp
 from gaze_common.observation_model import ObservationModel
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.strategies import (
+    ArmStatus,
+    EntityBelief,
+    GazeContext,
+    RandomStrategy,
+    RewardBasedStrategy,
+    RoundRobinStrategy,
+)
 from gaze_experiments.conditions import Conditions, make_conditions
 from visual_memory.memory import VisualMemory
 
@@ -63,7 +68,7 @@ def test_visual_memory_observe_any_detections(frames):
         report = memory.observe(t, CAMERA, fix, dets)
         assert len(report.rejected) + len(set(report.added) | set(report.updated)
                                          | set(report.reinitialised)) <= len(dets) + len(report.skipped)
-        for entity_id, reason in report.rejected:
+        for _entity_id, reason in report.rejected:
             assert isinstance(reason, str) and reason
         _sound(memory)
 

@@ -6,11 +6,22 @@ import pytest
 
 from arm_executive import qlearning as ql
 from arm_executive import smdp
+from arm_executive.smdp import (
+    GRASP_OBJECT,
+    GRASPING,
+    HAND_EMPTY,
+    MOVE_TO_CONTAINER,
+    MOVE_TO_OBJECT,
+    OBJECTS_ON_TABLE,
+    ON_CONTAINER,
+    ON_OBJECT,
+    ON_TABLE,
+    OUTSIDE_TABLE,
+    RELEASE_OBJECT,
+    TABLE_EMPTY,
+    encode,
+)
 from arm_executive.testing import SMDPModelEnv
-from arm_executive.smdp import (GRASP_OBJECT, GRASPING, HAND_EMPTY, MOVE_TO_CONTAINER,
-                                MOVE_TO_OBJECT, MOVE_TO_TABLE, OBJECTS_ON_TABLE,
-                                ON_CONTAINER, ON_OBJECT, ON_TABLE, OUTSIDE_TABLE,
-                                RELEASE_OBJECT, TABLE_EMPTY, encode)
 
 
 def test_encoding_round_trip_and_names():
@@ -69,7 +80,7 @@ def test_transitions():
 def test_model_env_follows_protocol():
     env = SMDPModelEnv(seed=3)
     assert isinstance(env, smdp.SubTaskEnv)
-    s = env.reset()
+    env.reset()
     s2, r, tau, done, info = env.step(MOVE_TO_OBJECT)
     assert r == -1.0 and tau > 0 and isinstance(info, dict)
     assert smdp.decode(s2).arm in (ON_OBJECT, ON_TABLE)

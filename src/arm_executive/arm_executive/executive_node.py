@@ -28,6 +28,8 @@ nothing before. Option outcomes keep the state from then on.
 import time
 
 import numpy as np
+from gaze_interfaces.msg import ArmEvent, ArmStatus, Beliefs, HandState
+from gaze_interfaces.srv import ExecuteOption
 from rclpy.clock import Clock, ClockType
 
 from arm_executive import smdp
@@ -38,8 +40,6 @@ from gaze_common.graphnode import DECISION_QOS, LATCHED, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, SIDES, condition_range
-from gaze_interfaces.msg import ArmEvent, ArmStatus, Beliefs, HandState
-from gaze_interfaces.srv import ExecuteOption
 
 PARAMS = [
     Param("arm", "right", "which arm this executive drives", choices=SIDES,
@@ -70,7 +70,7 @@ class ArmExecutiveNode(GraphNode):
         try:
             qtable = QTable.load(path)
         except (OSError, ValueError, KeyError) as err:
-            raise ParameterError(f"parameter 'policy_file': cannot load {path}: {err}")
+            raise ParameterError(f"parameter 'policy_file': cannot load {path}: {err}") from err
         self.p = p
         self.core = ArmExecutiveCore(self.arm, qtable, p["threshold"],
                                      (p["table_centre_x"], p["table_centre_y"]),

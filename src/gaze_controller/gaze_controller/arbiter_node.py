@@ -19,6 +19,10 @@ import time
 import zlib
 
 import numpy as np
+from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
+from gaze_interfaces.msg import Beliefs
+from gaze_interfaces.msg import GazeDecision as GazeDecisionMsg
+from gaze_interfaces.srv import Fixate
 from rclpy.clock import Clock, ClockType
 
 from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, to_point
@@ -27,12 +31,15 @@ from gaze_common.params import Param, declare_and_validate, load_observation_mod
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import SIDES, STRATEGIES
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision, RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
-from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
-from gaze_interfaces.msg import Beliefs
-from gaze_interfaces.msg import GazeDecision as GazeDecisionMsg
-from gaze_interfaces.srv import Fixate
+from gaze_controller.strategies import (
+    ArmStatus,
+    EntityBelief,
+    GazeContext,
+    GazeDecision,
+    RandomStrategy,
+    RewardBasedStrategy,
+    RoundRobinStrategy,
+)
 
 #: the class of each strategy name of the vocabulary
 STRATEGY_CLASSES = {"reward": RewardBasedStrategy, "random": RandomStrategy,

@@ -27,14 +27,14 @@ import os
 import time
 from urllib.parse import urlsplit
 
+from gaze_interfaces import msg as M
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import CameraInfo, Image
 
 from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import SIDES
-from gaze_interfaces import msg as M
-from sensor_msgs.msg import CameraInfo, Image
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -96,6 +96,7 @@ class RerunLoggerNode(GraphNode):
             raise ParameterError("rerun_logger: set parameter 'output' (a .rrd path) and/or "
                                  "'connect' (rerun+http://127.0.0.1:PORT/proxy): nothing to log to")
         import rerun as rr
+
         from gaze_experiments.scene_log import SceneLog
         self.rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"gaze-{os.getpid()}-{time.time_ns()}")
         # Sim time only: no wall-clock or tick timelines.

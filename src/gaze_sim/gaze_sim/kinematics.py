@@ -15,8 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._bullet import pb
-from .robot_model import (ACTIVE_JOINTS, ARM_JOINTS, EYE_LINK, HAND_LINKS, TORSO_JOINTS,
-                          RobotModel, connect_direct, load_robot)
+from .robot_model import (
+    ACTIVE_JOINTS,
+    ARM_JOINTS,
+    EYE_LINK,
+    HAND_LINKS,
+    TORSO_JOINTS,
+    RobotModel,
+    connect_direct,
+    load_robot,
+)
 
 # Grasp point on each palm, in the hand link frame (the URDF frame of r_hand / l_hand):
 # the centroid of the hand mesh, i.e. the middle of the palm between the fingers, about
@@ -145,7 +153,7 @@ class Kinematics:
         zeros = [0.0] * len(full)
         local = GRASP_POINT_LOCAL[side].tolist()
         err, it = np.inf, 0
-        for it in range(1, self.max_iterations + 1):
+        for it in range(1, self.max_iterations + 1):  # noqa: B007 (the count is returned after the loop)
             full[idx] = q
             self.sync(full)
             e = target - self.grasp_point(side)

@@ -28,18 +28,17 @@ import time
 import zlib
 
 import numpy as np
-from rclpy.clock import Clock, ClockType
-
-from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
-from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
-from gaze_common.params import Param, declare_and_validate, load_observation_model
-from gaze_common.rosnode import run_node
-from visual_memory.memory import Detections, VisualMemory
 from gaze_interfaces.msg import ArmEvent, Beliefs
 from gaze_interfaces.msg import Detections as DetectionsMsg
 from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
+from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
+from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
+from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
+from gaze_common.params import Param, declare_and_validate, load_observation_model
+from gaze_common.rosnode import run_node
+from visual_memory.memory import Detections, VisualMemory
 
 PARAMS = [
     Param("n_particles", 500, "particles per entity", 10, 100000),
