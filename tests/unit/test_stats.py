@@ -2,96 +2,53 @@
 import math
 import os
 
-import numpy as np
 import pytest
 
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
-from gaze_experiments.sweep import (COLUMNS, ResultsFile, build_plan, encode_row, read_results,
-                                    trial_key)
+from gaze_experiments.sweep import COLUMNS, ResultsFile, build_plan, encode_row, read_results, trial_key
+
+# -- values printed by scipy 1.17.1 for fixed data ----------------------------------------
+# Each expected value below was printed by the command in the comment above it (run with
+# .venv/bin/python); the tests check that our thin layer hands scipy's answers on intact.
+
+# python -c "from scipy import stats as S; print(repr(float(S.t.ppf(0.975, 14))),
+#            repr(float(S.t.ppf(0.975, 4))), repr(float(S.t.ppf(0.975, 5.882352941176471))))"
+#   -> 2.144786687917804 2.7764451051977934 2.458823709699146
+@pytest.mark.parametrize("df,expected", [(14, 2.144786687917804), (4, 2.7764451051977934),
+                                         (5.882352941176471, 2.458823709699146)])
+def test_t_critical_is_scipys(df, expected):
+    assert stats.t_critical(df) == pytest.approx(expected, rel=1e-12)
 
 
-# -- the t distribution -------------------------------------------------------------
+def test_t_critical_matches_printed_tables():
+    # An independent source: the two-sided 95% row of a printed t table.
+    for df, table in ((1, 12.7062), (2, 4.3027), (9, 2.2622), (29, 2.0452), (100, 1.9840)):
+        assert stats.t_critical(df) == pytest.approx(table, abs=5e-5)
 
-@pytest.mark.parametrize("df,expected", [
-    (1, 12.7062), (2, 4.3027), (4, 2.7764), (9, 2.2622), (14, 2.1448), (29, 2.0452),
-    (30, 2.0423), (100, 1.9840)])
-def test_t_quantile_0975_matches_tables(df, expected):
-    assert stats.t_ppf(0.975, df) == pytest.approx(expected, abs=5e-5)
-
-
-@pytest.mark.parametrize("p,df,expected", [(0.95, 9, 1.8331), (0.995, 14, 2.9768), (0.9, 1, 3.0777)])
-def test_other_t_quantiles(p, df, expected):
-    assert stats.t_ppf(p, df) == pytest.approx(expected, abs=5e-5)
-
-
-def test_t_quantile_is_symmetric_and_inverts_the_cdf():
-    for df in (1, 3.7, 14, 250):
-        for p in (0.6, 0.9, 0.975, 0.999):
-            t = stats.t_ppf(p, df)
-            assert stats.t_ppf(1 - p, df) == pytest.approx(-t, rel=1e-9)
-            assert stats.t_cdf(t, df) == pytest.approx(p, abs=1e-10)
-    assert stats.t_ppf(0.5, 7) == 0.0
-
-
-def test_t_quantile_tends_to_the_normal():
-    assert stats.t_ppf(0.975, 1e6) == pytest.approx(1.959964, abs=1e-4)
-
-
-def test_t_cdf_against_numerical_integration_of_the_density():
-    # An independent check of the incomplete-beta route: integrate the t density.
-    for df in (1.0, 5.88, 14.0):
-        c = math.exp(math.lgamma((df + 1) / 2) - math.lgamma(df / 2)) / math.sqrt(df * math.pi)
-        x = np.linspace(0.0, 2.5, 200001)
-        pdf = c * (1 + x * x / df) ** (-(df + 1) / 2)
-        area = float(np.sum((pdf[1:] + pdf[:-1]) / 2 * np.diff(x)))
-        assert stats.t_cdf(2.5, df) == pytest.approx(0.5 + area, abs=1e-8)
-
-
-def test_t_cdf_known_values():
-    assert stats.t_cdf(0.0, 3) == pytest.approx(0.5)
-    # df = 1 is the Cauchy distribution: F(t) = 1/2 + atan(t) / pi.
-    for t in (-3.0, -0.5, 0.7, 4.0):
-        assert stats.t_cdf(t, 1) == pytest.approx(0.5 + math.atan(t) / math.pi, abs=1e-12)
-    # df = 2 has a closed form: F(t) = 1/2 + t / (2 sqrt(2 + t^2)).
-    for t in (-2.0, 0.3, 5.0):
-        assert stats.t_cdf(t, 2) == pytest.approx(0.5 + t / (2 * math.sqrt(2 + t * t)), abs=1e-12)
-
-
-def test_betainc_edges_and_symmetry():
-    assert stats.betainc(2.0, 3.0, 0.0) == 0.0
-    assert stats.betainc(2.0, 3.0, 1.0) == 1.0
-    # I_x(a, b) = 1 - I_{1-x}(b, a); I_x(1, 1) = x; I_x(a, 1) = x^a.
-    assert stats.betainc(2.5, 0.5, 0.3) == pytest.approx(1 - stats.betainc(0.5, 2.5, 0.7), abs=1e-13)
-    assert stats.betainc(1.0, 1.0, 0.42) == pytest.approx(0.42, abs=1e-13)
-    assert stats.betainc(3.0, 1.0, 0.6) == pytest.approx(0.6 ** 3, abs=1e-13)
-    with pytest.raises(ValueError):
-        stats.betainc(1.0, 1.0, 1.5)
-
-
-# -- mean and CI --------------------------------------------------------------------
 
 def test_mean_ci_of_a_known_sample():
-    # 1..5: mean 3, sd sqrt(2.5) = 1.58114, se = 0.70711, t(0.975, 4) = 2.77645:
-    # half-width 1.96324, CI [1.03676, 4.96324] (by hand).
+    # 1..5: mean 3, sd sqrt(2.5) = 1.58114, se = 0.70711; half-width = t(0.975, 4) * se
+    # = 2.7764451051977934 * sqrt(0.5) (t from scipy, above).
     s = stats.mean_ci([1, 2, 3, 4, 5])
     assert (s.n, s.mean) == (5, 3.0)
-    assert s.sd == pytest.approx(1.58114, abs=1e-5)
-    assert s.se == pytest.approx(0.70711, abs=1e-5)
-    assert s.half_width == pytest.approx(1.96324, abs=1e-5)
-    assert (s.low, s.high) == (pytest.approx(1.03676, abs=1e-5), pytest.approx(4.96324, abs=1e-5))
+    assert s.sd == pytest.approx(math.sqrt(2.5), rel=1e-12)
+    assert s.se == pytest.approx(math.sqrt(0.5), rel=1e-12)
+    assert s.half_width == pytest.approx(2.7764451051977934 * math.sqrt(0.5), rel=1e-12)
+    assert (s.low, s.high) == (pytest.approx(3 - s.half_width), pytest.approx(3 + s.half_width))
 
 
 def test_mean_ci_of_fifteen_trials():
-    # 15 scores, as a cell of panels A and B: sum 75 -> mean 5; deviations
-    # -2 -1 0 1 2 0 0 -1 1 -2 2 0 0 -1 1, squares sum to 22 -> sd sqrt(22/14) = 1.25357,
-    # se 0.32367, t(0.975, 14) = 2.14479, half-width 0.69420, CI [4.30580, 5.69420].
+    # python -c "import numpy as np; from scipy import stats as S;
+    #   a = [3,4,5,6,7,5,5,4,6,3,7,5,5,4,6];
+    #   print(repr(float(S.t.ppf(0.975, 14) * np.std(a, ddof=1) / np.sqrt(15))))"
+    #   -> 0.6942019008038323
     x = [3, 4, 5, 6, 7, 5, 5, 4, 6, 3, 7, 5, 5, 4, 6]
     s = stats.mean_ci(x)
     assert s.mean == 5.0
     assert s.sd == pytest.approx(math.sqrt(22 / 14), rel=1e-12)
-    assert s.half_width == pytest.approx(0.69420, abs=1e-5)
-    assert (s.low, s.high) == (pytest.approx(4.30580, abs=1e-5), pytest.approx(5.69420, abs=1e-5))
+    assert s.half_width == pytest.approx(0.6942019008038323, rel=1e-12)
+    assert (s.low, s.high) == (pytest.approx(5 - 0.6942019008038323), pytest.approx(5 + 0.6942019008038323))
 
 
 def test_mean_ci_small_samples_say_nan_not_a_guess():
@@ -111,46 +68,89 @@ def test_mean_ci_refuses_non_finite_values():
 # -- tests of differences ----------------------------------------------------------------
 
 def test_welch_test_of_a_known_pair():
-    # x = 1..5 (var 2.5), y = 2, 4, .., 10 (var 10): se = sqrt(0.5 + 2) = 1.58114,
-    # t = -3 / se = -1.89737, df = 2.5^2 / (0.5^2/4 + 2^2/4) = 5.88235; p = 0.1075
-    # (R's t.test gives t = -1.8974, df = 5.8824, p-value = 0.1075).
+    # python -c "from scipy import stats as S; r = S.ttest_ind([1,2,3,4,5], [2,4,6,8,10],
+    #   equal_var=False); ci = r.confidence_interval(0.95); print(repr(float(r.statistic)),
+    #   repr(float(r.pvalue)), repr(float(r.df)), repr(float(ci.low)), repr(float(ci.high)))"
+    #   -> -1.8973665961010275 0.10753119493062728 5.882352941176471 -6.887741643736975 0.887741643736975
+    # (R's t.test gives t = -1.8974, df = 5.8824, p-value = 0.1075.)
     c = stats.welch_test([1, 2, 3, 4, 5], [2, 4, 6, 8, 10])
-    assert c.diff == -3.0
-    assert c.t == pytest.approx(-1.89737, abs=1e-5)
-    assert c.df == pytest.approx(5.88235, abs=1e-5)
-    assert c.p == pytest.approx(0.1075, abs=5e-4)
+    assert (c.kind, c.n_x, c.n_y, c.diff) == ("welch", 5, 5, -3.0)
+    assert c.t == pytest.approx(-1.8973665961010275, rel=1e-12)
+    assert c.df == pytest.approx(5.882352941176471, rel=1e-12)
+    assert c.p == pytest.approx(0.10753119493062728, rel=1e-10)
+    assert (c.low, c.high) == (pytest.approx(-6.887741643736975, rel=1e-10),
+                               pytest.approx(0.887741643736975, rel=1e-10))
+    assert c.se == pytest.approx(math.sqrt(0.5 + 2.0), rel=1e-12)
     assert not c.significant
-    hw = stats.t_ppf(0.975, c.df) * c.se
-    assert (c.low, c.high) == (pytest.approx(-3 - hw), pytest.approx(-3 + hw))
 
 
 def test_paired_test_of_a_known_pair():
-    # d = x - y = -1..-5: mean -3, sd 1.58114, se 0.70711, t = -4.24264, df 4, p = 0.01324.
+    # python -c "from scipy import stats as S; r = S.ttest_rel([1,2,3,4,5], [2,4,6,8,10]);
+    #   ci = r.confidence_interval(0.95); print(repr(float(r.statistic)), repr(float(r.pvalue)),
+    #   int(r.df), repr(float(ci.low)), repr(float(ci.high)))"
+    #   -> -4.242640687119285 0.01323559956368269 4 -4.963243161477557 -1.0367568385224428
     c = stats.paired_test([1, 2, 3, 4, 5], [2, 4, 6, 8, 10])
-    assert c.t == pytest.approx(-4.24264, abs=1e-5)
-    assert c.df == 4
-    assert c.p == pytest.approx(0.013236, abs=1e-5)
+    assert (c.kind, c.n_x, c.diff, c.df) == ("paired", 5, -3.0, 4)
+    assert c.t == pytest.approx(-4.242640687119285, rel=1e-12)
+    assert c.p == pytest.approx(0.01323559956368269, rel=1e-10)
+    assert (c.low, c.high) == (pytest.approx(-4.963243161477557, rel=1e-10),
+                               pytest.approx(-1.0367568385224428, rel=1e-10))
+    assert c.se == pytest.approx(math.sqrt(2.5 / 5), rel=1e-12)
     assert c.significant
     with pytest.raises(ValueError):
         stats.paired_test([1, 2], [1])
 
 
-def test_identical_samples_are_not_different():
+def test_samples_without_spread_are_answered_not_nan():
     c = stats.paired_test([3, 4, 5], [3, 4, 5])
-    assert c.diff == 0 and c.p == 1.0 and not c.significant
+    assert c.diff == 0 and c.p == 1.0 and not c.significant and c.low == c.high == 0.0
+    off = stats.paired_test([4, 5, 6], [3, 4, 5])
+    assert off.diff == 1 and off.p == 0.0 and off.significant and off.low == off.high == 1.0
     w = stats.welch_test([3, 3, 3], [3, 3, 3])
     assert w.p == 1.0
+    # One constant sample is an ordinary Welch test (scipy's precision warning is silenced).
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        one = stats.welch_test([46, 46], [42, 46, 41, 26, 58, 32, 60])
+    assert math.isfinite(one.p) and one.df > 0
 
 
-def test_linregress_recovers_a_line_and_its_ci():
-    x = np.arange(10.0)
-    y = 2.0 + 0.5 * x + np.array([0.1, -0.1] * 5)
-    t = stats.linregress(x, y)
-    assert t.slope == pytest.approx(0.5, abs=0.02)
-    assert t.low < t.slope < t.high and t.significant
-    flat = stats.linregress([1, 2, 3, 4], [5, 5, 5, 5])
-    assert flat.slope == 0.0 and not flat.significant
+def test_too_small_samples_give_nan():
+    assert math.isnan(stats.paired_test([1], [2]).p)
+    assert math.isnan(stats.welch_test([1], [2, 3]).p)
+    assert math.isnan(stats.linregress([1, 2], [3, 5]).p)
     assert math.isnan(stats.linregress([1, 1, 1], [1, 2, 3]).slope)
+
+
+def test_linregress_is_scipys():
+    # python -c "from scipy import stats as S; r = S.linregress([0,1,2,3,4,5,6,7,8,9],
+    #   [2.1,2.4,3.1,3.4,4.1,4.4,5.1,5.4,6.1,6.4]); print(repr(float(r.slope)),
+    #   repr(float(r.intercept)), repr(float(r.stderr)), repr(float(r.pvalue)),
+    #   repr(float(S.t.ppf(0.975, 8) * r.stderr)))"
+    #   -> 0.49393939393939384 2.027272727272728 0.01212121212121289 1.4477137768772602e-10 0.02795156527520378
+    x = list(range(10))
+    y = [2.1, 2.4, 3.1, 3.4, 4.1, 4.4, 5.1, 5.4, 6.1, 6.4]
+    t = stats.linregress(x, y)
+    assert t.n == 10
+    assert t.slope == pytest.approx(0.49393939393939384, rel=1e-12)
+    assert t.intercept == pytest.approx(2.027272727272728, rel=1e-12)
+    assert t.se == pytest.approx(0.01212121212121289, rel=1e-9)
+    assert t.p == pytest.approx(1.4477137768772602e-10, rel=1e-6)
+    assert (t.high - t.low) / 2 == pytest.approx(0.02795156527520378, rel=1e-9)
+    assert t.significant
+    flat = stats.linregress([1, 2, 3, 4], [5, 5, 5, 5])
+    assert flat.slope == 0.0 and flat.p == 1.0 and not flat.significant
+
+
+def test_sign_test_is_scipys_binomtest():
+    # python -c "from scipy import stats as S;
+    #   print(S.binomtest(13, 13, 0.5, alternative='greater').pvalue,
+    #         S.binomtest(8, 12, 0.5, alternative='greater').pvalue)"
+    #   -> 0.0001220703125 0.19384765625
+    assert stats.sign_test(13, 13).p == pytest.approx(0.0001220703125, rel=1e-12)
+    assert stats.sign_test(8, 12).p == pytest.approx(0.19384765625, rel=1e-12)
+    assert math.isnan(stats.sign_test(0, 0).p)
 
 
 # -- the sweep's results file ----------------------------------------------------------------
