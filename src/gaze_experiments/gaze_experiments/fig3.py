@@ -1,155 +1,456 @@
 """fig3: reproduce Fig. 3 of Nunez-Varela et al. (SAB 2012) on the real graph, and test its findings.
 
-    fig3 A|B|C|all [--quick] [--jobs N] [--out DIR] [--resume] [--report-only]
-                   [--trials N] [--length S] [--base-seed S]
+    fig3 PANELS [--strategies LIST] [--quick] [--jobs N] [--out DIR] [--resume] [--report-only]
+                [--trials N] [--length S] [--base-seed S]
     fig3 rtf-check [--trials N] [--length S] [--rtf X] [--free-running] [--jobs N] [--out DIR]
 
-Panels (three strategies, reward / random / round_robin; 300 s trials):
-  A  threshold 0.5, 1.0, 1.5, 2.0, 2.5, 3.0 cm; noise 1; FoV 60x40; 15 trials
-  B  noise 1.0, 1.5, 2.0, 2.5; threshold 1 cm; FoV 60x40; 15 trials
-  C  FoV 60x40, 50x35, 40x30, 35x25, 25x20; threshold 1 cm; noise 1; 10 trials
-``--quick`` (for CI): 2 trials of 30 s and 2 conditions (the extremes) per panel,
-into results/fig3/quick by default.
+PANELS is A, B, C, Amid, D, all (= A,B,C, the paper's figure) or a comma list (all,Amid,D).
+300 s trials; the conditions not varied are the paper's (threshold 1 cm, k 1, FoV 60x40):
+  A     threshold 0.5, 1.0, 1.5, 2.0, 2.5, 3.0 cm; 15 trials
+  B     noise 1.0, 1.5, 2.0, 2.5; 15 trials
+  C     FoV 60x40, 50x35, 40x30, 35x25, 25x20 deg (plotted over the area h x v); 10 trials
+  Amid  panel A on the mid-height depth plane, reward and random; 10 trials
+  D     threshold 2.0, 2.5, 3.0 cm, reward and round_robin, decision time free and fixed at the
+        paper's 0.65 s (finding 5: does decision time explain round-robin's edge at 3 cm?); 15 trials
+``--strategies`` (panels A, B, C; default reward,random,round_robin) takes any of reward (the
+paper's model; RUG in the follow-up's naming), random, round_robin, reward_timed, unc, ru and
+oracle, each optionally as NAME:TRIALS. ``oracle`` is not a gaze strategy but the task's upper
+bound (the arms get ground-truth beliefs): asked for, it is run in every selected panel (5 trials
+per condition unless NAME:TRIALS says otherwise), drawn as the "oracle bound (perfect
+perception)" line and left out of the findings' comparisons. ``--quick`` (for CI): 2 trials of
+30 s and 2 conditions per panel, into results/fig3/quick by default.
 
-Every panel's trials go into one results file, ``DIR/results.csv`` (the sweep's
-crash-safe CSV); a trial shared by panels (threshold 1 cm, noise 1, FoV 60x40, same
-seed) is run once and counted in each. Trial i uses seed base_seed + i under every
-strategy. After the trials (or with ``--report-only``, from whatever rows exist)
-it writes DIR/summary.csv and summary.md (mean and Student-t 95% CI per condition
-and strategy), DIR/fig3_<panel>.png (and fig3.png for all panels) and DIR/report.md,
-which tests the paper's findings 1-5 against these numbers. DIR/runs.csv logs
-every invocation with its wall time.
+Every panel's trials go into one results file, ``DIR/results.csv`` (the sweep's crash-safe
+CSV). A condition is identified by its values, not by the panel that asks for it: the shared
+condition of A, B and C (1 cm, k 1, 60x40) is one cell, run once, drawn in every panel and
+counted once among a finding's tests. Trial i uses seed base_seed + i under every strategy.
+Condition columns a results file lacks (depth_plane, decision_time_mode, decision_time_s,
+search: added to the sweep later) take their default, or the value DIR/condition_defaults.json
+names for that record. After the trials (or with ``--report-only``, from whatever rows exist)
+it writes DIR/summary.csv and summary.md (mean and Student-t 95% CI per cell),
+DIR/fig3_<panel>.png (and fig3.png with every selected panel) and DIR/report.md, which tests
+the paper's findings 1-5, per baseline, against these numbers. DIR/runs.csv logs every
+invocation with its wall time and code version.
 
-``rtf-check`` runs the same seeds (reward strategy, the paper's conditions) on
-lockstep graphs at real-time factor 0 (as fast as possible) and at ``--rtf``, and
-optionally free-running at 0, and compares the scores (paired and Welch t tests).
+``rtf-check`` runs the same seeds (reward strategy, the paper's conditions) on lockstep graphs
+at real-time factor 0 (as fast as possible) and at ``--rtf``, and optionally free-running at 0,
+and compares the scores (paired and Welch t tests).
 """
 import argparse
 import csv
+import json
 import math
 import os
 import sys
 import time
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 from gaze_experiments import stats
-from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
 
 PAPER_LENGTH = 300.0
-FOVS_C = [(60, 40), (50, 35), (40, 30), (35, 25), (25, 20)]
-PANELS = {
-    "A": dict(title="A: reach/grasp threshold", xlabel="threshold (cm)", trials=15,
-              values=[0.5, 1.0, 1.5, 2.0, 2.5, 3.0], var="threshold_cm"),
-    "B": dict(title="B: observation noise", xlabel="noise factor k", trials=15,
-              values=[1.0, 1.5, 2.0, 2.5], var="noise"),
-    "C": dict(title="C: field of view", xlabel="field of view (deg)", trials=10,
-              values=FOVS_C, var="fov"),
+ORACLE = "oracle"
+ORACLE_TRIALS = 5                       # a bound needs few seeds
+PAPER_STRATEGIES = ("reward", "random", "round_robin")
+BASELINES = ("random", "round_robin")
+NEW_STRATEGIES = ("reward_timed", "unc", "ru")
+# name: (label, colour, marker); the order is the order of tables and legends.
+STRATEGY_STYLE = {
+    "reward": ("reward-based", "tab:blue", "o"),
+    "random": ("random", "tab:orange", "s"),
+    "round_robin": ("round-robin", "tab:green", "^"),
+    "reward_timed": ("timing-aware reward (RUG-t)", "tab:purple", "D"),
+    "unc": ("Unc", "tab:brown", "v"),
+    "ru": ("RU", "tab:pink", "P"),
+    ORACLE: ("oracle bound (perfect perception)", "0.45", None),
 }
-QUICK = {"A": [0.5, 3.0], "B": [1.0, 2.5], "C": [(60, 40), (25, 20)]}
-STRATEGY_STYLE = {"reward": ("tab:blue", "o", "reward-based"),
-                  "random": ("tab:orange", "s", "random"),
-                  "round_robin": ("tab:green", "^", "round-robin")}
+KNOWN_STRATEGIES = tuple(STRATEGY_STYLE)
+PAPER_DECISION_TIME_S = 0.65
+
+# Condition columns the results file may lack (older sweeps): their values when absent.
+EXTRA_DEFAULTS = {"depth_plane": "table", "decision_time_mode": "free", "decision_time_s": None,
+                  "search": "raster"}
+EXTRA_CHOICES = {"depth_plane": ("table", "mid_height"), "decision_time_mode": ("free", "measured", "fixed"),
+                 "search": ("raster", "map")}
+DEFAULTS_FILE = "condition_defaults.json"
 
 
-def condition_of(panel, value, length):
-    """make_conditions mapping of one condition of a panel."""
-    m = dict(threshold=0.01, noise_factor=1.0, fov="60x40", trial_length=length)
-    if panel == "A":
-        m["threshold"] = round(value / 100.0, 6)
-    elif panel == "B":
-        m["noise_factor"] = float(value)
+def label(strategy):
+    return STRATEGY_STYLE.get(strategy, (strategy,))[0]
+
+
+# -- conditions as values -----------------------------------------------------------------
+
+class Cond(NamedTuple):
+    """The identity of a condition (a cell is a Cond and a strategy): the values, rounded."""
+    threshold: float            # m
+    noise_factor: float
+    fov: tuple                  # (h, v) deg
+    trial_length: float         # s
+    initial_objects: int
+    depth_plane: str
+    decision_time_mode: str
+    decision_time_s: float      # None unless the mode is fixed
+    search: str
+
+    def extras(self):
+        return {k: getattr(self, k) for k in EXTRA_DEFAULTS}
+
+
+def make_cond(threshold, noise_factor, fov, trial_length, initial_objects, extras):
+    mode = extras["decision_time_mode"]
+    dt = extras.get("decision_time_s")
+    if mode == "fixed":
+        if dt is None or not math.isfinite(float(dt)) or float(dt) < 0:
+            raise ValueError(f"decision_time_mode fixed needs a decision_time_s >= 0, got {dt!r}")
+        dt = round(float(dt), 6)
     else:
-        m["fov"] = f"{value[0]}x{value[1]}"
-    return make_conditions(m)
+        dt = None
+    return Cond(round(float(threshold), 9), round(float(noise_factor), 6),
+                (round(float(fov[0]), 3), round(float(fov[1]), 3)), round(float(trial_length), 3),
+                int(initial_objects), str(extras["depth_plane"]), str(mode), dt, str(extras["search"]))
 
 
-def label_of(panel, value):
-    if panel == "A":
-        return f"{value:g}"
-    if panel == "B":
-        return f"{value:g}"
-    return f"{value[0]}x{value[1]}"
+def check_extras(mapping, where):
+    for k, v in mapping.items():
+        if k not in EXTRA_DEFAULTS:
+            raise ValueError(f"{where}: unknown condition {k!r}; known: {', '.join(EXTRA_DEFAULTS)}")
+        if k in EXTRA_CHOICES and v not in EXTRA_CHOICES[k]:
+            raise ValueError(f"{where}: {k} must be one of {', '.join(EXTRA_CHOICES[k])}, got {v!r}")
+        if k == "decision_time_s" and v is not None:
+            try:
+                ok = math.isfinite(float(v)) and float(v) >= 0
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ValueError(f"{where}: decision_time_s must be a number >= 0, got {v!r}")
+    return mapping
 
 
-def x_of(panel, value):
-    """The numeric condition variable the trends are fitted on."""
-    if panel == "C":
-        return float(value[0] * value[1])      # FoV area (deg^2)
-    return float(value)
+def load_defaults(out):
+    """The record's condition defaults: EXTRA_DEFAULTS, overridden by DIR/condition_defaults.json
+    (keys starting with '_' are comments). Returns (defaults, the overridden keys)."""
+    d = dict(EXTRA_DEFAULTS)
+    path = Path(out) / DEFAULTS_FILE
+    if not path.exists():
+        return d, {}
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: must hold one JSON object")
+    given = check_extras({k: v for k, v in data.items() if not k.startswith("_")}, str(path))
+    d.update(given)
+    return d, given
 
 
-class PanelSpec:
-    def __init__(self, name, values, trials, length, base_seed):
-        self.name = name
-        self.info = PANELS[name]
-        self.values, self.trials, self.length, self.base_seed = list(values), trials, length, base_seed
-        self.conditions = [condition_of(name, v, length) for v in self.values]
-
-    def plan(self, strategies=STRATEGIES):
-        return build_plan(self.conditions, strategies, self.trials, self.base_seed)
-
-    def matches(self, row, cond):
-        return (abs(row["threshold"] - cond.threshold) < 1e-9
-                and abs(row["noise_factor"] - cond.noise_factor) < 1e-9
-                and abs(row["fov_horizontal"] - cond.fov_horizontal) < 1e-6
-                and abs(row["fov_vertical"] - cond.fov_vertical) < 1e-6
-                and abs(row["trial_length"] - cond.trial_length) < 1e-9
-                and row["initial_objects"] == cond.initial_objects
-                and row["base_seed"] == self.base_seed
-                and 0 <= row["trial_index"] < self.trials)
-
-    def cells(self, rows):
-        """{(value, strategy): [rows sorted by seed]} of this panel (first row of a key wins)."""
-        out = {}
-        seen = set()
-        for v, c in zip(self.values, self.conditions):
-            for s in STRATEGIES:
-                out[(label_of(self.name, v), s)] = []
-        for r in rows:
-            if r["key"] in seen:
-                continue
-            for v, c in zip(self.values, self.conditions):
-                if self.matches(r, c) and r["strategy"] in STRATEGIES:
-                    seen.add(r["key"])
-                    out[(label_of(self.name, v), r["strategy"])].append(r)
-        for k in out:
-            out[k].sort(key=lambda r: r["seed"])
-        return out
+def row_cond(row, defaults):
+    """The Cond of a results row; a condition column it lacks (or leaves empty) takes ``defaults``."""
+    ex = {}
+    for k, dflt in defaults.items():
+        v = row.get(k, "")
+        ex[k] = dflt if v in ("", None) else v
+    if ex.get("decision_time_s") not in (None, ""):
+        ex["decision_time_s"] = float(ex["decision_time_s"])
+    return make_cond(row["threshold"], row["noise_factor"], (row["fov_h_deg"], row["fov_v_deg"]),
+                     row["trial_length"], row["initial_objects"], ex)
 
 
-def make_panels(which, quick, trials=None, length=None, base_seed=1000):
-    names = ["A", "B", "C"] if which == "all" else [which]
+REQUIRED_COLUMNS = ("key", "strategy", "seed", "base_seed", "trial_index", "threshold", "noise_factor",
+                    "fov_h_deg", "fov_v_deg", "trial_length", "initial_objects", "placed_correct",
+                    "fixations", "decisions", "decisions_searching", "decision_time_mean",
+                    "decision_time_informed_mean", "decision_time_max", "hold_timeouts", "lockstep")
+
+
+def load_rows(path):
+    """The rows of a results file, whatever condition columns its sweep wrote (older files lack
+    the newer ones); a file without the columns the report needs is refused."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        header = next(csv.reader([f.readline()]), [])
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        raise ValueError(f"{path}: lacks the columns {missing} (not a results file of the sweep?)")
+    return read_results(path, columns=header).rows
+
+
+# -- panels ---------------------------------------------------------------------------
+
+FOVS_C = ((60, 40), (50, 35), (40, 30), (35, 25), (25, 20))
+THRESHOLDS_A = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+FIXED_DT = {"decision_time_mode": "fixed", "decision_time_s": PAPER_DECISION_TIME_S}
+CATALOGUE = {
+    # name: title, varied condition, values, quick values, trials, strategies (None: --strategies),
+    #       fixed conditions, variants (condition sets drawn as lines of their own)
+    "A": dict(title="A: reach/grasp threshold", var="threshold", values=THRESHOLDS_A, quick=(0.5, 3.0),
+              trials=15, strategies=None, fixed={}, variants=({},)),
+    "B": dict(title="B: observation noise", var="noise", values=(1.0, 1.5, 2.0, 2.5), quick=(1.0, 2.5),
+              trials=15, strategies=None, fixed={}, variants=({},)),
+    "C": dict(title="C: field of view", var="fov", values=FOVS_C, quick=((60, 40), (25, 20)),
+              trials=10, strategies=None, fixed={}, variants=({},)),
+    "Amid": dict(title="A on the mid-height plane", var="threshold", values=THRESHOLDS_A, quick=(0.5, 3.0),
+                 trials=10, strategies=("reward", "random"), fixed={"depth_plane": "mid_height"},
+                 variants=({},)),
+    "D": dict(title="D: decision time (finding 5)", var="threshold", values=(2.0, 2.5, 3.0), quick=(2.0, 3.0),
+              trials=15, strategies=("reward", "round_robin"), fixed={},
+              variants=({"decision_time_mode": "free"}, FIXED_DT)),
+}
+PAPER_PANELS = ("A", "B", "C")
+XLABEL = {"threshold": "threshold (cm)", "noise": "noise factor k", "fov": "FoV area (deg$^2$), h x v"}
+
+
+def variant_label(v):
+    if not v:
+        return ""
+    if v.get("decision_time_mode") == "fixed":
+        return f"decision time fixed {v['decision_time_s']:g} s"
+    if set(v) == {"decision_time_mode"}:
+        return f"decision time {v['decision_time_mode']}"
+    return ", ".join(f"{k.replace('_', ' ')} {val}" for k, val in v.items())
+
+
+@dataclass
+class Panel:
+    name: str
+    title: str
+    var: str                       # threshold (cm) | noise (k) | fov ((h, v) deg)
+    values: tuple
+    strategies: dict               # name -> planned trials per cell
+    length: float
+    base_seed: int
+    fixed: dict = field(default_factory=dict)
+    variants: tuple = ({},)
+    takes_strategies: bool = False  # a panel of the paper's: --strategies and rows found choose its lines
+
+    def label_of(self, value):
+        return f"{value[0]}x{value[1]}" if self.var == "fov" else f"{value:g}"
+
+    def x_of(self, value):
+        """The numeric condition the trends are fitted on (C: the FoV area, deg^2)."""
+        return float(value[0] * value[1]) if self.var == "fov" else float(value)
+
+    def cond(self, value, variant, defaults):
+        ex = dict(defaults)
+        ex.update(self.fixed)
+        ex.update(variant)
+        thr, k, fov = 0.01, 1.0, (60, 40)
+        if self.var == "threshold":
+            thr = value / 100.0
+        elif self.var == "noise":
+            k = value
+        else:
+            fov = value
+        return make_cond(thr, k, fov, self.length, 4, ex)
+
+    def held(self, defaults=None):
+        """The conditions this panel holds away from the defaults (for titles), its variants aside."""
+        ex = dict(defaults or EXTRA_DEFAULTS)
+        ex.update(self.fixed)
+        varied = {k for v in self.variants for k in v}
+        parts = [f"{k.replace('_', ' ')} {v}" for k, v in ex.items()
+                 if k not in varied and k != "decision_time_s" and v != EXTRA_DEFAULTS[k]]
+        if "decision_time_mode" not in varied and ex["decision_time_mode"] == "fixed":
+            parts = [x for x in parts if not x.startswith("decision time")]
+            parts.append(f"decision time fixed {float(ex['decision_time_s']):g} s")
+        return ", ".join(parts)
+
+
+def parse_strategies(text):
+    """'reward,random,unc:10' -> {'reward': None, 'random': None, 'unc': 10} (None: the panel's count)."""
+    out = {}
+    for item in [x.strip() for x in str(text).split(",") if x.strip()]:
+        name, _, n = item.partition(":")
+        if name not in KNOWN_STRATEGIES:
+            raise ValueError(f"unknown strategy {name!r} in --strategies; known: {', '.join(KNOWN_STRATEGIES)}")
+        if n:
+            try:
+                trials = int(n)
+            except ValueError:
+                trials = 0
+            if trials < 1:
+                raise ValueError(f"--strategies: trials of {name} must be a positive integer, got {n!r}")
+            out[name] = trials
+        else:
+            out[name] = None
+    if not [s for s in out if s != ORACLE]:
+        raise ValueError("--strategies names no gaze strategy")
+    return out
+
+
+def parse_targets(text):
+    names = []
+    for t in str(text).split(","):
+        t = t.strip()
+        for n in (PAPER_PANELS if t == "all" else (t,)):
+            if n not in CATALOGUE:
+                raise ValueError(f"unknown panel {n!r}; known: {', '.join(CATALOGUE)}, all")
+            if n not in names:
+                names.append(n)
+    if not names:
+        raise ValueError("no panel named")
+    return names
+
+
+def make_panels(which, quick=False, trials=None, length=None, base_seed=1000, strategies=None):
+    """Panel specs of ``which`` ('all', 'A', 'A,Amid', ...). ``strategies``: a --strategies text or
+    mapping for the paper's panels (default reward, random, round_robin); an oracle in it is added
+    to every panel."""
+    if strategies is None:
+        strategies = {s: None for s in PAPER_STRATEGIES}
+    elif isinstance(strategies, str):
+        strategies = parse_strategies(strategies)
     panels = []
-    for n in names:
-        values = QUICK[n] if quick else PANELS[n]["values"]
-        t = trials if trials is not None else (2 if quick else PANELS[n]["trials"])
-        L = length if length is not None else (30.0 if quick else PAPER_LENGTH)
-        panels.append(PanelSpec(n, values, t, L, base_seed))
+    for n in parse_targets(which):
+        spec = CATALOGUE[n]
+        t = trials if trials is not None else (2 if quick else spec["trials"])
+        chosen = dict(strategies) if spec["strategies"] is None else {s: None for s in spec["strategies"]}
+        if ORACLE in strategies:
+            chosen[ORACLE] = strategies[ORACLE]
+        planned = {}
+        for s, k in chosen.items():
+            if k is None:
+                k = min(ORACLE_TRIALS, t) if s == ORACLE else t
+            planned[s] = k
+        panels.append(Panel(n, spec["title"], spec["var"], tuple(spec["quick"] if quick else spec["values"]),
+                            planned, length if length is not None else (30.0 if quick else PAPER_LENGTH),
+                            base_seed, dict(spec["fixed"]), tuple(spec["variants"]),
+                            takes_strategies=spec["strategies"] is None))
     return panels
 
 
-# -- summaries --------------------------------------------------------------------
+def planned_trials(panels, defaults):
+    """{(Cond, strategy): trials} over the panels, a cell shared by panels once (the most trials any
+    panel asks for). The oracle is planned in each panel's first variant only: it does not gaze,
+    so the variants (decision time) do not change it."""
+    cells = {}
+    for p in panels:
+        for vi, variant in enumerate(p.variants):
+            for value in p.values:
+                c = p.cond(value, variant, defaults)
+                for s, n in p.strategies.items():
+                    if s == ORACLE and vi > 0:
+                        continue
+                    cells[(c, s)] = max(n, cells.get((c, s), 0))
+    return cells
 
-SUMMARY_COLUMNS = ["panel", "condition", "x", "strategy", "n", "planned", "mean", "sd", "ci_low",
-                   "ci_high", "ci_half_width", "decision_time_mean_s", "fixations_mean"]
+
+def sweep_plan(panels, defaults):
+    """The sweep's TrialSpecs of the panels (trial index outermost), through make_conditions: a
+    condition or strategy this build's sweep does not know is refused by it, naming it."""
+    cells = planned_trials(panels, defaults)
+    base_seed = {p.base_seed for p in panels}
+    if len(base_seed) != 1:
+        raise ValueError("panels of one run must share a base seed")
+    base_seed = base_seed.pop()
+    plan, seen = [], {}
+    for (c, s), n in cells.items():
+        m = {"threshold": c.threshold, "noise_factor": c.noise_factor, "fov": f"{c.fov[0]:g}x{c.fov[1]:g}",
+             "trial_length": c.trial_length, "initial_objects": c.initial_objects}
+        for k, v in c.extras().items():
+            if v != EXTRA_DEFAULTS[k] and v is not None:
+                m[k] = v
+        try:
+            specs = build_plan([make_conditions(m)], [s], n, base_seed)
+        except ValueError as err:
+            raise ValueError(f"cannot plan {s} at {m}: {err}") from None
+        for spec in specs:
+            if spec.key in seen and seen[spec.key] != (c, s):
+                # Two cells the report tells apart would be one trial to the sweep.
+                raise ValueError(f"the sweep's trial key {spec.key!r} does not tell {seen[spec.key]} "
+                                 f"from {(c, s)}")
+            seen[spec.key] = (c, s)
+            plan.append(spec)
+    plan.sort(key=lambda spec: spec.index)
+    return plan
 
 
-def summarise(panels, rows):
+# -- cells ---------------------------------------------------------------------------------
+
+class Cells:
+    """The rows of a results file by (Cond, strategy), one row per seed (the first wins), of one
+    base seed."""
+
+    def __init__(self, rows, defaults, base_seed):
+        self.defaults = defaults
+        self.by = {}
+        seen = set()
+        for r in rows:
+            if r["base_seed"] != base_seed:
+                continue
+            c = row_cond(r, defaults)
+            ident = (c, r["strategy"], r["seed"])
+            if ident in seen:
+                continue
+            seen.add(ident)
+            self.by.setdefault((c, r["strategy"]), []).append(r)
+        for rs in self.by.values():
+            rs.sort(key=lambda r: r["seed"])
+
+    def get(self, cond, strategy):
+        return self.by.get((cond, strategy), [])
+
+    def scores(self, cond, strategy):
+        return {r["seed"]: r["placed_correct"] for r in self.get(cond, strategy)}
+
+    def strategies_at(self, conds):
+        return {s for (c, s) in self.by if c in conds}
+
+
+def report_strategies(p, cells, defaults):
+    """The lines of a panel: the planned strategies, and in a paper's panel every other strategy
+    with rows in its cells (so a report shows what the record holds)."""
+    names = list(p.strategies)
+    if p.takes_strategies:
+        conds = {p.cond(v, var, defaults) for v in p.values for var in p.variants}
+        names += sorted(cells.strategies_at(conds) - set(names),
+                        key=lambda s: (KNOWN_STRATEGIES.index(s) if s in KNOWN_STRATEGIES else 99, s))
+    order = {s: i for i, s in enumerate(KNOWN_STRATEGIES)}
+    return sorted(names, key=lambda s: order.get(s, 99))
+
+
+def series_of(p, strategies):
+    """(variant index, strategy) of every line of a panel; the oracle only in the first variant."""
+    return [(vi, s) for vi in range(len(p.variants)) for s in strategies if not (s == ORACLE and vi > 0)]
+
+
+def series_label(p, vi, s):
+    v = variant_label(p.variants[vi])
+    return label(s) + (f", {v}" if v and s != ORACLE else "")
+
+
+# -- summaries --------------------------------------------------------------------------
+
+SUMMARY_COLUMNS = ["panel", "condition", "x", "variant", "strategy", "n", "planned", "mean", "sd", "ci_low",
+                   "ci_high", "ci_half_width", "decision_time_mean_s", "fixations_mean", "depth_plane",
+                   "decision_time_mode", "decision_time_s", "search"]
+
+
+def summarise(panels, rows, defaults=None):
+    defaults = defaults or dict(EXTRA_DEFAULTS)
     out = []
     for p in panels:
-        cells = p.cells(rows)
-        for v in p.values:
-            lab = label_of(p.name, v)
-            for s in STRATEGIES:
-                rs = cells[(lab, s)]
+        cells = Cells(rows, defaults, p.base_seed)
+        for vi, s in series_of(p, report_strategies(p, cells, defaults)):
+            for v in p.values:
+                c = p.cond(v, p.variants[vi], defaults)
+                rs = cells.get(c, s)
                 sm = stats.mean_ci([r["placed_correct"] for r in rs])
                 dt = [r["decision_time_informed_mean"] for r in rs if r["decisions"] > r["decisions_searching"]]
-                out.append(dict(panel=p.name, condition=lab, x=x_of(p.name, v), strategy=s, n=sm.n,
-                                planned=p.trials, mean=sm.mean, sd=sm.sd, ci_low=sm.low, ci_high=sm.high,
-                                ci_half_width=sm.half_width,
-                                decision_time_mean_s=(sum(dt) / len(dt)) if dt else float("nan"),
-                                fixations_mean=(sum(r["fixations"] for r in rs) / len(rs)) if rs else float("nan")))
+                out.append({"panel": p.name, "condition": p.label_of(v), "x": p.x_of(v),
+                            "variant": variant_label(p.variants[vi]), "strategy": s, "n": sm.n,
+                            "planned": p.strategies.get(s, ""), "mean": sm.mean, "sd": sm.sd,
+                            "ci_low": sm.low, "ci_high": sm.high, "ci_half_width": sm.half_width,
+                            "decision_time_mean_s": (sum(dt) / len(dt)) if dt else float("nan"),
+                            "fixations_mean": (sum(r["fixations"] for r in rs) / len(rs)) if rs else float("nan"),
+                            "depth_plane": c.depth_plane, "decision_time_mode": c.decision_time_mode,
+                            "decision_time_s": "" if c.decision_time_s is None else c.decision_time_s,
+                            "search": c.search, "_vi": vi})
     return out
 
 
@@ -161,292 +462,644 @@ def _f(x, nd=2):
 
 def write_summary_csv(path, summary):
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+        w = csv.DictWriter(f, fieldnames=SUMMARY_COLUMNS, lineterminator="\n", extrasaction="ignore")
         w.writeheader()
         for r in summary:
             w.writerow({k: (round(v, 4) if isinstance(v, float) and math.isfinite(v) else v)
                         for k, v in r.items()})
 
 
-def summary_markdown(panels, summary):
+def _mean_cell(r):
+    if r["n"] == 0:
+        return "-"
+    if r["n"] == 1:
+        return f"{r['mean']:.2f} (n=1)"
+    return f"{r['mean']:.2f} [{r['ci_low']:.2f}, {r['ci_high']:.2f}] (n={r['n']})"
+
+
+def panel_heading(p, defaults=None):
+    held = p.held(defaults)
+    return (f"### Panel {p.title}{' (' + held + ')' if held else ''}: {p.length:g} s trials, "
+            f"{', '.join(f'{label(s)} {n}' for s, n in p.strategies.items())} planned per cell")
+
+
+def summary_markdown(panels, summary, defaults=None):
     lines = []
     for p in panels:
         rs = [r for r in summary if r["panel"] == p.name]
-        lines += [f"### Panel {p.info['title']} ({p.length:g} s trials, {p.trials} planned per cell)", "",
-                  f"| {p.info['xlabel']} | " + " | ".join(STRATEGY_STYLE[s][2] for s in STRATEGIES) + " |",
-                  "|---|" + "---|" * len(STRATEGIES)]
+        series = []
+        for r in rs:
+            if (r["_vi"], r["strategy"]) not in series:
+                series.append((r["_vi"], r["strategy"]))
+        lines += [panel_heading(p, defaults), "",
+                  f"| {XLABEL[p.var].replace('$^2$', '^2')} | "
+                  + " | ".join(series_label(p, vi, s) for vi, s in series) + " |",
+                  "|---|" + "---|" * len(series)]
         for v in p.values:
-            lab = label_of(p.name, v)
-            cells = []
-            for s in STRATEGIES:
-                r = next(x for x in rs if x["condition"] == lab and x["strategy"] == s)
-                if r["n"] == 0:
-                    cells.append("-")
-                elif r["n"] == 1:
-                    cells.append(f"{r['mean']:.2f} (n=1)")
-                else:
-                    cells.append(f"{r['mean']:.2f} [{r['ci_low']:.2f}, {r['ci_high']:.2f}] (n={r['n']})")
-            lines.append(f"| {lab} | " + " | ".join(cells) + " |")
+            lab = p.label_of(v)
+            cells = [_mean_cell(next(x for x in rs if x["condition"] == lab and x["_vi"] == vi
+                                     and x["strategy"] == s)) for vi, s in series]
+            lines.append(f"| {lab}{' (' + str(int(p.x_of(v))) + ')' if p.var == 'fov' else ''} | "
+                         + " | ".join(cells) + " |")
         lines.append("")
-    lines.append("Mean objects correctly placed per trial [Student-t 95% CI] (n = trials).")
+    lines.append("Mean objects correctly placed per trial [Student-t 95% CI] (n = trials). A condition "
+                 "shared by panels (1 cm, k 1, 60x40) is one cell with all its trials, shown in each.")
     return "\n".join(lines) + "\n"
 
 
-def plot_panels(panels, summary, path, combined=False):
+def plot_panels(panels, summary, path, ytop=None, defaults=None):
+    """Mean and 95% CI per cell; the oracle as a dashed grey line with its CI band. y from 0 and
+    one upper limit for every panel of the figure; panel C over the FoV area (deg^2). Returns what
+    each panel shows (limits, ticks, legend, the caption) for the tests."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), squeeze=False)
-    for ax, p in zip(axes[0], panels):
-        labels = [label_of(p.name, v) for v in p.values]
-        xs = list(range(len(labels)))
-        for j, s in enumerate(STRATEGIES):
-            color, marker, name = STRATEGY_STYLE[s]
-            rs = {r["condition"]: r for r in summary if r["panel"] == p.name and r["strategy"] == s}
-            off = (j - 1) * 0.08
-            px, py, pe = [], [], []
-            for x, lab in zip(xs, labels):
-                r = rs[lab]
-                if r["n"] == 0:
-                    continue
-                px.append(x + off)
-                py.append(r["mean"])
-                pe.append(r["ci_half_width"] if math.isfinite(r["ci_half_width"]) else 0.0)
-            if px:
+    ncols = min(3, len(panels))
+    nrows = math.ceil(len(panels) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5.0 * ncols, 4.1 * nrows + 0.5), squeeze=False)
+    if ytop is None:
+        ytop = y_top(summary)
+    for ax in axes.flat[len(panels):]:
+        ax.axis("off")
+    for ax, p in zip(axes.flat, panels):
+        rs = [r for r in summary if r["panel"] == p.name]
+        xs = [p.x_of(v) for v in p.values]
+        span = (max(xs) - min(xs)) or 1.0
+        series = []
+        for r in rs:
+            if (r["_vi"], r["strategy"]) not in series:
+                series.append((r["_vi"], r["strategy"]))
+        lines = [x for x in series if x[1] != ORACLE]
+        for j, (vi, s) in enumerate(lines):
+            name, color, marker = STRATEGY_STYLE.get(s, (s, None, "x"))
+            off = (j - (len(lines) - 1) / 2) * 0.012 * span
+            pts = [(p.x_of(v) + off, r["mean"], r["ci_half_width"] if math.isfinite(r["ci_half_width"]) else 0.0)
+                   for v in p.values
+                   for r in rs if r["condition"] == p.label_of(v) and r["_vi"] == vi and r["strategy"] == s
+                   and r["n"] > 0]
+            if pts:
+                px, py, pe = zip(*pts)
                 ax.errorbar(px, py, yerr=pe, color=color, marker=marker, capsize=3, linewidth=1.2,
-                            markersize=5, label=name)
+                            markersize=5, linestyle="-" if vi == 0 else ":",
+                            markerfacecolor=color if vi == 0 else "white", label=series_label(p, vi, s))
+        orc = [(p.x_of(v), r) for v in p.values for r in rs
+               if r["condition"] == p.label_of(v) and r["strategy"] == ORACLE and r["n"] > 0]
+        if orc:
+            ox = [x for x, _ in orc]
+            om = [r["mean"] for _, r in orc]
+            lo = [r["ci_low"] if math.isfinite(r["ci_low"]) else r["mean"] for _, r in orc]
+            hi = [r["ci_high"] if math.isfinite(r["ci_high"]) else r["mean"] for _, r in orc]
+            ax.fill_between(ox, lo, hi, color="0.85", alpha=0.7, linewidth=0)
+            ax.plot(ox, om, color="0.45", linestyle="--", linewidth=1.5, label=label(ORACLE))
         ax.set_xticks(xs)
-        ax.set_xticklabels(labels)
-        ax.set_xlabel(p.info["xlabel"])
+        if p.var == "fov":
+            ax.set_xticklabels([f"{v[0]}x{v[1]}\n{v[0] * v[1]}" for v in p.values], fontsize=8)
+        else:
+            ax.set_xticklabels([p.label_of(v) for v in p.values])
+        ax.set_xlabel(XLABEL[p.var])
         ax.set_ylabel("objects correctly placed")
-        n = [r["n"] for r in summary if r["panel"] == p.name]
-        ax.set_title(f"{p.info['title']}\n(n = {min(n) if n else 0}-{max(n) if n else 0} of {p.trials} trials, "
-                     f"{p.length:g} s)", fontsize=9)
+        ns = [r["n"] for r in rs if r["strategy"] != ORACLE and r["n"] > 0]
+        no = [r["n"] for r in rs if r["strategy"] == ORACLE and r["n"] > 0]
+        held = p.held(defaults)
+        ax.set_title(f"{p.title}{' (' + held + ')' if held else ''}\nn = {_range(ns)} trials per cell"
+                     + (f" (oracle n = {_range(no)})" if no else "") + f", {p.length:g} s", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.set_ylim(bottom=0)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+        ax.set_ylim(0, ytop)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="best")
+    fig.tight_layout(rect=(0, 0.06 / nrows, 1, 1))
+    band = " (and the oracle's grey band)" if any(r["strategy"] == ORACLE and r["n"] for r in summary
+                                                 if r["panel"] in {p.name for p in panels}) else ""
+    caption = (f"Error bars{band}: 95% CI of the mean, Student t per cell (n per cell in each title). "
+               "Markers of one condition are offset sideways to be legible.")
+    fig.text(0.5, 0.01, caption, ha="center", va="bottom", fontsize=8)
+    shown = [{"panel": p.name, "ylim": ax.get_ylim(), "xticks": [float(t) for t in ax.get_xticks()],
+              "xticklabels": [t.get_text() for t in ax.get_xticklabels()], "title": ax.get_title(),
+              "legend": [t.get_text() for t in ax.get_legend().get_texts()] if ax.get_legend() else [],
+              "caption": caption} for ax, p in zip(axes.flat, panels)]
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return shown
 
 
-# -- the findings ---------------------------------------------------------------------
-
-def _paired(cells, lab, a, b):
-    """Paired comparison of strategies a and b on the seeds both have in one condition."""
-    ra = {r["seed"]: r["placed_correct"] for r in cells[(lab, a)]}
-    rb = {r["seed"]: r["placed_correct"] for r in cells[(lab, b)]}
-    seeds = sorted(set(ra) & set(rb))
-    return stats.paired_test([ra[s] for s in seeds], [rb[s] for s in seeds]), seeds
+def _range(ns):
+    if not ns:
+        return "0"
+    return f"{min(ns)}" if min(ns) == max(ns) else f"{min(ns)}-{max(ns)}"
 
 
-def _diff_cell(c):
-    if c.n_x == 0:
+def y_top(summary):
+    tops = [r["ci_high"] if math.isfinite(r["ci_high"]) else r["mean"] for r in summary if r["n"] > 0]
+    top = max(tops) if tops else 1.0
+    return max(5.0, 5.0 * math.ceil(top * 1.05 / 5.0))
+
+
+# -- tests and verdicts ---------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Outcome:
+    """One test of a finding: its estimate against the paper's expected sign."""
+    estimate: float
+    low: float
+    high: float
+    p: float
+    significant: bool
+    expect: int                 # +1: the paper expects > 0, -1: < 0
+    n: str                      # as printed
+
+    @property
+    def direction(self):
+        """+1 the paper's direction, -1 the other, 0 no difference (or untestable)."""
+        if not math.isfinite(self.estimate) or self.estimate == 0:
+            return 0
+        return 1 if (self.estimate > 0) == (self.expect > 0) else -1
+
+    @property
+    def testable(self):
+        return math.isfinite(self.estimate)
+
+    @property
+    def result(self):
+        if not self.testable:
+            return "untestable"
+        d = self.direction
+        if d == 0:
+            return "no difference"
+        if d > 0:
+            return "as the paper" if self.significant else "same direction, not significant"
+        return "OPPOSITE, significant" if self.significant else "opposite direction, not significant"
+
+
+def outcome_of_comparison(c, expect=+1):
+    n = f"n={c.n_x}" if c.kind == "paired" else f"n={c.n_x}, {c.n_y}"
+    if c.n_x == 0 or c.n_y == 0:
+        return Outcome(float("nan"), float("nan"), float("nan"), float("nan"), False, expect, n)
+    return Outcome(c.diff, c.low, c.high, c.p, c.significant, expect, n)
+
+
+def outcome_of_trend(t, expect):
+    return Outcome(t.slope, t.low, t.high, t.p, t.significant, expect, f"n={t.n}")
+
+
+VERDICT_RULE = (
+    "Verdict rule, applied to each finding separately against each baseline (finding 2: for each "
+    "strategy), over its tests, a condition shared by panels counted once. Each test is a 95% CI "
+    "(significant when it excludes 0, p < 0.05) and has a direction: the paper's, the other, or no "
+    "difference. With n tests, k+ in the paper's direction (s+ of them significant) and k- the other "
+    "way (s- significant), and a sign test of k+ against k- (one-sided exact binomial, p < 0.05; "
+    "tests with no difference left out):\n"
+    "- HOLDS: no test significantly against the paper (s- = 0), at least half of the tests "
+    "significantly in its direction (2 s+ >= n), and more tests its way than the other (k+ > k-).\n"
+    "- DOES NOT HOLD: more tests significantly against the paper than for it while most point the "
+    "other way (s- > s+ and k- >= k+), or the sign test shows the other direction.\n"
+    "- PARTLY: neither of those, no more tests significantly against than for (s+ >= s-), and either "
+    "the sign test shows the paper's direction or at least half of the tests are significantly in it.\n"
+    "- TIE: anything else: the tests show no consistent difference either way (the finding is not "
+    "shown, nor its opposite).\n"
+    "The tests of one finding share seeds and are not independent; the sign test treats them as if "
+    "they were, so read it as a summary, not as a p value of the finding.")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    word: str                   # HOLDS | PARTLY | TIE | DOES NOT HOLD | UNTESTED
+    n: int
+    k_for: int
+    s_for: int
+    k_against: int
+    s_against: int
+    zero: int
+    sign_p: float
+
+    def text(self):
+        if self.word == "UNTESTED":
+            return "UNTESTED (no data)"
+        tail = f", {self.zero} with no difference" if self.zero else ""
+        sp = f"; sign test p={self.sign_p:.2g}" if math.isfinite(self.sign_p) else ""
+        return (f"{self.k_for} of {self.n} in the paper's direction, {self.s_for} significant; "
+                f"{self.k_against} the other way, {self.s_against} significant{tail}{sp} -> {self.word}")
+
+
+def verdict(outcomes):
+    """The verdict rule (VERDICT_RULE) over a finding's outcomes against one baseline."""
+    r = [o for o in outcomes if o.testable]
+    n = len(r)
+    if n == 0:
+        return Verdict("UNTESTED", 0, 0, 0, 0, 0, 0, float("nan"))
+    kp = sum(o.direction > 0 for o in r)
+    km = sum(o.direction < 0 for o in r)
+    sp = sum(o.direction > 0 and o.significant for o in r)
+    sm = sum(o.direction < 0 and o.significant for o in r)
+    zero = n - kp - km
+    p_for = stats.sign_test(kp, kp + km).p
+    p_against = stats.sign_test(km, kp + km).p
+    if sm == 0 and 2 * sp >= n and kp > km:
+        word = "HOLDS"
+    elif (sm > sp and km >= kp) or (math.isfinite(p_against) and p_against < 0.05):
+        word = "DOES NOT HOLD"
+    elif sp >= sm and ((math.isfinite(p_for) and p_for < 0.05) or (sp > 0 and 2 * sp >= n)):
+        word = "PARTLY"
+    else:
+        word = "TIE"
+    return Verdict(word, n, kp, sp, km, sm, zero, p_for)
+
+
+def _diff_cell(c, note=""):
+    """A comparison as printed: difference [95% CI], * = significant, and its n."""
+    n = f"n={c.n_x}" if c.kind == "paired" else f"n={c.n_x}, {c.n_y}"
+    if c.n_x == 0 or (c.kind == "welch" and c.n_y == 0):
         return "-"
     if not math.isfinite(c.low):
-        return f"{c.diff:+.2f} (n={c.n_x})"
+        return f"{c.diff:+.2f} ({n}{note})"
     star = " *" if c.significant else ""
-    return f"{c.diff:+.2f} [{c.low:+.2f}, {c.high:+.2f}]{star}"
+    return f"{c.diff:+.2f} [{c.low:+.2f}, {c.high:+.2f}]{star} ({n}{note})"
 
 
-def _trend_cell(t, expect):
+def _trend_cell(t):
     if not math.isfinite(t.slope):
-        return "n/a", "untestable"
-    ok = (t.slope > 0) == (expect > 0)
-    if t.slope == 0:
-        v = "no difference"
-    elif ok and t.significant:
-        v = "as the paper"
-    elif ok:
-        v = "same direction, not significant"
-    elif t.significant:
-        v = "OPPOSITE, significant"
-    else:
-        v = "opposite direction, not significant"
+        return f"n/a (n={t.n})"
     lo, hi = (f"{t.low:+.3g}", f"{t.high:+.3g}") if math.isfinite(t.low) else ("?", "?")
-    return f"{t.slope:+.3g} [{lo}, {hi}] (p={t.p:.2g})" if math.isfinite(t.p) else f"{t.slope:+.3g}", v
+    p = f", p={t.p:.2g}" if math.isfinite(t.p) else ""
+    return f"{t.slope:+.3g} [{lo}, {hi}] (n={t.n}{p})"
 
 
-def _verdict(results):
-    """results: list of 'as the paper' / 'same direction...' / 'opposite...' / 'untestable'."""
-    r = [x for x in results if x != "untestable"]
-    if not r:
-        return "UNTESTED (no data)"
-    sig = sum(x == "as the paper" for x in r)
-    same = sum(x.startswith("same") or x == "as the paper" for x in r)
-    against = sum(x.startswith("OPPOSITE") for x in r)
-    if sig == len(r):
-        return "HOLDS"
-    if against:
-        return f"DOES NOT HOLD ({against} of {len(r)} tests significantly the other way)"
-    zero = sum(x == "no difference" for x in r)
-    if same == len(r):
-        return f"HOLDS IN DIRECTION ONLY ({sig} of {len(r)} tests significant)"
-    tail = f"{same} of {len(r)} tests in the paper's direction ({sig} significant)" + (
-        f", {zero} with no difference" if zero else "")
-    if same > len(r) / 2:
-        return f"PARTLY: {tail}"
-    return f"DOES NOT HOLD: {tail}, none significantly the other way"
+def paired(cells, ca, sa, cb, sb):
+    """Paired comparison of cell (ca, sa) with (cb, sb) on the seeds both have."""
+    ra, rb = cells.scores(ca, sa), cells.scores(cb, sb)
+    seeds = sorted(set(ra) & set(rb))
+    return stats.paired_test([ra[s] for s in seeds], [rb[s] for s in seeds])
 
 
-def findings_report(panels, rows, summary, partial_note=""):
+def welch(cells, ca, sa, cb, sb):
+    return stats.welch_test(list(cells.scores(ca, sa).values()), list(cells.scores(cb, sb).values()))
+
+
+def gap_trend(p, cells, defaults, a, b, variant=None):
+    """Least-squares slope of the paired gap a - b (per seed) over the panel's condition."""
+    variant = p.variants[0] if variant is None else variant
+    xs, ds = [], []
+    for v in p.values:
+        c = p.cond(v, variant, defaults)
+        ra, rb = cells.scores(c, a), cells.scores(c, b)
+        for sd in sorted(set(ra) & set(rb)):
+            xs.append(p.x_of(v))
+            ds.append(ra[sd] - rb[sd])
+    return stats.linregress(xs, ds)
+
+
+def level_trend(p, cells, defaults, s):
+    xs, ys = [], []
+    for v in p.values:
+        for r in cells.get(p.cond(v, p.variants[0], defaults), s):
+            xs.append(p.x_of(v))
+            ys.append(r["placed_correct"])
+    return stats.linregress(xs, ys)
+
+
+def _verdict_lines(by_group, what="against"):
+    """'**Verdict against random: ... -> HOLDS.**' per group (a baseline, or a strategy)."""
+    return [f"**Verdict {what} {label(g)}: {verdict(o).text()}.**" for g, o in by_group.items()] + [""]
+
+
+# -- the report ------------------------------------------------------------------------------
+
+def findings_report(panels, rows, summary, partial_note="", defaults=None, given_defaults=None):
+    defaults = defaults or dict(EXTRA_DEFAULTS)
+    given_defaults = given_defaults or {}
     by = {p.name: p for p in panels}
+    base_seed = panels[0].base_seed
+    cells = Cells(rows, defaults, base_seed)
+    paper = [by[n] for n in PAPER_PANELS if n in by]
     L = ["# Fig. 3 reproduction: the paper's findings against our numbers", ""]
     if partial_note:
         L += [partial_note, ""]
     L += ["Scores are objects correctly placed per trial. Strategy differences are paired by seed "
-          "(trial i has seed base_seed + i under every strategy): mean difference [95% CI], * = the CI "
-          "excludes 0. Trends are least-squares slopes over the trials of a panel with their 95% CI. "
-          "Verdicts: HOLDS = every test in the paper's direction and significant; HOLDS IN DIRECTION "
-          "ONLY = every test in the paper's direction, not all significant; PARTLY; DOES NOT HOLD.", ""]
-    used = {r["key"]: r for p in panels for rs in p.cells(rows).values() for r in rs}
-    held = [r for r in used.values() if r["hold_timeouts"]]
-    honesty = (f"Sim-time honesty: {len(used)} trials, "
-               + ("all in lockstep" if all(r["lockstep"] for r in used.values()) else "NOT all in lockstep")
-               + f"; {len(held)} with lockstep hold timeouts (a node that did not answer within the "
-               "hold timeout, so sim time ran on without its decision)")
-    if held:
-        honesty += ": " + ", ".join(f"{r['key']} ({r['hold_timeouts']})" for r in held[:10])
-    L += [honesty + ".", ""]
-    L += ["## Summary", "", summary_markdown(panels, summary)]
-
-    # Finding 1
-    L += ["## Finding 1: reward-based beats random and round-robin (except threshold 3.0 cm, where "
-          "round-robin is slightly better)", ""]
-    f1 = []
-    exc = []
-    for p in panels:
-        cells = p.cells(rows)
-        L += [f"Panel {p.name}:", "", f"| {p.info['xlabel']} | reward - random | reward - round-robin |",
-              "|---|---|---|"]
-        for v in p.values:
-            lab = label_of(p.name, v)
-            c1, _ = _paired(cells, lab, "reward", "random")
-            c2, _ = _paired(cells, lab, "reward", "round_robin")
-            L.append(f"| {lab} | {_diff_cell(c1)} | {_diff_cell(c2)} |")
-            for c, base in ((c1, "random"), (c2, "round_robin")):
-                if c.n_x == 0:
-                    f1.append("untestable")
-                    continue
-                t = stats.Trend(c.n_x, c.diff, 0, c.se, c.low, c.high, c.p)
-                res = _trend_cell(t, +1)[1]
-                if p.name == "A" and abs(v - 3.0) < 1e-9 and base == "round_robin":
-                    exc.append((c, res))
-                else:
-                    f1.append(res)
-        L.append("")
-    L.append(f"**Verdict (all conditions but threshold 3.0 cm vs round-robin): {_verdict(f1)}.**")
-    if exc:
-        c, _ = exc[0]
-        rr_better = c.diff < 0
-        L.append(f"At threshold 3.0 cm reward - round-robin = {_diff_cell(c)}: the paper's exception "
-                 f"(round-robin slightly better) {'is seen' if rr_better else 'is NOT seen'}"
-                 f"{' (not significant)' if not c.significant else ''}.")
+          "(trial i has seed base_seed + i under every strategy): mean difference [95% CI] (n = seeds "
+          "paired), * = the CI excludes 0; comparisons of independent samples are Welch tests (n of each "
+          "side). Trends are least-squares slopes over the trials of a panel, with their 95% CI, p and n "
+          "(points fitted). All intervals are Student-t 95% CIs (scipy.stats). The oracle "
+          "(ground-truth beliefs for the arms) is the task's upper bound, not a gaze strategy: it is in no "
+          "finding's comparison; its gap to every strategy is in its own section.", ""]
+    L += [VERDICT_RULE, ""]
+    held = (f"depth plane {defaults['depth_plane']}, decision time {defaults['decision_time_mode']}"
+            + (f" {defaults['decision_time_s']:g} s" if defaults["decision_time_mode"] == "fixed" else "")
+            + f", search {defaults['search']}")
+    L.append(f"Conditions of every panel unless it says otherwise: {held}.")
+    if given_defaults:
+        L.append(f"This record's {DEFAULTS_FILE} sets {', '.join(f'{k}={v}' for k, v in given_defaults.items())}"
+                 ": rows without that column (sweeps older than the condition) are taken to have run with it.")
     L.append("")
 
-    # Finding 2
-    L += ["## Finding 2: every strategy does worse as the threshold tightens, the noise grows and "
-          "the FoV shrinks", "",
-          "Slope of objects placed over the condition (A: per cm of threshold, expected > 0; B: per "
-          "unit of k, expected < 0; C: per deg^2 of FoV area, expected > 0).", "",
-          "| panel | strategy | slope [95% CI] | vs the paper |", "|---|---|---|---|"]
-    f2 = []
-    expect = {"A": +1, "B": -1, "C": +1}
+    used = {}
     for p in panels:
-        cells = p.cells(rows)
-        for s in STRATEGIES:
-            xs, ys = [], []
+        for vi, s in series_of(p, report_strategies(p, cells, defaults)):
             for v in p.values:
-                for r in cells[(label_of(p.name, v), s)]:
-                    xs.append(x_of(p.name, v))
-                    ys.append(r["placed_correct"])
-            t = stats.linregress(xs, ys)
-            cell, res = _trend_cell(t, expect[p.name])
-            f2.append(res)
-            L.append(f"| {p.name} | {s} | {cell} | {res} |")
-    L += ["", f"**Verdict: {_verdict(f2)}.**", ""]
+                for r in cells.get(p.cond(v, p.variants[vi], defaults), s):
+                    used[r["key"], row_cond(r, defaults)] = r
+    held_rows = [r for r in used.values() if r["hold_timeouts"]]
+    honesty = (f"Sim-time honesty: {len(used)} trials, "
+               + ("all in lockstep" if all(r["lockstep"] for r in used.values()) else "NOT all in lockstep")
+               + f"; {len(held_rows)} with lockstep hold timeouts (a node that did not answer within the "
+               "hold timeout, so sim time ran on without its decision)")
+    if held_rows:
+        honesty += ": " + ", ".join(f"{r['key']} ({r['hold_timeouts']})" for r in held_rows[:10])
+    L += [honesty + ".", ""]
+    unused = [r for r in rows if (r["key"], row_cond(r, defaults)) not in used]
+    if unused:
+        # Say so, rather than drop them unseen: another panel's, another base seed's, a duplicate
+        # seed, or a condition value no panel asks for.
+        L += [f"{len(unused)} of the {len(rows)} rows of results.csv are in no cell of these panels (rows "
+              "of other panels or base seeds, repeated seeds, or condition values no panel asks for), e.g. "
+              + ", ".join(f"{r['key']}" for r in unused[:5]) + ".", ""]
+    L += ["## Summary", "", summary_markdown(panels, summary, defaults)]
 
-    # Finding 3 and 4: gaps (reward - baseline, paired by seed) over the condition
-    def gap_trend(p, base):
-        cells = p.cells(rows)
-        xs, ds = [], []
+    L += finding1(paper, cells, defaults)
+    L += finding2(paper, cells, defaults)
+    L += finding34(by, cells, defaults)
+    L += finding5(by, cells, defaults, used)
+    L += oracle_gaps(panels, cells, defaults)
+    L += new_strategies(panels, cells, defaults)
+    L += extra_panels(by, cells, defaults)
+    return "\n".join(L) + "\n"
+
+
+def finding1(paper, cells, defaults):
+    L = ["## Finding 1: reward-based beats random and round-robin (except threshold 3.0 cm, where "
+         "round-robin is slightly better)", ""]
+    if not paper:
+        return L + ["**Verdict: UNTESTED (none of panels A, B, C in this run).**", ""]
+    tests = {b: {} for b in BASELINES}          # baseline -> {Cond: Outcome}, a shared cell once
+    first = {}                                  # Cond -> where it was first shown
+    exc = None
+    for p in paper:
+        L += [f"Panel {p.name}:", "", f"| {XLABEL[p.var].replace('$^2$', '^2')} | reward - random | "
+              "reward - round-robin |", "|---|---|---|"]
         for v in p.values:
-            lab = label_of(p.name, v)
-            ra = {r["seed"]: r["placed_correct"] for r in cells[(lab, "reward")]}
-            rb = {r["seed"]: r["placed_correct"] for r in cells[(lab, base)]}
-            for sd in sorted(set(ra) & set(rb)):
-                xs.append(x_of(p.name, v))
-                ds.append(ra[sd] - rb[sd])
-        return stats.linregress(xs, ds)
+            c = p.cond(v, p.variants[0], defaults)
+            note = ""
+            if c in first:
+                note = f"; the cell of {first[c]}, counted once"
+            else:
+                first[c] = f"{p.name} {p.label_of(v)}"
+            out = []
+            for b in BASELINES:
+                cmp_ = paired(cells, c, "reward", c, b)
+                out.append(_diff_cell(cmp_, note))
+                if p.name == "A" and abs(v - 3.0) < 1e-9 and b == "round_robin":
+                    exc = cmp_
+                elif c not in tests[b]:
+                    tests[b][c] = outcome_of_comparison(cmp_, +1)
+            L.append(f"| {p.label_of(v)} | {out[0]} | {out[1]} |")
+        L.append("")
+    L.append("Tests: every condition of the panels once (the shared one once), reward - baseline "
+             "expected > 0; threshold 3.0 cm against round-robin is the paper's exception, judged apart.")
+    L.append("")
+    L += _verdict_lines({b: list(t.values()) for b, t in tests.items()})
+    if exc is not None and exc.n_x:
+        rr_better = exc.diff < 0
+        L.append(f"At threshold 3.0 cm reward - round-robin = {_diff_cell(exc)}: the paper's exception "
+                 f"(round-robin slightly better) {'is seen' if rr_better else 'is NOT seen'}"
+                 f"{' (not significant)' if not exc.significant else ''}.")
+        L.append("")
+    return L
 
-    L += ["## Finding 3: the gap between the uninformed strategies and reward-based grows as the "
-          "threshold tightens and as the noise grows", "",
-          "Slope of the paired gap (reward - baseline) over the condition (A: expected < 0, the gap is "
-          "larger at small thresholds; B: expected > 0).", "",
-          "| panel | baseline | gap slope [95% CI] | vs the paper |", "|---|---|---|---|"]
-    f3 = []
+
+def finding2(paper, cells, defaults):
+    L = ["## Finding 2: every strategy does worse as the threshold tightens, the noise grows and "
+         "the FoV shrinks", "",
+         "Slope of objects placed over the condition (A: per cm of threshold, expected > 0; B: per "
+         "unit of k, expected < 0; C: per deg^2 of FoV area, expected > 0). The finding is about each "
+         "strategy, so it is judged per strategy.", "",
+         "| panel | strategy | slope [95% CI] (n, p) | vs the paper |", "|---|---|---|---|"]
+    expect = {"A": +1, "B": -1, "C": +1}
+    groups = {s: [] for s in PAPER_STRATEGIES}
+    for p in paper:
+        for s in PAPER_STRATEGIES:
+            t = level_trend(p, cells, defaults, s)
+            o = outcome_of_trend(t, expect[p.name])
+            groups[s].append(o)
+            L.append(f"| {p.name} | {s} | {_trend_cell(t)} | {o.result} |")
+    L.append("")
+    return L + _verdict_lines(groups, "for")
+
+
+def finding34(by, cells, defaults):
+    L = ["## Finding 3: the gap between the uninformed strategies and reward-based grows as the "
+         "threshold tightens and as the noise grows", "",
+         "Slope of the paired gap (reward - baseline, per seed) over the condition (A: expected < 0, the "
+         "gap is larger at small thresholds; B: expected > 0).", "",
+         "| panel | baseline | gap slope [95% CI] (n, p) | vs the paper |", "|---|---|---|---|"]
+    g3 = {b: [] for b in BASELINES}
     for name, e in (("A", -1), ("B", +1)):
         if name not in by:
             continue
-        for base in ("random", "round_robin"):
-            cell, res = _trend_cell(gap_trend(by[name], base), e)
-            f3.append(res)
-            L.append(f"| {name} | {base} | {cell} | {res} |")
-    L += ["", f"**Verdict: {_verdict(f3) if f3 else 'UNTESTED (panels A and B not in this run)'}.**", ""]
+        for b in BASELINES:
+            t = gap_trend(by[name], cells, defaults, "reward", b)
+            o = outcome_of_trend(t, e)
+            g3[b].append(o)
+            L.append(f"| {name} | {b} | {_trend_cell(t)} | {o.result} |")
+    L.append("")
+    L += _verdict_lines(g3)
 
     L += ["## Finding 4: with a smaller FoV the uninformed strategies lose less than reward-based", "",
           "Slope of the paired gap (reward - baseline) over the FoV area (expected > 0: the gap shrinks "
-          "with the FoV), and each strategy's loss from the largest to the smallest FoV.", "",
-          "| baseline | gap slope per deg^2 [95% CI] | vs the paper |", "|---|---|---|"]
-    f4 = []
+          "with the FoV), and each strategy's loss from the largest to the smallest FoV.", ""]
+    g4 = {b: [] for b in BASELINES}
     if "C" in by:
         p = by["C"]
-        for base in ("random", "round_robin"):
-            cell, res = _trend_cell(gap_trend(p, base), +1)
-            f4.append(res)
-            L.append(f"| {base} | {cell} | {res} |")
-        cells = p.cells(rows)
-        big, small = label_of("C", p.values[0]), label_of("C", p.values[-1])
-        L += ["", f"| strategy | mean at {big} | mean at {small} | loss (Welch 95% CI) |", "|---|---|---|---|"]
-        for s in STRATEGIES:
-            a = [r["placed_correct"] for r in cells[(big, s)]]
-            b = [r["placed_correct"] for r in cells[(small, s)]]
-            c = stats.welch_test(a, b)
-            ma = _f(stats.mean_ci(a).mean)
-            mb = _f(stats.mean_ci(b).mean)
-            L.append(f"| {s} | {ma} | {mb} | {_diff_cell(c)} |")
-    L += ["", f"**Verdict: {_verdict(f4) if f4 else 'UNTESTED (panel C not in this run)'}.**", ""]
+        L += ["| baseline | gap slope per deg^2 [95% CI] (n, p) | vs the paper |", "|---|---|---|"]
+        for b in BASELINES:
+            t = gap_trend(p, cells, defaults, "reward", b)
+            o = outcome_of_trend(t, +1)
+            g4[b].append(o)
+            L.append(f"| {b} | {_trend_cell(t)} | {o.result} |")
+        big, small = p.cond(p.values[0], {}, defaults), p.cond(p.values[-1], {}, defaults)
+        bl, sl = p.label_of(p.values[0]), p.label_of(p.values[-1])
+        L += ["", f"| strategy | mean at {bl} | mean at {sl} | loss (Welch 95% CI, n of each) |",
+              "|---|---|---|---|"]
+        for s in PAPER_STRATEGIES:
+            a, b = list(cells.scores(big, s).values()), list(cells.scores(small, s).values())
+            L.append(f"| {s} | {_f(stats.mean_ci(a).mean)} | {_f(stats.mean_ci(b).mean)} | "
+                     f"{_diff_cell(stats.welch_test(a, b))} |")
+        L.append("")
+    else:
+        L += ["Panel C is not in this run.", ""]
+    L += _verdict_lines(g4)
+    return L
 
-    # Finding 5
-    L += ["## Finding 5: the reward-based strategy took 0.65 s on average to decide where to look", ""]
-    rw = [r for r in rows if r["strategy"] == "reward" and r["decisions"] > r["decisions_searching"]]
-    per_trial = [r["decision_time_informed_mean"] for r in rw]
-    sm = stats.mean_ci(per_trial)
+
+def finding5(by, cells, defaults, used):
+    L = ["## Finding 5: the reward-based strategy took 0.65 s on average to decide where to look", ""]
+    rw = [r for r in used.values() if r["strategy"] == "reward" and r["decisions"] > r["decisions_searching"]]
+    sm = stats.mean_ci([r["decision_time_informed_mean"] for r in rw])
     if sm.n:
         mx = max(r["decision_time_max"] for r in rw)
         L += [f"GazeDecision.decision_time (wall clock of eqs. 2-4, decisions among entities, not the "
               f"table search), averaged per trial over {sm.n} reward-based trials: mean "
-              f"{sm.mean * 1000:.1f} ms" + (f" [95% CI {sm.low * 1000:.1f}, {sm.high * 1000:.1f}]"
-                                            if math.isfinite(sm.low) else "") +
+              f"{sm.mean * 1000:.1f} ms" + (f" [95% CI {sm.low * 1000:.1f}, {sm.high * 1000:.1f}] (n={sm.n})"
+                                            if math.isfinite(sm.low) else f" (n={sm.n})") +
               f", slowest single decision {mx * 1000:.0f} ms."]
         others = []
         for s in ("random", "round_robin"):
-            v = [r["decision_time_mean"] for r in rows if r["strategy"] == s and r["decisions"]]
+            v = [r["decision_time_mean"] for r in used.values() if r["strategy"] == s and r["decisions"]]
             if v:
-                others.append(f"{s} {sum(v) / len(v) * 1000:.2f} ms")
+                others.append(f"{s} {sum(v) / len(v) * 1000:.2f} ms (n={len(v)})")
         if others:
             L.append("Baselines for comparison: " + ", ".join(others) + ".")
         holds = math.isfinite(sm.low) and sm.low <= 0.65 <= sm.high
-        L += ["", f"**Verdict: {'HOLDS' if holds else 'DOES NOT HOLD as a number'}**: the paper's 0.65 s "
-              + ("lies in our CI." if holds else
-                 f"is {0.65 / sm.mean:.0f} times our mean. It is a property of the implementation and the "
-                 "2012 hardware (the paper does not give |Omega| or its particle counts); ours imagines "
-                 "20 observations per entity in vectorised numpy. What carries over is that an informed "
-                 "decision is affordable on-line: ours costs far less than a gaze shift (~0.7 s), and "
-                 "in lockstep it costs no task time at all."), ""]
+        L += ["", f"**Verdict (the number): {'HOLDS' if holds else 'DOES NOT HOLD as a number'}**: the "
+              "paper's 0.65 s " + ("lies in our CI." if holds else
+                                   f"is {0.65 / sm.mean:.0f} times our mean. It is a property of the "
+                                   "implementation and the 2012 hardware (the paper does not give |Omega| "
+                                   "or its particle counts); ours imagines 20 observations per entity in "
+                                   "vectorised numpy."), ""]
     else:
-        L += ["No reward-based trial with decisions among entities yet.", "", "**Verdict: UNTESTED.**", ""]
-    return "\n".join(L) + "\n"
+        L += ["No reward-based trial with decisions among entities yet.", "",
+              "**Verdict (the number): UNTESTED.**", ""]
+
+    L += ["### Does decision time explain round-robin's edge at 3 cm?", "",
+          f"The paper blames the reward-based strategy's decision time ({PAPER_DECISION_TIME_S:g} s) and "
+          "round-robin's peripheral views for round-robin's edge at 3 cm. Panel D charges a fixed "
+          f"{PAPER_DECISION_TIME_S:g} s per decision (the gaze holds its fixation that long before the "
+          "next gaze shift, while the arms and the world go on) and compares reward with round-robin "
+          "under free and fixed decision time at 2-3 cm. Expected if the paper is right: the gap reward - "
+          "round-robin shrinks when decision time is charged (change < 0), and round-robin is ahead at "
+          "3 cm with it charged.", ""]
+    if "D" not in by:
+        return L + ["Panel D is not in this run.", "", "**Verdict (the explanation): UNTESTED.**", ""]
+    p = by["D"]
+    free, fixed = p.variants[0], p.variants[1]
+    L += ["| threshold (cm) | reward - round-robin, free | reward - round-robin, fixed | reward fixed - "
+          "round-robin free | change of the gap, fixed - free (per seed) |", "|---|---|---|---|---|"]
+    changes = []
+    at3 = None
+    for v in p.values:
+        cf, cx = p.cond(v, free, defaults), p.cond(v, fixed, defaults)
+        d_free = paired(cells, cf, "reward", cf, "round_robin")
+        d_fixed = paired(cells, cx, "reward", cx, "round_robin")
+        only_rw = paired(cells, cx, "reward", cf, "round_robin")
+        # The gap's change per seed: (reward - rr)_fixed - (reward - rr)_free.
+        g = {}
+        for cond in (cf, cx):
+            ra, rb = cells.scores(cond, "reward"), cells.scores(cond, "round_robin")
+            g[cond] = {sd: ra[sd] - rb[sd] for sd in set(ra) & set(rb)}
+        seeds = sorted(set(g[cf]) & set(g[cx]))
+        ch = stats.paired_test([g[cx][s] for s in seeds], [g[cf][s] for s in seeds])
+        changes.append(outcome_of_comparison(ch, -1))
+        if abs(v - 3.0) < 1e-9:
+            at3 = d_fixed
+        L.append(f"| {p.label_of(v)} | {_diff_cell(d_free)} | {_diff_cell(d_fixed)} | {_diff_cell(only_rw)} | "
+                 f"{_diff_cell(ch)} |")
+    L += ["", "'reward fixed - round-robin free' is the paper's situation if only the informed strategy "
+          "pays for deciding; the tests of the verdict are the changes of the gap (expected < 0).", ""]
+    L.append(f"**Verdict (the explanation), reward against round-robin: {verdict(changes).text()}.**")
+    if at3 is not None and at3.n_x:
+        L.append(f"At 3 cm with decision time charged, reward - round-robin = {_diff_cell(at3)}: round-robin "
+                 f"{'is' if at3.diff < 0 else 'is NOT'} ahead{' (significantly)' if at3.significant else ''}.")
+    L.append("")
+    return L
+
+
+def oracle_gaps(panels, cells, defaults):
+    L = ["## Gap to the oracle bound", "",
+         "Mean oracle - mean strategy per condition (the task's upper bound minus what the strategy "
+         "placed), [Welch 95% CI] (n of oracle, n of strategy).", ""]
+    any_oracle = False
+    for p in panels:
+        strategies = [s for s in report_strategies(p, cells, defaults) if s != ORACLE]
+        series = [(vi, s) for vi, s in series_of(p, strategies)]
+        rows_ = []
+        for v in p.values:
+            co = p.cond(v, p.variants[0], defaults)
+            if not cells.get(co, ORACLE):
+                continue
+            any_oracle = True
+            out = []
+            for vi, s in series:
+                cs = p.cond(v, p.variants[vi], defaults)
+                out.append(_diff_cell(welch(cells, co, ORACLE, cs, s)))
+            rows_.append(f"| {p.label_of(v)} | {stats.mean_ci(list(cells.scores(co, ORACLE).values())).mean:.2f} | "
+                         + " | ".join(out) + " |")
+        if rows_:
+            L += [f"Panel {p.name}:", "", f"| {XLABEL[p.var].replace('$^2$', '^2')} | oracle mean | "
+                  + " | ".join(f"oracle - {series_label(p, vi, s)}" for vi, s in series) + " |",
+                  "|---|---|" + "---|" * len(series)] + rows_ + [""]
+    if not any_oracle:
+        L += ["No oracle rows in this record (run with `--strategies ...,oracle`).", ""]
+    return L
+
+
+def new_strategies(panels, cells, defaults):
+    """The strategies beyond the paper's, against the baselines and against reward (not findings)."""
+    L = ["## Other strategies (not in the paper): against the baselines and against reward", ""]
+    found = False
+    for s in NEW_STRATEGIES:
+        tallies = {b: [] for b in ("random", "round_robin", "reward")}
+        block = []
+        for p in panels:
+            if s not in report_strategies(p, cells, defaults):
+                continue
+            rws = []
+            for v in p.values:
+                c = p.cond(v, p.variants[0], defaults)
+                if not cells.get(c, s):
+                    continue
+                out = []
+                for b in tallies:
+                    cmp_ = paired(cells, c, s, c, b)
+                    out.append(_diff_cell(cmp_))
+                    if cmp_.n_x:
+                        tallies[b].append((c, cmp_))
+                rws.append(f"| {p.label_of(v)} | " + " | ".join(out) + " |")
+            if rws:
+                block += [f"Panel {p.name}:", "", f"| {XLABEL[p.var].replace('$^2$', '^2')} | {s} - random | "
+                          f"{s} - round-robin | {s} - reward |", "|---|---|---|---|"] + rws + [""]
+        if not block:
+            continue
+        found = True
+        L += [f"### {label(s)} (`{s}`)", ""] + block
+        for b, t in tallies.items():
+            once = dict(t)                              # a shared condition once
+            ups = sum(x.diff > 0 for x in once.values())
+            sig = sum(x.diff > 0 and x.significant for x in once.values())
+            downs = sum(x.diff < 0 for x in once.values())
+            sigd = sum(x.diff < 0 and x.significant for x in once.values())
+            L.append(f"- {s} against {label(b)}: ahead in {ups} of {len(once)} conditions ({sig} significantly), "
+                     f"behind in {downs} ({sigd} significantly).")
+        L.append("")
+    if not found:
+        L += ["No rows of reward_timed, unc or ru in this record.", ""]
+    return L
+
+
+def extra_panels(by, cells, defaults):
+    if "Amid" not in by:
+        return []
+    pm = by["Amid"]
+    L = ["## Panel A on the mid-height plane: the value of informed gaze against perception precision",
+         "", "reward - random per threshold on the mid-height plane, and on the table plane's panel A "
+         "(paired by seed), and the difference of the two gaps (Welch over the per-seed gaps).", "",
+         "| threshold (cm) | mid-height: reward - random | table: reward - random | mid-height gap - table gap |",
+         "|---|---|---|---|"]
+    # The same cells with the table plane: panel A's, whatever this record's default plane.
+    twin = replace(pm, fixed={k: x for k, x in pm.fixed.items() if k != "depth_plane"})
+    table_defaults = dict(defaults, depth_plane="table")
+    for v in pm.values:
+        cm = pm.cond(v, {}, defaults)
+        ct = twin.cond(v, {}, table_defaults)
+        dm = paired(cells, cm, "reward", cm, "random")
+        dt = paired(cells, ct, "reward", ct, "random")
+        gm = _gaps(cells, cm, "reward", "random")
+        gt = _gaps(cells, ct, "reward", "random")
+        L.append(f"| {pm.label_of(v)} | {_diff_cell(dm)} | {_diff_cell(dt)} | "
+                 f"{_diff_cell(stats.welch_test(gm, gt))} |")
+    L.append("")
+    return L
+
+
+def _gaps(cells, c, a, b):
+    ra, rb = cells.scores(c, a), cells.scores(c, b)
+    return [ra[s] - rb[s] for s in sorted(set(ra) & set(rb))]
 
 
 # -- commands ---------------------------------------------------------------------------
@@ -458,9 +1111,9 @@ def code_version():
     root = os.environ.get("GAZE_ROOT") or str(Path(__file__).resolve().parents[3])
     try:
         head = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10).stdout.strip()
+                              text=True, timeout=10, check=False).stdout.strip()
         dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+                               capture_output=True, text=True, timeout=10, check=False).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return (head or "unknown") + ("+dirty" if dirty else "")
@@ -482,48 +1135,42 @@ def append_run_log(out, entry):
         os.close(fd)
 
 
-def report(panels, out, which):
+def report(panels, out):
     out = Path(out)
-    rows = read_results(out / "results.csv").rows
-    summary = summarise(panels, rows)
+    defaults, given = load_defaults(out)
+    rows = load_rows(out / "results.csv")
+    summary = summarise(panels, rows, defaults)
     write_summary_csv(out / "summary.csv", summary)
-    planned = sum(len(p.values) * len(STRATEGIES) * p.trials for p in panels)
-    have = sum(r["n"] for r in summary)
-    distinct = {s.key for p in panels for s in p.plan()}
-    done = distinct & {r["key"] for r in rows}
+    cells = Cells(rows, defaults, panels[0].base_seed)
+    planned = planned_trials(panels, defaults)
+    have = {k: min(n, len(cells.get(*k))) for k, n in planned.items()}
     partial = ""
-    if have < planned:
-        ns = [r["n"] for r in summary]
-        partial = (f"**PARTIAL RESULTS: {len(done)} of the {len(distinct)} distinct trials are in "
-                   f"({have} of {planned} panel-cell entries; a trial of the shared condition counts in "
-                   f"each panel); cells have n = {min(ns)}-{max(ns)} instead of the paper's "
-                   f"{'/'.join(str(p.trials) for p in panels)}. The verdicts below are on these numbers "
-                   f"only.**")
-    (out / "summary.md").write_text(("" if not partial else partial + "\n\n") + summary_markdown(panels, summary))
+    if sum(have.values()) < sum(planned.values()):
+        short = [len(cells.get(*k)) for k in planned]
+        partial = (f"**PARTIAL RESULTS: {sum(have.values())} of the {sum(planned.values())} planned trials "
+                   f"are in (a condition shared by panels is one cell); cells have n = {min(short)}-"
+                   f"{max(short)} of the planned {'/'.join(sorted({str(n) for n in planned.values()}))}. "
+                   "The verdicts below are on these numbers only.**")
+    (out / "summary.md").write_text(("" if not partial else partial + "\n\n")
+                                    + summary_markdown(panels, summary, defaults))
+    top = y_top(summary)
     for p in panels:
-        plot_panels([p], summary, out / f"fig3_{p.name}.png")
+        plot_panels([p], summary, out / f"fig3_{p.name}.png", top, defaults)
     if len(panels) > 1:
-        plot_panels(panels, summary, out / "fig3.png", combined=True)
-    (out / "report.md").write_text(findings_report(panels, rows, summary, partial))
+        plot_panels(panels, summary, out / "fig3.png", top, defaults)
+    (out / "report.md").write_text(findings_report(panels, rows, summary, partial, defaults, given))
     return summary
 
 
 def cmd_panels(args):
     out = Path(args.out or ("results/fig3/quick" if args.quick else "results/fig3"))
     out.mkdir(parents=True, exist_ok=True)
-    panels = make_panels(args.panel, args.quick, args.trials, args.length, args.base_seed)
+    panels = make_panels(args.panel, args.quick, args.trials, args.length, args.base_seed, args.strategies)
     code = 0
     if not args.report_only:
-        plan = []
-        seen = set()
-        for p in panels:
-            for spec in p.plan():
-                if spec.key not in seen:
-                    seen.add(spec.key)
-                    plan.append(spec)
-        # Interleave the panels' plans by trial index, so a partial run covers every cell.
-        plan.sort(key=lambda s: s.index)
-        before = len(read_results(out / "results.csv").rows)
+        defaults, _ = load_defaults(out)
+        plan = sweep_plan(panels, defaults)
+        before = len(load_rows(out / "results.csv"))
         started, t0 = time.strftime("%Y-%m-%dT%H:%M:%S"), time.monotonic()
         version = code_version()
         code = 1
@@ -531,14 +1178,14 @@ def cmd_panels(args):
             code = run_sweep(plan, out / "results.csv", jobs=args.jobs, resume=args.resume,
                              logdir=out / "logs", domain_base=args.domain_base, label=f"fig3 {args.panel}")
         finally:
-            after = len(read_results(out / "results.csv").rows)
-            append_run_log(out, dict(started_at=started, finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"),
-                                     wall_s=round(time.monotonic() - t0, 1),
-                                     command=" ".join(["fig3"] + sys.argv[1:]) if sys.argv else "fig3",
-                                     rows_before=before, rows_after=after, exit_code=code,
-                                     code_version=version))
-    summary = report(panels, out, args.panel)
-    print(summary_markdown(panels, summary))
+            after = len(load_rows(out / "results.csv"))
+            append_run_log(out, {"started_at": started, "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                                 "wall_s": round(time.monotonic() - t0, 1),
+                                 "command": " ".join(["fig3"] + sys.argv[1:]) if sys.argv else "fig3",
+                                 "rows_before": before, "rows_after": after, "exit_code": code,
+                                 "code_version": version})
+    summary = report(panels, out)
+    print(summary_markdown(panels, summary, load_defaults(out)[0]))
     print(f"fig3: wrote {out}/summary.csv, summary.md, report.md and the plots", file=sys.stderr)
     return code
 
@@ -546,7 +1193,7 @@ def cmd_panels(args):
 def cmd_rtf_check(args):
     out = Path(args.out or "results/fig3/rtf-check")
     out.mkdir(parents=True, exist_ok=True)
-    cond = make_conditions(dict(trial_length=args.length))
+    cond = make_conditions({"trial_length": args.length})
     plan = build_plan([cond], ["reward"], args.trials, args.base_seed)
     sets = [("lockstep, rtf 0", "rtf0.csv", 0.0, True), (f"lockstep, rtf {args.rtf:g}", "rtfX.csv", args.rtf, True)]
     if args.free_running:
@@ -561,11 +1208,12 @@ def cmd_rtf_check(args):
         code = code or c
     data = {name: {r["seed"]: r for r in read_results(out / fn).rows} for name, fn, _, _ in sets}
     ref = sets[0][0]
-    L = [f"# Sim-time honesty: the same seeds at different real-time factors", "",
-         f"{args.trials} trials of {args.length:g} s, reward-based strategy, the paper's conditions "
-         f"(threshold 1 cm, k 1, FoV 60x40), seeds {args.base_seed}..{args.base_seed + args.trials - 1} in "
-         f"every set.", "",
-         "| set | objects placed, mean [95% CI] | fixations, mean | graph RTF (sim s / wall s) | hold timeouts | wall of the set |",
+    L = ["# Sim-time honesty: the same seeds at different real-time factors", "",
+         (f"{args.trials} trials of {args.length:g} s, reward-based strategy, the paper's conditions "
+          f"(threshold 1 cm, k 1, FoV 60x40), seeds {args.base_seed}..{args.base_seed + args.trials - 1} in "
+          "every set."), "",
+         "| set | objects placed, mean [95% CI] | fixations, mean | graph RTF (sim s / wall s) | hold timeouts "
+         "| wall of the set |",
          "|---|---|---|---|---|---|"]
     for name, *_ in sets:
         rs = list(data[name].values())
@@ -586,8 +1234,8 @@ def cmd_rtf_check(args):
             same = "yes (p > 0.05)" if (math.isfinite(pt.p) and pt.p > 0.05 and wt.p > 0.05) else "NO"
             L.append(f"| {name} | {measure} | {_diff_cell(pt)}, p={_f(pt.p, 3)} | {_diff_cell(wt)}, "
                      f"p={_f(wt.p, 3)} | {same} |")
-    L += ["", "'same' means no detectable difference at the 5% level; the CI of the difference bounds how "
-          "large one could be."]
+    L += ["", ("'same' means no detectable difference at the 5% level; the CI of the difference bounds how "
+               "large one could be.")]
     text = "\n".join(L) + "\n"
     (out / "rtf-check.md").write_text(text)
     print(text)
@@ -597,7 +1245,10 @@ def cmd_rtf_check(args):
 def parse_args(argv):
     ap = argparse.ArgumentParser(prog="fig3", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
-    ap.add_argument("panel", choices=["A", "B", "C", "all", "rtf-check"])
+    ap.add_argument("panel", help="A, B, C, Amid, D, all (= A,B,C), a comma list of them, or rtf-check")
+    ap.add_argument("--strategies", default=",".join(PAPER_STRATEGIES),
+                    help=f"strategies of panels A, B, C, each NAME or NAME:TRIALS (known: "
+                         f"{', '.join(KNOWN_STRATEGIES)}; default %(default)s); oracle goes into every panel")
     ap.add_argument("--quick", action="store_true", help="2 trials of 30 s, 2 conditions per panel")
     ap.add_argument("--jobs", type=int, default=available_cores())
     ap.add_argument("--out", help="output folder (default results/fig3, results/fig3/quick, results/fig3/rtf-check)")
@@ -610,7 +1261,16 @@ def parse_args(argv):
     ap.add_argument("--domain-base", type=int)
     ap.add_argument("--rtf", type=float, default=2.0, help="rtf-check: the second real-time factor")
     ap.add_argument("--free-running", action="store_true", help="rtf-check: add a free-running set at rtf 0")
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if args.panel != "rtf-check":
+        try:
+            parse_targets(args.panel)
+            args.strategies = parse_strategies(args.strategies)
+        except ValueError as err:
+            ap.error(str(err))
+        if args.trials is not None and args.trials < 1:
+            ap.error("--trials must be >= 1")
+    return args
 
 
 def main(argv=None):
