@@ -11,6 +11,10 @@ Observation model: gaze_common's ObservationModel, loaded from the shipped file 
 present, else fitted on synthetic calibration samples drawn from gaze_common's
 SyntheticIsotropicModel.
 """
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
+import argparse
 import json
 import os
 import sys
@@ -26,10 +30,16 @@ for _pkg in ("gaze_common", "gaze_controller", "arm_executive"):
 
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_common.testing import SyntheticIsotropicModel  # noqa: E402
-from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
 from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT  # noqa: E402
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, RandomStrategy,  # noqa: E402
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
+from gaze_controller.strategies import (  # noqa: E402
+    ArmStatus,
+    EntityBelief,
+    GazeContext,
+    RandomStrategy,
+    RewardBasedStrategy,
+    RoundRobinStrategy,
+)
 
 TABLE = TableGeometry(centre_xy=(0.30, 0.0), size_xy=(0.40, 0.80), z=0.0)
 CAMERA = np.array([0.0, -0.03, 0.35])
@@ -98,7 +108,8 @@ def emit(name, value, unit="ms"):
     print(json.dumps({"name": name, "value": round(value, 4), "unit": unit}), flush=True)
 
 
-def main():
+def main(argv=None):
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     model = observation_model()
     in_view = make_in_view(CAMERA, 60.0, 40.0, TABLE.z)
     search = TableSearch(TABLE, in_view)

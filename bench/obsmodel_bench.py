@@ -27,6 +27,9 @@ Prints one JSON line per figure on stdout; everything else goes to stderr.
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import os
@@ -39,8 +42,7 @@ _ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 for _pkg in ("gaze_sim", "gaze_common", "gaze_offline"):
     sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
 
-from gaze_common.observation_model import (CHI2_2_95, GlobalGaussian,  # noqa: E402
-                                           ObservationModel, loglik_gain)
+from gaze_common.observation_model import CHI2_2_95, GlobalGaussian, ObservationModel, loglik_gain  # noqa: E402
 from gaze_offline.calibrate import CalibrationDesign, run_calibration  # noqa: E402
 
 

@@ -19,6 +19,9 @@ right arm's object region):
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import os
 import sys
@@ -34,8 +37,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle, Ellipse, Rectangle  # noqa: E402
 
-from gaze_common.observation_model import (CHI2_2_95, N_DEPTH, N_LATERAL,  # noqa: E402
-                                           ObservationModel, gaze_axes)
+from gaze_common.observation_model import CHI2_2_95, N_DEPTH, N_LATERAL, ObservationModel, gaze_axes  # noqa: E402
 
 TABLE_X, TABLE_Y = (0.12, 0.52), (-0.45, 0.45)          # gaze_sim.world (no pybullet needed here)
 CONTAINERS = ((0.26, -0.30), (0.26, 0.30))
@@ -63,8 +65,8 @@ def ellipse(ax, centre, cov, scale=1.0, **kw):
 
 def gaze_to_display(vec_dl):
     """Gaze-frame (depth, lateral) -> display (x = right, y = far)."""
-    d, l = vec_dl[..., 0], vec_dl[..., 1]
-    return np.stack([-l, d], axis=-1)
+    d, lat = vec_dl[..., 0], vec_dl[..., 1]
+    return np.stack([-lat, d], axis=-1)
 
 
 def cov_gaze_to_display(cov):

@@ -14,8 +14,6 @@ Per-seed scores go to stderr.
     tools/run python bench/oracle_bench.py [--seeds 5] [--thresholds 0.005,0.01] [--length 300]
                                            [--jobs N] [--domain-base D] [--depth-plane table]
 """
-import _environment  # noqa: F401  (enters the project's environment when run outside it)
-
 import argparse
 import json
 import os
@@ -24,6 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import _environment  # noqa: F401  (enters the project's environment when run outside it)
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
 

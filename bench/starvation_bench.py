@@ -16,8 +16,6 @@ Per-seed figures go to stderr.
     tools/run python bench/starvation_bench.py [--strategy round_robin] [--threshold 0.005]
                                                [--seeds 5] [--length 300] [--jobs N]
 """
-import _environment  # noqa: F401  (enters the project's environment when run outside it)
-
 import argparse
 import json
 import os
@@ -27,6 +25,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import _environment  # noqa: F401  (enters the project's environment when run outside it)
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
 

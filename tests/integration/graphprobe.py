@@ -47,8 +47,7 @@ class Probe:
 
     def __init__(self, node, hold_timeouts_allowed=False):
         self.hold_timeouts_allowed = hold_timeouts_allowed
-        from gaze_interfaces.msg import (ArmStatus, Beliefs, GazeDecision, GazeState, HandState,
-                                         OptionOutcome, Score)
+        from gaze_interfaces.msg import ArmStatus, Beliefs, GazeDecision, GazeState, HandState, OptionOutcome, Score
         from gaze_interfaces.srv import Fixate, QueryBeliefs, ResetTrial
         self.node = node
         self.beliefs, self.states, self.scores, self.decisions = [], [], [], []

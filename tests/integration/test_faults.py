@@ -20,7 +20,7 @@ import pytest
 
 from graphprobe import FaultGraph, Probe, belief_problems, wait_log
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]
+pytestmark = pytest.mark.slow
 HOLD_TIMEOUT_S = 1.0
 MOVES = ("moveToObject", "graspObject", "moveToContainer")   # need a belief of their target
 
@@ -163,7 +163,8 @@ def test_executive_killed_holding_an_object_recovers_its_state_from_the_hand(ros
     _slow(probe, 0.0)
     outcome = next(o for o in probe.outcomes["right"] if o.trial_id == trial and o.placed_entity == held)
     score = probe.final_score(trial)
-    after = [o for o in probe.outcomes["right"] if o.trial_id == trial and _t(o.header.stamp) >= _t(outcome.header.stamp)]
+    after = [o for o in probe.outcomes["right"]
+             if o.trial_id == trial and _t(o.header.stamp) >= _t(outcome.header.stamp)]
     around = [f"{o.option}{'' if o.success else '(failed)'}" for o in probe.outcomes["right"]
               if o.trial_id == trial and _t(o.header.stamp) <= _t(outcome.header.stamp)][-6:]
     print("right arm options up to the placement:", " ".join(around))

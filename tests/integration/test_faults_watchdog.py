@@ -6,22 +6,18 @@ the visual memory (decision points, and the beliefs of each); no other graph run
 test_faults.py for the real graph)."""
 import time
 
-import pytest
-
 from graphprobe import Probe
-
-pytestmark = [pytest.mark.graph]
 
 
 def test_executive_gives_up_an_option_that_is_never_answered(ros_node, logdir):
     """A simulator that takes a request and dies (here: one that never answers) must not
     stop the arm for good: after service_timeout_s of wall time the executive gives the
     option up, takes its state from the hand again and decides anew."""
-    from gaze_common.graphnode import DECISION_QOS
     from gaze_interfaces.msg import Belief, Beliefs, DecisionPoint, HandState
     from gaze_interfaces.srv import ExecuteOption
     from rclpy.task import Future
 
+    from gaze_common.graphnode import DECISION_QOS
     from graphprobe import LATCHED
     from procs import spin_until, start_node
     requests = []

@@ -9,8 +9,6 @@ rounded to 0.1 um); regenerating a few fixations with the file's seed must match
 them within 1 um (DIGEST_TOL) and exactly in the sample counts.
 """
 import json
-import os
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,8 +17,7 @@ from gaze_common.observation_model import N_CELLS, ObservationModel, gaze_axes
 from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 from gaze_offline import calibrate
 from gaze_offline.calibrate import CalibrationDesign, Samples, run_calibration
-from gaze_sim.world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, TABLE_X, TABLE_Y, TABLE_Z,
-                            TableWorld)
+from gaze_sim.world import CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, TABLE_X, TABLE_Y, TABLE_Z, TableWorld
 
 DIGEST_TOL = 1e-6        # m; the digest is rounded to 1e-7
 SHIPPED = ObservationModel.default_path()

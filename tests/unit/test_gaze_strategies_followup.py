@@ -5,8 +5,16 @@ import pytest
 
 from gaze_common.testing import SyntheticIsotropicModel
 from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
-from gaze_controller.strategies import (ArmStatus, Diffusion, EntityBelief, GazeContext, RewardBasedStrategy,
-                                        RUStrategy, TimedRewardStrategy, UncStrategy)
+from gaze_controller.strategies import (
+    ArmStatus,
+    Diffusion,
+    EntityBelief,
+    GazeContext,
+    RewardBasedStrategy,
+    RUStrategy,
+    TimedRewardStrategy,
+    UncStrategy,
+)
 
 CAMERA = np.array([0.0, -0.03, 0.35])
 NAN = float("nan")

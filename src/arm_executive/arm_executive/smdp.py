@@ -55,6 +55,7 @@ from __future__ import annotations
 from typing import Any, Dict, NamedTuple, Protocol, Tuple, runtime_checkable
 
 import numpy as np
+
 from gaze_common.vocabulary import N_OPTIONS, OPTIONS
 
 # --- state variables ----------------------------------------------------------------

@@ -8,8 +8,14 @@ from array import array
 
 import numpy as np
 
-from gaze_common.vocabulary import (CONDITION_RANGES, DECISION_TIME_MODES, KIND_NAMES, N_OPTIONS, STRATEGIES,
-                                    condition_range)
+from gaze_common.vocabulary import (
+    CONDITION_RANGES,
+    DECISION_TIME_MODES,
+    KIND_NAMES,
+    N_OPTIONS,
+    STRATEGIES,
+    condition_range,
+)
 
 #: Positions in messages (robot frame) farther than this from the robot are refused:
 #: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.

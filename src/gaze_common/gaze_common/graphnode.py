@@ -18,11 +18,12 @@ reason, "refused <what>: <why>".
 """
 import time
 
+from gaze_interfaces.msg import DecisionPoint, TrialConditions
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
 from gaze_common.convert import conditions_reason
-from gaze_interfaces.msg import DecisionPoint, TrialConditions
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -4,10 +4,10 @@ The client is a plain (wall-clock) rclpy node; the graph itself runs on sim time
 """
 import time
 
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from gaze_interfaces.msg import GazeDecision, Score, TrialConditions
 from gaze_interfaces.srv import ResetTrial
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -23,6 +23,7 @@ from typing import Optional, Sequence
 from arm_executive import smdp
 from arm_executive.qlearning import QTable, learn
 from gaze_common.vocabulary import SIDES
+
 DEFAULT_EPISODES = 400
 
 

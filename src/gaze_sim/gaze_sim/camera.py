@@ -35,7 +35,6 @@ from gaze_common.vocabulary import KIND_OBJECT
 from ._bullet import pb
 
 
-
 @dataclass(frozen=True)
 class Intrinsics:
     width: int
@@ -136,8 +135,9 @@ def extra_noise(obs_model, camera_xyz, fixation_xyz, estimates_xy, k: float, rng
 
     The rendered estimate already carries the k = 1 error; adding zero-mean Gaussian
     noise of covariance (k^2 - 1) * Sigma_cell makes the total covariance k^2 * Sigma
-    (README, "Readings and departures": the paper leaves it open). The cell is looked up from the estimate, since the camera
-    does not know the true location. No model, or k <= 1, returns the estimates as is.
+    (README, "Readings and departures": the paper leaves it open). The cell is looked up
+    from the estimate, since the camera does not know the true location. No model, or
+    k <= 1, returns the estimates as is.
     """
     est = np.atleast_2d(np.asarray(estimates_xy, dtype=float))
     if obs_model is None or k <= 1.0 or len(est) == 0:
@@ -215,7 +215,7 @@ def fit_silhouette(visible, unknown, offsets, xy0, plane_z, intr: Intrinsics, ca
     full view would have measured, so the observation model (calibrated on full-view
     centroids, with their bias) applies to it as to a full view.
     """
-    import cv2    # opencv-python-headless (design card); only partial views need it
+    import cv2  # opencv-python-headless (design card); only partial views need it
     h, w = visible.shape
     rows, cols = np.nonzero(visible | unknown)
     v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1

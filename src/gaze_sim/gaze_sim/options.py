@@ -22,11 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaze_common.vocabulary import OPTIONS  # noqa: F401  (re-exported: world.OPTIONS)
+
 from .kinematics import slots
 from .robot_model import ARM_JOINTS
 from .trajectories import MinJerkSegment
-from gaze_common.vocabulary import OPTIONS  # noqa: F401  (re-exported: world.OPTIONS)
-
 
 
 @dataclass(frozen=True)

@@ -27,23 +27,30 @@ import math
 import time
 
 import numpy as np
+from gaze_interfaces import msg as M
+from gaze_interfaces import srv as S
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import CameraInfo, Image
 
 from gaze_common.convert import conditions_reason, point_reason, s_to_time, to_point
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
-from gaze_common.vocabulary import (DECISION_TIME_MODES, DEFAULT_CONDITIONS, ORACLE, SEED_RANGE, SIDES, STRATEGIES,
-                                    condition_range)
+from gaze_common.vocabulary import (
+    DECISION_TIME_MODES,
+    DEFAULT_CONDITIONS,
+    ORACLE,
+    SEED_RANGE,
+    SIDES,
+    STRATEGIES,
+    condition_range,
+)
 from gaze_sim import world as W
 from gaze_sim.lockstep import Lockstep, TrialDigest
-from gaze_interfaces import msg as M
-from gaze_interfaces import srv as S
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import CameraInfo, Image
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
@@ -169,7 +176,7 @@ class SimNode(Node):
         try:
             return ObservationModel.load(path or None)
         except (OSError, ValueError) as err:
-            raise ParameterError(f"parameter 'observation_model_file': cannot load: {err}")
+            raise ParameterError(f"parameter 'observation_model_file': cannot load: {err}") from err
 
     def _default_conditions(self):
         p = self.p

@@ -35,19 +35,18 @@ import time
 import zlib
 
 import numpy as np
+from gaze_interfaces.msg import ArmEvent, Beliefs, GroundTruth
+from gaze_interfaces.msg import Detections as DetectionsMsg
+from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
 from rclpy.clock import Clock, ClockType
+from std_srvs.srv import Trigger
 
-from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
+from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import ORACLE, ORACLE_SPREAD_M
 from visual_memory.memory import OCCLUDED_VIEWS, Detections, VisualMemory
-from gaze_interfaces.msg import ArmEvent, Beliefs, GroundTruth
-from gaze_interfaces.msg import Detections as DetectionsMsg
-from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
-from std_srvs.srv import Trigger
-
 
 PARAMS = [
     Param("n_particles", 500, "particles per entity", 10, 100000),
