@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Decision time of the gaze strategies (paper: reward-based took 0.65 s on average).
 
-Prints JSON lines {"name", "value", "unit"} on stdout: median and p95 decision time
-of RewardBasedStrategy.decide() for several sizes (entities x particles x |Omega|,
-2 arms, each arm targeting one object and its container, FoV 60 x 40 deg), and for
-10 x 200 x 20 exactly ``gaze.decision_ms.median`` / ``gaze.decision_ms.p95`` (goal:
-median < 5 ms). Diagnostics (which observation model was used) go to stderr.
+Prints JSON lines {"name", "value", "unit"} on stdout: for every gaze strategy, the
+median and p95 decision time at 10 entities x 200 particles x 20 imagined observations
+(2 arms, each targeting one object and its container, one of them running an option
+that ends 0.5-3 s from now, beliefs last seen 0-3 s ago, FoV 60 x 40 deg):
+``gaze.<strategy>.decision_ms.median`` / ``.p95`` (goal: median < 5 ms each, moonshot
+< 1 ms); and for the paper's model (reward) the same at several sizes
+(``gaze.decision_ms.median.e<E>_p<P>_o<O>``). Diagnostics (which observation model was used) go to stderr.
 
 Observation model: gaze_common's ObservationModel, loaded from the shipped file if
 present, else fitted on synthetic calibration samples drawn from gaze_common's
@@ -30,20 +32,24 @@ for _pkg in ("gaze_common", "gaze_controller", "arm_executive"):
 
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_common.testing import SyntheticIsotropicModel  # noqa: E402
-from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT  # noqa: E402
+from gaze_common.vocabulary import (  # noqa: E402
+    GAZE_STRATEGIES,  # noqa: E402
+    KIND_CONTAINER,
+    KIND_OBJECT,
+)
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
 from gaze_controller.strategies import (  # noqa: E402
+    STRATEGY_CLASSES,
     ArmStatus,
     EntityBelief,
     GazeContext,
-    RandomStrategy,
     RewardBasedStrategy,
-    RoundRobinStrategy,
 )
 
 TABLE = TableGeometry(centre_xy=(0.30, 0.0), size_xy=(0.40, 0.80), z=0.0)
 CAMERA = np.array([0.0, -0.03, 0.35])
 NAN = float("nan")
+NOW = 100.0                                       # sim s of the decisions
 Q_ROW = np.array([-4.0, -5.0, -5.5, NAN, NAN])   # onTable/empty/objectsOnTable-like
 
 
@@ -84,7 +90,10 @@ def scene(rng, n_entities, n_particles):
         beliefs.append(EntityBelief(eid, kind, parts, rng.uniform(0.5, 1.5, n_particles)))
     obj_r = next((b.entity_id for b in beliefs[2:] if b.particles[:, 1].mean() < 0), 0)
     obj_l = next((b.entity_id for b in beliefs[2:] if b.particles[:, 1].mean() > 0), 0)
-    arms = [ArmStatus("right", 5, Q_ROW, [obj_r, 0, 1, 0, 0], threshold=0.01),
+    for b in beliefs:        # for the timing-aware variant: when each was last seen
+        b.last_seen = NOW - rng.uniform(0.0, 3.0)
+    arms = [ArmStatus("right", 5, Q_ROW, [obj_r, 0, 1, 0, 0], threshold=0.01,
+                      decision_time=NOW + rng.uniform(0.5, 3.0)),
             ArmStatus("left", 5, Q_ROW, [obj_l, 0, 2 if n_entities > 1 else 0, 0, 0],
                       threshold=0.01)]
     return beliefs, arms
@@ -99,7 +108,7 @@ def time_strategy(strategy, model, in_view, n_entities, n_particles, n_omega, de
             beliefs, arms = scene(rng, n_entities, n_particles)
         c = GazeContext(beliefs=beliefs, arms=arms, camera_xyz=CAMERA,
                         fixation_xyz=np.array([0.3, 0.0, 0.0]), model=model, k=1.0,
-                        n_imagined=n_omega, rng=rng, in_view=in_view, table_z=TABLE.z)
+                        n_imagined=n_omega, rng=rng, in_view=in_view, table_z=TABLE.z, now=NOW)
         times.append(strategy.decide(c).decision_time_s * 1e3)
     return float(np.median(times)), float(np.percentile(times, 95))
 
@@ -126,10 +135,12 @@ def main(argv=None):
         if (n_e, n_p, n_o) == (10, 200, 20):
             emit("gaze.decision_ms.median", med)
             emit("gaze.decision_ms.p95", p95)
-    for cls in (RandomStrategy, RoundRobinStrategy):
-        med, p95 = time_strategy(cls(search=search, seed=1), model, in_view, 10, 200, 20, 400)
-        emit(f"gaze.decision_ms.median.{cls.name}", med)
-        emit(f"gaze.decision_ms.p95.{cls.name}", p95)
+    for name in GAZE_STRATEGIES:
+        strategy = STRATEGY_CLASSES[name](search=search, seed=1)
+        time_strategy(strategy, model, in_view, 10, 200, 20, 10)          # warm-up
+        med, p95 = time_strategy(strategy, model, in_view, 10, 200, 20, 400)
+        emit(f"gaze.{name}.decision_ms.median", med)
+        emit(f"gaze.{name}.decision_ms.p95", p95)
     print(f"[gaze_bench] done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
 
 

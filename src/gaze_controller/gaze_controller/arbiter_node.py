@@ -31,27 +31,20 @@ from gaze_common.params import Param, declare_and_validate, load_observation_mod
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import ORACLE, SIDES, STRATEGIES
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
+from gaze_controller.strategies import STRATEGY_CLASSES as GAZE_STRATEGY_CLASSES
 from gaze_controller.strategies import (
     ArmStatus,
     Diffusion,
     EntityBelief,
     GazeContext,
     GazeDecision,
-    RandomStrategy,
-    RewardBasedStrategy,
     RoundRobinStrategy,
-    RUStrategy,
     TimedRewardStrategy,
-    UncStrategy,
 )
 
-#: the class of each strategy name of the vocabulary; the oracle bound's gaze does not
-#: matter (the memory reads the ground truth), so it looks round-robin
-STRATEGY_CLASSES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
-                    "round_robin": RoundRobinStrategy, "reward_timed": TimedRewardStrategy,
-                    "unc": UncStrategy, "ru": RUStrategy, ORACLE: RoundRobinStrategy}
-if set(STRATEGY_CLASSES) != set(STRATEGIES):
-    raise ImportError(f"strategy classes {sorted(STRATEGY_CLASSES)} do not match the vocabulary's {STRATEGIES}")
+#: the class of each strategy value; the oracle bound's gaze does not matter (the memory
+#: reads the ground truth), so it looks round-robin
+STRATEGY_CLASSES = {**GAZE_STRATEGY_CLASSES, ORACLE: RoundRobinStrategy}
 
 PARAMS = [
     Param("strategy", "reward", "gaze strategy (trial conditions override it)",

@@ -27,7 +27,7 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 import numpy as np
 
 from gaze_common.observation_model import kind_groups, per_kind
-from gaze_common.vocabulary import KIND_OBJECT, N_OPTIONS
+from gaze_common.vocabulary import GAZE_STRATEGIES, KIND_OBJECT, N_OPTIONS
 from gaze_controller.search import InView, TableSearch
 
 _TIE = 1e-12
@@ -728,3 +728,10 @@ class UncStrategy(RewardBasedStrategy):
         p_f = sc.most_uncertain(np.flatnonzero(value >= value.max() - _TIE))
         return GazeDecision(self.name, sc.fixations[p_f], entity_id=sc.ids[p_f], entity_ids=sc.ids,
                             values={"": value})
+
+
+#: the class of each gaze strategy of the vocabulary (gaze_common.vocabulary.GAZE_STRATEGIES)
+STRATEGY_CLASSES = {"reward": RewardBasedStrategy, "random": RandomStrategy, "round_robin": RoundRobinStrategy,
+                    "reward_timed": TimedRewardStrategy, "unc": UncStrategy, "ru": RUStrategy}
+if set(STRATEGY_CLASSES) != set(GAZE_STRATEGIES):
+    raise ImportError(f"strategy classes {sorted(STRATEGY_CLASSES)} do not match the vocabulary's {GAZE_STRATEGIES}")

@@ -29,4 +29,6 @@
     initial_objects: 4  # objects on the table at the start; in [0, 20]
     spawn_period: 60.0  # a new object every this many sim s; in [1.0, 36000.0]
     max_objects_on_table: 8  # spawns are skipped (and counted) beyond this; in [0, 20]
-    strategy: "reward"  # gaze strategy announced to the arbiter; one of 'reward', 'random', 'round_robin'
+    strategy: "reward"  # gaze strategy announced to the arbiter; one of 'reward', 'random', 'round_robin', 'reward_timed', 'unc', 'ru', 'oracle'
+    decision_time_mode: "free"  # how a gaze decision costs task time (the gaze waits that long at its fixation); one of 'free', 'measured', 'fixed'
+    decision_time_s: 0.65  # s charged per decision in mode fixed; in [0.0, 10.0]
