@@ -5,117 +5,21 @@ import os
 import re
 import signal
 import subprocess
-import threading
 import time
 
-import psutil
 import pytest
-
-from procs import INSTALL
 from gaze_experiments.sweep import read_results
+from procs import INSTALL
+from proctree import Watch, data_rows
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
 SWEEP = INSTALL / "lib" / "gaze_experiments" / "sweep"
 
 
-class Watch:
-    """Every descendant of ``root`` seen while it runs (PID + start time) and the
-    /dev/shm files they map, so the test can tell exactly what it started."""
-
-    def __init__(self, root):
-        self.root = psutil.Process(root)
-        self.seen = {}              # pid -> (psutil.Process, name)
-        self.shm = {}               # /dev/shm file -> names of the processes that mapped it
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self):
-        while not self._stop.is_set():
-            self.scan()
-            time.sleep(0.2)
-
-    def scan(self):
-        try:
-            procs = [self.root] + self.root.children(recursive=True)
-        except psutil.Error:
-            procs = []
-        for p in procs:
-            try:
-                name = p.name()
-                # ros2run is bash until it execs the node: keep the latest name.
-                self.seen[p.pid] = (self.seen.get(p.pid, (p, name))[0], name)
-                with open(f"/proc/{p.pid}/maps") as f:
-                    for line in f:
-                        if "/dev/shm/" in line:
-                            shm_name = line.split("/dev/shm/", 1)[1].split()[0]
-                            self.shm.setdefault(shm_name, set()).add(f"{name}[{p.pid}]")
-            except (psutil.Error, OSError):
-                pass
-
-    def stop(self):
-        self._stop.set()
-        self._thread.join(timeout=5)
-
-    def alive(self):
-        out = []
-        for pid, (p, name) in self.seen.items():
-            try:
-                if p.is_running() and p.status() != psutil.STATUS_ZOMBIE:
-                    out.append((pid, name))
-            except psutil.Error:
-                pass
-        return out
-
-    def wait_gone(self, timeout):
-        deadline = time.monotonic() + timeout
-        while self.alive() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        return self.alive()
-
-    def kill_leftovers(self):
-        """Clean up, by PID (and start time: is_running checks it), what the test started."""
-        for pid, (p, name) in self.seen.items():
-            try:
-                if p.is_running():
-                    p.kill()
-            except psutil.Error:
-                pass
-
-    def shm_leftovers(self, before, domains):
-        """Fast DDS files created during the test by these processes that are still there.
-
-        Participant segments (fastrtps_<guid>*) count, and port segments of our own
-        domains (port 7400 + 250 d ... + 249). The low ports (fastrtps_port7000 + n) do
-        not depend on the domain: every Fast DDS process on the machine (any user, any
-        network namespace) shares them, so they say nothing about these processes."""
-        def ours(f):
-            m = re.search(r"fastrtps_port(\d+)", f)
-            if m is None:
-                return True
-            port = int(m.group(1))
-            return any(7400 + 250 * d <= port < 7400 + 250 * (d + 1) for d in domains)
-        now = set(os.listdir("/dev/shm"))
-        left = {}
-        for f in sorted(now - before):
-            users = {u for s, who in self.shm.items()
-                     if f == s or f.startswith(s) or f == f"sem.{s}_mutex" for u in who}
-            if users and ours(f):
-                left[f] = sorted(users)
-        return left
-
-
 def _domain(offset):
     base = int(os.environ.get("ROS_DOMAIN_ID", "1"))
     return 1 + (base + offset) % 220
-
-
-def _data_rows(path):
-    try:
-        return max(0, path.read_bytes().count(b"\n") - 1)
-    except FileNotFoundError:
-        return 0
 
 
 def test_sweep_is_crash_safe_and_resumes(tmp_path):
@@ -133,10 +37,10 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
         # Wait for the first finished row, then SIGKILL the runner in the middle of the
         # trials that follow it.
         deadline = time.monotonic() + 120
-        while _data_rows(out) < 1 and runner.poll() is None and time.monotonic() < deadline:
+        while data_rows(out) < 1 and runner.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
         assert runner.poll() is None, f"the sweep ended early:\n{err1.read_text()}"
-        assert _data_rows(out) >= 1, f"no row after 120 s:\n{err1.read_text()}"
+        assert data_rows(out) >= 1, f"no row after 120 s:\n{err1.read_text()}"
         time.sleep(1.0)
         watch.scan()
         before_kill = read_results(out).rows

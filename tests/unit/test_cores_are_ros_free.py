@@ -9,13 +9,13 @@ import pytest
 SRC = Path(__file__).resolve().parents[2] / "src"
 WIRING = {"gaze_common/rosnode.py", "gaze_common/params.py", "gaze_common/graphnode.py",
           "gaze_common/graph_cli.py", "gaze_experiments/trial_client.py",
-          "gaze_experiments/run_trial.py", "gaze_experiments/sweep.py",
+          "gaze_experiments/run_trial.py", "gaze_experiments/sweep/agent.py",
           "gaze_experiments/rerun_logger.py"}
 
 
 def _modules():
-    for path in sorted(SRC.glob("*/*/*.py")):
-        rel = f"{path.parent.name}/{path.name}"
+    for path in sorted(SRC.glob("*/*/**/*.py")):
+        rel = "/".join(path.relative_to(SRC).parts[1:])     # gaze_experiments/sweep/agent.py
         if path.name.endswith("_node.py") or rel in WIRING or path.name == "setup.py":
             continue
         yield rel, path

@@ -1,0 +1,113 @@
+"""The sweep's command line (see the package docstring for what a sweep is)."""
+import argparse
+import itertools
+import sys
+
+from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.sweep.local import available_cores
+from gaze_experiments.sweep.plan import build_plan
+from gaze_experiments.sweep.runner import BACKENDS, HOLD_TIMEOUT, run_sweep
+
+
+def _floats(text):
+    return [float(x) for x in str(text).split(",") if x.strip()]
+
+
+def _list(text):
+    return [x.strip() for x in str(text).split(",") if x.strip()]
+
+
+def conditions_from_args(args):
+    if args.conditions:
+        import yaml
+        with open(args.conditions) as f:
+            data = yaml.safe_load(f)
+        if isinstance(data, dict):
+            data = data.get("conditions", [data])
+        if not isinstance(data, list) or not all(isinstance(d, dict) for d in data):
+            raise ValueError(f"{args.conditions}: expected a list of condition mappings")
+        base = data
+    else:
+        base = [{}]
+    overrides = {}
+    if args.threshold:
+        overrides["threshold"] = _floats(args.threshold)
+    if args.noise:
+        overrides["noise_factor"] = _floats(args.noise)
+    if args.fov:
+        overrides["fov"] = _list(args.fov)
+    out = []
+    keys = list(overrides)
+    for b in base:
+        for combo in itertools.product(*(overrides[k] for k in keys)):
+            m = dict(b)
+            m.update(zip(keys, combo))
+            if args.length is not None:
+                m["trial_length"] = args.length
+            if args.initial_objects is not None:
+                m["initial_objects"] = args.initial_objects
+            out.append(make_conditions(m))
+    return out
+
+
+def parse_args(argv):
+    from gaze_experiments import sweep
+    ap = argparse.ArgumentParser(prog="sweep", description=sweep.__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True, help="results CSV (one row per finished trial)")
+    ap.add_argument("--resume", action="store_true", help="continue the CSV, skipping finished trials")
+    ap.add_argument("--jobs", type=int, default=None,
+                    help=f"graphs in parallel (default: local, the cores available ({available_cores()}); "
+                         f"ray, the cluster's CPUs)")
+    ap.add_argument("--trials", type=int, default=1, help="trials per condition and strategy")
+    ap.add_argument("--base-seed", type=int, default=1000, help="trial i uses seed base_seed + i")
+    ap.add_argument("--strategies", default=",".join(STRATEGIES))
+    ap.add_argument("--threshold", help="comma-separated thresholds (m)")
+    ap.add_argument("--noise", help="comma-separated noise factors k")
+    ap.add_argument("--fov", help="comma-separated fields of view HxV (deg)")
+    ap.add_argument("--length", type=float, help="trial length (sim s; default 300)")
+    ap.add_argument("--initial-objects", type=int)
+    ap.add_argument("--conditions", help="YAML list of condition mappings (crossed with the lists above)")
+    ap.add_argument("--rtf", type=float, default=0.0, help="simulator real-time factor cap (0: unbounded)")
+    ap.add_argument("--free-running", action="store_true", help="turn the lockstep clock off")
+    ap.add_argument("--logs", help="folder of the node logs (default: next to --out)")
+    ap.add_argument("--domain-base", type=int, help="first ROS domain of the workers (default: $ROS_DOMAIN_ID)")
+    ap.add_argument("--hold-timeout", type=float, default=HOLD_TIMEOUT,
+                    help="wall s the lockstep clock waits for a node's answer (simulator hold_timeout_s)")
+    ap.add_argument("--max-attempts", type=int, default=3)
+    ap.add_argument("--progress-every", type=float, default=10.0, help="wall s between progress lines")
+    add_backend_args(ap)
+    return ap.parse_args(argv)
+
+
+def add_backend_args(ap):
+    """--backend, --address, --ray-temp-dir (shared with fig3)."""
+    ap.add_argument("--backend", choices=BACKENDS, default="local",
+                    help="local: worker graphs on this machine; ray: one Ray actor per graph, on a "
+                         "local loopback-only Ray instance or the cluster at --address")
+    ap.add_argument("--address", help="ray: the cluster's GCS address (HOST:PORT of `ray start --head`); "
+                                      "default: start a Ray instance on 127.0.0.1 for this sweep")
+    ap.add_argument("--ray-temp-dir", help="ray, local instance: its session folder (default: a new "
+                                           "temporary folder, removed at the end)")
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    args = parse_args(argv)
+    try:
+        strategies = _list(args.strategies)
+        bad = [s for s in strategies if s not in STRATEGIES]
+        if bad:
+            raise ValueError(f"unknown strategies {bad}; known: {', '.join(STRATEGIES)}")
+        plan = build_plan(conditions_from_args(args), strategies, args.trials, args.base_seed)
+        return run_sweep(plan, args.out, jobs=args.jobs, resume=args.resume, rtf=args.rtf,
+                         lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
+                         max_attempts=args.max_attempts, progress_every=args.progress_every,
+                         hold_timeout=args.hold_timeout, backend=args.backend, address=args.address,
+                         ray_temp_dir=args.ray_temp_dir)
+    except (OSError, ValueError) as err:
+        print(f"sweep: {err}", file=sys.stderr)
+        return 2
+    except RuntimeError as err:
+        print(f"sweep: {err}", file=sys.stderr)
+        return 1

@@ -1,0 +1,187 @@
+"""The sweep's results file: one CSV row per finished trial, crash-safe (plain Python, no ROS).
+
+Only the sweep's driver writes it: each row with a single os.write of the full line on
+an O_APPEND descriptor, then fsync. A SIGKILL loses at most the trials running, never a
+finished row; a torn last line (a write cut short) is dropped on resume.
+"""
+import csv
+import io
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+CONDITION_COLUMNS = ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg", "fov_v_deg",
+                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
+SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns_skipped",
+                 "fixations", "options_executed", "decisions", "decisions_searching",
+                 "decision_time_mean", "decision_time_informed_mean", "decision_time_max",
+                 "sim_s", "wall_s", "real_time_factor", "lockstep", "hold_timeouts",
+                 "gaze_latency_mean", "gaze_latency_max", "arm_latency_mean", "arm_latency_max"]
+RUN_COLUMNS = ["key", "trial_index", "base_seed", "graph_rtf", "attempt", "worker", "domain",
+               "trial_id", "finished_at"]
+# The layout before the machine that ran a trial was recorded; such files are still
+# read, and a resumed one is continued in its own layout (without "node").
+COLUMNS_V1 = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3:]
+# "node": where the trial ran (the host name; with Ray also the Ray node id).
+COLUMNS = COLUMNS_V1 + ["node"]
+LAYOUTS = (COLUMNS, COLUMNS_V1)
+
+INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_correct", "placed_wrong",
+               "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",
+               "decisions_searching", "hold_timeouts", "attempt", "worker", "domain", "trial_id"}
+FLOAT_COLUMNS = {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length",
+                 "fov_horizontal", "fov_vertical", "decision_time_mean", "decision_time_informed_mean",
+                 "decision_time_max", "sim_s", "wall_s", "real_time_factor", "gaze_latency_mean",
+                 "gaze_latency_max", "arm_latency_mean", "arm_latency_max", "graph_rtf"}
+
+
+def trial_key(c):
+    """The identity of one trial: its conditions and seed (not how it was run)."""
+    h, v = c.fov_deg
+    return (f"{c.strategy}|seed={c.seed}|thr={c.threshold:.6g}|k={c.noise_factor:.6g}|fov={h:g}x{v:g}"
+            f"|len={c.trial_length:g}|init={c.initial_objects}")
+
+
+def encode_row(row, columns=COLUMNS):
+    """One CSV line (with its newline) of ``row``; every column must be present."""
+    missing = [c for c in columns if c not in row]
+    if missing:
+        raise ValueError(f"row lacks columns {missing}")
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([row[c] for c in columns])
+    line = buf.getvalue()
+    if line.count("\n") != 1:
+        raise ValueError("a row must not contain newlines")
+    return line.encode()
+
+
+def typed_row(raw):
+    """A row read back from the CSV with its numbers as numbers."""
+    row = dict(raw)
+    for k, v in raw.items():
+        if k in INT_COLUMNS and v != "":
+            row[k] = int(float(v))
+        elif k in FLOAT_COLUMNS and v != "":
+            row[k] = float(v)
+        elif k == "lockstep":
+            row[k] = v in ("True", "true", "1")
+    return row
+
+
+@dataclass
+class ResultsState:
+    """What a results file holds: its complete rows and where the intact part ends."""
+    rows: list
+    good_size: int              # bytes up to and including the last complete line
+    torn: bytes                 # bytes after it (a cut-short write), to be dropped
+    bad_lines: int              # complete lines that do not parse as a row (ignored)
+    header_ok: bool
+    columns: list = None        # the file's layout (one of LAYOUTS), None without a header
+
+    @property
+    def keys(self):
+        return {r["key"] for r in self.rows}
+
+
+def read_results(path, columns=COLUMNS):
+    """Parse a results file; a torn last line (no newline) and malformed lines are ignored.
+
+    A file in an older layout of ``LAYOUTS`` is read too, its missing columns empty."""
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        return ResultsState([], 0, b"", 0, False)
+    end = data.rfind(b"\n") + 1
+    good, torn = data[:end], data[end:]
+    lines = good.decode(errors="replace").splitlines()
+    if not lines:
+        return ResultsState([], 0, torn, 0, False)
+    header = next(csv.reader([lines[0]]))
+    known = [list(columns)] + ([list(c) for c in LAYOUTS[1:]] if list(columns) == COLUMNS else [])
+    if header not in known:
+        raise ValueError(f"{path}: its header is not this sweep's columns "
+                         f"(first difference at {_first_diff(header, columns)}); use another --out")
+    rows, bad = [], 0
+    for line in lines[1:]:
+        try:
+            fields_ = next(csv.reader([line]))
+        except (csv.Error, StopIteration):
+            bad += 1
+            continue
+        if len(fields_) != len(header):
+            bad += 1
+            continue
+        try:
+            row = typed_row(dict(zip(header, fields_)))
+        except ValueError:
+            bad += 1
+            continue
+        for c in columns:
+            row.setdefault(c, "")
+        rows.append(row)
+    return ResultsState(rows, end, torn, bad, True, header)
+
+
+def _first_diff(a, b):
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x != y:
+            return f"column {i}: {x!r} != {y!r}"
+    return f"length {len(a)} != {len(b)}"
+
+
+def _fsync_dir(path):
+    fd = os.open(str(Path(path).resolve().parent), os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+class ResultsFile:
+    """Append-only results CSV; every row reaches the disk with one write + fsync.
+
+    ``open(resume=False)`` refuses a file that already has rows; ``resume=True``
+    keeps its complete rows and cuts off a torn last line before appending. A resumed
+    file in an older layout is continued in that layout (``columns`` says which)."""
+
+    def __init__(self, path, columns=COLUMNS):
+        self.path = Path(path)
+        self.columns = list(columns)
+        self.fd = None
+        self.state = None
+
+    def open(self, resume):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        state = read_results(self.path, self.columns)
+        if state.rows and not resume:
+            raise FileExistsError(f"{self.path} already has {len(state.rows)} rows: "
+                                  f"pass --resume to continue it, or choose another output")
+        if state.torn and not resume and self.path.exists() and state.good_size > 0:
+            raise FileExistsError(f"{self.path} exists: pass --resume or choose another output")
+        self.fd = os.open(str(self.path), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+        if state.torn:
+            os.ftruncate(self.fd, state.good_size)
+            os.fsync(self.fd)
+        if state.header_ok:
+            self.columns = list(state.columns)
+        else:
+            os.ftruncate(self.fd, 0)
+            self._write(encode_row({c: c for c in self.columns}, self.columns))
+            _fsync_dir(self.path)
+        self.state = state
+        return state
+
+    def _write(self, data):
+        n = os.write(self.fd, data)
+        if n != len(data):
+            # A short write on a regular file means the disk is full: the line is torn.
+            raise OSError(f"short write to {self.path} ({n} of {len(data)} bytes)")
+        os.fsync(self.fd)
+
+    def append(self, row):
+        self._write(encode_row(row, self.columns))
+
+    def close(self):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
