@@ -2,6 +2,7 @@
 
     fig3 A|B|C|all [--quick] [--jobs N] [--out DIR] [--resume] [--report-only]
                    [--trials N] [--length S] [--base-seed S]
+                   [--backend local|ray] [--address HOST:PORT] [--ray-temp-dir DIR]
     fig3 rtf-check [--trials N] [--length S] [--rtf X] [--free-running] [--jobs N] [--out DIR]
 
 Panels (three strategies, reward / random / round_robin; 300 s trials):
@@ -35,6 +36,7 @@ from pathlib import Path
 from gaze_experiments import stats
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
+from gaze_experiments.sweep.cli import add_backend_args
 
 PAPER_LENGTH = 300.0
 FOVS_C = [(60, 40), (50, 35), (40, 30), (35, 25), (25, 20)]
@@ -529,7 +531,8 @@ def cmd_panels(args):
         code = 1
         try:
             code = run_sweep(plan, out / "results.csv", jobs=args.jobs, resume=args.resume,
-                             logdir=out / "logs", domain_base=args.domain_base, label=f"fig3 {args.panel}")
+                             logdir=out / "logs", domain_base=args.domain_base, label=f"fig3 {args.panel}",
+                             **backend_options(args))
         finally:
             after = len(read_results(out / "results.csv").rows)
             append_run_log(out, dict(started_at=started, finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"),
@@ -556,7 +559,8 @@ def cmd_rtf_check(args):
     for name, fn, rtf, lockstep in sets:
         t0 = time.monotonic()
         c = run_sweep(plan, out / fn, jobs=args.jobs, resume=True, rtf=rtf, lockstep=lockstep,
-                      logdir=out / "logs", domain_base=args.domain_base, label=f"rtf-check {name}")
+                      logdir=out / "logs", domain_base=args.domain_base, label=f"rtf-check {name}",
+                      **backend_options(args))
         walls[name] = time.monotonic() - t0
         code = code or c
     data = {name: {r["seed"]: r for r in read_results(out / fn).rows} for name, fn, _, _ in sets}
@@ -599,7 +603,9 @@ def parse_args(argv):
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("panel", choices=["A", "B", "C", "all", "rtf-check"])
     ap.add_argument("--quick", action="store_true", help="2 trials of 30 s, 2 conditions per panel")
-    ap.add_argument("--jobs", type=int, default=available_cores())
+    ap.add_argument("--jobs", type=int, default=None,
+                    help=f"graphs in parallel (default: local, the cores available ({available_cores()}); "
+                         f"ray, the cluster's CPUs)")
     ap.add_argument("--out", help="output folder (default results/fig3, results/fig3/quick, results/fig3/rtf-check)")
     ap.add_argument("--resume", action="store_true", help="continue DIR/results.csv")
     ap.add_argument("--report-only", action="store_true", help="no trials: summarise the rows there are")
@@ -610,7 +616,13 @@ def parse_args(argv):
     ap.add_argument("--domain-base", type=int)
     ap.add_argument("--rtf", type=float, default=2.0, help="rtf-check: the second real-time factor")
     ap.add_argument("--free-running", action="store_true", help="rtf-check: add a free-running set at rtf 0")
+    add_backend_args(ap)
     return ap.parse_args(argv)
+
+
+def backend_options(args):
+    """The sweep's engine options (--backend, --address, --ray-temp-dir) for run_sweep."""
+    return dict(backend=args.backend, address=args.address, ray_temp_dir=args.ray_temp_dir)
 
 
 def main(argv=None):

@@ -152,6 +152,9 @@ class Graph:
 
 def agent_main(config):
     """Serve trials on one graph: JSON lines in on stdin, JSON lines out on the protocol fd."""
+    # A parent may hand down blocked signals (a Ray worker blocks SIGINT), and the nodes
+    # inherit the mask: unblocked, SIGINT stops a node cleanly again.
+    signal.pthread_sigmask(signal.SIG_SETMASK, set())
     proto = os.fdopen(os.dup(1), "w", buffering=1)
     os.dup2(2, 1)                     # stray prints go to the agent's log, not the protocol
     parent = os.getppid()
