@@ -1,0 +1,95 @@
+"""The sweep's ROS-free parts: ROS domain claims between processes, the results layouts,
+and the code digest the Ray actors compare with the driver's."""
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from gaze_experiments.conditions import make_conditions
+from gaze_experiments.sweep import domains, ray_backend
+from gaze_experiments.sweep.results import COLUMNS, COLUMNS_V1, ResultsFile, encode_row, read_results
+
+
+def test_a_claimed_domain_is_refused_to_another_process_until_its_holder_ends(tmp_path):
+    lock = tmp_path / "domains.lock"
+    holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import sys, time
+        sys.path[:0] = {sys.path!r}
+        from gaze_experiments.sweep import domains
+        c = domains.claim(84, {str(lock)!r})
+        print("held" if c else "refused", flush=True)
+        sys.stdin.read()
+        """)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert domains.is_claimed(84, lock)
+        assert domains.claim(84, lock) is None
+        other = domains.claim(85, lock)          # other domains stay free
+        assert other is not None
+        other.release()
+    finally:
+        holder.stdin.close()
+        holder.wait(timeout=10)
+    mine = domains.claim(84, lock)               # the kernel dropped the dead holder's claim
+    assert mine is not None
+    # Within one process too, a second claim of a held domain is refused.
+    assert domains.claim(84, lock) is None
+    mine.release()
+    assert not domains.is_claimed(84, lock)
+
+
+def test_domain_candidates_wrap_and_refuse_bad_bases():
+    assert domains.candidates(231, 4) == [231, 232, 1, 2]
+    with pytest.raises(ValueError, match="domain-base"):
+        domains.candidates(233)
+    with pytest.raises(ValueError):
+        domains.claim(-1)
+
+
+def _row(columns, key):
+    c = make_conditions({})
+    row = {k: 0 for k in columns}
+    row.update(key=key, strategy=c.strategy, lockstep=True, finished_at="t")
+    return row
+
+
+def test_a_file_in_the_previous_layout_is_read_and_continued_in_it(tmp_path):
+    path = tmp_path / "old.csv"
+    path.write_bytes(encode_row({c: c for c in COLUMNS_V1}, COLUMNS_V1) + encode_row(_row(COLUMNS_V1, "a"), COLUMNS_V1))
+    state = read_results(path)
+    assert state.columns == COLUMNS_V1 and [r["key"] for r in state.rows] == ["a"]
+    assert state.rows[0]["node"] == ""
+    f = ResultsFile(path)
+    f.open(resume=True)
+    assert f.columns == COLUMNS_V1
+    f.append(_row(COLUMNS, "b") | {"node": "host/abc"})
+    f.close()
+    state = read_results(path)
+    assert state.bad_lines == 0 and [r["key"] for r in state.rows] == ["a", "b"]
+    new = tmp_path / "new.csv"
+    f = ResultsFile(new)
+    f.open(resume=False)
+    f.append(_row(COLUMNS, "c") | {"node": "host/abc"})
+    f.close()
+    assert read_results(new).rows[0]["node"] == "host/abc"
+    with pytest.raises(ValueError, match="header"):
+        read_results(new, columns=COLUMNS_V1)
+
+
+def test_the_code_digest_changes_with_a_source_file(tmp_path, monkeypatch):
+    pkg = tmp_path / "fakepkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("x = 1\n")
+    (pkg / "data.json").write_text("{}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(ray_backend, "PACKAGES", ("fakepkg",))
+    a = ray_backend.code_fingerprint()
+    assert a == ray_backend.code_fingerprint()
+    (pkg / "data.json").write_text('{"k": 2}\n')
+    b = ray_backend.code_fingerprint()
+    (pkg / "__pycache__").mkdir()
+    (pkg / "__pycache__" / "x.pyc").write_bytes(b"junk")
+    assert ray_backend.code_fingerprint() == b != a
+    monkeypatch.setattr(ray_backend, "PACKAGES", ("fakepkg", "no_such_package_here"))
+    assert ray_backend.code_fingerprint() != b
