@@ -10,20 +10,23 @@ rtf 0) and prints JSON lines {"name", "value", "unit"} on stdout:
   cpu.<proc>.cpu_s              CPU time of that process over the trial (user + system,
                                 /proc via psutil), for the five nodes and the trial client
   cpu.total_s, cpu.trial_wall_s, cpu.cores (total CPU s / trial wall s)
-  cpu.<proc>.<category>_s       that process's CPU s split by py-spy's samples (samples of
-                                a category / all samples of the process, times its CPU s)
-  cpu.all.<category>_s          the same summed over the five nodes
+  cpu.<proc>.thread.<t>_s       its CPU s per thread (/proc): main (Python: rclpy, the node),
+                                dds.ev / dds.shm / dds.udp / ... (Fast DDS's own threads)
+  cpu.<proc>.<category>_s       the main thread's CPU s split by py-spy's active samples
+                                (samples of a category / active samples, times that CPU s;
+                                a sample blocked in a wait is idle and left out)
+  cpu.all.<category>_s          the same summed over the five nodes (and dds_threads)
   cpu.sim.wall.<part>_s         the simulator's own wall split (physics, camera, held, other)
 
 Categories (a sample goes to the first that matches, innermost frame first):
-  physics       pybullet stepping (World.step)
+  physics       all under World.step (pybullet's stepping, the scripted arms and gaze)
   render        the camera's frame (Camera.render: pybullet's TinyRenderer)
   perception    the rest of gaze_sim/camera.py: detection and completion of partial views
   sim_other     the rest of the simulator's own Python (world, options, gaze, sim node)
   ser_msg       building/reading message objects and (de)serialising them: generated
                 message modules, gaze_common.msgconv, rclpy publish/take
   ros_exec      rclpy's executor, timers, services, clock, graph (the rest of rclpy)
-  dds           native DDS / rmw / rcl code not under one of the above
+  dds           native DDS / rmw / rcl code on the main thread (writing, taking, waking)
   science       the cores: visual_memory, gaze_controller, arm_executive, observation model
   other         anything else (interpreter start-up, imports, numpy outside our frames)
 
@@ -55,38 +58,70 @@ from graph_bench import cpu_s, emit, wait_event
 
 CATEGORIES = ("physics", "render", "perception", "sim_other", "ser_msg", "ros_exec", "dds", "science",
               "other")
-SCIENCE = re.compile(r"/(visual_memory/(memory|resampling)|gaze_controller/(strategies|search)|"
-                     r"arm_executive/(executive|qmdp|smdp)|gaze_common/observation_model)\.py")
-SIM_OWN = re.compile(r"/gaze_sim/[a-z_]+\.py")
-MSG = re.compile(r"(/msg/_[a-z0-9_]+\.py|/srv/_[a-z0-9_]+\.py|gaze_common/(msgconv|convert)\.py|"
-                 r"rclpy/(publisher|serialization)\.py|convert_(from|to)_py|fastcdr|serialize|"
-                 r"_take|take_(message|request|response)|__init__ \(.*/msg/)")
-RCLPY = re.compile(r"/rclpy/")
-NATIVE_DDS = re.compile(r"(eprosima|fastrtps|fastdds|rmw_|rcl_|rcutils|rclpy::)")
+# A sample whose stack is blocked in one of these is idle (py-spy counts a thread waiting
+# in native code as active).
+IDLE = re.compile(r"^(pthread_cond_(timed)?wait|epoll_wait|__?poll|select|__select|nanosleep|"
+                  r"clock_nanosleep|sem_(timed)?wait|lock_PyThread_acquire_lock|"
+                  r"eprosima::fastdds::dds::detail::WaitSetImpl::wait) ")
+SCIENCE = re.compile(r"\((visual_memory/(memory|resampling)|gaze_controller/(strategies|search)|"
+                     r"arm_executive/(executive|qmdp|smdp)|gaze_common/observation_model)\.py:")
+SIM_OWN = re.compile(r"\(gaze_sim/[a-z_]+\.py:")
+MSG = re.compile(r"(/msg/_[a-z0-9_]+\.py:|/srv/_[a-z0-9_]+\.py:|\(gaze_common/(msgconv|convert)\.py:|"
+                 r"\(rclpy/(publisher|serialization)\.py:|__convert_(from|to)_py|convert_(from|to)_py|"
+                 r"_take_subscription|fastcdr|serialize)")
+RCLPY = re.compile(r"\(rclpy/")
+NATIVE_DDS = re.compile(r"(eprosima|fastrtps|fastdds|rmw_|rcl_|rcutils)")
+
+
+def is_idle(frames):
+    return any(IDLE.match(f) for f in frames[:6])
 
 
 def classify(frames):
-    """The category of one sample: ``frames`` from innermost to outermost, 'func (file:line)'."""
+    """The category of one active sample: ``frames`` from innermost to outermost, as py-spy
+    names them: 'function (file:line)' for Python, 'symbol (library)' for native code."""
+    # The simulator's parts as its own wall split counts them: all under World.step is
+    # physics (bullet and the scripted arms and gaze), under EyeCamera.render the frame.
     for f in frames:
-        if "World.step" in f or (" step (" in f and "/gaze_sim/world.py" in f):
+        if f.startswith(("TableWorld.step ", "pybullet_stepSimulation ")):
             return "physics"
-        if "/gaze_sim/camera.py" in f:
-            return "render" if f.startswith("render ") else "perception"
+        if f.startswith(("EyeCamera.render ", "pybullet_getCameraImage ")):
+            return "render"
+    for f in frames:
+        if "(gaze_sim/camera.py:" in f:
+            return "perception"
         if MSG.search(f):
             return "ser_msg"
+        if NATIVE_DDS.search(f):
+            return "dds"
         if SCIENCE.search(f):
             return "science"
         if SIM_OWN.search(f):
             return "sim_other"
         if RCLPY.search(f):
             return "ros_exec"
-    if any(NATIVE_DDS.search(f) for f in frames):
-        return "dds"
     return "other"
 
 
+def thread_cpu(proc):
+    """CPU s per thread name of ``proc`` (the main thread as 'main'), from /proc."""
+    out = collections.Counter()
+    tick = os.sysconf("SC_CLK_TCK")
+    for tid in os.listdir(f"/proc/{proc.pid}/task"):
+        try:
+            name = Path(f"/proc/{proc.pid}/task/{tid}/comm").read_text().strip()
+            fields = Path(f"/proc/{proc.pid}/task/{tid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        # Fast DDS names its threads dds.<kind>.<n>: events, shared-memory and UDP receivers.
+        key = "main" if int(tid) == proc.pid else (".".join(name.split(".")[:2]) if name.startswith("dds.")
+                                                   else "other_threads")
+        out[key] += (int(fields[11]) + int(fields[12])) / tick
+    return out
+
+
 def read_folded(path):
-    """py-spy's raw output: 'frame;frame;...;leaf count' lines (outermost frame first)."""
+    """Samples per category (and 'idle') of py-spy's raw output: 'frame;...;leaf count' lines."""
     counts = collections.Counter()
     if not Path(path).is_file():
         return counts
@@ -94,7 +129,8 @@ def read_folded(path):
         stack, _, n = line.rpartition(" ")
         if not stack or not n.isdigit():
             continue
-        counts[classify(stack.split(";")[::-1])] += int(n)
+        frames = stack.split(";")[::-1]
+        counts["idle" if is_idle(frames) else classify(frames)] += int(n)
     return counts
 
 
@@ -142,11 +178,15 @@ def main(argv=None):
                     stdout=subprocess.DEVNULL, stderr=open(Path(logdir) / f"{name}.py-spy.log", "wb")), out)
             time.sleep(2.0)             # py-spy attached before the trial starts
         before = {n: cpu_s(p) for n, p in procs.items()}
+        threads_before = {n: thread_cpu(p) for n, p in procs.items()}
         t0 = time.monotonic()
         worker.send({"op": "trial", "key": "bench", "conditions": conditions.as_dict()})
         result = wait_event(worker, {"result", "error"}, 120.0 + 20.0 * args.length)
         wall = time.monotonic() - t0
         after = {n: cpu_s(p) for n, p in procs.items()}
+        threads = {n: thread_cpu(p) for n, p in procs.items()}
+        for n in threads:
+            threads[n].subtract(threads_before[n])
         for spy, _ in spies.values():
             spy.send_signal(signal.SIGINT)
         for spy, _ in spies.values():
@@ -173,17 +213,25 @@ def main(argv=None):
         used = after[name] - before[name]
         total += used
         emit(f"cpu.{name}.cpu_s", round(used, 2), "s")
+        for key, v in sorted(threads[name].items()):
+            emit(f"cpu.{name}.thread.{key}_s", round(v, 2), "s")
         if name in spies:
+            # py-spy samples the Python (main) thread; its active samples split that
+            # thread's CPU time, the DDS threads' time is their own.
             counts = read_folded(spies[name][1])
-            n = sum(counts.values())
+            active = sum(v for k, v in counts.items() if k != "idle")
+            main_s = threads[name].get("main", 0.0)
             for cat in CATEGORIES:
-                share = used * counts.get(cat, 0) / n if n else 0.0
+                share = main_s * counts.get(cat, 0) / active if active else 0.0
                 all_cat[cat] += share
                 emit(f"cpu.{name}.{cat}_s", round(share, 2), "s")
-            emit(f"cpu.{name}.samples", n, "samples")
+            dds_threads = sum(v for k, v in threads[name].items() if k.startswith("dds."))
+            all_cat["dds_threads"] += dds_threads
+            emit(f"cpu.{name}.samples_active", active, "samples")
+            emit(f"cpu.{name}.samples_idle", counts.get("idle", 0), "samples")
     emit("cpu.total_s", round(total, 2), "s")
     emit("cpu.cores", round(total / wall, 3), "cores")
-    for cat in CATEGORIES:
+    for cat in (*CATEGORIES, "dds_threads"):
         emit(f"cpu.all.{cat}_s", round(all_cat[cat], 2), "s")
     if split:
         for part, v in split.items():

@@ -229,10 +229,10 @@ VETH = ("ip link set lo up && ip link add v0 type veth peer name v1 && ip addr a
         "ip link set v0 up && ip link set v1 up && ip route add default via 10.99.0.2 dev v0 && exec \"$@\"")
 
 
-def _listening(pid):
-    """(address, pids) of every listening TCP socket and bound UDP socket in pid's network namespace."""
-    text = subprocess.run(["nsenter", "-t", str(pid), "-n", "ss", "-tulnpH"], capture_output=True, text=True,
-                          timeout=20, check=True).stdout
+def _listening(pid, flags):
+    """(address, pids) of the sockets ``ss -<flags>lnpH`` lists in pid's network namespace."""
+    text = subprocess.run(["nsenter", "-t", str(pid), "-n", "ss", f"-{flags}lnpH"], capture_output=True,
+                          text=True, timeout=20, check=True).stdout
     out = []
     for line in text.splitlines():
         cols = line.split()
@@ -265,7 +265,12 @@ def test_ray_sweep_without_address_listens_on_loopback_only(tmp_path):
         session = Path(re.search(r"session folder (\S+)\)", text()).group(1))
         watch.scan()
         ours = {pid for pid, _ in watch.alive()}
-        sockets = [(addr, pids & ours) for addr, pids in _listening(sweep.pid) if pids & ours]
+        ray_procs = ours - {pid for pid, _ in _graph_processes(watch)}
+        # Every TCP server of the sweep's processes, and every UDP socket of Ray's. (The
+        # graph's DDS sockets are test_loopback's subject; its UDP send sockets are not
+        # what this test is about.)
+        sockets = [(addr, pids & ours) for addr, pids in _listening(sweep.pid, "t") if pids & ours]
+        sockets += [(addr, pids & ray_procs) for addr, pids in _listening(sweep.pid, "u") if pids & ray_procs]
         addrs = subprocess.run(["nsenter", "-t", str(sweep.pid), "-n", "ip", "-br", "addr"], capture_output=True,
                                text=True, timeout=20, check=False).stdout
         assert "10.99.0.1" in addrs, addrs          # the test means something
@@ -286,5 +291,5 @@ def test_ray_sweep_without_address_listens_on_loopback_only(tmp_path):
     assert len(rows) == 1 and rows[0]["sim_s"] == pytest.approx(10.0, abs=0.1) and rows[0]["node"]
     left = watch.shm_leftovers(shm_before, set(range(_domain(105), _domain(105) + 4)))
     assert not left, f"/dev/shm leftovers: {left}"
-    print(f"{len(sockets)} listening sockets, all on 127.0.0.1; sweep of one 10 s trial "
+    print(f"{len(sockets)} listening sockets (TCP; UDP of Ray), all on 127.0.0.1; sweep of one 10 s trial "
           f"{time.monotonic() - t0:.1f} s")

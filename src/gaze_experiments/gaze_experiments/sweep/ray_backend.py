@@ -237,8 +237,12 @@ class RayPool:
         self.log(f"Ray {ray.__version__}: {where}, {len(nodes)} node(s), "
                  f"{ray.cluster_resources().get('CPU', 0):g} CPUs, up in {time.monotonic() - t0:.1f} s; "
                  f"code {self.fingerprint}")
+        # When an actor ends (ray.kill, or its driver died) Ray SIGKILLs the actor's child
+        # processes, so the agent could not stop its graph or clean /dev/shm; without
+        # that, the agent gets its SIGTERM from the kernel (pdeathsig) and does both.
         self.actor_class = ray.remote(GraphActor).options(
-            num_cpus=CPUS_PER_GRAPH, max_restarts=0, max_task_retries=0, scheduling_strategy="SPREAD")
+            num_cpus=CPUS_PER_GRAPH, max_restarts=0, max_task_retries=0, scheduling_strategy="SPREAD",
+            runtime_env={"env_vars": {"RAY_kill_child_processes_on_worker_exit": "0"}})
 
     def default_jobs(self):
         return max(1, int(self.ray.cluster_resources().get("CPU", 1) // CPUS_PER_GRAPH))
@@ -290,7 +294,8 @@ class RayPool:
     def stop_all(self, workers):
         """Stop every agent (in parallel), then end the actors."""
         ray = self.ray
-        refs = [w.actor.stop.remote() for w in workers]
+        # An actor never placed (no free CPU in the cluster) has no agent to stop.
+        refs = [w.actor.stop.remote() for w in workers if w.actor_pid is not None]
         if refs:
             ray.wait(refs, num_returns=len(refs), timeout=60.0)
         for w in workers:
