@@ -229,14 +229,15 @@ VETH = ("ip link set lo up && ip link add v0 type veth peer name v1 && ip addr a
         "ip link set v0 up && ip link set v1 up && ip route add default via 10.99.0.2 dev v0 && exec \"$@\"")
 
 
-def _listening(pid, flags):
-    """(address, pids) of the sockets ``ss -<flags>lnpH`` lists in pid's network namespace."""
-    text = subprocess.run(["nsenter", "-t", str(pid), "-n", "ss", f"-{flags}lnpH"], capture_output=True,
+def _listening(pid, proto):
+    """(local address, pids) of the ``proto`` ('tcp': listening, 'udp': bound) sockets in
+    pid's network namespace, as ``ss -tulnp`` lists them."""
+    text = subprocess.run(["nsenter", "-t", str(pid), "-n", "ss", "-tulnpH"], capture_output=True,
                           text=True, timeout=20, check=True).stdout
     out = []
     for line in text.splitlines():
-        cols = line.split()
-        if len(cols) >= 5:
+        cols = line.split()       # Netid State Recv-Q Send-Q Local:Port Peer:Port Process
+        if len(cols) >= 6 and cols[0] == proto:
             out.append((cols[4], {int(p) for p in re.findall(r"pid=(\d+)", line)}))
     return out
 
@@ -269,8 +270,8 @@ def test_ray_sweep_without_address_listens_on_loopback_only(tmp_path):
         # Every TCP server of the sweep's processes, and every UDP socket of Ray's. (The
         # graph's DDS sockets are test_loopback's subject; its UDP send sockets are not
         # what this test is about.)
-        sockets = [(addr, pids & ours) for addr, pids in _listening(sweep.pid, "t") if pids & ours]
-        sockets += [(addr, pids & ray_procs) for addr, pids in _listening(sweep.pid, "u") if pids & ray_procs]
+        sockets = [(addr, pids & ours) for addr, pids in _listening(sweep.pid, "tcp") if pids & ours]
+        sockets += [(addr, pids & ray_procs) for addr, pids in _listening(sweep.pid, "udp") if pids & ray_procs]
         addrs = subprocess.run(["nsenter", "-t", str(sweep.pid), "-n", "ip", "-br", "addr"], capture_output=True,
                                text=True, timeout=20, check=False).stdout
         assert "10.99.0.1" in addrs, addrs          # the test means something
