@@ -287,7 +287,10 @@ def test_ray_sweep_without_address_listens_on_loopback_only(tmp_path):
             sweep.wait()
         watch.stop()
         watch.kill_leftovers()
-    assert session is not None and not session.exists(), f"{session} left behind"
+        session_left = session is not None and session.exists()
+        if session_left:
+            shutil.rmtree(session, ignore_errors=True)
+    assert session is not None and not session_left, f"{session} left behind"
     rows = read_results(out).rows
     assert len(rows) == 1 and rows[0]["sim_s"] == pytest.approx(10.0, abs=0.1) and rows[0]["node"]
     left = watch.shm_leftovers(shm_before, set(range(_domain(105), _domain(105) + 4)))
