@@ -5,10 +5,15 @@ import sys
 import textwrap
 
 import pytest
-
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import domains, ray_backend
-from gaze_experiments.sweep.results import COLUMNS, COLUMNS_V1, ResultsFile, encode_row, read_results
+from gaze_experiments.sweep.results import (
+    COLUMNS,
+    COLUMNS_V1,
+    ResultsFile,
+    encode_row,
+    read_results,
+)
 
 
 def test_a_claimed_domain_is_refused_to_another_process_until_its_holder_ends(tmp_path):
