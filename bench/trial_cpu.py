@@ -32,10 +32,13 @@ Categories (a sample goes to the first that matches, innermost frame first):
 
     tools/run python bench/trial_cpu.py [--length 300] [--seed 0] [--strategy reward]
                                         [--domain D] [--rate 97] [--keep DIR]
+                                        [--no-profile | --split-from DIR]
 
 py-spy needs ptrace rights on the nodes (root, or kernel.yama.ptrace_scope 0). Its
-own cost is not in the nodes' CPU time, but on a 2-core machine it competes with the
-graph for the cores: the CPU seconds are the trustworthy figures, the wall time less so.
+stops (it pauses a process for each sample) inflate the CPU time of the threads it
+does not sample (three times the Fast DDS threads' in one run, and idle threads woke),
+so the trustworthy figures come from two runs: one with py-spy kept (--keep DIR), then
+one without it that splits its own main-thread CPU by those profiles (--split-from DIR).
 """
 import argparse
 import collections
@@ -53,7 +56,7 @@ import psutil
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gaze_experiments.conditions import STRATEGIES, make_conditions
-from gaze_experiments.sweep import Worker
+from gaze_experiments.sweep import HOLD_TIMEOUT, Worker
 from graph_bench import cpu_s, emit, wait_event
 
 CATEGORIES = ("physics", "render", "perception", "sim_other", "ser_msg", "ros_exec", "dds", "science",
@@ -153,13 +156,17 @@ def main(argv=None):
     ap.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     ap.add_argument("--rate", type=int, default=97, help="py-spy samples per second per process")
     ap.add_argument("--no-profile", action="store_true", help="CPU times only, no py-spy")
+    ap.add_argument("--split-from", help="no py-spy: split each main thread's CPU time by the "
+                                         "py-spy profiles an earlier run kept in this folder (--keep): "
+                                         "py-spy's stops inflate the threads' CPU times it measures")
     ap.add_argument("--keep", help="keep the node logs and py-spy's raw profiles here")
     args = ap.parse_args(argv)
     pyspy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     logdir = args.keep or tempfile.mkdtemp(prefix="trial-cpu-")
     Path(logdir).mkdir(parents=True, exist_ok=True)
     conditions = make_conditions(seed=args.seed, strategy=args.strategy, trial_length=args.length)
-    worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True)
+    # The sweep's hold timeout: py-spy's stops must not release a lockstep hold.
+    worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True, hold_timeout=HOLD_TIMEOUT)
     spies = {}
     try:
         ready = wait_event(worker, {"ready", "busy"}, 180.0)
@@ -167,7 +174,10 @@ def main(argv=None):
             raise RuntimeError(f"ROS domain {args.domain}: {ready.get('reason')}; pass --domain")
         procs = {name: psutil.Process(pid) for name, pid in ready["pids"].items()}
         procs["trial_client"] = psutil.Process(worker.pid)
-        if not args.no_profile:
+        if args.split_from:
+            spies = {name: (None, Path(args.split_from) / f"{name}.folded") for name in procs
+                     if name != "trial_client"}
+        elif not args.no_profile:
             for name, p in procs.items():
                 if name == "trial_client":
                     continue
@@ -188,8 +198,11 @@ def main(argv=None):
         for n in threads:
             threads[n].subtract(threads_before[n])
         for spy, _ in spies.values():
-            spy.send_signal(signal.SIGINT)
+            if spy is not None:
+                spy.send_signal(signal.SIGINT)
         for spy, _ in spies.values():
+            if spy is None:
+                continue
             try:
                 spy.wait(timeout=30)
             except subprocess.TimeoutExpired:
@@ -200,7 +213,7 @@ def main(argv=None):
         row = result["row"]
     finally:
         for spy, _ in spies.values():
-            if spy.poll() is None:
+            if spy is not None and spy.poll() is None:
                 spy.kill()
                 spy.wait()
         worker.stop()
