@@ -43,7 +43,17 @@ def claim(domain, path=None):
     if not 0 <= int(domain) <= MAX_DOMAIN:
         raise ValueError(f"ROS domain {domain} is outside 0-{MAX_DOMAIN}")
     path = Path(path or lock_path())
-    fd = os.open(str(path), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    try:
+        fd = os.open(str(path), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    except PermissionError:
+        # Another user's lock file, not writable by us: claims among our own agents only.
+        path = path.with_name(f"{path.stem}-{os.getuid()}{path.suffix}")
+        fd = os.open(str(path), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+    try:
+        if os.fstat(fd).st_uid == os.getuid():
+            os.fchmod(fd, 0o666)        # every user's agents share one file (umask aside)
+    except OSError:
+        pass
     try:
         # struct flock {short l_type, l_whence; off_t l_start, l_len; pid_t l_pid} (pid 0 for OFD)
         fcntl.fcntl(fd, fcntl.F_OFD_SETLK, struct.pack("@hhqqi4x", fcntl.F_WRLCK, os.SEEK_SET,
