@@ -15,17 +15,18 @@ import pytest
 SRC = Path(__file__).resolve().parents[2] / "src"
 WIRING = {"gaze_common/rosnode.py", "gaze_common/params.py", "gaze_common/graphnode.py",
           "gaze_common/graph_cli.py", "gaze_experiments/trial_client.py",
-          "gaze_experiments/run_trial.py", "gaze_experiments/sweep.py",
+          "gaze_experiments/run_trial.py", "gaze_experiments/sweep/agent.py",
           "gaze_experiments/rerun_logger.py"}
 RUNTIME_PACKAGES = ("gaze_common", "visual_memory", "gaze_controller", "arm_executive", "gaze_experiments")
 SIMULATOR_MODULES = ("gaze_sim", "gaze_offline", "pybullet", "pybullet_data")
 
 
 def _package_modules(packages=None):
-    for path in sorted(SRC.glob("*/*/*.py")):
-        if path.name == "setup.py" or (packages and path.parent.name not in packages):
+    for path in sorted(SRC.glob("*/*/**/*.py")):
+        pkg = path.relative_to(SRC).parts[1]
+        if path.name == "setup.py" or (packages and pkg not in packages):
             continue
-        yield f"{path.parent.name}/{path.name}", path
+        yield "/".join(path.relative_to(SRC).parts[1:]), path      # gaze_experiments/sweep/agent.py
 
 
 def imported_modules(source: str):

@@ -2,6 +2,7 @@
 
     fig3 PANELS [--strategies LIST] [--quick] [--jobs N] [--out DIR] [--resume] [--report-only]
                 [--trials N] [--length S] [--base-seed S]
+                [--backend local|ray] [--address HOST:PORT] [--ray-temp-dir DIR]
     fig3 rtf-check [--trials N] [--length S] [--rtf X] [--free-running] [--jobs N] [--out DIR]
 
 PANELS is A, B, C, Amid, D, all (= A,B,C, the paper's figure) or a comma list (all,Amid,D).
@@ -50,6 +51,7 @@ from typing import NamedTuple
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
+from gaze_experiments.sweep.cli import add_backend_args
 
 PAPER_LENGTH = 300.0
 ORACLE = "oracle"
@@ -1176,7 +1178,8 @@ def cmd_panels(args):
         code = 1
         try:
             code = run_sweep(plan, out / "results.csv", jobs=args.jobs, resume=args.resume,
-                             logdir=out / "logs", domain_base=args.domain_base, label=f"fig3 {args.panel}")
+                             logdir=out / "logs", domain_base=args.domain_base, label=f"fig3 {args.panel}",
+                             **backend_options(args))
         finally:
             after = len(load_rows(out / "results.csv"))
             append_run_log(out, {"started_at": started, "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
@@ -1203,7 +1206,8 @@ def cmd_rtf_check(args):
     for name, fn, rtf, lockstep in sets:
         t0 = time.monotonic()
         c = run_sweep(plan, out / fn, jobs=args.jobs, resume=True, rtf=rtf, lockstep=lockstep,
-                      logdir=out / "logs", domain_base=args.domain_base, label=f"rtf-check {name}")
+                      logdir=out / "logs", domain_base=args.domain_base, label=f"rtf-check {name}",
+                      **backend_options(args))
         walls[name] = time.monotonic() - t0
         code = code or c
     data = {name: {r["seed"]: r for r in read_results(out / fn).rows} for name, fn, _, _ in sets}
@@ -1250,7 +1254,9 @@ def parse_args(argv):
                     help=f"strategies of panels A, B, C, each NAME or NAME:TRIALS (known: "
                          f"{', '.join(KNOWN_STRATEGIES)}; default %(default)s); oracle goes into every panel")
     ap.add_argument("--quick", action="store_true", help="2 trials of 30 s, 2 conditions per panel")
-    ap.add_argument("--jobs", type=int, default=available_cores())
+    ap.add_argument("--jobs", type=int, default=None,
+                    help=f"graphs in parallel (default: local, the cores available ({available_cores()}); "
+                         f"ray, the cluster's CPUs)")
     ap.add_argument("--out", help="output folder (default results/fig3, results/fig3/quick, results/fig3/rtf-check)")
     ap.add_argument("--resume", action="store_true", help="continue DIR/results.csv")
     ap.add_argument("--report-only", action="store_true", help="no trials: summarise the rows there are")
@@ -1261,6 +1267,7 @@ def parse_args(argv):
     ap.add_argument("--domain-base", type=int)
     ap.add_argument("--rtf", type=float, default=2.0, help="rtf-check: the second real-time factor")
     ap.add_argument("--free-running", action="store_true", help="rtf-check: add a free-running set at rtf 0")
+    add_backend_args(ap)
     args = ap.parse_args(argv)
     if args.panel != "rtf-check":
         try:
@@ -1271,6 +1278,11 @@ def parse_args(argv):
         if args.trials is not None and args.trials < 1:
             ap.error("--trials must be >= 1")
     return args
+
+
+def backend_options(args):
+    """The sweep's engine options (--backend, --address, --ray-temp-dir) for run_sweep."""
+    return dict(backend=args.backend, address=args.address, ray_temp_dir=args.ray_temp_dir)
 
 
 def main(argv=None):
