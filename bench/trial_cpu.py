@@ -40,6 +40,9 @@ does not sample (three times the Fast DDS threads' in one run, and idle threads 
 so the trustworthy figures come from two runs: one with py-spy kept (--keep DIR), then
 one without it that splits its own main-thread CPU by those profiles (--split-from DIR).
 """
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import collections
 import os
@@ -54,7 +57,6 @@ from pathlib import Path
 
 import psutil
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import HOLD_TIMEOUT, Worker
 from graph_bench import cpu_s, emit, wait_event
