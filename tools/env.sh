@@ -21,12 +21,13 @@ export VIRTUAL_ENV="$_gaze_root/.venv"
 export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:-$_gaze_root/.venv}"
 # colcon's scripts read unset variables and use unchecked commands: source them
 # with the caller's -u and -e off, then restore the caller's options.
-_gaze_opts=$(set +o)
+_gaze_flags=$-
 set +eu
 # shellcheck disable=SC1091
 COLCON_TRACE= . "$_gaze_root/install/setup.bash"
-eval "$_gaze_opts"
-unset _gaze_opts
+case $_gaze_flags in *e*) set -e ;; esac
+case $_gaze_flags in *u*) set -u ;; esac
+unset _gaze_flags
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-SUBNET}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_gaze_root/src/gaze_common/gaze_common/config/fastdds_localhost.xml}"
