@@ -1,4 +1,6 @@
-"""Issue 10: every invalid parameter value set at run time is refused.
+"""Issues 10 and 22: every invalid parameter value set at run time is refused; an
+accepted one takes effect (at once or from the next trial); a parameter read only at
+start is read-only; an unknown name given at start stops the node.
 
 Through rcl_interfaces/srv/SetParameters on /<node>/set_parameters, as `ros2 param
 set` does: for every declared parameter of every node (generated from each node
@@ -103,3 +105,68 @@ def test_a_refused_threshold_does_not_reach_the_executive(ros_node, nodes):
         assert threshold_now() == pytest.approx(0.01), f"refused threshold {bad!r} reached the core"
     assert probe.set_params("right_arm_executive", {"threshold": 0.02})[0].successful
     assert threshold_now() == pytest.approx(0.02)
+
+
+def test_a_run_time_set_takes_effect_at_once_or_from_the_next_trial(ros_node, nodes):
+    """Accepted values reach what the node does: lockstep at once (the simulator's Score
+    says which clock it runs), the world's and the memory's settings from the next trial
+    (spawns skipped at its reset; particles per belief)."""
+    probe = Probe(ros_node)
+    trial = probe.reset(trial_length=600.0)
+    assert probe.spin(lambda: (s := probe.score(trial)) is not None and s.lockstep, 10.0)
+    assert probe.set_params("gaze_sim", {"lockstep": False})[0].successful
+    assert probe.set_params("gaze_sim", {"score_rate_hz": 20.0})[0].successful
+    assert probe.spin(lambda: (s := probe.score(trial)) is not None and not s.lockstep, 10.0), \
+        "lockstep:=false accepted, but the simulator still reports lockstep"
+    sim_changes = {"lockstep": True, "score_rate_hz": 1.0, "max_objects_on_table": 0}
+    assert all(r.successful for r in probe.set_params("gaze_sim", sim_changes))
+    assert all(r.successful for r in probe.set_params("visual_memory", {"n_particles": 37}))
+    try:
+        trial = probe.reset(trial_length=600.0, initial_objects=3)
+        assert probe.spin(lambda: probe.score(trial) is not None, 10.0)
+        score = probe.score(trial)
+        assert score.spawns_skipped == 3 and score.spawned == 0, score
+        trial = probe.reset(trial_length=600.0)
+        assert probe.fixate((0.32, 0.0, -0.12), trial)
+        mine = [b for b in probe.beliefs if b.trial_id == trial and b.beliefs]
+        assert mine, "no belief of the new trial"
+        assert {len(e.weights) for e in mine[-1].beliefs} == {37}
+    finally:
+        probe.set_params("gaze_sim", {"max_objects_on_table": 8})
+        probe.set_params("visual_memory", {"n_particles": 500})
+
+
+def test_read_only_means_read_at_start_only(nodes):
+    """A read-only parameter says so in its description (ros2 param describe shows both)
+    and no parameter that a node reads only at start is left settable: the specs of the
+    values read in __init__ alone are read-only (checked here by name, per node)."""
+    read_at_start = {
+        "sim": {"clock_step_s", "image_width", "image_height", "observation_model_file", "autostart",
+                "seed", "threshold", "noise_factor", "fov_horizontal", "fov_vertical",
+                "trial_length", "initial_objects", "strategy"},
+        "visual_memory": {"noise_factor", "model_file", "publish_rate_hz"},
+        "gaze_arbiter": {"strategy", "model_file", "table_centre_x", "table_centre_y",
+                         "table_size_x", "table_size_y", "table_z"},
+        "arm_executive": {"arm", "policy_file", "table_centre_x", "table_centre_y", "max_failures",
+                          "decision_period_s", "status_rate_hz"},
+        "rerun_logger": {"output", "connect", "image_every_n"},
+    }
+    for exe, names in read_at_start.items():
+        specs = {s.name: s for s in param_specs(exe)}
+        assert {n for n, s in specs.items() if s.read_only} == names, exe
+
+
+@pytest.mark.parametrize("exe", ["sim", "gaze_arbiter"])
+def test_an_unknown_parameter_name_stops_the_node_listing_the_known_ones(logdir, exe):
+    package, exe_name, _, _, base = NODE_MODULES[exe]
+    typo = {"sim": ("lockstepp", "lockstep"), "gaze_arbiter": ("n_imaginedd", "n_imagined")}[exe]
+    proc = start_node(package, exe_name, logdir, name=f"{exe}_typo",
+                      ros_args=base + ["-p", f"{typo[0]}:=5"])
+    proc.popen.wait(timeout=30)
+    code, _ = proc.stop()
+    out = proc.output()
+    assert code == 2, out
+    line = next((ln for ln in out.splitlines() if f"unknown parameter '{typo[0]}'" in ln), None)
+    assert line is not None, out
+    assert f"did you mean '{typo[1]}'" in line
+    assert all(s.name in line for s in param_specs(exe)), line

@@ -34,11 +34,11 @@ PARAMS = [
           read_only=True),
     Param("policy_file", "", "learnt Q-table JSON ('' = the shipped one)", read_only=True),
     Param("threshold", 0.01, "reach/grasp sensitivity (m); trial conditions override it", 0.001, 0.2),
-    Param("table_centre_x", 0.32, "x (m) of the table centre, the one location known exactly", -2.0, 2.0),
-    Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0),
-    Param("max_failures", 3, "give an object up after this many failed reaches/grasps in a row", 1, 1000),
-    Param("decision_period_s", 0.05, "sim-time period of the decision loop while idle", 0.001, 10.0),
-    Param("status_rate_hz", 5.0, "sim-time rate of status publication", 0.1, 100.0),
+    Param("table_centre_x", 0.32, "x (m) of the table centre, the one location known exactly", -2.0, 2.0, read_only=True),
+    Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0, read_only=True),
+    Param("max_failures", 3, "give an object up after this many failed reaches/grasps in a row", 1, 1000, read_only=True),
+    Param("decision_period_s", 0.05, "sim-time period of the decision loop while idle", 0.001, 10.0, read_only=True),
+    Param("status_rate_hz", 5.0, "sim-time rate of status publication", 0.1, 100.0, read_only=True),
     Param("service_timeout_s", 30.0, "wall time to wait for an option's answer before giving up", 1.0, 3600.0),
 ]
 

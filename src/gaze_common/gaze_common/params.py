@@ -4,13 +4,28 @@ Every node lists its parameters once as :class:`Param` specs. They are declared
 with descriptors (description and ranges, so ``ros2 param describe`` shows them),
 checked once at start (an invalid value stops the node with a message naming the
 parameter and its allowed range) and checked again in a set-parameters callback
-(a run-time change to an invalid value is refused with the same message).
+(a run-time change to an invalid value is refused with the same message). A value
+given at start for a name the node does not declare (a typo in ``-p`` or in a
+parameter file) stops the node too, with the list of the names it knows.
+
+Run time: the dict :func:`declare_and_validate` returns is kept up to date by a
+post-set callback, so a node that reads ``self.p[name]`` where it uses the value
+sees every accepted change. A parameter that is read only at start (a timer period,
+a model file, the layout of the table) is declared ``read_only``: rclpy then refuses
+a run-time set with a reason naming it, instead of accepting a change that does
+nothing.
 """
+import difflib
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Optional, Sequence
 
 from gaze_common.rosnode import ParameterError
+
+# Parameters rclpy itself declares (or may), and prefixes of those it declares with
+# publishers: never unknown.
+STANDARD_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+STANDARD_PREFIXES = ("qos_overrides.",)
 
 
 @dataclass(frozen=True)
@@ -106,6 +121,15 @@ def declare_and_validate(node, specs):
         if isinstance(spec.default, float):
             value = float(value)
         values[spec.name] = value
+    unknown = sorted(set(getattr(node, "_parameter_overrides", {})) - set(by_name) - set(values)
+                     - set(node._parameters) - STANDARD_PARAMETERS)
+    for name in unknown:
+        if name.startswith(STANDARD_PREFIXES):
+            continue
+        close = difflib.get_close_matches(name, list(by_name), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        reasons.append(f"unknown parameter '{name}'{hint}; {node.get_name()} knows: "
+                       + ", ".join(sorted(by_name)))
     if reasons:
         raise ParameterError("\n".join(reasons))
 
@@ -120,7 +144,15 @@ def declare_and_validate(node, specs):
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
+    def after_set(parameters):
+        for param in parameters:
+            spec = by_name.get(param.name)
+            if spec is not None:
+                values[param.name] = float(param.value) if isinstance(spec.default, float) \
+                    else param.value
+
     node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(after_set)
     return values
 
 

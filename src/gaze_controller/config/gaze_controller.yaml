@@ -4,14 +4,14 @@
 /gaze_arbiter:
   ros__parameters:
     use_sim_time: true
-    strategy: "reward"  # gaze strategy (trial conditions override it); one of 'reward', 'random', 'round_robin'
+    strategy: "reward"  # gaze strategy (trial conditions override it); one of 'reward', 'random', 'round_robin'; read-only (set at start)
     n_imagined: 20  # |Omega|: imagined observations per perceptual action (eq. 3); in [1, 1000]
-    seed: 0  # seed of imagined observations and of the random strategy; in [0, 2147483647]
-    model_file: ""  # observation model JSON ('' = the shipped one); any value of its type
-    search_when: "no_objects"  # when to run the table search; one of 'no_objects', 'empty_memory'
-    table_centre_x: 0.32  # table centre x (m), robot frame; in [-2.0, 2.0]
-    table_centre_y: 0.0  # table centre y (m); in [-2.0, 2.0]
-    table_size_x: 0.4  # table depth (m); in [0.05, 3.0]
-    table_size_y: 0.9  # table width (m); in [0.05, 3.0]
-    table_z: -0.12  # table top height (m); in [-2.0, 2.0]
+    seed: 0  # seed of imagined observations and of the random strategy (from the next trial); in [0, 2147483647]
+    model_file: ""  # observation model JSON ('' = the shipped one); any value of its type; read-only (set at start)
+    search_when: "no_objects"  # when to run the table search (from the next trial); one of 'no_objects', 'empty_memory'
+    table_centre_x: 0.32  # table centre x (m), robot frame; in [-2.0, 2.0]; read-only (set at start)
+    table_centre_y: 0.0  # table centre y (m); in [-2.0, 2.0]; read-only (set at start)
+    table_size_x: 0.4  # table depth (m); in [0.05, 3.0]; read-only (set at start)
+    table_size_y: 0.9  # table width (m); in [0.05, 3.0]; read-only (set at start)
+    table_z: -0.12  # table top height (m); in [-2.0, 2.0]; read-only (set at start)
     belief_wait_s: 0.2  # sim s to wait for the beliefs of the fixation just reached; in [0.0, 5.0]

@@ -32,17 +32,17 @@ ARMS = ("right", "left")
 
 PARAMS = [
     Param("strategy", "reward", "gaze strategy (trial conditions override it)",
-          choices=tuple(STRATEGIES)),
+          choices=tuple(STRATEGIES), read_only=True),
     Param("n_imagined", 20, "|Omega|: imagined observations per perceptual action (eq. 3)", 1, 1000),
-    Param("seed", 0, "seed of imagined observations and of the random strategy", 0, 2**31 - 1),
-    Param("model_file", "", "observation model JSON ('' = the shipped one)"),
-    Param("search_when", "no_objects", "when to run the table search",
+    Param("seed", 0, "seed of imagined observations and of the random strategy (from the next trial)", 0, 2**31 - 1),
+    Param("model_file", "", "observation model JSON ('' = the shipped one)", read_only=True),
+    Param("search_when", "no_objects", "when to run the table search (from the next trial)",
           choices=("no_objects", "empty_memory")),
-    Param("table_centre_x", 0.32, "table centre x (m), robot frame", -2.0, 2.0),
-    Param("table_centre_y", 0.0, "table centre y (m)", -2.0, 2.0),
-    Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0),
-    Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0),
-    Param("table_z", -0.12, "table top height (m)", -2.0, 2.0),
+    Param("table_centre_x", 0.32, "table centre x (m), robot frame", -2.0, 2.0, read_only=True),
+    Param("table_centre_y", 0.0, "table centre y (m)", -2.0, 2.0, read_only=True),
+    Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0, read_only=True),
+    Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0, read_only=True),
+    Param("table_z", -0.12, "table top height (m)", -2.0, 2.0, read_only=True),
     Param("belief_wait_s", 0.2, "sim s to wait for the beliefs of the fixation just reached", 0.0, 5.0),
 ]
 

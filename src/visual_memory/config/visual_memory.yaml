@@ -4,13 +4,13 @@
 /visual_memory:
   ros__parameters:
     use_sim_time: true
-    n_particles: 500  # particles per entity; in [10, 100000]
-    resample_ess_fraction: 0.5  # resample when ESS < this fraction of the particles; in [0.0, 1.0]
-    diffusion_after_s: 1.5  # an entity unseen this long (s) starts to diffuse; in [0.0, 600.0]
-    diffusion_sigma_m: 0.01  # std dev (m) of the diffusion per interval; in [0.0, 0.5]
-    noise_factor: 1.0  # k: scales the observation model's std devs (trial conditions override); in [0.1, 10.0]
-    border_cut_sigma_m: 0.02  # extra std dev (m) of a partial view (cut by the image border, or occluded by a held object: new entities only, unless update_on_occluded); in [0.0, 1.0]
-    update_on_occluded: false  # reweight known entities on views occluded by a held object too (their bias repeats at every look, so the default skips them); true or false
-    seed: 0  # seed of the filter's random numbers; in [0, 2147483647]
-    model_file: ""  # observation model JSON ('' = the shipped one); any value of its type
-    publish_rate_hz: 5.0  # rate (sim time) of belief publication and diffusion; in [0.1, 200.0]
+    n_particles: 500  # particles per entity (from the next trial); in [10, 100000]
+    resample_ess_fraction: 0.5  # resample when ESS < this fraction of the particles (from the next trial); in [0.0, 1.0]
+    diffusion_after_s: 1.5  # an entity unseen this long (s) starts to diffuse (from the next trial); in [0.0, 600.0]
+    diffusion_sigma_m: 0.01  # std dev (m) of the diffusion per interval (from the next trial); in [0.0, 0.5]
+    noise_factor: 1.0  # k: scales the observation model's std devs (trial conditions override); in [0.1, 10.0]; read-only (set at start)
+    border_cut_sigma_m: 0.02  # extra std dev (m) of a partial view (cut by the image border, or occluded by a held object: new entities only, unless update_on_occluded; from the next trial); in [0.0, 1.0]
+    update_on_occluded: false  # reweight known entities on views occluded by a held object too (their bias repeats at every look, so the default skips them; from the next trial); true or false
+    seed: 0  # seed of the filter's random numbers (from the next trial); in [0, 2147483647]
+    model_file: ""  # observation model JSON ('' = the shipped one); any value of its type; read-only (set at start)
+    publish_rate_hz: 5.0  # rate (sim time) of belief publication and diffusion; in [0.1, 200.0]; read-only (set at start)

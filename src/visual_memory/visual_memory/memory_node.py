@@ -26,18 +26,18 @@ from visual_memory.memory import Detections, VisualMemory
 
 
 PARAMS = [
-    Param("n_particles", 500, "particles per entity", 10, 100000),
-    Param("resample_ess_fraction", 0.5, "resample when ESS < this fraction of the particles", 0.0, 1.0),
-    Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse", 0.0, 600.0),
-    Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval", 0.0, 0.5),
-    Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)", 0.1, 10.0),
+    Param("n_particles", 500, "particles per entity (from the next trial)", 10, 100000),
+    Param("resample_ess_fraction", 0.5, "resample when ESS < this fraction of the particles (from the next trial)", 0.0, 1.0),
+    Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse (from the next trial)", 0.0, 600.0),
+    Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval (from the next trial)", 0.0, 0.5),
+    Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)", 0.1, 10.0, read_only=True),
     Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a partial view (cut by the image border, "
-          "or occluded by a held object: new entities only, unless update_on_occluded)", 0.0, 1.0),
+          "or occluded by a held object: new entities only, unless update_on_occluded; from the next trial)", 0.0, 1.0),
     Param("update_on_occluded", False, "reweight known entities on views occluded by a held object too "
-          "(their bias repeats at every look, so the default skips them)"),
-    Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
-    Param("model_file", "", "observation model JSON ('' = the shipped one)"),
-    Param("publish_rate_hz", 5.0, "rate (sim time) of belief publication and diffusion", 0.1, 200.0),
+          "(their bias repeats at every look, so the default skips them; from the next trial)"),
+    Param("seed", 0, "seed of the filter's random numbers (from the next trial)", 0, 2**31 - 1),
+    Param("model_file", "", "observation model JSON ('' = the shipped one)", read_only=True),
+    Param("publish_rate_hz", 5.0, "rate (sim time) of belief publication and diffusion", 0.1, 200.0, read_only=True),
 ]
 
 
