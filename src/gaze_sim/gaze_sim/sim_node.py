@@ -13,6 +13,7 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
             /score                  gaze_interfaces/Score          score_rate_hz, on change and at the end
             /<arm>_arm/option_outcome gaze_interfaces/OptionOutcome when an option ends
             /<arm>_arm/hand_state   gaze_interfaces/HandState      latched, on every change
+            /joint_states           sensor_msgs/JointState         joint_state_rate_hz, only when subscribed
 Services    /gaze_sim/reset_trial   gaze_interfaces/ResetTrial     new trial with conditions
             /gaze/fixate            gaze_interfaces/Fixate         fixation point (answers at once)
             /<arm>_arm/execute_option gaze_interfaces/ExecuteOption answers when the option ends
@@ -38,7 +39,7 @@ from gaze_sim import world as W
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
     Param("clock_step_s", 0.05, "sim time between /clock messages; keep <= the graph's shortest timer",
-          0.001, 0.1),
+          0.001, 0.1, read_only=True),
     Param("lockstep", True, "hold the clock while the graph decides (after a fixation or an outcome)"),
     Param("hold_timeout_s", 2.0, "wall s to hold for a decision before going on without it", 0.05, 60.0),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
@@ -48,21 +49,22 @@ PARAMS = [
     Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time)", 0.1, 100.0),
     Param("ground_truth_rate_hz", 10.0, "ground truth rate (sim time)", 0.1, 100.0),
     Param("score_rate_hz", 1.0, "score rate (sim time)", 0.1, 100.0),
+    Param("joint_state_rate_hz", 10.0, "rate (sim time) of /joint_states, only while subscribed", 0.1, 100.0),
     Param("neck_time", 0.7, "neck trajectory time (s), as iKinGazeCtrl", 0.05, 5.0),
     Param("eyes_time", 0.2, "eyes trajectory time (s), as iKinGazeCtrl", 0.02, 5.0),
-    Param("observation_model_file", "", "model for the extra noise of k > 1 ('' = the shipped one)"),
-    Param("autostart", True, "start a trial with the conditions below at start-up"),
+    Param("observation_model_file", "", "model for the extra noise of k > 1 ('' = the shipped one)", read_only=True),
+    Param("autostart", True, "start a trial with the conditions below at start-up", read_only=True),
     # Default trial conditions (the paper's); a reset request carries its own.
-    Param("seed", 0, "seed of the first trial", 0, 2**31 - 1),
-    Param("threshold", 0.01, "reach/grasp sensitivity (m)", 0.001, 0.2),
-    Param("noise_factor", 1.0, "observation noise factor k", 1.0, 10.0),
-    Param("fov_horizontal", math.radians(60.0), "horizontal field of view (rad)", 0.05, 2.5),
-    Param("fov_vertical", math.radians(40.0), "vertical field of view (rad)", 0.05, 2.5),
-    Param("trial_length", 300.0, "trial length (sim s)", 1.0, 36000.0),
-    Param("initial_objects", 4, "objects on the table at the start", 0, 20),
-    Param("spawn_period", 60.0, "a new object every this many sim s", 1.0, 36000.0),
-    Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this", 0, 20),
-    Param("strategy", "reward", "gaze strategy announced to the arbiter", choices=STRATEGIES),
+    Param("seed", 0, "seed of the first trial", 0, 2**31 - 1, read_only=True),
+    Param("threshold", 0.01, "reach/grasp sensitivity (m)", 0.001, 0.2, read_only=True),
+    Param("noise_factor", 1.0, "observation noise factor k", 1.0, 10.0, read_only=True),
+    Param("fov_horizontal", math.radians(60.0), "horizontal field of view (rad)", 0.05, 2.5, read_only=True),
+    Param("fov_vertical", math.radians(40.0), "vertical field of view (rad)", 0.05, 2.5, read_only=True),
+    Param("trial_length", 300.0, "trial length (sim s)", 1.0, 36000.0, read_only=True),
+    Param("initial_objects", 4, "objects on the table at the start", 0, 20, read_only=True),
+    Param("spawn_period", 60.0, "a new object every this many sim s (from the next trial)", 1.0, 36000.0),
+    Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this (from the next trial)", 0, 20),
+    Param("strategy", "reward", "gaze strategy announced to the arbiter", choices=STRATEGIES, read_only=True),
 ]
 
 
@@ -117,6 +119,8 @@ class SimNode(Node):
         self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", 2)
         self.gaze_pub = self.create_publisher(M.GazeState, "/gaze/state", 10)
         self.truth_pub = self.create_publisher(M.GroundTruth, "/ground_truth", 10)
+        from sensor_msgs.msg import JointState
+        self.joint_pub = self.create_publisher(JointState, "/joint_states", 10)
         self.score_pub = self.create_publisher(M.Score, "/score", LATCHED)
         self.outcome_pub = {s: self.create_publisher(M.OptionOutcome, f"/{s}_arm/option_outcome", 10)
                             for s in W.SIDES}
@@ -315,6 +319,8 @@ class SimNode(Node):
             self.publish_gaze_state()
         if self._due("truth", self.p["ground_truth_rate_hz"]) and self.truth_pub.get_subscription_count():
             self.publish_ground_truth()
+        if self._due("joints", self.p["joint_state_rate_hz"]) and self.joint_pub.get_subscription_count():
+            self.publish_joint_states()
         if self.p["image_rate_hz"] > 0 and self._due("image", self.p["image_rate_hz"]):
             self.publish_frame(self.world.capture(), at_fixation=False, detections=False)
         self.publish_score(force=self._due("score", self.p["score_rate_hz"]))
@@ -555,6 +561,14 @@ class SimNode(Node):
         msg.right_hand = to_point(self.world.grasp_point("right"))
         msg.left_hand = to_point(self.world.grasp_point("left"))
         self.truth_pub.publish(msg)
+
+    def publish_joint_states(self):
+        """The robot's 23 joints (rad), as robot_state_publisher and rerun's URDF loader read them."""
+        from sensor_msgs.msg import JointState
+        q = self.world.joint_positions()
+        msg = JointState(name=list(q), position=[float(v) for v in q.values()])
+        msg.header.stamp = s_to_time(self.world.t)
+        self.joint_pub.publish(msg)
 
     def score_msg(self):
         s = self.world.score
