@@ -1,6 +1,6 @@
 """``ros2lite``: the everyday ``ros2`` graph verbs without ros2cli (not on PyPI).
 
-    ros2lite node list [-a] [-c]
+    ros2lite node list [-a] [-c]              ros2lite node info NODE
     ros2lite topic list [-t] [-c] [--include-hidden-topics]
     ros2lite topic info TOPIC                  ros2lite topic type TOPIC
     ros2lite topic echo TOPIC [--type T] [-n N | --once] [--timeout S] [-f | -l N]
@@ -12,6 +12,9 @@
     ros2lite service call SERVICE TYPE [YAML] [--timeout S] [-r HZ]
     ros2lite interface show TYPE [--all-comments | --no-comments]
     ros2lite interface list | interface package PKG
+    ros2lite param list [NODE] | param get NODE NAME | param set NODE NAME VALUE
+    ros2lite param describe NODE NAME... | param dump NODE
+    ros2lite bag record [-o OUT] (-a | TOPIC...) | bag info BAG | bag play BAG [-r RATE]
 
 Output follows ros2: ``topic echo`` prints each message as YAML followed by
 ``---`` and, like ros2, cuts arrays and strings after 128 elements (``...``
@@ -24,10 +27,14 @@ timeout), 2 on a bad command line. The CLI's own node is hidden
 (``_ros2lite_<pid>``), like ros2's; names with a component starting with '_'
 are hidden unless asked for. ``--ros-args ...`` at the end goes to rclpy.
 
-Discovery (there is no daemon): the list verbs spin ``--spin-time`` (0.5 s, as
-ros2 without its daemon) and on while the graph is still changing, until it has
-been stable for 0.25 s (at most 2 s more); verbs on a named topic or service
-wait for the name to appear (2 s, or ``--timeout``).
+Discovery (there is no daemon): the list and info verbs spin at least
+``--spin-time`` (0.5 s, as ros2 without its daemon) and on until the graph is
+complete and stable: every participant announcing itself on ``ros_discovery_info``
+has had its nodes told, every endpoint asked about belongs to a known node, and
+nothing changed for 0.3 s (at most 5 s more, then the list is printed with a
+warning); verbs on a named topic or service wait for the name to appear (2 s, or
+``--timeout``). ``param`` verbs call the node's standard parameter services
+(rcl_interfaces), as ``ros2 param`` does; ``bag`` is in :mod:`gaze_common.bag_cli`.
 
 The conversion work (types, YAML, msg <-> dict) lives in
 :mod:`gaze_common.msgconv`; this module only talks to the graph. rclpy is
@@ -48,8 +55,11 @@ from gaze_common.ros_env import ensure_localhost
 PROG = "ros2lite"
 DEFAULT_SPIN_TIME = 0.5      # s of discovery for the list verbs (ros2cli's --spin-time)
 DEFAULT_DISCOVERY_WAIT = 2.0  # s to wait for a named topic to appear in the graph
-SETTLE = 0.25                 # s without a graph change before a list is printed
-MAX_EXTRA = 2.0               # s a list may wait beyond --spin-time while the graph changes
+SETTLE = 0.3                  # s without a graph change before a list is printed
+MAX_EXTRA = 5.0               # s a list may wait beyond --spin-time while the graph changes
+DISCOVERY_TOPIC = "ros_discovery_info"   # where every participant tells its nodes (rmw_dds_common)
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+NAMED_TOPICS = ("/parameter_events", "/rosout")   # every rclpy node publishes on one of them
 POLL = 0.02
 
 
@@ -138,6 +148,25 @@ class Graph:
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
 
+    def complete(self, topics=()):
+        """Whether every participant announcing itself on ros_discovery_info has had its
+        nodes told (one of its endpoints on /parameter_events or /rosout, which every
+        rclpy node has, carries a node name), and every endpoint of ``topics`` belongs
+        to a known node. Endpoint gids start with their participant's 12-byte prefix."""
+        node = self.node
+        writers = node.get_publishers_info_by_topic(DISCOVERY_TOPIC, no_mangle=True)
+        participants = {bytes(w.endpoint_gid)[:12] for w in writers}
+        named = {bytes(i.endpoint_gid)[:12]
+                 for t in NAMED_TOPICS for i in node.get_publishers_info_by_topic(t)
+                 if i.node_name != UNKNOWN_NODE}
+        if not participants <= named:
+            return False
+        for topic in topics:
+            infos = node.get_publishers_info_by_topic(topic) + node.get_subscriptions_info_by_topic(topic)
+            if any(i.node_name == UNKNOWN_NODE for i in infos):
+                return False
+        return True
+
     def close(self):
         try:
             self.executor.shutdown(timeout_sec=1.0)
@@ -156,24 +185,32 @@ class Graph:
                 return
             self.spin_once(min(POLL, left))
 
-    def snapshot(self):
+    def snapshot(self, topics=()):
         node = self.node
+        endpoints = [sorted((i.node_namespace, i.node_name, i.endpoint_type.name)
+                            for i in node.get_publishers_info_by_topic(t)
+                            + node.get_subscriptions_info_by_topic(t)) for t in topics]
         return (sorted(node.get_node_names_and_namespaces()),
                 sorted(node.get_topic_names_and_types()),
-                sorted(node.get_service_names_and_types()))
+                sorted(node.get_service_names_and_types()), endpoints)
 
-    def discover(self, spin_time):
-        """Spin ``spin_time`` s, and on while the graph still changes (new endpoints
-        arriving), until it has been stable for SETTLE s, at most MAX_EXTRA s more."""
+    def discover(self, spin_time, topics=()):
+        """Spin at least ``spin_time`` s, then until the graph is complete (see
+        :meth:`complete`) and has not changed for SETTLE s; at most MAX_EXTRA s more,
+        after which a warning says the graph was still changing."""
         start = changed = time.monotonic()
-        seen = self.snapshot()
+        seen = self.snapshot(topics)
         while True:
             now = time.monotonic()
-            if now - start >= spin_time and (now - changed >= SETTLE
-                                             or now - start >= spin_time + MAX_EXTRA):
-                return
+            if now - start >= spin_time:
+                if now - changed >= SETTLE and self.complete(topics):
+                    return True
+                if now - start >= spin_time + MAX_EXTRA:
+                    note(f"WARNING: the graph was still changing after {now - start:.1f} s of "
+                         "discovery; the list may be incomplete")
+                    return False
             self.spin_once(POLL)
-            current = self.snapshot()
+            current = self.snapshot(topics)
             if current != seen:
                 seen, changed = current, time.monotonic()
 
@@ -280,6 +317,186 @@ def cmd_node_list(graph, args):
     return 0
 
 
+def _split_node_name(name):
+    full = expand_name(name)
+    ns, _, base = full.rpartition("/")
+    return full, base, ns or "/"
+
+
+def _wait_for_node(graph, name, args):
+    """Discover the graph and check ``name`` is in it: (full name, base name, namespace)."""
+    full, base, ns = _split_node_name(name)
+    graph.discover(args.spin_time)
+    known = {f"{n_ns.rstrip('/')}/{n}" for n, n_ns in graph.node.get_node_names_and_namespaces()}
+    if full not in known:
+        if not graph.spin_until(lambda: full in {
+                f"{n_ns.rstrip('/')}/{n}" for n, n_ns in graph.node.get_node_names_and_namespaces()},
+                args.timeout):
+            raise CliError(f"node '{full}' not found in the graph (ros2lite node list shows the nodes)")
+        graph.discover(SETTLE)
+    return full, base, ns
+
+
+def cmd_node_info(graph, args):
+    full, base, ns = _wait_for_node(graph, args.node, args)
+    node = graph.node
+    sections = (("Subscribers", node.get_subscriber_names_and_types_by_node),
+                ("Publishers", node.get_publisher_names_and_types_by_node),
+                ("Service Servers", node.get_service_names_and_types_by_node),
+                ("Service Clients", node.get_client_names_and_types_by_node))
+    out(full)
+    for title, lookup in sections:
+        out(f"  {title}:")
+        for name, types in sorted(lookup(base, ns)):
+            if args.include_hidden or not is_hidden(name):
+                out(f"    {name}: {', '.join(types)}")
+    out("  Action Servers:")
+    out("  Action Clients:")
+    return 0
+
+
+# -- parameters: the standard rcl_interfaces services every node offers ---------
+
+_PARAM_TYPE_NAMES = {1: "boolean", 2: "integer", 3: "double", 4: "string", 5: "byte array",
+                     6: "boolean array", 7: "integer array", 8: "double array", 9: "string array"}
+_PARAM_VALUE_WORDS = {1: "Boolean", 2: "Integer", 3: "Double", 4: "String", 5: "Byte array",
+                      6: "Boolean array", 7: "Integer array", 8: "Double array", 9: "String array"}
+
+
+def _param_call(graph, node_full, service, srv_type, request, timeout):
+    name = f"{node_full.rstrip('/')}/{service}"
+    client = graph.node.create_client(srv_type, name)
+    try:
+        if not graph.spin_until(client.service_is_ready, timeout):
+            raise CliError(f"node '{node_full}' offers no {service} service (is it a ROS 2 node "
+                           "with parameter services?)")
+        future = client.call_async(request)
+        if not graph.spin_until(future.done, timeout):
+            client.remove_pending_request(future)
+            raise CliError(f"no answer from {name} within {timeout:g} s")
+        return future.result()
+    finally:
+        graph.node.destroy_client(client)
+
+
+def _param_names(graph, node_full, timeout):
+    from rcl_interfaces.srv import ListParameters
+    result = _param_call(graph, node_full, "list_parameters", ListParameters,
+                         ListParameters.Request(), timeout).result
+    return sorted(result.names)
+
+
+def _param_values(graph, node_full, names, timeout):
+    """{name: ParameterValue} of ``names`` on the node; a CliError for an undeclared one."""
+    from rcl_interfaces.srv import GetParameters
+    values = _param_call(graph, node_full, "get_parameters", GetParameters,
+                         GetParameters.Request(names=list(names)), timeout).values
+    found = dict(zip(names, values))
+    missing = [n for n in names if n not in found or found[n].type == 0]
+    if missing:
+        known = _param_names(graph, node_full, timeout)
+        raise CliError(f"parameter {', '.join(repr(n) for n in missing)} not declared on "
+                       f"'{node_full}'; it has: {', '.join(known)}")
+    return found
+
+
+def _plain_value(value):
+    from rclpy.parameter import parameter_value_to_python
+    v = parameter_value_to_python(value)
+    return list(v) if isinstance(v, (tuple, bytes)) or type(v).__name__ == "array" else v
+
+
+def _value_text(value):
+    v = _plain_value(value)
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, str) else str(v)
+
+
+def cmd_param_list(graph, args):
+    if args.node:
+        nodes = [_wait_for_node(graph, args.node, args)[0]]
+    else:
+        graph.discover(args.spin_time)
+        nodes = sorted({f"{ns.rstrip('/')}/{n}" for n, ns in graph.node.get_node_names_and_namespaces()
+                        if not is_hidden(f"{ns.rstrip('/')}/{n}")})
+    for full in nodes:
+        try:
+            names = _param_names(graph, full, args.timeout)
+        except CliError as err:
+            note(f"{PROG}: {err}")
+            continue
+        types = {}
+        if args.param_type and names:
+            types = {n: _PARAM_TYPE_NAMES.get(v.type, "not set")
+                     for n, v in _param_values(graph, full, names, args.timeout).items()}
+        out(f"{full}:")
+        for name in names:
+            out(f"  {name} (type: {types[name]})" if name in types else f"  {name}")
+    return 0
+
+
+def cmd_param_get(graph, args):
+    full, _, _ = _wait_for_node(graph, args.node, args)
+    value = _param_values(graph, full, [args.name], args.timeout)[args.name]
+    if args.hide_type:
+        out(_value_text(value))
+    else:
+        out(f"{_PARAM_VALUE_WORDS.get(value.type, 'Unknown')} value is: {_value_text(value)}")
+    return 0
+
+
+def cmd_param_set(graph, args):
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import get_parameter_value
+    full, _, _ = _wait_for_node(graph, args.node, args)
+    value = get_parameter_value(args.value)   # YAML, as ros2 param set reads it
+    request = SetParameters.Request(parameters=[ParameterMsg(name=args.name, value=value)])
+    result = _param_call(graph, full, "set_parameters", SetParameters, request,
+                         args.timeout).results[0]
+    if not result.successful:
+        raise CliError(f"setting parameter '{args.name}' failed: {result.reason}")
+    out("Set parameter successful")
+    return 0
+
+
+def cmd_param_describe(graph, args):
+    from rcl_interfaces.srv import DescribeParameters
+    full, _, _ = _wait_for_node(graph, args.node, args)
+    values = _param_values(graph, full, args.names, args.timeout)
+    descriptors = _param_call(graph, full, "describe_parameters", DescribeParameters,
+                              DescribeParameters.Request(names=list(args.names)),
+                              args.timeout).descriptors
+    for name, d in zip(args.names, descriptors):
+        out(f"Parameter name: {name}")
+        out(f"  Type: {_PARAM_TYPE_NAMES.get(values[name].type, 'not set')}")
+        if d.description:
+            out(f"  Description: {d.description}")
+        out("  Constraints:")
+        if d.read_only:
+            out("    Read only: true")
+        if d.dynamic_typing:
+            out("    Dynamic typing: true")
+        if d.additional_constraints:
+            out(f"    Additional constraints: {d.additional_constraints}")
+        for r in list(d.integer_range) + list(d.floating_point_range):
+            out(f"    Min value: {r.from_value}")
+            out(f"    Max value: {r.to_value}")
+            if r.step:
+                out(f"    Step: {r.step}")
+    return 0
+
+
+def cmd_param_dump(graph, args):
+    full, _, _ = _wait_for_node(graph, args.node, args)
+    names = _param_names(graph, full, args.timeout)
+    values = _param_values(graph, full, names, args.timeout) if names else {}
+    params = {n: _plain_value(values[n]) for n in names}
+    out(msgconv.dump_yaml({full: {"ros__parameters": params}}).rstrip("\n"))
+    return 0
+
+
 def _list_names(pairs, args, include_hidden):
     shown = sorted((n, t) for n, t in pairs if include_hidden or not is_hidden(n))
     if args.count:
@@ -320,7 +537,7 @@ def cmd_topic_type(graph, args):
 def cmd_topic_info(graph, args):
     topic = expand_name(args.topic)
     types = _graph_types(graph, "topic", topic, args)
-    graph.spin_for(min(args.spin_time, 0.2))   # let the other endpoints arrive too
+    graph.discover(args.spin_time, topics=(topic,))   # every endpoint, each with its node
     pubs = graph.node.get_publishers_info_by_topic(topic)
     subs = graph.node.get_subscriptions_info_by_topic(topic)
     out(f"Type: {', '.join(types)}")
@@ -616,7 +833,7 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog=PROG, description="ros2-style graph inspection without ros2cli "
         "(append --ros-args ... for rclpy).")
-    commands = parser.add_subparsers(dest="command", metavar="{node,topic,service,interface}")
+    commands = parser.add_subparsers(dest="command", metavar="{node,topic,service,interface,param,bag}")
 
     def group(name, help_text):
         p = commands.add_parser(name, help=help_text)
@@ -651,6 +868,43 @@ def build_parser():
     p.add_argument("-c", "--count-nodes", action="store_true", help="print only the count")
     _add_spin_time(p)
 
+    p = verb(nodes, "info", cmd_node_info, "a node's publishers, subscribers, services and clients")
+    p.add_argument("node")
+    p.add_argument("--include-hidden", action="store_true", help="show hidden topics and services")
+    _add_spin_time(p)
+    p.add_argument("--timeout", type=_pos_float, default=DEFAULT_DISCOVERY_WAIT,
+                   help=f"seconds to wait for the node to appear (default {DEFAULT_DISCOVERY_WAIT:g})")
+
+    params = group("param", "parameters of a node (its rcl_interfaces services)")
+
+    def param_verb(name, func, help_text, node_optional=False):
+        p = verb(params, name, func, help_text)
+        if node_optional:
+            p.add_argument("node", nargs="?", help="default: every node")
+        else:
+            p.add_argument("node")
+        _add_spin_time(p)
+        p.add_argument("--timeout", type=_pos_float, default=5.0,
+                       help="seconds to wait for the node and each answer (default 5)")
+        return p
+
+    p = param_verb("list", cmd_param_list, "list the parameters of a node (or of every node)",
+                   node_optional=True)
+    p.add_argument("--param-type", action="store_true", help="add each parameter's type")
+    p = param_verb("get", cmd_param_get, "print a parameter's value")
+    p.add_argument("name")
+    p.add_argument("--hide-type", action="store_true", help="print the value alone")
+    p = param_verb("set", cmd_param_set, "set a parameter (the value is YAML, as ros2 param set)")
+    p.add_argument("name")
+    p.add_argument("value")
+    p = param_verb("describe", cmd_param_describe, "a parameter's type, description and constraints")
+    p.add_argument("names", nargs="+", metavar="name")
+    param_verb("dump", cmd_param_dump, "every parameter of a node as a --params-file YAML")
+
+    from gaze_common import bag_cli
+    bag_cli.add_parser(group("bag", "record, inspect and play MCAP bags (ros2 bag's format)"),
+                       verb, _add_spin_time)
+
     topics = group("topic", "topics of the graph")
     list_verb(topics, "topic", cmd_topic_list)
     type_verb(topics, "topic", cmd_topic_type)
@@ -658,7 +912,9 @@ def build_parser():
     p = verb(topics, "info", cmd_topic_info, "type, publisher and subscription counts")
     p.add_argument("topic")
     p.add_argument("-v", "--verbose", action="store_true", help="list the endpoints")
-    _add_spin_time(p, DEFAULT_DISCOVERY_WAIT)
+    _add_spin_time(p)
+    p.add_argument("--timeout", type=_pos_float, default=DEFAULT_DISCOVERY_WAIT,
+                   help=f"seconds to wait for the topic to appear (default {DEFAULT_DISCOVERY_WAIT:g})")
 
     p = verb(topics, "echo", cmd_topic_echo, "print messages as YAML, '---' after each")
     p.add_argument("topic")
