@@ -94,3 +94,29 @@ def reap(names, timeout=5.0, shm=SHM):
             break
         time.sleep(0.2)
     return sorted(removed), sorted(left | foreign)
+
+
+def main(argv=None):
+    """``python -m gaze_common.fastdds_shm mapped PID...``: the Fast DDS files the processes
+    map, one a line (record them before killing); ``... reap NAME...``: remove those no live
+    process uses, printing what was removed (tools/trial uses both)."""
+    import sys
+    args = list(sys.argv[1:] if argv is None else argv)
+    if len(args) < 1 or args[0] not in ("mapped", "reap"):
+        print("usage: python -m gaze_common.fastdds_shm mapped PID... | reap NAME...", file=sys.stderr)
+        return 2
+    if args[0] == "mapped":
+        names = set()
+        for pid in args[1:]:
+            names |= fastdds_files(mapped_shm(int(pid)))
+        for n in sorted(names):
+            print(n)
+        return 0
+    removed, left = reap(fastdds_files(args[1:]))
+    for n in removed:
+        print(n)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

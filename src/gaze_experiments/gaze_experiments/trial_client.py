@@ -1,7 +1,15 @@
 """Run trials on a running graph: reset the simulator with conditions, wait for the score.
 
 The client is a plain (wall-clock) rclpy node; the graph itself runs on sim time.
+
+One simulator per domain: a second /gaze_sim (another trial started in the same
+ROS domain) would answer the reset too, and its scores would mix with ours. So a
+trial starts only when exactly one reset service and one /score publisher are in
+the graph, and fails (TrialError) the moment a second one appears: no trial ends
+with a score unless the only simulator there, the one that answered its reset,
+produced it.
 """
+import os
 import time
 
 from rclpy.node import Node
@@ -49,6 +57,18 @@ class TrialClient(Node):
             self.executor.spin_once(timeout_sec=0.05)
         return predicate()
 
+    def other_simulators(self):
+        """A reason if more than one simulator is in the graph (else None)."""
+        servers = self.count_services("/gaze_sim/reset_trial")
+        scores = self.count_publishers("/score")
+        sims = sum(1 for n, ns in self.get_node_names_and_namespaces() if n == "gaze_sim")
+        if max(servers, scores, sims) > 1:
+            domain = os.environ.get("ROS_DOMAIN_ID", "0")
+            return (f"{max(servers, scores, sims)} simulators in ROS domain {domain} "
+                    f"({sims} /gaze_sim nodes, {servers} reset services, {scores} /score "
+                    "publishers): another graph shares the domain, no score can be trusted")
+        return None
+
     def wait_for_graph(self, nodes=GRAPH_NODES, timeout=30.0):
         """Wait until every node of the graph is visible and the reset service is up."""
         def ready():
@@ -70,6 +90,9 @@ class TrialClient(Node):
         from gaze_interfaces.msg import TrialConditions
         from gaze_interfaces.srv import ResetTrial
         c = conditions
+        crowded = self.other_simulators()
+        if crowded:
+            raise TrialError(crowded)
         request = ResetTrial.Request(conditions=TrialConditions(
             seed=c.seed, threshold=c.threshold, noise_factor=c.noise_factor,
             fov_horizontal=c.fov_horizontal, fov_vertical=c.fov_vertical,
@@ -85,10 +108,16 @@ class TrialClient(Node):
         last = [time.monotonic(), -1.0]
 
         aborted = [None]
+        next_check = [0.0]
 
         def done():
             if should_abort is not None:
                 aborted[0] = should_abort()
+                if aborted[0]:
+                    return True
+            if time.monotonic() >= next_check[0]:     # the graph API is not free: twice a second
+                next_check[0] = time.monotonic() + 0.5
+                aborted[0] = self.other_simulators()
                 if aborted[0]:
                     return True
             s = self.scores.get(trial)
@@ -98,6 +127,7 @@ class TrialClient(Node):
             return s is not None and not s.running
         if not self.spin_for(done, timeout):
             raise TrialError(f"trial {trial} did not end within {timeout:.0f} s wall")
+        aborted[0] = aborted[0] or self.other_simulators()
         if aborted[0]:
             raise TrialError(f"trial {trial} aborted: {aborted[0]}")
         if drain_s > 0:
