@@ -71,7 +71,42 @@ def test_tools_trial_stops_everything_on_sigint_halfway(tmp_path):
         watch.kill_leftovers()
     assert rc == 130, (rc, err.read_text())
     assert "score:" not in out.read_text(), "the trial ran to its end: SIGINT did not interrupt it"
+    assert "tools/trial: interrupted" in err.read_text(), err.read_text()
+    assert "did not stop within" not in err.read_text(), err.read_text()
     assert stop_s < 20, f"tools/trial took {stop_s:.1f} s to stop"
     assert not left, f"tools/trial left processes after SIGINT: {left}"
     shm = watch.shm_leftovers(shm_before, {_domain(112)})
     assert not shm, f"/dev/shm leftovers: {shm}"
+
+
+def test_tools_trial_help_prints_a_usage_text():
+    r = subprocess.run([str(TRIAL), "--help"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("usage: tools/trial ")
+    for option in ("--strategy", "--length", "--rtf", "--free-running", "--record", "--bag", "--logs"):
+        assert option in r.stdout, option
+    assert "set -euo pipefail" not in r.stdout and "ROOT=" not in r.stdout
+
+
+ENV_SH = ROOT / "tools" / "env.sh"
+
+
+def _source(script, cwd, extra_env=None):
+    env = {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", "GAZE_QUIET")}
+    env.update(extra_env or {})
+    return subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=60,
+                          cwd=str(cwd), env=env)
+
+
+def test_env_sh_gives_one_domain_per_checkout_and_works_under_set_euo(tmp_path):
+    script = f'set -euo pipefail; . "{ENV_SH}"; echo "domain=$ROS_DOMAIN_ID"; set -o | grep -E "errexit|nounset"'
+    first, second = _source(script, tmp_path), _source(script, ROOT)
+    for r in (first, second):
+        assert r.returncode == 0, r.stderr
+        assert re.search(r"errexit\s+on", r.stdout) and re.search(r"nounset\s+on", r.stdout), r.stdout
+    domain = re.search(r"domain=(\d+)", first.stdout).group(1)
+    assert re.search(r"domain=(\d+)", second.stdout).group(1) == domain   # another shell, same domain
+    assert 120 <= int(domain) <= 219
+    assert f"ROS_DOMAIN_ID={domain} (this checkout's own" in first.stderr, first.stderr
+    chosen = _source(f'. "{ENV_SH}"; echo "domain=$ROS_DOMAIN_ID"', tmp_path, {"ROS_DOMAIN_ID": "7"})
+    assert "domain=7" in chosen.stdout and "from your environment" in chosen.stderr
