@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>gaze_interfaces</exec_depend>
   <exec_depend>gaze_common</exec_depend>
+  <exec_depend>gaze_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <test_depend>python3-pytest</test_depend>

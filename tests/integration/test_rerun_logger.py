@@ -131,6 +131,7 @@ EXPECTED = [  # entity (under /trial_1/), least number of sim-time rows in a 20 
     ("world/camera", 10), ("world/camera/eye", 5), ("world/gaze", 20), ("world/detections", 5),
     ("gaze/gain/right", 5), ("gaze/gain/left", 5), ("gaze/decision_time", 5), ("gaze/p_f", 5), ("gaze/log", 5), ("score/placed_correct", 2),
     ("score/spawned", 2), ("arms/right/log", 2), ("arms/left/log", 2),
+    ("world/robot/joints", 50),
 ]
 
 
@@ -141,6 +142,10 @@ def test_recording_holds_the_scene_in_sim_time(trial):
         assert len(times.get(f"{p}/{entity}", [])) >= least, (entity, len(times.get(f"{p}/{entity}", [])))
     for entity in ("world", "world/table", "conditions", "world/camera/eye"):
         assert f"{p}/{entity}" in static, entity
+    # The robot: its meshes (static) and its joints moving in sim time, the arms and the neck.
+    meshes = [k for k in static if k.startswith(f"{p}/iCub/visual_geometries/")]
+    assert len(meshes) >= 20, sorted(static)
+    assert f"{p}/world/robot/tf_static" in static
     beliefs = {k.split("/")[4] for k in times if k.startswith(f"{p}/world/beliefs/")}
     assert any(b.startswith("container_") for b in beliefs) and any(b.startswith("object_") for b in beliefs)
     for b in beliefs:

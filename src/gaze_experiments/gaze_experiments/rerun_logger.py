@@ -3,7 +3,7 @@
 Subscribes  /trial/conditions (latched)   /ground_truth        /gaze/state
             /camera/detections            /camera/image_raw    /camera/camera_info
             /visual_memory/beliefs        /gaze/decision       /score (latched)
-            /<arm>_arm/status             /<arm>_arm/option_outcome
+            /<arm>_arm/status             /<arm>_arm/option_outcome      /joint_states
 
 The conversion to rerun archetypes and the entity paths are in
 :mod:`gaze_experiments.scene_log`; this module is the ROS wiring. One recording per
@@ -18,6 +18,7 @@ Parameters  output         .rrd file to write ('' = none)
             particles_max  particles logged per entity (strided subsample; 0: none)
             image_jpeg_quality  JPEG quality of logged images (0: raw RGB)
             belief_period_s     sim s between logged belief sets (new fixations always logged)
+            robot          draw the iCub (its URDF from the installed model, moved by /joint_states)
 
 Run with ``tools/trial --record trial.rrd`` or
 ``ros2run gaze_experiments rerun_logger --ros-args -p output:=trial.rrd``.
@@ -83,6 +84,8 @@ PARAMS = [
     Param("image_jpeg_quality", 80, "JPEG quality of logged eye images (0: raw RGB)", 0, 100),
     Param("belief_period_s", 0.5, "sim s between logged belief sets (new fixations always logged)",
           0.0, 60.0),
+    Param("robot", True, "draw the iCub from its URDF, moved by /joint_states (about 8 MB of meshes "
+          "per trial in the recording)", read_only=True),
 ]
 
 
@@ -106,8 +109,19 @@ class RerunLoggerNode(GraphNode):
             sinks.append(rr.GrpcSink(p["connect"]))
         self.rec.set_sinks(*sinks)
         self._closed = False
+        self._robot_dir = None
+        urdf = None
+        if p["robot"]:
+            import tempfile
+            from gaze_sim.robot_model import viewer_urdf_text
+            # rerun's loader reads a file; the meshes it names stay in the installed package.
+            self._robot_dir = tempfile.TemporaryDirectory(prefix="gaze-robot-")
+            urdf = os.path.join(self._robot_dir.name, "icub_reduced.urdf")
+            with open(urdf, "w", encoding="utf-8") as fh:
+                fh.write(viewer_urdf_text())
         self.scene = SceneLog(self.rec, particles_max=p["particles_max"], image_every_n=p["image_every_n"],
-                              jpeg_quality=p["image_jpeg_quality"], belief_period_s=p["belief_period_s"])
+                              jpeg_quality=p["image_jpeg_quality"], belief_period_s=p["belief_period_s"],
+                              robot_urdf=urdf)
         # After the set, not on it: rclpy runs the newest on-set callback first, so a
         # wrong-typed value would reach the scene before declare_and_validate refused it.
         self.add_post_set_parameters_callback(self._on_params)
@@ -125,6 +139,9 @@ class RerunLoggerNode(GraphNode):
         for arm in ARMS:
             sub(M.ArmStatus, f"/{arm}_arm/status", self._guard(self.scene.on_arm_status), 10)
             sub(M.OptionOutcome, f"/{arm}_arm/option_outcome", self._guard(self.scene.on_option_outcome), 10)
+        if p["robot"]:
+            from sensor_msgs.msg import JointState
+            sub(JointState, "/joint_states", self._guard(self.scene.on_joint_states), 10)
         if p["image_every_n"] > 0:
             sub(CameraInfo, "/camera/camera_info", self._guard(self.scene.on_camera_info), 2)
             sub(Image, "/camera/image_raw", self._guard(self.scene.on_image), 2)
@@ -164,6 +181,8 @@ class RerunLoggerNode(GraphNode):
             self.rec.flush(timeout_sec=10.0)
         finally:
             self.rec.disconnect()
+            if self._robot_dir is not None:
+                self._robot_dir.cleanup()
         counts = ", ".join(f"{k} {v}" for k, v in sorted(self.scene.counts.items()))
         print(f"[rerun_logger] recording closed: {counts}", flush=True)
 

@@ -14,6 +14,13 @@ Entity paths (``P`` = ``trial_N``)::
     P/conditions                     TextDocument, static: the trial's conditions
     P/world                          ViewCoordinates RIGHT_HAND_Z_UP (robot frame), static
     P/world/table                    Boxes3D, static (brown, top at TABLE_Z)
+    P/iCub/...                       the robot from its URDF (rerun's loader, whose entity prefix
+                                     is one path component: P; meshes placed by named frames
+                                     P/<link>, so the scene view includes them), static
+    P/world/robot                    Transform3D, static: the URDF's root link in the robot frame
+                                     (yaw pi, as the simulator places it)
+    P/world/robot/tf_static          the URDF's fixed joint frames, static
+    P/world/robot/joints             Transform3D per moving joint (named frames), /joint_states
     P/world/truth/objects            Cylinders3D: true objects (red; orange when held), /ground_truth
     P/world/truth/containers         Boxes3D: true container walls (blue), /ground_truth
     P/world/hands                    Points3D, both hands, labels "<arm>: <current option> -> <target>"
@@ -233,15 +240,24 @@ def image_array(msg):
     return np.ascontiguousarray(img)
 
 
-def blueprint(trial_id: int, collapse_panels: bool = False, play_state: str = "following") -> rrb.Blueprint:
+def blueprint(trial_id: int, collapse_panels: bool = False, play_state: str = "following",
+              robot_path: str | None = None) -> rrb.Blueprint:
     """The views of one trial: the 3D scene, the eye image, time series and logs.
 
-    ``play_state`` "following" shows the newest data (live, and the end of a file)."""
+    ``play_state`` "following" shows the newest data (live, and the end of a file);
+    ``robot_path`` the robot's meshes (outside the world subtree, see the module doc).
+    With a robot the scene is seen from the front left, facing the iCub across the table."""
     p = f"trial_{trial_id}"
+    eye = rrb.EyeControls3D(position=(-0.30, -0.42, 0.38), look_target=(0.30, 0.0, -0.14),
+                            eye_up=(0.0, 0.0, 1.0))
+    contents = None
+    if robot_path:
+        eye = rrb.EyeControls3D(position=(1.05, 0.62, 0.42), look_target=(0.22, 0.0, -0.10),
+                                eye_up=(0.0, 0.0, 1.0))
+        contents = [f"{p}/world/**", f"{robot_path}/**"]
     scene = rrb.Spatial3DView(
-        origin=f"{p}/world", name=f"trial {trial_id}: scene",
-        eye_controls=rrb.EyeControls3D(position=(-0.30, -0.42, 0.38), look_target=(0.30, 0.0, -0.14),
-                                       eye_up=(0.0, 0.0, 1.0)))
+        origin=f"{p}/world", name=f"trial {trial_id}: scene", eye_controls=eye,
+        **({"contents": contents} if contents else {}))
     plots = rrb.Tabs(
         rrb.TimeSeriesView(origin=f"{p}/score", name="score"),
         rrb.TimeSeriesView(origin=f"{p}/beliefs/spread", name="belief spread (m)"),
@@ -268,8 +284,13 @@ class SceneLog:
 
     def __init__(self, rec: rr.RecordingStream, geometry: Geometry = Geometry(),
                  particles_max: int = 100, image_every_n: int = 1, jpeg_quality: int = 80,
-                 belief_period_s: float = 0.5, image_size=(320, 240), send_blueprints: bool = True):
+                 belief_period_s: float = 0.5, image_size=(320, 240), send_blueprints: bool = True,
+                 robot_urdf: str | None = None):
         self.rec = rec
+        self.robot_urdf = robot_urdf   # URDF file of the robot to draw (None: no robot)
+        self._joints = {}              # trial -> {joint name: rerun UrdfJoint} of its robot
+        self._joint_last = {}          # trial -> {joint name: value last logged}
+        self._robot_paths = {}         # trial -> entity path of its robot's meshes
         self.g = geometry
         self.particles_max = int(particles_max)
         self.image_every_n = int(image_every_n)
@@ -319,9 +340,48 @@ class SceneLog:
             self.rec.log(f"{p}/score/{name}", rr.SeriesLines(colors=[rgb], names=[name]), static=True)
         for arm, rgb in HAND_RGB.items():
             self.rec.log(f"{p}/gaze/gain/{arm}", rr.SeriesLines(colors=[rgb], names=[arm]), static=True)
+        if self.robot_urdf:
+            self._log_robot(trial_id)
         if self.send_blueprints:
-            self.rec.send_blueprint(blueprint(trial_id))
+            self.rec.send_blueprint(blueprint(trial_id, robot_path=self._robot_paths.get(trial_id)))
         self._count("trials")
+
+    def _log_robot(self, trial_id) -> None:
+        """The robot's meshes and fixed frames, static, in this trial's world; its root link
+        turned by pi about z (the URDF looks along -x; gaze_sim.robot_model.BASE_ORIENTATION)."""
+        from rerun.urdf import UrdfTree
+        p = f"trial_{trial_id}"
+        tree = UrdfTree.from_file_path(self.robot_urdf, entity_path_prefix=p,
+                                       frame_prefix=f"{p}/",
+                                       static_transform_entity_path=f"{p}/world/robot/tf_static")
+        tree.log_urdf_to_recording(self.rec)
+        self.rec.log(f"{p}/world/robot", rr.Transform3D(
+            rotation=rr.RotationAxisAngle(axis=[0.0, 0.0, 1.0], radians=math.pi),
+            parent_frame=f"tf#/{p}/world", child_frame=f"{p}/{tree.root_link().name}"), static=True)
+        self._joints[trial_id] = {j.name: j for j in tree.joints() if j.joint_type != "fixed"}
+        self._joint_last[trial_id] = {}
+        self._robot_paths[trial_id] = f"{p}/{tree.name}"
+        self._count("robot")
+
+    def on_joint_states(self, msg) -> None:
+        """/joint_states (sensor_msgs/JointState, no trial id: the newest trial's robot): one
+        Transform3D per joint that moved since it was last logged."""
+        joints = self._joints.get(self.trial)
+        if not joints:
+            return
+        if len(msg.name) != len(msg.position):
+            raise ValueError(f"joint states: {len(msg.name)} names, {len(msg.position)} positions")
+        self._at(msg.header.stamp)
+        last = self._joint_last[self.trial]
+        path = f"trial_{self.trial}/world/robot/joints"
+        for name, value in zip(msg.name, msg.position):
+            joint = joints.get(name)
+            value = float(value)
+            if joint is None or not math.isfinite(value) or abs(last.get(name, math.inf) - value) < 1e-4:
+                continue
+            last[name] = value
+            self.rec.log(path, joint.compute_transform(value, clamp=False))
+        self._count("joint_states")
 
     def _log_pinhole(self, trial_id, info) -> None:
         """Pinhole of the eye camera: from CameraInfo when one came, else from the FoV."""

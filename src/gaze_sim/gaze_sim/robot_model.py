@@ -72,6 +72,17 @@ def reduced_urdf_text(active_joints=ACTIVE_JOINTS, with_geometry: bool = True) -
     return ET.tostring(root, encoding="unicode")
 
 
+def viewer_urdf_text() -> str:
+    """The reduced model for viewers (rerun's URDF loader, RViz): visual meshes only, with
+    absolute paths into the installed package, the same joints as the simulator moves.
+    The root link is the URDF's (x backward): place it with BASE_ORIENTATION."""
+    root = ET.fromstring(reduced_urdf_text(with_geometry=True))
+    for link in root.iter("link"):
+        for el in link.findall("collision"):
+            link.remove(el)
+    return ET.tostring(root, encoding="unicode")
+
+
 def connect_direct() -> int:
     """A new DIRECT pybullet client, its banner kept off stdout."""
     with silenced_stdout():
