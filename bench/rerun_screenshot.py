@@ -156,6 +156,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "rerun_trial.png"))
     ap.add_argument("--view", help="capture only this view (class or name, e.g. 3D)")
     ap.add_argument("--window-size", default="1600x900")
+    ap.add_argument("--timeout", type=float, default=180.0, help="s to wait for the viewer (a loaded machine is slow)")
     args = ap.parse_args(argv)
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="rerun-trial-") as tmp:
@@ -166,7 +167,7 @@ def main(argv=None) -> int:
             print(f"recorded {os.path.getsize(rrd) / 1e6:.1f} MB in {time.monotonic() - t0:.1f} s",
                   file=sys.stderr)
         t1 = time.monotonic()
-        screenshot(rrd, args.out, view=args.view, window_size=args.window_size)
+        screenshot(rrd, args.out, view=args.view, window_size=args.window_size, timeout=args.timeout)
     print(f"wrote {args.out} ({time.monotonic() - t1:.1f} s to render)", file=sys.stderr)
     return 0
 

@@ -108,12 +108,15 @@ def web_screenshot(url, width=1600, height=900, timeout=150.0, settle=3, home=No
     to_chrome_r, to_chrome_w = os.pipe()
     from_chrome_r, from_chrome_w = os.pipe()
 
-    def fds():
-        os.dup2(to_chrome_r, 3)
-        os.dup2(from_chrome_w, 4)
+    def fds():   # in the child: the pipe ends at fds 3 and 4 (via high copies: no clobbering)
+        a, b = os.dup(to_chrome_r) + 100, os.dup(from_chrome_w) + 100
+        os.dup2(to_chrome_r, a)
+        os.dup2(from_chrome_w, b)
+        os.dup2(a, 3)
+        os.dup2(b, 4)
     env = dict(os.environ, HOME=home or profile)
     chrome = subprocess.Popen([exe, *chromium_flags(profile, width, height)], preexec_fn=fds,
-                              pass_fds=(to_chrome_r, from_chrome_w), env=env,
+                              pass_fds=(3, 4), env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(to_chrome_r)
     os.close(from_chrome_w)
