@@ -110,3 +110,33 @@ def test_env_sh_gives_one_domain_per_checkout_and_works_under_set_euo(tmp_path):
     assert f"ROS_DOMAIN_ID={domain} (this checkout's own" in first.stderr, first.stderr
     chosen = _source(f'. "{ENV_SH}"; echo "domain=$ROS_DOMAIN_ID"', tmp_path, {"ROS_DOMAIN_ID": "7"})
     assert "domain=7" in chosen.stdout and "from your environment" in chosen.stderr
+
+
+def test_tools_trial_kills_a_node_that_does_not_stop_and_reaps_its_shm(tmp_path):
+    """A node that cannot take SIGINT (stopped with SIGSTOP: as stuck as a process gets) is
+    killed 5 s after it, and the Fast DDS files it mapped are removed from /dev/shm."""
+    shm_before = set(os.listdir("/dev/shm"))
+    p, out, err = _start(["--length", "300"], tmp_path, 113)
+    watch = Watch(p.pid)
+    stuck = None
+    try:
+        deadline = time.monotonic() + 120
+        while "t =" not in err.read_text() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert p.poll() is None and "t =" in err.read_text(), err.read_text()
+        watch.scan()
+        stuck = next(pid for pid, name in watch.alive() if name == "visual_memory")
+        os.kill(stuck, signal.SIGSTOP)
+        os.kill(p.pid, signal.SIGINT)
+        rc = p.wait(timeout=90)
+        left = watch.wait_gone(10)
+    finally:
+        watch.stop()
+        watch.kill_leftovers()
+    text = err.read_text()
+    assert rc == 130, (rc, text)
+    assert re.search(rf"visual_memory \(pid {stuck}\) did not stop within 5 s of SIGINT; killing it", text), text
+    assert "removed what the killed nodes left in /dev/shm: fastrtps_" in text, text
+    assert not left, left
+    shm = watch.shm_leftovers(shm_before, {_domain(113)})
+    assert not shm, f"/dev/shm leftovers: {shm}"

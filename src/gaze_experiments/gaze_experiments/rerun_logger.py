@@ -84,8 +84,8 @@ PARAMS = [
     Param("image_jpeg_quality", 80, "JPEG quality of logged eye images (0: raw RGB)", 0, 100),
     Param("belief_period_s", 0.5, "sim s between logged belief sets (new fixations always logged)",
           0.0, 60.0),
-    Param("robot", True, "draw the iCub from its URDF, moved by /joint_states (about 8 MB of meshes "
-          "per trial in the recording)", read_only=True),
+    Param("robot", True, "draw the iCub from its URDF, moved by /joint_states (its meshes are "
+          "logged once per trial)", read_only=True),
 ]
 
 
