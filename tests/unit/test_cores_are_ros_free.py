@@ -8,7 +8,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[2] / "src"
 WIRING = {"gaze_common/rosnode.py", "gaze_common/params.py", "gaze_common/graphnode.py",
-          "gaze_common/graph_cli.py", "gaze_experiments/trial_client.py",
+          "gaze_common/graph_cli.py", "gaze_common/bag_cli.py", "gaze_experiments/trial_client.py",
           "gaze_experiments/run_trial.py", "gaze_experiments/sweep.py",
           "gaze_experiments/rerun_logger.py"}
 
