@@ -98,7 +98,7 @@ def _pixels(png):
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
 
 
-def web_screenshot(url, width=1600, height=900, timeout=400.0, settle=3, home=None):
+def web_screenshot(url, width=1600, height=900, timeout=900.0, settle=3, home=None):
     """PNG bytes of ``url`` in headless Chromium once ``settle`` consecutive frames agree."""
     import numpy as np
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -135,7 +135,7 @@ def web_screenshot(url, width=1600, height=900, timeout=400.0, settle=3, home=No
             time.sleep(2.0)
             # SwiftShader draws WebGL on the CPU: on a loaded machine one frame takes minutes
             png = base64.b64decode(dt.call("Page.captureScreenshot", {"format": "png"},
-                                           session=session, timeout=240.0)["data"])
+                                           session=session, timeout=600.0)["data"])
             px = _pixels(png)
             same = same + 1 if last is not None and np.array_equal(last, px) else 0
             last = px
