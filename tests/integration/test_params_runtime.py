@@ -149,7 +149,7 @@ def test_read_only_means_read_at_start_only(nodes):
                          "table_size_x", "table_size_y", "table_z"},
         "arm_executive": {"arm", "policy_file", "table_centre_x", "table_centre_y", "max_failures",
                           "decision_period_s", "status_rate_hz"},
-        "rerun_logger": {"output", "connect", "image_every_n"},
+        "rerun_logger": {"output", "connect", "image_every_n", "robot"},
     }
     for exe, names in read_at_start.items():
         specs = {s.name: s for s in param_specs(exe)}
