@@ -71,7 +71,72 @@ def test_tools_trial_stops_everything_on_sigint_halfway(tmp_path):
         watch.kill_leftovers()
     assert rc == 130, (rc, err.read_text())
     assert "score:" not in out.read_text(), "the trial ran to its end: SIGINT did not interrupt it"
+    assert "tools/trial: interrupted" in err.read_text(), err.read_text()
+    assert "did not stop within" not in err.read_text(), err.read_text()
     assert stop_s < 20, f"tools/trial took {stop_s:.1f} s to stop"
     assert not left, f"tools/trial left processes after SIGINT: {left}"
     shm = watch.shm_leftovers(shm_before, {_domain(112)})
+    assert not shm, f"/dev/shm leftovers: {shm}"
+
+
+def test_tools_trial_help_prints_a_usage_text():
+    r = subprocess.run([str(TRIAL), "--help"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("usage: tools/trial ")
+    for option in ("--strategy", "--length", "--rtf", "--free-running", "--record", "--bag", "--logs"):
+        assert option in r.stdout, option
+    assert "set -euo pipefail" not in r.stdout and "ROOT=" not in r.stdout
+
+
+ENV_SH = ROOT / "tools" / "env.sh"
+
+
+def _source(script, cwd, extra_env=None):
+    env = {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", "GAZE_QUIET")}
+    env.update(extra_env or {})
+    return subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=60,
+                          cwd=str(cwd), env=env)
+
+
+def test_env_sh_gives_one_domain_per_checkout_and_works_under_set_euo(tmp_path):
+    script = f'set -euo pipefail; . "{ENV_SH}"; echo "domain=$ROS_DOMAIN_ID"; set -o | grep -E "errexit|nounset"'
+    first, second = _source(script, tmp_path), _source(script, ROOT)
+    for r in (first, second):
+        assert r.returncode == 0, r.stderr
+        assert re.search(r"errexit\s+on", r.stdout) and re.search(r"nounset\s+on", r.stdout), r.stdout
+    domain = re.search(r"domain=(\d+)", first.stdout).group(1)
+    assert re.search(r"domain=(\d+)", second.stdout).group(1) == domain   # another shell, same domain
+    assert 120 <= int(domain) <= 219
+    assert f"ROS_DOMAIN_ID={domain} (this checkout's own" in first.stderr, first.stderr
+    chosen = _source(f'. "{ENV_SH}"; echo "domain=$ROS_DOMAIN_ID"', tmp_path, {"ROS_DOMAIN_ID": "7"})
+    assert "domain=7" in chosen.stdout and "from your environment" in chosen.stderr
+
+
+def test_tools_trial_kills_a_node_that_does_not_stop_and_reaps_its_shm(tmp_path):
+    """A node that cannot take SIGINT (stopped with SIGSTOP: as stuck as a process gets) is
+    killed 5 s after it, and the Fast DDS files it mapped are removed from /dev/shm."""
+    shm_before = set(os.listdir("/dev/shm"))
+    p, out, err = _start(["--length", "300"], tmp_path, 113)
+    watch = Watch(p.pid)
+    stuck = None
+    try:
+        deadline = time.monotonic() + 120
+        while "t =" not in err.read_text() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert p.poll() is None and "t =" in err.read_text(), err.read_text()
+        watch.scan()
+        stuck = next(pid for pid, name in watch.alive() if name == "visual_memory")
+        os.kill(stuck, signal.SIGSTOP)
+        os.kill(p.pid, signal.SIGINT)
+        rc = p.wait(timeout=90)
+        left = watch.wait_gone(10)
+    finally:
+        watch.stop()
+        watch.kill_leftovers()
+    text = err.read_text()
+    assert rc == 130, (rc, text)
+    assert re.search(rf"visual_memory \(pid {stuck}\) did not stop within 5 s of SIGINT; killing it", text), text
+    assert "removed what the killed nodes left in /dev/shm: fastrtps_" in text, text
+    assert not left, left
+    shm = watch.shm_leftovers(shm_before, {_domain(113)})
     assert not shm, f"/dev/shm leftovers: {shm}"

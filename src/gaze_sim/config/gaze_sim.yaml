@@ -16,6 +16,7 @@
     gaze_state_rate_hz: 10.0  # gaze state rate (sim time); in [0.1, 100.0]
     ground_truth_rate_hz: 10.0  # ground truth rate (sim time); in [0.1, 100.0]
     score_rate_hz: 1.0  # score rate (sim time); in [0.1, 100.0]
+    joint_state_rate_hz: 10.0  # rate (sim time) of /joint_states, only while subscribed; in [0.1, 100.0]
     neck_time: 0.7  # neck trajectory time (s), as iKinGazeCtrl; in [0.05, 5.0]
     eyes_time: 0.2  # eyes trajectory time (s), as iKinGazeCtrl; in [0.02, 5.0]
     observation_model_file: ""  # model for the extra noise of k > 1 ('' = the shipped one); any value of its type

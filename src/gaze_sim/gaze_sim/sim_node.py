@@ -14,6 +14,7 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
             /score                  gaze_interfaces/Score          score_rate_hz, on change and at the end
             /<arm>_arm/option_outcome gaze_interfaces/OptionOutcome when an option ends
             /<arm>_arm/hand_state   gaze_interfaces/HandState      latched, on every change
+            /joint_states           sensor_msgs/JointState         joint_state_rate_hz, only when subscribed
 Services    /gaze_sim/reset_trial   gaze_interfaces/ResetTrial     new trial with conditions
             /gaze/fixate            gaze_interfaces/Fixate         fixation point (answers at once)
             /<arm>_arm/execute_option gaze_interfaces/ExecuteOption answers when the option ends
@@ -55,7 +56,7 @@ from gaze_sim.lockstep import Lockstep, TrialDigest
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
     Param("clock_step_s", 0.05, "sim time between /clock messages; keep <= the graph's shortest timer",
-          0.001, 0.1),
+          0.001, 0.1, read_only=True),
     Param("lockstep", True, "hold the clock at every decision point until the graph has answered",
           read_only=True),
     Param("hold_timeout_s", 10.0, "wall s to hold a decision point before going on without the answer "
@@ -69,28 +70,29 @@ PARAMS = [
     Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time)", 0.1, 100.0),
     Param("ground_truth_rate_hz", 10.0, "ground truth rate (sim time)", 0.1, 100.0),
     Param("score_rate_hz", 1.0, "score rate (sim time)", 0.1, 100.0),
+    Param("joint_state_rate_hz", 10.0, "rate (sim time) of /joint_states, only while subscribed", 0.1, 100.0),
     Param("neck_time", 0.7, "neck trajectory time (s), as iKinGazeCtrl", 0.05, 5.0),
     Param("eyes_time", 0.2, "eyes trajectory time (s), as iKinGazeCtrl", 0.02, 5.0),
-    Param("observation_model_file", "", "model for the extra noise of k > 1 ('' = the shipped one)"),
-    Param("autostart", True, "start a trial with the conditions below at start-up"),
+    Param("observation_model_file", "", "model for the extra noise of k > 1 ('' = the shipped one)", read_only=True),
+    Param("autostart", True, "start a trial with the conditions below at start-up", read_only=True),
     # Default trial conditions (the paper's); a reset request carries its own.
-    Param("seed", DEFAULT_CONDITIONS["seed"], "seed of the first trial", *SEED_RANGE),
-    *(Param(name, DEFAULT_CONDITIONS[name], text, *condition_range(name)) for name, text in (
+    Param("seed", DEFAULT_CONDITIONS["seed"], "seed of the first trial", *SEED_RANGE, read_only=True),
+    *(Param(name, DEFAULT_CONDITIONS[name], text, *condition_range(name), read_only=True) for name, text in (
         ("threshold", "reach/grasp sensitivity (m)"),
         ("noise_factor", "observation noise factor k"),
         ("fov_horizontal", "horizontal field of view (rad)"),
         ("fov_vertical", "vertical field of view (rad)"),
         ("trial_length", "trial length (sim s)"),
         ("initial_objects", "objects on the table at the start"))),
-    Param("spawn_period", 60.0, "a new object every this many sim s", 1.0, 36000.0),
-    Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this", 0, 20),
+    Param("spawn_period", 60.0, "a new object every this many sim s (from the next trial)", 1.0, 36000.0),
+    Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this (from the next trial)", 0, 20),
     Param("strategy", DEFAULT_CONDITIONS["strategy"], "gaze strategy announced to the arbiter",
-          choices=STRATEGIES),
+          choices=STRATEGIES, read_only=True),
     Param("decision_time_mode", DEFAULT_CONDITIONS["decision_time_mode"],
           "how a gaze decision costs task time (the gaze waits that long at its fixation)",
-          choices=DECISION_TIME_MODES),
+          choices=DECISION_TIME_MODES, read_only=True),
     Param("decision_time_s", DEFAULT_CONDITIONS["decision_time_s"], "s charged per decision in mode fixed",
-          *condition_range("decision_time_s")),
+          *condition_range("decision_time_s"), read_only=True),
 ]
 
 
@@ -142,6 +144,8 @@ class SimNode(Node):
         self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", 2)
         self.gaze_pub = self.create_publisher(M.GazeState, "/gaze/state", 10)
         self.truth_pub = self.create_publisher(M.GroundTruth, "/ground_truth", 10)
+        from sensor_msgs.msg import JointState
+        self.joint_pub = self.create_publisher(JointState, "/joint_states", 10)
         self.score_pub = self.create_publisher(M.Score, "/score", LATCHED)
         self.outcome_pub = {s: self.create_publisher(M.OptionOutcome, f"/{s}_arm/option_outcome", 10)
                             for s in SIDES}
@@ -366,6 +370,8 @@ class SimNode(Node):
             self.publish_gaze_state()
         if self._due("truth", self.p["ground_truth_rate_hz"]) and self.truth_pub.get_subscription_count():
             self.publish_ground_truth()
+        if self._due("joints", self.p["joint_state_rate_hz"]) and self.joint_pub.get_subscription_count():
+            self.publish_joint_states()
         if self.p["image_rate_hz"] > 0 and self._due("image", self.p["image_rate_hz"]):
             self.publish_frame(self.world.capture(), at_fixation=False, detections=False)
         self.publish_score(force=self._due("score", self.p["score_rate_hz"]))
@@ -629,6 +635,14 @@ class SimNode(Node):
         msg.right_hand = to_point(self.world.grasp_point("right"))
         msg.left_hand = to_point(self.world.grasp_point("left"))
         self.truth_pub.publish(msg)
+
+    def publish_joint_states(self):
+        """The robot's 23 joints (rad), as robot_state_publisher and rerun's URDF loader read them."""
+        from sensor_msgs.msg import JointState
+        q = self.world.joint_positions()
+        msg = JointState(name=list(q), position=[float(v) for v in q.values()])
+        msg.header.stamp = s_to_time(self.world.t)
+        self.joint_pub.publish(msg)
 
     def score_msg(self):
         s = self.world.score

@@ -49,17 +49,21 @@ from gaze_common.vocabulary import ORACLE, ORACLE_SPREAD_M
 from visual_memory.memory import OCCLUDED_VIEWS, Detections, VisualMemory
 
 PARAMS = [
-    Param("n_particles", 500, "particles per entity", 10, 100000),
-    Param("resample_ess_fraction", 0.5, "resample when ESS < this fraction of the particles", 0.0, 1.0),
-    Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse", 0.0, 600.0),
-    Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval", 0.0, 0.5),
-    Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)", 0.1, 10.0),
+    Param("n_particles", 500, "particles per entity (from the next trial)", 10, 100000),
+    Param("resample_ess_fraction", 0.5, "resample when ESS < this fraction of the particles (from the next "
+          "trial)", 0.0, 1.0),
+    Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse (from the next trial)",
+          0.0, 600.0),
+    Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval (from the next trial)", 0.0, 0.5),
+    Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)",
+          0.1, 10.0, read_only=True),
     Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a view cut by the image border (and of an "
-          "occluded one, with occluded_views weak)", 0.0, 1.0),
+          "occluded one, with occluded_views weak; from the next trial)", 0.0, 1.0),
     Param("occluded_views", "full", "a known entity's view occluded by a held object, completed by the "
-          "camera: full (a full view), weak (as a border-cut view) or skip", choices=OCCLUDED_VIEWS),
-    Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
-    Param("model_file", "", "observation model JSON ('' = the shipped one)"),
+          "camera: full (a full view), weak (as a border-cut view) or skip (from the next trial)",
+          choices=OCCLUDED_VIEWS),
+    Param("seed", 0, "seed of the filter's random numbers (from the next trial)", 0, 2**31 - 1),
+    Param("model_file", "", "observation model JSON ('' = the shipped one)", read_only=True),
     Param("publish_rate_hz", 5.0, "rate (sim time) of the periodic belief publication", 0.1, 200.0,
           read_only=True),
     Param("input_wait_s", 10.0, "wall s a decision point waits for its frame before the beliefs go "
