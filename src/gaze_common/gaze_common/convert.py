@@ -16,6 +16,8 @@ CONDITION_RANGES = (("threshold", 0.001, 0.2), ("noise_factor", 1.0, 10.0),
                     ("fov_horizontal", 0.05, 2.5), ("fov_vertical", 0.05, 2.5),
                     ("trial_length", 1.0, 36000.0), ("initial_objects", 0, 20))
 STRATEGIES = ("reward", "random", "round_robin")
+#: Table searches (TrialConditions.search); "" is read as "raster", the paper's.
+SEARCHES = ("raster", "map")
 #: Positions in messages (robot frame) farther than this from the robot are refused:
 #: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.
 MAX_RANGE_M = 10.0
@@ -80,9 +82,16 @@ def conditions_reason(c, check_trial_id=True):
             return f"{name} must be in [{lo}, {hi}], got {value}"
     if c.strategy not in STRATEGIES:
         return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy[:40]!r}"
+    if c.search not in SEARCHES + ("",):
+        return f"search must be one of {', '.join(SEARCHES)}, got {c.search[:40]!r}"
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
     return None
+
+
+def search_of(c) -> str:
+    """The search a TrialConditions message asks for ("" means "raster")."""
+    return c.search or "raster"
 
 
 def arm_status_reason(msg, arm):
@@ -97,6 +106,9 @@ def arm_status_reason(msg, arm):
     q = np.asarray(msg.q_values, dtype=float)
     if not np.all((q == -np.inf) | (np.isfinite(q) & (np.abs(q) <= MAX_ABS_Q))):
         return f"Q-values must be within +-{MAX_ABS_Q:g} (or -inf: inadmissible), got {q.tolist()}"
+    v = float(msg.object_value)
+    if not (v == -np.inf or (np.isfinite(v) and abs(v) <= MAX_ABS_Q)):
+        return f"object_value must be within +-{MAX_ABS_Q:g} (or -inf), got {v}"
     return None
 
 

@@ -8,6 +8,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 STRATEGIES = ("reward", "random", "round_robin")
+SEARCHES = ("raster", "map")        # the paper's systematic search; the discovery map
 
 
 @dataclass(frozen=True)
@@ -20,6 +21,7 @@ class Conditions:
     trial_length: float = 300.0      # s of sim time
     initial_objects: int = 4
     strategy: str = "reward"
+    search: str = "raster"
 
     @property
     def fov_deg(self):
@@ -36,6 +38,8 @@ class Conditions:
                 raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
         if self.strategy not in STRATEGIES:
             raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        if self.search not in SEARCHES:
+            raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
         return self
 
     def as_dict(self):

@@ -1,7 +1,8 @@
 """run_trial: run one trial on a running graph and print its score.
 
     run_trial [--config conditions.yaml] [--seed N] [--threshold M] [--noise K]
-              [--fov HxV] [--length S] [--initial-objects N] [--strategy NAME] [--json]
+              [--fov HxV] [--length S] [--initial-objects N] [--strategy NAME]
+              [--search raster|map] [--json]
 
 The graph (gaze_sim, visual_memory, gaze_arbiter, two arm executives) must be
 running; tools/trial starts it, runs this and stops it again.
@@ -14,7 +15,7 @@ import time
 import yaml
 
 from gaze_common.ros_env import ensure_localhost
-from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.conditions import SEARCHES, STRATEGIES, make_conditions
 
 
 def parse_args(argv):
@@ -27,6 +28,7 @@ def parse_args(argv):
     ap.add_argument("--length", type=float, help="trial length (sim s)")
     ap.add_argument("--initial-objects", type=int)
     ap.add_argument("--strategy", choices=STRATEGIES)
+    ap.add_argument("--search", choices=SEARCHES, help="table search: raster (the paper's) or map")
     ap.add_argument("--graph-timeout", type=float, default=60.0, help="wall s to wait for the graph")
     ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
     ap.add_argument("--check", action="store_true", help="only validate the conditions and exit")
@@ -45,7 +47,8 @@ def main(argv=None):
         conditions = make_conditions(base, seed=args.seed, threshold=args.threshold,
                                      noise_factor=args.noise, fov=args.fov,
                                      trial_length=args.length,
-                                     initial_objects=args.initial_objects, strategy=args.strategy)
+                                     initial_objects=args.initial_objects, strategy=args.strategy,
+                                     search=args.search)
     except (OSError, ValueError, yaml.YAMLError) as err:
         print(f"run_trial: {err}", file=sys.stderr)
         return 2
@@ -63,7 +66,8 @@ def main(argv=None):
     try:
         client.wait_for_graph(timeout=args.graph_timeout)
         h, v = conditions.fov_deg
-        print(f"trial: strategy {conditions.strategy}, seed {conditions.seed}, threshold "
+        print(f"trial: strategy {conditions.strategy}, search {conditions.search}, "
+              f"seed {conditions.seed}, threshold "
               f"{conditions.threshold * 100:g} cm, noise {conditions.noise_factor:g}, FoV {h:g}x{v:g} deg, "
               f"{conditions.trial_length:g} s", file=sys.stderr)
         t0 = time.monotonic()

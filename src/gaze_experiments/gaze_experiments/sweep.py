@@ -1,13 +1,14 @@
 """sweep: run conditions x strategies x trials on graphs of the real nodes, crash-safe and resumable.
 
     sweep --out results.csv [--resume] [--jobs N] [--trials N] [--base-seed S]
-          [--strategies reward,random,round_robin] [--threshold 0.005,0.01]
+          [--strategies reward,random,round_robin] [--search raster,map] [--threshold 0.005,0.01]
           [--noise 1,1.5] [--fov 60x40,40x30] [--length 300] [--initial-objects 4]
           [--conditions FILE.yaml] [--rtf X] [--free-running] [--logs DIR]
           [--domain-base N] [--max-attempts 3] [--progress-every 10]
 
 Conditions are the Cartesian product of the lists given (or the mappings listed in
-``--conditions``, each like run_trial's YAML). Trial i of a condition uses seed
+``--conditions``, each like run_trial's YAML). Results files written before the
+``search`` column existed are read (and resumed) as the raster search. Trial i of a condition uses seed
 ``base_seed + i`` under every strategy, so strategies are compared on the same
 seeds. Trials run in the order trial index, condition, strategy: an interrupted
 sweep has its first trials of every cell, not all trials of its first cells.
@@ -55,7 +56,7 @@ from gaze_experiments.conditions import STRATEGIES, Conditions, make_conditions
 # -- the results file (ROS-free) ------------------------------------------------
 
 CONDITION_COLUMNS = ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg", "fov_v_deg",
-                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
+                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical", "search"]
 SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns_skipped",
                  "fixations", "options_executed", "decisions", "decisions_searching",
                  "decision_time_mean", "decision_time_informed_mean", "decision_time_max",
@@ -64,6 +65,8 @@ SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns
 RUN_COLUMNS = ["key", "trial_index", "base_seed", "graph_rtf", "attempt", "worker", "domain",
                "trial_id", "finished_at"]
 COLUMNS = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3:]
+#: the columns of results files written before the trial condition ``search`` existed
+LEGACY_COLUMNS = [c for c in COLUMNS if c != "search"]
 
 INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_correct", "placed_wrong",
                "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",
@@ -75,10 +78,12 @@ FLOAT_COLUMNS = {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_l
 
 
 def trial_key(c):
-    """The identity of one trial: its conditions and seed (not how it was run)."""
+    """The identity of one trial: its conditions and seed (not how it was run). The raster
+    search adds nothing, so the keys of rows from before the search column still match."""
     h, v = c.fov_deg
+    search = "" if c.search == "raster" else f"|search={c.search}"
     return (f"{c.strategy}|seed={c.seed}|thr={c.threshold:.6g}|k={c.noise_factor:.6g}|fov={h:g}x{v:g}"
-            f"|len={c.trial_length:g}|init={c.initial_objects}")
+            f"|len={c.trial_length:g}|init={c.initial_objects}{search}")
 
 
 def encode_row(row, columns=COLUMNS):
@@ -115,6 +120,7 @@ class ResultsState:
     torn: bytes                 # bytes after it (a cut-short write), to be dropped
     bad_lines: int              # complete lines that do not parse as a row (ignored)
     header_ok: bool
+    legacy: bool = False        # written before the search column: every row is raster
 
     @property
     def keys(self):
@@ -133,7 +139,10 @@ def read_results(path, columns=COLUMNS):
     if not lines:
         return ResultsState([], 0, torn, 0, False)
     header = next(csv.reader([lines[0]]))
-    if header != list(columns):
+    legacy = list(columns) == COLUMNS and header == LEGACY_COLUMNS
+    if legacy:
+        columns = LEGACY_COLUMNS
+    elif header != list(columns):
         raise ValueError(f"{path}: its header is not this sweep's columns "
                          f"(first difference at {_first_diff(header, columns)}); use another --out")
     rows, bad = [], 0
@@ -147,10 +156,14 @@ def read_results(path, columns=COLUMNS):
             bad += 1
             continue
         try:
-            rows.append(typed_row(dict(zip(columns, fields_))))
+            row = typed_row(dict(zip(columns, fields_)))
         except ValueError:
             bad += 1
-    return ResultsState(rows, end, torn, bad, True)
+            continue
+        if legacy:
+            row["search"] = "raster"
+        rows.append(row)
+    return ResultsState(rows, end, torn, bad, True, legacy)
 
 
 def _first_diff(a, b):
@@ -172,7 +185,9 @@ class ResultsFile:
     """Append-only results CSV; every row reaches the disk with one write + fsync.
 
     ``open(resume=False)`` refuses a file that already has rows; ``resume=True``
-    keeps its complete rows and cuts off a torn last line before appending."""
+    keeps its complete rows and cuts off a torn last line before appending. A file
+    from before the search column takes raster rows in its own layout and refuses
+    others (their search would be lost)."""
 
     def __init__(self, path, columns=COLUMNS):
         self.path = Path(path)
@@ -196,6 +211,8 @@ class ResultsFile:
             os.ftruncate(self.fd, 0)
             self._write(encode_row({c: c for c in self.columns}, self.columns))
             _fsync_dir(self.path)
+        if state.legacy:
+            self.columns = list(LEGACY_COLUMNS)
         self.state = state
         return state
 
@@ -207,6 +224,9 @@ class ResultsFile:
         os.fsync(self.fd)
 
     def append(self, row):
+        if "search" not in self.columns and row.get("search", "raster") != "raster":
+            raise ValueError(f"{self.path} predates the search column: a search={row['search']} "
+                             f"row cannot go in it; use another --out")
         self._write(encode_row(row, self.columns))
 
     def close(self):
@@ -258,7 +278,7 @@ def fmt_duration(s):
 def describe(c):
     h, v = c.fov_deg
     return (f"{c.strategy} seed {c.seed} thr {c.threshold * 100:g} cm k {c.noise_factor:g} "
-            f"FoV {h:g}x{v:g}")
+            f"FoV {h:g}x{v:g}" + ("" if c.search == "raster" else f" search {c.search}"))
 
 
 # -- the runner -------------------------------------------------------------------
@@ -436,6 +456,10 @@ class Sweep:
         if state.bad_lines:
             self.log(f"[{self.label}] {self.out}: ignored {state.bad_lines} malformed lines")
         queue = [(spec, 1) for spec in self.plan if spec.key not in done]
+        if state.legacy and any(spec.conditions.search != "raster" for spec, _ in queue):
+            results.close()
+            raise ValueError(f"{self.out} predates the search column: it can take raster trials "
+                             f"only; use another --out")
         total, already = len(self.plan), len(self.plan) - len(queue)
         self.log(f"[{self.label}] {total} trials planned, {already} already in {self.out}, "
                  f"{len(queue)} to run on {min(self.jobs, len(queue))} worker(s)")
@@ -836,6 +860,8 @@ def conditions_from_args(args):
         overrides["noise_factor"] = _floats(args.noise)
     if args.fov:
         overrides["fov"] = _list(args.fov)
+    if args.search:
+        overrides["search"] = _list(args.search)
     out = []
     keys = list(overrides)
     for b in base:
@@ -860,6 +886,7 @@ def parse_args(argv):
     ap.add_argument("--trials", type=int, default=1, help="trials per condition and strategy")
     ap.add_argument("--base-seed", type=int, default=1000, help="trial i uses seed base_seed + i")
     ap.add_argument("--strategies", default=",".join(STRATEGIES))
+    ap.add_argument("--search", help="comma-separated table searches: raster (default), map")
     ap.add_argument("--threshold", help="comma-separated thresholds (m)")
     ap.add_argument("--noise", help="comma-separated noise factors k")
     ap.add_argument("--fov", help="comma-separated fields of view HxV (deg)")

@@ -29,3 +29,4 @@
     spawn_period: 60.0  # a new object every this many sim s; in [1.0, 36000.0]
     max_objects_on_table: 8  # spawns are skipped (and counted) beyond this; in [0, 20]
     strategy: "reward"  # gaze strategy announced to the arbiter; one of 'reward', 'random', 'round_robin'
+    search: "raster"  # table search announced to the arbiter; one of 'raster', 'map'

@@ -29,7 +29,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 
-from gaze_common.convert import STRATEGIES, conditions_reason, point_reason, s_to_time, to_point
+from gaze_common.convert import (SEARCHES, STRATEGIES, conditions_reason, point_reason, s_to_time,
+                                 search_of, to_point)
 from gaze_common.graphnode import LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
@@ -63,6 +64,7 @@ PARAMS = [
     Param("spawn_period", 60.0, "a new object every this many sim s", 1.0, 36000.0),
     Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this", 0, 20),
     Param("strategy", "reward", "gaze strategy announced to the arbiter", choices=STRATEGIES),
+    Param("search", "raster", "table search announced to the arbiter", choices=SEARCHES),
 ]
 
 
@@ -159,7 +161,7 @@ class SimNode(Node):
             seed=p["seed"], threshold=p["threshold"], noise_factor=p["noise_factor"],
             fov_horizontal=p["fov_horizontal"], fov_vertical=p["fov_vertical"],
             trial_length=p["trial_length"], initial_objects=p["initial_objects"],
-            strategy=p["strategy"])
+            strategy=p["strategy"], search=p["search"])
 
     # -- trials --------------------------------------------------------------
     def validate_conditions(self, c):
@@ -205,8 +207,9 @@ class SimNode(Node):
         self._score_key = None
         msg = self.M.TrialConditions()
         for field in ("seed", "threshold", "noise_factor", "fov_horizontal", "fov_vertical",
-                      "trial_length", "initial_objects", "strategy"):
+                      "trial_length", "initial_objects", "strategy", "search"):
             setattr(msg, field, getattr(c, field))
+        msg.search = search_of(c)      # announced explicitly: "" is the raster
         msg.trial_id = self.trial_id
         self.conditions_msg = msg
         self.publish_clock()

@@ -1,0 +1,95 @@
+"""The trial condition ``search`` (raster | map): conditions, messages, the sweep's keys,
+command lines and results files from before the column existed."""
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from gaze_common.convert import arm_status_reason, conditions_reason, search_of
+from gaze_experiments.conditions import make_conditions
+from gaze_experiments.sweep import (COLUMNS, LEGACY_COLUMNS, ResultsFile, build_plan,
+                                    conditions_from_args, encode_row, parse_args, read_results,
+                                    trial_key)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_conditions_default_to_the_raster_and_refuse_other_searches():
+    assert make_conditions().search == "raster"
+    assert make_conditions({"search": "map"}).search == "map"
+    with pytest.raises(ValueError, match="search must be one of raster, map"):
+        make_conditions(search="spiral")
+
+
+def msg(**kw):
+    base = dict(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0,
+                fov_vertical=0.7, trial_length=60.0, initial_objects=4, strategy="reward",
+                search="map")
+    base.update(kw)
+    return SimpleNamespace(**base)
+
+
+def test_every_node_accepts_raster_map_and_empty_and_refuses_the_rest():
+    assert conditions_reason(msg()) is None
+    assert conditions_reason(msg(search="")) is None and search_of(msg(search="")) == "raster"
+    reason = conditions_reason(msg(search="x" * 5000))
+    assert reason.startswith("search must be one of raster, map") and len(reason) < 120
+
+
+def test_arm_status_object_value_is_checked():
+    def status(v):
+        return SimpleNamespace(arm="right", q_values=[-1.0] * 5, option_targets=[0] * 5,
+                               option_admissible=[True] * 5, threshold=0.01, object_value=v)
+    assert arm_status_reason(status(-3.8), "right") is None
+    assert arm_status_reason(status(float("-inf")), "right") is None
+    for bad in (float("nan"), float("inf"), 1e9):
+        assert "object_value" in arm_status_reason(status(bad), "right")
+
+
+def test_trial_keys_of_the_raster_are_those_from_before_the_search_column():
+    raster, mapped = make_conditions(seed=3), make_conditions(seed=3, search="map")
+    assert trial_key(raster) == "reward|seed=3|thr=0.01|k=1|fov=60x40|len=300|init=4"
+    assert trial_key(mapped) == trial_key(raster) + "|search=map"
+
+
+def test_sweep_command_line_crosses_searches_and_pairs_seeds():
+    args = parse_args(["--out", "x.csv", "--search", "raster,map", "--fov", "25x20,35x25",
+                       "--strategies", "reward", "--trials", "2"])
+    conds = conditions_from_args(args)
+    assert sorted((c.search, c.fov_deg) for c in conds) == sorted(
+        (s, f) for s in ("raster", "map") for f in ((25.0, 20.0), (35.0, 25.0)))
+    plan = build_plan(conds, ["reward"], trials=2, base_seed=100)
+    assert len(plan) == 8 and len({p.key for p in plan}) == 8
+    for i in (0, 1):   # trial i of every cell has seed 100 + i: map and raster paired
+        assert {p.conditions.seed for p in plan if p.index == i} == {100 + i}
+
+
+def row(c, i=0):
+    r = {k: 0 for k in COLUMNS}
+    r.update(c.as_dict())
+    r.update(key=trial_key(c), trial_index=i, base_seed=1000, fov_h_deg=60.0, fov_v_deg=40.0,
+             lockstep=True, finished_at="2026-01-01T00:00:00")
+    return r
+
+
+def test_a_results_file_from_before_the_search_column_reads_as_raster_and_resumes(tmp_path):
+    path = tmp_path / "old.csv"
+    old = row(make_conditions(seed=1))
+    path.write_bytes(encode_row({c: c for c in LEGACY_COLUMNS}, LEGACY_COLUMNS)
+                     + encode_row(old, LEGACY_COLUMNS))
+    state = read_results(path)
+    assert state.legacy and [r["search"] for r in state.rows] == ["raster"]
+    assert state.keys == {old["key"]}
+    f = ResultsFile(path)
+    f.open(resume=True)
+    f.append(row(make_conditions(seed=2), 1))          # a raster row goes in the old layout
+    with pytest.raises(ValueError, match="predates the search column"):
+        f.append(row(make_conditions(seed=2, search="map"), 1))
+    f.close()
+    state = read_results(path)
+    assert [r["seed"] for r in state.rows] == [1, 2] and state.bad_lines == 0
+
+
+def test_the_fig3_results_in_the_repository_still_read():
+    state = read_results(ROOT / "results" / "fig3" / "results.csv")
+    assert len(state.rows) >= 500 and {r["search"] for r in state.rows} == {"raster"}
