@@ -14,6 +14,7 @@ set(msg_files
   msg/Beliefs.msg
   msg/Detection.msg
   msg/Detections.msg
+  msg/DiscoveryMap.msg
   msg/GazeDecision.msg
   msg/GazeState.msg
   msg/GroundTruth.msg

@@ -19,5 +19,8 @@ uint32[] option_targets          # target entity of each option (0: none or exac
 bool[] option_admissible
 float64[] q_values               # Q_ms(s, o) for each option
 float64 max_value                # max_o V^o_ms
+float64 object_value             # max_o Q_ms(s+, o), s+ = the state of these values with
+                                 # tableStatus objectsOnTable: the arm's learnt value were an
+                                 # object to appear on its side (the map search's price of a find)
 float64 threshold                # reach/grasp sensitivity (m)
 uint32 last_request_id           # OptionOutcome.request_id of the last outcome received

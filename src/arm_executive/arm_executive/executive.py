@@ -134,6 +134,14 @@ class ArmExecutiveCore:
                  else smdp.TABLE_STATUSES.index("empty"))
         return smdp.encode(self.arm_position, self.hand, table)
 
+    def object_value(self, state: int) -> float:
+        """max_o Q(s+, o), s+ = ``state`` with tableStatus objectsOnTable: this arm's
+        learnt value were an object to appear on its side (what the gaze arbiter's map
+        search prices a found object by, gaze_controller.discovery). It is ``qtable.value``
+        of s+, which is never terminal."""
+        d = smdp.decode(state)
+        return self.qtable.value(smdp.encode(d.arm, d.hand, smdp.OBJECTS_ON_TABLE))
+
     # -- eq. 1 -------------------------------------------------------------
     def decide(self, beliefs: Sequence[Belief]) -> Decision:
         """Choose the option of highest V^o_ms (eq. 1) given the current beliefs."""

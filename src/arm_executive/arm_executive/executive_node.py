@@ -225,7 +225,8 @@ class ArmExecutiveNode(GraphNode):
                         option_targets=[int(t) for t in d.option_targets],
                         option_admissible=[bool(a) for a in d.admissible],
                         q_values=[float(q) if np.isfinite(q) else float("-inf") for q in d.q_row],
-                        max_value=d.max_value, threshold=self.core.threshold,
+                        max_value=d.max_value, object_value=self.core.object_value(d.state),
+                        threshold=self.core.threshold,
                         last_request_id=self.last_request_id)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.status_pub.publish(msg)

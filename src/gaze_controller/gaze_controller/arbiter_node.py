@@ -3,28 +3,34 @@
 Subscribes  /gaze/state            (gaze_interfaces/GazeState)   a new reached fixation triggers a decision
             /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /right_arm/status, /left_arm/status (gaze_interfaces/ArmStatus)
-            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, FoV, k
+            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, search, FoV, k
+            /arm_events            (gaze_interfaces/ArmEvent)    placements (search:=map: new objects follow)
 Publishes   /gaze/decision         (gaze_interfaces/GazeDecision) one per decision
+            /gaze/discovery_map    (gaze_interfaces/DiscoveryMap) search:=map, after every view, if subscribed
 Calls       /gaze/fixate           (gaze_interfaces/Fixate)
 
 A decision waits until the visual memory has folded in the detections of the
 fixation just reached (Beliefs.fixation_seq), or ``belief_wait_s`` of sim time,
 so that eq. 3 imagines from the beliefs the last look produced. The strategies are
-in :mod:`gaze_controller.strategies` (ROS-free).
+in :mod:`gaze_controller.strategies` (ROS-free), the table searches in
+:mod:`gaze_controller.search` (raster) and :mod:`gaze_controller.discovery` (map, fed
+here with every reached fixation, every placement and the sim time).
 """
 import math
 import time
+from array import array
 
 import numpy as np
 
-from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, to_point
+from gaze_common.convert import (SEARCHES, arm_status_reason, beliefs_from_msg, point_reason,
+                                 point_xyz, search_of, time_to_s, to_point)
 from gaze_common.graphnode import GraphNode
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
+from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision,
-                                        RandomStrategy,
-                                        RewardBasedStrategy, RoundRobinStrategy)
+from gaze_controller.strategies import (KIND_OBJECT, ArmStatus, EntityBelief, GazeContext,
+                                        RandomStrategy, RewardBasedStrategy, RoundRobinStrategy)
 
 STRATEGIES = {"reward": RewardBasedStrategy, "random": RandomStrategy,
               "round_robin": RoundRobinStrategy}
@@ -44,6 +50,20 @@ PARAMS = [
     Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0),
     Param("table_z", -0.12, "table top height (m)", -2.0, 2.0),
     Param("belief_wait_s", 0.2, "sim s to wait for the beliefs of the fixation just reached", 0.0, 5.0),
+    Param("search", "raster", "table search (trial conditions override it)", choices=SEARCHES),
+    # search:=map: the spawn prior (the world's rules, gaze_sim/world.py) and the grids
+    Param("spawn_x_min", 0.22, "spawn rectangle of each side: x min (m)", -2.0, 2.0),
+    Param("spawn_x_max", 0.30, "spawn rectangle: x max (m)", -2.0, 2.0),
+    Param("spawn_abs_y_min", 0.04, "spawn rectangle: |y| min (m); y < 0 for the right arm", 0.0, 2.0),
+    Param("spawn_abs_y_max", 0.22, "spawn rectangle: |y| max (m)", 0.0, 2.0),
+    Param("spawn_period_s", 60.0, "a new object every this many sim s", 1.0, 36000.0),
+    Param("spawn_per_placement", 1.0, "new objects after each placement", 0.0, 10.0),
+    Param("max_objects_on_table", 8, "no spawn while the memory holds this many objects", 0, 100),
+    Param("map_cell_m", 0.01, "discovery map cell size (m)", 0.002, 0.1),
+    Param("map_plane_height", 0.03, "height above the table top a view must see a cell at (m): "
+          "an object's centre", 0.0, 0.5),
+    Param("map_margin_deg", 0.5, "taken off the roll-free view cone, min(FoV)/2 (deg)", 0.0, 10.0),
+    Param("search_spacing_m", 0.02, "spacing of the map search's candidate fixations (m)", 0.005, 0.2),
 ]
 
 
@@ -61,7 +81,10 @@ class GazeArbiterNode(GraphNode):
         self.k = 1.0
         self.fov_deg = (60.0, 40.0)
         self.strategy_name = p["strategy"]
+        self.search_name = p["search"]
         self.strategy = None
+        self.dmap = None               # search:=map: the discovery map of this trial
+        self.map_seq = -1              # fixation_seq of the last view folded into it
         self.beliefs = []
         self.beliefs_fixation_seq = -1
         self.arms = {}
@@ -69,10 +92,12 @@ class GazeArbiterNode(GraphNode):
         self.waiting_since = None      # sim time a decision became due
         self.decided_seq = -1
         self.request = None
-        from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
-        from gaze_interfaces.msg import Beliefs, GazeDecision, GazeState
+        from gaze_interfaces.msg import ArmEvent, ArmStatus as ArmStatusMsg
+        from gaze_interfaces.msg import Beliefs, DiscoveryMap as DiscoveryMapMsg, GazeDecision, GazeState
         from gaze_interfaces.srv import Fixate
         self.decision_pub = self.create_publisher(GazeDecision, "/gaze/decision", 10)
+        self.map_pub = self.create_publisher(DiscoveryMapMsg, "/gaze/discovery_map", 2)
+        self.create_subscription(ArmEvent, "/arm_events", self.on_arm_event, 20)
         self.fixate = self.create_client(Fixate, "/gaze/fixate")
         self.create_subscription(GazeState, "/gaze/state", self.on_gaze_state, 10)
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
@@ -88,12 +113,34 @@ class GazeArbiterNode(GraphNode):
         self.k = float(msg.noise_factor)
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy
+        self.search_name = search_of(msg)
         self.strategy = None           # built once the camera position is known
+        self.dmap = self._new_map(int(msg.initial_objects)) if self.search_name == "map" else None
+        self.map_seq = -1
         self.beliefs, self.arms, self.gaze = [], {}, None
         self.waiting = {}
         self.beliefs_fixation_seq, self.decided_seq = -1, -1
         self.waiting_since, self.request = None, None
-        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
+        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}, search {self.search_name}")
+
+    def _new_map(self, initial_objects):
+        p = self.p
+        prior = SpawnPrior((p["spawn_x_min"], p["spawn_x_max"]),
+                           (p["spawn_abs_y_min"], p["spawn_abs_y_max"]), p["spawn_period_s"],
+                           p["spawn_per_placement"], p["max_objects_on_table"])
+        dmap = DiscoveryMap(self.table, prior, p["map_cell_m"], self.table.z + p["map_plane_height"],
+                            self.fov_deg, p["map_margin_deg"])
+        dmap.reset(initial_objects)
+        return dmap
+
+    def known_objects(self):
+        return sum(int(b.kind) == KIND_OBJECT for b in self.beliefs)
+
+    def on_arm_event(self, msg):
+        if not self.of_this_trial("arm event", msg.trial_id):
+            return
+        if self.dmap is not None and msg.event == msg.PLACED:
+            self.dmap.placement(self.known_objects())
 
     def on_beliefs(self, msg):
         if not self.of_this_trial("beliefs", msg.trial_id):
@@ -120,7 +167,7 @@ class GazeArbiterNode(GraphNode):
             admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
             # max_o V^o is recomputed from the very beliefs V^p is imagined from: the
             # executive's cached value is up to one status period older than them.
-            current_value=None)
+            current_value=None, object_value=float(msg.object_value))
 
     def on_gaze_state(self, msg):
         if not self.of_this_trial("gaze state", msg.trial_id):
@@ -131,6 +178,12 @@ class GazeArbiterNode(GraphNode):
             self.refuse(f"gaze state: {reason}")
             return
         self.gaze = msg
+        if self.dmap is not None and msg.motion_done and msg.fixation_seq != self.map_seq:
+            # the simulator captures a frame at every reached fixation: its cells are seen
+            self.map_seq = msg.fixation_seq
+            self.dmap.observe(point_xyz(msg.oculomotor.camera_position), point_xyz(msg.fixation_point),
+                              time_to_s(msg.header.stamp), self.known_objects())
+            self.publish_map(msg.header.stamp)
         # A reached fixation other than the one last decided on (not "a later one": one
         # state claiming fixation 4e9 would otherwise stop every decision of the trial).
         if msg.motion_done and msg.fixation_seq != self.decided_seq and self.waiting_since is None:
@@ -140,7 +193,11 @@ class GazeArbiterNode(GraphNode):
     # -- deciding ------------------------------------------------------------
     def _build_strategy(self, camera_xyz):
         in_view = make_in_view(camera_xyz, *self.fov_deg, table_z=self.table.z)
-        search = TableSearch(self.table, in_view)
+        if self.dmap is not None:
+            search = MapSearch(self.dmap, self.p["search_spacing_m"])
+            search.set_camera(camera_xyz)
+        else:
+            search = TableSearch(self.table, in_view)
         cls = STRATEGIES[self.strategy_name]
         self.strategy = cls(search=search, search_when=self.p["search_when"],
                             seed=self.p["seed"] + self.trial_seed)   # reproducible from the trial's seed
@@ -157,6 +214,8 @@ class GazeArbiterNode(GraphNode):
         camera = point_xyz(self.gaze.oculomotor.camera_position)
         if self.strategy is None:
             self._build_strategy(camera)
+        if self.dmap is not None:
+            self.dmap.advance(self.now_s(), self.known_objects())
         context = GazeContext(beliefs=self.beliefs, arms=[self.arms[a] for a in ARMS if a in self.arms],
                               camera_xyz=camera, fixation_xyz=point_xyz(self.gaze.fixation_point),
                               model=self.model, k=self.k, n_imagined=self.p["n_imagined"],
@@ -166,8 +225,7 @@ class GazeArbiterNode(GraphNode):
             # An arm waits for an entity the memory has never held (say its container):
             # no fixation among the known entities can find it, so search the table.
             t0 = time.perf_counter()
-            decision = GazeDecision(self.strategy.name, self.strategy.search.next_fixation(),
-                                    searching=True)
+            decision = self.strategy.search_decision(context, waiting)
             decision.decision_time_s = time.perf_counter() - t0
         else:
             decision = self.strategy.decide(context)
@@ -197,16 +255,34 @@ class GazeArbiterNode(GraphNode):
 
     def publish_decision(self, d):
         from gaze_interfaces.msg import GazeDecision
-        arms = [a for a in ARMS if a in d.gains]
+        arms = [a for a in ARMS if a in d.gains or a in d.search_gains]
         msg = GazeDecision(trial_id=self.trial_id, strategy=self.strategy_name, searching=d.searching,
                            ms_f=d.arm, p_f_entity=int(d.entity_id),
                            fixation_point=to_point(d.fixation_xyz), arms=arms,
-                           gains=[float(d.gains[a]) for a in arms],
+                           gains=[float(d.gains.get(a, math.nan)) for a in arms],
+                           search_gains=[float(d.search_gains.get(a, math.nan)) for a in arms]
+                           if d.search_gains else [],
                            candidate_entities=[int(e) for e in d.entity_ids],
                            candidate_values=[float(v) for v in d.values.get(d.arm, [])],
                            decision_time=float(d.decision_time_s))
         msg.header.stamp = self.get_clock().now().to_msg()
         self.decision_pub.publish(msg)
+
+    def publish_map(self, stamp):
+        """The discovery map for the rerun logger; converting it costs, so only when asked."""
+        if self.map_pub.get_subscription_count() == 0:
+            return
+        from gaze_interfaces.msg import DiscoveryMap as DiscoveryMapMsg
+        m = self.dmap
+        sides = m.expected_by_side()
+        msg = DiscoveryMapMsg(trial_id=self.trial_id, origin_x=m.origin[0], origin_y=m.origin[1],
+                              cell_size=m.cell_m, table_z=self.table.z, nx=m.nx, ny=m.ny,
+                              expected_right=sides["right"], expected_left=sides["left"])
+        msg.header.stamp, msg.header.frame_id = stamp, "base"
+        age = np.where(np.isnan(m.last_seen), -1.0, m.age())
+        msg.expected_objects = array("f", m.expected.astype(np.float32).tobytes())
+        msg.age = array("f", age.astype(np.float32).tobytes())
+        self.map_pub.publish(msg)
 
 
 def main(args=None):

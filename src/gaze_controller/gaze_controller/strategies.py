@@ -2,9 +2,18 @@
 
 One interface, :meth:`GazeStrategy.decide` ``(GazeContext) -> GazeDecision``, and
 three strategies: :class:`RewardBasedStrategy` (eqs. 2-4), :class:`RandomStrategy`
-and :class:`RoundRobinStrategy` (the paper's baselines). All of them run the
-systematic :class:`~gaze_controller.search.TableSearch` instead when the search
-condition holds.
+and :class:`RoundRobinStrategy` (the paper's baselines). All of them search the table
+instead when the search condition holds, with the search they were given:
+
+* ``raster`` (the paper's): the systematic
+  :class:`~gaze_controller.search.TableSearch`, the next fixation of its raster;
+* ``map``: a :class:`~gaze_controller.discovery.MapSearch`, the fixation where the
+  discovery map expects the most worth of unknown objects (see that module). A
+  strategy whose class sets ``search_competes`` (the reward-based one) also weighs
+  the search action against its perceptual actions at every decision, per arm: it
+  searches when some arm's search gain S_ms exceeds every arm's eq.-2 gain. The
+  baselines value nothing, so they search where they searched before (no object in
+  memory, an arm waiting), at the map's fixation instead of the raster's.
 
 Search condition (``search_when``): the paper searches "every time the visual memory
 is empty". Default ``"no_objects"``: search when the memory holds no *object*
@@ -27,7 +36,8 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 import numpy as np
 
 from gaze_common.observation_model import kind_groups, per_kind
-from gaze_controller.search import InView, TableSearch
+from gaze_controller.discovery import MapSearch, found_object_worth
+from gaze_controller.search import InView
 
 KIND_OBJECT = 0
 KIND_CONTAINER = 1
@@ -54,7 +64,9 @@ class ArmStatus:
     known target (moveToTable: table centre) or none (releaseObject).
     ``admissible``: (5,) bool, default where ``q_row`` is finite.
     ``current_value``: max_o V^o_ms from eq. 1, cached by the arm executive; computed
-    here from the beliefs when None.
+    here from the beliefs when None. ``object_value``: max_o Q(s+, o), the arm's learnt
+    value were an object to appear on its side (s+: its state with objectsOnTable),
+    for the worth of a found object (:func:`gaze_controller.discovery.found_object_worth`).
     """
 
     name: str
@@ -64,6 +76,7 @@ class ArmStatus:
     admissible: Optional[np.ndarray] = None
     threshold: float = 0.01
     current_value: Optional[float] = None
+    object_value: Optional[float] = None
 
 
 @dataclass
@@ -96,8 +109,9 @@ class GazeDecision:
 
     ``arm``: ms_f ('' for the baselines and the search); ``entity_id``: p_f (0 when
     searching); ``gains``: eq. 2's bracket per arm; ``values``: V^p per arm, aligned
-    with ``entity_ids``; ``current_values``: max_o V^o per arm;
-    ``decision_time_s``: wall time of decide() (time.perf_counter).
+    with ``entity_ids``; ``current_values``: max_o V^o per arm; ``search_gains``:
+    the search action's S_ms per arm (``map`` search only); ``decision_time_s``: wall
+    time of decide() (time.perf_counter).
     """
 
     strategy: str
@@ -109,6 +123,7 @@ class GazeDecision:
     entity_ids: Tuple[int, ...] = ()
     values: Dict[str, np.ndarray] = field(default_factory=dict)
     current_values: Dict[str, float] = field(default_factory=dict)
+    search_gains: Dict[str, float] = field(default_factory=dict)
     decision_time_s: float = 0.0
 
 
@@ -126,12 +141,17 @@ def _sorted_beliefs(beliefs) -> list:
 
 
 class GazeStrategy(abc.ABC):
-    """Common part: search condition, fixation points, timing of decide()."""
+    """Common part: search condition, the search action, fixation points, timing of decide().
+
+    ``search``: a :class:`~gaze_controller.search.TableSearch` (raster), a
+    :class:`~gaze_controller.discovery.MapSearch` (map) or None (stay put).
+    """
 
     name = "base"
+    #: weigh the ``map`` search against the decision's eq.-2 gains at every decision
+    search_competes = False
 
-    def __init__(self, search: Optional[TableSearch] = None,
-                 search_when: str = "no_objects", seed: int = 0):
+    def __init__(self, search=None, search_when: str = "no_objects", seed: int = 0):
         if search_when not in ("no_objects", "empty_memory"):
             raise ValueError("search_when must be 'no_objects' or 'empty_memory'")
         self.search = search
@@ -157,17 +177,83 @@ class GazeStrategy(abc.ABC):
     def decide(self, context: GazeContext) -> GazeDecision:
         t0 = time.perf_counter()
         if self.needs_search(context):
+            decision = self.search_decision(context)
+        else:
+            decision = self._choose(context)
+            if self.search_competes and isinstance(self.search, MapSearch):
+                decision = self._compete_with_search(decision, context)
+        decision.decision_time_s = time.perf_counter() - t0
+        return decision
+
+    # ---- the search action --------------------------------------------------------
+    def search_decision(self, context: GazeContext, waiting: Sequence[str] = ()) -> GazeDecision:
+        """A search fixation: the raster's next one, or the map's best.
+
+        ``waiting``: arms that wait for an entity the memory has never held (say their
+        container); the map search then looks where their side has gone unseen longest.
+        """
+        if not isinstance(self.search, MapSearch):
             if self.search is not None:
                 fix = self.search.next_fixation()
             elif context.fixation_xyz is not None:
                 fix = np.asarray(context.fixation_xyz, dtype=float).copy()
             else:
                 fix = np.zeros(3)
-            decision = GazeDecision(self.name, fix, searching=True)
-        else:
-            decision = self._choose(context)
-        decision.decision_time_s = time.perf_counter() - t0
-        return decision
+            return GazeDecision(self.name, fix, searching=True)
+        if waiting:
+            return GazeDecision(self.name, self.search.stalest(waiting), arm=waiting[0],
+                                searching=True)
+        gains = self.search.arm_gains(self.found_object_worths(context))
+        sg = {a: g for a, (g, _) in gains.items()}
+        arm = self._best_search_arm(context, gains)
+        if arm is not None:
+            return GazeDecision(self.name, gains[arm][1], arm=arm, searching=True,
+                                search_gains=sg)
+        # no arm values a discovery (none idle, or none reports its Q): where the most
+        # unknown objects are expected, else the table's stalest part
+        total, fix = self.search.most_discoveries()
+        if total <= 0.0:
+            fix = self.search.stalest()
+        return GazeDecision(self.name, fix, searching=True, search_gains=sg)
+
+    @staticmethod
+    def found_object_worths(context: GazeContext) -> Dict[str, float]:
+        """W_ms per arm (:func:`~gaze_controller.discovery.found_object_worth`); an arm
+        is idle when none of its options is admissible."""
+        out = {}
+        for a in context.arms:
+            q = np.asarray(a.q_row, dtype=float).reshape(N_OPTIONS)
+            adm = np.isfinite(q)
+            if a.admissible is not None:
+                adm &= np.asarray(a.admissible, dtype=bool).reshape(N_OPTIONS)
+            out[a.name] = found_object_worth(a.object_value, idle=not adm.any())
+        return out
+
+    @staticmethod
+    def _best_search_arm(context, gains) -> Optional[str]:
+        """The arm of the largest positive search gain (ties: first in ``context.arms``)."""
+        best, arm = 0.0, None
+        for a in context.arms:
+            g = gains[a.name][0] if a.name in gains else 0.0
+            if g > best + _TIE:
+                best, arm = g, a.name
+        return arm
+
+    def _compete_with_search(self, decision: GazeDecision, context: GazeContext) -> GazeDecision:
+        """Search instead of ``decision`` when some arm's S_ms beats every eq.-2 gain
+        (ties keep the perceptual action)."""
+        gains = self.search.arm_gains(self.found_object_worths(context))
+        decision.search_gains = {a: g for a, (g, _) in gains.items()}
+        arm = self._best_search_arm(context, gains)
+        if arm is None:
+            return decision
+        finite = [g for g in decision.gains.values() if np.isfinite(g)]
+        if finite and gains[arm][0] <= max(finite) + _TIE:
+            return decision
+        return GazeDecision(self.name, gains[arm][1], arm=arm, searching=True,
+                            gains=decision.gains, entity_ids=decision.entity_ids,
+                            values=decision.values, current_values=decision.current_values,
+                            search_gains=decision.search_gains)
 
     @abc.abstractmethod
     def _choose(self, context: GazeContext) -> GazeDecision:
@@ -254,6 +340,7 @@ class RewardBasedStrategy(GazeStrategy):
     """
 
     name = "reward_based"
+    search_competes = True
 
     def __init__(self, *args, batched_moments: Optional[bool] = None, **kw):
         super().__init__(*args, **kw)
