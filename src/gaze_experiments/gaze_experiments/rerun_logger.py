@@ -4,6 +4,7 @@ Subscribes  /trial/conditions (latched)   /ground_truth        /gaze/state
             /camera/detections            /camera/image_raw    /camera/camera_info
             /visual_memory/beliefs        /gaze/decision       /score (latched)
             /<arm>_arm/status             /<arm>_arm/option_outcome
+            /gaze/discovery_map (search:=map; drawn by gaze_experiments.discovery_log)
 
 The conversion to rerun archetypes and the entity paths are in
 :mod:`gaze_experiments.scene_log`; this module is the ROS wiring. One recording per
@@ -122,6 +123,9 @@ class RerunLoggerNode(GraphNode):
         sub(M.Detections, "/camera/detections", self._guard(self.scene.on_detections), 10)
         sub(M.Beliefs, "/visual_memory/beliefs", self._guard(self.scene.on_beliefs), 10)
         sub(M.GazeDecision, "/gaze/decision", self._guard(self.scene.on_decision), 10)
+        from gaze_experiments.discovery_log import DiscoveryMapLog
+        self.discovery = DiscoveryMapLog(self.scene)
+        sub(M.DiscoveryMap, "/gaze/discovery_map", self._guard(self.discovery.on_discovery_map), 2)
         for arm in ARMS:
             sub(M.ArmStatus, f"/{arm}_arm/status", self._guard(self.scene.on_arm_status), 10)
             sub(M.OptionOutcome, f"/{arm}_arm/option_outcome", self._guard(self.scene.on_option_outcome), 10)
