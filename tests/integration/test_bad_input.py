@@ -48,11 +48,11 @@ def _beliefs(trial, *beliefs):
     return Beliefs(trial_id=trial, beliefs=list(beliefs))
 
 
-def _status(trial, arm="right", n=5, threshold=0.01, q=-2.0):
+def _status(trial, arm="right", n=5, threshold=0.01, q=-2.0, object_value=-3.8):
     from gaze_interfaces.msg import ArmStatus
     return ArmStatus(trial_id=trial, arm=arm, option_names=["o"] * n, option_values=[q] * n,
                      option_targets=[0] * n, option_admissible=[True] * n, q_values=[q] * n,
-                     threshold=threshold, executing=True)
+                     threshold=threshold, executing=True, object_value=object_value)
 
 
 def _event(trial, event=1, entity=3, arm="right"):
@@ -162,6 +162,7 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
         ("/right_arm/status", "threshold -1 m", _status(s, threshold=-1.0), [(arb, r"refused.*threshold")]),
         ("/right_arm/status", "Q-values +inf", _status(s, q=INF), [(arb, r"refused.*Q-values")]),
         ("/right_arm/status", "Q-values 1e300", _status(s, q=1e300), [(arb, r"refused.*Q-values")]),
+        ("/right_arm/status", "object_value NaN", _status(s, object_value=NAN), [(arb, r"refused.*object_value")]),
         ("/arm_events", "unknown event 7", _event(s, event=7), [(mem, r"refused.*event 7")]),
         ("/arm_events", "entity id 0", _event(s, entity=0), [(mem, r"refused.*entity 0")]),
         ("/arm_events", "unknown arm 'nose'", _event(s, arm="nose", event=2), [(mem, r"refused.*'nose'")]),
@@ -182,6 +183,8 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
          [(n, r"refused.*threshold") for n in (mem, arb, right)]),
         ("/trial/conditions", "unknown strategy", _conditions(s + 1, strategy="x" * 5000),
          [(n, r"refused.*strategy") for n in (mem, arb, right)]),
+        ("/trial/conditions", "unknown search", _conditions(s + 1, search="spiral"),
+         [(n, r"refused.*search must be") for n in (mem, arb, left)]),
         ("/trial/conditions", "trial id 0", _conditions(0), [(n, r"refused.*trial_id 0") for n in (mem, arb)]),
     ]
     if cont is not None:

@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, default_policy_path
@@ -303,3 +305,18 @@ def test_the_arbiters_spawn_prior_is_the_worlds():
         W.TrialConditions().max_objects_on_table
     assert p["map_plane_height"] == W.OBJECT_HEIGHT / 2
     assert SpawnPrior().x == W.SPAWN_X and SpawnPrior().abs_y == W.SPAWN_ABS_Y
+
+
+@settings(max_examples=60, deadline=None)
+@given(cam=st.tuples(*[st.floats(-5, 5) | st.just(float("nan"))] * 3),
+       fix=st.tuples(*[st.floats(-5, 5) | st.sampled_from([float("nan"), float("inf")])] * 3),
+       dt=st.floats(0, 1e4), known=st.integers(0, 20))
+def test_any_view_keeps_the_map_non_negative_and_seen_cells_empty(cam, fix, dt, known):
+    m = toy_map()
+    m.reset(4, 0.0)
+    seen = m.observe(np.array(cam), np.array(fix), dt, known_objects=known)
+    assert np.all(np.isfinite(m.expected)) and np.all(m.expected >= 0)
+    assert np.all(m.expected[seen] == 0.0)
+    assert m.expected.sum() <= max(4.0, TOY_PRIOR.max_objects) + 1e-9
+    with pytest.raises(ValueError):
+        m.advance(float("nan"))

@@ -180,8 +180,11 @@ class DiscoveryMap:
         return max(0.0, self.prior.max_objects - known_objects - float(self.expected.sum()))
 
     def advance(self, t: float, known_objects: int = 0) -> None:
-        """Unseen cells grow by the periodic spawns up to sim time ``t``."""
+        """Unseen cells grow by the periodic spawns up to sim time ``t`` (a time before
+        the last one changes nothing; a non-finite one is a ValueError)."""
         t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"sim time must be finite, got {t}")
         if self.t is None:
             self.t = self.t0 = t
             return
