@@ -320,3 +320,17 @@ def test_any_view_keeps_the_map_non_negative_and_seen_cells_empty(cam, fix, dt, 
     assert m.expected.sum() <= max(4.0, TOY_PRIOR.max_objects) + 1e-9
     with pytest.raises(ValueError):
         m.advance(float("nan"))
+
+
+def test_a_refused_candidate_is_never_asked_for_again():
+    m = real_map()
+    search = MapSearch(m)
+    search.set_camera(CAMERA)
+    worth = {"right": 3.83, "left": 0.0}
+    first = search.arm_gains(worth)["right"][1]
+    n = len(search.candidates)
+    assert search.unreachable(first) and len(search.candidates) == n - 1
+    assert not search.unreachable(first)                        # gone already
+    assert not search.unreachable((0.3, 0.0005, TABLE.z))      # an entity's point, no candidate
+    again = search.arm_gains(worth)["right"][1]
+    assert np.linalg.norm(again - first) > 1e-6

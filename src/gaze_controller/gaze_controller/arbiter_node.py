@@ -92,6 +92,7 @@ class GazeArbiterNode(GraphNode):
         self.waiting_since = None      # sim time a decision became due
         self.decided_seq = -1
         self.request = None
+        self.last_target = None        # fixation point of the last Fixate request
         from gaze_interfaces.msg import ArmEvent, ArmStatus as ArmStatusMsg
         from gaze_interfaces.msg import Beliefs, DiscoveryMap as DiscoveryMapMsg, GazeDecision, GazeState
         from gaze_interfaces.srv import Fixate
@@ -233,6 +234,7 @@ class GazeArbiterNode(GraphNode):
         self.waiting_since = None
         self.publish_decision(decision)
         from gaze_interfaces.srv import Fixate
+        self.last_target = np.asarray(decision.fixation_xyz, dtype=float)
         request = Fixate.Request(target=to_point(decision.fixation_xyz))
         self.request = self.fixate.call_async(request)
         self.request.add_done_callback(self.on_fixate_done)
@@ -248,6 +250,8 @@ class GazeArbiterNode(GraphNode):
             # An unreachable point (a belief far off the table): look at the table
             # centre instead, which is always reachable, and decide again from there.
             self.get_logger().warning(f"fixation refused: {response.reason}; looking at the table centre")
+            if isinstance(getattr(self.strategy, "search", None), MapSearch):
+                self.strategy.search.unreachable(self.last_target)   # never ask for it again
             from gaze_interfaces.srv import Fixate
             centre = (self.table.centre_xy[0], self.table.centre_xy[1], self.table.z)
             self.request = self.fixate.call_async(Fixate.Request(target=to_point(centre)))

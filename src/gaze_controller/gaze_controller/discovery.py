@@ -248,10 +248,11 @@ class MapSearch:
     """The search action over a :class:`DiscoveryMap` (module doc).
 
     Candidate fixations lie on a grid of spacing ``spacing_m`` over the table, kept
-    ``edge_m`` inside its edges. The cells each candidate would see are computed once
-    per trial from the first camera position (``set_camera``): the eye moves a few cm
-    between fixations, which matters little for valuing a candidate; the map itself is
-    updated with the true camera position of every view.
+    ``edge_m`` inside its edges; one the gaze refuses is dropped (``unreachable``: the
+    iCub's eyes do not reach the table's near edge). The cells each candidate would see
+    are computed once per trial from the first camera position (``set_camera``): the eye
+    moves a few cm between fixations, which matters little for valuing a candidate; the
+    map itself is updated with the true camera position of every view.
     """
 
     kind = "map"
@@ -282,6 +283,19 @@ class MapSearch:
         useful = self.views.any(axis=1)          # candidates that see at least one cell
         self.candidates, self.views = self.candidates[useful], self.views[useful]
         self._views_f = None
+
+    def unreachable(self, fixation_xyz) -> bool:
+        """The gaze refused this candidate (outside the oculomotor range): drop it, or the
+        search would ask for it again at every decision. False if it is no candidate."""
+        if self.views is None:
+            return False
+        d = np.linalg.norm(self.candidates - np.asarray(fixation_xyz, dtype=float).reshape(3), axis=1)
+        keep = d > 1e-6
+        if keep.all() or not keep.any():
+            return False
+        self.candidates, self.views = self.candidates[keep], self.views[keep]
+        self._views_f = None
+        return True
 
     def _need_views(self):
         if self.views is None:
