@@ -93,3 +93,20 @@ def test_a_results_file_from_before_the_search_column_reads_as_raster_and_resume
 def test_the_fig3_results_in_the_repository_still_read():
     state = read_results(ROOT / "results" / "fig3" / "results.csv")
     assert len(state.rows) >= 500 and {r["search"] for r in state.rows} == {"raster"}
+
+
+def test_search_report_pairs_map_and_raster_by_seed():
+    from gaze_experiments.search_report import report
+    rows = []
+    for search, placed in (("raster", (30, 32, 31)), ("map", (34, 35, 40))):
+        for seed, p in zip((1000, 1001, 1002), placed):
+            rows.append(dict(strategy="reward", fov_h_deg=25.0, fov_v_deg=20.0, threshold=0.01,
+                             noise_factor=1.0, trial_length=300.0, search=search, seed=seed,
+                             placed_correct=p, decisions_searching=10 if search == "map" else 5,
+                             decisions=100))
+    rows.append(dict(rows[0], seed=1003, search="raster"))        # no map twin: left out
+    line = report(rows).splitlines()[2]
+    # raster 31 +- t(2) * 1/sqrt(3) = 31 +- 2.48; differences 4, 3, 9: mean 5.33,
+    # sd 3.21, se 1.856, t = 2.874 on 2 df, p = 0.103, CI 5.33 +- 4.303 * 1.856
+    assert "| reward | 25x20 | 1 | 1 | 300 | 3 | 31.00 [28.52, 33.48] |" in line
+    assert "| +5.33 [-2.65, +13.32] | 0.103 | 5% / 10% |" in line
