@@ -108,7 +108,8 @@ class GazeDecision:
     """Where to look next and why.
 
     ``arm``: ms_f ('' for the baselines and the raster search; a map search names the
-    arm it searches for, '' when none values it); ``entity_id``: p_f (0 when searching); ``gains``: eq. 2's bracket per arm; ``values``: V^p per arm, aligned
+    arm it searches for, '' when none values it); ``entity_id``: p_f (0 when
+    searching); ``gains``: eq. 2's bracket per arm; ``values``: V^p per arm, aligned
     with ``entity_ids``; ``current_values``: max_o V^o per arm; ``search_gains``:
     the search action's S_ms per arm (``map`` search only); ``decision_time_s``: wall
     time of decide() (time.perf_counter).
