@@ -15,6 +15,7 @@ set(msg_files
   msg/DecisionPoint.msg
   msg/Detection.msg
   msg/Detections.msg
+  msg/DiscoveryMap.msg
   msg/GazeDecision.msg
   msg/GazeState.msg
   msg/GroundTruth.msg

@@ -11,3 +11,4 @@ string strategy                  # reward | random | round_robin | reward_timed 
                                  # (the task's upper bound: ground-truth beliefs, not a gaze strategy)
 string decision_time_mode        # free ('' too) | measured | fixed: how a gaze decision costs task time
 float64 decision_time_s          # s the gaze waits per decision in mode fixed (the paper: 0.65)
+string search                    # raster (also "") | map: how the arbiter searches the table

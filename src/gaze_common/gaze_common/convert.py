@@ -13,6 +13,7 @@ from gaze_common.vocabulary import (
     DECISION_TIME_MODES,
     KIND_NAMES,
     N_OPTIONS,
+    SEARCHES,
     STRATEGIES,
     condition_range,
 )
@@ -83,9 +84,16 @@ def conditions_reason(c, check_trial_id=True):
     if c.decision_time_mode not in ("",) + DECISION_TIME_MODES:
         return (f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
                 f"got {c.decision_time_mode[:40]!r}")
+    if c.search not in SEARCHES + ("",):
+        return f"search must be one of {', '.join(SEARCHES)}, got {c.search[:40]!r}"
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
     return None
+
+
+def search_of(c) -> str:
+    """The search a TrialConditions message asks for ("" means "raster")."""
+    return c.search or "raster"
 
 
 def arm_status_reason(msg, arm):
@@ -100,6 +108,9 @@ def arm_status_reason(msg, arm):
     q = np.asarray(msg.q_values, dtype=float)
     if not np.all((q == -np.inf) | (np.isfinite(q) & (np.abs(q) <= MAX_ABS_Q))):
         return f"Q-values must be within +-{MAX_ABS_Q:g} (or -inf: inadmissible), got {q.tolist()}"
+    v = float(msg.object_value)
+    if not (v == -np.inf or (np.isfinite(v) and abs(v) <= MAX_ABS_Q)):
+        return f"object_value must be within +-{MAX_ABS_Q:g} (or -inf), got {v}"
     return None
 
 

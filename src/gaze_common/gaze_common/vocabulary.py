@@ -47,13 +47,17 @@ CONDITION_RANGES = (("threshold", 0.001, 0.2),        # m, reach/grasp sensitivi
 #: how a gaze decision costs task time: free (lockstep: none), measured (the decision's
 #: own wall time), fixed (decision_time_s, e.g. the paper's 0.65 s); '' in a message is free
 DECISION_TIME_MODES = ("free", "measured", "fixed")
+#: how the arbiter searches the table (TrialConditions.search; '' in a message is raster):
+#: the paper's systematic raster, or the discovery map (gaze_controller.discovery)
+SEARCHES = ("raster", "map")
 PAPER_DECISION_TIME_S = 0.65
 SEED_RANGE = (0, 2 ** 31 - 1)
 #: the paper's conditions (Sec. 3): threshold 1 cm, k = 1, FoV 60 x 40 deg, 5 minutes
 DEFAULT_CONDITIONS = {"seed": 0, "threshold": 0.01, "noise_factor": 1.0,
                       "fov_horizontal": math.radians(60.0), "fov_vertical": math.radians(40.0),
                       "trial_length": 300.0, "initial_objects": 4, "strategy": "reward",
-                      "decision_time_mode": "free", "decision_time_s": PAPER_DECISION_TIME_S}
+                      "decision_time_mode": "free", "decision_time_s": PAPER_DECISION_TIME_S,
+                      "search": "raster"}
 
 
 def condition_range(name: str) -> tuple:

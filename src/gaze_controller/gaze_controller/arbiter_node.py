@@ -3,8 +3,9 @@
 Subscribes  /decision_point        (gaze_interfaces/DecisionPoint)  a fixation reached: decide
             /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /right_arm/status, /left_arm/status (gaze_interfaces/ArmStatus)
-            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, FoV, k
+            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, search, FoV, k
 Publishes   /gaze/decision         (gaze_interfaces/GazeDecision) one per decision
+            /gaze/discovery_map    (gaze_interfaces/DiscoveryMap) search:=map, after every view, if subscribed
 Calls       /gaze/fixate           (gaze_interfaces/Fixate)
 
 A decision is taken on the inputs of its decision point only (docs/design.md): the
@@ -12,24 +13,38 @@ memory's beliefs of that point (the last frame folded in, diffused to the point'
 and the status of every arm for that point, so that eq. 3 imagines from the beliefs the
 last look produced and the same seed gives the same decisions. A repeated announcement
 of a point already decided gets the same Fixate again. The strategies are in
-:mod:`gaze_controller.strategies` (ROS-free).
+:mod:`gaze_controller.strategies` (ROS-free), the table searches in
+:mod:`gaze_controller.search` (raster) and :mod:`gaze_controller.discovery` (map: at each
+decision it takes the placements announced since the last one, the time of the point
+and the view just reached, with the point's beliefs for the objects it knows).
 """
 import math
 import time
 import zlib
+from array import array
 
 import numpy as np
 from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
 from gaze_interfaces.msg import Beliefs
+from gaze_interfaces.msg import DiscoveryMap as DiscoveryMapMsg
 from gaze_interfaces.msg import GazeDecision as GazeDecisionMsg
 from gaze_interfaces.srv import Fixate
 from rclpy.clock import Clock, ClockType
 
-from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, time_to_s, to_point
+from gaze_common.convert import (
+    arm_status_reason,
+    beliefs_from_msg,
+    point_reason,
+    point_xyz,
+    search_of,
+    time_to_s,
+    to_point,
+)
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, load_observation_model
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import ORACLE, SIDES, STRATEGIES
+from gaze_common.vocabulary import KIND_OBJECT, ORACLE, SEARCHES, SIDES, STRATEGIES
+from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import STRATEGY_CLASSES as GAZE_STRATEGY_CLASSES
 from gaze_controller.strategies import (
@@ -37,7 +52,6 @@ from gaze_controller.strategies import (
     Diffusion,
     EntityBelief,
     GazeContext,
-    GazeDecision,
     RoundRobinStrategy,
     TimedRewardStrategy,
 )
@@ -67,6 +81,24 @@ PARAMS = [
           0.01, 600.0),
     Param("diffusion_sigma_m", 0.01, "reward_timed: the memory's diffusion_sigma_m (from the next trial)",
           0.0, 0.5),
+    Param("search", "raster", "table search (trial conditions override it)", choices=SEARCHES, read_only=True),
+    # search:=map: the spawn prior (the world's rules, gaze_sim/world.py) and the grids
+    Param("spawn_x_min", 0.22, "spawn rectangle of each side: x min (m; from the next trial)", -2.0, 2.0),
+    Param("spawn_x_max", 0.30, "spawn rectangle: x max (m; from the next trial)", -2.0, 2.0),
+    Param("spawn_abs_y_min", 0.04, "spawn rectangle: |y| min (m); y < 0 for the right arm (from the next "
+          "trial)", 0.0, 2.0),
+    Param("spawn_abs_y_max", 0.22, "spawn rectangle: |y| max (m; from the next trial)", 0.0, 2.0),
+    Param("spawn_period_s", 60.0, "a new object every this many sim s (from the next trial)", 1.0, 36000.0),
+    Param("spawn_per_placement", 1.0, "new objects after each placement (from the next trial)", 0.0, 10.0),
+    Param("max_objects_on_table", 8, "no spawn while the memory holds this many objects (from the next "
+          "trial)", 0, 100),
+    Param("map_cell_m", 0.01, "discovery map cell size (m; from the next trial)", 0.002, 0.1),
+    Param("map_plane_height", 0.03, "height above the table top a view must see a cell at (m): "
+          "an object's centre (from the next trial)", 0.0, 0.5),
+    Param("map_margin_deg", 0.5, "taken off the roll-free view cone, min(FoV)/2 (deg; from the next trial)",
+          0.0, 10.0),
+    Param("search_spacing_m", 0.02, "spacing of the map search's candidate fixations (m; from the next trial)",
+          0.005, 0.2),
     Param("input_wait_s", 10.0, "wall s a decision point waits for the beliefs and arm statuses of that "
           "point before deciding on the latest ones (a dead node)", 0.1, 600.0),
 ]
@@ -85,9 +117,11 @@ class GazeArbiterNode(GraphNode):
         self.k = 1.0
         self.fov_deg = (60.0, 40.0)
         self.strategy_name = p["strategy"]
+        self.search_name = p["search"]
         self.decision_delay_s = 0.0
         self._new_trial_state()
         self.decision_pub = self.create_publisher(GazeDecisionMsg, "/gaze/decision", 10)
+        self.map_pub = self.create_publisher(DiscoveryMapMsg, "/gaze/discovery_map", 2)
         self.fixate = self.create_client(Fixate, "/gaze/fixate")
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, DECISION_QOS)
         for arm in SIDES:
@@ -106,6 +140,10 @@ class GazeArbiterNode(GraphNode):
         self.point = None              # the decision point to decide at
         self.point_since = 0.0
         self.decided = None            # (seq, Fixate request) of the last decision
+        self.dmap = None               # search:=map: the discovery map of this trial
+        self.map_seq = -1              # fixation_seq of the last view folded into it
+        self.placements = 0            # placements announced since the last decision (the map's)
+        self.last_point = 0            # the newest decision point seen (its outcomes counted)
 
     # -- inputs ------------------------------------------------------------
     def on_new_trial(self, msg):
@@ -113,9 +151,22 @@ class GazeArbiterNode(GraphNode):
         self.k = float(msg.noise_factor)
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy
+        self.search_name = search_of(msg)
         self.decision_delay_s = float(msg.decision_time_s) if msg.decision_time_mode == "fixed" else 0.0
         self._new_trial_state()
-        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
+        if self.search_name == "map":
+            self.dmap = self._new_map(int(msg.initial_objects))
+        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}, search {self.search_name}")
+
+    def _new_map(self, initial_objects):
+        p = self.p
+        prior = SpawnPrior((p["spawn_x_min"], p["spawn_x_max"]),
+                           (p["spawn_abs_y_min"], p["spawn_abs_y_max"]), p["spawn_period_s"],
+                           p["spawn_per_placement"], p["max_objects_on_table"])
+        dmap = DiscoveryMap(self.table, prior, p["map_cell_m"], self.table.z + p["map_plane_height"],
+                            self.fov_deg, p["map_margin_deg"])
+        dmap.reset(initial_objects)
+        return dmap
 
     def on_beliefs(self, msg):
         if not self.of_this_trial("beliefs", msg.trial_id):
@@ -143,7 +194,7 @@ class GazeArbiterNode(GraphNode):
             admissible=np.array(msg.option_admissible, dtype=bool), threshold=float(msg.threshold),
             # max_o V^o is recomputed from the very beliefs V^p is imagined from: the
             # executive's value is of the same point, but recomputing keeps one code path.
-            current_value=None,
+            current_value=None, object_value=float(msg.object_value),
             decision_time=msg.option_start + msg.option_duration if msg.executing else None)
         self.arms[arm], self.waiting[arm] = status, bool(msg.waiting)
         if msg.decision_seq:
@@ -152,6 +203,9 @@ class GazeArbiterNode(GraphNode):
             self.decide()
 
     def on_decision_point(self, msg):
+        if msg.seq != self.last_point and not msg.resend:   # each point's placements once, for the map
+            self.last_point = msg.seq
+            self.placements += sum(1 for o in msg.outcomes if o.placed_entity)
         if self.decided is not None and msg.seq == self.decided[0]:
             if msg.resend and msg.awaiting_gaze:
                 self.send(self.decided[1])       # our Fixate was lost: the same one again
@@ -169,7 +223,11 @@ class GazeArbiterNode(GraphNode):
     # -- deciding ------------------------------------------------------------
     def _build_strategy(self, camera_xyz):
         in_view = make_in_view(camera_xyz, *self.fov_deg, table_z=self.table.z)
-        search = TableSearch(self.table, in_view)
+        if self.dmap is not None:
+            search = MapSearch(self.dmap, self.p["search_spacing_m"])
+            search.set_camera(camera_xyz)
+        else:
+            search = TableSearch(self.table, in_view)
         cls = STRATEGY_CLASSES[self.strategy_name]
         # the trial's seed and this node's name: the same trial draws the same numbers
         seed = [int(self.p["seed"]), self.trial_seed, zlib.crc32(self.get_name().encode())]
@@ -205,6 +263,8 @@ class GazeArbiterNode(GraphNode):
         camera = point_xyz(point.oculomotor.camera_position)
         if self.strategy is None:
             self._build_strategy(camera)
+        if self.dmap is not None:
+            self.update_map(point, beliefs)
         context = GazeContext(beliefs=beliefs, arms=[arms[a] for a in SIDES if a in arms],
                               camera_xyz=camera, fixation_xyz=point_xyz(point.fixation_point),
                               model=self.model, k=self.k, n_imagined=self.p["n_imagined"],
@@ -213,7 +273,7 @@ class GazeArbiterNode(GraphNode):
             # An arm waits for an entity the memory has never held (say its container):
             # no fixation among the known entities can find it, so search the table.
             t0 = time.perf_counter()
-            decision = GazeDecision(self.strategy.name, self.strategy.search.next_fixation(), searching=True)
+            decision = self.strategy.search_decision(context, [a for a in SIDES if waiting.get(a)])
             decision.decision_time_s = time.perf_counter() - t0
         else:
             decision = self.strategy.decide(context)
@@ -238,6 +298,8 @@ class GazeArbiterNode(GraphNode):
             # An unreachable point (a belief far off the table): look at the table
             # centre instead, which is always reachable, and decide again from there.
             self.get_logger().warning(f"fixation refused: {response.reason}; looking at the table centre")
+            if isinstance(getattr(self.strategy, "search", None), MapSearch):
+                self.strategy.search.unreachable(point_xyz(request.target))   # never ask for it again
             centre = (self.table.centre_xy[0], self.table.centre_xy[1], self.table.z)
             fallback = Fixate.Request(target=to_point(centre), decision_seq=request.decision_seq,
                                       decision_time=request.decision_time)
@@ -249,16 +311,53 @@ class GazeArbiterNode(GraphNode):
             self.decide(late=True)
 
     def publish_decision(self, d, point):
-        arms = [a for a in SIDES if a in d.gains]
+        arms = [a for a in SIDES if a in d.gains or a in d.search_gains]
         msg = GazeDecisionMsg(trial_id=self.trial_id, strategy=self.strategy_name, searching=d.searching,
                               ms_f=d.arm, p_f_entity=int(d.entity_id),
                               fixation_point=to_point(d.fixation_xyz), arms=arms,
-                              gains=[float(d.gains[a]) for a in arms],
+                              gains=[float(d.gains.get(a, math.nan)) for a in arms],
+                              search_gains=[float(d.search_gains.get(a, math.nan)) for a in arms]
+                              if d.search_gains else [],
                               candidate_entities=[int(e) for e in d.entity_ids],
                               candidate_values=[float(v) for v in d.values.get(d.arm, [])],
                               decision_time=float(d.decision_time_s))
         msg.header.stamp = point.header.stamp
         self.decision_pub.publish(msg)
+
+    def update_map(self, point, beliefs):
+        """The discovery map at this point: the placements announced since the last decision
+        (each brings a new object), the time gone by, and the view just reached."""
+        known = _known_objects(beliefs)
+        for _ in range(self.placements):
+            self.dmap.placement(known)
+        self.placements = 0
+        t = time_to_s(point.header.stamp)
+        self.dmap.advance(t, known)
+        if point.fixation_seq != self.map_seq:
+            # the simulator captures a frame at every reached fixation: its cells are seen
+            self.map_seq = point.fixation_seq
+            self.dmap.observe(point_xyz(point.oculomotor.camera_position), point_xyz(point.fixation_point), t,
+                              known)
+            self.publish_map(point.header.stamp)
+
+    def publish_map(self, stamp):
+        """The discovery map for the rerun logger; converting it costs, so only when asked."""
+        if self.map_pub.get_subscription_count() == 0:
+            return
+        m = self.dmap
+        sides = m.expected_by_side()
+        msg = DiscoveryMapMsg(trial_id=self.trial_id, origin_x=m.origin[0], origin_y=m.origin[1],
+                              cell_size=m.cell_m, table_z=self.table.z, nx=m.nx, ny=m.ny,
+                              expected_right=sides["right"], expected_left=sides["left"])
+        msg.header.stamp, msg.header.frame_id = stamp, "base"
+        age = np.where(np.isnan(m.last_seen), -1.0, m.age())
+        msg.expected_objects = array("f", m.expected.astype(np.float32).tobytes())
+        msg.age = array("f", age.astype(np.float32).tobytes())
+        self.map_pub.publish(msg)
+
+
+def _known_objects(beliefs):
+    return sum(int(b.kind) == KIND_OBJECT for b in beliefs)
 
 
 def main(args=None):

@@ -7,7 +7,14 @@ the way the paper names its conditions.
 import math
 from dataclasses import asdict, dataclass, fields
 
-from gaze_common.vocabulary import CONDITION_RANGES, DECISION_TIME_MODES, DEFAULT_CONDITIONS, SEED_RANGE, STRATEGIES
+from gaze_common.vocabulary import (
+    CONDITION_RANGES,
+    DECISION_TIME_MODES,
+    DEFAULT_CONDITIONS,
+    SEARCHES,
+    SEED_RANGE,
+    STRATEGIES,
+)
 
 _D = DEFAULT_CONDITIONS
 
@@ -24,6 +31,7 @@ class Conditions:
     strategy: str = _D["strategy"]
     decision_time_mode: str = _D["decision_time_mode"]   # free | measured | fixed
     decision_time_s: float = _D["decision_time_s"]       # s charged per decision when fixed
+    search: str = _D["search"]                           # raster (the paper's) | map
 
     @property
     def fov_deg(self):
@@ -40,6 +48,8 @@ class Conditions:
         if self.decision_time_mode not in DECISION_TIME_MODES:
             raise ValueError(f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
                              f"got {self.decision_time_mode!r}")
+        if self.search not in SEARCHES:
+            raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
         return self
 
     def as_dict(self):

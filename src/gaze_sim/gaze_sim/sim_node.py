@@ -45,6 +45,7 @@ from gaze_common.vocabulary import (
     DECISION_TIME_MODES,
     DEFAULT_CONDITIONS,
     ORACLE,
+    SEARCHES,
     SEED_RANGE,
     SIDES,
     STRATEGIES,
@@ -93,6 +94,8 @@ PARAMS = [
           choices=DECISION_TIME_MODES, read_only=True),
     Param("decision_time_s", DEFAULT_CONDITIONS["decision_time_s"], "s charged per decision in mode fixed",
           *condition_range("decision_time_s"), read_only=True),
+    Param("search", DEFAULT_CONDITIONS["search"], "table search announced to the arbiter", choices=SEARCHES,
+          read_only=True),
 ]
 
 
@@ -189,7 +192,7 @@ class SimNode(Node):
             fov_horizontal=p["fov_horizontal"], fov_vertical=p["fov_vertical"],
             trial_length=p["trial_length"], initial_objects=p["initial_objects"],
             decision_time_mode=p["decision_time_mode"], decision_time_s=p["decision_time_s"],
-            strategy=p["strategy"])
+            strategy=p["strategy"], search=p["search"])
 
     # -- trials --------------------------------------------------------------
     def validate_conditions(self, c):
@@ -241,6 +244,7 @@ class SimNode(Node):
             if field != "trial_id":
                 setattr(msg, field, getattr(c, field))
         msg.decision_time_mode = msg.decision_time_mode or "free"
+        msg.search = msg.search or "raster"
         msg.trial_id = self.trial_id
         self.conditions_msg = msg
         self.publish_clock()

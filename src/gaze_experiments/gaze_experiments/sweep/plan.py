@@ -53,5 +53,6 @@ def fmt_duration(s):
 
 def describe(c):
     h, v = c.fov_deg
-    return (f"{c.strategy} seed {c.seed} thr {c.threshold * 100:g} cm k {c.noise_factor:g} "
+    return (f"{c.strategy}{'' if c.search == 'raster' else ' search ' + c.search} seed {c.seed} "
+            f"thr {c.threshold * 100:g} cm k {c.noise_factor:g} "
             f"FoV {h:g}x{v:g}")

@@ -25,7 +25,9 @@ COLUMNS_V1 = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3
 # "node": where the trial ran (the host name; with Ray also the Ray node id).
 COLUMNS_V2 = COLUMNS_V1 + ["node"]
 # the conditions and the determinism / evaluation figures added since
-ADDED_CONDITION_COLUMNS = ["decision_time_mode", "decision_time_s"]
+ADDED_CONDITION_COLUMNS = ["decision_time_mode", "decision_time_s", "search"]
+#: their values in a trial that did not name them (the rows of an older file had them)
+ADDED_DEFAULTS = {"decision_time_mode": "free", "search": "raster"}
 ADDED_SCORE_COLUMNS = ["decision_points", "resends", "digest", "longest_wait_right", "longest_wait_left"]
 COLUMNS = COLUMNS_V2 + ADDED_CONDITION_COLUMNS + ADDED_SCORE_COLUMNS
 LAYOUTS = (COLUMNS, COLUMNS_V2, COLUMNS_V1)
@@ -47,7 +49,8 @@ def trial_key(c):
     return (f"{c.strategy}|seed={c.seed}|thr={c.threshold:.6g}|k={c.noise_factor:.6g}|fov={h:g}x{v:g}"
             f"|len={c.trial_length:g}|init={c.initial_objects}"
             # conditions added later appear only when not at their default, so older keys stay valid
-            + (f"|dt={c.decision_time_mode}:{c.decision_time_s:g}" if c.decision_time_mode != "free" else ""))
+            + (f"|dt={c.decision_time_mode}:{c.decision_time_s:g}" if c.decision_time_mode != "free" else "")
+            + (f"|search={c.search}" if c.search != "raster" else ""))
 
 
 def encode_row(row, columns=COLUMNS):
@@ -192,6 +195,10 @@ class ResultsFile:
         os.fsync(self.fd)
 
     def append(self, row):
+        for col, default in ADDED_DEFAULTS.items():
+            if col not in self.columns and row.get(col, default) not in ("", default):
+                raise ValueError(f"{self.path} predates the {col} column: a {col}={row[col]} row cannot "
+                                 f"go in it (its {col} would be lost); use another --out")
         self._write(encode_row(row, self.columns))
 
     def close(self):
