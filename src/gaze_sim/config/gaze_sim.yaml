@@ -5,7 +5,7 @@
   ros__parameters:
     use_sim_time: false
     real_time_factor: 1.0  # sim s per wall s (0: as fast as it can); in [0.0, 1000.0]
-    clock_step_s: 0.05  # sim time between /clock messages; keep <= the graph's shortest timer; in [0.001, 0.1]
+    clock_step_s: 0.05  # sim time between /clock messages; keep <= the graph's shortest timer; in [0.001, 0.1]; read-only
     lockstep: true  # hold the clock at every decision point until the graph has answered; true or false; read-only
     hold_timeout_s: 10.0  # wall s to hold a decision point before going on without the answer (a dead node); in [0.05, 600.0]; read-only
     resend_after_s: 1.0  # wall s after which a decision point still waiting is announced again; in [0.01, 60.0]; read-only
@@ -19,17 +19,18 @@
     joint_state_rate_hz: 10.0  # rate (sim time) of /joint_states, only while subscribed; in [0.1, 100.0]
     neck_time: 0.7  # neck trajectory time (s), as iKinGazeCtrl; in [0.05, 5.0]
     eyes_time: 0.2  # eyes trajectory time (s), as iKinGazeCtrl; in [0.02, 5.0]
-    observation_model_file: ""  # model for the extra noise of k > 1 ('' = the shipped one); any value of its type
-    autostart: true  # start a trial with the conditions below at start-up; true or false
-    seed: 0  # seed of the first trial; in [0, 2147483647]
-    threshold: 0.01  # reach/grasp sensitivity (m); in [0.001, 0.2]
-    noise_factor: 1.0  # observation noise factor k; in [1.0, 10.0]
-    fov_horizontal: 1.0471975512  # horizontal field of view (rad); in [0.05, 2.5]
-    fov_vertical: 0.6981317008  # vertical field of view (rad); in [0.05, 2.5]
-    trial_length: 300.0  # trial length (sim s); in [1.0, 36000.0]
-    initial_objects: 4  # objects on the table at the start; in [0, 20]
-    spawn_period: 60.0  # a new object every this many sim s; in [1.0, 36000.0]
-    max_objects_on_table: 8  # spawns are skipped (and counted) beyond this; in [0, 20]
-    strategy: "reward"  # gaze strategy announced to the arbiter; one of 'reward', 'random', 'round_robin', 'reward_timed', 'unc', 'ru', 'oracle'
-    decision_time_mode: "free"  # how a gaze decision costs task time (the gaze waits that long at its fixation); one of 'free', 'measured', 'fixed'
-    decision_time_s: 0.65  # s charged per decision in mode fixed; in [0.0, 10.0]
+    observation_model_file: ""  # model for the extra noise of k > 1 ('' = the shipped one); any value of its type; read-only
+    autostart: true  # start a trial with the conditions below at start-up; true or false; read-only
+    seed: 0  # seed of the first trial; in [0, 2147483647]; read-only
+    threshold: 0.01  # reach/grasp sensitivity (m); in [0.001, 0.2]; read-only
+    noise_factor: 1.0  # observation noise factor k; in [1.0, 10.0]; read-only
+    fov_horizontal: 1.0471975512  # horizontal field of view (rad); in [0.05, 2.5]; read-only
+    fov_vertical: 0.6981317008  # vertical field of view (rad); in [0.05, 2.5]; read-only
+    trial_length: 300.0  # trial length (sim s); in [1.0, 36000.0]; read-only
+    initial_objects: 4  # objects on the table at the start; in [0, 20]; read-only
+    spawn_period: 60.0  # a new object every this many sim s (from the next trial); in [1.0, 36000.0]
+    max_objects_on_table: 8  # spawns are skipped (and counted) beyond this (from the next trial); in [0, 20]
+    strategy: "reward"  # gaze strategy announced to the arbiter; one of 'reward', 'random', 'round_robin', 'reward_timed', 'unc', 'ru', 'oracle'; read-only
+    decision_time_mode: "free"  # how a gaze decision costs task time (the gaze waits that long at its fixation); one of 'free', 'measured', 'fixed'; read-only
+    decision_time_s: 0.65  # s charged per decision in mode fixed; in [0.0, 10.0]; read-only
+    search: "raster"  # table search announced to the arbiter; one of 'raster', 'map'; read-only

@@ -4,14 +4,14 @@
 /visual_memory:
   ros__parameters:
     use_sim_time: true
-    n_particles: 500  # particles per entity; in [10, 100000]
-    resample_ess_fraction: 0.5  # resample when ESS < this fraction of the particles; in [0.0, 1.0]
-    diffusion_after_s: 1.5  # an entity unseen this long (s) starts to diffuse; in [0.0, 600.0]
-    diffusion_sigma_m: 0.01  # std dev (m) of the diffusion per interval; in [0.0, 0.5]
-    noise_factor: 1.0  # k: scales the observation model's std devs (trial conditions override); in [0.1, 10.0]
-    border_cut_sigma_m: 0.02  # extra std dev (m) of a view cut by the image border (and of an occluded one, with occluded_views weak); in [0.0, 1.0]
-    occluded_views: "full"  # a known entity's view occluded by a held object, completed by the camera: full (a full view), weak (as a border-cut view) or skip; one of 'full', 'weak', 'skip'
-    seed: 0  # seed of the filter's random numbers; in [0, 2147483647]
-    model_file: ""  # observation model JSON ('' = the shipped one); any value of its type
+    n_particles: 500  # particles per entity (from the next trial); in [10, 100000]
+    resample_ess_fraction: 0.5  # resample when ESS < this fraction of the particles (from the next trial); in [0.0, 1.0]
+    diffusion_after_s: 1.5  # an entity unseen this long (s) starts to diffuse (from the next trial); in [0.0, 600.0]
+    diffusion_sigma_m: 0.01  # std dev (m) of the diffusion per interval (from the next trial); in [0.0, 0.5]
+    noise_factor: 1.0  # k: scales the observation model's std devs (trial conditions override); in [0.1, 10.0]; read-only
+    border_cut_sigma_m: 0.02  # extra std dev (m) of a view cut by the image border (and of an occluded one, with occluded_views weak; from the next trial); in [0.0, 1.0]
+    occluded_views: "full"  # a known entity's view occluded by a held object, completed by the camera: full (a full view), weak (as a border-cut view) or skip (from the next trial); one of 'full', 'weak', 'skip'
+    seed: 0  # seed of the filter's random numbers (from the next trial); in [0, 2147483647]
+    model_file: ""  # observation model JSON ('' = the shipped one); any value of its type; read-only
     publish_rate_hz: 5.0  # rate (sim time) of the periodic belief publication; in [0.1, 200.0]; read-only
     input_wait_s: 10.0  # wall s a decision point waits for its frame before the beliefs go out without it (a lost frame); in [0.1, 600.0]
