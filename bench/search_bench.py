@@ -40,6 +40,9 @@ Printed as JSON lines {"name", "value", "unit"}, ``<m>`` = raster | map, ``<fov>
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import math
@@ -56,10 +59,10 @@ from arm_executive import smdp  # noqa: E402
 from arm_executive.executive import ArmExecutiveCore, default_policy_path  # noqa: E402
 from arm_executive.qlearning import QTable  # noqa: E402
 from gaze_common.observation_model import ObservationModel  # noqa: E402
+from gaze_common.vocabulary import KIND_OBJECT  # noqa: E402
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior  # noqa: E402
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
 from gaze_controller.strategies import ArmStatus, GazeContext, RewardBasedStrategy  # noqa: E402
-from gaze_sim.camera import KIND_OBJECT  # noqa: E402
 from gaze_sim.world import OBJECT_HEIGHT, SPAWN_ABS_Y, SPAWN_X, TABLE_X, TABLE_Y, TABLE_Z, TableWorld  # noqa: E402
 from visual_memory.memory import VisualMemory  # noqa: E402
 
@@ -85,8 +88,8 @@ def run_scene(world, model, method, fov, seed, n_objects, limit, arms, spawn_per
 
     Returns ({object id: (appeared at, discovered at or None)}, fixations, sim s at the end).
     """
-    world.reset(seed=seed, initial_objects=n_objects, fov_h=math.radians(fov[0]),
-                fov_v=math.radians(fov[1]), spawn_period=spawn_period)
+    world.reset(seed=seed, initial_objects=n_objects, fov_horizontal=math.radians(fov[0]),
+                fov_vertical=math.radians(fov[1]), spawn_period=spawn_period)
     memory = VisualMemory(model, seed=seed)
     cam0, _ = world.camera_pose()
     if method == "raster":

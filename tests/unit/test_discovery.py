@@ -11,12 +11,11 @@ from hypothesis import strategies as st
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, default_policy_path
 from arm_executive.qlearning import QTable
-from gaze_common.observation_model import SyntheticIsotropicModel
+from gaze_common.testing import SyntheticIsotropicModel
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior, found_object_worth
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import (
-    KIND_CONTAINER,
-    KIND_OBJECT,
     ArmStatus,
     EntityBelief,
     GazeContext,
@@ -275,7 +274,7 @@ def test_every_cell_the_map_calls_seen_is_seen_by_the_camera(fov):
     m = DiscoveryMap(TABLE, SpawnPrior(), plane_z=TABLE_Z + OBJECT_HEIGHT / 2, fov_deg=fov)
     placed = 0
     with TableWorld() as w:
-        w.reset(seed=0, initial_objects=0, fov_h=math.radians(fov[0]), fov_v=math.radians(fov[1]))
+        w.reset(seed=0, initial_objects=0, fov_horizontal=math.radians(fov[0]), fov_vertical=math.radians(fov[1]))
         for fix in [(0.26, -0.13), (0.26, 0.13), (0.45, -0.35), (0.20, 0.40), (0.40, 0.0),
                     (0.30, -0.30), (0.22, 0.25)]:
             assert w.look_at(np.array([*fix, TABLE_Z])).accepted

@@ -9,7 +9,7 @@ from gaze_common.convert import arm_status_reason, conditions_reason, search_of
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import (
     COLUMNS,
-    LEGACY_COLUMNS,
+    COLUMNS_V2,
     ResultsFile,
     build_plan,
     conditions_from_args,
@@ -32,7 +32,7 @@ def test_conditions_default_to_the_raster_and_refuse_other_searches():
 def msg(**kw):
     base = dict(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0,
                 fov_vertical=0.7, trial_length=60.0, initial_objects=4, strategy="reward",
-                search="map")
+                search="map", decision_time_mode="", decision_time_s=0.65)
     base.update(kw)
     return SimpleNamespace(**base)
 
@@ -83,10 +83,10 @@ def row(c, i=0):
 def test_a_results_file_from_before_the_search_column_reads_as_raster_and_resumes(tmp_path):
     path = tmp_path / "old.csv"
     old = row(make_conditions(seed=1))
-    path.write_bytes(encode_row({c: c for c in LEGACY_COLUMNS}, LEGACY_COLUMNS)
-                     + encode_row(old, LEGACY_COLUMNS))
+    path.write_bytes(encode_row({c: c for c in COLUMNS_V2}, COLUMNS_V2)
+                     + encode_row(old, COLUMNS_V2))
     state = read_results(path)
-    assert state.legacy and [r["search"] for r in state.rows] == ["raster"]
+    assert "search" not in state.columns and [r["search"] for r in state.rows] == ["raster"]
     assert state.keys == {old["key"]}
     f = ResultsFile(path)
     f.open(resume=True)
@@ -99,7 +99,7 @@ def test_a_results_file_from_before_the_search_column_reads_as_raster_and_resume
 
 
 def test_the_fig3_results_in_the_repository_still_read():
-    state = read_results(ROOT / "results" / "fig3" / "results.csv")
+    state = read_results(ROOT / "results" / "fig3-midheight" / "results.csv")
     assert len(state.rows) >= 500 and {r["search"] for r in state.rows} == {"raster"}
 
 

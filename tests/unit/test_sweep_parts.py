@@ -56,7 +56,8 @@ def test_domain_candidates_wrap_and_refuse_bad_bases():
 def _row(columns, key):
     c = make_conditions({})
     row = {k: 0 for k in columns}
-    row.update(key=key, strategy=c.strategy, lockstep=True, finished_at="t")
+    row.update(c.as_dict())
+    row.update(key=key, lockstep=True, finished_at="t")
     return row
 
 

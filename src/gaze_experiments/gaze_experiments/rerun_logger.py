@@ -118,7 +118,7 @@ class RerunLoggerNode(GraphNode):
         if p["robot"]:
             import tempfile
 
-            from gaze_sim.robot_model import viewer_urdf_text
+            from gaze_common.robot_description import viewer_urdf_text
             # rerun's loader reads a file; the meshes it names stay in the installed package.
             self._robot_dir = tempfile.TemporaryDirectory(prefix="gaze-robot-")
             urdf = os.path.join(self._robot_dir.name, "icub_reduced.urdf")

@@ -347,7 +347,7 @@ class SceneLog:
 
     def _log_robot(self, trial_id) -> None:
         """The robot's meshes and fixed frames, static, in this trial's world; its root link
-        turned by pi about z (the URDF looks along -x; gaze_sim.robot_model.BASE_ORIENTATION)."""
+        turned by pi about z (the URDF looks along -x; gaze_common.robot_description.BASE_YAW)."""
         from rerun.urdf import UrdfTree
         p = f"trial_{trial_id}"
         tree = UrdfTree.from_file_path(self.robot_urdf, entity_path_prefix=p,

@@ -1,8 +1,9 @@
 """sweep: run conditions x strategies x trials on graphs of the real nodes, crash-safe and resumable.
 
     sweep --out results.csv [--resume] [--jobs N] [--trials N] [--base-seed S]
-          [--strategies reward,random,round_robin] [--threshold 0.005,0.01]
+          [--strategies reward,random,round_robin] [--search raster,map] [--threshold 0.005,0.01]
           [--noise 1,1.5] [--fov 60x40,40x30] [--length 300] [--initial-objects 4]
+          [--decision-time-mode free,fixed] [--decision-time-s 0.65]
           [--conditions FILE.yaml] [--rtf X] [--free-running] [--logs DIR]
           [--domain-base N] [--max-attempts 3] [--progress-every 10]
           [--backend local|ray] [--address HOST:PORT] [--ray-temp-dir DIR]
@@ -37,8 +38,10 @@ from gaze_experiments.sweep.cli import conditions_from_args, main, parse_args  #
 from gaze_experiments.sweep.local import LocalPool, Worker, available_cores  # noqa: F401
 from gaze_experiments.sweep.plan import TrialSpec, build_plan, describe, fmt_duration  # noqa: F401
 from gaze_experiments.sweep.results import (  # noqa: F401
+    BEFORE_THE_COLUMN,
     COLUMNS,
     COLUMNS_V1,
+    COLUMNS_V2,
     ResultsFile,
     ResultsState,
     encode_row,

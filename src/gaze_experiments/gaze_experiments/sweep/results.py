@@ -26,8 +26,10 @@ COLUMNS_V1 = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3
 COLUMNS_V2 = COLUMNS_V1 + ["node"]
 # the conditions and the determinism / evaluation figures added since
 ADDED_CONDITION_COLUMNS = ["decision_time_mode", "decision_time_s", "search"]
-#: their values in a trial that did not name them (the rows of an older file had them)
-ADDED_DEFAULTS = {"decision_time_mode": "free", "search": "raster"}
+#: the value every row of a file without that column had: the behaviour before the
+#: condition existed (read for the missing column; a row with another value cannot go
+#: into such a file)
+BEFORE_THE_COLUMN = {"decision_time_mode": "free", "search": "raster"}
 ADDED_SCORE_COLUMNS = ["decision_points", "resends", "digest", "longest_wait_right", "longest_wait_left"]
 COLUMNS = COLUMNS_V2 + ADDED_CONDITION_COLUMNS + ADDED_SCORE_COLUMNS
 LAYOUTS = (COLUMNS, COLUMNS_V2, COLUMNS_V1)
@@ -133,7 +135,7 @@ def read_results(path, columns=COLUMNS):
             bad += 1
             continue
         for c in columns:
-            row.setdefault(c, "")
+            row.setdefault(c, BEFORE_THE_COLUMN.get(c, ""))
         rows.append(row)
     return ResultsState(rows, end, torn, bad, True, header)
 
@@ -195,7 +197,7 @@ class ResultsFile:
         os.fsync(self.fd)
 
     def append(self, row):
-        for col, default in ADDED_DEFAULTS.items():
+        for col, default in BEFORE_THE_COLUMN.items():
             if col not in self.columns and row.get(col, default) not in ("", default):
                 raise ValueError(f"{self.path} predates the {col} column: a {col}={row[col]} row cannot "
                                  f"go in it (its {col} would be lost); use another --out")
