@@ -7,7 +7,7 @@ resampling. Every entity is detected in every frame, with estimates drawn from t
 observation model at the true locations, and the fixation moves between frames.
 Goal: 20 entities x 500 particles under 1 ms.
 
-Uses the shipped observation model (gaze_common/data/observation_model.json) when
+Uses the shipped observation model (gaze_common/data/observation_model_table.json) when
 present, else fits one on synthetic calibration samples (said on stderr).
 Prints one JSON line per figure on stdout; everything else goes to stderr.
 

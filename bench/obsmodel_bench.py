@@ -4,8 +4,8 @@
 Runs a small calibration on the real simulator (gaze_offline.calibrate, the same design
 as the shipped run but a coarser fixation grid) with a seed different from the
 shipped model's, so every fixation point and object position is new: none of these
-samples was used to fit the shipped model. Then scores the shipped model
-(gaze_common/data/observation_model.json) on them:
+samples was used to fit the shipped model. Then scores the shipped model of
+``--depth-plane`` (gaze_common/data/observation_model_<plane>.json) on them:
 
 - obsmodel.coverage95: fraction of samples inside their cell's 95 % ellipse
   (goal 0.90-0.98; 0.95 if calibrated);
@@ -24,6 +24,7 @@ samples was used to fit the shipped model. Then scores the shipped model
 Prints one JSON line per figure on stdout; everything else goes to stderr.
 
     .venv/bin/python bench/obsmodel_bench.py [--seed 1001] [--fix-nx 6] [--fix-ny 10]
+                                             [--depth-plane table|mid_height]
 """
 from __future__ import annotations
 
@@ -41,6 +42,7 @@ for _pkg in ("gaze_sim", "gaze_common", "gaze_offline"):
 
 from gaze_common.observation_model import (CHI2_2_95, GlobalGaussian,  # noqa: E402
                                            ObservationModel, loglik_gain)
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, DEPTH_PLANES  # noqa: E402
 from gaze_offline.calibrate import CalibrationDesign, run_calibration  # noqa: E402
 
 
@@ -53,10 +55,14 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1001, help="must differ from the shipped model's seed")
     ap.add_argument("--fix-nx", type=int, default=6)
     ap.add_argument("--fix-ny", type=int, default=10)
-    ap.add_argument("--model", default=None, help="model file (default: the shipped one)")
+    ap.add_argument("--model", default=None, help="model file (default: the plane's shipped one)")
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE)
     args = ap.parse_args()
 
-    model = ObservationModel.load(args.model)
+    model = ObservationModel.load(args.model, depth_plane=None if args.model else args.depth_plane)
+    if model.depth_plane not in (None, args.depth_plane):
+        print(f"{args.model} is a model of the {model.depth_plane} plane, not {args.depth_plane}", file=sys.stderr)
+        return 2
     if model.meta.get("seed") == args.seed:
         print(f"bench seed {args.seed} is the shipped model's seed: pick another", file=sys.stderr)
         return 2
@@ -71,7 +77,7 @@ def main() -> int:
     design = CalibrationDesign(**{k: tuple(v) if isinstance(v, list) else v for k, v in shipped.items()})
     design = replace(design, fix_nx=args.fix_nx, fix_ny=args.fix_ny)
 
-    samples, report = run_calibration(args.seed, design)
+    samples, report = run_calibration(args.seed, design, depth_plane=args.depth_plane)
     held = samples.select(~samples.cut_by_border).as_dict()   # every sample is new: all held out
     n = len(held["true_xy"])
     print(f"[obsmodel_bench] seed {args.seed}: {report.fixations_run} fixations, {report.frames} frames, "

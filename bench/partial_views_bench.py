@@ -20,7 +20,7 @@ lines {"name", "value", "unit"}:
 These are the numbers behind the camera's silhouette fit of partial views and the
 visual memory's rules for them (memory.py, "Partial views").
 
-    tools/run python bench/partial_views_bench.py [--seeds 6] [--objects 6]
+    tools/run python bench/partial_views_bench.py [--seeds 6] [--objects 6] [--depth-plane table|mid_height]
 """
 from __future__ import annotations
 
@@ -37,11 +37,10 @@ for _pkg in ("gaze_sim", "gaze_common"):
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_sim._bullet import pb  # noqa: E402
 from gaze_sim.camera import detect  # noqa: E402
-from gaze_common.vocabulary import KIND_CONTAINER  # noqa: E402
-from gaze_sim.world import CONTAINER_XY, HOVER_Z, OUTLINES, TABLE_Z, TableWorld  # noqa: E402
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, DEPTH_PLANES, KIND_CONTAINER  # noqa: E402
+from gaze_sim.world import CONTAINER_XY, HOVER_Z, OUTLINES, TABLE_Z, TableWorld, cast_plane_z  # noqa: E402
 
 VIEWS = ("full", "cut", "occluded", "behind_entity")
-MODEL = ObservationModel.load()
 
 
 def fixations():
@@ -49,7 +48,7 @@ def fixations():
     return grid + [(xy[0], xy[1], TABLE_Z) for xy in CONTAINER_XY.values()]
 
 
-def collect(world, errors, held=0):
+def collect(world, model, errors, held=0):
     """Errors (camera estimate, centroid) by kind and view at every fixation; ``held``: the
     entity in a hand (not counted)."""
     body_entity = world._body_entity            # noqa: SLF001 (a bench of the world's internals)
@@ -61,8 +60,9 @@ def collect(world, errors, held=0):
         pos, rot = world.camera_pose()
         _, seg, depth = world.camera.render(world.client, pos, rot)
         args = (seg, body_entity, world.camera.intrinsics, pos, rot, world.conditions.lens_k1, depth)
-        fitted = {d.entity_id: d for d in detect(*args, occluders=hand, shapes=OUTLINES)[0]}
-        centroid = {d.entity_id: d for d in detect(*args, occluders=hand)[0]}
+        cast_z = cast_plane_z(world.conditions.depth_plane)
+        fitted = {d.entity_id: d for d in detect(*args, occluders=hand, shapes=OUTLINES, cast_z=cast_z)[0]}
+        centroid = {d.entity_id: d for d in detect(*args, occluders=hand, cast_z=cast_z)[0]}
         for eid, d in fitted.items():
             if eid == held:
                 continue   # in the hand: no table entity (sim_node does not publish it)
@@ -70,7 +70,7 @@ def collect(world, errors, held=0):
             view = ("cut" if d.cut_by_border else "occluded" if d.occluded
                     else "behind_entity" if d.behind_entity else "full")
             truth = world.true_xyz(eid)[:2]
-            mu = MODEL.for_kind(d.kind).error_mean_cov(pos, np.array(fix), truth[None])[0][0]
+            mu = model.for_kind(d.kind).error_mean_cov(pos, np.array(fix), truth[None])[0][0]
             errors.setdefault((kind, view), []).append(
                 [float(np.hypot(*(e - truth - b))) for b in (0.0, mu)
                  for e in (d.estimate_xy, centroid[eid].estimate_xy)])
@@ -80,19 +80,22 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=6)
     ap.add_argument("--objects", type=int, default=6)
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE,
+                    help="the plane the camera casts onto, and its model (default %(default)s)")
     a = ap.parse_args(argv)
+    model = ObservationModel.load(depth_plane=a.depth_plane)
     errors = {}
     with TableWorld() as w:
         for seed in range(a.seeds):
-            w.reset(seed=seed, initial_objects=a.objects)
-            collect(w, errors)
+            w.reset(seed=seed, initial_objects=a.objects, depth_plane=a.depth_plane)
+            collect(w, model, errors)
             held = w.objects()[0]
             side = "right" if w.true_xyz(held.entity_id)[1] < 0 else "left"
             cxy = CONTAINER_XY[side]
             pb.resetBasePositionAndOrientation(held.body, [cxy[0] - 0.03, cxy[1], HOVER_Z - 0.03],
                                                [0, 0, 0, 1], physicsClientId=w.client)
             w.arms[side].held = held.entity_id     # as if grasped: the camera knows it is in the hand
-            collect(w, errors, held=held.entity_id)
+            collect(w, model, errors, held=held.entity_id)
             w.arms[side].held = 0
     for kind in ("object", "container"):
         for view in VIEWS:

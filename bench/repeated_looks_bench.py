@@ -28,6 +28,7 @@ containers' own calibration, from git history). Printed as JSON lines
   looks.<kind>.<mode>.n                    entities
 
     tools/run python bench/repeated_looks_bench.py [--seeds 6] [--objects 4] [--looks 10] [--model PATH]
+                                                   [--depth-plane table|mid_height]
 """
 from __future__ import annotations
 
@@ -43,7 +44,8 @@ for pkg in ("gaze_sim", "visual_memory", "gaze_common"):
     sys.path.insert(0, os.path.join(HERE, "..", "src", pkg))
 
 from gaze_common.observation_model import ObservationModel  # noqa: E402
-from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT  # noqa: E402
+from gaze_common.vocabulary import (DEFAULT_DEPTH_PLANE, DEPTH_PLANES, KIND_CONTAINER,  # noqa: E402
+                                    KIND_OBJECT)
 from gaze_sim.world import TABLE_X, TABLE_Z, TableWorld  # noqa: E402
 from visual_memory.memory import VisualMemory  # noqa: E402
 
@@ -72,15 +74,19 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=6)
     ap.add_argument("--objects", type=int, default=4)
     ap.add_argument("--looks", type=int, default=10)
-    ap.add_argument("--model", default=None, help="observation model file (default: the shipped one)")
+    ap.add_argument("--model", default=None, help="observation model file (default: the plane's shipped one)")
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE,
+                    help="the plane the camera casts onto (default %(default)s)")
     a = ap.parse_args(argv)
-    model = ObservationModel.load(a.model)
+    model = ObservationModel.load(a.model, depth_plane=None if a.model else a.depth_plane)
+    if model.depth_plane not in (None, a.depth_plane):
+        ap.error(f"{a.model} is a model of the {model.depth_plane} plane, not {a.depth_plane}")
     rng = np.random.default_rng(0)
     out = {(kind, m): {"err": [], "sd": []} for kind in KINDS.values() for m in MODES}
     repeat_diff = 0.0
     with TableWorld() as w:
         for seed in range(a.seeds):
-            w.reset(seed=seed, initial_objects=a.objects)
+            w.reset(seed=seed, initial_objects=a.objects, depth_plane=a.depth_plane)
             for ent in w.objects() + w.containers():
                 eid, kind = ent.entity_id, KINDS[ent.kind]
                 truth = np.asarray(w.true_xyz(eid), dtype=float)

@@ -8,3 +8,4 @@ float64 fov_vertical             # rad
 float64 trial_length             # s of sim time
 uint32 initial_objects
 string strategy                  # reward | random | round_robin (for the arbiter)
+string depth_plane               # table | mid_height: the plane the camera casts its estimates onto

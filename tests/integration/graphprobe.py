@@ -69,7 +69,7 @@ class Probe:
         from gaze_interfaces.msg import TrialConditions
         c = dict(seed=5, threshold=0.01, noise_factor=1.0, fov_horizontal=math.radians(60),
                  fov_vertical=math.radians(40), trial_length=60.0, initial_objects=4,
-                 strategy="reward")
+                 strategy="reward", depth_plane="table")
         c.update(kw)
         return TrialConditions(**c)
 

@@ -182,6 +182,8 @@ def test_bad_messages_on_every_topic_are_refused_with_a_reason(ros_node, graph):
          [(n, r"refused.*threshold") for n in (mem, arb, right)]),
         ("/trial/conditions", "unknown strategy", _conditions(s + 1, strategy="x" * 5000),
          [(n, r"refused.*strategy") for n in (mem, arb, right)]),
+        ("/trial/conditions", "unknown depth plane", _conditions(s + 1, depth_plane="floor"),
+         [(n, r"refused.*depth_plane") for n in (mem, arb, left)]),
         ("/trial/conditions", "trial id 0", _conditions(0), [(n, r"refused.*trial_id 0") for n in (mem, arb)]),
     ]
     if cont is not None:

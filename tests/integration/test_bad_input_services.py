@@ -28,7 +28,7 @@ nasty = st.sampled_from([float("nan"), float("inf"), -float("inf"), 1e308, -1e30
 floats = st.one_of(nasty, st.floats(allow_nan=True, allow_infinity=True),
                    st.floats(-1.0, 1.0))
 table_xyz = st.tuples(st.floats(0.12, 0.52), st.floats(-0.45, 0.45), st.just(-0.12))
-text = st.one_of(st.sampled_from(OPTIONS + ("reward", "random", "round_robin", "")),
+text = st.one_of(st.sampled_from(OPTIONS + ("reward", "random", "round_robin", "table", "mid_height", "")),
                  st.text(st.characters(blacklist_categories=("Cs",)), max_size=30),
                  st.integers(1000, 20000).map(lambda n: "x" * n))
 uint32 = st.one_of(st.sampled_from([0, 1, 2, 3, 2**31 - 1, 2**31, 2**32 - 1]), st.integers(0, 2**32 - 1))
@@ -91,7 +91,8 @@ def test_requests_in_the_wrong_state_are_refused_with_a_reason(probe, graph):
     for what, kw in (("reset with NaN threshold", dict(threshold=math.nan)),
                      ("reset with 21 initial objects", dict(initial_objects=21)),
                      ("reset with trial length 1e308 s", dict(trial_length=1e308)),
-                     ("reset with a 10 kB strategy", dict(strategy="x" * 10000))):
+                     ("reset with a 10 kB strategy", dict(strategy="x" * 10000)),
+                     ("reset with an unknown depth plane", dict(depth_plane="floor"))):
         row(what, probe.call(probe.reset_client, ResetTrial.Request(conditions=probe.conditions(**kw))),
             "success")
     trial = probe.reset(trial_length=600.0)
@@ -161,16 +162,19 @@ def test_generated_fixate_requests(probe, graph, target, neck, eyes):
 
 @FUZZ
 @given(seed=uint32, threshold=floats, noise=floats, fov_h=floats, fov_v=floats, length=floats,
-       objects=uint32, strategy=text)
-def test_generated_reset_requests(probe, graph, seed, threshold, noise, fov_h, fov_v, length, objects, strategy):
+       objects=uint32, strategy=text, plane=text)
+def test_generated_reset_requests(probe, graph, seed, threshold, noise, fov_h, fov_v, length, objects, strategy,
+                                  plane):
     from gaze_interfaces.msg import TrialConditions
     from gaze_interfaces.srv import ResetTrial
     c = TrialConditions(seed=seed, threshold=threshold, noise_factor=noise, fov_horizontal=fov_h,
-                        fov_vertical=fov_v, trial_length=length, initial_objects=objects, strategy=strategy)
+                        fov_vertical=fov_v, trial_length=length, initial_objects=objects, strategy=strategy,
+                        depth_plane=plane)
     r = probe.call(probe.reset_client, ResetTrial.Request(conditions=c))
     if r.success:
         assert 0.001 <= threshold <= 0.2 and 1.0 <= noise <= 10.0 and 1.0 <= length <= 36000.0
         assert objects <= 20 and strategy in ("reward", "random", "round_robin")
+        assert plane in ("table", "mid_height")
         assert r.conditions.trial_id > 0
     else:
         assert r.reason

@@ -181,7 +181,8 @@ def test_headless_viewer_draws_the_scene_not_an_empty_page(trial):
     rec = rr.RecordingStream("gaze_allocation", recording_id="empty")
     rec.set_sinks(rr.FileSink(str(empty)))
     SceneLog(rec).on_conditions(NS(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.047,
-                                   fov_vertical=0.698, trial_length=TRIAL_S, initial_objects=4, strategy="reward"))
+                                   fov_vertical=0.698, trial_length=TRIAL_S, initial_objects=4, strategy="reward",
+                                   depth_plane="table"))
     rec.flush(timeout_sec=10.0)
     rec.disconnect()
     tmp_before = _rerun_tmp()

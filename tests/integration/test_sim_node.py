@@ -31,7 +31,8 @@ def _call(node, client, request, timeout=20.0):
 def _conditions(**kw):
     from gaze_interfaces.msg import TrialConditions
     c = dict(seed=3, threshold=0.01, noise_factor=1.0, fov_horizontal=math.radians(60),
-             fov_vertical=math.radians(40), trial_length=20.0, initial_objects=4, strategy="reward")
+             fov_vertical=math.radians(40), trial_length=20.0, initial_objects=4, strategy="reward",
+             depth_plane="table")
     c.update(kw)
     return TrialConditions(**c)
 
@@ -47,7 +48,8 @@ def test_reset_refuses_bad_conditions_and_same_seed_gives_same_world(ros_node, s
     from gaze_interfaces.srv import ResetTrial
     reset = ros_node.create_client(ResetTrial, "/gaze_sim/reset_trial")
     for bad, word in ((dict(threshold=float("nan")), "finite"), (dict(threshold=0.5), "threshold"),
-                      (dict(strategy="greedy"), "strategy"), (dict(fov_vertical=-1.0), "fov_vertical")):
+                      (dict(strategy="greedy"), "strategy"), (dict(fov_vertical=-1.0), "fov_vertical"),
+                      (dict(depth_plane="floor"), "depth_plane"), (dict(depth_plane=""), "depth_plane")):
         r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(**bad)))
         assert not r.success and word in r.reason, (bad, r.reason)
     truths = _collect(ros_node, GroundTruth, "/ground_truth")

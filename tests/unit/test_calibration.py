@@ -3,10 +3,10 @@
 Reproducibility: the simulator is bit-for-bit deterministic in DIRECT mode (the world is
 reset before each fixation and nothing is stepped between placing the objects and
 rendering), so two runs with one seed give identical samples, and a run restricted
-to a few fixations gives the same samples for them as the full run. The shipped file
-stores one digest row per fixation (samples used, fixation, camera, mean error,
-rounded to 0.1 um); regenerating a few fixations with the file's seed must match
-them within 1 um (DIGEST_TOL) and exactly in the sample counts.
+to a few fixations gives the same samples for them as the full run. Each shipped file
+(one per depth plane) stores one digest row per fixation (samples used, fixation,
+camera, mean error, rounded to 0.1 um); regenerating a few fixations with the file's
+seed and plane must match them within 1 um (DIGEST_TOL) and exactly in the sample counts.
 """
 import json
 import os
@@ -16,19 +16,23 @@ import numpy as np
 import pytest
 
 from gaze_common.observation_model import N_CELLS, ObservationModel, gaze_axes
-from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
+from gaze_common.vocabulary import DEPTH_PLANES, KIND_CONTAINER, KIND_OBJECT
 from gaze_offline import calibrate
 from gaze_offline.calibrate import CalibrationDesign, Samples, run_calibration
 from gaze_sim.world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, TABLE_X, TABLE_Y, TABLE_Z,
                             TableWorld)
 
 DIGEST_TOL = 1e-6        # m; the digest is rounded to 1e-7
-SHIPPED = ObservationModel.default_path()
 
 
 @pytest.fixture(scope="module")
-def shipped():
-    return ObservationModel.load()
+def models():
+    return {plane: ObservationModel.load(depth_plane=plane) for plane in DEPTH_PLANES}
+
+
+@pytest.fixture(scope="module")
+def shipped(models):
+    return models["table"]
 
 
 @pytest.fixture(scope="module")
@@ -38,9 +42,11 @@ def world():
     w.close()
 
 
-# ---------------------------------------------------------------- the shipped file
-def test_shipped_file_loads_is_small_and_has_405_proper_cells(shipped):
-    assert SHIPPED.stat().st_size < 1_000_000
+# ---------------------------------------------------------------- the shipped files
+@pytest.mark.parametrize("plane", DEPTH_PLANES)
+def test_shipped_file_loads_is_small_and_has_405_proper_cells(models, plane):
+    shipped, path = models[plane], ObservationModel.default_path(plane)
+    assert path.stat().st_size < 1_000_000 and shipped.depth_plane == plane
     assert shipped.counts.shape == (N_CELLS,) and shipped.means.shape == (N_CELLS, 2)
     eig = np.linalg.eigvalsh(shipped.covs)
     assert np.all(eig > 0.0) and np.all(np.isfinite(shipped.means))
@@ -50,8 +56,9 @@ def test_shipped_file_loads_is_small_and_has_405_proper_cells(shipped):
     assert np.all(shipped.counts[data] >= shipped.meta["min_samples"])
     assert shipped.meta["created_by"] and shipped.meta["seed"] == calibrate.DEFAULT_SEED
     assert shipped.meta["n_samples"] == shipped.counts.sum()
-    raw = json.loads(SHIPPED.read_text())
+    raw = json.loads(path.read_text())
     assert raw["fit"]["calibration"]["samples"].startswith("objects only")
+    assert raw["fit"]["calibration"]["view"].endswith(f"onto the {plane} plane")
     # the containers' own model, from container samples, in the same file
     cont = shipped.for_kind(KIND_CONTAINER)
     assert cont is not shipped and shipped.for_kind(KIND_OBJECT) is shipped
@@ -77,9 +84,10 @@ def _digest_rows(model):
     return cols, {int(r[0]): r for r in cal["fixations"]}
 
 
+@pytest.mark.parametrize("plane", DEPTH_PLANES)
 @pytest.mark.parametrize("kind", [KIND_OBJECT, KIND_CONTAINER], ids=["objects", "containers"])
-def test_a_few_fixations_with_the_shipped_seed_reproduce_the_shipped_run(shipped, world, kind):
-    shipped = shipped.for_kind(kind)
+def test_a_few_fixations_with_the_shipped_seed_reproduce_the_shipped_run(models, world, kind, plane):
+    shipped = models[plane].for_kind(kind)
     cal = shipped.meta["calibration"]
     design = CalibrationDesign(**{k: tuple(v) if isinstance(v, list) else v
                                   for k, v in cal["design"].items()})
@@ -87,7 +95,8 @@ def test_a_few_fixations_with_the_shipped_seed_reproduce_the_shipped_run(shipped
     held = [f for f, r in rows.items() if r[cols.index("held_out")] and r[cols.index("n_used")] > 0]
     train = [f for f, r in rows.items() if not r[cols.index("held_out")] and r[cols.index("n_used")] > 0]
     pick = [train[0], train[len(train) // 2], held[0]]
-    samples, report = run_calibration(shipped.meta["seed"], design, pick, world=world, kind=kind)
+    samples, report = run_calibration(shipped.meta["seed"], design, pick, world=world, kind=kind,
+                                      depth_plane=plane)
     got = {int(r[0]): r for r in report.digest_rows}
     assert sorted(got) == sorted(pick)
     for f in pick:
@@ -115,6 +124,7 @@ def test_quick_calibration_twice_gives_identical_samples_and_models(tmp_path):
         assert np.array_equal(na[key], nb[key]), key            # bit for bit
     assert ja["cells"] == jb["cells"] and ja["edges"] == jb["edges"]
     assert ja["seed"] == 7 and ja["n_samples"] == int((~na["held_out"] & ~na["cut_by_border"]).sum())
+    assert ja["depth_plane"] == "table" and str(na["depth_plane"]) == "table"
     assert 0 < na["held_out"].mean() < 0.6
     # held-out and training samples never share a fixation
     assert not set(na["fixation"][na["held_out"]]) & set(na["fixation"][~na["held_out"]])
@@ -141,6 +151,10 @@ def test_kind_option_replaces_one_part_of_an_existing_file(tmp_path):
     assert mixed["cells"] == both["cells"] and mixed["seed"] == 7
     assert mixed["kind_models"]["container"]["seed"] == 8
     assert mixed["kind_models"]["container"]["cells"] != both["kind_models"]["container"]["cells"]
+    # a part of another plane's camera cannot go into this file
+    assert calibrate.main(["--quick", "--seed", "8", "--kind", "container", "--depth-plane", "mid_height",
+                           "--out", str(out)]) == 2
+    assert json.loads(out.read_text()) == mixed
 
 
 def test_a_subset_of_fixations_gives_the_full_runs_samples(world):

@@ -174,10 +174,29 @@ def test_save_load_round_trip(model, tmp_path):
 
 def test_default_path_points_into_the_package():
     path = ObservationModel.default_path()
-    assert path.parts[-3:] == ("gaze_common", "data", "observation_model.json")
+    assert path.parts[-3:] == ("gaze_common", "data", "observation_model_table.json")
+    assert ObservationModel.default_path("mid_height").name == "observation_model_mid_height.json"
+    with pytest.raises(ValueError, match="depth_plane"):
+        ObservationModel.default_path("floor")
     if not path.exists():
         with pytest.raises(FileNotFoundError):
             ObservationModel.load()
+
+
+def test_the_depth_plane_round_trips_and_a_sub_model_of_another_plane_is_refused(model, tmp_path):
+    assert model.depth_plane is None and "depth_plane" not in model.to_dict()
+    model.meta["depth_plane"] = "table"
+    try:
+        data = json.loads(model.save(tmp_path / "om.json").read_text())
+        assert data["depth_plane"] == "table" and "depth_plane" not in data["fit"]
+        assert ObservationModel.load(tmp_path / "om.json", depth_plane="table").depth_plane == "table"
+        other = ObservationModel.from_dict({**data, "depth_plane": "mid_height"})
+        with pytest.raises(ValueError, match="mid_height sub-model"):
+            ObservationModel.from_dict(data).with_kind_model(1, other)
+        with pytest.raises(ValueError, match="depth_plane"):
+            ObservationModel.from_dict({**data, "depth_plane": "floor"})
+    finally:
+        del model.meta["depth_plane"]
 
 
 def test_sparse_cells_are_filled_explicitly_and_not_degenerate():

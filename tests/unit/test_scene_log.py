@@ -160,7 +160,8 @@ def _contents(path, columns=None):
 def test_a_trial_recorded_from_plain_messages_reads_back_in_sim_time(tmp_path):
     path = tmp_path / "unit.rrd"
     conditions = NS(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=math.radians(60),
-                    fov_vertical=math.radians(40), trial_length=20.0, initial_objects=2, strategy="reward")
+                    fov_vertical=math.radians(40), trial_length=20.0, initial_objects=2, strategy="reward",
+                    depth_plane="table")
     truth = NS(header=_hdr(0.5), trial_id=1, entity_ids=[1, 2, 3], kinds=[1, 1, 0],
                positions=[0.26, -0.3, -0.12, 0.26, 0.3, -0.12, 0.25, -0.1, -0.09], sides=["right", "left", "right"],
                right_hand_holding=0, left_hand_holding=0, right_hand=_pt(0.2, -0.2, 0.0),
@@ -252,13 +253,16 @@ def test_blueprint_shows_the_trial():
     assert isinstance(bp, rr.blueprint.Blueprint)
 
 
-def test_roll_estimate_recovers_the_simulated_eye_camera():
+@pytest.mark.parametrize("plane", ["table", "mid_height"])
+def test_roll_estimate_recovers_the_simulated_eye_camera(plane):
     """The messages carry the optical axis only; the eye rolls by tens of degrees (torso,
-    neck). The roll estimated from a frame's detections gives the camera's full rotation."""
+    neck). The roll estimated from a frame's detections gives the camera's full rotation:
+    each estimate is where its pixel's ray meets the trial's depth plane."""
     world_mod = pytest.importorskip("gaze_sim.world")
     w = world_mod.TableWorld()
     try:
-        w.reset(seed=3, initial_objects=6)
+        w.reset(seed=3, initial_objects=6, depth_plane=plane)
+        cast = world_mod.cast_plane_z(plane)
         checked = 0
         for target in [(0.32, 0.0), (0.2, -0.3), (0.15, 0.4), (0.26, 0.15)]:
             w.look_at(np.array([target[0], target[1], world_mod.TABLE_Z]))
@@ -271,7 +275,8 @@ def test_roll_estimate_recovers_the_simulated_eye_camera():
             i = f.intrinsics
             axis = f.camera_rotation[:, 2]
             pixels = [d.centroid_px for d in dets]
-            for points, tol in (([(*d.estimate_xy, world_mod.PLANE_Z[d.kind]) for d in dets], 0.5),
+            on_plane = [world_mod.PLANE_Z[d.kind] if cast is None else cast for d in dets]
+            for points, tol in (([(*d.estimate_xy, z) for d, z in zip(dets, on_plane)], 0.5),
                                 ([(*w.true_xyz(d.entity_id)[:2], world_mod.PLANE_Z[d.kind]) for d in dets], 3.0)):
                 phi = S.estimate_roll(f.camera_position, axis, (i.fx, i.fy, i.cx, i.cy), pixels, points)
                 r = S.camera_rotation(axis) @ S.roll_about_axis(phi)

@@ -10,7 +10,7 @@ from gaze_sim.kinematics import Kinematics, slots
 from gaze_sim.options import OPTIONS, OptionTiming
 from gaze_sim.robot_model import ACTIVE_JOINTS, TORSO_JOINTS, load_robot, connect_direct
 from gaze_sim.world import (GRASP_Z, HOVER_Z, SPAWN_ABS_Y, SPAWN_X, TABLE_CENTRE, TABLE_Z,
-                            TORSO_LEAN, TableWorld)
+                            TORSO_LEAN, TableWorld, cast_plane_z)
 from gaze_sim._bullet import pb
 
 PAPER_S = {"moveToObject": 2.65, "moveToTable": 2.95, "moveToContainer": 3.25,
@@ -252,8 +252,11 @@ def _detection_errors(w, fixations):
 
 
 def test_estimates_are_accurate_near_the_fixation_and_worse_towards_the_border(world):
+    # cast at mid-height, where the raw error is the lens and the centroid's; on the
+    # table the cast's own bias (about 15 mm, the same near and far) dominates it, and
+    # the model's cell means take it off (tests/unit/test_depth_plane.py)
     w = world
-    w.reset(seed=0, initial_objects=6)
+    w.reset(seed=0, initial_objects=6, depth_plane="mid_height")
     fixations = [w.true_xyz(e.entity_id) for e in w.objects()]
     fixations += [[x, y, TABLE_Z + 0.03] for x in (0.24, 0.34) for y in (-0.2, 0.0, 0.2)]
     near, far, cut = _detection_errors(w, fixations)
@@ -266,11 +269,12 @@ def test_estimates_are_accurate_near_the_fixation_and_worse_towards_the_border(w
     assert cut.mean() > far.mean()
 
 
-def test_an_object_held_over_a_container_occludes_it_and_displaces_its_estimate(world):
+@pytest.mark.parametrize("plane", ["table", "mid_height"])
+def test_an_object_held_over_a_container_occludes_it_and_displaces_its_estimate(world, plane):
     """The failure the occluded flag exists for: the hand brings its object over the
     container, and the container's visible centroid moves by about a centimetre."""
     w = world
-    w.reset(seed=0, initial_objects=1)
+    w.reset(seed=0, initial_objects=1, depth_plane=plane)
     cont = container_of(w, "right")
     cxy = w.true_xyz(cont)[:2]
     assert w.look_at([cxy[0], cxy[1], TABLE_Z]).accepted
@@ -295,19 +299,22 @@ def test_an_object_held_over_a_container_occludes_it_and_displaces_its_estimate(
         pos, rot = w.camera_pose()
         _, seg, depth = w.camera.render(w.client, pos, rot)
         visible_part = {d.entity_id: d for d in detect(seg, w._body_entity, w.camera.intrinsics, pos, rot,
-                                                       w.conditions.lens_k1, depth,
-                                                       occluders=[obj.body])[0]}[cont]
+                                                       w.conditions.lens_k1, depth, occluders=[obj.body],
+                                                       cast_z=cast_plane_z(w.conditions.depth_plane))[0]}[cont]
     finally:
         w.arms["right"].held = 0
     part_err = float(np.hypot(*(visible_part.estimate_xy - cxy)))
-    print(f"container estimate error: clear {clear_err * 1000:.1f} mm, behind the held object "
-          f"{held_err * 1000:.1f} mm completed, {part_err * 1000:.1f} mm from the visible part "
+    part_shift = float(np.hypot(*(visible_part.estimate_xy - clear[cont].estimate_xy)))
+    print(f"container estimate error ({w.conditions.depth_plane} plane): clear {clear_err * 1000:.1f} mm, "
+          f"behind the held object {held_err * 1000:.1f} mm completed, {part_err * 1000:.1f} mm from the "
+          f"visible part, {part_shift * 1000:.1f} mm from the clear view "
           f"(pixels {clear[cont].pixel_count} -> {held[cont].pixel_count})")
     assert held[cont].occluded and not held[obj.entity_id].occluded
     assert held[cont].pixel_count < clear[cont].pixel_count
-    # the visible part's centroid is about a centimetre off; the completed silhouette (the
-    # camera's estimate) puts it back within a couple of millimetres of the clear view's
-    assert part_err > clear_err + 0.003
+    # the visible part's centroid is about a centimetre off the clear view's estimate (on
+    # the table plane it adds to the cast's bias in its own direction); the completed
+    # silhouette (the camera's estimate) puts it back within a couple of millimetres
+    assert part_shift > 0.006
     assert np.hypot(*(held[cont].estimate_xy - clear[cont].estimate_xy)) < 0.002
 
 

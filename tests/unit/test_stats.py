@@ -7,8 +7,8 @@ import pytest
 
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
-from gaze_experiments.sweep import (COLUMNS, ResultsFile, build_plan, encode_row, read_results,
-                                    trial_key)
+from gaze_experiments.sweep import (COLUMNS, LEGACY_COLUMNS, ResultsFile, build_plan, encode_row,
+                                    read_results, trial_key)
 
 
 # -- the t distribution -------------------------------------------------------------
@@ -241,6 +241,42 @@ def test_rows_are_single_write_lines(tmp_path, monkeypatch):
     assert len(writes) == 1 and writes[0].endswith(b"\n") and writes[0].count(b"\n") == 1
 
 
+def test_rows_of_a_file_from_before_the_depth_plane_are_mid_height_rows_and_never_appended_to(tmp_path):
+    path = tmp_path / "old.csv"
+    rows = [_row(0), _row(1)]
+    old_keys = [r["key"].rsplit("|plane=", 1)[0] for r in rows]     # as trial_key spelt them then
+    path.write_bytes(encode_row({c: c for c in LEGACY_COLUMNS}, LEGACY_COLUMNS)
+                     + b"".join(encode_row({**r, "key": k}, LEGACY_COLUMNS) for r, k in zip(rows, old_keys)))
+    before = path.read_bytes()
+    state = read_results(path)
+    assert state.legacy and len(state.rows) == 2
+    for r, k in zip(state.rows, old_keys):
+        assert r["depth_plane"] == "mid_height" and r["key"] == k + "|plane=mid_height"
+        assert r["key"] == trial_key(make_conditions(seed=r["seed"], trial_length=20, depth_plane="mid_height"))
+    assert state.keys.isdisjoint({r["key"] for r in rows})            # never taken for table trials
+    with pytest.raises(ValueError, match="before the depth_plane condition"):
+        ResultsFile(path).open(resume=True)
+    assert path.read_bytes() == before
+    # a current file keeps each row's plane
+    new = tmp_path / "new.csv"
+    f = ResultsFile(new)
+    f.open(resume=False)
+    mid = make_conditions(seed=1005, trial_length=20, depth_plane="mid_height")
+    f.append({**_row(0), **mid.as_dict(), "key": trial_key(mid)})
+    f.append(_row(1))
+    f.close()
+    got = read_results(new)
+    assert not got.legacy and [r["depth_plane"] for r in got.rows] == ["mid_height", "table"]
+
+
+def test_the_depth_plane_is_part_of_a_trials_identity():
+    table, mid = make_conditions(seed=3), make_conditions(seed=3, depth_plane="mid_height")
+    assert trial_key(table).endswith("|plane=table") and trial_key(mid).endswith("|plane=mid_height")
+    plan = build_plan([table, mid], ("reward",), trials=2, base_seed=7)
+    assert len(plan) == 4 and len({p.key for p in plan}) == 4
+    assert sorted(p.conditions.depth_plane for p in plan) == ["mid_height"] * 2 + ["table"] * 2
+
+
 def test_plan_pairs_seeds_across_strategies_and_merges_duplicates():
     conds = [make_conditions(threshold=0.01), make_conditions(threshold=0.02), make_conditions(threshold=0.01)]
     plan = build_plan(conds, ("reward", "random"), trials=3, base_seed=50)
@@ -266,7 +302,7 @@ def _synthetic_rows(panels, score):
                              base_seed=spec.base_seed, threshold=c.threshold, noise_factor=c.noise_factor,
                              fov_horizontal=c.fov_horizontal, fov_vertical=c.fov_vertical,
                              trial_length=c.trial_length, initial_objects=c.initial_objects,
-                             placed_correct=score(c, spec.index), fixations=100, decisions=100,
+                             depth_plane=c.depth_plane, placed_correct=score(c, spec.index), fixations=100, decisions=100,
                              decisions_searching=10, decision_time_mean=0.009,
                              decision_time_informed_mean=0.01, decision_time_max=0.05,
                              hold_timeouts=0, lockstep=True))
@@ -300,6 +336,16 @@ def test_fig3_summary_and_findings_on_synthetic_rows():
     assert "Sim-time honesty: 90 trials, all in lockstep; 0 with lockstep hold timeouts" in text
     f5 = text.split("## Finding 5")[1]
     assert "mean 10.0 ms" in f5 and "DOES NOT HOLD as a number" in f5
+
+
+def test_fig3_counts_only_the_rows_of_its_depth_plane():
+    from gaze_experiments import fig3
+    mid = fig3.make_panels("A", quick=True, trials=2, depth_plane="mid_height")
+    table = fig3.make_panels("A", quick=True, trials=2)
+    rows = _synthetic_rows(mid, lambda c, i: 7)
+    assert {r["depth_plane"] for r in rows} == {"mid_height"}
+    assert all(r["n"] == 2 for r in fig3.summarise(mid, rows))
+    assert all(r["n"] == 0 for r in fig3.summarise(table, rows))
 
 
 def test_fig3_verdict_says_when_a_finding_goes_the_other_way():

@@ -8,7 +8,8 @@ from array import array
 
 import numpy as np
 
-from gaze_common.vocabulary import CONDITION_RANGES, KIND_NAMES, N_OPTIONS, STRATEGIES, condition_range
+from gaze_common.vocabulary import (CONDITION_RANGES, DEPTH_PLANES, KIND_NAMES, N_OPTIONS, STRATEGIES,
+                                    condition_range)
 
 #: Positions in messages (robot frame) farther than this from the robot are refused:
 #: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.
@@ -73,6 +74,9 @@ def conditions_reason(c, check_trial_id=True):
             return f"{name} must be in [{lo}, {hi}], got {value}"
     if c.strategy not in STRATEGIES:
         return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy[:40]!r}"
+    if c.depth_plane not in DEPTH_PLANES:
+        # no default for '': a client that does not set it was written for another camera
+        return f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {c.depth_plane[:40]!r}"
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
     return None

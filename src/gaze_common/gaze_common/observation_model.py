@@ -54,6 +54,15 @@ every moveToContainer failed at a 0.5 cm threshold. A model without a container 
 serves both kinds (synthetic models in tests). ``kind_groups`` splits vectorised calls
 by kind.
 
+Depth planes: the error depends on the plane the camera casts its ray onto (the
+table top, as the paper has it, or the entity's mid-height, a reading beside it;
+vocabulary.DEPTH_PLANES), so each plane has its own calibrated model, in its own file
+(``default_path(plane)``), which records its plane (``depth_plane``). ``load(...,
+depth_plane=...)`` refuses a file of another plane. The simulator, the visual memory
+and the gaze arbiter load both (gaze_common.params.load_observation_models) and take a
+trial's by its ``TrialConditions.depth_plane``: always the model of the camera that
+made the estimate.
+
 All maths on 2x2 matrices is closed form (inverse, determinant, Cholesky, eigen
 clamp) and vectorised over samples; there is no Python loop per sample.
 """
@@ -67,7 +76,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from gaze_common.vocabulary import KIND_CONTAINER
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, DEPTH_PLANES, KIND_CONTAINER
 
 FORMAT_VERSION = 1
 N_AZIMUTH = 3
@@ -308,6 +317,8 @@ class ObservationModel:
             raise ValueError(f"kind {kind} has no sub-model key (objects use the model itself)")
         if model.kind_models:
             raise ValueError("a kind's sub-model cannot have sub-models of its own")
+        if None not in (model.depth_plane, self.depth_plane) and model.depth_plane != self.depth_plane:
+            raise ValueError(f"a {model.depth_plane} sub-model cannot serve a {self.depth_plane} model")
         self.kind_models[key] = model
         return self
 
@@ -571,15 +582,26 @@ class ObservationModel:
         cam, fix, true, est = _as_samples(samples)
         return float(np.mean(self.log_likelihood(est, true, cam, fix, k)))
 
+    # ---------------------------------------------------------------- depth plane
+    @property
+    def depth_plane(self) -> str | None:
+        """The depth plane of the camera whose estimates this model was fitted on
+        (``table`` | ``mid_height``, vocabulary.DEPTH_PLANES), None if it does not say
+        (synthetic models). A model serves only estimates cast onto its own plane."""
+        return self.meta.get("depth_plane")
+
     # ---------------------------------------------------------------- persistence
     @staticmethod
-    def default_path() -> Path:
-        """Path of the shipped model gaze_common/data/observation_model.json.
+    def default_path(depth_plane: str = DEFAULT_DEPTH_PLANE) -> Path:
+        """Path of the shipped model of ``depth_plane``:
+        gaze_common/data/observation_model_<plane>.json (data/README.md).
 
-        The file is produced by the calibration command on the real simulator; it
+        The files are produced by the calibration command on the real simulator; one
         may be absent in a fresh checkout (load() then raises FileNotFoundError).
         """
-        return Path(str(resources.files("gaze_common").joinpath("data", "observation_model.json")))
+        _check_plane(depth_plane)
+        return Path(str(resources.files("gaze_common").joinpath(
+            "data", f"observation_model_{depth_plane}.json")))
 
     def to_dict(self) -> dict:
         cells = []
@@ -593,8 +615,10 @@ class ObservationModel:
                 "floored": bool(self.floored[i]),
             })
         meta = dict(self.meta)
+        plane = meta.pop("depth_plane", None)
         out = {
             "format_version": FORMAT_VERSION,
+            **({"depth_plane": plane} if plane is not None else {}),
             "created_by": meta.pop("created_by", ""),
             "seed": meta.pop("seed", None),
             "n_samples": meta.pop("n_samples", int(self.counts.sum())),
@@ -619,6 +643,8 @@ class ObservationModel:
         meta = dict(data.get("fit", {}))
         meta.update(created_by=data.get("created_by", ""), seed=data.get("seed"),
                     n_samples=data.get("n_samples"))
+        if data.get("depth_plane") is not None:
+            meta["depth_plane"] = _check_plane(data["depth_plane"])
         model = cls(data["edges"],
                     [c["count"] for c in cells], [c["mean"] for c in cells],
                     [c["cov"] for c in cells], [c.get("fill", "data") for c in cells],
@@ -632,6 +658,9 @@ class ObservationModel:
             if sub.get("kind_models"):
                 raise ValueError(f"kind_models[{key!r}] cannot have kind_models of its own")
             model.kind_models[key] = cls.from_dict(sub)
+            if model.kind_models[key].depth_plane not in (None, model.depth_plane):
+                raise ValueError(f"kind_models[{key!r}] records the depth plane "
+                                 f"{model.kind_models[key].depth_plane!r}, the model {model.depth_plane!r}")
         return model
 
     def save(self, path) -> Path:
@@ -641,13 +670,29 @@ class ObservationModel:
         return path
 
     @classmethod
-    def load(cls, path=None) -> "ObservationModel":
-        """Load a model file (default: the shipped one, see default_path())."""
-        path = Path(path) if path is not None else cls.default_path()
+    def load(cls, path=None, depth_plane: str | None = None) -> "ObservationModel":
+        """Load a model file: ``path``, else the shipped model of ``depth_plane`` (default
+        the table plane's, see default_path()). With ``depth_plane`` given, the file must
+        record that plane (a model of another camera, or one that does not say, is
+        refused with a ValueError: it would weight estimates it was not fitted on)."""
+        if depth_plane is not None:
+            _check_plane(depth_plane)
+        path = Path(path) if path is not None else cls.default_path(depth_plane or DEFAULT_DEPTH_PLANE)
         if not path.is_file():
             raise FileNotFoundError(f"no observation model at {path}: run the calibration "
                                     "command to produce it")
-        return cls.from_dict(json.loads(path.read_text()))
+        model = cls.from_dict(json.loads(path.read_text()))
+        if depth_plane is not None and model.depth_plane != depth_plane:
+            recorded = (f"records the depth plane {model.depth_plane!r}" if model.depth_plane
+                        else "records no depth plane")
+            raise ValueError(f"{path} {recorded}, not {depth_plane!r}")
+        return model
+
+
+def _check_plane(depth_plane):
+    if depth_plane not in DEPTH_PLANES:
+        raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {depth_plane!r}")
+    return depth_plane
 
 
 def kind_groups(model, kinds) -> list:

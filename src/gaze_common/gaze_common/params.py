@@ -124,13 +124,28 @@ def declare_and_validate(node, specs):
     return values
 
 
-def load_observation_model(path, param="model_file"):
-    """The observation model in the JSON file ``path`` ('' = the shipped one), or a
-    ParameterError naming the node's parameter ``param``: the arbiter and the visual
-    memory load their model at start the same way."""
-    from gaze_common.observation_model import ObservationModel
+def model_file_params(prefix="model_file"):
+    """One parameter ``<prefix>_<plane>`` per depth plane: the observation model file of
+    that plane ('' = the shipped one). The arbiter and the visual memory declare them."""
+    from gaze_common.vocabulary import DEPTH_PLANES
 
-    try:
-        return ObservationModel.load(path or None)
-    except (OSError, ValueError) as err:
-        raise ParameterError(f"parameter '{param}': cannot load observation model: {err}")
+    return [Param(f"{prefix}_{plane}", "", f"observation model JSON of the {plane} depth plane "
+                                           "('' = the shipped one)") for plane in DEPTH_PLANES]
+
+
+def load_observation_models(values, prefix="model_file"):
+    """{depth plane: observation model} from the parameters of ``model_file_params``
+    (``values``: {name: value}), each file recording its plane, or a ParameterError
+    naming the parameter whose file cannot be loaded: the arbiter and the visual memory
+    load both planes' models at start and take a trial's by its depth_plane."""
+    from gaze_common.observation_model import ObservationModel
+    from gaze_common.vocabulary import DEPTH_PLANES
+
+    models = {}
+    for plane in DEPTH_PLANES:
+        name = f"{prefix}_{plane}"
+        try:
+            models[plane] = ObservationModel.load(values.get(name) or None, depth_plane=plane)
+        except (OSError, ValueError) as err:
+            raise ParameterError(f"parameter '{name}': cannot load observation model: {err}")
+    return models

@@ -1,5 +1,5 @@
-"""The project's one vocabulary: entity kinds, sides, options, strategies and the
-ranges of the trial conditions. ROS-free; every other module imports these names
+"""The project's one vocabulary: entity kinds, sides, options, strategies, depth
+planes and the ranges of the trial conditions. ROS-free; every other module imports these names
 instead of spelling them again, so a new strategy or condition is added here once.
 
 The values match the messages in ``gaze_interfaces`` (``Detection.KIND_*``,
@@ -26,6 +26,17 @@ N_OPTIONS = len(OPTIONS)
 #: the paper's reward-based model (eqs. 2-4; RUG in the authors' follow-up) and its baselines
 STRATEGIES = ("reward", "random", "round_robin")
 
+# -- the camera's depth plane (TrialConditions.depth_plane) ------------------------
+#: where the monocular estimate casts the ray through the silhouette's centroid:
+#: "table", the table top, as the paper has it ("calculated using the plane of the
+#: table to obtain an estimate of the depth"); "mid_height", the horizontal plane at the
+#: entity's known mid-height, a reading that removes most of the depth bias (README,
+#: "Readings and departures"). Each plane has its own observation model.
+DEPTH_PLANES = ("table", "mid_height")
+DEFAULT_DEPTH_PLANE = "table"
+#: the plane of results recorded before the condition existed (their rows lack it)
+LEGACY_DEPTH_PLANE = "mid_height"
+
 # -- trial conditions: (field, low, high), inclusive, SI units -----------------------
 CONDITION_RANGES = (("threshold", 0.001, 0.2),        # m, reach/grasp sensitivity
                     ("noise_factor", 1.0, 10.0),      # k
@@ -37,7 +48,8 @@ SEED_RANGE = (0, 2 ** 31 - 1)
 #: the paper's conditions (Sec. 3): threshold 1 cm, k = 1, FoV 60 x 40 deg, 5 minutes
 DEFAULT_CONDITIONS = {"seed": 0, "threshold": 0.01, "noise_factor": 1.0,
                       "fov_horizontal": math.radians(60.0), "fov_vertical": math.radians(40.0),
-                      "trial_length": 300.0, "initial_objects": 4, "strategy": "reward"}
+                      "trial_length": 300.0, "initial_objects": 4, "strategy": "reward",
+                      "depth_plane": DEFAULT_DEPTH_PLANE}
 
 
 def condition_range(name: str) -> tuple:

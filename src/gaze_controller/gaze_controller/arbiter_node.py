@@ -3,7 +3,8 @@
 Subscribes  /gaze/state            (gaze_interfaces/GazeState)   a new reached fixation triggers a decision
             /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /right_arm/status, /left_arm/status (gaze_interfaces/ArmStatus)
-            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, FoV, k
+            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, FoV, k,
+                                                                              depth plane (its model)
 Publishes   /gaze/decision         (gaze_interfaces/GazeDecision) one per decision
 Calls       /gaze/fixate           (gaze_interfaces/Fixate)
 
@@ -19,9 +20,9 @@ import numpy as np
 
 from gaze_common.convert import arm_status_reason, beliefs_from_msg, point_reason, point_xyz, to_point
 from gaze_common.graphnode import GraphNode
-from gaze_common.params import Param, declare_and_validate, load_observation_model
+from gaze_common.params import Param, declare_and_validate, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import SIDES, STRATEGIES
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, SIDES, STRATEGIES
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import (ArmStatus, EntityBelief, GazeContext, GazeDecision,
                                         RandomStrategy,
@@ -42,7 +43,7 @@ PARAMS = [
           choices=STRATEGIES),
     Param("n_imagined", 20, "|Omega|: imagined observations per perceptual action (eq. 3)", 1, 1000),
     Param("seed", 0, "seed of imagined observations and of the random strategy", 0, 2**31 - 1),
-    Param("model_file", "", "observation model JSON ('' = the shipped one)"),
+    *model_file_params(),
     Param("search_when", "no_objects", "when to run the table search",
           choices=("no_objects", "empty_memory")),
     Param("table_centre_x", 0.32, "table centre x (m), robot frame", -2.0, 2.0),
@@ -58,7 +59,8 @@ class GazeArbiterNode(GraphNode):
     def __init__(self):
         super().__init__("gaze_arbiter")
         p = declare_and_validate(self, PARAMS)
-        self.model = load_observation_model(p["model_file"])
+        self.models = load_observation_models(p)     # depth plane -> its model
+        self.model = self.models[DEFAULT_DEPTH_PLANE]
         self.p = p
         self.table = TableGeometry(np.array([p["table_centre_x"], p["table_centre_y"]]),
                                    np.array([p["table_size_x"], p["table_size_y"]]), p["table_z"])
@@ -90,6 +92,7 @@ class GazeArbiterNode(GraphNode):
     def on_new_trial(self, msg):
         self.trial_seed = int(msg.seed)
         self.k = float(msg.noise_factor)
+        self.model = self.models[msg.depth_plane]    # imagine what the trial's camera would estimate
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy
         self.strategy = None           # built once the camera position is known
@@ -97,7 +100,7 @@ class GazeArbiterNode(GraphNode):
         self.waiting = {}
         self.beliefs_fixation_seq, self.decided_seq = -1, -1
         self.waiting_since, self.request = None, None
-        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}")
+        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}, depth plane {msg.depth_plane}")
 
     def on_beliefs(self, msg):
         if not self.of_this_trial("beliefs", msg.trial_id):

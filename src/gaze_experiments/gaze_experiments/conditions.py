@@ -7,7 +7,7 @@ the way the paper names its conditions.
 import math
 from dataclasses import asdict, dataclass, fields
 
-from gaze_common.vocabulary import CONDITION_RANGES, DEFAULT_CONDITIONS, SEED_RANGE, STRATEGIES
+from gaze_common.vocabulary import CONDITION_RANGES, DEFAULT_CONDITIONS, DEPTH_PLANES, SEED_RANGE, STRATEGIES
 
 _D = DEFAULT_CONDITIONS
 
@@ -22,6 +22,7 @@ class Conditions:
     trial_length: float = _D["trial_length"]        # s of sim time
     initial_objects: int = _D["initial_objects"]
     strategy: str = _D["strategy"]
+    depth_plane: str = _D["depth_plane"]            # table | mid_height (the camera's cast plane)
 
     @property
     def fov_deg(self):
@@ -35,6 +36,8 @@ class Conditions:
                 raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
         if self.strategy not in STRATEGIES:
             raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        if self.depth_plane not in DEPTH_PLANES:
+            raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {self.depth_plane!r}")
         return self
 
     def as_dict(self):

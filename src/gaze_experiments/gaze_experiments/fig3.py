@@ -1,15 +1,17 @@
 """fig3: reproduce Fig. 3 of Nunez-Varela et al. (SAB 2012) on the real graph, and test its findings.
 
     fig3 A|B|C|all [--quick] [--jobs N] [--out DIR] [--resume] [--report-only]
-                   [--trials N] [--length S] [--base-seed S]
+                   [--trials N] [--length S] [--base-seed S] [--depth-plane table|mid_height]
     fig3 rtf-check [--trials N] [--length S] [--rtf X] [--free-running] [--jobs N] [--out DIR]
 
 Panels (three strategies, reward / random / round_robin; 300 s trials):
   A  threshold 0.5, 1.0, 1.5, 2.0, 2.5, 3.0 cm; noise 1; FoV 60x40; 15 trials
   B  noise 1.0, 1.5, 2.0, 2.5; threshold 1 cm; FoV 60x40; 15 trials
   C  FoV 60x40, 50x35, 40x30, 35x25, 25x20; threshold 1 cm; noise 1; 10 trials
-``--quick`` (for CI): 2 trials of 30 s and 2 conditions (the extremes) per panel,
-into results/fig3/quick by default.
+Every trial's camera casts onto ``--depth-plane`` (default table, the paper's; the
+rows of results/fig3 from before the condition are mid_height rows: report them with
+``--report-only --depth-plane mid_height``). ``--quick`` (for CI): 2 trials of 30 s and
+2 conditions (the extremes) per panel, into results/fig3/quick by default.
 
 Every panel's trials go into one results file, ``DIR/results.csv`` (the sweep's
 crash-safe CSV); a trial shared by panels (threshold 1 cm, noise 1, FoV 60x40, same
@@ -33,6 +35,7 @@ import time
 from pathlib import Path
 
 from gaze_experiments import stats
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, DEPTH_PLANES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
 
@@ -52,9 +55,9 @@ STRATEGY_STYLE = {"reward": ("tab:blue", "o", "reward-based"),
                   "round_robin": ("tab:green", "^", "round-robin")}
 
 
-def condition_of(panel, value, length):
+def condition_of(panel, value, length, depth_plane=DEFAULT_DEPTH_PLANE):
     """make_conditions mapping of one condition of a panel."""
-    m = dict(threshold=0.01, noise_factor=1.0, fov="60x40", trial_length=length)
+    m = dict(threshold=0.01, noise_factor=1.0, fov="60x40", trial_length=length, depth_plane=depth_plane)
     if panel == "A":
         m["threshold"] = round(value / 100.0, 6)
     elif panel == "B":
@@ -80,11 +83,12 @@ def x_of(panel, value):
 
 
 class PanelSpec:
-    def __init__(self, name, values, trials, length, base_seed):
+    def __init__(self, name, values, trials, length, base_seed, depth_plane=DEFAULT_DEPTH_PLANE):
         self.name = name
         self.info = PANELS[name]
         self.values, self.trials, self.length, self.base_seed = list(values), trials, length, base_seed
-        self.conditions = [condition_of(name, v, length) for v in self.values]
+        self.depth_plane = depth_plane
+        self.conditions = [condition_of(name, v, length, depth_plane) for v in self.values]
 
     def plan(self, strategies=STRATEGIES):
         return build_plan(self.conditions, strategies, self.trials, self.base_seed)
@@ -96,6 +100,7 @@ class PanelSpec:
                 and abs(row["fov_vertical"] - cond.fov_vertical) < 1e-6
                 and abs(row["trial_length"] - cond.trial_length) < 1e-9
                 and row["initial_objects"] == cond.initial_objects
+                and row["depth_plane"] == cond.depth_plane
                 and row["base_seed"] == self.base_seed
                 and 0 <= row["trial_index"] < self.trials)
 
@@ -118,14 +123,14 @@ class PanelSpec:
         return out
 
 
-def make_panels(which, quick, trials=None, length=None, base_seed=1000):
+def make_panels(which, quick, trials=None, length=None, base_seed=1000, depth_plane=DEFAULT_DEPTH_PLANE):
     names = ["A", "B", "C"] if which == "all" else [which]
     panels = []
     for n in names:
         values = QUICK[n] if quick else PANELS[n]["values"]
         t = trials if trials is not None else (2 if quick else PANELS[n]["trials"])
         L = length if length is not None else (30.0 if quick else PAPER_LENGTH)
-        panels.append(PanelSpec(n, values, t, L, base_seed))
+        panels.append(PanelSpec(n, values, t, L, base_seed, depth_plane))
     return panels
 
 
@@ -511,7 +516,7 @@ def report(panels, out, which):
 def cmd_panels(args):
     out = Path(args.out or ("results/fig3/quick" if args.quick else "results/fig3"))
     out.mkdir(parents=True, exist_ok=True)
-    panels = make_panels(args.panel, args.quick, args.trials, args.length, args.base_seed)
+    panels = make_panels(args.panel, args.quick, args.trials, args.length, args.base_seed, args.depth_plane)
     code = 0
     if not args.report_only:
         plan = []
@@ -546,7 +551,7 @@ def cmd_panels(args):
 def cmd_rtf_check(args):
     out = Path(args.out or "results/fig3/rtf-check")
     out.mkdir(parents=True, exist_ok=True)
-    cond = make_conditions(dict(trial_length=args.length))
+    cond = make_conditions(dict(trial_length=args.length, depth_plane=args.depth_plane))
     plan = build_plan([cond], ["reward"], args.trials, args.base_seed)
     sets = [("lockstep, rtf 0", "rtf0.csv", 0.0, True), (f"lockstep, rtf {args.rtf:g}", "rtfX.csv", args.rtf, True)]
     if args.free_running:
@@ -563,7 +568,7 @@ def cmd_rtf_check(args):
     ref = sets[0][0]
     L = [f"# Sim-time honesty: the same seeds at different real-time factors", "",
          f"{args.trials} trials of {args.length:g} s, reward-based strategy, the paper's conditions "
-         f"(threshold 1 cm, k 1, FoV 60x40), seeds {args.base_seed}..{args.base_seed + args.trials - 1} in "
+         f"(threshold 1 cm, k 1, FoV 60x40; depth plane {args.depth_plane}), seeds {args.base_seed}..{args.base_seed + args.trials - 1} in "
          f"every set.", "",
          "| set | objects placed, mean [95% CI] | fixations, mean | graph RTF (sim s / wall s) | hold timeouts | wall of the set |",
          "|---|---|---|---|---|---|"]
@@ -607,6 +612,8 @@ def parse_args(argv):
                                                "rtf-check: 6)")
     ap.add_argument("--length", type=float, help="trial length (s; default 300, 30 with --quick; rtf-check: 60)")
     ap.add_argument("--base-seed", type=int, default=1000)
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE,
+                    help="the camera's depth plane of every trial (default %(default)s)")
     ap.add_argument("--domain-base", type=int)
     ap.add_argument("--rtf", type=float, default=2.0, help="rtf-check: the second real-time factor")
     ap.add_argument("--free-running", action="store_true", help="rtf-check: add a free-running set at rtf 0")

@@ -1,7 +1,8 @@
 """run_trial: run one trial on a running graph and print its score.
 
     run_trial [--config conditions.yaml] [--seed N] [--threshold M] [--noise K]
-              [--fov HxV] [--length S] [--initial-objects N] [--strategy NAME] [--json]
+              [--fov HxV] [--length S] [--initial-objects N] [--strategy NAME]
+              [--depth-plane table|mid_height] [--json]
 
 The graph (gaze_sim, visual_memory, gaze_arbiter, two arm executives) must be
 running; tools/trial starts it, runs this and stops it again.
@@ -14,6 +15,7 @@ import time
 import yaml
 
 from gaze_common.ros_env import ensure_localhost
+from gaze_common.vocabulary import DEPTH_PLANES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 
 
@@ -27,6 +29,8 @@ def parse_args(argv):
     ap.add_argument("--length", type=float, help="trial length (sim s)")
     ap.add_argument("--initial-objects", type=int)
     ap.add_argument("--strategy", choices=STRATEGIES)
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES,
+                    help="the plane the camera casts its estimates onto (default table)")
     ap.add_argument("--graph-timeout", type=float, default=60.0, help="wall s to wait for the graph")
     ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
     ap.add_argument("--check", action="store_true", help="only validate the conditions and exit")
@@ -45,7 +49,8 @@ def main(argv=None):
         conditions = make_conditions(base, seed=args.seed, threshold=args.threshold,
                                      noise_factor=args.noise, fov=args.fov,
                                      trial_length=args.length,
-                                     initial_objects=args.initial_objects, strategy=args.strategy)
+                                     initial_objects=args.initial_objects, strategy=args.strategy,
+                                     depth_plane=args.depth_plane)
     except (OSError, ValueError, yaml.YAMLError) as err:
         print(f"run_trial: {err}", file=sys.stderr)
         return 2
@@ -65,7 +70,7 @@ def main(argv=None):
         h, v = conditions.fov_deg
         print(f"trial: strategy {conditions.strategy}, seed {conditions.seed}, threshold "
               f"{conditions.threshold * 100:g} cm, noise {conditions.noise_factor:g}, FoV {h:g}x{v:g} deg, "
-              f"{conditions.trial_length:g} s", file=sys.stderr)
+              f"{conditions.trial_length:g} s, depth plane {conditions.depth_plane}", file=sys.stderr)
         t0 = time.monotonic()
         _, score = client.run(conditions, progress=lambda s: print(
             f"  t = {s.elapsed:5.0f} s: {s.placed_correct} placed", file=sys.stderr))

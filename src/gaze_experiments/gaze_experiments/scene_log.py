@@ -48,7 +48,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from gaze_common.vocabulary import KIND_CONTAINER, KIND_NAMES, KIND_OBJECT
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_CONTAINER, KIND_NAMES, KIND_OBJECT
 
 TIMELINE = "sim_time"
 
@@ -278,6 +278,7 @@ class SceneLog:
         self.trial = 0                 # the newest trial seen
         self.fov = (math.radians(60.0), math.radians(40.0))
         self.noise_factor = 1.0
+        self.depth_plane = DEFAULT_DEPTH_PLANE
         self.image_size = tuple(image_size)
         self._pinhole_key = {}         # trial -> what its Pinhole was made from
         self._entities = {}            # trial -> entity names drawn in the world
@@ -350,6 +351,7 @@ class SceneLog:
         self.fov = (float(msg.fov_horizontal), float(msg.fov_vertical))
         if math.isfinite(msg.noise_factor):
             self.noise_factor = float(msg.noise_factor)
+        self.depth_plane = str(msg.depth_plane)
         if not self._accept(msg.trial_id):
             return
         text = "\n".join([
@@ -357,7 +359,8 @@ class SceneLog:
             f"- strategy: {msg.strategy}", f"- seed: {msg.seed}",
             f"- threshold: {msg.threshold * 100:g} cm", f"- noise factor k: {msg.noise_factor:g}",
             f"- FoV: {math.degrees(msg.fov_horizontal):.0f} x {math.degrees(msg.fov_vertical):.0f} deg",
-            f"- length: {msg.trial_length:g} s (sim)", f"- initial objects: {msg.initial_objects}"])
+            f"- length: {msg.trial_length:g} s (sim)", f"- initial objects: {msg.initial_objects}",
+            f"- depth plane: {msg.depth_plane}"])
         self.rec.log(f"trial_{msg.trial_id}/conditions", rr.TextDocument(text, media_type="text/markdown"),
                      static=True)
         if self._pinhole_key.get(msg.trial_id, ("fov",))[0] == "fov":
@@ -428,9 +431,10 @@ class SceneLog:
 
     def _frame_roll(self, trial_id, cam, axis, detections):
         """Roll of a fixation frame's camera from its detections. The simulator's estimate is
-        the pixel's ray met with the plane at the kind's mid-height, so at noise factor 1 the
-        estimates give the roll exactly; with extra noise (k > 1) the true positions of the
-        ground truth are better (within about 2 deg)."""
+        the pixel's ray met with the trial's depth plane (the table top, or the kind's
+        mid-height), so at noise factor 1 the estimates give the roll exactly; with extra
+        noise (k > 1) the true positions of the ground truth at mid-height, near the
+        centroid's ray whatever the plane, are better (within about 2 deg)."""
         truth = self._truth.get(int(trial_id), {}) if self.noise_factor > 1.0 else {}
         pixels, points = [], []
         for d in detections:
@@ -441,7 +445,8 @@ class SceneLog:
             if xyz is not None:
                 xyz = (xyz[0], xyz[1], self.g.table_z + mid)
             else:
-                xyz = (d.position.x, d.position.y, self.g.table_z + mid)
+                cast = self.g.table_z if self.depth_plane == "table" else self.g.table_z + mid
+                xyz = (d.position.x, d.position.y, cast)
             pixels.append((d.pixel_u, d.pixel_v))
             points.append(xyz)
         if not pixels:

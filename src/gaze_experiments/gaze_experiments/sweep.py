@@ -2,7 +2,8 @@
 
     sweep --out results.csv [--resume] [--jobs N] [--trials N] [--base-seed S]
           [--strategies reward,random,round_robin] [--threshold 0.005,0.01]
-          [--noise 1,1.5] [--fov 60x40,40x30] [--length 300] [--initial-objects 4]
+          [--noise 1,1.5] [--fov 60x40,40x30] [--depth-plane table,mid_height]
+          [--length 300] [--initial-objects 4]
           [--conditions FILE.yaml] [--rtf X] [--free-running] [--logs DIR]
           [--domain-base N] [--max-attempts 3] [--progress-every 10]
 
@@ -50,12 +51,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
+from gaze_common.vocabulary import LEGACY_DEPTH_PLANE
 from gaze_experiments.conditions import STRATEGIES, Conditions, make_conditions
 
 # -- the results file (ROS-free) ------------------------------------------------
 
 CONDITION_COLUMNS = ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg", "fov_v_deg",
-                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
+                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical", "depth_plane"]
 SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns_skipped",
                  "fixations", "options_executed", "decisions", "decisions_searching",
                  "decision_time_mean", "decision_time_informed_mean", "decision_time_max",
@@ -64,6 +66,10 @@ SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns
 RUN_COLUMNS = ["key", "trial_index", "base_seed", "graph_rtf", "attempt", "worker", "domain",
                "trial_id", "finished_at"]
 COLUMNS = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3:]
+#: the columns of files written before the depth_plane condition: all of them are
+#: mid_height rows (the camera then cast onto the entity's mid-height); they are read
+#: back as such (typed_row) and never appended to
+LEGACY_COLUMNS = [c for c in COLUMNS if c != "depth_plane"]
 
 INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_correct", "placed_wrong",
                "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",
@@ -78,7 +84,7 @@ def trial_key(c):
     """The identity of one trial: its conditions and seed (not how it was run)."""
     h, v = c.fov_deg
     return (f"{c.strategy}|seed={c.seed}|thr={c.threshold:.6g}|k={c.noise_factor:.6g}|fov={h:g}x{v:g}"
-            f"|len={c.trial_length:g}|init={c.initial_objects}")
+            f"|len={c.trial_length:g}|init={c.initial_objects}|plane={c.depth_plane}")
 
 
 def encode_row(row, columns=COLUMNS):
@@ -95,8 +101,16 @@ def encode_row(row, columns=COLUMNS):
 
 
 def typed_row(raw):
-    """A row read back from the CSV with its numbers as numbers."""
+    """A row read back from the CSV with its numbers as numbers.
+
+    A row without ``depth_plane`` (a file from before the condition) is a mid_height
+    row: it gets ``depth_plane`` = mid_height and its key the plane, as trial_key
+    spells it now, so it never passes for a trial of the table plane."""
     row = dict(raw)
+    if "depth_plane" not in raw:
+        row["depth_plane"] = LEGACY_DEPTH_PLANE
+        if "key" in raw and "|plane=" not in raw["key"]:
+            row["key"] = f"{raw['key']}|plane={LEGACY_DEPTH_PLANE}"
     for k, v in raw.items():
         if k in INT_COLUMNS and v != "":
             row[k] = int(float(v))
@@ -115,6 +129,7 @@ class ResultsState:
     torn: bytes                 # bytes after it (a cut-short write), to be dropped
     bad_lines: int              # complete lines that do not parse as a row (ignored)
     header_ok: bool
+    legacy: bool = False        # the header is LEGACY_COLUMNS (rows read as mid_height rows)
 
     @property
     def keys(self):
@@ -133,7 +148,10 @@ def read_results(path, columns=COLUMNS):
     if not lines:
         return ResultsState([], 0, torn, 0, False)
     header = next(csv.reader([lines[0]]))
-    if header != list(columns):
+    legacy = list(columns) == COLUMNS and header == LEGACY_COLUMNS
+    if legacy:
+        columns = LEGACY_COLUMNS
+    elif header != list(columns):
         raise ValueError(f"{path}: its header is not this sweep's columns "
                          f"(first difference at {_first_diff(header, columns)}); use another --out")
     rows, bad = [], 0
@@ -150,7 +168,7 @@ def read_results(path, columns=COLUMNS):
             rows.append(typed_row(dict(zip(columns, fields_))))
         except ValueError:
             bad += 1
-    return ResultsState(rows, end, torn, bad, True)
+    return ResultsState(rows, end, torn, bad, True, legacy)
 
 
 def _first_diff(a, b):
@@ -183,6 +201,10 @@ class ResultsFile:
     def open(self, resume):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         state = read_results(self.path, self.columns)
+        if state.legacy:
+            raise ValueError(f"{self.path} is a results file from before the depth_plane condition "
+                             f"(its {len(state.rows)} rows are {LEGACY_DEPTH_PLANE} rows): it can be read, "
+                             f"not continued; choose another output")
         if state.rows and not resume:
             raise FileExistsError(f"{self.path} already has {len(state.rows)} rows: "
                                   f"pass --resume to continue it, or choose another output")
@@ -258,7 +280,7 @@ def fmt_duration(s):
 def describe(c):
     h, v = c.fov_deg
     return (f"{c.strategy} seed {c.seed} thr {c.threshold * 100:g} cm k {c.noise_factor:g} "
-            f"FoV {h:g}x{v:g}")
+            f"FoV {h:g}x{v:g} plane {c.depth_plane}")
 
 
 # -- the runner -------------------------------------------------------------------
@@ -836,6 +858,8 @@ def conditions_from_args(args):
         overrides["noise_factor"] = _floats(args.noise)
     if args.fov:
         overrides["fov"] = _list(args.fov)
+    if args.depth_plane:
+        overrides["depth_plane"] = _list(args.depth_plane)
     out = []
     keys = list(overrides)
     for b in base:
@@ -863,6 +887,8 @@ def parse_args(argv):
     ap.add_argument("--threshold", help="comma-separated thresholds (m)")
     ap.add_argument("--noise", help="comma-separated noise factors k")
     ap.add_argument("--fov", help="comma-separated fields of view HxV (deg)")
+    ap.add_argument("--depth-plane", help="comma-separated depth planes of the camera (table, mid_height; "
+                                          "default table)")
     ap.add_argument("--length", type=float, help="trial length (sim s; default 300)")
     ap.add_argument("--initial-objects", type=int)
     ap.add_argument("--conditions", help="YAML list of condition mappings (crossed with the lists above)")

@@ -70,7 +70,8 @@ class TrialClient(Node):
         request = ResetTrial.Request(conditions=TrialConditions(
             seed=c.seed, threshold=c.threshold, noise_factor=c.noise_factor,
             fov_horizontal=c.fov_horizontal, fov_vertical=c.fov_vertical,
-            trial_length=c.trial_length, initial_objects=c.initial_objects, strategy=c.strategy))
+            trial_length=c.trial_length, initial_objects=c.initial_objects, strategy=c.strategy,
+            depth_plane=c.depth_plane))
         future = self.reset.call_async(request)
         if not self.spin_for(future.done, 30.0):
             raise TrialError("reset service did not answer in 30 s")

@@ -48,6 +48,13 @@ Design (all seeded; see ``CalibrationDesign`` for the numbers):
   object positions). The held-out coverage95 and log-likelihood gain over one
   global Gaussian go to stderr and into the model file's ``fit.validation``.
 
+* Depth plane (``--depth-plane``, default table): the plane the camera casts its
+  estimates onto in the calibration trial (vocabulary.DEPTH_PLANES); each plane gets a
+  model of its own, written by default to the shipped file of that plane
+  (gaze_common/data/observation_model_<plane>.json) and recording its plane. The design,
+  the fixations and the layouts do not depend on the plane: both planes' models are
+  fitted on the same views, only the estimates differ.
+
 The model file also records, under ``fit``: the design (``calibration``), the
 baseline global Gaussian fitted on the same training samples
 (``baseline_global_gaussian``, for bench/obsmodel_bench.py) and one digest row per
@@ -55,8 +62,8 @@ fixation (``calibration.fixations``: index, held out, samples used, samples cut,
 fixation xy, camera xyz, mean error xy) so that tests can check that the command
 with the file's seed reproduces it.
 
-    calibrate_obsmodel [--seed 1] [--out PATH] [--samples-out PATH.npz] [--quick]
-                       [--kind both|object|container]
+    calibrate_obsmodel [--depth-plane table|mid_height] [--seed 1] [--out PATH]
+                       [--samples-out PATH.npz] [--quick] [--kind both|object|container]
     python -m gaze_offline.calibrate ...   (same, from the source tree)
 """
 from __future__ import annotations
@@ -70,24 +77,25 @@ from pathlib import Path
 
 import numpy as np
 
-from gaze_common.vocabulary import KIND_CONTAINER, KIND_NAMES, KIND_OBJECT, condition_range
+from gaze_common.vocabulary import (DEFAULT_DEPTH_PLANE, DEPTH_PLANES, KIND_CONTAINER, KIND_NAMES, KIND_OBJECT,
+                                    condition_range)
 from gaze_sim.camera import project_points
 from gaze_sim.world import (CONTAINER_SIZE, CONTAINER_XY, OBJECT_HEIGHT, OBJECT_RADIUS, OUTLINES, PLANE_Z,
                     TABLE_X, TABLE_Y, TABLE_Z, TableWorld)
 
 DEFAULT_SEED = 1
-#: where the shipped model lives in the source tree (gaze_common/data, see its README)
-SHIPPED_MODEL_PATH = (Path(__file__).resolve().parents[2] / "gaze_common" / "gaze_common" / "data"
-                      / "observation_model.json")
+#: where the shipped models live in the source tree (gaze_common/data, see its README)
+SHIPPED_MODEL_DIR = Path(__file__).resolve().parents[2] / "gaze_common" / "gaze_common" / "data"
 
 
-def default_out_path() -> Path:
-    """The shipped file in the source tree; from an installed package (no source tree
-    beside it), the installed gaze_common's data file."""
-    if SHIPPED_MODEL_PATH.parent.is_dir():
-        return SHIPPED_MODEL_PATH
+def default_out_path(depth_plane: str = DEFAULT_DEPTH_PLANE) -> Path:
+    """The shipped file of ``depth_plane`` in the source tree; from an installed package
+    (no source tree beside it), the installed gaze_common's data file."""
     from gaze_common.observation_model import ObservationModel
-    return ObservationModel.default_path()
+    installed = ObservationModel.default_path(depth_plane)
+    if SHIPPED_MODEL_DIR.is_dir():
+        return SHIPPED_MODEL_DIR / installed.name
+    return installed
 PARK_XY = (-3.0, 0.0)          # unused calibration objects wait far behind the robot
 _DIGEST_COLUMNS = ("fixation", "held_out", "n_used", "n_cut", "fix_x", "fix_y",
                    "cam_x", "cam_y", "cam_z", "mean_err_x", "mean_err_y")
@@ -312,12 +320,16 @@ def fixation_stream(seed: int, index: int) -> np.random.Generator:
 
 def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None = None,
                     only_fixations=None, world: TableWorld | None = None,
-                    log=None, kind: int = KIND_OBJECT) -> tuple[Samples, RunReport]:
+                    log=None, kind: int = KIND_OBJECT,
+                    depth_plane: str = DEFAULT_DEPTH_PLANE) -> tuple[Samples, RunReport]:
     """Drive the simulator over the design for one entity ``kind`` (objects placed
-    around the fixations, or the two containers moved there); returns the samples and
-    a run report. The fixations (and so the gaze) are the same for both kinds."""
+    around the fixations, or the two containers moved there), its camera casting onto
+    ``depth_plane``; returns the samples and a run report. The fixations (and so the
+    gaze) are the same for both kinds and both planes."""
     if kind not in (KIND_OBJECT, KIND_CONTAINER):
         raise ValueError(f"kind must be {KIND_OBJECT} (object) or {KIND_CONTAINER} (container)")
+    if depth_plane not in DEPTH_PLANES:
+        raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {depth_plane!r}")
     container = kind == KIND_CONTAINER
     design = design or CalibrationDesign()
     own_world = world is None
@@ -338,7 +350,8 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
             # hold-out and fixation draws, so both passes share fixations and hold-out
             layout_rng = fixation_stream(seed + 1_000_003, f) if container else rng
             i, j = divmod(f, design.fix_ny)
-            w.reset(initial_objects=0, spawn_period=1e9, trial_length=condition_range("trial_length")[1], seed=0)
+            w.reset(initial_objects=0, spawn_period=1e9, trial_length=condition_range("trial_length")[1], seed=0,
+                    depth_plane=depth_plane)
             fix = None
             for _ in range(design.fix_tries):
                 p = np.array([rng.uniform(cx[i], cx[i + 1]), rng.uniform(cy[j], cy[j + 1]), TABLE_Z])
@@ -415,7 +428,7 @@ _SAMPLES_NOTE = {KIND_OBJECT: "objects only; detections cut by the image border 
 
 def fit_model(samples: Samples, report: RunReport, seed: int, design: CalibrationDesign,
               created_by: str = "gaze_offline.calibrate", cov_floor_m: float | None = None,
-              kind: int = KIND_OBJECT):
+              kind: int = KIND_OBJECT, depth_plane: str = DEFAULT_DEPTH_PLANE):
     """Fit the 405 cells on the training samples (default bin edges and fit settings of
     observation_model.py; azimuth / elevation edges = tertiles of the training gaze
     directions) and record the provenance, the baseline and the held-out validation."""
@@ -433,9 +446,11 @@ def fit_model(samples: Samples, report: RunReport, seed: int, design: Calibratio
                           baseline_coverage95=baseline.coverage95(valid.as_dict()))
     rnd = lambda v: round(float(v), 7)   # noqa: E731  (um: the digest's resolution)
     model.meta.update(
+        depth_plane=depth_plane,
         calibration={"design": {k: list(v) if isinstance(v, tuple) else v
                                 for k, v in asdict(design).items()},
-                     "view": "fov 60 x 40 deg, k = 1, lens_k1 = -0.4 (TrialConditions defaults)",
+                     "view": f"fov 60 x 40 deg, k = 1, lens_k1 = -0.4 (TrialConditions defaults), "
+                             f"estimates cast onto the {depth_plane} plane",
                      "samples": _SAMPLES_NOTE[kind],
                      "seconds": round(report.seconds, 1), "frames": report.frames,
                      "fixations_run": report.fixations_run,
@@ -453,9 +468,11 @@ def fit_model(samples: Samples, report: RunReport, seed: int, design: Calibratio
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="calibrate_obsmodel", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE,
+                    help="the plane the camera casts its estimates onto (default %(default)s)")
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
     ap.add_argument("--out", type=Path, default=None,
-                    help="model JSON to write (default: the shipped file in the source tree)")
+                    help="model JSON to write (default: the plane's shipped file in the source tree)")
     ap.add_argument("--samples-out", type=Path, default=None,
                     help="also write every recorded sample (with held_out / cut_by_border flags) "
                          "to this .npz")
@@ -491,10 +508,12 @@ def samples_path(path: Path, kind: int) -> Path:
     return path if kind == KIND_OBJECT else path.with_name(f"{path.stem}_container{path.suffix}")
 
 
-def save_samples(path: Path, samples: Samples, seed: int, design: CalibrationDesign) -> Path:
+def save_samples(path: Path, samples: Samples, seed: int, design: CalibrationDesign,
+                 depth_plane: str = DEFAULT_DEPTH_PLANE) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, seed=np.int64(seed), design=str(asdict(design)), **samples.as_dict())
+    np.savez_compressed(path, seed=np.int64(seed), design=str(asdict(design)), depth_plane=depth_plane,
+                        **samples.as_dict())
     return path
 
 
@@ -504,22 +523,23 @@ def main(argv=None) -> int:
     only = None if args.only_fixations is None else [int(v) for v in args.only_fixations.split(",") if v]
     kinds = {"both": (KIND_OBJECT, KIND_CONTAINER), "object": (KIND_OBJECT,),
              "container": (KIND_CONTAINER,)}[args.kind]
-    out = args.out if args.out is not None else default_out_path()
+    plane = args.depth_plane
+    out = args.out if args.out is not None else default_out_path(plane)
     err = sys.stderr
     base = None
     if args.kind != "both" and not args.no_model:
         from gaze_common.observation_model import ObservationModel
         try:
-            base = ObservationModel.load(out)   # the part not recalibrated is kept
+            base = ObservationModel.load(out, depth_plane=plane)   # the part not recalibrated is kept
         except (OSError, ValueError) as exc:
             print(f"[calibrate] --kind {args.kind} updates an existing model file: {exc}", file=err)
             return 2
     models = {}
     for kind in kinds:
         name = KIND_NAMES[kind]
-        print(f"[calibrate] {name}s: seed {args.seed}, {design.n_fixations()} fixation cells"
+        print(f"[calibrate] {name}s, {plane} plane: seed {args.seed}, {design.n_fixations()} fixation cells"
               f"{'' if only is None else f' (only {len(only)})'}", file=err, flush=True)
-        samples, report = run_calibration(args.seed, design, only, log=err, kind=kind)
+        samples, report = run_calibration(args.seed, design, only, log=err, kind=kind, depth_plane=plane)
         n_cut = int(samples.cut_by_border.sum())
         print(f"[calibrate] {name}s: {report.seconds:.1f} s: {report.fixations_run} fixations "
               f"({len(report.fixations_skipped)} unreachable), {report.frames} frames, "
@@ -527,12 +547,12 @@ def main(argv=None) -> int:
               f"{len(samples.fit_set())} used for the fit, {len(samples.validation_set())} held out",
               file=err, flush=True)
         if args.samples_out is not None:
-            path = save_samples(samples_path(args.samples_out, kind), samples, args.seed, design)
+            path = save_samples(samples_path(args.samples_out, kind), samples, args.seed, design, plane)
             print(f"[calibrate] wrote {path}", file=err)
         if args.no_model:
             continue
         model, _, validation = fit_model(samples, report, args.seed, design, cov_floor_m=args.cov_floor_m,
-                                         kind=kind)
+                                         kind=kind, depth_plane=plane)
         print(f"[calibrate] {name}s: cells with data {int((model.fills == 'data').sum())}/405, "
               f"with any sample {int((model.counts > 0).sum())}; held-out {validation}", file=err)
         models[kind] = model

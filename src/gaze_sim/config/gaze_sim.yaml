@@ -17,7 +17,8 @@
     score_rate_hz: 1.0  # score rate (sim time); in [0.1, 100.0]
     neck_time: 0.7  # neck trajectory time (s), as iKinGazeCtrl; in [0.05, 5.0]
     eyes_time: 0.2  # eyes trajectory time (s), as iKinGazeCtrl; in [0.02, 5.0]
-    observation_model_file: ""  # model for the extra noise of k > 1 ('' = the shipped one); any value of its type
+    observation_model_file_table: ""  # model of the table depth plane for the extra noise of k > 1 ('' = the shipped one); any value of its type
+    observation_model_file_mid_height: ""  # model of the mid_height depth plane for the extra noise of k > 1 ('' = the shipped one); any value of its type
     autostart: true  # start a trial with the conditions below at start-up; true or false
     seed: 0  # seed of the first trial; in [0, 2147483647]
     threshold: 0.01  # reach/grasp sensitivity (m); in [0.001, 0.2]
@@ -29,3 +30,4 @@
     spawn_period: 60.0  # a new object every this many sim s; in [1.0, 36000.0]
     max_objects_on_table: 8  # spawns are skipped (and counted) beyond this; in [0, 20]
     strategy: "reward"  # gaze strategy announced to the arbiter; one of 'reward', 'random', 'round_robin'
+    depth_plane: "table"  # the plane the camera casts its estimates onto; one of 'table', 'mid_height'

@@ -2,18 +2,26 @@
 
 Detection is noiseless, as in the paper (the simulator says which entity a pixel shows:
 the segmentation mask). The location is not: each entity's table-plane position is
-estimated from its mask centroid by intersecting that pixel's ray with the horizontal
-plane at the entity's mid-height (table top + half its known height). The centroid of
-a solid's image is not the image of its centre, so the estimate is biased, most of all
-away from the fixation point and for entities cut by the image border: the error the
-observation model learns. Ground-truth positions are never used for an estimate.
+estimated from its mask centroid by intersecting that pixel's ray with a horizontal
+plane, the trial's depth plane (``detect``'s ``cast_z``): the table top, as the paper
+has it (the 3D locations "are calculated using the plane of the table to obtain an
+estimate of the depth"), or the entity's known mid-height (table top + half its
+height), a reading beside it. A ray through the centroid of an entity of height 2h
+meets the table beyond the entity, by h d / (H - h) for a camera at height H and
+horizontal distance d from where the ray crosses the mid-height: tens of millimetres
+here, the bias the table plane's observation model learns (and how it varies inside
+each cell). At mid-height that geometric bias is gone and what is left is that the
+centroid of a solid's image is not the image of its centre. Either way the estimate
+is biased, most of all away from the fixation point and for entities cut by the
+image border: the error the observation model learns. Ground-truth positions are
+never used for an estimate.
 
 Away from the fixation point the estimate is worse also because the lens is not a
 perfect pinhole: the measured centroid is displaced by a radial (barrel) distortion,
 ``lens_k1``, that the estimate does not correct, as an uncalibrated eye camera would.
 The error it adds is zero at the image centre and grows with the square of the
 eccentricity; k1 = -0.4 (the world's default) is of the order of the barrel
-distortion of iCub's own eye cameras. Measured at 60 x 40 deg: objects fully in view
+distortion of iCub's own eye cameras. Measured at 60 x 40 deg, cast at mid-height: objects fully in view
 err 4 mm (mean) within 40 % of the half-image from the centre and 7 mm (max 15) at
 60-80 %; objects cut by the border 2-3 cm. Without distortion the mask-centroid
 error is an almost constant 4 mm bias along the view, so peripheral observations would
@@ -255,12 +263,15 @@ def fit_silhouette(visible, unknown, offsets, xy0, plane_z, intr: Intrinsics, ca
 
 
 def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot,
-           lens_k1: float = 0.0, depth: np.ndarray | None = None, occluders=(), shapes=None):
+           lens_k1: float = 0.0, depth: np.ndarray | None = None, occluders=(), shapes=None,
+           cast_z: float | None = None):
     """Detections from a raw segmentation mask.
 
     ``body_entity`` maps a pybullet body id to ``(entity_id, kind, plane_z)``, plane_z
-    being the entity's known mid-height. The mask centroid, displaced by the lens
-    distortion ``lens_k1``, is cast onto that plane. Returns the list of detections
+    being the entity's known mid-height (where its outline ``shapes`` are centred). The
+    mask centroid, displaced by the lens distortion ``lens_k1``, is cast onto the
+    horizontal plane z = ``cast_z`` (the table top for the depth plane "table"), or,
+    with ``cast_z`` None, onto each entity's plane_z ("mid_height"). Returns the list of detections
     (sorted by id; ``centroid_px`` is the distorted image point that was cast: the
     centroid, or the fitted centre of a partial view) and the mask
     relabelled with entity ids (0 where no entity).
@@ -336,7 +347,7 @@ def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, c
                 _, uv[j] = fit_silhouette(lab2d == i, hidden_by[i][lab2d],
                                           shapes[info[j][1]], p0[:2], plane[j], intr, cam_pos, cam_rot)
     uv = distort_pixels(uv, intr, lens_k1)
-    pts, ok = pixel_rays_to_plane(uv, intr, cam_pos, cam_rot, plane)
+    pts, ok = pixel_rays_to_plane(uv, intr, cam_pos, cam_rot, plane if cast_z is None else cast_z)
     dets = []
     for j, i in enumerate(seen):
         if not ok[j]:

@@ -33,7 +33,8 @@ from gaze_common.convert import conditions_reason, point_reason, s_to_time, to_p
 from gaze_common.graphnode import LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate
 from gaze_common.rosnode import ParameterError, run_node
-from gaze_common.vocabulary import DEFAULT_CONDITIONS, SEED_RANGE, SIDES, STRATEGIES, condition_range
+from gaze_common.vocabulary import (DEFAULT_CONDITIONS, DEPTH_PLANES, SEED_RANGE, SIDES, STRATEGIES,
+                                    condition_range)
 from gaze_sim import world as W
 from gaze_interfaces import msg as M
 from gaze_interfaces import srv as S
@@ -55,7 +56,9 @@ PARAMS = [
     Param("score_rate_hz", 1.0, "score rate (sim time)", 0.1, 100.0),
     Param("neck_time", 0.7, "neck trajectory time (s), as iKinGazeCtrl", 0.05, 5.0),
     Param("eyes_time", 0.2, "eyes trajectory time (s), as iKinGazeCtrl", 0.02, 5.0),
-    Param("observation_model_file", "", "model for the extra noise of k > 1 ('' = the shipped one)"),
+    *(Param(f"observation_model_file_{plane}", "",
+            f"model of the {plane} depth plane for the extra noise of k > 1 ('' = the shipped one)")
+      for plane in DEPTH_PLANES),
     Param("autostart", True, "start a trial with the conditions below at start-up"),
     # Default trial conditions (the paper's); a reset request carries its own.
     Param("seed", DEFAULT_CONDITIONS["seed"], "seed of the first trial", *SEED_RANGE),
@@ -70,6 +73,8 @@ PARAMS = [
     Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this", 0, 20),
     Param("strategy", DEFAULT_CONDITIONS["strategy"], "gaze strategy announced to the arbiter",
           choices=STRATEGIES),
+    Param("depth_plane", DEFAULT_CONDITIONS["depth_plane"], "the plane the camera casts its estimates onto",
+          choices=DEPTH_PLANES),
 ]
 
 
@@ -83,11 +88,11 @@ class SimNode(Node):
         p = declare_and_validate(self, PARAMS)
         self.p = p
         self.refuse = RefusalLog(self.get_logger())
-        self.model = None
-        if p["observation_model_file"] or p["noise_factor"] > 1.0:
-            self.model = self._load_model(p["observation_model_file"])
-        self.world = W.TableWorld(image_size=(p["image_width"], p["image_height"]),
-                                  observation_model=self.model)
+        self.models = {}                    # depth plane -> its observation model (extra noise)
+        for plane in DEPTH_PLANES:
+            if p[f"observation_model_file_{plane}"] or (p["noise_factor"] > 1.0 and plane == p["depth_plane"]):
+                self.models[plane] = self._load_model(plane)
+        self.world = W.TableWorld(image_size=(p["image_width"], p["image_height"]))
         self.world.gaze.neck_time, self.world.gaze.eyes_time = p["neck_time"], p["eyes_time"]
         self.steps_per_clock = max(1, int(round(p["clock_step_s"] / self.world.dt)))
         self.trial_id = 0
@@ -149,12 +154,13 @@ class SimNode(Node):
             if not ok:
                 raise ParameterError(reason)
 
-    def _load_model(self, path):
+    def _load_model(self, plane):
         from gaze_common.observation_model import ObservationModel
+        name = f"observation_model_file_{plane}"
         try:
-            return ObservationModel.load(path or None)
+            return ObservationModel.load(self.p[name] or None, depth_plane=plane)
         except (OSError, ValueError) as err:
-            raise ParameterError(f"parameter 'observation_model_file': cannot load: {err}")
+            raise ParameterError(f"parameter '{name}': cannot load: {err}")
 
     def _default_conditions(self):
         p = self.p
@@ -162,19 +168,18 @@ class SimNode(Node):
             seed=p["seed"], threshold=p["threshold"], noise_factor=p["noise_factor"],
             fov_horizontal=p["fov_horizontal"], fov_vertical=p["fov_vertical"],
             trial_length=p["trial_length"], initial_objects=p["initial_objects"],
-            strategy=p["strategy"])
+            strategy=p["strategy"], depth_plane=p["depth_plane"])
 
     # -- trials --------------------------------------------------------------
     def validate_conditions(self, c):
         reason = conditions_reason(c, check_trial_id=False)   # the ranges every node checks
         if reason:
             return reason
-        if c.noise_factor > 1.0 and self.model is None:
+        if c.noise_factor > 1.0 and c.depth_plane not in self.models:
             try:
-                self.model = self._load_model(self.p["observation_model_file"])
-                self.world.observation_model = self.model
+                self.models[c.depth_plane] = self._load_model(c.depth_plane)
             except ParameterError as err:
-                return f"noise_factor > 1 needs the observation model: {err}"
+                return f"noise_factor > 1 needs the {c.depth_plane} plane's observation model: {err}"
         return None
 
     def start_trial(self, c):
@@ -187,9 +192,11 @@ class SimNode(Node):
                 fov_horizontal=float(c.fov_horizontal), fov_vertical=float(c.fov_vertical),
                 trial_length=float(c.trial_length), initial_objects=int(c.initial_objects),
                 spawn_period=float(self.p["spawn_period"]),
-                max_objects_on_table=int(self.p["max_objects_on_table"]))
+                max_objects_on_table=int(self.p["max_objects_on_table"]), depth_plane=str(c.depth_plane))
         except ValueError as err:
             return False, str(err)
+        # the extra noise follows the model of the camera that makes the estimates
+        self.world.observation_model = self.models.get(c.depth_plane)
         for side, (future, _) in list(self.pending.items()):
             self._finish_option(side, None, "trial reset")
         self.trial_id += 1
@@ -208,7 +215,7 @@ class SimNode(Node):
         self._score_key = None
         msg = self.M.TrialConditions()
         for field in ("seed", "threshold", "noise_factor", "fov_horizontal", "fov_vertical",
-                      "trial_length", "initial_objects", "strategy"):
+                      "trial_length", "initial_objects", "strategy", "depth_plane"):
             setattr(msg, field, getattr(c, field))
         msg.trial_id = self.trial_id
         self.conditions_msg = msg
@@ -220,7 +227,7 @@ class SimNode(Node):
         self.get_logger().info(
             f"trial {self.trial_id}: seed {c.seed}, threshold {c.threshold * 100:.1f} cm, k {c.noise_factor}, "
             f"FoV {math.degrees(c.fov_horizontal):.0f}x{math.degrees(c.fov_vertical):.0f} deg, "
-            f"{c.trial_length:.0f} s, {len(events)} objects")
+            f"{c.trial_length:.0f} s, depth plane {c.depth_plane}, {len(events)} objects")
         self.on_fixation_reached()   # the reset pose looks at the table centre
         self.publish_score(force=True)
         return True, ""

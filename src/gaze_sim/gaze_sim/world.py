@@ -36,7 +36,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from gaze_common.vocabulary import CONDITION_RANGES, KIND_CONTAINER, KIND_NAMES, KIND_OBJECT, SIDES
+from gaze_common.vocabulary import (CONDITION_RANGES, DEFAULT_DEPTH_PLANE, DEPTH_PLANES, KIND_CONTAINER,
+                                    KIND_NAMES, KIND_OBJECT, SIDES)
 
 from ._bullet import pb
 from .camera import CameraFrame, EyeCamera, detect, extra_noise
@@ -68,7 +69,18 @@ HOVER_Z = TABLE_Z + 0.12                # carrying height: a held object clears 
 HOME_ARM_Q = np.array([0.0, 0.3, 0.0, 0.5, 0.0, 0.0, 0.0])
 TABLE_POSE = {s: np.array([0.26, sg * 0.13, HOVER_Z]) for s, sg in (("right", -1), ("left", 1))}
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
+#: each kind's known mid-height: where its outline (OUTLINES) is centred, and the plane
+#: its estimates are cast onto at the depth plane "mid_height"
 PLANE_Z = {KIND_OBJECT: TABLE_Z + OBJECT_HEIGHT / 2, KIND_CONTAINER: TABLE_Z + CONTAINER_HEIGHT / 2}
+
+
+def cast_plane_z(depth_plane: str):
+    """The z the camera casts its estimates onto at a trial's ``depth_plane``: the table
+    top (``table``), or None, each entity's PLANE_Z (``mid_height``), as camera.detect's
+    ``cast_z`` takes it."""
+    if depth_plane not in DEPTH_PLANES:
+        raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {depth_plane!r}")
+    return TABLE_Z if depth_plane == "table" else None
 
 
 def _outline(kind: int) -> np.ndarray:
@@ -109,6 +121,7 @@ class TrialConditions:
     spawn_period: float = 60.0           # s
     max_objects_on_table: int = 8
     lens_k1: float = -0.4                # radial lens distortion the estimates do not correct (camera.py)
+    depth_plane: str = DEFAULT_DEPTH_PLANE   # where estimates are cast: table | mid_height (camera.py)
 
     @classmethod
     def make(cls, conditions=None, **overrides) -> "TrialConditions":
@@ -139,6 +152,7 @@ class TrialConditions:
             raise ValueError(f"spawn_period must be > 0 s, got {self.spawn_period!r}")
         if self.max_objects_on_table < 0:
             raise ValueError(f"max_objects_on_table must be >= 0, got {self.max_objects_on_table!r}")
+        cast_plane_z(self.depth_plane)       # raises for an unknown plane
 
 
 @dataclass
@@ -597,23 +611,30 @@ class TableWorld:
         return self.camera.pose(*self.kin.eye_pose())
 
     def capture(self, observation_model=None, with_noise: bool = True) -> CameraFrame:
-        """Render the eye image and detect entities, with the trial's extra noise.
+        """Render the eye image and detect entities, cast onto the trial's depth plane,
+        with the trial's extra noise.
 
-        Extra noise (k > 1) needs an observation model: the one passed here, else
+        Extra noise (k > 1) needs an observation model, of the trial's depth plane (the
+        camera that made the estimate): the one passed here, else
         ``self.observation_model``; without one the estimates carry only the
-        rendering error.
+        rendering error. A model that records another plane is refused.
         """
         pos, rot = self.camera_pose()
         rgb, seg, depth = self.camera.render(self.client, pos, rot)
         self.frames += 1
+        plane = self.conditions.depth_plane
         dets, seg_ent = detect(seg, self._body_entity, self.camera.intrinsics, pos, rot,
                                self.conditions.lens_k1, depth,
                                occluders=[self.entities[e].body for e in self.held().values() if e],
-                               shapes=OUTLINES)
+                               shapes=OUTLINES, cast_z=cast_plane_z(plane))
         model = observation_model if observation_model is not None else self.observation_model
         k = self.conditions.noise_factor
         fix = self.fixation_point
         if with_noise and dets and model is not None and k > 1.0 and fix is not None:
+            model_plane = getattr(model, "depth_plane", None)
+            if model_plane is not None and model_plane != plane:
+                raise ValueError(f"the extra noise of a {plane} trial needs the {plane} observation "
+                                 f"model, not the {model_plane} one")
             est = np.array([d.estimate_xy for d in dets])
             noisy = extra_noise(model, pos, fix, est, k, self.rng_noise, [d.kind for d in dets])
             dets = [type(d)(d.entity_id, d.kind, noisy[i], d.cut_by_border, d.pixel_count, d.centroid_px,
@@ -637,4 +658,4 @@ class TableWorld:
 
 
 __all__ = ["TableWorld", "TrialConditions", "Score", "Event", "Entity", "OPTIONS", "SIDES",
-           "TABLE_Z", "TABLE_CENTRE", "CONTAINER_XY", "OBJECT_HEIGHT", "OBJECT_RADIUS", "side_of"]
+           "PLANE_Z", "cast_plane_z", "TABLE_Z", "TABLE_CENTRE", "CONTAINER_XY", "OBJECT_HEIGHT", "OBJECT_RADIUS", "side_of"]

@@ -12,5 +12,6 @@
     border_cut_sigma_m: 0.02  # extra std dev (m) of a partial view (cut by the image border, or occluded by a held object: new entities only, unless update_on_occluded); in [0.0, 1.0]
     update_on_occluded: false  # reweight known entities on views occluded by a held object too (their bias repeats at every look, so the default skips them); true or false
     seed: 0  # seed of the filter's random numbers; in [0, 2147483647]
-    model_file: ""  # observation model JSON ('' = the shipped one); any value of its type
+    model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type
+    model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type
     publish_rate_hz: 5.0  # rate (sim time) of belief publication and diffusion; in [0.1, 200.0]

@@ -3,6 +3,7 @@
 Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame updates the beliefs
             /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
             /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
+                                                                          and the depth plane's model
 Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   after each update and at publish_rate_hz
 Services    /visual_memory/clear   (std_srvs/Trigger)
             /visual_memory/query   (gaze_interfaces/QueryBeliefs)
@@ -20,8 +21,9 @@ import numpy as np
 
 from gaze_common.graphnode import GraphNode
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
-from gaze_common.params import Param, declare_and_validate, load_observation_model
+from gaze_common.params import Param, declare_and_validate, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE
 from visual_memory.memory import Detections, VisualMemory
 from gaze_interfaces.msg import ArmEvent, Beliefs, Detections as DetectionsMsg
 from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
@@ -39,7 +41,7 @@ PARAMS = [
     Param("update_on_occluded", False, "reweight known entities on views occluded by a held object too "
           "(their bias repeats at every look, so the default skips them)"),
     Param("seed", 0, "seed of the filter's random numbers", 0, 2**31 - 1),
-    Param("model_file", "", "observation model JSON ('' = the shipped one)"),
+    *model_file_params(),
     Param("publish_rate_hz", 5.0, "rate (sim time) of belief publication and diffusion", 0.1, 200.0),
 ]
 
@@ -48,7 +50,8 @@ class VisualMemoryNode(GraphNode):
     def __init__(self):
         super().__init__("visual_memory")
         p = declare_and_validate(self, PARAMS)
-        self.model = load_observation_model(p["model_file"])
+        self.models = load_observation_models(p)     # depth plane -> its model
+        self.model = self.models[DEFAULT_DEPTH_PLANE]
         self.p = p
         self.trial_id = 0
         self.update_seq = 0
@@ -78,8 +81,10 @@ class VisualMemoryNode(GraphNode):
     def on_new_trial(self, msg):
         self.fixation_seq = 0
         self.held = set()
+        self.model = self.models[msg.depth_plane]    # the model of the camera that makes the estimates
         self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
-        self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}")
+        self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}, "
+                               f"depth plane {msg.depth_plane}")
         self.publish()
 
     def on_detections(self, msg):
