@@ -67,15 +67,24 @@ def test_shipped_file_loads_is_small_and_has_405_proper_cells(models, plane):
     assert cont.meta["n_samples"] == cont.counts.sum() and cont.meta["seed"] == calibrate.DEFAULT_SEED
 
 
-def test_shipped_model_shows_the_paper_asymmetry(shipped):
+@pytest.mark.parametrize("plane", DEPTH_PLANES)
+def test_which_shipped_model_shows_the_paper_asymmetry(models, plane):
     # Fig. 2 B-D: objects left / right of the fixation point are located less accurately
-    # than objects in line with it (lateral spread, pooled over the data cells).
+    # than objects in line with it (lateral spread, pooled over the data cells at the
+    # fixation's depth). The mid-height plane's cells show it; the table plane's do not
+    # (README, "The observation model": the cast's bias dominates every cell, and left /
+    # right of the fixation the spread is no larger than in line). A change of camera
+    # that turns this around must change the README too.
+    shipped = models[plane]
     _, _, lat, dep = ObservationModel.split_index(np.arange(N_CELLS))
     data = shipped.fills == "data"
     sd_lat = np.sqrt(shipped.covs[:, 1, 1])
     inline = np.median(sd_lat[data & (lat == 4) & (dep == 2)])
-    for side in (lat == 1, lat == 7):
-        assert np.median(sd_lat[data & side & (dep == 2)]) > 1.5 * inline
+    sides = [np.median(sd_lat[data & side & (dep == 2)]) for side in (lat == 1, lat == 7)]
+    if plane == "mid_height":
+        assert min(sides) > 1.5 * inline, (sides, inline)
+    else:
+        assert max(sides) <= inline, (sides, inline)
 
 
 def _digest_rows(model):

@@ -149,6 +149,9 @@ def test_both_models_load_record_their_plane_and_select_by_depth_plane(models):
 def test_a_model_without_a_recorded_plane_is_refused_for_a_plane(models, tmp_path):
     data = models["table"].to_dict()
     del data["depth_plane"]
+    with pytest.raises(ValueError, match="kind_models.*records the depth plane 'table'"):
+        ObservationModel.from_dict(data)                  # its container part still says table
+    del data["kind_models"]["container"]["depth_plane"]
     path = tmp_path / "om.json"
     path.write_text(json.dumps(data))
     assert ObservationModel.load(path).depth_plane is None
