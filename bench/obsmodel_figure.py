@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Draw the shipped observation model in the manner of the paper's Fig. 2.
+"""Draw a shipped observation model (one per depth plane) in the manner of the paper's Fig. 2.
 
 For two oculomotor positions (taken from fixations of the shipped calibration run,
 recorded in the model file: one straight ahead at the table centre, one on the
@@ -15,11 +15,27 @@ right arm's object region):
   is where 95 % of its estimates fall, the dot the mean estimate. Solid: cell fitted
   from its own samples; dashed: shrunk toward its neighbours.
 
-    .venv/bin/python bench/obsmodel_figure.py [--out docs/obsmodel_fig2.png] [--model PATH]
+It also prints, as JSON lines {"name", "value", "unit"}, how the cells compare with the
+paper's Fig. 2 (objects left / right of the fixation point located less accurately than
+those in line with it): over the cells fitted from their own samples, at the fixation's
+depth (+-3 cm), for the lateral bins 10-15 cm left (7), in line (4) and 10-15 cm right (1),
+pooled over the 9 oculomotor cells,
+
+  fig2.<plane>.<group>.bias_depth_mm / .bias_lateral_mm   median cell means (the bias;
+                                                      depth positive away from the camera,
+                                                      lateral positive to the left)
+  fig2.<plane>.<group>.sd_lateral_mm / .sd_depth_mm   median standard deviations
+  fig2.<plane>.<group>.error_rms_mm                   median sqrt(|mean|^2 + trace(cov)):
+                                                      the rms error of one estimate
+  fig2.<plane>.<group>.cells                          data cells pooled
+
+    .venv/bin/python bench/obsmodel_figure.py [--depth-plane table] [--out docs/obsmodel_fig2_table.png]
+                                              [--model PATH]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
@@ -34,8 +50,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle, Ellipse, Rectangle  # noqa: E402
 
-from gaze_common.observation_model import (CHI2_2_95, N_DEPTH, N_LATERAL,  # noqa: E402
+from gaze_common.observation_model import (CHI2_2_95, N_CELLS, N_DEPTH, N_LATERAL,  # noqa: E402
                                            ObservationModel, gaze_axes)
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, DEPTH_PLANES  # noqa: E402
 
 TABLE_X, TABLE_Y = (0.12, 0.52), (-0.45, 0.45)          # gaze_sim.world (no pybullet needed here)
 CONTAINERS = ((0.26, -0.30), (0.26, 0.30))
@@ -119,6 +136,20 @@ def draw_map(ax, model, cam, fix, title):
     ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
 
 
+def panel_limit_mm(model, views):
+    """Half-width (mm) of panels B-D, one for the whole figure so they compare: 25 mm, or
+    more where a drawn cell's 95 % ellipse around its mean reaches further."""
+    reach = 0.0
+    for cam, fix in views:
+        ocu = model.cell_index(cam, fix, fix[None, :2])[0] // (N_LATERAL * N_DEPTH)
+        for _, lat_bin in GROUPS:
+            for di, _, _ in DEPTHS:
+                cell = ocu * N_LATERAL * N_DEPTH + lat_bin * N_DEPTH + di
+                r = np.abs(model.means[cell]) + np.sqrt(CHI2_2_95 * np.diag(model.covs[cell]))
+                reach = max(reach, float(r.max()) * 1000)
+    return max(25.0, 5.0 * np.ceil(1.1 * reach / 5.0))
+
+
 def draw_group(ax, model, cam, fix, title, lat_bin, lim_mm):
     ocu = model.cell_index(cam, fix, fix[None, :2])[0] // (N_LATERAL * N_DEPTH)
     ax.add_patch(Circle((0, 0), OBJECT_RADIUS * 1000, color="lightgrey", zorder=0))
@@ -143,21 +174,45 @@ def draw_group(ax, model, cam, fix, title, lat_bin, lim_mm):
     ax.legend(loc="lower left", fontsize=7, title="sd depth / lateral", title_fontsize=7, framealpha=0.85)
 
 
+def fig2_comparison(model, plane):
+    """Print the Fig. 2 comparison figures (module docstring)."""
+    _, _, lat, dep = ObservationModel.split_index(np.arange(N_CELLS))
+    data = model.fills == "data"
+    for name, lat_bin in (("left", 7), ("in_line", 4), ("right", 1)):
+        sel = data & (lat == lat_bin) & (dep == 2)
+        sd = np.sqrt(np.diagonal(model.covs[sel], axis1=1, axis2=2)) * 1000
+        rms = np.sqrt((model.means[sel] ** 2).sum(axis=1) + np.trace(model.covs[sel], axis1=1, axis2=2)) * 1000
+        for stat, value, unit in (("bias_depth_mm", np.median(model.means[sel, 0]) * 1000, "mm"),
+                                  ("bias_lateral_mm", np.median(model.means[sel, 1]) * 1000, "mm"),
+                                  ("sd_lateral_mm", np.median(sd[:, 1]), "mm"),
+                                  ("sd_depth_mm", np.median(sd[:, 0]), "mm"),
+                                  ("error_rms_mm", np.median(rms), "mm"),
+                                  ("cells", int(sel.sum()), "cells")):
+            print(json.dumps({"name": f"fig2.{plane}.{name}.{stat}",
+                              "value": value if unit == "cells" else round(float(value), 2), "unit": unit}))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default=os.path.join(_ROOT, "docs", "obsmodel_fig2.png"))
-    ap.add_argument("--model", default=None)
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE)
+    ap.add_argument("--out", default=None, help="default docs/obsmodel_fig2_<plane>.png")
+    ap.add_argument("--model", default=None, help="model file (default: the plane's shipped one)")
     args = ap.parse_args()
-    model = ObservationModel.load(args.model)
+    model = ObservationModel.load(args.model, depth_plane=None if args.model else args.depth_plane)
+    plane = model.depth_plane or args.depth_plane
+    if args.out is None:
+        args.out = os.path.join(_ROOT, "docs", f"obsmodel_fig2_{plane}.png")
     fig, axes = plt.subplots(len(VIEWS), 4, figsize=(17, 4.4 * len(VIEWS)),
                              gridspec_kw={"width_ratios": [1.5, 1, 1, 1]})
-    for row, (title, target) in zip(np.atleast_2d(axes), VIEWS):
-        cam, fix = pick_view(model, target)
+    views = [pick_view(model, target) for _, target in VIEWS]
+    lim = panel_limit_mm(model, views)
+    for row, (title, _), (cam, fix) in zip(np.atleast_2d(axes), VIEWS, views):
         draw_map(row[0], model, cam, fix, f"{title}, fixation ({fix[0]:.2f}, {fix[1]:.2f})")
         for ax, (gtitle, lat_bin) in zip(row[1:], GROUPS):
             span = "10-15 cm" if lat_bin != 4 else "within 2 cm"
-            draw_group(ax, model, cam, fix, f"{gtitle} ({span})", lat_bin, 25.0)
-    fig.suptitle("Observation model learnt from the simulator's camera (60 x 40 deg, k = 1): 95 % ellipses "
+            draw_group(ax, model, cam, fix, f"{gtitle} ({span})", lat_bin, lim)
+    fig.suptitle(f"Observation model of the {plane} depth plane learnt from the simulator's camera "
+                 "(60 x 40 deg, k = 1): 95 % ellipses "
                  f"of the estimate error; {int((model.fills == 'data').sum())}/405 cells with data, "
                  f"{model.meta.get('n_samples')} samples, seed {model.meta.get('seed')}; "
                  f"sd floor {1000 * float(model.meta.get('cov_floor_m', 0.001)):.1f} mm", fontsize=11)
@@ -165,6 +220,7 @@ def main() -> int:
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     fig.savefig(args.out, dpi=100)
     print(f"wrote {args.out}", file=sys.stderr)
+    fig2_comparison(model, plane)
     return 0
 
 
