@@ -12,3 +12,4 @@ string strategy                  # reward | random | round_robin | reward_timed 
 string decision_time_mode        # free ('' too) | measured | fixed: how a gaze decision costs task time
 float64 decision_time_s          # s the gaze waits per decision in mode fixed (the paper: 0.65)
 string search                    # raster (also "") | map: how the arbiter searches the table
+string depth_plane               # table | mid_height: the plane the camera casts its estimates onto

@@ -56,7 +56,7 @@ def test_arm_status_object_value_is_checked():
 
 def test_trial_keys_of_the_raster_are_those_from_before_the_search_column():
     raster, mapped = make_conditions(seed=3), make_conditions(seed=3, search="map")
-    assert trial_key(raster) == "reward|seed=3|thr=0.01|k=1|fov=60x40|len=300|init=4"
+    assert trial_key(raster) == "reward|seed=3|thr=0.01|k=1|fov=60x40|len=300|init=4|plane=table"
     assert trial_key(mapped) == trial_key(raster) + "|search=map"
 
 

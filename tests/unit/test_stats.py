@@ -6,7 +6,7 @@ import pytest
 
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
-from gaze_experiments.sweep import COLUMNS, ResultsFile, build_plan, encode_row, read_results, trial_key
+from gaze_experiments.sweep import COLUMNS, COLUMNS_V1, ResultsFile, build_plan, encode_row, read_results, trial_key
 
 # -- values printed by scipy 1.17.1 for fixed data ----------------------------------------
 # Each expected value below was printed by the command in the comment above it (run with
@@ -239,6 +239,44 @@ def test_rows_are_single_write_lines(tmp_path, monkeypatch):
     f.append(_row(0))
     f.close()
     assert len(writes) == 1 and writes[0].endswith(b"\n") and writes[0].count(b"\n") == 1
+
+
+def test_rows_of_a_file_from_before_the_depth_plane_are_mid_height_rows_and_never_take_table_ones(tmp_path):
+    path = tmp_path / "old.csv"
+    rows = [_row(0), _row(1)]
+    old_keys = [r["key"].rsplit("|plane=", 1)[0] for r in rows]     # as trial_key spelt them then
+    path.write_bytes(encode_row({c: c for c in COLUMNS_V1}, COLUMNS_V1)
+                     + b"".join(encode_row({**r, "key": k}, COLUMNS_V1) for r, k in zip(rows, old_keys)))
+    state = read_results(path)
+    assert "depth_plane" not in state.columns and len(state.rows) == 2
+    for r, k in zip(state.rows, old_keys):
+        assert r["depth_plane"] == "mid_height" and r["key"] == k + "|plane=mid_height"
+        assert r["key"] == trial_key(make_conditions(seed=r["seed"], trial_length=20, depth_plane="mid_height"))
+    assert state.keys.isdisjoint({r["key"] for r in rows})            # never taken for table trials
+    f = ResultsFile(path)
+    f.open(resume=True)
+    with pytest.raises(ValueError, match="predates the depth_plane column"):
+        f.append(_row(2))                                             # a table row
+    mid = make_conditions(seed=1005, trial_length=20, depth_plane="mid_height")
+    f.append({**_row(0), **mid.as_dict(), "key": trial_key(mid)})     # a mid-height row goes in
+    f.close()
+    assert [r["depth_plane"] for r in read_results(path).rows] == ["mid_height"] * 3
+    # a current file keeps each row's plane
+    new = tmp_path / "new.csv"
+    f = ResultsFile(new)
+    f.open(resume=False)
+    f.append({**_row(0), **mid.as_dict(), "key": trial_key(mid)})
+    f.append(_row(1))
+    f.close()
+    assert [r["depth_plane"] for r in read_results(new).rows] == ["mid_height", "table"]
+
+
+def test_the_depth_plane_is_part_of_a_trials_identity():
+    table, mid = make_conditions(seed=3), make_conditions(seed=3, depth_plane="mid_height")
+    assert trial_key(table).endswith("|plane=table") and trial_key(mid).endswith("|plane=mid_height")
+    plan = build_plan([table, mid], ("reward",), trials=2, base_seed=7)
+    assert len(plan) == 4 and len({p.key for p in plan}) == 4
+    assert sorted(p.conditions.depth_plane for p in plan) == ["mid_height"] * 2 + ["table"] * 2
 
 
 def test_plan_pairs_seeds_across_strategies_and_merges_duplicates():

@@ -11,6 +11,7 @@ import numpy as np
 from gaze_common.vocabulary import (
     CONDITION_RANGES,
     DECISION_TIME_MODES,
+    DEPTH_PLANES,
     KIND_NAMES,
     N_OPTIONS,
     SEARCHES,
@@ -86,6 +87,9 @@ def conditions_reason(c, check_trial_id=True):
                 f"got {c.decision_time_mode[:40]!r}")
     if c.search not in SEARCHES + ("",):
         return f"search must be one of {', '.join(SEARCHES)}, got {c.search[:40]!r}"
+    if c.depth_plane not in DEPTH_PLANES:
+        # no default for '': a client that does not set it was written for another camera
+        return f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {c.depth_plane[:40]!r}"
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
     return None

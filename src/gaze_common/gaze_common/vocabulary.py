@@ -1,5 +1,5 @@
-"""The project's one vocabulary: entity kinds, sides, options, strategies and the
-ranges of the trial conditions. ROS-free; every other module imports these names
+"""The project's one vocabulary: entity kinds, sides, options, strategies, depth
+planes and the ranges of the trial conditions. ROS-free; every other module imports these names
 instead of spelling them again, so a new strategy or condition is added here once.
 
 The values match the messages in ``gaze_interfaces`` (``Detection.KIND_*``,
@@ -36,6 +36,17 @@ STRATEGIES = GAZE_STRATEGIES + (ORACLE,)
 #: the spread (m, standard deviation) of the oracle's beliefs about the true positions
 ORACLE_SPREAD_M = 1e-4
 
+# -- the camera's depth plane (TrialConditions.depth_plane) ------------------------
+#: where the monocular estimate casts the ray through the silhouette's centroid:
+#: "table", the table top, as the paper has it ("calculated using the plane of the
+#: table to obtain an estimate of the depth"); "mid_height", the horizontal plane at the
+#: entity's known mid-height, a reading that removes most of the depth bias (README,
+#: "Readings and departures"). Each plane has its own observation model.
+DEPTH_PLANES = ("table", "mid_height")
+DEFAULT_DEPTH_PLANE = "table"
+#: the plane of results recorded before the condition existed (their rows lack it)
+LEGACY_DEPTH_PLANE = "mid_height"
+
 # -- trial conditions: (field, low, high), inclusive, SI units -----------------------
 CONDITION_RANGES = (("threshold", 0.001, 0.2),        # m, reach/grasp sensitivity
                     ("noise_factor", 1.0, 10.0),      # k
@@ -57,7 +68,7 @@ DEFAULT_CONDITIONS = {"seed": 0, "threshold": 0.01, "noise_factor": 1.0,
                       "fov_horizontal": math.radians(60.0), "fov_vertical": math.radians(40.0),
                       "trial_length": 300.0, "initial_objects": 4, "strategy": "reward",
                       "decision_time_mode": "free", "decision_time_s": PAPER_DECISION_TIME_S,
-                      "search": "raster"}
+                      "search": "raster", "depth_plane": DEFAULT_DEPTH_PLANE}
 
 
 def condition_range(name: str) -> tuple:

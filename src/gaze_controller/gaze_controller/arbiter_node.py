@@ -3,7 +3,8 @@
 Subscribes  /decision_point        (gaze_interfaces/DecisionPoint)  a fixation reached: decide
             /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /right_arm/status, /left_arm/status (gaze_interfaces/ArmStatus)
-            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, search, FoV, k
+            /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, search, FoV, k,
+                                                                              depth plane (its model)
 Publishes   /gaze/decision         (gaze_interfaces/GazeDecision) one per decision
             /gaze/discovery_map    (gaze_interfaces/DiscoveryMap) search:=map, after every view, if subscribed
 Calls       /gaze/fixate           (gaze_interfaces/Fixate)
@@ -41,9 +42,9 @@ from gaze_common.convert import (
     to_point,
 )
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate, load_observation_model
+from gaze_common.params import Param, declare_and_validate, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import KIND_OBJECT, ORACLE, SEARCHES, SIDES, STRATEGIES
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SEARCHES, SIDES, STRATEGIES
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import STRATEGY_CLASSES as GAZE_STRATEGY_CLASSES
@@ -65,7 +66,7 @@ PARAMS = [
           choices=STRATEGIES, read_only=True),
     Param("n_imagined", 20, "|Omega|: imagined observations per perceptual action (eq. 3)", 1, 1000),
     Param("seed", 0, "seed of imagined observations and of the random strategy (from the next trial)", 0, 2**31 - 1),
-    Param("model_file", "", "observation model JSON ('' = the shipped one)", read_only=True),
+    *model_file_params(),
     Param("search_when", "no_objects", "when to run the table search (from the next trial)",
           choices=("no_objects", "empty_memory")),
     Param("table_centre_x", 0.32, "table centre x (m), robot frame", -2.0, 2.0, read_only=True),
@@ -108,7 +109,8 @@ class GazeArbiterNode(GraphNode):
     def __init__(self):
         super().__init__("gaze_arbiter")
         p = declare_and_validate(self, PARAMS)
-        self.model = load_observation_model(p["model_file"])
+        self.models = load_observation_models(p)     # depth plane -> its model
+        self.model = self.models[DEFAULT_DEPTH_PLANE]
         self.p = p
         self.table = TableGeometry(np.array([p["table_centre_x"], p["table_centre_y"]]),
                                    np.array([p["table_size_x"], p["table_size_y"]]), p["table_z"])
@@ -149,6 +151,7 @@ class GazeArbiterNode(GraphNode):
     def on_new_trial(self, msg):
         self.trial_seed = int(msg.seed)
         self.k = float(msg.noise_factor)
+        self.model = self.models[msg.depth_plane]    # imagine what the trial's camera would estimate
         self.fov_deg = (math.degrees(msg.fov_horizontal), math.degrees(msg.fov_vertical))
         self.strategy_name = msg.strategy
         self.search_name = search_of(msg)
@@ -156,7 +159,8 @@ class GazeArbiterNode(GraphNode):
         self._new_trial_state()
         if self.search_name == "map":
             self.dmap = self._new_map(int(msg.initial_objects))
-        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}, search {self.search_name}")
+        self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}, search {self.search_name}, "
+                               f"depth plane {msg.depth_plane}")
 
     def _new_map(self, initial_objects):
         p = self.p

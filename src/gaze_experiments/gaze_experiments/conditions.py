@@ -11,6 +11,7 @@ from gaze_common.vocabulary import (
     CONDITION_RANGES,
     DECISION_TIME_MODES,
     DEFAULT_CONDITIONS,
+    DEPTH_PLANES,
     SEARCHES,
     SEED_RANGE,
     STRATEGIES,
@@ -32,6 +33,7 @@ class Conditions:
     decision_time_mode: str = _D["decision_time_mode"]   # free | measured | fixed
     decision_time_s: float = _D["decision_time_s"]       # s charged per decision when fixed
     search: str = _D["search"]                           # raster (the paper's) | map
+    depth_plane: str = _D["depth_plane"]            # table | mid_height (the camera's cast plane)
 
     @property
     def fov_deg(self):
@@ -50,6 +52,8 @@ class Conditions:
                              f"got {self.decision_time_mode!r}")
         if self.search not in SEARCHES:
             raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
+        if self.depth_plane not in DEPTH_PLANES:
+            raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {self.depth_plane!r}")
         return self
 
     def as_dict(self):

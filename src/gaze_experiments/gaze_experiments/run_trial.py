@@ -2,7 +2,7 @@
 
     run_trial [--config conditions.yaml] [--seed N] [--threshold M] [--noise K]
               [--fov HxV] [--length S] [--initial-objects N] [--strategy NAME]
-              [--search raster|map] [--json]
+              [--search raster|map] [--depth-plane table|mid_height] [--json]
 
 The graph (gaze_sim, visual_memory, gaze_arbiter, two arm executives) must be
 running; tools/trial starts it, runs this and stops it again.
@@ -15,7 +15,7 @@ import time
 import yaml
 
 from gaze_common.ros_env import ensure_localhost
-from gaze_common.vocabulary import DECISION_TIME_MODES, SEARCHES
+from gaze_common.vocabulary import DECISION_TIME_MODES, DEPTH_PLANES, SEARCHES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 
 
@@ -34,6 +34,8 @@ def parse_args(argv):
                     help="how a gaze decision costs task time (default free)")
     ap.add_argument("--decision-time", type=float, help="s charged per decision in mode fixed (0.65)")
     ap.add_argument("--search", choices=SEARCHES, help="table search: raster (the paper's) or map")
+    ap.add_argument("--depth-plane", choices=DEPTH_PLANES,
+                    help="the plane the camera casts its estimates onto (default table)")
     ap.add_argument("--graph-timeout", type=float, default=60.0, help="wall s to wait for the graph")
     ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
     ap.add_argument("--check", action="store_true", help="only validate the conditions and exit")
@@ -54,7 +56,8 @@ def main(argv=None):
                                      trial_length=args.length,
                                      initial_objects=args.initial_objects, strategy=args.strategy,
                                      decision_time_mode=args.decision_time_mode,
-                                     decision_time_s=args.decision_time, search=args.search)
+                                     decision_time_s=args.decision_time, search=args.search,
+                                     depth_plane=args.depth_plane)
     except (OSError, ValueError, yaml.YAMLError) as err:
         print(f"run_trial: {err}", file=sys.stderr)
         return 2
@@ -76,7 +79,7 @@ def main(argv=None):
         print(f"trial: strategy {conditions.strategy}, search {conditions.search}, "
               f"seed {conditions.seed}, threshold "
               f"{conditions.threshold * 100:g} cm, noise {conditions.noise_factor:g}, FoV {h:g}x{v:g} deg, "
-              f"{conditions.trial_length:g} s", file=sys.stderr)
+              f"{conditions.trial_length:g} s, depth plane {conditions.depth_plane}", file=sys.stderr)
         t0 = time.monotonic()
         _, score = client.run(conditions, progress=lambda s: print(
             f"  t = {s.elapsed:5.0f} s: {s.placed_correct} placed", file=sys.stderr))

@@ -5,6 +5,7 @@ Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame update
             /decision_point    (gaze_interfaces/DecisionPoint) the beliefs of that point
             /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
             /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
+                                                                          and the depth plane's model
 Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   at every decision point and at publish_rate_hz
 Services    /visual_memory/clear   (std_srvs/Trigger)
             /visual_memory/query   (gaze_interfaces/QueryBeliefs)
@@ -43,9 +44,9 @@ from std_srvs.srv import Trigger
 
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate, load_observation_model
+from gaze_common.params import Param, declare_and_validate, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import ORACLE, ORACLE_SPREAD_M
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, ORACLE, ORACLE_SPREAD_M
 from visual_memory.memory import OCCLUDED_VIEWS, Detections, VisualMemory
 
 PARAMS = [
@@ -63,7 +64,7 @@ PARAMS = [
           "camera: full (a full view), weak (as a border-cut view) or skip (from the next trial)",
           choices=OCCLUDED_VIEWS),
     Param("seed", 0, "seed of the filter's random numbers (from the next trial)", 0, 2**31 - 1),
-    Param("model_file", "", "observation model JSON ('' = the shipped one)", read_only=True),
+    *model_file_params(),
     Param("publish_rate_hz", 5.0, "rate (sim time) of the periodic belief publication", 0.1, 200.0,
           read_only=True),
     Param("input_wait_s", 10.0, "wall s a decision point waits for its frame before the beliefs go "
@@ -75,7 +76,8 @@ class VisualMemoryNode(GraphNode):
     def __init__(self):
         super().__init__("visual_memory")
         p = declare_and_validate(self, PARAMS)
-        self.model = load_observation_model(p["model_file"])
+        self.models = load_observation_models(p)     # depth plane -> its model
+        self.model = self.models[DEFAULT_DEPTH_PLANE]
         self.p = p
         self.trial_id = 0
         self.update_seq = 0
@@ -123,8 +125,10 @@ class VisualMemoryNode(GraphNode):
         self.held = set()
         self._new_trial_state()
         self.oracle = msg.strategy == ORACLE
+        self.model = self.models[msg.depth_plane]    # the model of the camera that makes the estimates
         self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
-        self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}")
+        self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}, "
+                               f"depth plane {msg.depth_plane}")
         self.publish()
 
     def on_detections(self, msg):

@@ -41,6 +41,8 @@ def conditions_from_args(args):
         overrides["decision_time_mode"] = _list(args.decision_time_mode)
     if args.search:
         overrides["search"] = _list(args.search)
+    if args.depth_plane:
+        overrides["depth_plane"] = _list(args.depth_plane)
     out = []
     keys = list(overrides)
     for b in base:
@@ -76,6 +78,8 @@ def parse_args(argv):
     ap.add_argument("--fov", help="comma-separated fields of view HxV (deg)")
     ap.add_argument("--length", type=float, help="trial length (sim s; default 300)")
     ap.add_argument("--initial-objects", type=int)
+    ap.add_argument("--depth-plane", help="comma-separated depth planes of the camera (table, mid_height; "
+                                          "default table)")
     ap.add_argument("--search", help="comma-separated table searches: raster (default, the paper's), map")
     ap.add_argument("--decision-time-mode", help="comma-separated, of free, measured, fixed (default free)")
     ap.add_argument("--decision-time-s", type=float, help="s charged per gaze decision in mode fixed (0.65)")

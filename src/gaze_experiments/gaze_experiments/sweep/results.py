@@ -10,6 +10,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from gaze_common.vocabulary import LEGACY_DEPTH_PLANE
+
 CONDITION_COLUMNS = ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg", "fov_v_deg",
                      "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
 SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns_skipped",
@@ -25,11 +27,11 @@ COLUMNS_V1 = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3
 # "node": where the trial ran (the host name; with Ray also the Ray node id).
 COLUMNS_V2 = COLUMNS_V1 + ["node"]
 # the conditions and the determinism / evaluation figures added since
-ADDED_CONDITION_COLUMNS = ["decision_time_mode", "decision_time_s", "search"]
+ADDED_CONDITION_COLUMNS = ["decision_time_mode", "decision_time_s", "search", "depth_plane"]
 #: the value every row of a file without that column had: the behaviour before the
 #: condition existed (read for the missing column; a row with another value cannot go
 #: into such a file)
-BEFORE_THE_COLUMN = {"decision_time_mode": "free", "search": "raster"}
+BEFORE_THE_COLUMN = {"decision_time_mode": "free", "search": "raster", "depth_plane": LEGACY_DEPTH_PLANE}
 ADDED_SCORE_COLUMNS = ["decision_points", "resends", "digest", "longest_wait_right", "longest_wait_left"]
 COLUMNS = COLUMNS_V2 + ADDED_CONDITION_COLUMNS + ADDED_SCORE_COLUMNS
 LAYOUTS = (COLUMNS, COLUMNS_V2, COLUMNS_V1)
@@ -49,7 +51,7 @@ def trial_key(c):
     """The identity of one trial: its conditions and seed (not how it was run)."""
     h, v = c.fov_deg
     return (f"{c.strategy}|seed={c.seed}|thr={c.threshold:.6g}|k={c.noise_factor:.6g}|fov={h:g}x{v:g}"
-            f"|len={c.trial_length:g}|init={c.initial_objects}"
+            f"|len={c.trial_length:g}|init={c.initial_objects}|plane={c.depth_plane}"
             # conditions added later appear only when not at their default, so older keys stay valid
             + (f"|dt={c.decision_time_mode}:{c.decision_time_s:g}" if c.decision_time_mode != "free" else "")
             + (f"|search={c.search}" if c.search != "raster" else ""))
@@ -136,6 +138,10 @@ def read_results(path, columns=COLUMNS):
             continue
         for c in columns:
             row.setdefault(c, BEFORE_THE_COLUMN.get(c, ""))
+        if "depth_plane" not in header and "|plane=" not in row["key"]:
+            # a row from before the depth plane was a condition: its key names its plane as
+            # trial_key spells it now, so it never passes for a trial of the table plane
+            row["key"] += f"|plane={LEGACY_DEPTH_PLANE}"
         rows.append(row)
     return ResultsState(rows, end, torn, bad, True, header)
 

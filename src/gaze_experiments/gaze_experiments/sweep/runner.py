@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from gaze_experiments.sweep.plan import describe, fmt_duration
-from gaze_experiments.sweep.results import COLUMNS, ResultsFile
+from gaze_experiments.sweep.results import BEFORE_THE_COLUMN, COLUMNS, ResultsFile
 
 # Lockstep holds the clock until the graph answers; the simulator's default gives up
 # after 2 wall s (meant for a dead node). On a loaded machine a live node can take
@@ -75,6 +75,12 @@ class Sweep:
             self._say(f"{self.out} is in an older layout: its new rows go without "
                       f"{', '.join(c for c in COLUMNS if c not in results.columns)}")
         queue = [(spec, 1) for spec in self.plan if spec.key not in done]
+        for col, before in BEFORE_THE_COLUMN.items():   # refuse now, not after hours of trials
+            other = sorted({getattr(s.conditions, col) for s, _ in queue} - {before})
+            if col not in results.columns and other:
+                results.close()
+                raise ValueError(f"{self.out} predates the {col} column (its rows are {col} {before}): "
+                                 f"it cannot take {col} {', '.join(other)} trials; use another --out")
         total, already = len(self.plan), len(self.plan) - len(queue)
         if not queue:
             self._say(f"{total} trials planned, {already} already in {self.out}, 0 to run")
