@@ -31,22 +31,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from dataclasses import replace
 
 import numpy as np
 
-_ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-for _pkg in ("gaze_sim", "gaze_common", "gaze_offline", "visual_memory"):
-    sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
-
-from gaze_common.observation_model import ObservationModel  # noqa: E402
-from gaze_common.vocabulary import DEPTH_PLANES, KIND_CONTAINER, KIND_OBJECT  # noqa: E402
-from gaze_offline.calibrate import CalibrationDesign, run_calibration  # noqa: E402
-from gaze_sim.world import TableWorld  # noqa: E402
-from visual_memory.memory import Detections, VisualMemory  # noqa: E402
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+from gaze_common.observation_model import ObservationModel
+from gaze_common.vocabulary import DEPTH_PLANES, KIND_CONTAINER, KIND_OBJECT
+from gaze_offline.calibrate import CalibrationDesign, run_calibration
+from gaze_sim.world import TableWorld
+from visual_memory.memory import Detections, VisualMemory
 
 THRESHOLDS_MM = (5, 10)
 IN_LINE_BIN = 4

@@ -4,12 +4,14 @@ native viewer, headless on Vulkan/llvmpipe, draws it (not a blank or loading pag
 One 20 s trial is recorded with ``tools/trial --record`` (the logger is stopped with SIGINT
 like every node, so reading the file back with its footer also checks the logger's close()).
 """
+import importlib
 import importlib.util
 import io
 import os
 import re
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -26,6 +28,9 @@ SHM = Path("/dev/shm")
 
 
 def _load_screenshot_module():
+    # the bench scripts import their sibling _environment first, as they do when run
+    if str(ROOT / "bench") not in sys.path:
+        sys.path.insert(0, str(ROOT / "bench"))
     spec = importlib.util.spec_from_file_location("rerun_screenshot", ROOT / "bench" / "rerun_screenshot.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

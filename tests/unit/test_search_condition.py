@@ -32,7 +32,7 @@ def test_conditions_default_to_the_raster_and_refuse_other_searches():
 def msg(**kw):
     base = dict(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0,
                 fov_vertical=0.7, trial_length=60.0, initial_objects=4, strategy="reward",
-                search="map", decision_time_mode="", decision_time_s=0.65)
+                search="map", decision_time_mode="", decision_time_s=0.65, depth_plane="table")
     base.update(kw)
     return SimpleNamespace(**base)
 
@@ -82,7 +82,8 @@ def row(c, i=0):
 
 def test_a_results_file_from_before_the_search_column_reads_as_raster_and_resumes(tmp_path):
     path = tmp_path / "old.csv"
-    old = row(make_conditions(seed=1))
+    # COLUMNS_V2 predates the depth_plane column too: its trials are of the mid-height plane
+    old = row(make_conditions(seed=1, depth_plane="mid_height"))
     path.write_bytes(encode_row({c: c for c in COLUMNS_V2}, COLUMNS_V2)
                      + encode_row(old, COLUMNS_V2))
     state = read_results(path)
@@ -90,9 +91,9 @@ def test_a_results_file_from_before_the_search_column_reads_as_raster_and_resume
     assert state.keys == {old["key"]}
     f = ResultsFile(path)
     f.open(resume=True)
-    f.append(row(make_conditions(seed=2), 1))          # a raster row goes in the old layout
+    f.append(row(make_conditions(seed=2, depth_plane="mid_height"), 1))   # a raster row goes in the old layout
     with pytest.raises(ValueError, match="predates the search column"):
-        f.append(row(make_conditions(seed=2, search="map"), 1))
+        f.append(row(make_conditions(seed=2, search="map", depth_plane="mid_height"), 1))
     f.close()
     state = read_results(path)
     assert [r["seed"] for r in state.rows] == [1, 2] and state.bad_lines == 0

@@ -54,7 +54,8 @@ def test_domain_candidates_wrap_and_refuse_bad_bases():
 
 
 def _row(columns, key):
-    c = make_conditions({})
+    # the layouts before the depth_plane column hold trials of the mid-height plane only
+    c = make_conditions({"depth_plane": "mid_height"})
     row = {k: 0 for k in columns}
     row.update(c.as_dict())
     row.update(key=key, lockstep=True, finished_at="t")
@@ -65,7 +66,7 @@ def test_a_file_in_the_previous_layout_is_read_and_continued_in_it(tmp_path):
     path = tmp_path / "old.csv"
     path.write_bytes(encode_row({c: c for c in COLUMNS_V1}, COLUMNS_V1) + encode_row(_row(COLUMNS_V1, "a"), COLUMNS_V1))
     state = read_results(path)
-    assert state.columns == COLUMNS_V1 and [r["key"] for r in state.rows] == ["a"]
+    assert state.columns == COLUMNS_V1 and [r["key"] for r in state.rows] == ["a|plane=mid_height"]
     assert state.rows[0]["node"] == ""
     f = ResultsFile(path)
     f.open(resume=True)
@@ -73,7 +74,12 @@ def test_a_file_in_the_previous_layout_is_read_and_continued_in_it(tmp_path):
     f.append(_row(COLUMNS, "b") | {"node": "host/abc"})
     f.close()
     state = read_results(path)
-    assert state.bad_lines == 0 and [r["key"] for r in state.rows] == ["a", "b"]
+    assert state.bad_lines == 0 and [r["key"] for r in state.rows] == ["a|plane=mid_height", "b|plane=mid_height"]
+    f = ResultsFile(path)
+    f.open(resume=True)
+    with pytest.raises(ValueError, match="predates the depth_plane column"):
+        f.append(_row(COLUMNS, "t") | {"depth_plane": "table"})
+    f.close()
     new = tmp_path / "new.csv"
     f = ResultsFile(new)
     f.open(resume=False)

@@ -19,7 +19,8 @@
     joint_state_rate_hz: 10.0  # rate (sim time) of /joint_states, only while subscribed; in [0.1, 100.0]
     neck_time: 0.7  # neck trajectory time (s), as iKinGazeCtrl; in [0.05, 5.0]
     eyes_time: 0.2  # eyes trajectory time (s), as iKinGazeCtrl; in [0.02, 5.0]
-    observation_model_file: ""  # model for the extra noise of k > 1 ('' = the shipped one); any value of its type; read-only
+    observation_model_file_table: ""  # model of the table depth plane for the extra noise of k > 1 ('' = the shipped one); any value of its type; read-only
+    observation_model_file_mid_height: ""  # model of the mid_height depth plane for the extra noise of k > 1 ('' = the shipped one); any value of its type; read-only
     autostart: true  # start a trial with the conditions below at start-up; true or false; read-only
     seed: 0  # seed of the first trial; in [0, 2147483647]; read-only
     threshold: 0.01  # reach/grasp sensitivity (m); in [0.001, 0.2]; read-only
@@ -34,3 +35,4 @@
     decision_time_mode: "free"  # how a gaze decision costs task time (the gaze waits that long at its fixation); one of 'free', 'measured', 'fixed'; read-only
     decision_time_s: 0.65  # s charged per decision in mode fixed; in [0.0, 10.0]; read-only
     search: "raster"  # table search announced to the arbiter; one of 'raster', 'map'; read-only
+    depth_plane: "table"  # the plane the camera casts its estimates onto; one of 'table', 'mid_height'; read-only
