@@ -25,8 +25,27 @@ def _burners(n):
             for _ in range(n)]
 
 
+def _events(path):
+    """{digest: [event lines]} of the trials gaze_sim listed in its digest_events_file."""
+    trials, lines = {}, None
+    for line in path.read_text().splitlines():
+        if line.startswith("trial "):
+            lines = trials.setdefault(line.split()[-1], [])
+        else:
+            lines.append(line)
+    return trials
+
+
+def _first_difference(a, b):
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x != y:
+            return f"event {i}: {x!r} != {y!r}"
+    return f"{len(a)} events against {len(b)}"
+
+
 def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_node, logdir):
-    graph = Graph(logdir)
+    events_file = logdir / "digest_events.txt"
+    graph = Graph(logdir, extra_args={"gaze_sim": ["-p", f"digest_events_file:={events_file}"]})
     probe = Probe(ros_node)
     runs, burners = {}, []
     try:
@@ -53,7 +72,10 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
               f"rtf {s.real_time_factor:.2f}")
     print(f"seed 22: digest {other.digest[:16]}, {other.placed_correct} placed, {other.fixations} fixations")
     first = runs["rtf 0"]
+    events = _events(events_file)
     for name, s in runs.items():
+        if s.digest != first.digest:
+            print(f"{name} against rtf 0: {_first_difference(events[s.digest], events[first.digest])}")
         assert (s.digest, s.placed_correct, s.fixations, s.options_executed) == \
             (first.digest, first.placed_correct, first.fixations, first.options_executed), name
         assert s.hold_timeouts == 0, name

@@ -90,6 +90,26 @@ def test_the_digest_follows_the_events_exactly():
     assert len(digest(events)) == 64
 
 
+def test_the_answers_of_one_decision_point_hash_in_any_arrival_order():
+    right = ("option", 0.0, "right", "moveToObject", 0.27, -0.16, 0.0, 4)
+    left = ("option", 0.0, "left", "moveToObject", 0.22, 0.07, 0.0, 3)
+    later = ("outcome", 0.5, "left", "moveToObject", True, 3, 0, 0, 0)
+    a, b = TrialDigest(), TrialDigest()
+    for e in (right, left, later):
+        a.add(*e)
+    b.add(*left)
+    mid = b.hexdigest()                      # a Score published mid-point flushes nothing
+    b.add(*right)
+    assert mid != b.hexdigest()
+    b.add(*later)
+    assert a.hexdigest() == b.hexdigest() and a.lines == b.lines and len(a.lines) == 3
+    assert a.lines[0].startswith("option 0.0 left")
+    c = TrialDigest()
+    for e in (right, ("option", 0.1, *left[2:]), later):   # a later answer is another trial
+        c.add(*e)
+    assert c.hexdigest() != a.hexdigest()
+
+
 def test_a_fixation_given_up_on_is_still_waiting_at_the_next_points():
     ls = Lockstep(True, resend_after_s=1.0, hold_timeout_s=2.0)
     ls.open(1.0, True, 4, [], [], gaze_client=True, wall=0.0)

@@ -192,15 +192,43 @@ def _canonical(value) -> bytes:
 
 
 class TrialDigest:
-    """sha256 over the ordered events of a trial (each a tuple of ints, floats, strings)."""
+    """sha256 over the events of a trial, each ``(kind, t, *fields)`` (ints, floats, strings).
+
+    Events of the same sim time t are hashed in sorted order, not in arrival order: at a
+    decision point both arms and the gaze answer while the clock holds, in whatever order
+    DDS delivers them, and each answer only changes its own arm or the gaze, so their order
+    is no part of the trial. ``lines`` keeps each event readable (floats with every digit),
+    so two trials whose digests differ can be diffed to their first differing event."""
 
     def __init__(self):
         self._h = hashlib.sha256()
         self.events = 0
+        self._lines: list[str] = []
+        self._t = None
+        self._pending: list[tuple[bytes, str]] = []
 
-    def add(self, *fields) -> None:
-        self._h.update(b"|".join(_canonical(f) for f in fields) + b"\n")
+    def add(self, kind: str, t: float, *fields) -> None:
+        if t != self._t:
+            self._flush()
+            self._t = t
+        fields = (kind, float(t), *fields)
+        self._pending.append((b"|".join(_canonical(f) for f in fields) + b"\n",
+                              " ".join(repr(f) if isinstance(f, float) else str(f) for f in fields)))
         self.events += 1
 
+    def _flush(self) -> None:
+        for raw, line in sorted(self._pending):
+            self._h.update(raw)
+            self._lines.append(line)
+        self._pending = []
+
+    @property
+    def lines(self) -> list[str]:
+        return self._lines + [line for _, line in sorted(self._pending)]
+
     def hexdigest(self) -> str:
-        return self._h.hexdigest()
+        """The digest so far; events of the current t may still come (nothing is flushed)."""
+        h = self._h.copy()
+        for raw, _ in sorted(self._pending):
+            h.update(raw)
+        return h.hexdigest()

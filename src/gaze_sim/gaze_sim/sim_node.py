@@ -67,6 +67,8 @@ PARAMS = [
           0.01, 60.0, read_only=True),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
     Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
+    Param("digest_events_file", "", "append each trial's digest events, one per line, to this file at the "
+          "trial's end ('' = none): two trials whose digests differ diff to their first difference"),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
     Param("image_rate_hz", 0.0, "extra image rate for viewing, sim time (0: fixations only)", 0.0, 30.0),
     Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time)", 0.1, 100.0),
@@ -410,6 +412,17 @@ class SimNode(Node):
             f"trial {self.trial_id} ended at {self.world.t:.1f} s: {s.correct} correct, {s.wrong} wrong, "
             f"{s.drops} dropped; wall {wall:.1f} s = physics {w['step']:.1f} + camera {w['camera']:.1f} "
             f"+ held for decisions {w['hold']:.1f} + other {wall - w['step'] - w['camera'] - w['hold']:.1f}")
+        if self.p["digest_events_file"]:
+            self.write_digest_events(self.p["digest_events_file"])
+
+    def write_digest_events(self, path):
+        head = f"trial {self.trial_id} seed {self.world.conditions.seed} digest {self.digest.hexdigest()}"
+        try:
+            with open(path, "a", encoding="utf-8") as f:
+                f.write("\n".join([head, *self.digest.lines, ""]))
+            self.get_logger().info(f"trial {self.trial_id}: {len(self.digest.lines)} digest events appended to {path}")
+        except OSError as e:       # the trial's score stands; only the listing is lost
+            self.get_logger().error(f"digest_events_file {path}: {e}")
 
     # -- gaze ----------------------------------------------------------------
     def on_fixate(self, request, response):
