@@ -46,6 +46,9 @@ PACKAGES = ("gaze_common", "gaze_sim", "visual_memory", "gaze_controller", "arm_
             "gaze_experiments", "gaze_interfaces")
 DEPENDENCIES = ("numpy", "pybullet", "opencv-python-headless", "ray")
 LOOPBACK = ("127.0.0.1", "::ffff:127.0.0.1")
+#: a proxy nobody listens on (the discard port): what Ray's processes try to fetch from
+#: the network fails there, on loopback
+DEAD_PROXY = "http://127.0.0.1:9"
 
 
 def code_fingerprint():
@@ -172,6 +175,16 @@ def _prepare_environment(local, loopback):
         # off: this is its switch. Off for a driver of a cluster on 127.0.0.1 too, or it
         # looks for the cluster at the external address.
         os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    if local:
+        # Even with usage stats off, the dashboard process Ray starts (UsageStatsHead alone,
+        # without the dashboard) asks the cloud metadata services which cloud it is on:
+        # HTTP to 169.254.169.254 and a DNS lookup of metadata.google.internal. Through a
+        # proxy at a closed loopback port those requests fail at once, on loopback; Ray's
+        # own gRPC (which reads the same variables) stays direct to 127.0.0.1.
+        for name in ("http_proxy", "HTTP_PROXY", "https_proxy", "HTTPS_PROXY"):
+            os.environ[name] = DEAD_PROXY
+        for name in ("no_proxy", "NO_PROXY"):
+            os.environ[name] = "127.0.0.1,localhost,::1"
     if local and os.environ.get("RAY_AUTH_MODE", "token") != "disabled":
         # Token authentication with a token of this sweep alone, kept out of ~/.ray.
         os.environ.setdefault("RAY_AUTH_TOKEN", secrets.token_hex(32))
