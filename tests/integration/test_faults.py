@@ -83,11 +83,12 @@ def test_simulator_restart_others_wait_and_recover_at_the_next_reset(ros_node, g
     t_reset = time.monotonic() - t0
     assert trial2 == 1                       # the restarted simulator counts from 1 again
     # Every node takes the new trial 1 as new: the memory starts empty, the executives
-    # take their state from the hands, the arbiter decides again.
+    # take their state from the hands, the arbiter decides again. 30 s: each must first
+    # match the new process's latched conditions (CI once saw the memory silent for 10 s).
     for n, rx in (("visual_memory", r"trial 1: memory cleared"), ("gaze_arbiter", r"trial 1: strategy"),
                   ("right_arm_executive", r"trial 1: state from the hand: outsideTable/empty"),
                   ("left_arm_executive", r"trial 1: state from the hand: outsideTable/empty")):
-        assert wait_log(ros_node, graph.procs[n], rx, start=marks[n], timeout=10.0), \
+        assert wait_log(ros_node, graph.procs[n], rx, start=marks[n], timeout=30.0), \
             (n, graph.procs[n].output()[marks[n]:])
     assert probe.spin(lambda: len(probe.decisions) >= 3, 30.0), graph.outputs()
     t_decide = time.monotonic() - t0

@@ -128,7 +128,8 @@ class VisualMemoryNode(GraphNode):
         self.model = self.models[msg.depth_plane]    # the model of the camera that makes the estimates
         self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
         self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}, "
-                               f"depth plane {msg.depth_plane}")
+                               f"depth plane {msg.depth_plane}"
+                               + ("; oracle bound: beliefs from the ground truth" if self.oracle else ""))
         self.publish()
 
     def on_detections(self, msg):
