@@ -39,9 +39,10 @@ def main(argv=None):
     ap.add_argument("--length", type=float, default=300.0, help="trial length (sim s)")
     ap.add_argument("--jobs", type=int, default=available_cores())
     ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
+    ap.add_argument("--depth-plane", default="table", help="the camera's depth plane (the oracle ignores the camera)")
     args = ap.parse_args(argv)
     thresholds = [float(x) for x in args.thresholds.split(",") if x.strip()]
-    conditions = [make_conditions(threshold=t, trial_length=args.length) for t in thresholds]
+    conditions = [make_conditions(threshold=t, trial_length=args.length, depth_plane=args.depth_plane) for t in thresholds]
     plan = build_plan(conditions, ["oracle"], args.seeds, args.base_seed)
     tmp = Path(tempfile.mkdtemp(prefix="oracle-bench-"))
     try:

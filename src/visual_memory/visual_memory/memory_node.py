@@ -141,7 +141,13 @@ class VisualMemoryNode(GraphNode):
             self.refuse(f"detections: {reason}")
             return
         if self.oracle:
-            return               # the oracle bound's beliefs come from the ground truth
+            # the oracle bound's beliefs come from the ground truth; the frame only marks
+            # its fixation as seen, so that the point waiting for it is answered
+            if msg.at_fixation:
+                self.fixation_seq = msg.fixation_seq
+                remember(self.folded, msg.fixation_seq, True, keep=16)
+                self.answer_point()
+            return
         if self.follows_points:
             self.frames.append(msg)
             self.answer_point()
