@@ -42,7 +42,8 @@ def main(argv=None):
     ap.add_argument("--depth-plane", default="table", help="the camera's depth plane (the oracle ignores the camera)")
     args = ap.parse_args(argv)
     thresholds = [float(x) for x in args.thresholds.split(",") if x.strip()]
-    conditions = [make_conditions(threshold=t, trial_length=args.length, depth_plane=args.depth_plane) for t in thresholds]
+    conditions = [make_conditions(threshold=t, trial_length=args.length, depth_plane=args.depth_plane)
+                  for t in thresholds]
     plan = build_plan(conditions, ["oracle"], args.seeds, args.base_seed)
     tmp = Path(tempfile.mkdtemp(prefix="oracle-bench-"))
     try:
