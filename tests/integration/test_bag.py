@@ -1,4 +1,4 @@
-"""Bags of a real trial (issue 22): `tools/trial --length 30 --bag OUT` records every
+"""Bags of a real trial: `tools/trial --length 30 --bag OUT` records every
 topic with ros2lite; the bag is read back by an independent reader (the mcap library
 with mcap_ros2's decoder, which parses the ros2msg schemas and the CDR itself) with the
 per-topic counts the recorder reported; `bag info` says the same; `bag play` publishes

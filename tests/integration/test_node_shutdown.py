@@ -1,4 +1,4 @@
-"""Every node ends within 2 s of SIGINT at any moment of a trial (issue 22): while it
+"""Every node ends within 2 s of SIGINT at any moment of a trial: while it
 starts (loading its world or model), in the middle of a running trial (options in
 flight, the clock held or stepping, images rendered for a subscriber), and after the
 trial's end. Exit code 0 each time; measured from the signal to the process's exit."""

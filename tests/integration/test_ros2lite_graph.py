@@ -1,4 +1,4 @@
-"""ros2lite on the real five-node graph (issue 22): discovery that sees the whole graph
+"""ros2lite on the real five-node graph: discovery that sees the whole graph
 every time, --spin-time honoured, node info, and the param verbs on the nodes' own
 parameter services (set/get round trip, a read-only parameter refused, dump)."""
 import os

@@ -31,18 +31,11 @@ def conditions_from_args(args):
     else:
         base = [{}]
     overrides = {}
-    if args.threshold:
-        overrides["threshold"] = _floats(args.threshold)
-    if args.noise:
-        overrides["noise_factor"] = _floats(args.noise)
-    if args.fov:
-        overrides["fov"] = _list(args.fov)
-    if args.decision_time_mode:
-        overrides["decision_time_mode"] = _list(args.decision_time_mode)
-    if args.search:
-        overrides["search"] = _list(args.search)
-    if args.depth_plane:
-        overrides["depth_plane"] = _list(args.depth_plane)
+    for arg, key, parse in (("threshold", "threshold", _floats), ("noise", "noise_factor", _floats),
+                            ("fov", "fov", _list), ("decision_time_mode", "decision_time_mode", _list),
+                            ("search", "search", _list), ("depth_plane", "depth_plane", _list)):
+        if getattr(args, arg):
+            overrides[key] = parse(getattr(args, arg))
     out = []
     keys = list(overrides)
     for b in base:
