@@ -44,5 +44,5 @@ def test_a_table_plane_trial_places_objects_and_the_nodes_follow_the_plane(ros_n
     for plane, t in (("table", trial), ("mid_height", mid)):
         assert re.search(rf"trial {t}: seed \d+, .*depth plane {plane}", logs["gaze_sim"]), logs["gaze_sim"][-2000:]
         assert re.search(rf"trial {t}: memory cleared, k = 1.0, depth plane {plane}\b", logs["visual_memory"])
-        assert re.search(rf"trial {t}: strategy reward, depth plane {plane}\b", logs["gaze_arbiter"])
+        assert re.search(rf"trial {t}: strategy reward, search raster, depth plane {plane}\b", logs["gaze_arbiter"])
     assert all(c == 0 for c in codes.values()), graph.outputs()
