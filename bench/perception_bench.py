@@ -29,6 +29,9 @@ Prints one JSON line per figure on stdout; everything else goes to stderr.
 """
 from __future__ import annotations
 
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import sys
@@ -37,7 +40,6 @@ from dataclasses import replace
 
 import numpy as np
 
-import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
 from gaze_common.observation_model import ObservationModel
 from gaze_common.vocabulary import DEPTH_PLANES, KIND_CONTAINER, KIND_OBJECT
 from gaze_offline.calibrate import CalibrationDesign, run_calibration

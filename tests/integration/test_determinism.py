@@ -45,7 +45,10 @@ def _first_difference(a, b):
 
 def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_node, logdir):
     events_file = logdir / "digest_events.txt"
-    graph = Graph(logdir, extra_args={"gaze_sim": ["-p", f"digest_events_file:={events_file}"]})
+    # arms named, as sweeps and tools/trial name them: discovered, an executive matched late
+    # is left out of the first trial's first points (CI: the first trial parted at event 0)
+    graph = Graph(logdir, extra_args={"gaze_sim": ["-p", f"digest_events_file:={events_file}",
+                                                   "-p", "arms:=right,left"]})
     probe = Probe(ros_node)
     runs, burners = {}, []
     try:

@@ -1,4 +1,6 @@
 """The simulator's decision-point bookkeeping (gaze_sim.lockstep), ROS-free."""
+import pytest
+
 from gaze_sim.lockstep import Lockstep, TrialDigest
 
 
@@ -119,3 +121,14 @@ def test_a_fixation_given_up_on_is_still_waiting_at_the_next_points():
     assert ls.on_fixate(p.seq).apply                   # a restarted arbiter answers it
     ls.fixation_started(p.seq)
     assert not ls.open(4.0, False, 4, ["right"], [], gaze_client=True, wall=4.0).fixation_reached
+
+
+def test_named_arms_parse_and_refuse_the_rest():
+    from gaze_sim.lockstep import expected_arms
+    assert expected_arms("auto") is None
+    assert expected_arms("right,left") == ("right", "left") == expected_arms(" left , right ")
+    assert expected_arms("none") == () == expected_arms("")
+    assert expected_arms("left") == ("left",)
+    for bad in ("right,right", "middle", "right;left", "x" * 500):
+        with pytest.raises(ValueError, match="arms must be"):
+            expected_arms(bad)

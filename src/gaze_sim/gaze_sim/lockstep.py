@@ -28,6 +28,8 @@ import hashlib
 import struct
 from dataclasses import dataclass, field
 
+from gaze_common.vocabulary import SIDES
+
 
 @dataclass
 class DecisionPoint:
@@ -179,6 +181,30 @@ class Lockstep:
         p.resends += 1
         self.resends += 1
         return True
+
+
+AUTO_ARMS = "auto"
+
+
+def expected_arms(value: str):
+    """The arms a simulator's ``arms`` parameter names: None for ``auto`` (the arms whose
+    executive publishes its status now), else a tuple of sides ('' or 'none': no arm).
+
+    Auto follows discovery, and discovery is a race at a graph's start: an executive the
+    simulator has not matched yet is left out of the first points, and the arbiter then
+    decides for the other arm alone. A graph that must give the same trial for the same
+    seed (sweeps, tools/trial, the determinism test) names its arms."""
+    value = value.strip()
+    if value == AUTO_ARMS:
+        return None
+    if value in ("", "none"):
+        return ()
+    sides = tuple(v.strip() for v in value.split(","))
+    bad = [v for v in sides if v not in SIDES]
+    if bad or len(set(sides)) != len(sides):
+        raise ValueError(f"arms must be 'auto', 'none' or a comma-separated list of {', '.join(SIDES)} "
+                         f"without repeats, got {value[:60]!r}")
+    return tuple(s for s in SIDES if s in sides)
 
 
 def _canonical(value) -> bytes:

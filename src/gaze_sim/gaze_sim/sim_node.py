@@ -53,7 +53,7 @@ from gaze_common.vocabulary import (
     condition_range,
 )
 from gaze_sim import world as W
-from gaze_sim.lockstep import Lockstep, TrialDigest
+from gaze_sim.lockstep import Lockstep, TrialDigest, expected_arms
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
@@ -67,6 +67,10 @@ PARAMS = [
           0.01, 60.0, read_only=True),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
     Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
+    Param("arms", "auto", "arm executives each decision point waits for: 'auto' (those whose status "
+          "is published, as discovery sees them: a race at a graph's start), 'none', or a list such as "
+          "'right,left' (a named arm that is not there costs a hold timeout)",
+          check=lambda v: _reason(expected_arms, v), read_only=True),
     Param("digest_events_file", "", "append each trial's digest events, one per line, to this file at the "
           "trial's end ('' = none): two trials whose digests differ diff to their first difference"),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
@@ -104,6 +108,14 @@ PARAMS = [
     Param("depth_plane", DEFAULT_CONDITIONS["depth_plane"], "the plane the camera casts its estimates onto",
           choices=DEPTH_PLANES, read_only=True),
 ]
+
+
+def _reason(parse, value):
+    try:
+        parse(value)
+    except ValueError as e:
+        return str(e)
+    return None
 
 
 def _finite(*values):
@@ -323,8 +335,12 @@ class SimNode(Node):
 
     # -- decision points -------------------------------------------------------
     def arms_taking_part(self):
-        """The arms whose executive is there: it publishes the arm's status, the answer the
+        """The arms the points wait for: those the ``arms`` parameter names, or with ``auto``
+        those whose executive is there: it publishes the arm's status, the answer the
         simulator waits for (a client of the option service alone, say a user's, is not)."""
+        named = expected_arms(self.p["arms"])
+        if named is not None:
+            return list(named)
         return [s for s in SIDES if self.count_publishers(f"/{s}_arm/status") > 0]
 
     def open_decision_point(self):

@@ -92,8 +92,9 @@ class Graph:
     def argv(self, name):
         _, pkg, exe, ros_args = next(g for g in GRAPH if g[0] == name)
         if ros_args is None:   # the simulator
+            # arms named, not discovered: a trial is the same trial from the graph's first on
             ros_args = ["-p", "autostart:=false", "-p", f"real_time_factor:={float(self.rtf)}",
-                        "-p", f"lockstep:={'true' if self.lockstep else 'false'}"]
+                        "-p", f"lockstep:={'true' if self.lockstep else 'false'}", "-p", "arms:=right,left"]
             if self.hold_timeout is not None:
                 ros_args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
         params = params_file(pkg)
