@@ -28,7 +28,7 @@ def test_a_node_sigint_while_it_starts_ends_it_within_2s(logdir):
 
 def test_every_node_sigint_mid_trial_and_after_it_ends_within_2s(ros_node, logdir):
     from sensor_msgs.msg import Image
-    probe = Probe(ros_node)
+    probe = Probe(ros_node, hold_timeouts_allowed=True)   # two nodes are stopped mid-trial on purpose
     ros_node.create_subscription(Image, "/camera/image_raw", lambda _m: None, 2)   # images rendered
     graph = Graph(logdir)
     took = {}
