@@ -22,7 +22,9 @@ def nodes(tmp_path_factory):
     procs = {}
     try:
         for exe, (package, exe_name, _, _, args) in NODE_MODULES.items():
-            extra = ["-p", "real_time_factor:=1.0"] if exe == "sim" else []
+            # free-running: these tests fixate by hand beside the arbiter, and the clock's
+            # mode is read at start (lockstep would wait for answers the tests do not give)
+            extra = ["-p", "real_time_factor:=1.0", "-p", "lockstep:=false"] if exe == "sim" else []
             procs[exe] = start_node(package, exe_name, logdir, name=exe, ros_args=args + extra)
         yield procs
     finally:
@@ -106,17 +108,15 @@ def test_a_refused_threshold_does_not_reach_the_executive(ros_node, nodes):
 
 
 def test_a_run_time_set_takes_effect_at_once_or_from_the_next_trial(ros_node, nodes):
-    """Accepted values reach what the node does: lockstep at once (the simulator's Score
-    says which clock it runs), the world's and the memory's settings from the next trial
-    (spawns skipped at its reset; particles per belief)."""
+    """Accepted values reach what the node does, the world's and the memory's settings
+    from the next trial (spawns skipped at its reset; particles per belief); the clock's
+    mode, read at start (the lockstep keeps its decision points), is refused with why."""
     probe = Probe(ros_node)
     trial = probe.reset(trial_length=600.0)
-    assert probe.spin(lambda: (s := probe.score(trial)) is not None and s.lockstep, 10.0)
-    assert probe.set_params("gaze_sim", {"lockstep": False})[0].successful
-    assert probe.set_params("gaze_sim", {"score_rate_hz": 20.0})[0].successful
-    assert probe.spin(lambda: (s := probe.score(trial)) is not None and not s.lockstep, 10.0), \
-        "lockstep:=false accepted, but the simulator still reports lockstep"
-    sim_changes = {"lockstep": True, "score_rate_hz": 1.0, "max_objects_on_table": 0}
+    assert probe.spin(lambda: (s := probe.score(trial)) is not None and not s.lockstep, 10.0)
+    refused = probe.set_params("gaze_sim", {"lockstep": True})[0]
+    assert not refused.successful and "read-only" in refused.reason and "lockstep" in refused.reason
+    sim_changes = {"score_rate_hz": 1.0, "max_objects_on_table": 0}
     assert all(r.successful for r in probe.set_params("gaze_sim", sim_changes))
     assert all(r.successful for r in probe.set_params("visual_memory", {"n_particles": 37}))
     try:
@@ -138,15 +138,18 @@ def test_read_only_means_read_at_start_only(nodes):
     """A read-only parameter says so in its description (ros2 param describe shows both)
     and no parameter that a node reads only at start is left settable: the specs of the
     values read in __init__ alone are read-only (checked here by name, per node)."""
+    planes = ("table", "mid_height")
     read_at_start = {
-        "sim": {"clock_step_s", "image_width", "image_height", "observation_model_file", "autostart",
-                "seed", "threshold", "noise_factor", "fov_horizontal", "fov_vertical",
-                "trial_length", "initial_objects", "strategy"},
-        "visual_memory": {"noise_factor", "model_file", "publish_rate_hz"},
-        "gaze_arbiter": {"strategy", "model_file", "table_centre_x", "table_centre_y",
-                         "table_size_x", "table_size_y", "table_z"},
+        "sim": {"clock_step_s", "image_width", "image_height", "autostart", "seed", "threshold",
+                "noise_factor", "fov_horizontal", "fov_vertical", "trial_length", "initial_objects",
+                "strategy", "decision_time_mode", "decision_time_s", "search", "depth_plane",
+                "lockstep", "resend_after_s", "hold_timeout_s", "arms",
+                *(f"observation_model_file_{p}" for p in planes)},
+        "visual_memory": {"noise_factor", "publish_rate_hz", *(f"model_file_{p}" for p in planes)},
+        "gaze_arbiter": {"strategy", "search", "table_centre_x", "table_centre_y",
+                         "table_size_x", "table_size_y", "table_z", *(f"model_file_{p}" for p in planes)},
         "arm_executive": {"arm", "policy_file", "table_centre_x", "table_centre_y", "max_failures",
-                          "decision_period_s", "status_rate_hz"},
+                          "status_rate_hz"},
         "rerun_logger": {"output", "connect", "image_every_n", "robot"},
     }
     for exe, names in read_at_start.items():

@@ -162,7 +162,8 @@ def model_file_params(prefix="model_file"):
     from gaze_common.vocabulary import DEPTH_PLANES
 
     return [Param(f"{prefix}_{plane}", "", f"observation model JSON of the {plane} depth plane "
-                                           "('' = the shipped one)") for plane in DEPTH_PLANES]
+                                           "('' = the shipped one)", read_only=True)   # loaded at start
+            for plane in DEPTH_PLANES]
 
 
 def load_observation_models(values, prefix="model_file"):

@@ -7,8 +7,8 @@
     strategy: "reward"  # gaze strategy (trial conditions override it); one of 'reward', 'random', 'round_robin', 'reward_timed', 'unc', 'ru', 'oracle'; read-only
     n_imagined: 20  # |Omega|: imagined observations per perceptual action (eq. 3); in [1, 1000]
     seed: 0  # seed of imagined observations and of the random strategy (from the next trial); in [0, 2147483647]
-    model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type
-    model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type
+    model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type; read-only
+    model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type; read-only
     search_when: "no_objects"  # when to run the table search (from the next trial); one of 'no_objects', 'empty_memory'
     table_centre_x: 0.32  # table centre x (m), robot frame; in [-2.0, 2.0]; read-only
     table_centre_y: 0.0  # table centre y (m); in [-2.0, 2.0]; read-only

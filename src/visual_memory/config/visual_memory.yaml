@@ -12,7 +12,7 @@
     border_cut_sigma_m: 0.02  # extra std dev (m) of a view cut by the image border (and of an occluded one, with occluded_views weak; from the next trial); in [0.0, 1.0]
     occluded_views: "full"  # a known entity's view occluded by a held object, completed by the camera: full (a full view), weak (as a border-cut view) or skip (from the next trial); one of 'full', 'weak', 'skip'
     seed: 0  # seed of the filter's random numbers (from the next trial); in [0, 2147483647]
-    model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type
-    model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type
+    model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type; read-only
+    model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type; read-only
     publish_rate_hz: 5.0  # rate (sim time) of the periodic belief publication; in [0.1, 200.0]; read-only
     input_wait_s: 10.0  # wall s a decision point waits for its frame before the beliefs go out without it (a lost frame); in [0.1, 600.0]
