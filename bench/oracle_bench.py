@@ -17,14 +17,12 @@ Per-seed scores go to stderr.
 import argparse
 import json
 import os
-import shutil
 import sys
-import tempfile
-from pathlib import Path
 
 import _environment  # noqa: F401  (enters the project's environment when run outside it)
+from _sweeps import sweep_rows
 from gaze_experiments.conditions import make_conditions
-from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
+from gaze_experiments.sweep import available_cores, build_plan
 
 
 def emit(name, value, unit):
@@ -45,15 +43,8 @@ def main(argv=None):
     conditions = [make_conditions(threshold=t, trial_length=args.length, depth_plane=args.depth_plane)
                   for t in thresholds]
     plan = build_plan(conditions, ["oracle"], args.seeds, args.base_seed)
-    tmp = Path(tempfile.mkdtemp(prefix="oracle-bench-"))
-    try:
-        code = run_sweep(plan, tmp / "oracle.csv", jobs=args.jobs, domain_base=args.domain_base,
-                         label="oracle_bench")
-        rows = read_results(tmp / "oracle.csv").rows
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    if code != 0 or len(rows) != len(plan):
-        print(f"[oracle_bench] the sweep ended with {code}, {len(rows)} of {len(plan)} trials", file=sys.stderr)
+    rows = sweep_rows(plan, "oracle_bench", jobs=args.jobs, domain_base=args.domain_base)
+    if rows is None:
         return 1
     scale = 300.0 / args.length
     for t in thresholds:

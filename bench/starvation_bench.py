@@ -19,15 +19,13 @@ Per-seed figures go to stderr.
 import argparse
 import json
 import os
-import shutil
 import statistics
 import sys
-import tempfile
-from pathlib import Path
 
 import _environment  # noqa: F401  (enters the project's environment when run outside it)
+from _sweeps import sweep_rows
 from gaze_experiments.conditions import make_conditions
-from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
+from gaze_experiments.sweep import available_cores, build_plan
 
 
 def emit(name, value, unit):
@@ -46,16 +44,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     plan = build_plan([make_conditions(threshold=args.threshold, trial_length=args.length)],
                       [args.strategy], args.seeds, args.base_seed)
-    tmp = Path(tempfile.mkdtemp(prefix="starvation-bench-"))
-    try:
-        code = run_sweep(plan, tmp / "rows.csv", jobs=args.jobs, domain_base=args.domain_base,
-                         label="starvation_bench")
-        rows = read_results(tmp / "rows.csv").rows
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    if code != 0 or len(rows) != len(plan):
-        print(f"[starvation_bench] the sweep ended with {code}, {len(rows)} of {len(plan)} trials",
-              file=sys.stderr)
+    rows = sweep_rows(plan, "starvation_bench", jobs=args.jobs, domain_base=args.domain_base)
+    if rows is None:
         return 1
     waits = []
     for r in sorted(rows, key=lambda r: r["seed"]):

@@ -20,30 +20,25 @@ Each sweep's own wall time includes starting its graphs. Per-run lines go to std
 import argparse
 import json
 import os
-import shutil
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+from _sweeps import sweep_rows
 from gaze_experiments.conditions import make_conditions
-from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
+from gaze_experiments.sweep import available_cores, build_plan
 
 
 def emit(name, value, unit):
     print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
 
 
-def one_sweep(plan, tmp, name, jobs, domain_base):
-    out = tmp / f"{name}.csv"
+def one_sweep(plan, name, jobs, domain_base):
     t0 = time.monotonic()
-    code = run_sweep(plan, out, jobs=jobs, domain_base=domain_base, label=f"sweep_bench {name}",
-                     progress_every=60.0)
+    rows = sweep_rows(plan, f"sweep_bench-{name}", jobs=jobs, domain_base=domain_base, progress_every=60.0)
     wall = time.monotonic() - t0
-    rows = read_results(out).rows
-    if code != 0 or len(rows) != len(plan):
-        raise SystemExit(f"[sweep_bench] {name}: the sweep ended with {code}, {len(rows)} of {len(plan)} trials")
+    if rows is None:
+        raise SystemExit(1)
     sim = sum(r["sim_s"] for r in rows)
     print(f"[sweep_bench] {name}: --jobs {jobs}, {len(rows)} trials, {sim:.0f} sim s in {wall:.1f} s wall",
           file=sys.stderr)
@@ -59,12 +54,8 @@ def main(argv=None):
     ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
     args = ap.parse_args(argv)
     plan = build_plan([make_conditions(trial_length=args.length)], ["reward"], args.trials, args.base_seed)
-    tmp = Path(tempfile.mkdtemp(prefix="sweep-bench-"))
-    try:
-        base, base_digests = one_sweep(plan, tmp, "baseline", 1, args.domain_base)
-        best, digests = one_sweep(plan, tmp, "best", args.jobs, args.domain_base)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    base, base_digests = one_sweep(plan, "baseline", 1, args.domain_base)
+    best, digests = one_sweep(plan, "best", args.jobs, args.domain_base)
     emit("sweep.sim_s_per_wall_s.baseline", round(base, 3), "sim s / wall s")
     emit("sweep.sim_s_per_wall_s", round(best, 3), "sim s / wall s")
     emit("sweep.speedup", round(best / base, 3), "x")
