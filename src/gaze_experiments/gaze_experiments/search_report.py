@@ -53,14 +53,20 @@ def main(argv=None):
     ap.add_argument("results", help="a sweep's results CSV")
     ap.add_argument("--out", help="write the report here as well")
     a = ap.parse_args(argv)
+    return print_report("search_report", a.results, report, a.out)
+
+
+def print_report(prog, results, make_text, out=None):
+    """Print ``make_text(rows)`` of the results file ``results`` (and write it to ``out``);
+    the exit code: 2 with the reason on stderr if the file cannot be read."""
     try:
-        text = report(read_results(a.results).rows)
+        text = make_text(read_results(results).rows)
     except (OSError, ValueError) as err:
-        print(f"search_report: {err}", file=sys.stderr)
+        print(f"{prog}: {err}", file=sys.stderr)
         return 2
     sys.stdout.write(text)
-    if a.out:
-        with open(a.out, "w") as f:
+    if out:
+        with open(out, "w") as f:
             f.write(text)
     return 0
 

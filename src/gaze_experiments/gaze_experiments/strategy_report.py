@@ -11,12 +11,11 @@ beliefs) is the task's upper bound, not a gaze strategy: its row is labelled so,
 its gap to each strategy is the share of the score that perception costs.
 """
 import argparse
-import sys
 from collections import defaultdict
 
 from gaze_common.vocabulary import GAZE_STRATEGIES, ORACLE
+from gaze_experiments.search_report import print_report
 from gaze_experiments.stats import mean_ci, paired_test
-from gaze_experiments.sweep import read_results
 
 CELL = ("threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length", "depth_plane",
         "search", "decision_time_mode")
@@ -68,17 +67,7 @@ def main(argv=None):
                     help="the strategy the others are paired against (default random)")
     ap.add_argument("--out", help="write the report here as well")
     a = ap.parse_args(argv)
-    try:
-        text = report(read_results(a.results).rows, a.baseline)
-    except (OSError, ValueError) as err:
-        print(f"strategy_report: {err}", file=sys.stderr)
-        return 2
-    sys.stdout.write(text)
-    if a.out:
-        with open(a.out, "w") as f:
-            f.write(text)
-    return 0
-
+    return print_report("strategy_report", a.results, lambda rows: report(rows, a.baseline), a.out)
 
 if __name__ == "__main__":
     raise SystemExit(main())
