@@ -150,7 +150,6 @@ class SimNode(Node):
         self._next = {}
         self._wall_anchor = None
         self._wall_start = None
-        self._last_tick = None
         self.lockstep = Lockstep(p["lockstep"], p["resend_after_s"], p["hold_timeout_s"])
         self.digest = TrialDigest()
         self._fixation_now = False          # this clock step: a fixation was reached
@@ -191,7 +190,12 @@ class SimNode(Node):
                                 self._option_handler(side), callback_group=options_group)
         # The simulator is the clock: it steps on the steady wall clock.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(0.002, self.tick, clock=self._steady)
+        self._tick_timer = self.create_timer(0.002, self.tick, clock=self._steady)
+        # While a lockstep hold waits for answers the stepping timer is off (500 wake-ups a
+        # second of nothing cost the deciding nodes CPU); an answer restarts it at once, and
+        # this slower timer resends, times holds out and restarts it if nothing else did.
+        self._hold_since = None
+        self.create_timer(0.02, self.watch_hold, clock=self._steady)
         if p["autostart"]:
             ok, reason = self.start_trial(self._default_conditions())
             if not ok:
@@ -246,6 +250,8 @@ class SimNode(Node):
             self._finish_option(side, None, "trial reset")
         self.trial_id += 1
         self.running = True
+        self._hold_since = None
+        self._tick_timer.reset()
         self.fixation_seq = 0
         self.gaze_target = self.world.fixation_point
         self.t_fixation_done = None
@@ -295,22 +301,21 @@ class SimNode(Node):
     # -- the loop ------------------------------------------------------------
     def tick(self):
         if not self.running:
+            self._tick_timer.cancel()         # until the next trial starts
             return
         rtf = self.get_parameter("real_time_factor").value   # may change at run time
         now = time.monotonic()
+        if self._hold_since is not None and not self.holding():
+            self.wall["hold"] += now - self._hold_since
+            self._hold_since = None
         if self._wall_anchor is None:
             self._wall_anchor = (now, self.world.t)
-        if not self.holding():
-            self._last_tick = None
         budget_end = now + 0.02           # keep services and subscriptions responsive
         while time.monotonic() < budget_end and self.running:
             if self.holding():
                 self._wall_anchor = None      # the held wall time is not owed to the sim
-                if self._last_tick is not None:
-                    self.wall["hold"] += now - self._last_tick
-                self._last_tick = now
-                if self.lockstep.resend_due(now):
-                    self.publish_decision_point(resend=True)
+                self._hold_since = time.monotonic()
+                self._tick_timer.cancel()     # until an answer (kick) or watch_hold
                 return
             if rtf > 0.0:
                 wall0, sim0 = self._wall_anchor
@@ -321,6 +326,22 @@ class SimNode(Node):
             wall0, sim0 = self._wall_anchor
             if self.world.t + 0.5 < sim0 + rtf * (time.monotonic() - wall0):
                 self._wall_anchor = (time.monotonic(), self.world.t)   # cannot keep up: re-anchor
+
+    def kick(self):
+        """After an answer: step on at once if it ended the hold."""
+        if self.running and self._tick_timer.is_canceled() and not self.holding():
+            self._tick_timer.reset()
+
+    def watch_hold(self):
+        """Resend a decision point nobody answered, release a hold that timed out (both in
+        holding()), and step on if a hold ended without a kick."""
+        if not self.running or not self._tick_timer.is_canceled():
+            return
+        if self.holding():
+            if self.lockstep.resend_due(time.monotonic()):
+                self.publish_decision_point(resend=True)
+        else:
+            self._tick_timer.reset()
 
     def holding(self):
         """Lockstep: does the open decision point still wait for an answer?
@@ -381,6 +402,7 @@ class SimNode(Node):
             warning = self.lockstep.on_status(side, msg.decision_seq, msg.executing, msg.request_decision_seq)
             if warning:
                 self.get_logger().warning(f"lockstep: {warning}")
+            self.kick()
 
     def advance(self):
         """Step one clock period of physics and publish what happened."""
@@ -458,6 +480,7 @@ class SimNode(Node):
             response.accepted, response.reason = False, reason
             return response
         verdict = self.lockstep.on_fixate(int(request.decision_seq))
+        self.kick()
         if not verdict.apply:
             response.accepted, response.reason = verdict.duplicate, verdict.reason
             response.fixation_seq = self.fixation_seq
@@ -472,6 +495,7 @@ class SimNode(Node):
         if self.t_fixation_done is not None:
             self.latency["gaze"].append(self.world.t - self.t_fixation_done)
         self.lockstep.fixation_started(int(request.decision_seq))
+        self.kick()
         self.digest.add("fixate", self.world.t, *target)
         self.fixation_seq += 1
         self.gaze_target = np.array(target)
@@ -590,6 +614,7 @@ class SimNode(Node):
         started = self.world.start_option(side, request.option, np.array(target),
                                           int(request.target_entity))
         self.lockstep.request_answered(side, seq)     # started or refused: the arm has answered
+        self.kick()
         if not started.accepted:
             response.accepted, response.reason = False, started.reason
             return response
