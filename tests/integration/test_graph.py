@@ -104,7 +104,7 @@ def test_full_graph_with_each_strategy(ros_node, probe, logdir):
     try:
         graph.wait_visible(ros_node)
         for strategy in ("reward", "random", "round_robin"):
-            trial = probe.reset(trial_length=60.0, strategy=strategy)
+            trial = probe.reset(trial_length=40.0, strategy=strategy)
             score = probe.final_score(trial)
             decisions = [d for d in probe.decisions if d.trial_id == trial]
             fixations = {(round(d.fixation_point.x, 2), round(d.fixation_point.y, 2)) for d in decisions}

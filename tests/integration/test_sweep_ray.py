@@ -98,22 +98,33 @@ class RayNode:
     def output(self):
         return self.log_path.read_text(errors="replace")
 
-    def stop(self):
-        """SIGTERM the `ray start` process (it stops its own children; Ray's agents notice
-        their raylet is gone by themselves, which takes a while on a loaded machine), then
-        SIGKILL by PID whatever of its tree still runs 30 s later. Returns those."""
+    def terminate(self):
+        """SIGTERM the `ray start` process; it stops its own children."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
+
+    def stop(self):
+        """After terminate(): wait for `ray start`, then give its tree 5 s. Ray's agents
+        notice their raylet is gone by themselves, which takes 30 s or more on a loaded
+        machine, so whatever of the tree still runs then gets its own SIGTERM by PID, and a
+        SIGKILL 10 s later. Returns what needed the SIGTERM."""
+        self.terminate()
+        try:
+            self.proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        lingering = self.watch.wait_gone(5)
+        for pid, _name in lingering:
             try:
-                self.proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        killed = self.watch.wait_gone(30)
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        self.watch.wait_gone(10)
         self.watch.stop()
         self.watch.kill_leftovers()
         self.log.close()
-        return killed
+        return lingering
 
 
 def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ray_env):
@@ -214,6 +225,8 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
         for w in watches:
             w.stop()
             w.kill_leftovers()
+        for n in nodes:
+            n.terminate()
         killed = [n.stop() for n in nodes]
     watches += [n.watch for n in nodes]
     alive = [a for w in watches for a in w.wait_gone(5)]
@@ -224,7 +237,7 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
         assert not left, f"/dev/shm leftovers (file: processes that mapped it): {left}"
     print(f"cluster up in {t_cluster:.1f} s; worker killed at {t_kill:.1f} s; driver killed with {k} rows; "
           f"sweep done at {t_sweep:.1f} s; whole test {time.monotonic() - t0:.1f} s; "
-          f"Ray processes SIGKILLed 30 s after their node's SIGTERM: {killed}")
+          f"Ray processes given their own SIGTERM 5 s after their node's: {killed}")
 
 
 VETH = ("ip link set lo up && ip link add v0 type veth peer name v1 && ip addr add 10.99.0.1/24 dev v0 && "
