@@ -463,3 +463,13 @@ def test_the_mid_height_record_gives_todays_numbers():
            "358 ms" in f5
     assert "random 0.10 ms (n=175), round_robin 0.07 ms (n=175)" in f5
     assert "Sim-time honesty: 525 trials, all in lockstep; 1 with lockstep hold timeouts" in text
+
+
+def test_rtf_check_seed_agreement_needs_the_same_digest_and_score():
+    from gaze_experiments.fig3 import seed_agreement
+    row = lambda d, n: {"digest": d, "placed_correct": n}    # noqa: E731
+    ref = {1: row("aa", 5), 2: row("bb", 7), 3: row("cc", 2), 4: row("", 3)}
+    other = {1: row("aa", 5), 2: row("bX", 7), 3: row("cc", 1), 4: row("", 3), 5: row("ee", 1)}
+    same, differ = seed_agreement(ref, other)
+    # 2: another digest; 3: another score; 4: no digest is no evidence; 5: not in ref
+    assert same == [1] and differ == [2, 3, 4]

@@ -35,7 +35,8 @@ invocation with its wall time and code version.
 
 ``rtf-check`` runs the same seeds (reward strategy, the paper's conditions) on lockstep graphs
 at real-time factor 0 (as fast as possible) and at ``--rtf``, and optionally free-running at 0,
-and compares the scores (paired and Welch t tests).
+lists each seed's score and trial digest per set, and compares the scores (paired and
+Welch t tests). It exits 1 if a lockstep set gave any seed another trial than rtf 0.
 """
 import argparse
 import csv
@@ -1193,6 +1194,19 @@ def cmd_panels(args):
     return code
 
 
+def seed_agreement(ref, other):
+    """Seeds of two rtf-check sets that gave the same trial: the same digest (the ordered
+    fixations, option requests and outcomes) and the same score. ``ref`` and ``other``
+    map seed -> result row. Returns (same seeds, differing seeds), over the seeds of both."""
+    same, differ = [], []
+    for seed in sorted(set(ref) & set(other)):
+        a, b = ref[seed], other[seed]
+        ok = (a.get("digest") and a.get("digest") == b.get("digest")
+              and a["placed_correct"] == b["placed_correct"])
+        (same if ok else differ).append(seed)
+    return same, differ
+
+
 def cmd_rtf_check(args):
     out = Path(args.out or "results/fig3/rtf-check")
     out.mkdir(parents=True, exist_ok=True)
@@ -1227,6 +1241,22 @@ def cmd_rtf_check(args):
         ht = sum(r["hold_timeouts"] for r in rs)
         L.append(f"| {name} | {_f(sm.mean)} [{_f(sm.low)}, {_f(sm.high)}] (n={sm.n}) | {_f(fx.mean, 1)} | "
                  f"{_f(rtf.mean, 1)} | {ht} | {walls[name]:.0f} s |")
+    names = [name for name, *_ in sets]
+    L += ["", "Per seed: objects placed and trial digest (lockstep should give one trial per seed "
+          "at any real-time factor; free-running is not expected to):", "",
+          "| seed | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    for seed in sorted(data[ref]):
+        cells = [f"{data[n][seed]['placed_correct']} `{data[n][seed].get('digest') or '-'}`"
+                 if seed in data[n] else "-" for n in names]
+        L.append(f"| {seed} | " + " | ".join(cells) + " |")
+    L.append("")
+    for name, _fn, _rtf, lockstep in sets[1:]:
+        same, differ = seed_agreement(data[ref], data[name])
+        L.append(f"- {name}: {len(same)} of {len(same) + len(differ)} seeds the same trial as {ref} "
+                 f"(digest and score)" + (f"; different: {differ}" if differ else ""))
+        if lockstep and differ:
+            code = code or 1      # lockstep's promise broken: a result that cannot be trusted
+            print(f"rtf-check: {name} differs from {ref} on seeds {differ}", file=sys.stderr)
     L += ["", f"Differences against '{ref}' (paired by seed, and Welch):", "",
           "| set | measure | paired diff [95% CI], p | Welch diff [95% CI], p | same? |", "|---|---|---|---|---|"]
     for name, *_ in sets[1:]:
