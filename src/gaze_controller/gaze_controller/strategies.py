@@ -656,11 +656,14 @@ class RewardBasedStrategy(GazeStrategy):
     def _posterior_logdet(cls, ll, x, shifted=False) -> np.ndarray:
         """(K, M) log det of each posterior's weighted covariance (floored at (0.1 mm)^4)."""
         w, s = cls._posterior_weights(ll, shifted)
-        w = w / s[..., None]
-        pm = w @ x                                              # (K, M, 2)
-        ex = np.einsum("kmn,knij->kmij", w, x[..., :, None] * x[..., None, :])
-        cov = ex - pm[..., :, None] * pm[..., None, :]
-        det = cov[..., 0, 0] * cov[..., 1, 1] - cov[..., 0, 1] * cov[..., 1, 0]
+        # first and second moments in one matmul over (x, y, xx, xy, yy): no (K, M, N)
+        # pass for normalising w and none for a 4-D einsum
+        x0, x1 = x[..., :1], x[..., 1:]
+        feats = np.concatenate([x, x0 * x0, x0 * x1, x1 * x1], axis=2)     # (K, N, 5)
+        mom = (w @ feats) / s[..., None]                                     # (K, M, 5)
+        mx, my = mom[..., 0], mom[..., 1]
+        cxx, cxy, cyy = mom[..., 2] - mx * mx, mom[..., 3] - mx * my, mom[..., 4] - my * my
+        det = cxx * cyy - cxy * cxy
         return np.log(np.maximum(det, 1e-16))
 
     @classmethod
