@@ -50,6 +50,25 @@ def test_answers_to_other_points_are_stale_and_repeats_are_duplicates():
     assert not again.apply and again.duplicate
 
 
+def test_a_resent_request_that_came_before_the_next_point_is_a_duplicate_not_stale():
+    """Seen in an rtf check under load: the arm resent its request when the point was
+    announced again, the first copy started the option and opened the next point, and the
+    second copy, refused as stale, made the arm forget the option it was running."""
+    ls = Lockstep(True)
+    ls.open(1.0, False, 0, ["right", "left"], ["right", "left"], gaze_client=True, wall=0.0)
+    assert ls.on_request("right", 1).apply
+    ls.request_answered("right", 1)
+    ls.on_status("left", 1, False, 0)
+    ls.open(2.0, False, 0, ["right", "left"], ["left"], gaze_client=True, wall=1.0)
+    again = ls.on_request("right", 1)
+    assert not again.apply and again.duplicate and again.reason.startswith("duplicate"), again
+    late = ls.on_request("left", 1)           # left answered point 1 by its status, not a request
+    assert not late.apply and not late.duplicate and "stale" in late.reason
+    ls.reset()
+    ls.open(1.0, False, 0, ["right"], ["right"], gaze_client=True, wall=0.0)
+    assert ls.on_request("right", 1).apply    # a new trial: seq 1 again is no duplicate
+
+
 def test_by_hand_answers_are_always_applied():
     ls = Lockstep(True)
     ls.open(1.0, True, 1, [], [], gaze_client=True, wall=0.0)

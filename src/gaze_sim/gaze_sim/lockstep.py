@@ -76,6 +76,7 @@ class Lockstep:
         self.last_fixation_point = 0      # seq of the latest point at which a fixation was reached
         self.gaze_answered_seq = 0        # seq of the latest point whose fixation was applied
         self.gaze_orphaned = False        # the arbiter's answer to a fixation was given up on
+        self.requested: dict[str, int] = {}   # arm -> seq of the latest point its request answered
         self.seq = 0
         self.hold_timeouts = 0
         self.resends = 0
@@ -126,6 +127,11 @@ class Lockstep:
         p = self.point
         if decision_seq == 0 or p is None or not self.enabled:
             return Verdict(True)
+        if decision_seq == self.requested.get(arm):
+            # a resend of a request that came (the arm resends when a point is announced
+            # again): a duplicate, so that the arm keeps the option it runs
+            return Verdict(False, f"duplicate: the {arm} arm's request for decision point {decision_seq} "
+                                  "came already", duplicate=True)
         if decision_seq != p.seq:
             return Verdict(False, f"stale: answers decision point {decision_seq}, the current one is {p.seq}")
         if arm in p.answered_by_request:
@@ -141,6 +147,7 @@ class Lockstep:
             p.awaiting_arms.discard(arm)
             if decision_seq == p.seq:
                 p.answered_by_request.add(arm)
+                self.requested[arm] = decision_seq
 
     def on_status(self, arm: str, decision_seq: int, executing: bool, request_decision_seq: int) -> str:
         """An ArmStatus for ``decision_seq``; returns '' or a warning to log."""
