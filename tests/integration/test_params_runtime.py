@@ -124,10 +124,14 @@ def test_a_run_time_set_takes_effect_at_once_or_from_the_next_trial(ros_node, no
         assert probe.spin(lambda: probe.score(trial) is not None, 10.0)
         score = probe.score(trial)
         assert score.spawns_skipped == 3 and score.spawned == 0, score
+        # The arbiter runs too and may move the gaze on before this look's frame (its
+        # own looks can see nothing on an empty table): wait for any belief of the trial.
+        assert all(r.successful for r in probe.set_params("gaze_sim", {"max_objects_on_table": 8}))
         trial = probe.reset(trial_length=600.0)
-        assert probe.fixate((0.32, 0.0, -0.12), trial)
+        probe.fixate((0.32, 0.0, -0.12), trial)
+        assert probe.spin(lambda: any(b.trial_id == trial and b.beliefs for b in probe.beliefs), 30.0), \
+            "no belief of the new trial"
         mine = [b for b in probe.beliefs if b.trial_id == trial and b.beliefs]
-        assert mine, "no belief of the new trial"
         assert {len(e.weights) for e in mine[-1].beliefs} == {37}
     finally:
         probe.set_params("gaze_sim", {"max_objects_on_table": 8})
