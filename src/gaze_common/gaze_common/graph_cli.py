@@ -185,21 +185,35 @@ class Graph:
                 return
             self.spin_once(min(POLL, left))
 
-    def snapshot(self, topics=()):
+    def interfaces(self, base, ns):
+        """A node's publishers, subscribers, service servers and clients, as names and types."""
+        node = self.node
+        known = {(n, n_ns) for n, n_ns in node.get_node_names_and_namespaces()}
+        if (base, ns) not in known:
+            return None
+        return tuple(sorted(lookup(base, ns)) for lookup in (
+            node.get_publisher_names_and_types_by_node, node.get_subscriber_names_and_types_by_node,
+            node.get_service_names_and_types_by_node, node.get_client_names_and_types_by_node))
+
+    def snapshot(self, topics=(), nodes=()):
         node = self.node
         endpoints = [sorted((i.node_namespace, i.node_name, i.endpoint_type.name)
                             for i in node.get_publishers_info_by_topic(t)
                             + node.get_subscriptions_info_by_topic(t)) for t in topics]
+        # A node's own lists, not only the graph's names: a service name another node's
+        # client already made known does not change when the server's endpoints arrive.
         return (sorted(node.get_node_names_and_namespaces()),
                 sorted(node.get_topic_names_and_types()),
-                sorted(node.get_service_names_and_types()), endpoints)
+                sorted(node.get_service_names_and_types()), endpoints,
+                [self.interfaces(base, ns) for base, ns in nodes])
 
-    def discover(self, spin_time, topics=()):
+    def discover(self, spin_time, topics=(), nodes=()):
         """Spin at least ``spin_time`` s, then until the graph is complete (see
-        :meth:`complete`) and has not changed for SETTLE s; at most MAX_EXTRA s more,
-        after which a warning says the graph was still changing."""
+        :meth:`complete`) and has not changed for SETTLE s (nor have the interfaces of
+        ``nodes``, (base name, namespace) pairs); at most MAX_EXTRA s more, after which a
+        warning says the graph was still changing."""
         start = changed = time.monotonic()
-        seen = self.snapshot(topics)
+        seen = self.snapshot(topics, nodes)
         while True:
             now = time.monotonic()
             if now - start >= spin_time:
@@ -210,7 +224,7 @@ class Graph:
                          "discovery; the list may be incomplete")
                     return False
             self.spin_once(POLL)
-            current = self.snapshot(topics)
+            current = self.snapshot(topics, nodes)
             if current != seen:
                 seen, changed = current, time.monotonic()
 
@@ -326,28 +340,22 @@ def _split_node_name(name):
 def _wait_for_node(graph, name, args):
     """Discover the graph and check ``name`` is in it: (full name, base name, namespace)."""
     full, base, ns = _split_node_name(name)
-    graph.discover(args.spin_time)
-    known = {f"{n_ns.rstrip('/')}/{n}" for n, n_ns in graph.node.get_node_names_and_namespaces()}
-    if full not in known:
-        if not graph.spin_until(lambda: full in {
-                f"{n_ns.rstrip('/')}/{n}" for n, n_ns in graph.node.get_node_names_and_namespaces()},
-                args.timeout):
+    graph.discover(args.spin_time, nodes=[(base, ns)])
+    if graph.interfaces(base, ns) is None:
+        if not graph.spin_until(lambda: graph.interfaces(base, ns) is not None, args.timeout):
             raise CliError(f"node '{full}' not found in the graph (ros2lite node list shows the nodes)")
-        graph.discover(SETTLE)
+        graph.discover(SETTLE, nodes=[(base, ns)])
     return full, base, ns
 
 
 def cmd_node_info(graph, args):
     full, base, ns = _wait_for_node(graph, args.node, args)
-    node = graph.node
-    sections = (("Subscribers", node.get_subscriber_names_and_types_by_node),
-                ("Publishers", node.get_publisher_names_and_types_by_node),
-                ("Service Servers", node.get_service_names_and_types_by_node),
-                ("Service Clients", node.get_client_names_and_types_by_node))
+    publishers, subscribers, servers, clients = graph.interfaces(base, ns) or ([],) * 4
     out(full)
-    for title, lookup in sections:
+    for title, entries in (("Subscribers", subscribers), ("Publishers", publishers),
+                           ("Service Servers", servers), ("Service Clients", clients)):
         out(f"  {title}:")
-        for name, types in sorted(lookup(base, ns)):
+        for name, types in entries:
             if args.include_hidden or not is_hidden(name):
                 out(f"    {name}: {', '.join(types)}")
     out("  Action Servers:")
