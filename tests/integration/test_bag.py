@@ -46,7 +46,11 @@ def trial_bag(tmp_path_factory):
             time.sleep(0.2)
         assert p.poll() is None, err.read_text()
         second = _trial(["--length", "5"], tmp, "second", domain)
-        second_rc = second[0].wait(timeout=120)
+        try:
+            second_rc = second[0].wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"the second trial ran on for 120 s:\n{second[2].read_text()}\n"
+                        f"first trial:\n{err.read_text()}")
         rc = p.wait(timeout=600)
         assert not watch.wait_gone(15), "tools/trial left processes"
     finally:
