@@ -2,7 +2,7 @@
 
 A two-node Ray cluster on loopback (``ray start`` twice, as a user runs it on two
 machines: a head and a node, each with one CPU and a session folder of its own): a
-4-trial sweep puts one graph on each node; a SIGKILL of the Ray worker process of
+6-trial sweep puts one graph on each node; a SIGKILL of the Ray worker process of
 one graph in the middle of its trial costs that trial a retry, not a row; a SIGKILL
 of the driver loses no finished row and ``--resume`` completes the sweep with every
 trial exactly once. And a sweep with no --address starts a Ray instance of its own
@@ -35,6 +35,8 @@ SWEEP = INSTALL / "lib" / "gaze_experiments" / "sweep"
 RAY = Path(sys.executable).parent / "ray"
 NODE_NAMES = ("sim", "visual_memory", "gaze_arbiter", "arm_executive")
 LENGTH = 20.0
+TRIALS = 3                      # per strategy, of two: the sweep outlasts a retry on either node
+PLANNED = 2 * TRIALS
 
 
 def _domain(offset):
@@ -143,7 +145,7 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
 
         out = tmp_path / "results.csv"
         argv = [str(SWEEP), "--backend", "ray", "--address", f"127.0.0.1:{port}", "--out", str(out),
-                "--trials", "2", "--strategies", "reward,random", "--length", f"{LENGTH:g}",
+                "--trials", str(TRIALS), "--strategies", "reward,random", "--length", f"{LENGTH:g}",
                 "--jobs", "2", "--domain-base", str(_domain(104)), "--progress-every", "0.5",
                 "--logs", str(tmp_path / "logs")]
 
@@ -169,25 +171,29 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
                       if LENGTH / 2 <= int(s) < LENGTH],
                      180, "a trial half-way", text1, period=0.05)
         victim = half[0]
-        assert data_rows(out) < 4
+        assert data_rows(out) < PLANNED
         os.kill(actor_pid[victim], signal.SIGKILL)
         t_kill = time.monotonic() - t0
         _wait(lambda: re.search(rf"worker {victim} .*lost its Ray actor", text1()), 60,
               "the driver noticing the dead actor", text1)
         _wait(lambda: "its worker died; running it again (attempt 2)" in text1(), 10, "the retry", text1)
 
-        # The retried trial finishes (a row of attempt 2); SIGKILL the driver while the
-        # sweep is not done.
-        _wait(lambda: any(r["attempt"] == 2 for r in read_results(out).rows) or driver.poll() is not None,
-              240, "the retried trial's row", text1)
+        # The retried trial finishes (a row of attempt 2) and both nodes have rows (the
+        # retry goes to whichever worker is free first, the replaced one or the other);
+        # SIGKILL the driver while the sweep is not done.
+        def retried_on_both():
+            rows = read_results(out).rows
+            return any(r["attempt"] == 2 for r in rows) and len({r["node"] for r in rows}) == 2
+        _wait(lambda: retried_on_both() or driver.poll() is not None,
+              300, "the retried trial's row and rows from both nodes", text1)
         state = read_results(out)
-        assert driver.poll() is None and len(state.rows) < 4, \
+        assert driver.poll() is None and len(state.rows) < PLANNED, \
             f"the sweep ended before the driver could be killed:\n{text1()}"
         os.kill(driver.pid, signal.SIGKILL)
         driver.wait(timeout=10)
         state = read_results(out)
         k = len(state.rows)
-        assert state.header_ok and state.torn == b"" and state.bad_lines == 0 and 1 <= k < 4
+        assert state.header_ok and state.torn == b"" and state.bad_lines == 0 and 2 <= k < PLANNED
         # Ray ends the dead driver's actors; their agents stop their graphs.
         _wait(lambda: not any(_graph_processes(n.watch) for n in nodes) or None, 60,
               "the graphs of the killed driver stopping", lambda: str([_graph_processes(n.watch) for n in nodes]))
@@ -201,8 +207,8 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
         watches.append(Watch(resumed.pid))
         assert resumed.wait(timeout=300) == 0, err2.read_text()
         text2 = err2.read_text()
-        assert f"4 trials planned, {k} already in" in text2, text2
-        assert len(re.findall(r"\] done ", text2)) == 4 - k, text2
+        assert f"{PLANNED} trials planned, {k} already in" in text2, text2
+        assert len(re.findall(r"\] done ", text2)) == PLANNED - k, text2
         _wait(lambda: not any(_graph_processes(n.watch) for n in nodes) or None, 30,
               "the resumed sweep's graphs stopping", lambda: str([_graph_processes(n.watch) for n in nodes]))
         t_sweep = time.monotonic() - t0
@@ -210,7 +216,7 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
         final = read_results(out)
         assert final.torn == b"" and final.bad_lines == 0
         assert sorted(r["key"] for r in final.rows) == sorted({r["key"] for r in final.rows})
-        assert len(final.rows) == 4 and final.rows[:k] == state.rows
+        assert len(final.rows) == PLANNED and final.rows[:k] == state.rows
         assert any(r["attempt"] == 2 for r in final.rows)
         assert len({r["node"] for r in final.rows}) == 2, \
             f"rows from one Ray node only: {[r['node'] for r in final.rows]}\n{text1()}\n{text2}"
