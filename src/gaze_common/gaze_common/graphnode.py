@@ -125,9 +125,11 @@ class GraphNode(Node):
         def on_decision_point(msg):
             if msg.trial_id == self.trial_id:
                 on_point(msg)
-            elif msg.trial_id == self.trial_id + 1 or (self.trial_id == 0 and msg.trial_id > 0):
-                # the next trial's first points can overtake its conditions
-                self._early_points = [m for m in self._early_points[-20:] if m.trial_id == msg.trial_id]
+            elif self.is_next_trial(msg.trial_id):
+                # the next trial's first points can overtake its conditions; a point
+                # announced again while they are on the way is kept once
+                self._early_points = [m for m in self._early_points[-20:]
+                                      if m.trial_id == msg.trial_id and m.seq != msg.seq]
                 self._early_points.append(msg)
             else:
                 level = "info" if 0 < msg.trial_id < self.trial_id else "warning"
@@ -136,6 +138,11 @@ class GraphNode(Node):
 
         self._on_point = on_point
         return self.create_subscription(DecisionPoint, "/decision_point", on_decision_point, DECISION_QOS)
+
+    def is_next_trial(self, trial_id):
+        """Whether ``trial_id`` is the trial this node will hear of next (the one after the
+        current, or any once it has heard of none: a node started mid-trial)."""
+        return trial_id == self.trial_id + 1 or (self.trial_id == 0 and trial_id > 0)
 
     def trial_began(self):
         """Deliver the decision points of the new trial that came before its conditions."""

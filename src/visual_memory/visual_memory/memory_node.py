@@ -83,6 +83,7 @@ class VisualMemoryNode(GraphNode):
         self.update_seq = 0
         self.fixation_seq = 0
         self.held = set()               # objects in a hand: their plane estimates are wrong
+        self.early_frames = []          # frames of the next trial that came before its conditions
         self.memory = self._new_memory(p["noise_factor"])
         self._new_trial_state()
         self.pub = self.create_publisher(Beliefs, "/visual_memory/beliefs", DECISION_QOS)
@@ -131,8 +132,19 @@ class VisualMemoryNode(GraphNode):
                                f"depth plane {msg.depth_plane}"
                                + ("; oracle bound: beliefs from the ground truth" if self.oracle else ""))
         self.publish()
+        early, self.early_frames = [m for m in self.early_frames if m.trial_id == msg.trial_id], []
+        for frame in early:
+            self.on_detections(frame)
 
     def on_detections(self, msg):
+        if msg.trial_id != self.trial_id and self.is_next_trial(msg.trial_id):
+            # The next trial's first frame can overtake its conditions (a fresh graph:
+            # the latched conditions match late); dropped, its decision point would be
+            # answered without it and the trial would part from its twin. Folded once
+            # the trial begins here (on_new_trial).
+            self.early_frames = [m for m in self.early_frames[-20:] if m.trial_id == msg.trial_id]
+            self.early_frames.append(msg)
+            return
         if not self.of_this_trial("detections", msg.trial_id):
             return  # a frame of another trial (before or after a reset)
         reason = (point_reason(msg.oculomotor.camera_position, "camera position")
@@ -183,6 +195,8 @@ class VisualMemoryNode(GraphNode):
         if msg.seq in self.answers:          # announced again: our answer may have been lost
             self.pub.publish(self.answers[msg.seq])
             return
+        if self.point is not None and msg.seq == self.point.seq:
+            return                           # announced again while its frame is on the way: wait on
         if self.point is not None:           # a newer point: the older one cannot wait longer
             self.get_logger().warning(f"decision point {self.point.seq}: its frame "
                                       f"{self.point.fixation_seq} never came; answered without it")
