@@ -29,8 +29,9 @@ class Player:
     """Publishes what gaze_sim would, and keeps the memory's answers."""
 
     def __init__(self, node):
-        from gaze_common.graphnode import DECISION_QOS, LATCHED
         from gaze_interfaces.msg import Beliefs, DecisionPoint, Detections, TrialConditions
+
+        from gaze_common.graphnode import DECISION_QOS, LATCHED
         self.node = node
         self.conditions = node.create_publisher(TrialConditions, "/trial/conditions", LATCHED)
         self.frames = node.create_publisher(Detections, "/camera/detections", DECISION_QOS)
