@@ -5,12 +5,17 @@ messages (the real node over real DDS; the test plays the simulator's part):
   on a fresh graph) is folded in once the trial begins, not dropped: a decision point
   answered without it was a trial that parted from its twin (rtf-check, seed 1000);
 - a decision point announced again while its frame is on the way is not answered
-  without the frame: it waits for it, as the first announcement does."""
+  without the frame: it waits for it, as the first announcement does;
+- a frame is lost if it was published before the memory's reader matched (volatile, as
+  on a fresh graph: the rtf-check's seed 1000, and a hold timeout under load): gaze_sim
+  sends a point's fixation frame again with every re-announcement of the point, and the
+  memory takes a frame it has had once only."""
 import math
 
 import pytest
 
-from procs import spin_until, start_node
+from graphprobe import Probe
+from procs import Graph, spin_until, start_node
 
 pytestmark = pytest.mark.graph
 
@@ -109,3 +114,43 @@ def test_a_point_announced_again_waits_for_its_frame(ros_node, memory):
     assert answer.fixation_seq == 1 and [b.entity_id for b in answer.beliefs] == [ENTITY]
     assert "never came" not in memory.output()
     assert memory.alive()
+
+
+def test_a_fixation_frame_sent_again_is_taken_in_once(ros_node, memory):
+    play = Player(ros_node)
+    assert spin_until(ros_node, play.matched, 30.0), memory.output()
+    play.begin(1)
+    assert spin_until(ros_node, lambda: any(b.trial_id == 1 for b in play.beliefs), 30.0), memory.output()
+    play.frame(1, fixation_seq=1, t=1)
+    play.frame(1, fixation_seq=1, t=1)          # the same frame again
+    play.frame(1, fixation_seq=2, t=2)          # and a new one after it
+    assert spin_until(ros_node, lambda: any(b.trial_id == 1 and b.fixation_seq == 2 for b in play.beliefs),
+                      30.0), memory.output()
+    play.spin(0.3)
+    folded = [b.fixation_seq for b in play.beliefs if b.trial_id == 1 and b.fixation_seq > 0]
+    assert folded == [1, 2], f"one belief update per frame taken in, got fixations {folded}"
+
+
+def test_the_simulator_sends_the_fixation_frame_again_with_its_point(ros_node, logdir):
+    """gaze_sim alone, waiting at the first point for an arm that is not there: every
+    re-announcement of the point comes with the point's fixation frame."""
+    from gaze_interfaces.msg import DecisionPoint, Detections
+
+    from gaze_common.graphnode import DECISION_QOS
+    graph = Graph(logdir, ["gaze_sim"], extra_args={"gaze_sim": ["-p", "arms:=right"]})
+    frames, points = [], []
+    ros_node.create_subscription(Detections, "/camera/detections", frames.append, DECISION_QOS)
+    ros_node.create_subscription(DecisionPoint, "/decision_point", points.append, DECISION_QOS)
+    try:
+        graph.wait_visible(ros_node)
+        trial = Probe(ros_node).reset(trial_length=60.0)
+        assert spin_until(ros_node, lambda: any(p.trial_id == trial and p.resend >= 2 for p in points), 30.0), \
+            graph.outputs()
+    finally:
+        graph.stop()
+    first = next(p for p in points if p.trial_id == trial)
+    assert first.fixation_reached and first.awaiting_arms == ["right"]
+    resends = [p for p in points if p.trial_id == trial and p.seq == first.seq and p.resend > 0]
+    mine = [f for f in frames if f.trial_id == trial and f.at_fixation and f.fixation_seq == first.fixation_seq]
+    assert len({(f.header.stamp.sec, f.header.stamp.nanosec) for f in mine}) == 1
+    assert len(mine) >= 1 + len(resends) - 1, (len(mine), len(resends))

@@ -160,7 +160,8 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self.dp_pub = self.create_publisher(M.DecisionPoint, "/decision_point", DECISION_QOS)
         self.conditions_pub = self.create_publisher(M.TrialConditions, "/trial/conditions", LATCHED)
-        self.det_pub = self.create_publisher(M.Detections, "/camera/detections", 10)
+        self.det_pub = self.create_publisher(M.Detections, "/camera/detections", DECISION_QOS)
+        self.fixation_frame = None      # the last frame at a fixation: sent again with its point
         self.image_pub = self.create_publisher(Image, "/camera/image_raw", 2)
         self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", 2)
         self.gaze_pub = self.create_publisher(M.GazeState, "/gaze/state", 10)
@@ -392,6 +393,13 @@ class SimNode(Node):
         if resend:
             self.get_logger().info(f"decision point {point.seq}: announced again (waiting for "
                                    f"{'the gaze, ' if point.awaiting_gaze else ''}{sorted(point.awaiting_arms)})")
+            frame = self.fixation_frame
+            if point.fixation_reached and frame is not None and frame.trial_id == self.trial_id \
+                    and frame.fixation_seq == point.fixation_seq:
+                # the frame the memory folds in before it answers (volatile: one published
+                # before the memory's reader matched, on a fresh graph, is lost); the
+                # memory knows a repeat by its stamp
+                self.det_pub.publish(frame)
         self.dp_pub.publish(msg)
 
     def on_arm_status(self, side, msg):
@@ -557,6 +565,8 @@ class SimNode(Node):
                     pixel_count=int(d.pixel_count),
                     pixel_u=float(d.centroid_px[0]), pixel_v=float(d.centroid_px[1])))
             self.det_pub.publish(msg)
+            if at_fixation:
+                self.fixation_frame = msg
         # Converting a 230 KB image costs milliseconds: only when someone looks.
         if (self.p["publish_image"] and frame.rgb is not None
                 and self.image_pub.get_subscription_count() + self.info_pub.get_subscription_count()):

@@ -111,6 +111,7 @@ class VisualMemoryNode(GraphNode):
 
     def _new_trial_state(self):
         self.frames = []                # frames not folded in yet (decision points: in order)
+        self.frames_seen = {}           # (fixation seq, stamp ns) of this trial's fixation frames taken in
         self.follows_points = False     # this trial has decision points: fold frames at them
         self.point = None               # the decision point waiting for its frame
         self.point_since = 0.0          # wall s it began to wait
@@ -147,6 +148,11 @@ class VisualMemoryNode(GraphNode):
             return
         if not self.of_this_trial("detections", msg.trial_id):
             return  # a frame of another trial (before or after a reset)
+        if msg.at_fixation:
+            key = (msg.fixation_seq, _ns(msg.header.stamp))
+            if key in self.frames_seen:
+                return  # sent again with its decision point (gaze_sim): taken in once
+            remember(self.frames_seen, key, True, keep=16)
         reason = (point_reason(msg.oculomotor.camera_position, "camera position")
                   or point_reason(msg.fixation_point, "fixation point"))
         if reason:
