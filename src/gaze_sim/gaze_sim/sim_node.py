@@ -398,7 +398,7 @@ class SimNode(Node):
                     and frame.fixation_seq == point.fixation_seq:
                 # the frame the memory folds in before it answers (volatile: one published
                 # before the memory's reader matched, on a fresh graph, is lost); the
-                # memory knows a repeat by its stamp
+                # memory knows a repeat by its fixation seq and stamp
                 self.det_pub.publish(frame)
         self.dp_pub.publish(msg)
 
