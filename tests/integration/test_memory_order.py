@@ -82,6 +82,24 @@ class Player:
         return [b for b in self.beliefs if b.trial_id == trial and b.decision_seq == seq]
 
 
+def _in_trial_1(ros_node, memory):
+    """A Player matched with the memory, which has begun trial 1."""
+    play = Player(ros_node)
+    assert spin_until(ros_node, play.matched, 30.0), memory.output()
+    play.begin(1)
+    assert spin_until(ros_node, lambda: any(b.trial_id == 1 for b in play.beliefs), 30.0), memory.output()
+    return play
+
+
+def _answered_with_the_frame(play, memory):
+    """Point 1 of trial 1 was answered with fixation 1's frame (entity ENTITY) folded in."""
+    answer = play.answers(1, 1)[0]
+    assert answer.fixation_seq == 1 and [b.entity_id for b in answer.beliefs] == [ENTITY], \
+        (answer.fixation_seq, [b.entity_id for b in answer.beliefs], memory.output())
+    assert "never came" not in memory.output()
+    assert memory.alive()
+
+
 def test_a_frame_before_its_trials_conditions_is_folded_in(ros_node, memory):
     play = Player(ros_node)
     assert spin_until(ros_node, play.matched, 30.0), memory.output()
@@ -92,35 +110,22 @@ def test_a_frame_before_its_trials_conditions_is_folded_in(ros_node, memory):
     assert not play.answers(1, 1), "a point answered before its trial began"
     play.begin(1)
     assert spin_until(ros_node, lambda: play.answers(1, 1), 30.0), memory.output()
-    answer = play.answers(1, 1)[0]
-    assert answer.fixation_seq == 1 and [b.entity_id for b in answer.beliefs] == [ENTITY], \
-        (answer.fixation_seq, [b.entity_id for b in answer.beliefs], memory.output())
-    assert "never came" not in memory.output()
-    assert memory.alive()
+    _answered_with_the_frame(play, memory)
 
 
 def test_a_point_announced_again_waits_for_its_frame(ros_node, memory):
-    play = Player(ros_node)
-    assert spin_until(ros_node, play.matched, 30.0), memory.output()
-    play.begin(1)
-    assert spin_until(ros_node, lambda: any(b.trial_id == 1 for b in play.beliefs), 30.0), memory.output()
+    play = _in_trial_1(ros_node, memory)
     play.point(1, seq=1, fixation_seq=1, t=1)
     play.point(1, seq=1, fixation_seq=1, t=1, resend=1)    # the frame is slow
     play.spin(1.0)
     assert not play.answers(1, 1), "answered without its frame"
     play.frame(1, fixation_seq=1, t=1)
     assert spin_until(ros_node, lambda: play.answers(1, 1), 30.0), memory.output()
-    answer = play.answers(1, 1)[0]
-    assert answer.fixation_seq == 1 and [b.entity_id for b in answer.beliefs] == [ENTITY]
-    assert "never came" not in memory.output()
-    assert memory.alive()
+    _answered_with_the_frame(play, memory)
 
 
 def test_a_fixation_frame_sent_again_is_taken_in_once(ros_node, memory):
-    play = Player(ros_node)
-    assert spin_until(ros_node, play.matched, 30.0), memory.output()
-    play.begin(1)
-    assert spin_until(ros_node, lambda: any(b.trial_id == 1 for b in play.beliefs), 30.0), memory.output()
+    play = _in_trial_1(ros_node, memory)
     play.frame(1, fixation_seq=1, t=1)
     play.frame(1, fixation_seq=1, t=1)          # the same frame again
     play.frame(1, fixation_seq=2, t=2)          # and a new one after it
