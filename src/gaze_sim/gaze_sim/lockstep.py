@@ -43,7 +43,6 @@ class DecisionPoint:
     idle_arms: tuple                      # arms with no option running
     awaiting_gaze: bool
     awaiting_arms: set = field(default_factory=set)
-    answered_by_request: set = field(default_factory=set)   # arms that answered with a request
     opened_wall: float = 0.0
     announced_wall: float = 0.0
     resends: int = 0
@@ -134,9 +133,6 @@ class Lockstep:
                                   "came already", duplicate=True)
         if decision_seq != p.seq:
             return Verdict(False, f"stale: answers decision point {decision_seq}, the current one is {p.seq}")
-        if arm in p.answered_by_request:
-            return Verdict(False, f"duplicate: the {arm} arm's request for decision point {p.seq} came already",
-                           duplicate=True)
         return Verdict(True)
 
     def request_answered(self, arm: str, decision_seq: int) -> None:
@@ -146,7 +142,6 @@ class Lockstep:
         if p is not None and decision_seq in (p.seq, 0):
             p.awaiting_arms.discard(arm)
             if decision_seq == p.seq:
-                p.answered_by_request.add(arm)
                 self.requested[arm] = decision_seq
 
     def on_status(self, arm: str, decision_seq: int, executing: bool, request_decision_seq: int) -> str:
