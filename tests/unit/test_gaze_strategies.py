@@ -7,7 +7,7 @@ import pytest
 from arm_executive import qmdp
 from gaze_common.testing import SyntheticIsotropicModel
 from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
-from gaze_controller.search import TableGeometry, TableSearch, fov_mask, make_in_view
+from gaze_controller.search import TableGeometry, TableSearch, fov_mask, fov_mask_many, make_in_view
 from gaze_controller.strategies import (
     ArmStatus,
     EntityBelief,
@@ -281,6 +281,38 @@ def test_fov_mask_geometry():
     assert fov_mask(CAMERA, fix, fix[None], 60, 40)[0]
     assert not fov_mask(CAMERA, fix, np.array([[0.3, 2.0, 0.0]]), 60, 40)[0]
     assert not fov_mask(CAMERA, fix, np.array([[-1.0, 0.0, 0.0]]), 60, 40)[0]
+
+
+def test_fov_mask_many_is_fov_mask_row_by_row():
+    # the strategies take visibility from fov_mask_many: it must be the very same test,
+    # bit for bit, or a point at the FoV's edge could be seen in one and not the other
+    rng = np.random.default_rng(3)
+    fixes = np.column_stack([rng.uniform(0.1, 0.5, 40), rng.uniform(-0.4, 0.4, 40), np.zeros(40)])
+    pts = np.column_stack([rng.uniform(-0.2, 0.8, 500), rng.uniform(-1.0, 1.0, 500), np.zeros(500)])
+    many = fov_mask_many(CAMERA, fixes, pts, 60, 40)
+    assert many.shape == (40, 500) and 0 < many.mean() < 1
+    for f, row in zip(fixes, many):
+        assert np.array_equal(row, fov_mask(CAMERA, f, pts, 60, 40))
+    assert np.array_equal(make_in_view(CAMERA, 60, 40).many(fixes, pts[:, :2]), many)
+    assert fov_mask_many(CAMERA, np.zeros((0, 3)), pts, 60, 40).shape == (0, 500)
+
+
+def test_reused_work_arrays_give_a_fresh_strategys_decisions():
+    # the strategy keeps its (K, M, N) work arrays between decisions; scenes that grow
+    # and shrink must decide exactly as a new strategy does on each
+    model = SyntheticIsotropicModel(sigma0=0.003, slope=0.05)
+    in_view = make_in_view(CAMERA, 60, 40)
+    kept = RewardBasedStrategy(seed=1)
+    for n_ent, n_part in [(6, 200), (2, 50), (6, 300), (3, 200)]:
+        beliefs = [EntityBelief(i + 1, KIND_CONTAINER if i == 1 else KIND_OBJECT,
+                                cloud((0.25 + 0.03 * i, (-1) ** i * 0.1 * (1 + i % 3)), 0.004 + 0.003 * i,
+                                      n=n_part, seed=i)) for i in range(n_ent)]
+        arms = [arm("right", Q_RIGHT, [min(3, n_ent), 0, 1, 0, 0]), arm("left", Q_RIGHT, [n_ent, 0, 2, 0, 0])]
+        a = kept.decide(ctx(beliefs, arms, model, in_view=in_view, seed=n_ent))
+        b = RewardBasedStrategy(seed=1).decide(ctx(beliefs, arms, model, in_view=in_view, seed=n_ent))
+        assert not a.searching and (a.arm, a.entity_id) == (b.arm, b.entity_id)
+        for name in ("right", "left"):
+            assert np.array_equal(a.values[name], b.values[name])
 
 
 @pytest.mark.parametrize("cls", [RewardBasedStrategy, RandomStrategy, RoundRobinStrategy])

@@ -83,6 +83,31 @@ def test_timed_without_a_clock_is_the_papers_model():
     assert timed.gains == pytest.approx(paper.gains)
 
 
+def test_the_arms_shared_gaussians_change_nothing():
+    # reward_timed imagines once per arm on the same pre-look particles and reuses the
+    # observation model's Gaussians (a memo) for the second arm: bit for bit the same
+    beliefs = [EntityBelief(i + 1, KIND_OBJECT, cloud((0.3, -0.1 + 0.05 * i), 0.004 * (i + 1), seed=i))
+               for i in range(3)]
+    s = TimedRewardStrategy(seed=4)
+    g = [b.particles for b in beliefs]
+    w = [np.full(len(b.particles), 1.0 / len(b.particles)) for b in beliefs]
+    means = np.array([p.mean(0) for p in g])
+    fixations = np.column_stack([means, np.zeros(3)])
+    pairs = np.array([[p, t] for p in range(3) for t in range(3)])
+    noise = [0.002 * np.random.default_rng(10 + i).standard_normal(x.shape) for i, x in enumerate(g)]
+
+    def imagine(seed, memo, post):
+        c = ctx(beliefs, [], seed=seed)
+        return s._imagine(c, pairs, [0, 1, 2], g, w, means, fixations, [0.005], np.zeros(3, int),
+                          pre_noise=noise, post_noise=post, memo=memo)
+
+    memo = {}
+    first, second = imagine(5, memo, noise), imagine(6, memo, [None, noise[1], None])
+    assert "gauss" in memo
+    assert np.array_equal(first, imagine(5, None, noise))
+    assert np.array_equal(second, imagine(6, None, [None, noise[1], None]))
+
+
 # --- unc ---------------------------------------------------------------------------------------
 def test_unc_picks_the_widest_belief_in_view():
     beliefs = [EntityBelief(1, KIND_OBJECT, cloud((0.30, -0.15), 0.004, seed=1)),

@@ -33,9 +33,8 @@ import numpy as np
 InView = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-def fov_mask(camera_xyz, fixation_xyz, points_xyz, fov_h_deg: float,
-             fov_v_deg: float) -> np.ndarray:
-    """(N,) bool: points inside the rectangular pinhole FoV looking at the fixation."""
+def _optical_frame(camera_xyz, fixation_xyz):
+    """Camera position, optical axis, left and up unit vectors (Python floats) for a fixation."""
     cx, cy, cz = (float(v) for v in np.asarray(camera_xyz, dtype=float).reshape(3))
     fx, fy, fz = (float(v) for v in np.asarray(fixation_xyz, dtype=float).reshape(3))
     fx, fy, fz = fx - cx, fy - cy, fz - cz
@@ -44,8 +43,14 @@ def fov_mask(camera_xyz, fixation_xyz, points_xyz, fov_h_deg: float,
     n = math.hypot(fx, fy)
     lx, ly = (-fy / n, fx / n) if n > 1e-9 else (0.0, 1.0)   # left = z x axis, no roll
     ux, uy, uz = -fz * ly, fz * lx, fx * ly - fy * lx        # up = axis x left
-    p = np.asarray(points_xyz, dtype=float).reshape(-1, 3)
-    dx, dy, dz = p[:, 0] - cx, p[:, 1] - cy, p[:, 2] - cz
+    return (cx, cy, cz), (fx, fy, fz), (lx, ly), (ux, uy, uz)
+
+
+def _in_frustum(frame, points_xyz, fov_h_deg, fov_v_deg) -> np.ndarray:
+    """Points (..., N, 3) against one frame, or against (P, 1)-shaped frame components."""
+    (cx, cy, cz), (fx, fy, fz), (lx, ly), (ux, uy, uz) = frame
+    p = np.asarray(points_xyz, dtype=float)
+    dx, dy, dz = p[..., 0] - cx, p[..., 1] - cy, p[..., 2] - cz
     xc = dx * fx + dy * fy + dz * fz
     yc = dx * lx + dy * ly
     zc = dx * ux + dy * uy + dz * uz
@@ -54,9 +59,29 @@ def fov_mask(camera_xyz, fixation_xyz, points_xyz, fov_h_deg: float,
     return (xc > 0.0) & (np.abs(yc) <= xc * th) & (np.abs(zc) <= xc * tv)
 
 
+def fov_mask(camera_xyz, fixation_xyz, points_xyz, fov_h_deg: float,
+             fov_v_deg: float) -> np.ndarray:
+    """(N,) bool: points inside the rectangular pinhole FoV looking at the fixation."""
+    return _in_frustum(_optical_frame(camera_xyz, fixation_xyz),
+                       np.asarray(points_xyz, dtype=float).reshape(-1, 3), fov_h_deg, fov_v_deg)
+
+
+def fov_mask_many(camera_xyz, fixations_xyz, points_xyz, fov_h_deg: float,
+                  fov_v_deg: float) -> np.ndarray:
+    """(P, N) bool: row p is :func:`fov_mask` for fixation p, element for element the
+    same arithmetic (each frame as fov_mask computes it, the points in one pass)."""
+    frames = [_optical_frame(camera_xyz, f) for f in np.asarray(fixations_xyz, dtype=float).reshape(-1, 3)]
+    if not frames:
+        return np.zeros((0, np.asarray(points_xyz).reshape(-1, 3).shape[0]), dtype=bool)
+    cols = tuple(tuple(np.array([fr[i][j] for fr in frames])[:, None] for j in range(len(frames[0][i])))
+                 for i in range(4))
+    return _in_frustum(cols, np.asarray(points_xyz, dtype=float).reshape(1, -1, 3), fov_h_deg, fov_v_deg)
+
+
 def make_in_view(camera_xyz, fov_h_deg: float = 60.0, fov_v_deg: float = 40.0,
                  table_z: float = 0.0) -> InView:
-    """Predicate ``in_view(fixation_xyz, points_xy) -> (N,) bool`` on the table plane."""
+    """Predicate ``in_view(fixation_xyz, points_xy) -> (N,) bool`` on the table plane;
+    its ``many(fixations_xyz, points_xy) -> (P, N)`` does every fixation at once."""
     cam = np.asarray(camera_xyz, dtype=float).reshape(3).copy()
 
     def in_view(fixation_xyz, points_xy) -> np.ndarray:
@@ -64,6 +89,13 @@ def make_in_view(camera_xyz, fov_h_deg: float = 60.0, fov_v_deg: float = 40.0,
         pts = np.column_stack([xy, np.full(xy.shape[0], table_z)])
         return fov_mask(cam, fixation_xyz, pts, fov_h_deg, fov_v_deg)
 
+    def many(fixations_xyz, points_xy) -> np.ndarray:
+        """(P, N) bool: ``in_view`` of every point from every fixation, in one pass."""
+        xy = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+        pts = np.column_stack([xy, np.full(xy.shape[0], table_z)])
+        return fov_mask_many(cam, fixations_xyz, pts, fov_h_deg, fov_v_deg)
+
+    in_view.many = many
     in_view.camera_xyz = cam
     in_view.fov_deg = (fov_h_deg, fov_v_deg)
     return in_view

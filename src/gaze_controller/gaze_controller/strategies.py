@@ -129,6 +129,41 @@ class GazeDecision:
     decision_time_s: float = 0.0
 
 
+class _Scratch:
+    """Reusable work arrays for the (K, M, N) passes of the imagined updates.
+
+    A decision makes a few arrays of K x M x N floats (about 3 MB each at 100 pairs x
+    20 observations x 200 particles); fresh ones cost a page fault per 4 kB page every
+    decision (measured: about a third of ``unc``'s decision time), reused ones none.
+    Arrays it hands out are overwritten by the next request of the same name, so none
+    may outlive the call that asked for it. One per strategy (decisions are serial)."""
+
+    def __init__(self):
+        self._flat = {}
+
+    def get(self, name: str, shape, dtype=float) -> np.ndarray:
+        size = int(np.prod(shape))
+        buf = self._flat.get((name, np.dtype(dtype)))
+        if buf is None or buf.size < size:
+            buf = self._flat[(name, np.dtype(dtype))] = np.empty(max(size, 1), dtype)
+        return buf[:size].reshape(shape)
+
+
+def _scratch(work: Optional[_Scratch], name: str, shape, dtype=float) -> np.ndarray:
+    return np.empty(shape, dtype) if work is None else work.get(name, shape, dtype)
+
+
+def _moment_features(x) -> np.ndarray:
+    """(..., N, 5) particle features (x, y, xx, xy, yy) whose weighted sums are the moments."""
+    x0, x1 = x[..., :1], x[..., 1:]
+    return np.concatenate([x, x0 * x0, x0 * x1, x1 * x1], axis=-1)
+
+
+def _augmented(x) -> np.ndarray:
+    """(..., N, 3) particles with their squared norm, for the within-threshold matmul."""
+    return np.concatenate([x, (x * x).sum(-1, keepdims=True)], axis=-1)
+
+
 def _weights(b: EntityBelief) -> np.ndarray:
     n = len(b.particles)
     if b.weights is None:
@@ -187,12 +222,16 @@ class _Scene:
         entities = list(entities)
         vis = np.zeros((len(self.ids), len(entities)), dtype=bool)
         if entities:
-            slot = {i: t for t, i in enumerate(entities)}
-            for p in range(len(self.ids)):
-                vis[p] = True if context.in_view is None else \
-                    np.asarray(context.in_view(self.fixations[p], self.means[entities]), dtype=bool)
-                if p in slot:
-                    vis[p, slot[p]] = True
+            many = getattr(context.in_view, "many", None)
+            if context.in_view is None:
+                vis[:] = True
+            elif many is not None:
+                vis[:] = np.asarray(many(self.fixations, self.means[entities]), dtype=bool)
+            else:
+                for p in range(len(self.ids)):
+                    vis[p] = np.asarray(context.in_view(self.fixations[p], self.means[entities]), dtype=bool)
+            for t, i in enumerate(entities):
+                vis[i, t] = True
         return vis
 
 
@@ -401,6 +440,7 @@ class RewardBasedStrategy(GazeStrategy):
     def __init__(self, *args, batched_moments: Optional[bool] = None, **kw):
         super().__init__(*args, **kw)
         self.batched_moments = batched_moments   # None: try the row-wise batch once
+        self._work = _Scratch()
 
     # ---- eq. 1 for the current beliefs ----------------------------------------------
     @staticmethod
@@ -504,7 +544,8 @@ class RewardBasedStrategy(GazeStrategy):
 
     # ---- imagined observations (eq. 3) ----------------------------------------------
     def _imagine(self, context, pairs, targ, g_all, w_all, means, fixations,
-                 thresholds, kinds=None, pre_noise=None, post_noise=None, want="mass") -> np.ndarray:
+                 thresholds, kinds=None, pre_noise=None, post_noise=None, want="mass",
+                 memo: Optional[dict] = None) -> np.ndarray:
         """(K, n_thresholds, M) within-threshold posterior mass per pair and omega.
 
         ``kinds`` (one per target slot): each pair imagines with the model of its
@@ -514,6 +555,9 @@ class RewardBasedStrategy(GazeStrategy):
         and the decision (the timing-aware variant); the posterior mean is that of the
         pre-diffused particles, the within-threshold test is on the post-diffused ones.
         ``want="logdet"``: (K, M) log-determinants of the posterior covariances instead.
+        ``memo``: a dict kept between calls on the same pairs, particles and pre-noise
+        (the timing-aware variant's arms): the observation model's Gaussians and the
+        likelihood coefficients do not depend on the draws, so later calls reuse them.
         """
         rng = self._rng(context)
         model = context.model
@@ -560,11 +604,25 @@ class RewardBasedStrategy(GazeStrategy):
         pair_kind = (np.zeros(kk, np.int64) if kinds is None
                      else np.asarray(kinds, dtype=np.int64)[tt])
         if hasattr(model, "error_mean_cov"):
-            loc = x + centre[:, None, :]
-            mu, cov = per_kind(model, pair_kind,
-                               lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
-            h = x + mu                                         # predicted observations
-            a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+            work = self._work
+            if memo is not None and "gauss" in memo:
+                h, a, b, c, coef = memo["gauss"]
+            else:
+                loc = x + centre[:, None, :]
+                mu, cov = per_kind(model, pair_kind,
+                                   lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
+                h = x + mu                                     # predicted observations
+                a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+                det = a * c - b * b
+                pa, pb, pc = c / det, -b / det, a / det
+                hx, hy = h[..., 0], h[..., 1]
+                phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
+                # log N(omega; h, S) = feat(omega) . coef: quadratic features of omega
+                coef = np.empty((kk, 6, n_max)) if memo is not None else work.get("coef", (kk, 6, n_max))
+                coef[:, 0], coef[:, 1], coef[:, 2], coef[:, 3], coef[:, 4] = -0.5 * pa, -pb, -0.5 * pc, phx, phy
+                coef[:, 5] = -0.5 * (hx * phx + hy * phy) - 0.5 * np.log(det) + logw[tt]
+                if memo is not None:
+                    memo["gauss"] = (h, a, b, c, coef)
             kidx = np.arange(kk)[:, None]
             aj, bj, cj, hj = a[kidx, j], b[kidx, j], c[kidx, j], h[kidx, j]
             z = rng.standard_normal((kk, m, 2))
@@ -573,15 +631,9 @@ class RewardBasedStrategy(GazeStrategy):
             l22 = np.sqrt(np.maximum(cj - l21 * l21, 0.0))
             ox = hj[..., 0] + l11 * z[..., 0]
             oy = hj[..., 1] + l21 * z[..., 0] + l22 * z[..., 1]
-            det = a * c - b * b
-            pa, pb, pc = c / det, -b / det, a / det
-            hx, hy = h[..., 0], h[..., 1]
-            phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
-            coef = np.stack([-0.5 * pa, -pb, -0.5 * pc, phx, phy,
-                             -0.5 * (hx * phx + hy * phy) - 0.5 * np.log(det) + logw[tt]],
-                            axis=1)                             # (K, 6, N)
-            feat = np.stack([ox * ox, ox * oy, oy * oy, ox, oy, np.ones_like(ox)],
-                            axis=2)                             # (K, M, 6)
+            feat = work.get("feat", (kk, m, 6))                 # (K, M, 6)
+            feat[..., 0], feat[..., 1], feat[..., 2], feat[..., 3], feat[..., 4] = ox * ox, ox * oy, oy * oy, ox, oy
+            feat[..., 5] = 1.0
             # Shift each row by the log-likelihood of the particle omega came from
             # (without its weight, with the largest weight instead) rather than by the
             # row max: that particle is within a few Mahalanobis units of the best, so
@@ -590,12 +642,13 @@ class RewardBasedStrategy(GazeStrategy):
             coef_j = np.take_along_axis(coef, j[:, None, :], axis=2)     # (K, 6, M)
             ref = np.einsum("kmf,kfm->km", feat, coef_j) \
                 - np.take_along_axis(logw[tt], j, axis=1) + logw[tt].max(axis=1)[:, None]
-            ll = feat @ coef                                    # (K, M, N)
+            ll = np.matmul(feat, coef, out=work.get("ll", (kk, m, n_max)))    # (K, M, N)
             ll -= ref[..., None]
             if want == "logdet":
-                return self._posterior_logdet(ll, x, shifted=True)
-            return self._posterior_mass(ll, x, thresholds, shifted=True,
-                                        x_within=None if post is None else x + post[tt])
+                return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt])
+            xw = xc if post is None else xc + post
+            return self._posterior_mass(ll, x, thresholds, shifted=True, x_within=xw[tt], work=work,
+                                        xa=_augmented(xw)[tt])
         else:
             ll = np.empty((kk, m, n_max))
             for r in range(kk):
@@ -610,19 +663,26 @@ class RewardBasedStrategy(GazeStrategy):
                                       for o in omega])
             ll += logw[tt][:, None, :]
         if want == "logdet":
-            return self._posterior_logdet(ll, x)
-        return self._posterior_mass(ll, x, thresholds, x_within=None if post is None else x + post[tt])
+            return self._posterior_logdet(ll, x, work=self._work)
+        return self._posterior_mass(ll, x, thresholds, x_within=None if post is None else x + post[tt],
+                                    work=self._work)
 
     def _moments(self, model, cam, fix, loc, k):
         """Error mean (K, N, 2) and covariance (K, N, 2, 2) for every pair's particles."""
         kk, n = loc.shape[:2]
         if self.batched_moments is not False:
             try:
-                mu, cov = model.error_mean_cov(
-                    np.repeat(cam, n, axis=0), np.repeat(fix, n, axis=0),
-                    loc.reshape(kk * n, 2), k)
-                mu = np.asarray(mu, dtype=float).reshape(kk, n, 2)
-                cov = np.asarray(cov, dtype=float).reshape(kk, n, 2, 2)
+                # one oculomotor state per pair, broadcast over its particles: the
+                # model's gaze angles are computed K times, not K x N
+                mu, cov = model.error_mean_cov(cam[:, None, :], fix[:, None, :], loc, k)
+                mu, cov = np.asarray(mu, dtype=float), np.asarray(cov, dtype=float)
+                if mu.shape != (kk, n, 2) or cov.shape != (kk, n, 2, 2):
+                    # a model that does not broadcast: K x N rows of its own
+                    mu, cov = model.error_mean_cov(
+                        np.repeat(cam, n, axis=0), np.repeat(fix, n, axis=0),
+                        loc.reshape(kk * n, 2), k)
+                    mu = np.asarray(mu, dtype=float).reshape(kk, n, 2)
+                    cov = np.asarray(cov, dtype=float).reshape(kk, n, 2, 2)
                 self.batched_moments = True
                 return mu, cov
             except (ValueError, TypeError, IndexError):
@@ -634,16 +694,17 @@ class RewardBasedStrategy(GazeStrategy):
         return np.asarray(mus, dtype=float), np.asarray(covs, dtype=float)
 
     @staticmethod
-    def _posterior_weights(ll, shifted=False):
+    def _posterior_weights(ll, shifted=False, work=None):
         """Unnormalised posterior weights (K, M, N) from log-likelihoods and their sums (K, M).
 
         ``shifted``: rows already shifted so that their max is moderate (see
-        ``_imagine``); otherwise the row max is subtracted first.
+        ``_imagine``); otherwise the row max is subtracted first. ``work``: a
+        :class:`_Scratch` for the weights (else a new array).
         """
         if not shifted:
             ll -= ll.max(axis=2, keepdims=True)
         with np.errstate(over="ignore", under="ignore"):
-            w = np.exp(ll)
+            w = np.exp(ll, out=_scratch(work, "w", ll.shape))
         s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
@@ -653,13 +714,15 @@ class RewardBasedStrategy(GazeStrategy):
         return w, s
 
     @classmethod
-    def _posterior_logdet(cls, ll, x, shifted=False) -> np.ndarray:
-        """(K, M) log det of each posterior's weighted covariance (floored at (0.1 mm)^4)."""
-        w, s = cls._posterior_weights(ll, shifted)
+    def _posterior_logdet(cls, ll, x, shifted=False, work=None, feats=None) -> np.ndarray:
+        """(K, M) log det of each posterior's weighted covariance (floored at (0.1 mm)^4).
+
+        ``feats``: :func:`_moment_features` of ``x`` if the caller has them."""
+        w, s = cls._posterior_weights(ll, shifted, work)
         # first and second moments in one matmul over (x, y, xx, xy, yy): no (K, M, N)
         # pass for normalising w and none for a 4-D einsum
-        x0, x1 = x[..., :1], x[..., 1:]
-        feats = np.concatenate([x, x0 * x0, x0 * x1, x1 * x1], axis=2)     # (K, N, 5)
+        if feats is None:
+            feats = _moment_features(x)                                      # (K, N, 5)
         mom = (w @ feats) / s[..., None]                                     # (K, M, 5)
         mx, my = mom[..., 0], mom[..., 1]
         cxx, cxy, cyy = mom[..., 2] - mx * mx, mom[..., 3] - mx * my, mom[..., 4] - my * my
@@ -667,23 +730,26 @@ class RewardBasedStrategy(GazeStrategy):
         return np.log(np.maximum(det, 1e-16))
 
     @classmethod
-    def _posterior_mass(cls, ll, x, thresholds, shifted=False, x_within=None) -> np.ndarray:
+    def _posterior_mass(cls, ll, x, thresholds, shifted=False, x_within=None, work=None,
+                        xa=None) -> np.ndarray:
         """Posterior weights from log-likelihoods (K, M, N) -> P_within (K, n_thr, M).
 
         ``x_within`` (K, N, 2): the particles the within-threshold test is made on (the
-        same ones by default; the diffused ones for the timing-aware variant).
+        same ones by default; the diffused ones for the timing-aware variant). ``xa``:
+        :func:`_augmented` of them if the caller has it.
         """
-        w, s = cls._posterior_weights(ll, shifted)
+        w, s = cls._posterior_weights(ll, shifted, work)
         pm = (w @ x) / s[..., None]                             # posterior means (K, M, 2)
-        xw = x if x_within is None else x_within
         # ||pm - g||^2 <= t^2  <=>  2 pm.g - |g|^2 >= |pm|^2 - t^2: one matmul
         aug = np.concatenate([2.0 * pm, -np.ones(pm.shape[:2] + (1,))], axis=2)
-        xa = np.concatenate([xw, (xw * xw).sum(2, keepdims=True)], axis=2)   # (K, N, 3)
-        lhs = aug @ np.swapaxes(xa, 1, 2)                                # (K, M, N)
+        if xa is None:
+            xa = _augmented(x if x_within is None else x_within)     # (K, N, 3)
+        lhs = np.matmul(aug, np.swapaxes(xa, 1, 2), out=_scratch(work, "lhs", ll.shape))  # (K, M, N)
         pm2 = (pm * pm).sum(2)[..., None]
+        within = _scratch(work, "within", ll.shape, bool)
         out = np.empty((ll.shape[0], len(thresholds), ll.shape[1]))
         for i, thr in enumerate(thresholds):
-            out[:, i, :] = np.einsum("kmn,kmn->km", w, lhs >= pm2 - thr * thr) / s
+            out[:, i, :] = np.einsum("kmn,kmn->km", w, np.greater_equal(lhs, pm2 - thr * thr, out=within)) / s
         return out
 
 
@@ -785,8 +851,10 @@ class TimedRewardStrategy(RewardBasedStrategy):
         pre = [self._noise(t, t["z_pre"][i], int(t["k_pre"][i])) for i in sc.targ]
         post = [self._noise(t, t["z_post"][k][i], t["k_post"][k]) for i in sc.targ]
         kinds = np.array([int(sc.beliefs[i].kind) for i in sc.targ])
+        # the arms' looks share the pre-look diffusion, so their Gaussians too
         return self._imagine(context, sc.pairs, sc.targ, sc.g, sc.w, sc.means, sc.fixations, [thr], kinds,
-                             pre_noise=pre, post_noise=post)[:, 0, :]
+                             pre_noise=pre, post_noise=post,
+                             memo=sc.cache.setdefault("imagined look", {}))[:, 0, :]
 
 
 class UncStrategy(RewardBasedStrategy):
