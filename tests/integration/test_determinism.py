@@ -1,7 +1,7 @@
 """Deterministic lockstep on the real graph: the same seed and conditions give the same
 trial, event for event (Score.digest over the fixations, option requests and outcomes),
-whatever the real-time factor and the load on the machine; another seed gives another
-trial. docs/design.md, "Decision points and lockstep"."""
+whatever the real-time factor, the clock period and the load on the machine; another seed
+gives another trial. docs/design.md, "Decision points and lockstep"."""
 import os
 import signal
 import subprocess
@@ -69,6 +69,18 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
             b.send_signal(signal.SIGKILL)
             b.wait()
         codes = graph.stop()
+    # a decision point comes at its event's physics step, not at the next /clock: twice
+    # the default clock period gives the same trial
+    (logdir / "clock_step_0.1").mkdir()
+    coarse = Graph(logdir / "clock_step_0.1", extra_args={
+        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left",
+                     "-p", "clock_step_s:=0.1"]})
+    try:
+        coarse.wait_visible(ros_node)
+        probe.scores.clear()           # a new graph numbers its trials from 1 again
+        runs["clock step 0.1 s"] = _trial(probe, seed=21)
+    finally:
+        codes.update({f"{k} (clock step 0.1 s)": v for k, v in coarse.stop().items()})
     for name, s in runs.items():
         print(f"seed 21, {name}: digest {s.digest[:16]}, {s.placed_correct} placed, {s.fixations} fixations, "
               f"{s.options_executed} options, {s.decision_points} decision points, {s.resends} resends, "

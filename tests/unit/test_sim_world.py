@@ -237,6 +237,25 @@ def test_gaze_fixates_within_a_pixel_and_times_like_ikingazectrl(world):
         assert np.abs(uv[0] - [w.camera.intrinsics.cx, w.camera.intrinsics.cy]).max() < 1.0
 
 
+def test_a_step_until_an_event_stops_at_the_physics_step_of_the_option_end_or_the_gaze_arrival(world):
+    # the simulator steps a clock period at a time with until_event: a decision point then
+    # comes at its event's own physics step, so the trial does not depend on the period
+    w = world
+    w.reset(seed=0)
+    t0 = w.t
+    assert w.start_option("right", "moveToTable").accepted
+    evs = w.step(int(round(5.0 / w.dt)), until_event=True)
+    assert [e.kind for e in evs if e.kind == "option_done"] == ["option_done"]
+    assert w.t - t0 == pytest.approx(PAPER_S["moveToTable"], abs=1.5 * w.dt)
+    t0 = w.t
+    assert w.look_at(TABLE_CENTRE).accepted
+    w.step(int(round(5.0 / w.dt)), until_event=True)
+    assert w.gaze_motion_done and 0.5 < w.t - t0 < 1.0
+    t_arrived = w.t
+    w.step(int(round(0.3 / w.dt)), until_event=True)                  # nothing happens: all of it
+    assert w.t - t_arrived == pytest.approx(0.3, abs=0.5 * w.dt)
+
+
 def _detection_errors(w, fixations):
     near, far, cut = [], [], []
     for f in fixations:

@@ -57,8 +57,9 @@ from gaze_sim.lockstep import Lockstep, TrialDigest, expected_arms
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
-    Param("clock_step_s", 0.05, "sim time between /clock messages; keep <= the graph's shortest timer",
-          0.001, 0.1, read_only=True),
+    Param("clock_step_s", 0.05, "sim time between /clock messages (at most: a decision point comes at its "
+          "event's physics step); keep below the graph's shortest sim-time timer (0.2 s)", 0.001, 0.1,
+          read_only=True),
     Param("lockstep", True, "hold the clock at every decision point until the graph has answered",
           read_only=True),
     Param("hold_timeout_s", 10.0, "wall s to hold a decision point before going on without the answer "
@@ -413,9 +414,11 @@ class SimNode(Node):
             self.kick()
 
     def advance(self):
-        """Step one clock period of physics and publish what happened."""
+        """Step one clock period of physics, or less if an option ends or the gaze arrives
+        sooner, and publish what happened: decision points come at the physics step of
+        their event, so the trial does not depend on clock_step_s."""
         t0 = time.monotonic()
-        events = self.world.step(self.steps_per_clock)
+        events = self.world.step(self.steps_per_clock, until_event=True)
         self.wall["step"] += time.monotonic() - t0
         self.publish_clock()
         t = self.world.t

@@ -421,11 +421,16 @@ class TableWorld:
         return out
 
     # ---- stepping -------------------------------------------------------------------
-    def step(self, n: int = 1) -> list:
-        """Advance ``n`` physics steps; returns the events that happened meanwhile."""
+    def step(self, n: int = 1, until_event: bool = False) -> list:
+        """Advance ``n`` physics steps; returns the events that happened meanwhile.
+
+        ``until_event``: stop early after the step in which an option ended or the gaze
+        reached its fixation, so that what follows (a decision point) happens at that
+        step's time, whatever the caller's step count (the simulator's clock period)."""
         cid = self.client
         gaze_idx = slots(GAZE_JOINTS)
         for _ in range(int(n)):
+            moving = not self.gaze.motion_done
             self.steps += 1
             self.t = self.steps * self.dt
             for side, arm in self.arms.items():
@@ -447,6 +452,9 @@ class TableWorld:
                 self._next_fall_check += 0.5
                 self._remove_fallen()
                 self._track_waits()
+            if until_event and ((moving and self.gaze.motion_done)
+                                or any(ev.kind == "option_done" for ev in self._pending)):
+                break
         return self._flush_events()
 
     def run_until(self, predicate, timeout: float) -> bool:
