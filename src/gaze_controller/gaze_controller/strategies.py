@@ -647,8 +647,7 @@ class RewardBasedStrategy(GazeStrategy):
             if want == "logdet":
                 return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt])
             xw = xc if post is None else xc + post
-            return self._posterior_mass(ll, x, thresholds, shifted=True, x_within=xw[tt], work=work,
-                                        xa=_augmented(xw)[tt])
+            return self._posterior_mass(ll, x, thresholds, shifted=True, work=work, xa=_augmented(xw)[tt])
         else:
             ll = np.empty((kk, m, n_max))
             for r in range(kk):
