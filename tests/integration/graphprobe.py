@@ -132,6 +132,17 @@ class Probe:
             Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
         return self.call(client, request, timeout).results
 
+    def get_params(self, node_name, names, timeout=30.0):
+        """GetParameters on /<node_name>/get_parameters; returns {name: Python value}."""
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+        client = self.node.create_client(GetParameters, f"/{node_name}/get_parameters")
+        try:
+            values = self.call(client, GetParameters.Request(names=list(names)), timeout).values
+        finally:
+            self.node.destroy_client(client)
+        return dict(zip(names, (parameter_value_to_python(v) for v in values)))
+
     def query(self, ids=()):
         from gaze_interfaces.srv import QueryBeliefs
         return self.call(self.query_client, QueryBeliefs.Request(entity_ids=list(ids)), resend_after=10.0)

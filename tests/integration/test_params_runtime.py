@@ -32,15 +32,6 @@ def nodes(tmp_path_factory):
     assert all(c == 0 for c in codes.values()), codes
 
 
-def _get(probe, node_name, names):
-    from rcl_interfaces.srv import GetParameters
-    from rclpy.parameter import parameter_value_to_python
-    client = probe.node.create_client(GetParameters, f"/{node_name}/get_parameters")
-    values = probe.call(client, GetParameters.Request(names=list(names))).values
-    probe.node.destroy_client(client)
-    return dict(zip(names, (parameter_value_to_python(v) for v in values)))
-
-
 def _says(reason, spec):
     name, allowed = expected_words(spec)
     if name.strip("'") not in reason:
@@ -56,7 +47,7 @@ def test_invalid_values_set_at_run_time_are_refused_and_change_nothing(ros_node,
     specs = param_specs(exe)
     assert spin_until(ros_node, lambda: node_name in {n for n, _ in ros_node.get_node_names_and_namespaces()},
                       30.0), nodes[exe].output()
-    before = _get(probe, node_name, [s.name for s in specs])
+    before = probe.get_params(node_name, [s.name for s in specs])
     problems, refused = [], 0
     for case in CASES:
         batch = [(s, bad_values(s)[case]) for s in specs if case in bad_values(s) and not s.read_only]
@@ -76,7 +67,7 @@ def test_invalid_values_set_at_run_time_are_refused_and_change_nothing(ros_node,
         refused += not r.successful
         if r.successful or spec.name not in r.reason:
             problems.append(f"read-only {spec.name}={value!r}: successful={r.successful}, reason {r.reason!r}")
-    after = _get(probe, node_name, [s.name for s in specs])
+    after = probe.get_params(node_name, [s.name for s in specs])
     changed = {k: (before[k], after[k]) for k in before if before[k] != after[k]}
     print(f"{node_name}: {refused} invalid values refused at run time; changed: {changed or 'nothing'}")
     assert not problems, "\n".join(problems)
@@ -147,7 +138,7 @@ def test_read_only_means_read_at_start_only(nodes):
         "sim": {"clock_step_s", "image_width", "image_height", "autostart", "seed", "threshold",
                 "noise_factor", "fov_horizontal", "fov_vertical", "trial_length", "initial_objects",
                 "strategy", "decision_time_mode", "decision_time_s", "search", "depth_plane",
-                "lockstep", "resend_after_s", "hold_timeout_s", "arms",
+                "lockstep", "arms",
                 *(f"observation_model_file_{p}" for p in planes)},
         "visual_memory": {"noise_factor", "publish_rate_hz", *(f"model_file_{p}" for p in planes)},
         "gaze_arbiter": {"strategy", "search", "table_centre_x", "table_centre_y",

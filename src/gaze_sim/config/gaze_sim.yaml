@@ -7,8 +7,8 @@
     real_time_factor: 1.0  # sim s per wall s (0: as fast as it can); in [0.0, 1000.0]
     clock_step_s: 0.05  # sim time between /clock messages (at most: a decision point comes at its event's physics step); keep below the graph's shortest sim-time timer (0.2 s); in [0.001, 0.1]; read-only
     lockstep: true  # hold the clock at every decision point until the graph has answered; true or false; read-only
-    hold_timeout_s: 10.0  # wall s to hold a decision point before going on without the answer (a dead node); in [0.05, 600.0]; read-only
-    resend_after_s: 1.0  # wall s after which a decision point still waiting is announced again; in [0.01, 60.0]; read-only
+    hold_timeout_s: 10.0  # wall s to hold a decision point before going on without the answer (a dead node); keep above resend_after_s, or a late answer has no second chance; in [0.05, 600.0]
+    resend_after_s: 1.0  # wall s after which a decision point still waiting is announced again; in [0.01, 60.0]
     image_width: 320  # eye camera image width (px); in [16, 1920]; read-only
     image_height: 240  # eye camera image height (px); in [16, 1080]; read-only
     arms: "auto"  # arm executives each decision point waits for: 'auto' (those whose status is published, as discovery sees them: a race at a graph's start), 'none', or a list such as 'right,left' (a named arm that is not there costs a hold timeout); any value of its type; read-only

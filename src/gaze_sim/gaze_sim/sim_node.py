@@ -63,9 +63,9 @@ PARAMS = [
     Param("lockstep", True, "hold the clock at every decision point until the graph has answered",
           read_only=True),
     Param("hold_timeout_s", 10.0, "wall s to hold a decision point before going on without the answer "
-          "(a dead node)", 0.05, 600.0, read_only=True),
+          "(a dead node); keep above resend_after_s, or a late answer has no second chance", 0.05, 600.0),
     Param("resend_after_s", 1.0, "wall s after which a decision point still waiting is announced again",
-          0.01, 60.0, read_only=True),
+          0.01, 60.0),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
     Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
     Param("arms", "auto", "arm executives each decision point waits for: 'auto' (those whose status "
@@ -351,6 +351,9 @@ class SimNode(Node):
         Thinking then costs no task time, so a trial's result does not depend on the
         real-time factor or the machine load. A hold longer than hold_timeout_s (a dead
         or absent node) is released and counted (Score.hold_timeouts)."""
+        # both wall-clock guards may be set at run time; they apply to the open point at once
+        self.lockstep.hold_timeout_s = self.p["hold_timeout_s"]
+        self.lockstep.resend_after_s = self.p["resend_after_s"]
         held, why = self.lockstep.holding(time.monotonic())
         if why:
             self.get_logger().warning(f"lockstep: {why}")
