@@ -74,11 +74,22 @@ def test_simulator_restart_others_wait_and_recover_at_the_next_reset(ros_node, g
     time.sleep(2.0)                          # the others wait for /clock, alive
     assert all(_alive(graph, others).values()), graph.outputs()
     t0 = time.monotonic()
-    graph.start("gaze_sim", node=ros_node)
+    # The node's default hold (10 s), not the module's 1 s (restored below, for the other
+    # tests): the old processes match the new simulator's endpoints seconds after its start
+    # on a loaded machine (CI once: no answer to decision point 1 within 1 s, so no arm
+    # started an option, no event made a second point, and the trial ran out unplayed).
+    graph.start("gaze_sim", extra=["-p", "hold_timeout_s:=10.0"], node=ros_node)
+    try:
+        _recovers_after_restart(ros_node, graph, probe, marks, others, t0)
+    finally:
+        assert probe.set_params("gaze_sim", {"hold_timeout_s": HOLD_TIMEOUT_S})[0].successful
+
+
+def _recovers_after_restart(ros_node, graph, probe, marks, others, t0):
     probe.scores.clear()
     probe.decisions.clear()
-    # 60 s: until the others have matched the new process (2.4 s wall once, on a loaded
-    # machine) the simulator holds for nobody and runs ahead; the rest must still place
+    # 60 s: until the new process has seen the others (2.4 s wall once, on a loaded
+    # machine) it holds for none of them and runs ahead; the rest must still place
     trial2 = probe.reset(trial_length=60.0, seed=22)
     t_reset = time.monotonic() - t0
     assert trial2 == 1                       # the restarted simulator counts from 1 again
@@ -182,10 +193,14 @@ def test_arbiter_killed_hold_times_out_and_restarted_arbiter_picks_up(ros_node, 
     _running_until(probe, trial, 6.0)
     timeouts = probe.score(trial).hold_timeouts
     _slow(probe, 2.0)
+    mark = len(graph.procs["gaze_sim"].output())
     graph.kill("gaze_arbiter", ros_node)
     t_kill = time.monotonic()
-    # The simulator holds at the next reached fixation, then lets go without the arbiter.
+    # The simulator holds at the next reached fixation, then lets go without the arbiter,
+    # after the hold set at run time (the simulator test above restores it).
     assert probe.spin(lambda: probe.score(trial).hold_timeouts > timeouts, 20.0), graph.outputs()
+    assert wait_log(ros_node, graph.procs["gaze_sim"], rf"no answer from the gaze arbiter.* within "
+                    rf"{HOLD_TIMEOUT_S:g} s; going on", start=mark, timeout=5.0), graph.procs["gaze_sim"].output()
     t_released = time.monotonic() - t_kill
     elapsed = probe.score(trial).elapsed
     assert probe.spin(lambda: probe.score(trial).elapsed >= elapsed + 2.0, 20.0)   # arms go on
