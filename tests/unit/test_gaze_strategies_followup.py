@@ -83,9 +83,10 @@ def test_timed_without_a_clock_is_the_papers_model():
     assert timed.gains == pytest.approx(paper.gains)
 
 
-def test_the_arms_shared_gaussians_change_nothing():
-    # reward_timed imagines once per arm on the same pre-look particles and reuses the
-    # observation model's Gaussians (a memo) for the second arm: bit for bit the same
+def test_the_arms_share_the_imagined_observations():
+    # reward_timed imagines once per arm on the same pre-look particles: the second arm
+    # reuses the first's draws and posterior weights (a memo) and only tests its own
+    # post-look particles, bit for bit as a fresh update with the first arm's draws
     beliefs = [EntityBelief(i + 1, KIND_OBJECT, cloud((0.3, -0.1 + 0.05 * i), 0.004 * (i + 1), seed=i))
                for i in range(3)]
     s = TimedRewardStrategy(seed=4)
@@ -95,6 +96,7 @@ def test_the_arms_shared_gaussians_change_nothing():
     fixations = np.column_stack([means, np.zeros(3)])
     pairs = np.array([[p, t] for p in range(3) for t in range(3)])
     noise = [0.002 * np.random.default_rng(10 + i).standard_normal(x.shape) for i, x in enumerate(g)]
+    post2 = [None, noise[1], None]
 
     def imagine(seed, memo, post):
         c = ctx(beliefs, [], seed=seed)
@@ -102,10 +104,12 @@ def test_the_arms_shared_gaussians_change_nothing():
                           pre_noise=noise, post_noise=post, memo=memo)
 
     memo = {}
-    first, second = imagine(5, memo, noise), imagine(6, memo, [None, noise[1], None])
-    assert "gauss" in memo
+    first, second = imagine(5, memo, noise), imagine(6, memo, post2)
+    assert "posterior" in memo
     assert np.array_equal(first, imagine(5, None, noise))
-    assert np.array_equal(second, imagine(6, None, [None, noise[1], None]))
+    assert np.array_equal(second, imagine(5, None, post2))        # seed 5's draws, not 6's
+    assert not np.array_equal(second, imagine(6, None, post2))
+    assert not np.array_equal(first, second)                      # the post-noise is the arm's
 
 
 # --- unc ---------------------------------------------------------------------------------------

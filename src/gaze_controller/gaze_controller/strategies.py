@@ -556,8 +556,9 @@ class RewardBasedStrategy(GazeStrategy):
         pre-diffused particles, the within-threshold test is on the post-diffused ones.
         ``want="logdet"``: (K, M) log-determinants of the posterior covariances instead.
         ``memo``: a dict kept between calls on the same pairs, particles and pre-noise
-        (the timing-aware variant's arms): the observation model's Gaussians and the
-        likelihood coefficients do not depend on the draws, so later calls reuse them.
+        (the timing-aware variant's arms): later calls reuse the first call's imagined
+        observations and posterior weights (common random numbers across the arms), so
+        only the within-threshold test on their own post-noise is theirs.
         """
         rng = self._rng(context)
         model = context.model
@@ -586,6 +587,10 @@ class RewardBasedStrategy(GazeStrategy):
         x = xc[tt]                                   # (K, N, 2) centred particles
         centre = means[np.asarray(targ)[tt]]         # (K, 2)
         fix = fixations[pp]                          # (K, 3)
+        xw = xc if post is None else xc + post       # the particles of the within test
+        if memo is not None and "posterior" in memo and want == "mass":
+            w, s, pm = memo["posterior"]
+            return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
         if context.camera_for_fixation is None:
             cam = np.broadcast_to(np.asarray(context.camera_xyz, dtype=float), (kk, 3))
         else:
@@ -605,24 +610,19 @@ class RewardBasedStrategy(GazeStrategy):
                      else np.asarray(kinds, dtype=np.int64)[tt])
         if hasattr(model, "error_mean_cov"):
             work = self._work
-            if memo is not None and "gauss" in memo:
-                h, a, b, c, coef = memo["gauss"]
-            else:
-                loc = x + centre[:, None, :]
-                mu, cov = per_kind(model, pair_kind,
-                                   lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
-                h = x + mu                                     # predicted observations
-                a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
-                det = a * c - b * b
-                pa, pb, pc = c / det, -b / det, a / det
-                hx, hy = h[..., 0], h[..., 1]
-                phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
-                # log N(omega; h, S) = feat(omega) . coef: quadratic features of omega
-                coef = np.empty((kk, 6, n_max)) if memo is not None else work.get("coef", (kk, 6, n_max))
-                coef[:, 0], coef[:, 1], coef[:, 2], coef[:, 3], coef[:, 4] = -0.5 * pa, -pb, -0.5 * pc, phx, phy
-                coef[:, 5] = -0.5 * (hx * phx + hy * phy) - 0.5 * np.log(det) + logw[tt]
-                if memo is not None:
-                    memo["gauss"] = (h, a, b, c, coef)
+            loc = x + centre[:, None, :]
+            mu, cov = per_kind(model, pair_kind,
+                               lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
+            h = x + mu                                     # predicted observations
+            a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+            det = a * c - b * b
+            pa, pb, pc = c / det, -b / det, a / det
+            hx, hy = h[..., 0], h[..., 1]
+            phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
+            # log N(omega; h, S) = feat(omega) . coef: quadratic features of omega
+            coef = work.get("coef", (kk, 6, n_max))
+            coef[:, 0], coef[:, 1], coef[:, 2], coef[:, 3], coef[:, 4] = -0.5 * pa, -pb, -0.5 * pc, phx, phy
+            coef[:, 5] = -0.5 * (hx * phx + hy * phy) - 0.5 * np.log(det) + logw[tt]
             kidx = np.arange(kk)[:, None]
             aj, bj, cj, hj = a[kidx, j], b[kidx, j], c[kidx, j], h[kidx, j]
             z = rng.standard_normal((kk, m, 2))
@@ -646,8 +646,7 @@ class RewardBasedStrategy(GazeStrategy):
             ll -= ref[..., None]
             if want == "logdet":
                 return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt])
-            xw = xc if post is None else xc + post
-            return self._posterior_mass(ll, x, thresholds, shifted=True, work=work, xa=_augmented(xw)[tt])
+            shifted = True
         else:
             ll = np.empty((kk, m, n_max))
             for r in range(kk):
@@ -661,10 +660,16 @@ class RewardBasedStrategy(GazeStrategy):
                     ll[r] = np.stack([mk.log_likelihood(o, g_abs, cam[r], fix[r], k)
                                       for o in omega])
             ll += logw[tt][:, None, :]
-        if want == "logdet":
-            return self._posterior_logdet(ll, x, work=self._work)
-        return self._posterior_mass(ll, x, thresholds, x_within=None if post is None else x + post[tt],
-                                    work=self._work)
+            shifted = False
+            if want == "logdet":
+                return self._posterior_logdet(ll, x, work=self._work)
+        if memo is None:
+            return self._posterior_mass(ll, x, thresholds, shifted=shifted, work=self._work,
+                                        xa=_augmented(xw)[tt])
+        # weights of their own: the next arm's call reads them after this one's test
+        w, s, pm = self._posterior_mean(ll, x, shifted=shifted, work=self._work, key="w shared")
+        memo["posterior"] = (w, s, pm)
+        return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
 
     def _moments(self, model, cam, fix, loc, k):
         """Error mean (K, N, 2) and covariance (K, N, 2, 2) for every pair's particles."""
@@ -693,17 +698,17 @@ class RewardBasedStrategy(GazeStrategy):
         return np.asarray(mus, dtype=float), np.asarray(covs, dtype=float)
 
     @staticmethod
-    def _posterior_weights(ll, shifted=False, work=None):
+    def _posterior_weights(ll, shifted=False, work=None, key="w"):
         """Unnormalised posterior weights (K, M, N) from log-likelihoods and their sums (K, M).
 
         ``shifted``: rows already shifted so that their max is moderate (see
         ``_imagine``); otherwise the row max is subtracted first. ``work``: a
-        :class:`_Scratch` for the weights (else a new array).
+        :class:`_Scratch` for the weights (else a new array), under ``key``.
         """
         if not shifted:
             ll -= ll.max(axis=2, keepdims=True)
         with np.errstate(over="ignore", under="ignore"):
-            w = np.exp(ll, out=_scratch(work, "w", ll.shape))
+            w = np.exp(ll, out=_scratch(work, key, ll.shape))
         s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
@@ -737,16 +742,27 @@ class RewardBasedStrategy(GazeStrategy):
         same ones by default; the diffused ones for the timing-aware variant). ``xa``:
         :func:`_augmented` of them if the caller has it.
         """
-        w, s = cls._posterior_weights(ll, shifted, work)
-        pm = (w @ x) / s[..., None]                             # posterior means (K, M, 2)
-        # ||pm - g||^2 <= t^2  <=>  2 pm.g - |g|^2 >= |pm|^2 - t^2: one matmul
-        aug = np.concatenate([2.0 * pm, -np.ones(pm.shape[:2] + (1,))], axis=2)
+        w, s, pm = cls._posterior_mean(ll, x, shifted, work)
         if xa is None:
             xa = _augmented(x if x_within is None else x_within)     # (K, N, 3)
-        lhs = np.matmul(aug, np.swapaxes(xa, 1, 2), out=_scratch(work, "lhs", ll.shape))  # (K, M, N)
+        return cls._within_mass(w, s, pm, xa, thresholds, work)
+
+    @classmethod
+    def _posterior_mean(cls, ll, x, shifted=False, work=None, key="w"):
+        """Posterior weights (K, M, N), their sums (K, M) and the posterior means (K, M, 2)."""
+        w, s = cls._posterior_weights(ll, shifted, work, key)
+        return w, s, (w @ x) / s[..., None]
+
+    @staticmethod
+    def _within_mass(w, s, pm, xa, thresholds, work=None) -> np.ndarray:
+        """P_within (K, n_thr, M): the posterior mass within each threshold of the posterior
+        mean, tested on the particles whose :func:`_augmented` form is ``xa`` (K, N, 3)."""
+        # ||pm - g||^2 <= t^2  <=>  2 pm.g - |g|^2 >= |pm|^2 - t^2: one matmul
+        aug = np.concatenate([2.0 * pm, -np.ones(pm.shape[:2] + (1,))], axis=2)
+        lhs = np.matmul(aug, np.swapaxes(xa, 1, 2), out=_scratch(work, "lhs", w.shape))  # (K, M, N)
         pm2 = (pm * pm).sum(2)[..., None]
-        within = _scratch(work, "within", ll.shape, bool)
-        out = np.empty((ll.shape[0], len(thresholds), ll.shape[1]))
+        within = _scratch(work, "within", w.shape, bool)
+        out = np.empty((w.shape[0], len(thresholds), w.shape[1]))
         for i, thr in enumerate(thresholds):
             out[:, i, :] = np.einsum("kmn,kmn->km", w, np.greater_equal(lhs, pm2 - thr * thr, out=within)) / s
         return out
@@ -786,8 +802,9 @@ class TimedRewardStrategy(RewardBasedStrategy):
     cannot inform that decision: its V^p is the no-look prediction. max_o V^o_ms of
     eq. 2 is the no-look prediction at T_ms. The diffusion noise is sampled once per
     decision (one draw per particle and entity, the same for every fixation), so the
-    fixations are compared on common random numbers. Without ``context.now`` it is the
-    paper's model."""
+    fixations are compared on common random numbers; the arms share the imagined
+    observations too (one eq.-3 update per pair, tested on each arm's post-look
+    particles). Without ``context.now`` it is the paper's model."""
 
     name = "reward_timed"
 
@@ -850,7 +867,7 @@ class TimedRewardStrategy(RewardBasedStrategy):
         pre = [self._noise(t, t["z_pre"][i], int(t["k_pre"][i])) for i in sc.targ]
         post = [self._noise(t, t["z_post"][k][i], t["k_post"][k]) for i in sc.targ]
         kinds = np.array([int(sc.beliefs[i].kind) for i in sc.targ])
-        # the arms' looks share the pre-look diffusion, so their Gaussians too
+        # the arms' looks share the pre-look diffusion, so their imagined update too
         return self._imagine(context, sc.pairs, sc.targ, sc.g, sc.w, sc.means, sc.fixations, [thr], kinds,
                              pre_noise=pre, post_noise=post,
                              memo=sc.cache.setdefault("imagined look", {}))[:, 0, :]
