@@ -734,17 +734,15 @@ class RewardBasedStrategy(GazeStrategy):
         return np.log(np.maximum(det, 1e-16))
 
     @classmethod
-    def _posterior_mass(cls, ll, x, thresholds, shifted=False, x_within=None, work=None,
-                        xa=None) -> np.ndarray:
+    def _posterior_mass(cls, ll, x, thresholds, shifted=False, work=None, xa=None) -> np.ndarray:
         """Posterior weights from log-likelihoods (K, M, N) -> P_within (K, n_thr, M).
 
-        ``x_within`` (K, N, 2): the particles the within-threshold test is made on (the
-        same ones by default; the diffused ones for the timing-aware variant). ``xa``:
-        :func:`_augmented` of them if the caller has it.
+        ``xa``: :func:`_augmented` of the particles the within-threshold test is made on
+        (K, N, 3; the diffused ones for the timing-aware variant); by default ``x``'s.
         """
         w, s, pm = cls._posterior_mean(ll, x, shifted, work)
         if xa is None:
-            xa = _augmented(x if x_within is None else x_within)     # (K, N, 3)
+            xa = _augmented(x)                                       # (K, N, 3)
         return cls._within_mass(w, s, pm, xa, thresholds, work)
 
     @classmethod
