@@ -96,6 +96,7 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
             (0.01, 1.0, 60.0, 40.0, 20.0)
         assert r["sim_s"] == pytest.approx(20.0, abs=0.1) and r["lockstep"] is True
         assert r["decisions"] > 0
+        assert r["decisions"] == r["fixations"], r      # lockstep: one decision per fixation
     assert all(r["decision_time_mean"] > 0 for r in final.rows if r["strategy"] == "reward")
     # Nothing of either run is left in /dev/shm.
     domains = {r["domain"] for r in final.rows} | {_domain(101), _domain(101) + 1}

@@ -8,6 +8,11 @@ trial starts only when exactly one reset service and one /score publisher are in
 the graph, and fails (TrialError) the moment a second one appears: no trial ends
 with a score unless the only simulator there, the one that answered its reset,
 produced it.
+
+A lost message is no less fatal: a trial starts only when the client's /score and
+/gaze/decision subscriptions have matched the graph's publishers, and a trial whose
+client heard fewer gaze decisions than the simulator executed fixations raises
+TrialError (its decision counts and times would be silently short).
 """
 import os
 import time
@@ -33,9 +38,10 @@ class TrialClient(Node):
         self.reset = self.create_client(ResetTrial, "/gaze_sim/reset_trial")
         self.scores = {}
         self.decisions = {}            # trial_id -> DecisionStats
-        self.create_subscription(Score, "/score", self._on_score, LATCHED)
-        self.create_subscription(GazeDecision, "/gaze/decision", self._on_decision,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.score_sub = self.create_subscription(Score, "/score", self._on_score, LATCHED)
+        self.decision_sub = self.create_subscription(
+            GazeDecision, "/gaze/decision", self._on_decision,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
 
     def _on_score(self, msg):
         self.scores[msg.trial_id] = msg
@@ -69,15 +75,24 @@ class TrialClient(Node):
         return None
 
     def wait_for_graph(self, nodes=GRAPH_NODES, timeout=30.0):
-        """Wait until every node of the graph is visible and the reset service is up."""
+        """Wait until every node of the graph is visible, the reset service is up and the
+        client's subscriptions have matched the simulator's /score and the arbiter's
+        /gaze/decision publishers (a node in the graph list is not yet an endpoint that
+        delivers: decisions published before the match would be lost)."""
+        def matched():
+            return self.score_sub.get_publisher_count() >= 1 and \
+                self.decision_sub.get_publisher_count() >= 1
+
         def ready():
             names = {n for n, _ in self.get_node_names_and_namespaces()}
-            return set(nodes) <= names and self.reset.service_is_ready()
+            return set(nodes) <= names and self.reset.service_is_ready() and matched()
         if not self.spin_for(ready, timeout):
             names = {n for n, _ in self.get_node_names_and_namespaces()}
             raise TrialError(f"graph not ready after {timeout} s; missing nodes "
                              f"{sorted(set(nodes) - names)}, reset service ready: "
-                             f"{self.reset.service_is_ready()}")
+                             f"{self.reset.service_is_ready()}, publishers matched: /score "
+                             f"{self.score_sub.get_publisher_count()}, /gaze/decision "
+                             f"{self.decision_sub.get_publisher_count()}")
 
     def run(self, conditions, timeout=None, progress=None, should_abort=None, drain_s=0.2):
         """Run one trial; return (conditions message as accepted, final Score message).
@@ -124,9 +139,18 @@ class TrialClient(Node):
         aborted[0] = aborted[0] or self.other_simulators()
         if aborted[0]:
             raise TrialError(f"trial {trial} aborted: {aborted[0]}")
+        score = self.scores[trial]
+        # Every fixation the simulator executed follows one decision of the arbiter; the
+        # last ones may still be in flight when the final score arrives.
+        heard = lambda: self.decisions.get(trial, DecisionStats()).n      # noqa: E731
+        self.spin_for(lambda: heard() >= score.fixations, max(drain_s, 5.0))
         if drain_s > 0:
             self.spin_for(lambda: False, drain_s)
-        return response.conditions, self.scores[trial]
+        if heard() < score.fixations:
+            raise TrialError(f"trial {trial}: heard {heard()} gaze decisions on /gaze/decision but "
+                             f"the simulator executed {score.fixations} fixations; decisions were "
+                             "lost, the row's decision counts cannot be trusted")
+        return response.conditions, score
 
 
 class DecisionStats:
