@@ -42,11 +42,14 @@ class Player:
         self.frames = node.create_publisher(Detections, "/camera/detections", DECISION_QOS)
         self.points = node.create_publisher(DecisionPoint, "/decision_point", DECISION_QOS)
         self.beliefs = []
-        node.create_subscription(Beliefs, "/visual_memory/beliefs", self.beliefs.append, DECISION_QOS)
+        self.answers_sub = node.create_subscription(Beliefs, "/visual_memory/beliefs",
+                                                    self.beliefs.append, DECISION_QOS)
 
     def matched(self):
+        """Every endpoint pair matched both ways: the memory's answer at a trial's begin is
+        volatile, so a reader only discovered in the graph, not matched, would miss it."""
         return all(p.get_subscription_count() > 0 for p in (self.conditions, self.frames, self.points)) \
-            and self.node.count_publishers("/visual_memory/beliefs") > 0
+            and self.answers_sub.get_publisher_count() > 0
 
     def spin(self, seconds):
         spin_until(self.node, lambda: False, seconds)

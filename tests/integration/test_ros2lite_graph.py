@@ -95,7 +95,10 @@ def test_spin_time_is_a_lower_bound(graph):
 
 
 def test_node_info_lists_a_nodes_interfaces(graph):
-    r = run("node", "info", "/gaze_sim")
+    # A new participant learns a loaded graph's endpoints in bursts, and a node's service
+    # endpoints can come more than the 0.3 s settle after its topics (seen once in CI: no
+    # service servers listed). As with ros2, a longer --spin-time is the user's answer.
+    r = run("node", "info", "/gaze_sim", "--spin-time", 3)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0] == "/gaze_sim"

@@ -35,7 +35,8 @@ SWEEP = INSTALL / "lib" / "gaze_experiments" / "sweep"
 RAY = Path(sys.executable).parent / "ray"
 NODE_NAMES = ("sim", "visual_memory", "gaze_arbiter", "arm_executive")
 LENGTH = 20.0
-TRIALS = 3                      # per strategy, of two: the sweep outlasts a retry on either node
+TRIALS = 4                      # per strategy, of two: the sweep outlasts a retry on either node
+#                                 (3 was once too few in a loaded run: the other worker did the rest)
 PLANNED = 2 * TRIALS
 
 
