@@ -64,11 +64,13 @@ def graph(tmp_path_factory):
 
 def test_node_list_sees_all_five_nodes_twenty_times(graph):
     """Twenty runs, five at a time (each one's participant joins the graph the others
-    are discovering, which makes it harder): every run lists exactly the graph."""
+    are discovering, which makes it harder): every run lists exactly the graph. With
+    --spin-time 2: at the default 0.5 s a loaded CI machine once listed four of the five
+    (a participant not yet heard of at all leaves no trace to wait for)."""
     seen, warnings = [], []
     t0 = time.monotonic()
     for _ in range(4):
-        for r in run_many([["node", "list"]] * 5):
+        for r in run_many([["node", "list", "--spin-time", 2]] * 5):
             assert r.returncode == 0, r.stderr
             seen.append(r.stdout.split())
             warnings += [line for line in r.stderr.splitlines() if "WARNING" in line]

@@ -33,9 +33,10 @@ complete and stable: every participant announcing itself on ``ros_discovery_info
 has had its nodes told, every endpoint asked about belongs to a known node, and
 nothing changed for 0.3 s (at most 5 s more, then the list is printed with a
 warning); verbs on a named topic or service wait for the name to appear (2 s, or
-``--timeout``). Quiet is not complete: on a loaded machine a node's service endpoints
-can reach a new participant more than 0.3 s after its topics, so give ``node info``
-a longer ``--spin-time`` there, as with ros2. ``param`` verbs call the node's standard parameter services
+``--timeout``). Quiet is not complete: on a loaded machine a whole participant, or a
+node's service endpoints, can reach a new participant more than 0.3 s after the rest
+(a participant not heard of at all leaves nothing to wait for), so give the list and
+info verbs a longer ``--spin-time`` there, as with ros2. ``param`` verbs call the node's standard parameter services
 (rcl_interfaces), as ``ros2 param`` does; ``bag`` is in :mod:`gaze_common.bag_cli`.
 
 The conversion work (types, YAML, msg <-> dict) lives in
