@@ -199,8 +199,11 @@ def test_arbiter_killed_hold_times_out_and_restarted_arbiter_picks_up(ros_node, 
     # The simulator holds at the next reached fixation, then lets go without the arbiter,
     # after the hold set at run time (the simulator test above restores it).
     assert probe.spin(lambda: probe.score(trial).hold_timeouts > timeouts, 20.0), graph.outputs()
+    # ... and says that a hold no longer than the resend period gave a lost message no
+    # second announcement (resend_after_s is 1 s by default)
     assert wait_log(ros_node, graph.procs["gaze_sim"], rf"no answer from the gaze arbiter.* within "
-                    rf"{HOLD_TIMEOUT_S:g} s; going on", start=mark, timeout=5.0), graph.procs["gaze_sim"].output()
+                    rf"{HOLD_TIMEOUT_S:g} s; going on \(hold_timeout_s {HOLD_TIMEOUT_S:g} s is not above "
+                    r"resend_after_s 1 s", start=mark, timeout=5.0), graph.procs["gaze_sim"].output()
     t_released = time.monotonic() - t_kill
     elapsed = probe.score(trial).elapsed
     assert probe.spin(lambda: probe.score(trial).elapsed >= elapsed + 2.0, 20.0)   # arms go on

@@ -152,6 +152,8 @@ class SimNode(Node):
         self._wall_anchor = None
         self._wall_start = None
         self.lockstep = Lockstep(p["lockstep"], p["resend_after_s"], p["hold_timeout_s"])
+        if p["lockstep"] and p["hold_timeout_s"] <= p["resend_after_s"]:
+            self.get_logger().warning(self._no_second_chance())
         self.digest = TrialDigest()
         self._fixation_now = False          # this clock step: a fixation was reached
         self._outcomes_now = []             # ... and these options ended (OptionOutcome messages)
@@ -356,8 +358,15 @@ class SimNode(Node):
         self.lockstep.resend_after_s = self.p["resend_after_s"]
         held, why = self.lockstep.holding(time.monotonic())
         if why:
+            if self.p["hold_timeout_s"] <= self.p["resend_after_s"]:
+                why += f" ({self._no_second_chance()})"
             self.get_logger().warning(f"lockstep: {why}")
         return held
+
+    def _no_second_chance(self):
+        return (f"hold_timeout_s {self.p['hold_timeout_s']:g} s is not above resend_after_s "
+                f"{self.p['resend_after_s']:g} s: a decision point whose messages were lost is "
+                "given up before it is announced again")
 
     # -- decision points -------------------------------------------------------
     def arms_taking_part(self):
