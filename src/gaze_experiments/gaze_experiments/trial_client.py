@@ -142,7 +142,9 @@ class TrialClient(Node):
         score = self.scores[trial]
         # Every fixation the simulator executed follows one decision of the arbiter; the
         # last ones may still be in flight when the final score arrives.
-        heard = lambda: self.decisions.get(trial, DecisionStats()).n      # noqa: E731
+        def heard():
+            stats = self.decisions.get(trial)
+            return stats.n if stats is not None else 0
         self.spin_for(lambda: heard() >= score.fixations, max(drain_s, 5.0))
         if drain_s > 0:
             self.spin_for(lambda: False, drain_s)
