@@ -3,9 +3,10 @@
 Follows ros2/examples: init, build the node, spin, and turn SIGINT/SIGTERM
 (``KeyboardInterrupt`` / ``ExternalShutdownException``) into exit code 0. It
 spins a ``SingleThreadedExecutor`` with ``spin_once`` in a loop. rclpy 7.1.6's
-``experimental.EventsExecutor`` would rebuild no wait sets, but in our graph its
-``spin_once`` raised "SystemError: null argument to internal routine" in the arm
-executives within the first 60 s trial (every trial of an 8-trial sweep).
+``experimental.EventsExecutor`` would rebuild no wait sets, but it raises "SystemError:
+null argument to internal routine" for every subscription whose callback takes
+``(msg, info)`` (``GraphNode.follow_trials`` and the executive's hand state do), and it
+does not await coroutine service handlers (the simulator's option and fixate services).
 """
 import sys
 
