@@ -45,8 +45,14 @@ def run_node(node_factory, args=None, spin_period=0.05):
     except Exception:
         # A signal shuts the context down under a running callback or the wait,
         # which then fails: that is a clean stop, not an error. rclpy shuts down
-        # from its own signal thread, so give ok() a moment to turn false.
-        if not _shutting_down(rclpy):
+        # from its own signal thread, so give ok() a moment to turn false. The
+        # same SIGINT's KeyboardInterrupt can land while we wait (seen in CI: exit
+        # code 1 at a graph's stop): it says the same thing.
+        try:
+            stopping = _shutting_down(rclpy)
+        except KeyboardInterrupt:
+            stopping = True
+        if not stopping:
             raise
     finally:
         for node in nodes:
