@@ -1,25 +1,30 @@
 #!/usr/bin/env python3
 """Sweep throughput: task seconds simulated per wall second, whole machine.
 
-Runs the same short sweep twice on the local backend (8 trials of 60 s by default: the
-reward strategy at the paper's conditions, seeds base_seed + i): first in today's
-baseline setting (separate node processes, ``--jobs 1``), then at the best setting this
-code offers for the machine (``--jobs`` = the cores it may use). Prints JSON lines
+Runs the same short sweep (8 trials of 60 s by default: the reward strategy at the
+paper's conditions, seeds base_seed + i) on the local backend in today's baseline
+setting (separate node processes on rclpy's SingleThreadedExecutor, ``--jobs 1``), then
+in each setting this code offers (``--executor events``, at ``--jobs 1`` and at
+``--jobs`` = the cores it may use), and takes the best. Prints JSON lines
 {"name", "value", "unit"} on stdout:
 
-  sweep.sim_s_per_wall_s.baseline   --jobs 1
-  sweep.sim_s_per_wall_s            --jobs N (N in sweep.jobs)
-  sweep.speedup                     the ratio of the two (the issue's goal: >= 2.5)
-  sweep.jobs                        N
-  sweep.digests_equal               1 if every seed gave the same trial digest in both runs
+  sweep.sim_s_per_wall_s.baseline   single executor, --jobs 1
+  sweep.sim_s_per_wall_s.<setting>  each other setting (e.g. events_jobs1)
+  sweep.sim_s_per_wall_s            the best setting
+  sweep.speedup                     best / baseline (the issue's goal: >= 2.5)
+  sweep.best                        which setting that was
+  sweep.digests_equal               1 if every seed gave the same trial digest in every setting
 
 Each sweep's own wall time includes starting its graphs. Per-run lines go to stderr.
+``--rounds R`` runs the settings R times, interleaved, and reports each setting's median
+(these machines' speed varies from minute to minute).
 
-    tools/run python bench/sweep_bench.py [--trials 8] [--length 60] [--jobs N] [--domain-base D]
+    tools/run python bench/sweep_bench.py [--trials 8] [--length 60] [--jobs N] [--rounds R] [--domain-base D]
 """
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 
@@ -33,15 +38,16 @@ def emit(name, value, unit):
     print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
 
 
-def one_sweep(plan, name, jobs, domain_base):
+def one_sweep(plan, name, jobs, executor, domain_base):
     t0 = time.monotonic()
-    rows = sweep_rows(plan, f"sweep_bench-{name}", jobs=jobs, domain_base=domain_base, progress_every=60.0)
+    rows = sweep_rows(plan, f"sweep_bench-{name}", jobs=jobs, executor=executor, domain_base=domain_base,
+                      progress_every=60.0)
     wall = time.monotonic() - t0
     if rows is None:
         raise SystemExit(1)
     sim = sum(r["sim_s"] for r in rows)
-    print(f"[sweep_bench] {name}: --jobs {jobs}, {len(rows)} trials, {sim:.0f} sim s in {wall:.1f} s wall",
-          file=sys.stderr)
+    print(f"[sweep_bench] {name}: --executor {executor} --jobs {jobs}, {len(rows)} trials, {sim:.0f} sim s "
+          f"in {wall:.1f} s wall ({sim / wall:.2f} sim s/wall s)", file=sys.stderr)
     return sim / wall, {r["seed"]: r["digest"] for r in rows}
 
 
@@ -50,17 +56,30 @@ def main(argv=None):
     ap.add_argument("--trials", type=int, default=8)
     ap.add_argument("--length", type=float, default=60.0, help="trial length (sim s)")
     ap.add_argument("--base-seed", type=int, default=1000)
-    ap.add_argument("--jobs", type=int, default=available_cores(), help="graphs at once in the best setting")
+    ap.add_argument("--jobs", type=int, default=available_cores(), help="graphs at once in the parallel settings")
+    ap.add_argument("--rounds", type=int, default=1, help="interleaved rounds; each setting's median is reported")
     ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
     args = ap.parse_args(argv)
     plan = build_plan([make_conditions(trial_length=args.length)], ["reward"], args.trials, args.base_seed)
-    base, base_digests = one_sweep(plan, "baseline", 1, args.domain_base)
-    best, digests = one_sweep(plan, "best", args.jobs, args.domain_base)
-    emit("sweep.sim_s_per_wall_s.baseline", round(base, 3), "sim s / wall s")
-    emit("sweep.sim_s_per_wall_s", round(best, 3), "sim s / wall s")
-    emit("sweep.speedup", round(best / base, 3), "x")
-    emit("sweep.jobs", args.jobs, "graphs")
-    emit("sweep.digests_equal", int(digests == base_digests), "bool")
+    settings = [("baseline", 1, "single"), ("events_jobs1", 1, "events")]
+    if args.jobs > 1:
+        settings += [(f"single_jobs{args.jobs}", args.jobs, "single"), (f"events_jobs{args.jobs}", args.jobs, "events")]
+    rates = {name: [] for name, _, _ in settings}
+    digests = []
+    for _ in range(max(1, args.rounds)):
+        for name, jobs, executor in settings:
+            rate, d = one_sweep(plan, name, jobs, executor, args.domain_base)
+            rates[name].append(rate)
+            digests.append(d)
+    median = {name: statistics.median(r) for name, r in rates.items()}
+    best = max((n for n in median if n != "baseline"), key=median.get)
+    emit("sweep.sim_s_per_wall_s.baseline", round(median["baseline"], 3), "sim s / wall s")
+    for name, _, _ in settings[1:]:
+        emit(f"sweep.sim_s_per_wall_s.{name}", round(median[name], 3), "sim s / wall s")
+    emit("sweep.sim_s_per_wall_s", round(median[best], 3), "sim s / wall s")
+    emit("sweep.speedup", round(median[best] / median["baseline"], 3), "x")
+    emit("sweep.best", best, "setting")
+    emit("sweep.digests_equal", int(all(d == digests[0] for d in digests)), "bool")
     return 0
 
 

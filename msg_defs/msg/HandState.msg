@@ -3,7 +3,9 @@
 # know the same). Latched, published on every change. An arm executive that
 # starts or restarts mid-trial recovers its SMDP state (armPosition, handStatus)
 # from it. It says nothing about objects that are not in the hand.
-std_msgs/Header header
+std_msgs/Header header             # stamp: sim time
+builtin_interfaces/Time issued     # the simulator's system clock at publication, the clock of
+                                   # TrialConditions.issued: a report from before the trial began is older
 uint32 trial_id
 string arm                       # "right" or "left"
 uint32 held_entity               # the object the grasp holds (0: the hand is empty)

@@ -13,3 +13,5 @@ string decision_time_mode        # free ('' too) | measured | fixed: how a gaze 
 float64 decision_time_s          # s the gaze waits per decision in mode fixed (the paper: 0.65)
 string search                    # raster (also "") | map: how the arbiter searches the table
 string depth_plane               # table | mid_height: the plane the camera casts its estimates onto
+builtin_interfaces/Time issued   # set by the simulator: its system clock when it published these
+                                 # conditions (a restarted simulator's trial 1 is a new trial)

@@ -1,6 +1,7 @@
 """Deterministic lockstep on the real graph: the same seed and conditions give the same
 trial, event for event (Score.digest over the fixations, option requests and outcomes),
-whatever the real-time factor, the clock period and the load on the machine; another seed
+whatever the real-time factor, the clock period, the nodes' rclpy executor and the load on
+the machine; another seed
 gives another trial. docs/design.md, "Decision points and lockstep"."""
 import os
 import signal
@@ -81,6 +82,20 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
         runs["clock step 0.1 s"] = _trial(probe, seed=21)
     finally:
         codes.update({f"{k} (clock step 0.1 s)": v for k, v in coarse.stop().items()})
+    # the memory, the arbiter and the executives on rclpy's EventsExecutor (the sweep's
+    # --executor events): the same trial
+    (logdir / "events_executor").mkdir()
+    events_args = ["-p", "executor:=events"]
+    evgraph = Graph(logdir / "events_executor", extra_args={
+        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left"],
+        "visual_memory": events_args, "gaze_arbiter": events_args,
+        "right_arm_executive": events_args, "left_arm_executive": events_args})
+    try:
+        evgraph.wait_visible(ros_node)
+        probe.scores.clear()
+        runs["EventsExecutor"] = _trial(probe, seed=21)
+    finally:
+        codes.update({f"{k} (EventsExecutor)": v for k, v in evgraph.stop().items()})
     for name, s in runs.items():
         print(f"seed 21, {name}: digest {s.digest[:16]}, {s.placed_correct} placed, {s.fixations} fixations, "
               f"{s.options_executed} options, {s.decision_points} decision points, {s.resends} resends, "

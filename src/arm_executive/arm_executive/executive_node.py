@@ -35,9 +35,9 @@ from rclpy.clock import Clock, ClockType
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_path
 from arm_executive.qlearning import QTable
-from gaze_common.convert import beliefs_from_msg, time_to_s, to_point
+from gaze_common.convert import beliefs_from_msg, time_to_ns, time_to_s, to_point
 from gaze_common.graphnode import DECISION_QOS, LATCHED, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate
+from gaze_common.params import Param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, SIDES, condition_range
 
@@ -58,6 +58,7 @@ PARAMS = [
           "simulator)", 1.0, 3600.0),
     Param("input_wait_s", 10.0, "wall s a decision point waits for its beliefs before the arm answers "
           "that it waits (a dead memory)", 0.1, 600.0),
+    executor_param(),
 ]
 
 
@@ -78,7 +79,7 @@ class ArmExecutiveNode(GraphNode):
                                      (p["table_centre_x"], p["table_centre_y"]),
                                      max_failures=p["max_failures"])
         self.trial_id = 0
-        self.hand = None             # (last HandState, its source timestamp ns)
+        self.hand = None             # (last HandState, its issued stamp in ns)
         self._new_trial_state()
         self.status_pub = self.create_publisher(ArmStatus, f"/{self.arm}_arm/status", DECISION_QOS)
         self.event_pub = self.create_publisher(ArmEvent, "/arm_events", 20)
@@ -130,11 +131,11 @@ class ArmExecutiveNode(GraphNode):
             remember(self.point_beliefs, msg.decision_seq, beliefs)
             self.act()
 
-    def on_hand_state(self, msg, info):
+    def on_hand_state(self, msg):
         if msg.arm != self.arm:
             self.refuse(f"hand state on the {self.arm} arm's topic: it says arm {msg.arm[:40]!r}")
             return
-        self.hand = (msg, int(info.get("source_timestamp") or 0))
+        self.hand = (msg, time_to_ns(msg.issued))
         if not self.synced and self.sync():
             self.act()
 

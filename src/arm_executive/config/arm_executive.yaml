@@ -13,6 +13,7 @@
     status_rate_hz: 5.0  # sim-time rate of the periodic status publication; in [0.1, 100.0]; read-only
     service_timeout_s: 30.0  # wall s to wait for an option's outcome before giving up (a dead simulator); in [1.0, 3600.0]
     input_wait_s: 10.0  # wall s a decision point waits for its beliefs before the arm answers that it waits (a dead memory); in [0.1, 600.0]
+    executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only
 /left_arm_executive:
   ros__parameters:
     use_sim_time: true
@@ -25,3 +26,4 @@
     status_rate_hz: 5.0  # sim-time rate of the periodic status publication; in [0.1, 100.0]; read-only
     service_timeout_s: 30.0  # wall s to wait for an option's outcome before giving up (a dead simulator); in [1.0, 3600.0]
     input_wait_s: 10.0  # wall s a decision point waits for its beliefs before the arm answers that it waits (a dead memory); in [0.1, 600.0]
+    executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only

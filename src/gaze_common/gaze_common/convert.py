@@ -42,6 +42,16 @@ def s_to_time(t: float):
     return Time(sec=sec, nanosec=min(int(round((t - sec) * 1e9)), 999_999_999))
 
 
+def ns_to_time(ns: int):
+    """builtin_interfaces/Time of integer nanoseconds (a system clock's ``time.time_ns()``)."""
+    from builtin_interfaces.msg import Time
+    return Time(sec=int(ns) // 1_000_000_000, nanosec=int(ns) % 1_000_000_000)
+
+
+def time_to_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def point_xyz(point) -> np.ndarray:
     return np.array([point.x, point.y, point.z], dtype=float)
 

@@ -6,12 +6,14 @@ lets constructor overrides beat command-line ones, so the default is applied
 after construction, only when the command line and parameter files were silent.
 
 Which trial the graph is in (:meth:`GraphNode.follow_trials`): a trial is the pair
-(trial_id, source timestamp of its /trial/conditions message); every node checks
+(trial_id, TrialConditions.issued: the publisher's system clock, set by the
+simulator; a stamp in the message, not the DDS source timestamp of the message
+info, which rclpy's EventsExecutor cannot hand a callback); every node checks
 all the conditions, so an invalid announcement moves none of them to a trial the
 others refused. A restarted simulator counts trial ids from 1 again; its new trial
 1 was published at another time, so the nodes do not take it for the trial 1 they
 were in. The same sample delivered twice (a latched message to a re-matched
-reader) keeps its timestamp and is not a new trial.
+reader) keeps its stamp and is not a new trial.
 
 Refusals (:class:`RefusalLog`): every input a node refuses is logged with the
 reason, "refused <what>: <why>".
@@ -23,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from gaze_common.convert import conditions_reason
+from gaze_common.convert import conditions_reason, time_to_ns
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -90,7 +92,7 @@ class GraphNode(Node):
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.refuse = RefusalLog(self.get_logger())
         self.trial_id = 0
-        self.trial_stamp_ns = 0          # source timestamp of the current trial's conditions
+        self.trial_stamp_ns = 0          # TrialConditions.issued of the current trial (system clock ns)
 
     def now_s(self) -> float:
         """The node's time in seconds (sim time on the graph)."""
@@ -101,8 +103,8 @@ class GraphNode(Node):
         (see the module doc) whose conditions are valid, after setting ``trial_id``;
         refuse invalid ones with their reason."""
 
-        def on_conditions(msg, info):
-            stamp = int(info.get("source_timestamp") or 0)
+        def on_conditions(msg):
+            stamp = time_to_ns(msg.issued)
             if (msg.trial_id, stamp) == (self.trial_id, self.trial_stamp_ns):
                 return
             reason = conditions_reason(msg)

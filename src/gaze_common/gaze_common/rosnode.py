@@ -1,12 +1,17 @@
 """The few lines every node's ``main()`` shares: loopback guard, init, spin, clean exit.
 
 Follows ros2/examples: init, build the node, spin, and turn SIGINT/SIGTERM
-(``KeyboardInterrupt`` / ``ExternalShutdownException``) into exit code 0. It
-spins a ``SingleThreadedExecutor`` with ``spin_once`` in a loop. rclpy 7.1.6's
-``experimental.EventsExecutor`` would rebuild no wait sets, but it raises "SystemError:
-null argument to internal routine" for every subscription whose callback takes
-``(msg, info)`` (``GraphNode.follow_trials`` and the executive's hand state do), and it
-does not await coroutine service handlers (the simulator's option and fixate services).
+(``KeyboardInterrupt`` / ``ExternalShutdownException``) into exit code 0. It spins
+with ``spin_once`` in a loop on the executor the node's read-only ``executor``
+parameter names (:func:`gaze_common.params.executor_param`): ``single``, rclpy's
+``SingleThreadedExecutor`` (the default), which rebuilds its wait set (every
+subscription, timer, service and QoS event of the node) for each callback it runs;
+or ``events``, rclpy 7.1.6's ``experimental.EventsExecutor``, which dispatches from a
+C++ event queue. The latter hands a subscription callback no message info (a
+callback taking ``(msg, info)`` fails with "SystemError: null argument to internal
+routine", so the graph's messages carry the stamps it needs) and does not await
+coroutine service handlers, so the simulator, whose option services are coroutines,
+refuses it.
 """
 import sys
 
@@ -22,7 +27,7 @@ def run_node(node_factory, args=None, spin_period=0.05):
     """
     ensure_localhost()
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
     nodes = []
@@ -35,7 +40,11 @@ def run_node(node_factory, args=None, spin_period=0.05):
                 print(f"[ERROR] {line}", file=sys.stderr)
             return 2
         nodes = list(made) if isinstance(made, (list, tuple)) else [made]
-        executor = SingleThreadedExecutor()
+        try:
+            executor = make_executor(nodes)
+        except ParameterError as err:
+            print(f"[ERROR] {err}", file=sys.stderr)
+            return 2
         for node in nodes:
             executor.add_node(node)
         while rclpy.ok():
@@ -62,6 +71,20 @@ def run_node(node_factory, args=None, spin_period=0.05):
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def make_executor(nodes):
+    """The executor the nodes' ``executor`` parameter names (``single`` if none declares it)."""
+    kinds = {n.get_parameter("executor").value for n in nodes if n.has_parameter("executor")}
+    if len(kinds) > 1:
+        raise ParameterError(f"parameter 'executor': nodes composed in one process must agree, got "
+                             f"{', '.join(sorted(kinds))}")
+    kind = kinds.pop() if kinds else "single"
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
 
 
 def _shutting_down(rclpy, wait_s=1.0):

@@ -61,6 +61,7 @@ DECISION_TIME_MODES = ("free", "measured", "fixed")
 #: how the arbiter searches the table (TrialConditions.search; '' in a message is raster):
 #: the paper's systematic raster, or the discovery map (gaze_controller.discovery)
 SEARCHES = ("raster", "map")
+EXECUTORS = ("single", "events")   # rclpy executors a node can spin on (gaze_common.rosnode)
 PAPER_DECISION_TIME_S = 0.65
 SEED_RANGE = (0, 2 ** 31 - 1)
 #: the paper's conditions (Sec. 3): threshold 1 cm, k = 1, FoV 60 x 40 deg, 5 minutes

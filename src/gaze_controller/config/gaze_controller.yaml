@@ -32,3 +32,4 @@
     map_margin_deg: 0.5  # taken off the roll-free view cone, min(FoV)/2 (deg; from the next trial); in [0.0, 10.0]
     search_spacing_m: 0.02  # spacing of the map search's candidate fixations (m; from the next trial); in [0.005, 0.2]
     input_wait_s: 10.0  # wall s a decision point waits for the beliefs and arm statuses of that point before deciding on the latest ones (a dead node); in [0.1, 600.0]
+    executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only

@@ -42,7 +42,7 @@ from gaze_common.convert import (
     to_point,
 )
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate, load_observation_models, model_file_params
+from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SEARCHES, SIDES, STRATEGIES
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior
@@ -102,6 +102,7 @@ PARAMS = [
           0.005, 0.2),
     Param("input_wait_s", 10.0, "wall s a decision point waits for the beliefs and arm statuses of that "
           "point before deciding on the latest ones (a dead node)", 0.1, 600.0),
+    executor_param(),
 ]
 
 

@@ -1311,8 +1311,9 @@ def parse_args(argv):
 
 
 def backend_options(args):
-    """The sweep's engine options (--backend, --address, --ray-temp-dir) for run_sweep."""
-    return dict(backend=args.backend, address=args.address, ray_temp_dir=args.ray_temp_dir)
+    """The sweep's engine options (--backend, --address, --ray-temp-dir, --executor) for run_sweep."""
+    return dict(backend=args.backend, address=args.address, ray_temp_dir=args.ray_temp_dir,
+                executor=args.executor)
 
 
 def main(argv=None):

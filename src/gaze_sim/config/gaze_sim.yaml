@@ -38,3 +38,4 @@
     decision_time_s: 0.65  # s charged per decision in mode fixed; in [0.0, 10.0]; read-only
     search: "raster"  # table search announced to the arbiter; one of 'raster', 'map'; read-only
     depth_plane: "table"  # the plane the camera casts its estimates onto; one of 'table', 'mid_height'; read-only
+    executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only

@@ -37,9 +37,9 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image
 
-from gaze_common.convert import conditions_reason, point_reason, s_to_time, to_point
+from gaze_common.convert import conditions_reason, ns_to_time, point_reason, s_to_time, to_point
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
-from gaze_common.params import Param, declare_and_validate
+from gaze_common.params import Param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import (
     DECISION_TIME_MODES,
@@ -108,6 +108,7 @@ PARAMS = [
           read_only=True),
     Param("depth_plane", DEFAULT_CONDITIONS["depth_plane"], "the plane the camera casts its estimates onto",
           choices=DEPTH_PLANES, read_only=True),
+    executor_param("its option services are coroutines, which rclpy's EventsExecutor does not await"),
 ]
 
 
@@ -273,11 +274,12 @@ class SimNode(Node):
         self._score_key = None
         msg = M.TrialConditions()
         for field in msg.get_fields_and_field_types():
-            if field != "trial_id":
+            if field not in ("trial_id", "issued"):
                 setattr(msg, field, getattr(c, field))
         msg.decision_time_mode = msg.decision_time_mode or "free"
         msg.search = msg.search or "raster"
         msg.trial_id = self.trial_id
+        msg.issued = ns_to_time(time.time_ns())
         self.conditions_msg = msg
         self.publish_clock()
         self.conditions_pub.publish(msg)
@@ -706,6 +708,7 @@ class SimNode(Node):
                                executing=side in self.pending, option=arm.option if side in self.pending else "",
                                at_home=at_home, last_request_id=self.last_request.get(side, 0))
         msg.header.stamp = s_to_time(self.world.t)
+        msg.issued = ns_to_time(time.time_ns())
         self.hand_pub[side].publish(msg)
 
     # -- clock, truth, score ---------------------------------------------------

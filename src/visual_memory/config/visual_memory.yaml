@@ -16,3 +16,4 @@
     model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type; read-only
     publish_rate_hz: 5.0  # rate (sim time) of the periodic belief publication; in [0.1, 200.0]; read-only
     input_wait_s: 10.0  # wall s a decision point waits for its frame before the beliefs go out without it (a lost frame); in [0.1, 600.0]
+    executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only

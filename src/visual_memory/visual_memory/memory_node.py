@@ -44,7 +44,7 @@ from std_srvs.srv import Trigger
 
 from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate, load_observation_models, model_file_params
+from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, ORACLE, ORACLE_SPREAD_M
 from visual_memory.memory import OCCLUDED_VIEWS, Detections, VisualMemory
@@ -69,6 +69,7 @@ PARAMS = [
           read_only=True),
     Param("input_wait_s", 10.0, "wall s a decision point waits for its frame before the beliefs go "
           "out without it (a lost frame)", 0.1, 600.0),
+    executor_param(),
 ]
 
 

@@ -66,9 +66,10 @@ def params_file(package):
 class Graph:
     """The five node processes of one worker, started and stopped by PID."""
 
-    def __init__(self, logdir, rtf, lockstep, hold_timeout=None):
+    def __init__(self, logdir, rtf, lockstep, hold_timeout=None, executor="single"):
         self.logdir = Path(logdir)
         self.rtf, self.lockstep, self.hold_timeout = rtf, lockstep, hold_timeout
+        self.executor = executor
         self.procs = {}
         self.logs = {}
         self.shm = set()            # Fast DDS files its nodes mapped, reaped once they are gone
@@ -97,6 +98,8 @@ class Graph:
                         "-p", f"lockstep:={'true' if self.lockstep else 'false'}", "-p", "arms:=right,left"]
             if self.hold_timeout is not None:
                 ros_args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
+        else:       # the simulator's coroutine services need the single-threaded executor
+            ros_args = [*ros_args, "-p", f"executor:={self.executor}"]
         params = params_file(pkg)
         files = ["--params-file", params] if params else []
         # The nodes get SIGTERM if the agent dies (a clean rclpy shutdown).
@@ -199,7 +202,8 @@ def agent_main(config):
         score_row,
     )
 
-    graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"))
+    graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"),
+                  config.get("executor", "single"))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     client = TrialClient(name=f"sweep_worker_{config['index']}")
     executor = SingleThreadedExecutor()

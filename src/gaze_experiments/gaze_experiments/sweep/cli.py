@@ -3,7 +3,7 @@ import argparse
 import itertools
 import sys
 
-from gaze_common.vocabulary import ORACLE, PAPER_STRATEGIES
+from gaze_common.vocabulary import EXECUTORS, ORACLE, PAPER_STRATEGIES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep.local import available_cores
 from gaze_experiments.sweep.plan import build_plan
@@ -90,7 +90,7 @@ def parse_args(argv):
 
 
 def add_backend_args(ap):
-    """--backend, --address, --ray-temp-dir (shared with fig3)."""
+    """--backend, --address, --ray-temp-dir, --executor (shared with fig3)."""
     ap.add_argument("--backend", choices=BACKENDS, default="local",
                     help="local: worker graphs on this machine; ray: one Ray actor per graph, on a "
                          "local loopback-only Ray instance or the cluster at --address")
@@ -98,6 +98,10 @@ def add_backend_args(ap):
                                       "default: start a Ray instance on 127.0.0.1 for this sweep")
     ap.add_argument("--ray-temp-dir", help="ray, local instance: its session folder (default: a new "
                                            "temporary folder, removed at the end)")
+    ap.add_argument("--executor", choices=EXECUTORS, default="single",
+                    help="rclpy executor of the memory, the arbiter and the executives: single "
+                         "(SingleThreadedExecutor) or events (EventsExecutor, less CPU per message; "
+                         "the same trial digests); the simulator stays on single")
 
 
 def main(argv=None):
@@ -113,7 +117,7 @@ def main(argv=None):
                          lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
                          max_attempts=args.max_attempts, progress_every=args.progress_every,
                          hold_timeout=args.hold_timeout, backend=args.backend, address=args.address,
-                         ray_temp_dir=args.ray_temp_dir)
+                         ray_temp_dir=args.ray_temp_dir, executor=args.executor)
     except (OSError, ValueError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2

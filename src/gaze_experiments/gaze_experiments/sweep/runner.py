@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from gaze_common.vocabulary import EXECUTORS
 from gaze_experiments.sweep.plan import describe, fmt_duration
 from gaze_experiments.sweep.results import BEFORE_THE_COLUMN, COLUMNS, ResultsFile
 
@@ -31,7 +32,8 @@ class Interrupted(Exception):
 class Sweep:
     def __init__(self, plan, out, jobs=None, resume=False, rtf=0.0, lockstep=True, logdir=None,
                  domain_base=None, max_attempts=3, progress_every=10.0, log=None, label="sweep",
-                 hold_timeout=HOLD_TIMEOUT, backend="local", address=None, ray_temp_dir=None):
+                 hold_timeout=HOLD_TIMEOUT, backend="local", address=None, ray_temp_dir=None,
+                 executor="single"):
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
         if address and backend != "ray":
@@ -42,6 +44,9 @@ class Sweep:
         self.resume = resume
         self.rtf, self.lockstep = float(rtf), bool(lockstep)
         self.hold_timeout = hold_timeout
+        if executor not in EXECUTORS:
+            raise ValueError(f"unknown executor {executor!r}; known: {', '.join(EXECUTORS)}")
+        self.executor = executor
         self.logdir = Path(logdir) if logdir else self.out.parent / (self.out.stem + "-logs")
         self.domain_base = domain_base
         self.backend, self.address, self.ray_temp_dir = backend, address, ray_temp_dir
@@ -56,9 +61,11 @@ class Sweep:
         if self.backend == "ray":
             from gaze_experiments.sweep.ray_backend import RayPool
             return RayPool(self.logdir, self.rtf, self.lockstep, self.hold_timeout, self.domain_base,
-                           address=self.address, temp_dir=self.ray_temp_dir, log=self._say)
+                           address=self.address, temp_dir=self.ray_temp_dir, log=self._say,
+                           executor=self.executor)
         from gaze_experiments.sweep.local import LocalPool
-        return LocalPool(self.logdir, self.rtf, self.lockstep, self.hold_timeout, self.domain_base)
+        return LocalPool(self.logdir, self.rtf, self.lockstep, self.hold_timeout, self.domain_base,
+                         executor=self.executor)
 
     def _say(self, text):
         self.log(f"[{self.label}] {text}")
