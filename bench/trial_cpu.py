@@ -32,7 +32,7 @@ Categories (a sample goes to the first that matches, innermost frame first):
 
     tools/run python bench/trial_cpu.py [--length 300] [--seed 0] [--strategy reward]
                                         [--domain D] [--rate 97] [--keep DIR]
-                                        [--no-profile | --split-from DIR]
+                                        [--no-profile | --split-from DIR] [--executor single|events]
 
 py-spy needs ptrace rights on the nodes (root, or kernel.yama.ptrace_scope 0). Its
 stops (it pauses a process for each sample) inflate the CPU time of the threads it
@@ -57,6 +57,7 @@ from pathlib import Path
 
 import psutil
 
+from gaze_common.vocabulary import EXECUTORS
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import HOLD_TIMEOUT, Worker
 from graph_bench import cpu_s, emit, wait_event
@@ -161,13 +162,16 @@ def main(argv=None):
                                          "py-spy profiles an earlier run kept in this folder (--keep): "
                                          "py-spy's stops inflate the threads' CPU times it measures")
     ap.add_argument("--keep", help="keep the node logs and py-spy's raw profiles here")
+    ap.add_argument("--executor", choices=EXECUTORS, default="single",
+                    help="the nodes' rclpy executor (the sweep's --executor)")
     args = ap.parse_args(argv)
     pyspy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     logdir = args.keep or tempfile.mkdtemp(prefix="trial-cpu-")
     Path(logdir).mkdir(parents=True, exist_ok=True)
     conditions = make_conditions(seed=args.seed, strategy=args.strategy, trial_length=args.length)
     # The sweep's hold timeout: py-spy's stops must not release a lockstep hold.
-    worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True, hold_timeout=HOLD_TIMEOUT)
+    worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True, hold_timeout=HOLD_TIMEOUT,
+                    executor=args.executor)
     spies = {}
     try:
         ready = wait_event(worker, {"ready", "busy"}, 180.0)

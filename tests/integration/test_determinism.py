@@ -82,12 +82,11 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
         runs["clock step 0.1 s"] = _trial(probe, seed=21)
     finally:
         codes.update({f"{k} (clock step 0.1 s)": v for k, v in coarse.stop().items()})
-    # the memory, the arbiter and the executives on rclpy's EventsExecutor (the sweep's
-    # --executor events): the same trial
+    # every node on rclpy's EventsExecutor (the sweep's --executor events): the same trial
     (logdir / "events_executor").mkdir()
     events_args = ["-p", "executor:=events"]
     evgraph = Graph(logdir / "events_executor", extra_args={
-        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left"],
+        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left", *events_args],
         "visual_memory": events_args, "gaze_arbiter": events_args,
         "right_arm_executive": events_args, "left_arm_executive": events_args})
     try:

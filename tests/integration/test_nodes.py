@@ -16,6 +16,7 @@ NODES = [  # package, executable, node name, ros args
      ["-r", "__node:=left_arm_executive", "-p", "arm:=left"]),
     ("gaze_experiments", "rerun_logger", "rerun_logger", ["-p", "output:=nodes_probe.rrd"]),
     # on rclpy's EventsExecutor (the sweep's --executor events), which stops otherwise
+    ("gaze_sim", "sim", "gaze_sim", ["-p", "real_time_factor:=1.0", "-p", "executor:=events"]),
     ("visual_memory", "visual_memory", "visual_memory", ["-p", "executor:=events"]),
     ("arm_executive", "arm_executive", "right_arm_executive",
      ["-r", "__node:=right_arm_executive", "-p", "arm:=right", "-p", "executor:=events"]),
@@ -53,16 +54,6 @@ def test_node_joins_the_graph_and_exits_cleanly_on_sigint(ros_node, logdir, pack
         code, took = proc.stop(timeout=5.0)
     assert code == 0, proc.output()
     assert took < 2.0, f"{exe} took {took:.2f} s to exit after SIGINT"
-
-
-def test_simulator_refuses_the_events_executor_with_the_reason(logdir):
-    proc = start_node("gaze_sim", "sim", logdir, name="sim_events", ros_args=["-p", "executor:=events"])
-    proc.popen.wait(timeout=30)
-    code, _ = proc.stop()
-    out = proc.output()
-    assert code == 2, out
-    assert "Traceback" not in out, out
-    assert any("parameter 'executor'" in line and "does not await" in line for line in out.splitlines()), out
 
 
 def _start_batches():

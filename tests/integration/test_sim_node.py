@@ -12,13 +12,24 @@ import pytest
 from procs import spin_until, start_node
 
 
-@pytest.fixture
-def sim(logdir):
+def _start_sim(logdir, *extra):
     proc = start_node("gaze_sim", "sim", logdir, ros_args=[
-        "-p", "real_time_factor:=0.0", "-p", "autostart:=false", "-p", "lockstep:=false"])
+        "-p", "real_time_factor:=0.0", "-p", "autostart:=false", "-p", "lockstep:=false", *extra])
     yield proc
     code, _ = proc.stop()
     assert code == 0, proc.output()
+
+
+@pytest.fixture
+def sim(logdir):
+    yield from _start_sim(logdir)
+
+
+@pytest.fixture(params=["single", "events"])
+def sim_on_executor(logdir, request):
+    """The simulator on each rclpy executor: ``(process, executor)``."""
+    for proc in _start_sim(logdir, "-p", f"executor:={request.param}"):
+        yield proc, request.param
 
 
 def _call(node, client, request, timeout=20.0):
@@ -91,8 +102,11 @@ def test_fixation_is_reached_and_detections_come_with_it(ros_node, sim):
         assert d.entity_id > 0 and d.kind in (0, 1) and math.isfinite(d.position.x)
 
 
-def test_option_service_refuses_bad_requests_and_runs_an_option(ros_node, sim):
-    from gaze_interfaces.msg import Score
+def test_option_service_refuses_bad_requests_and_runs_an_option(ros_node, sim_on_executor):
+    """On SingleThreadedExecutor the service answers when the option ends, with its outcome;
+    on EventsExecutor (which does not await a coroutine handler) at once, and the outcome
+    comes on the arm's option_outcome topic."""
+    from gaze_interfaces.msg import OptionOutcome, Score
     from gaze_interfaces.srv import ExecuteOption, ResetTrial
     from geometry_msgs.msg import Point
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -100,7 +114,9 @@ def test_option_service_refuses_bad_requests_and_runs_an_option(ros_node, sim):
     arm = ros_node.create_client(ExecuteOption, "/right_arm/execute_option")
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    _, executor = sim_on_executor
     scores = _collect(ros_node, Score, "/score", latched)
+    outcomes = _collect(ros_node, OptionOutcome, "/right_arm/option_outcome")
     r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(trial_length=400.0)))
     assert r.success
     for option, target, word in (("fly", Point(), "unknown option"),
@@ -109,8 +125,14 @@ def test_option_service_refuses_bad_requests_and_runs_an_option(ros_node, sim):
         resp = _call(ros_node, arm, ExecuteOption.Request(option=option, target=target))
         assert not resp.accepted and resp.reason and word in resp.reason, (option, resp.reason)
     resp = _call(ros_node, arm, ExecuteOption.Request(option="moveToTable", target=Point()))
-    assert resp.accepted and resp.outcome.success, resp.reason
-    assert resp.outcome.duration == pytest.approx(2.95, rel=0.1)
+    assert resp.accepted, resp.reason
+    assert spin_until(ros_node, lambda: outcomes, 20.0), "no outcome on /right_arm/option_outcome"
+    if executor == "single":
+        assert resp.outcome == outcomes[0]
+    else:
+        assert resp.outcome.option == ""          # answered when the option started
+    assert outcomes[0].option == "moveToTable" and outcomes[0].success
+    assert outcomes[0].duration == pytest.approx(2.95, rel=0.1)
     trial = r.conditions.trial_id
     assert spin_until(ros_node, lambda: any(s.trial_id == trial and not s.running for s in scores), 60.0)
     final = [s for s in scores if s.trial_id == trial][-1]

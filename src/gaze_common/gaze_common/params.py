@@ -156,19 +156,15 @@ def declare_and_validate(node, specs):
     return values
 
 
-def executor_param(refuse_events=None):
+def executor_param():
     """The read-only ``executor`` parameter :func:`gaze_common.rosnode.run_node` spins the
     node on: ``single`` (rclpy's SingleThreadedExecutor) or ``events`` (rclpy's
-    ``experimental.EventsExecutor``: a C++ event queue, no wait set rebuilt per callback).
-    ``refuse_events``: the reason a node cannot run on ``events``."""
+    ``experimental.EventsExecutor``: a C++ event queue, no wait set rebuilt per callback)."""
     from gaze_common.vocabulary import EXECUTORS
-
-    def check(value):
-        return refuse_events if value == "events" and refuse_events else None
 
     return Param("executor", "single", "rclpy executor to spin on: single (SingleThreadedExecutor) or "
                                        "events (rclpy.experimental.EventsExecutor, fewer CPU s per "
-                                       "callback)", choices=EXECUTORS, read_only=True, check=check)
+                                       "callback)", choices=EXECUTORS, read_only=True)
 
 
 def model_file_params(prefix="model_file"):

@@ -10,8 +10,8 @@ or ``events``, rclpy 7.1.6's ``experimental.EventsExecutor``, which dispatches f
 C++ event queue. The latter hands a subscription callback no message info (a
 callback taking ``(msg, info)`` fails with "SystemError: null argument to internal
 routine", so the graph's messages carry the stamps it needs) and does not await
-coroutine service handlers, so the simulator, whose option services are coroutines,
-refuses it.
+coroutine service handlers (the simulator's option services then answer when the
+option starts, not when it ends).
 """
 import sys
 

@@ -18,6 +18,8 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
 Services    /gaze_sim/reset_trial   gaze_interfaces/ResetTrial     new trial with conditions
             /gaze/fixate            gaze_interfaces/Fixate         fixation point (answers at once)
             /<arm>_arm/execute_option gaze_interfaces/ExecuteOption answers when the option ends
+                                    (executor:=events: at once, accepted or refused, with no
+                                    outcome; the outcome topic and the decision points carry it)
 
 The simulator does not use sim time itself: a steady wall-clock timer advances the
 physics at ``real_time_factor`` (0: as fast as it can) and publishes /clock. At every
@@ -108,7 +110,7 @@ PARAMS = [
           read_only=True),
     Param("depth_plane", DEFAULT_CONDITIONS["depth_plane"], "the plane the camera casts its estimates onto",
           choices=DEPTH_PLANES, read_only=True),
-    executor_param("its option services are coroutines, which rclpy's EventsExecutor does not await"),
+    executor_param(),
 ]
 
 
@@ -143,7 +145,7 @@ class SimNode(Node):
         self.fixation_seq = 0
         self.gaze_target = None
         self.t_fixation_done = None
-        self.pending = {}                   # side -> (Future, request_id, decision_seq, start)
+        self.pending = {}                   # side -> (Future or None, request_id, decision_seq, start)
         self.t_option_done = {}             # side -> sim time of the last outcome
         self.latency = {"gaze": [], "arm": []}
         self.options_executed = 0
@@ -189,6 +191,9 @@ class SimNode(Node):
         # An option's handler awaits its outcome, which the stepping timer produces:
         # in the default (mutually exclusive) group the pending handler would block
         # the timer for ever, so the option services get a reentrant group.
+        # EventsExecutor does not await a coroutine handler: there the service answers
+        # when the option starts (the outcome topic and the decision points carry its end).
+        self.answer_at_start = p["executor"] == "events"
         options_group = ReentrantCallbackGroup()
         for side in SIDES:
             self.create_service(S.ExecuteOption, f"/{side}_arm/execute_option",
@@ -614,44 +619,21 @@ class SimNode(Node):
 
     # -- arms ----------------------------------------------------------------
     def _option_handler(self, side):
+        if self.answer_at_start:
+            def handler(request, response):
+                response, _ = self.start_option(side, request, response, await_outcome=False)
+                return response
+            return handler
+
         async def handler(request, response):
             return await self.on_execute(side, request, response)
         return handler
 
     async def on_execute(self, side, request, response):
-        target = (request.target.x, request.target.y, request.target.z)
-        if not self.running:
-            response.accepted, response.reason = False, "no trial running"
+        """Start the option; answer with its outcome when it ends (or at once if refused)."""
+        response, future = self.start_option(side, request, response, await_outcome=True)
+        if future is None:
             return response
-        if request.option not in W.OPTIONS:
-            response.accepted = False
-            response.reason = f"unknown option {request.option[:40]!r}; expected one of {', '.join(W.OPTIONS)}"
-            return response
-        if not _finite(*target):
-            response.accepted, response.reason = False, f"non-finite target {target}"
-            return response
-        seq = int(request.decision_seq)
-        verdict = self.lockstep.on_request(side, seq)
-        if not verdict.apply:
-            response.accepted, response.reason = False, verdict.reason
-            return response
-        if side in self.pending:
-            response.accepted, response.reason = False, f"{side} arm is busy"
-            return response
-        started = self.world.start_option(side, request.option, np.array(target),
-                                          int(request.target_entity))
-        self.lockstep.request_answered(side, seq)     # started or refused: the arm has answered
-        self.kick()
-        if not started.accepted:
-            response.accepted, response.reason = False, started.reason
-            return response
-        if side in self.t_option_done:
-            self.latency["arm"].append(self.world.t - self.t_option_done.pop(side))
-        self.digest.add("option", self.world.t, side, request.option, *target, int(request.target_entity))
-        self.request_id += 1
-        future = Future()
-        self.pending[side] = (future, self.request_id, seq, self.world.t)
-        self.publish_hand_state(side)
         outcome_msg, reason = await future
         response.accepted = outcome_msg is not None
         response.reason = reason
@@ -659,10 +641,49 @@ class SimNode(Node):
             response.outcome = outcome_msg
         return response
 
+    def start_option(self, side, request, response, await_outcome):
+        """Check and start one option: ``(response, future)``; the future (None if refused
+        or not ``await_outcome``) gets ``(OptionOutcome or None, reason)`` when it ends."""
+        target = (request.target.x, request.target.y, request.target.z)
+        if not self.running:
+            response.accepted, response.reason = False, "no trial running"
+            return response, None
+        if request.option not in W.OPTIONS:
+            response.accepted = False
+            response.reason = f"unknown option {request.option[:40]!r}; expected one of {', '.join(W.OPTIONS)}"
+            return response, None
+        if not _finite(*target):
+            response.accepted, response.reason = False, f"non-finite target {target}"
+            return response, None
+        seq = int(request.decision_seq)
+        verdict = self.lockstep.on_request(side, seq)
+        if not verdict.apply:
+            response.accepted, response.reason = False, verdict.reason
+            return response, None
+        if side in self.pending:
+            response.accepted, response.reason = False, f"{side} arm is busy"
+            return response, None
+        started = self.world.start_option(side, request.option, np.array(target),
+                                          int(request.target_entity))
+        self.lockstep.request_answered(side, seq)     # started or refused: the arm has answered
+        self.kick()
+        if not started.accepted:
+            response.accepted, response.reason = False, started.reason
+            return response, None
+        if side in self.t_option_done:
+            self.latency["arm"].append(self.world.t - self.t_option_done.pop(side))
+        self.digest.add("option", self.world.t, side, request.option, *target, int(request.target_entity))
+        self.request_id += 1
+        future = Future() if await_outcome else None
+        self.pending[side] = (future, self.request_id, seq, self.world.t)
+        self.publish_hand_state(side)
+        response.accepted = True
+        return response, future
+
     def _finish_option(self, side, outcome, reason):
         entry = self.pending.pop(side, None)
         if outcome is None:
-            if entry is not None and not entry[0].done():
+            if entry is not None and entry[0] is not None and not entry[0].done():
                 entry[0].set_result((None, reason))
             self.publish_hand_state(side)
             return
@@ -692,7 +713,7 @@ class SimNode(Node):
         self._outcomes_now.append(msg)
         self.outcome_pub[side].publish(msg)
         self.publish_hand_state(side)
-        if entry is not None and not entry[0].done():
+        if entry is not None and entry[0] is not None and not entry[0].done():
             entry[0].set_result((msg, ""))
 
     def publish_hand_state(self, side):

@@ -98,8 +98,7 @@ class Graph:
                         "-p", f"lockstep:={'true' if self.lockstep else 'false'}", "-p", "arms:=right,left"]
             if self.hold_timeout is not None:
                 ros_args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
-        else:       # the simulator's coroutine services need the single-threaded executor
-            ros_args = [*ros_args, "-p", f"executor:={self.executor}"]
+        ros_args = [*ros_args, "-p", f"executor:={self.executor}"]
         params = params_file(pkg)
         files = ["--params-file", params] if params else []
         # The nodes get SIGTERM if the agent dies (a clean rclpy shutdown).

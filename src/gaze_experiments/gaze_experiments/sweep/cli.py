@@ -99,9 +99,8 @@ def add_backend_args(ap):
     ap.add_argument("--ray-temp-dir", help="ray, local instance: its session folder (default: a new "
                                            "temporary folder, removed at the end)")
     ap.add_argument("--executor", choices=EXECUTORS, default="single",
-                    help="rclpy executor of the memory, the arbiter and the executives: single "
-                         "(SingleThreadedExecutor) or events (EventsExecutor, less CPU per message; "
-                         "the same trial digests); the simulator stays on single")
+                    help="the nodes' rclpy executor: single (SingleThreadedExecutor) or events "
+                         "(EventsExecutor: less CPU per message, the same trial digests)")
 
 
 def main(argv=None):
