@@ -156,6 +156,17 @@ def declare_and_validate(node, specs):
     return values
 
 
+def executor_param():
+    """The read-only ``executor`` parameter :func:`gaze_common.rosnode.run_node` spins the
+    node on: ``single`` (rclpy's SingleThreadedExecutor) or ``events`` (rclpy's
+    ``experimental.EventsExecutor``: a C++ event queue, no wait set rebuilt per callback)."""
+    from gaze_common.vocabulary import EXECUTORS
+
+    return Param("executor", "single", "rclpy executor to spin on: single (SingleThreadedExecutor) or "
+                                       "events (rclpy.experimental.EventsExecutor, fewer CPU s per "
+                                       "callback)", choices=EXECUTORS, read_only=True)
+
+
 def model_file_params(prefix="model_file"):
     """One parameter ``<prefix>_<plane>`` per depth plane: the observation model file of
     that plane ('' = the shipped one). The arbiter and the visual memory declare them."""
