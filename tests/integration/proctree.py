@@ -17,6 +17,7 @@ class Watch:
         self.root = psutil.Process(root)
         self.seen = {}              # pid -> (psutil.Process, name)
         self.shm = {}               # /dev/shm file -> names of the processes that mapped it
+        self.cmdlines = {}          # pid -> its latest command line
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -36,6 +37,7 @@ class Watch:
                 name = p.name()
                 # ros2run is bash until it execs the node: keep the latest name.
                 self.seen[p.pid] = (self.seen.get(p.pid, (p, name))[0], name)
+                self.cmdlines[p.pid] = p.cmdline()
                 with open(f"/proc/{p.pid}/maps") as f:
                     for line in f:
                         if "/dev/shm/" in line:

@@ -1,6 +1,7 @@
 """The sweep runner on the real graph: rows written as trials finish, a SIGKILL mid-trial
 loses no finished row, corrupts nothing and leaves no process, and --resume completes
-the sweep without redoing finished trials."""
+the sweep without redoing finished trials (here on the other rclpy executor: a trial is
+the same trial on either)."""
 import os
 import re
 import signal
@@ -71,8 +72,8 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
     # Resume: only the missing trials run; the finished rows stay as they were.
     err2 = tmp_path / "sweep2.err"
     with open(err2, "wb") as err:
-        resumed = subprocess.Popen(argv + ["--resume"], stdout=subprocess.DEVNULL, stderr=err,
-                                   start_new_session=True)
+        resumed = subprocess.Popen(argv + ["--resume", "--executor", "events"], stdout=subprocess.DEVNULL,
+                                   stderr=err, start_new_session=True)
     watch2 = Watch(resumed.pid)
     try:
         assert resumed.wait(timeout=150) == 0, err2.read_text()
@@ -81,6 +82,9 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
         watch2.stop()
         watch2.kill_leftovers()
     text = err2.read_text()
+    nodes = {pid: cmd for pid, (_, name) in watch2.seen.items() if name in ("sim", "visual_memory",
+             "gaze_arbiter", "arm_executive") for cmd in [watch2.cmdlines.get(pid, [])]}
+    assert nodes and all("executor:=events" in cmd for cmd in nodes.values()), nodes
     assert f"4 trials planned, {k} already in" in text, text
     assert len(re.findall(r"\] done ", text)) == 4 - k
     final = read_results(out)
