@@ -7,6 +7,8 @@ Subscribes  /decision_point       (gaze_interfaces/DecisionPoint)  when to decid
 Publishes   /<arm>_arm/status      (gaze_interfaces/ArmStatus)  at every decision point and at status_rate_hz
             /arm_events            (gaze_interfaces/ArmEvent)   grasps, placements, drops
 Calls       /<arm>_arm/execute_option (gaze_interfaces/ExecuteOption)  answered when the option ends
+                                   (a simulator on EventsExecutor: when it starts); only a refusal
+                                   is read from the answer, the outcome from the decision points
 
 Each decision takes the option of highest V^o (eq. 1) over the beliefs of a decision
 point; see :mod:`arm_executive.executive` for targets and waiting. Decision points
