@@ -166,11 +166,14 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
         assert len({n for _, n, _ in placed}) == 2, f"both actors on one Ray node:\n{text1()}"
         actor_pid = {int(i): int(p) for i, _, p in placed}
 
-        # SIGKILL the Ray worker process of a graph half-way through its trial.
+        # SIGKILL the Ray worker process of a graph in the middle of its trial, as early in
+        # the sweep as one is seen running (progress comes every ~10 sim s here: waiting for
+        # the second half of a trial once let the sweep get to its last trial first, and the
+        # other worker finished it before the driver could be killed).
         half = _wait(lambda: re.findall(rf"w(\d) \S+ s\d+ (\d+)/{LENGTH:g}s", text1()) and
                      [int(i) for i, s in re.findall(rf"w(\d) \S+ s\d+ (\d+)/{LENGTH:g}s", text1())
-                      if LENGTH / 2 <= int(s) < LENGTH],
-                     180, "a trial half-way", text1, period=0.05)
+                      if 0 < int(s) < LENGTH],
+                     180, "a trial under way", text1, period=0.05)
         victim = half[0]
         assert data_rows(out) < PLANNED
         os.kill(actor_pid[victim], signal.SIGKILL)
