@@ -49,6 +49,7 @@ def ns_to_time(ns: int):
 
 
 def time_to_ns(stamp) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time (exact: no float seconds)."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 

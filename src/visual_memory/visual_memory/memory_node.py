@@ -42,7 +42,7 @@ from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
-from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_s
+from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_ns, time_to_s
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
@@ -150,7 +150,7 @@ class VisualMemoryNode(GraphNode):
         if not self.of_this_trial("detections", msg.trial_id):
             return  # a frame of another trial (before or after a reset)
         if msg.at_fixation:
-            key = (msg.fixation_seq, _ns(msg.header.stamp))
+            key = (msg.fixation_seq, time_to_ns(msg.header.stamp))
             if key in self.frames_seen:
                 return  # sent again with its decision point (gaze_sim): taken in once
             remember(self.frames_seen, key, True, keep=16)
@@ -222,7 +222,7 @@ class VisualMemoryNode(GraphNode):
             return
         t = time_to_s(point.header.stamp)
         if self.oracle:
-            truth = self.truths.get(_ns(point.header.stamp))
+            truth = self.truths.get(time_to_ns(point.header.stamp))
             if truth is None and not force:
                 return                       # the ground truth of this point is still on the way
             if truth is not None:
@@ -244,7 +244,7 @@ class VisualMemoryNode(GraphNode):
     def on_ground_truth(self, msg):
         if not self.oracle or msg.trial_id != self.trial_id:
             return
-        remember(self.truths, _ns(msg.header.stamp), msg)
+        remember(self.truths, time_to_ns(msg.header.stamp), msg)
         self.answer_point()
 
     def hold_the_truth(self, truth, t):
@@ -342,10 +342,6 @@ class VisualMemoryNode(GraphNode):
     def publish(self):
         self.update_seq += 1
         self.pub.publish(self.beliefs_msg())
-
-
-def _ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def main(args=None):
