@@ -4,12 +4,12 @@
 Runs the same short sweep (8 trials of 60 s by default: the reward strategy at the
 paper's conditions, seeds base_seed + i) on the local backend in today's baseline
 setting (separate node processes on rclpy's SingleThreadedExecutor, ``--jobs 1``), then
-in each setting this code offers (``--executor events``, at ``--jobs 1`` and at
-``--jobs`` = the cores it may use), and takes the best. Prints JSON lines
+in each setting this code offers (``--executor events``, ``--compose``, at ``--jobs 1``
+and at ``--jobs`` = the cores it may use), and takes the best. Prints JSON lines
 {"name", "value", "unit"} on stdout:
 
   sweep.sim_s_per_wall_s.baseline   single executor, --jobs 1
-  sweep.sim_s_per_wall_s.<setting>  each other setting (e.g. events_jobs1)
+  sweep.sim_s_per_wall_s.<setting>  each other setting (e.g. events_jobs1, composed_events_jobs2)
   sweep.sim_s_per_wall_s            the best setting
   sweep.speedup                     best / baseline (the issue's goal: >= 2.5)
   sweep.best                        which setting that was
@@ -17,9 +17,11 @@ in each setting this code offers (``--executor events``, at ``--jobs 1`` and at
 
 Each sweep's own wall time includes starting its graphs. Per-run lines go to stderr.
 ``--rounds R`` runs the settings R times, interleaved, and reports each setting's median
-(these machines' speed varies from minute to minute).
+(these machines' speed varies from minute to minute). ``--settings a,b`` runs only
+those besides the baseline.
 
-    tools/run python bench/sweep_bench.py [--trials 8] [--length 60] [--jobs N] [--rounds R] [--domain-base D]
+    tools/run python bench/sweep_bench.py [--trials 8] [--length 60] [--jobs N] [--rounds R]
+                                          [--settings S,...] [--domain-base D]
 """
 import argparse
 import json
@@ -38,15 +40,16 @@ def emit(name, value, unit):
     print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
 
 
-def one_sweep(plan, name, jobs, executor, domain_base):
+def one_sweep(plan, name, jobs, executor, compose, domain_base):
     t0 = time.monotonic()
-    rows = sweep_rows(plan, f"sweep_bench-{name}", jobs=jobs, executor=executor, domain_base=domain_base,
-                      progress_every=60.0)
+    rows = sweep_rows(plan, f"sweep_bench-{name}", jobs=jobs, executor=executor, compose=compose,
+                      domain_base=domain_base, progress_every=60.0)
     wall = time.monotonic() - t0
     if rows is None:
         raise SystemExit(1)
     sim = sum(r["sim_s"] for r in rows)
-    print(f"[sweep_bench] {name}: --executor {executor} --jobs {jobs}, {len(rows)} trials, {sim:.0f} sim s "
+    print(f"[sweep_bench] {name}: --executor {executor}{' --compose' if compose else ''} --jobs {jobs}, "
+          f"{len(rows)} trials, {sim:.0f} sim s "
           f"in {wall:.1f} s wall ({sim / wall:.2f} sim s/wall s)", file=sys.stderr)
     return sim / wall, {r["seed"]: r["digest"] for r in rows}
 
@@ -58,23 +61,34 @@ def main(argv=None):
     ap.add_argument("--base-seed", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=available_cores(), help="graphs at once in the parallel settings")
     ap.add_argument("--rounds", type=int, default=1, help="interleaved rounds; each setting's median is reported")
+    ap.add_argument("--settings", help="comma-separated settings to run besides the baseline "
+                                       "(default: all of them)")
     ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
     args = ap.parse_args(argv)
     plan = build_plan([make_conditions(trial_length=args.length)], ["reward"], args.trials, args.base_seed)
-    settings = [("baseline", 1, "single"), ("events_jobs1", 1, "events")]
+    settings = [("baseline", 1, "single", False), ("events_jobs1", 1, "events", False),
+                ("composed_events_jobs1", 1, "events", True)]
     if args.jobs > 1:
-        settings += [(f"single_jobs{args.jobs}", args.jobs, "single"), (f"events_jobs{args.jobs}", args.jobs, "events")]
-    rates = {name: [] for name, _, _ in settings}
+        n = args.jobs
+        settings += [(f"single_jobs{n}", n, "single", False), (f"events_jobs{n}", n, "events", False),
+                     (f"composed_events_jobs{n}", n, "events", True)]
+    if args.settings:
+        wanted = args.settings.split(",")
+        unknown = sorted(set(wanted) - {s[0] for s in settings})
+        if unknown:
+            ap.error(f"--settings: unknown {unknown}; known: {', '.join(s[0] for s in settings[1:])}")
+        settings = [s for s in settings if s[0] == "baseline" or s[0] in wanted]
+    rates = {name: [] for name, *_ in settings}
     digests = []
     for _ in range(max(1, args.rounds)):
-        for name, jobs, executor in settings:
-            rate, d = one_sweep(plan, name, jobs, executor, args.domain_base)
+        for name, jobs, executor, compose in settings:
+            rate, d = one_sweep(plan, name, jobs, executor, compose, args.domain_base)
             rates[name].append(rate)
             digests.append(d)
     median = {name: statistics.median(r) for name, r in rates.items()}
     best = max((n for n in median if n != "baseline"), key=median.get)
     emit("sweep.sim_s_per_wall_s.baseline", round(median["baseline"], 3), "sim s / wall s")
-    for name, _, _ in settings[1:]:
+    for name, *_ in settings[1:]:
         emit(f"sweep.sim_s_per_wall_s.{name}", round(median[name], 3), "sim s / wall s")
     emit("sweep.sim_s_per_wall_s", round(median[best], 3), "sim s / wall s")
     emit("sweep.speedup", round(median[best] / median["baseline"], 3), "x")

@@ -164,6 +164,8 @@ def main(argv=None):
     ap.add_argument("--keep", help="keep the node logs and py-spy's raw profiles here")
     ap.add_argument("--executor", choices=EXECUTORS, default="single",
                     help="the nodes' rclpy executor (the sweep's --executor)")
+    ap.add_argument("--compose", action="store_true",
+                    help="the five nodes in one process (the sweep's --compose)")
     args = ap.parse_args(argv)
     pyspy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     logdir = args.keep or tempfile.mkdtemp(prefix="trial-cpu-")
@@ -171,7 +173,7 @@ def main(argv=None):
     conditions = make_conditions(seed=args.seed, strategy=args.strategy, trial_length=args.length)
     # The sweep's hold timeout: py-spy's stops must not release a lockstep hold.
     worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True, hold_timeout=HOLD_TIMEOUT,
-                    executor=args.executor)
+                    executor=args.executor, compose=args.compose)
     spies = {}
     try:
         ready = wait_event(worker, {"ready", "busy"}, 180.0)
@@ -222,7 +224,7 @@ def main(argv=None):
                 spy.kill()
                 spy.wait()
         worker.stop()
-    split = sim_wall_split(Path(worker.logdir) / "gaze_sim.log")
+    split = sim_wall_split(Path(worker.logdir) / ("graph.log" if args.compose else "gaze_sim.log"))
     emit("cpu.trial_wall_s", round(wall, 2), "s")
     emit("cpu.real_time_factor", round(row["sim_s"] / wall, 3), "sim s / wall s")
     total = 0.0

@@ -11,6 +11,9 @@
   <exec_depend>gaze_interfaces</exec_depend>
   <exec_depend>gaze_common</exec_depend>
   <exec_depend>gaze_sim</exec_depend>
+  <exec_depend>visual_memory</exec_depend>
+  <exec_depend>gaze_controller</exec_depend>
+  <exec_depend>arm_executive</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -27,6 +27,7 @@ setup(
             "sweep = gaze_experiments.sweep:main",
             "fig3 = gaze_experiments.fig3:main",
             "rerun_logger = gaze_experiments.rerun_logger:main",
+            "graph = gaze_experiments.graph:main",
         ],
     },
 )

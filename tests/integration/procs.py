@@ -5,6 +5,7 @@ ROS_DOMAIN_ID). Stopping is SIGINT, a bounded wait, then SIGKILL of the same
 PID; nothing is ever stopped by name.
 """
 import os
+import shlex
 import signal
 import subprocess
 import time
@@ -110,8 +111,11 @@ class Graph:
             self.stop()
             raise
 
+    def node_names(self):
+        return set(self.procs)
+
     def wait_visible(self, node, timeout=30.0):
-        names = set(self.procs)
+        names = self.node_names()
         ok = spin_until(node, lambda: names <= {n for n, _ in node.get_node_names_and_namespaces()},
                         timeout)
         assert ok, self.outputs()
@@ -122,3 +126,25 @@ class Graph:
     def stop(self):
         codes = {name: proc.stop()[0] for name, proc in self.procs.items()}
         return codes
+
+
+class ComposedGraph(Graph):
+    """The five nodes in one process (``gaze_experiments graph``), stopped by PID.
+
+    ``extra_args``: per node, as for :class:`Graph` (they become that node's
+    ``--node-args``); ``ros_args``: the process's global ROS arguments (every node)."""
+
+    def __init__(self, logdir, extra_args=None, ros_args=()):
+        extra_args = extra_args or {}
+        args = []
+        for name, (_, _, own) in GRAPH.items():
+            if name.endswith("_arm_executive"):
+                own = []                # the graph names its executives and their arms itself
+            own = [*own, *extra_args.get(name, ())]
+            if own:
+                args += ["--node-args", name, shlex.join(own)]
+        self.procs = {"graph": start_node("gaze_experiments", "graph", logdir, name="graph",
+                                          args=args, ros_args=list(ros_args))}
+
+    def node_names(self):
+        return set(GRAPH)

@@ -1,7 +1,7 @@
 """Deterministic lockstep on the real graph: the same seed and conditions give the same
 trial, event for event (Score.digest over the fixations, option requests and outcomes),
-whatever the real-time factor, the clock period, the nodes' rclpy executor and the load on
-the machine; another seed
+whatever the real-time factor, the clock period, the nodes' rclpy executor, the nodes
+composed in one process or not, and the load on the machine; another seed
 gives another trial. docs/design.md, "Decision points and lockstep"."""
 import os
 import signal
@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 from graphprobe import Probe
-from procs import Graph
+from procs import ComposedGraph, Graph
 
 LENGTH = 60.0
 
@@ -95,6 +95,16 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
         runs["EventsExecutor"] = _trial(probe, seed=21)
     finally:
         codes.update({f"{k} (EventsExecutor)": v for k, v in evgraph.stop().items()})
+    # the five nodes in one process on one EventsExecutor (the sweep's --compose)
+    (logdir / "composed").mkdir()
+    composed = ComposedGraph(logdir / "composed", ros_args=events_args, extra_args={
+        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left"]})
+    try:
+        composed.wait_visible(ros_node)
+        probe.scores.clear()
+        runs["composed, EventsExecutor"] = _trial(probe, seed=21)
+    finally:
+        codes.update({f"{k} (composed)": v for k, v in composed.stop().items()})
     for name, s in runs.items():
         print(f"seed 21, {name}: digest {s.digest[:16]}, {s.placed_correct} placed, {s.fixations} fixations, "
               f"{s.options_executed} options, {s.decision_points} decision points, {s.resends} resends, "

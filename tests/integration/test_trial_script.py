@@ -29,9 +29,13 @@ def _start(args, tmp_path, offset):
     return p, out, err
 
 
-def test_tools_trial_prints_a_score_and_leaves_nothing(tmp_path):
+@pytest.mark.parametrize("layout, started_names", [
+    ([], {"sim", "gaze_arbiter", "run_trial"}),
+    (["--compose", "--executor", "events"], {"graph", "run_trial"}),
+], ids=["processes", "composed"])
+def test_tools_trial_prints_a_score_and_leaves_nothing(tmp_path, layout, started_names):
     shm_before = set(os.listdir("/dev/shm"))
-    p, out, err = _start(["--length", "20"], tmp_path, 111)
+    p, out, err = _start(["--length", "20", *layout], tmp_path, 111)
     watch = Watch(p.pid)
     try:
         rc = p.wait(timeout=120)
@@ -42,7 +46,9 @@ def test_tools_trial_prints_a_score_and_leaves_nothing(tmp_path):
     assert rc == 0, err.read_text()
     assert re.search(r"^score: \d+ objects correctly placed in 20 s", out.read_text(), re.M), out.read_text()
     started = {n for _, n in watch.seen.values()}
-    assert {"sim", "gaze_arbiter", "run_trial"} <= started, started
+    assert started_names <= started, started
+    if layout:
+        assert not started & {"sim", "gaze_arbiter", "visual_memory", "arm_executive"}, started
     assert not left, f"tools/trial left processes: {left}"
     left = watch.shm_leftovers(shm_before, {_domain(111)})
     assert not left, f"/dev/shm leftovers: {left}"
@@ -83,7 +89,8 @@ def test_tools_trial_help_prints_a_usage_text():
     r = subprocess.run([str(TRIAL), "--help"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("usage: tools/trial ")
-    for option in ("--strategy", "--length", "--rtf", "--free-running", "--record", "--bag", "--logs"):
+    for option in ("--strategy", "--length", "--rtf", "--free-running", "--record", "--bag", "--logs",
+                   "--compose"):
         assert option in r.stdout, option
     assert "set -euo pipefail" not in r.stdout and "ROOT=" not in r.stdout
 

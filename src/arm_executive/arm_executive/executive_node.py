@@ -65,10 +65,10 @@ PARAMS = [
 
 
 class ArmExecutiveNode(GraphNode):
-    def __init__(self):
+    def __init__(self, **node_options):
         # Two instances run side by side: start them with
         # `--ros-args -r __node:=right_arm_executive -p arm:=right` (and left).
-        super().__init__("arm_executive")
+        super().__init__("arm_executive", **node_options)
         p = declare_and_validate(self, PARAMS)
         self.arm = p["arm"]
         path = p["policy_file"] or str(default_policy_path(self.arm))

@@ -107,8 +107,8 @@ PARAMS = [
 
 
 class GazeArbiterNode(GraphNode):
-    def __init__(self):
-        super().__init__("gaze_arbiter")
+    def __init__(self, **node_options):
+        super().__init__("gaze_arbiter", **node_options)
         p = declare_and_validate(self, PARAMS)
         self.models = load_observation_models(p)     # depth plane -> its model
         self.model = self.models[DEFAULT_DEPTH_PLANE]

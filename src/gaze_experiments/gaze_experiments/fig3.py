@@ -1311,9 +1311,10 @@ def parse_args(argv):
 
 
 def backend_options(args):
-    """The sweep's engine options (--backend, --address, --ray-temp-dir, --executor) for run_sweep."""
+    """The sweep's engine options (--backend, --address, --ray-temp-dir, --executor, --compose)
+    for run_sweep."""
     return dict(backend=args.backend, address=args.address, ray_temp_dir=args.ray_temp_dir,
-                executor=args.executor)
+                executor=args.executor, compose=args.compose)
 
 
 def main(argv=None):

@@ -127,8 +127,8 @@ def _finite(*values):
 
 
 class SimNode(Node):
-    def __init__(self):
-        super().__init__("gaze_sim")
+    def __init__(self, **node_options):
+        super().__init__("gaze_sim", **node_options)
         p = declare_and_validate(self, PARAMS)
         self.p = p
         self.refuse = RefusalLog(self.get_logger())

@@ -74,8 +74,8 @@ PARAMS = [
 
 
 class VisualMemoryNode(GraphNode):
-    def __init__(self):
-        super().__init__("visual_memory")
+    def __init__(self, **node_options):
+        super().__init__("visual_memory", **node_options)
         p = declare_and_validate(self, PARAMS)
         self.models = load_observation_models(p)     # depth plane -> its model
         self.model = self.models[DEFAULT_DEPTH_PLANE]

@@ -23,6 +23,7 @@ This is the only module of the sweep that uses rclpy.
 import json
 import os
 import select
+import shlex
 import signal
 import subprocess
 import sys
@@ -42,6 +43,7 @@ GRAPH = [  # name, package, executable, ros args (as tools/trial starts them)
     ("left_arm_executive", "arm_executive", "arm_executive",
      ["-r", "__node:=left_arm_executive", "-p", "arm:=left"]),
 ]
+COMPOSED = "graph"   # the process of a composed graph (gaze_experiments.graph: all five nodes)
 
 
 def pdeathsig_prefix(sig="TERM"):
@@ -66,10 +68,11 @@ def params_file(package):
 class Graph:
     """The five node processes of one worker, started and stopped by PID."""
 
-    def __init__(self, logdir, rtf, lockstep, hold_timeout=None, executor="single"):
+    def __init__(self, logdir, rtf, lockstep, hold_timeout=None, executor="single", compose=False):
         self.logdir = Path(logdir)
         self.rtf, self.lockstep, self.hold_timeout = rtf, lockstep, hold_timeout
         self.executor = executor
+        self.compose = compose      # the five nodes in one process (gaze_experiments.graph)
         self.procs = {}
         self.logs = {}
         self.shm = set()            # Fast DDS files its nodes mapped, reaped once they are gone
@@ -90,18 +93,35 @@ class Graph:
         self.shm -= set(removed)
         return removed
 
+    def names(self):
+        """The processes of the graph: the five nodes, or the one that composes them."""
+        return [COMPOSED] if self.compose else [n for n, *_ in GRAPH]
+
+    @staticmethod
+    def holds_simulator(names):
+        return "gaze_sim" in names or COMPOSED in names
+
+    def sim_args(self):
+        # arms named, not discovered: a trial is the same trial from the graph's first on
+        args = ["-p", "autostart:=false", "-p", f"real_time_factor:={float(self.rtf)}",
+                "-p", f"lockstep:={'true' if self.lockstep else 'false'}", "-p", "arms:=right,left"]
+        if self.hold_timeout is not None:
+            args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
+        return args
+
     def argv(self, name):
+        executor = ["-p", f"executor:={self.executor}"]
+        # The nodes get SIGTERM if the agent dies (a clean rclpy shutdown).
+        if name == COMPOSED:
+            packages = dict.fromkeys(pkg for _, pkg, _, _ in GRAPH)    # each parameter file once
+            files = [a for pkg in packages if params_file(pkg) for a in ("--params-file", params_file(pkg))]
+            return pdeathsig_prefix("TERM") + [
+                "ros2run", "gaze_experiments", "graph", "--node-args", "gaze_sim",
+                shlex.join(self.sim_args()), "--ros-args", *files, *executor]
         _, pkg, exe, ros_args = next(g for g in GRAPH if g[0] == name)
-        if ros_args is None:   # the simulator
-            # arms named, not discovered: a trial is the same trial from the graph's first on
-            ros_args = ["-p", "autostart:=false", "-p", f"real_time_factor:={float(self.rtf)}",
-                        "-p", f"lockstep:={'true' if self.lockstep else 'false'}", "-p", "arms:=right,left"]
-            if self.hold_timeout is not None:
-                ros_args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
-        ros_args = [*ros_args, "-p", f"executor:={self.executor}"]
+        ros_args = [*(self.sim_args() if ros_args is None else ros_args), *executor]
         params = params_file(pkg)
         files = ["--params-file", params] if params else []
-        # The nodes get SIGTERM if the agent dies (a clean rclpy shutdown).
         return pdeathsig_prefix("TERM") + ["ros2run", pkg, exe, "--ros-args", *files, *ros_args]
 
     def start(self, name):
@@ -113,7 +133,7 @@ class Graph:
         self.logs[name] = log
 
     def start_all(self):
-        for name, *_ in GRAPH:
+        for name in self.names():
             self.start(name)
 
     def dead(self):
@@ -202,7 +222,7 @@ def agent_main(config):
     )
 
     graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"),
-                  config.get("executor", "single"))
+                  config.get("executor", "single"), bool(config.get("compose", False)))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     client = TrialClient(name=f"sweep_worker_{config['index']}")
     executor = SingleThreadedExecutor()
@@ -226,9 +246,9 @@ def agent_main(config):
             dead = graph.dead()
             if not dead and reason is None:
                 return
-            names = list(graph.procs) if (reason is not None or "gaze_sim" in dead) else dead
+            names = list(graph.procs) if (reason is not None or graph.holds_simulator(dead)) else dead
             graph.stop(names)
-            if "gaze_sim" in names:
+            if graph.holds_simulator(names):
                 client.forget()       # a new simulator counts trial ids from 1 again
             for n in names:
                 graph.start(n)

@@ -90,7 +90,7 @@ def parse_args(argv):
 
 
 def add_backend_args(ap):
-    """--backend, --address, --ray-temp-dir, --executor (shared with fig3)."""
+    """--backend, --address, --ray-temp-dir, --executor, --compose (shared with fig3)."""
     ap.add_argument("--backend", choices=BACKENDS, default="local",
                     help="local: worker graphs on this machine; ray: one Ray actor per graph, on a "
                          "local loopback-only Ray instance or the cluster at --address")
@@ -101,6 +101,9 @@ def add_backend_args(ap):
     ap.add_argument("--executor", choices=EXECUTORS, default="single",
                     help="the nodes' rclpy executor: single (SingleThreadedExecutor) or events "
                          "(EventsExecutor: less CPU per message, the same trial digests)")
+    ap.add_argument("--compose", action="store_true",
+                    help="each worker runs its five nodes in one process on one executor "
+                         "(gaze_experiments graph: less CPU per trial, the same trial digests)")
 
 
 def main(argv=None):
@@ -116,7 +119,7 @@ def main(argv=None):
                          lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
                          max_attempts=args.max_attempts, progress_every=args.progress_every,
                          hold_timeout=args.hold_timeout, backend=args.backend, address=args.address,
-                         ray_temp_dir=args.ray_temp_dir, executor=args.executor)
+                         ray_temp_dir=args.ray_temp_dir, executor=args.executor, compose=args.compose)
     except (OSError, ValueError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2

@@ -1,0 +1,111 @@
+"""The five nodes composed in one process (``gaze_experiments graph``, the sweep's
+``--compose``): the same graph to a user, bad input refused at start, and in a sweep
+the same trials as five processes, a death of the one process costing a retry, not a row."""
+import os
+import re
+import signal
+import subprocess
+import time
+
+import pytest
+
+from gaze_experiments.sweep import read_results
+from procs import GRAPH, INSTALL, ComposedGraph, start_node
+from proctree import Watch, data_rows
+
+SWEEP = INSTALL / "lib" / "gaze_experiments" / "sweep"
+
+
+def _domain(offset):
+    base = int(os.environ.get("ROS_DOMAIN_ID", "1"))
+    return 1 + (base + offset) % 220
+
+
+def test_composed_graph_shows_the_five_nodes_and_stops_cleanly(ros_node, logdir):
+    graph = ComposedGraph(logdir, ros_args=["-p", "executor:=events"])
+    try:
+        graph.wait_visible(ros_node)
+        names = {n for n, _ in ros_node.get_node_names_and_namespaces()}
+        assert set(GRAPH) <= names
+        # each executive got its own arm, not the other's
+        from rcl_interfaces.srv import GetParameters
+        for arm in ("right", "left"):
+            cli = ros_node.create_client(GetParameters, f"/{arm}_arm_executive/get_parameters")
+            assert cli.wait_for_service(timeout_sec=10.0)
+            future = cli.call_async(GetParameters.Request(names=["arm", "executor"]))
+            from procs import spin_until
+            assert spin_until(ros_node, future.done, 10.0)
+            values = [v.string_value for v in future.result().values]
+            assert values == [arm, "events"], values
+            ros_node.destroy_client(cli)
+    finally:
+        code, took = graph.procs["graph"].stop()
+    assert code == 0, graph.outputs()
+    assert took < 5.0, f"{took:.1f} s to stop after SIGINT"
+
+
+@pytest.mark.parametrize("node_args, words", [
+    (["--node-args", "nobody", "-p x:=1"], ["unknown node 'nobody'", "gaze_sim"]),
+    (["--node-args", "visual_memory", "-p n_particles:=-5"], ["n_particles"]),
+], ids=["unknown-node", "refused-parameter"])
+def test_composed_graph_refuses_bad_input_naming_it(logdir, node_args, words):
+    proc = start_node("gaze_experiments", "graph", logdir, name="graph_bad", args=node_args)
+    proc.popen.wait(timeout=60)
+    code, _ = proc.stop()
+    out = proc.output()
+    assert code == 2, out
+    assert "Traceback" not in out, out
+    for w in words:
+        assert w in out, out
+
+
+@pytest.mark.slow
+def test_composed_sweep_gives_the_same_rows_and_survives_a_killed_graph(tmp_path):
+    plan = ["--trials", "2", "--strategies", "reward", "--length", "30", "--progress-every", "1"]
+    out_c, out_s = tmp_path / "composed.csv", tmp_path / "separate.csv"
+    err_c = tmp_path / "composed.err"
+    argv = [str(SWEEP), "--out", str(out_c), *plan, "--jobs", "1", "--compose", "--executor", "events",
+            "--domain-base", str(_domain(141)), "--logs", str(tmp_path / "logs-c")]
+    with open(err_c, "wb") as err:
+        runner = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+    watch = Watch(runner.pid)
+    try:
+        # SIGKILL the one node process once the first trial is under way
+        deadline, killed = time.monotonic() + 180, None
+        while killed is None and runner.poll() is None and time.monotonic() < deadline:
+            m = re.findall(r"w0 reward s1000 (\d+)/30s", err_c.read_text(errors="replace"))
+            if m and int(m[-1]) >= 1 and data_rows(out_c) == 0:
+                watch.scan()
+                graphs = [pid for pid, name in watch.alive() if name == "graph"]
+                assert len(graphs) == 1, watch.alive()
+                nodes = [name for _, name in watch.alive()
+                         if name in ("sim", "visual_memory", "gaze_arbiter", "arm_executive")]
+                assert not nodes, f"--compose started node processes: {nodes}"
+                os.kill(graphs[0], signal.SIGKILL)
+                killed = graphs[0]
+            time.sleep(0.05)
+        assert killed is not None, f"no trial under way to kill:\n{err_c.read_text()}"
+        assert runner.wait(timeout=240) == 0, err_c.read_text()
+        assert not watch.wait_gone(15), "the sweep left processes behind"
+    finally:
+        watch.stop()
+        watch.kill_leftovers()
+    text = err_c.read_text()
+    composed = read_results(out_c)
+    assert composed.bad_lines == 0 and len(composed.rows) == 2 and len(composed.keys) == 2, text
+    first = next(r for r in composed.rows if r["seed"] == 1000)
+    assert first["attempt"] == 2, (first, text)         # the killed trial ran again, once
+    graph_cmds = [c for pid, (_, n) in watch.seen.items() if n == "graph" for c in [watch.cmdlines.get(pid, [])]]
+    assert len(graph_cmds) == 2 and all("executor:=events" in c for c in graph_cmds), graph_cmds
+
+    # the same plan on five processes per graph: the same trials
+    separate = subprocess.run([str(SWEEP), "--out", str(out_s), *plan, "--jobs", "2",
+                               "--domain-base", str(_domain(143)), "--logs", str(tmp_path / "logs-s")],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=300)
+    assert separate.returncode == 0, separate.stderr.decode(errors="replace")
+    rows_s = {r["seed"]: r for r in read_results(out_s).rows}
+    for r in composed.rows:
+        s = rows_s[r["seed"]]
+        assert (r["digest"], r["placed_correct"], r["fixations"], r["options_executed"]) == \
+            (s["digest"], s["placed_correct"], s["fixations"], s["options_executed"]), r["seed"]
+        assert r["decisions"] == r["fixations"] and r["hold_timeouts"] == 0
