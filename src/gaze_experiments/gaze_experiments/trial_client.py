@@ -94,6 +94,16 @@ class TrialClient(Node):
                              f"{self.score_sub.get_publisher_count()}, /gaze/decision "
                              f"{self.decision_sub.get_publisher_count()}")
 
+    def wait_gone(self, nodes, timeout=30.0):
+        """Wait until none of ``nodes`` is in the graph; whether they went within ``timeout`` s.
+
+        A node killed with its process (SIGKILL, a crash) stays in the graph until its
+        participant's lease runs out; a replacement started meanwhile would look ready
+        through the dead one's endpoints (a reset request sent then is lost)."""
+        def gone():
+            return not set(nodes) & {n for n, _ in self.get_node_names_and_namespaces()}
+        return self.spin_for(gone, timeout)
+
     def run(self, conditions, timeout=None, progress=None, should_abort=None, drain_s=0.2):
         """Run one trial; return (conditions message as accepted, final Score message).
 

@@ -101,6 +101,11 @@ class Graph:
     def holds_simulator(names):
         return "gaze_sim" in names or COMPOSED in names
 
+    @staticmethod
+    def nodes_of(names):
+        """The ROS nodes the processes ``names`` run (a node process is named as its node)."""
+        return [n for n, *_ in GRAPH] if COMPOSED in names else list(names)
+
     def sim_args(self):
         # arms named, not discovered: a trial is the same trial from the graph's first on
         args = ["-p", "autostart:=false", "-p", f"real_time_factor:={float(self.rtf)}",
@@ -250,6 +255,12 @@ def agent_main(config):
             graph.stop(names)
             if graph.holds_simulator(names):
                 client.forget()       # a new simulator counts trial ids from 1 again
+            t_gone = time.monotonic()
+            if not client.wait_gone(graph.nodes_of(names), timeout=60.0):
+                print(f"[graph] {graph.nodes_of(names)} still in the graph 60 s after they stopped",
+                      file=sys.stderr, flush=True)
+            print(f"[graph] {names} gone from the graph after {time.monotonic() - t_gone:.1f} s",
+                  file=sys.stderr, flush=True)
             for n in names:
                 graph.start(n)
             client.wait_for_graph(timeout=90.0)
