@@ -51,7 +51,25 @@ def one_sweep(plan, name, jobs, executor, compose, domain_base):
     print(f"[sweep_bench] {name}: --executor {executor}{' --compose' if compose else ''} --jobs {jobs}, "
           f"{len(rows)} trials, {sim:.0f} sim s "
           f"in {wall:.1f} s wall ({sim / wall:.2f} sim s/wall s)", file=sys.stderr)
-    return sim / wall, {r["seed"]: r["digest"] for r in rows}
+    return sim / wall, {r["seed"]: r for r in rows}
+
+
+def report_digests(sweeps):
+    """Whether every seed gave one digest in every sweep; if not, the rows that differ (stderr)."""
+    equal = True
+    for seed in sorted(sweeps[0][1]):
+        by_digest = {}
+        for i, (name, rows) in enumerate(sweeps):
+            by_digest.setdefault(rows[seed]["digest"], []).append((i, name, rows[seed]))
+        if len(by_digest) > 1:
+            equal = False
+            for digest, runs in by_digest.items():
+                r = runs[0][2]
+                print(f"[sweep_bench] seed {seed}: digest {digest[:16]} in "
+                      f"{', '.join(f'{name} (sweep {i + 1})' for i, name, _ in runs)}: {r['placed_correct']} placed, "
+                      f"{r['fixations']} fixations, {r['options_executed']} options, {r['decision_points']} "
+                      f"decision points, {r['resends']} resends, attempt {r['attempt']}", file=sys.stderr)
+    return equal
 
 
 def main(argv=None):
@@ -84,7 +102,7 @@ def main(argv=None):
         for name, jobs, executor, compose in settings:
             rate, d = one_sweep(plan, name, jobs, executor, compose, args.domain_base)
             rates[name].append(rate)
-            digests.append(d)
+            digests.append((name, d))
     median = {name: statistics.median(r) for name, r in rates.items()}
     best = max((n for n in median if n != "baseline"), key=median.get)
     emit("sweep.sim_s_per_wall_s.baseline", round(median["baseline"], 3), "sim s / wall s")
@@ -93,7 +111,8 @@ def main(argv=None):
     emit("sweep.sim_s_per_wall_s", round(median[best], 3), "sim s / wall s")
     emit("sweep.speedup", round(median[best] / median["baseline"], 3), "x")
     emit("sweep.best", best, "setting")
-    emit("sweep.digests_equal", int(all(d == digests[0] for d in digests)), "bool")
+    equal = report_digests(digests)
+    emit("sweep.digests_equal", int(equal), "bool")
     return 0
 
 

@@ -5,7 +5,9 @@ inside functions included):
   helpers listed here) may import rclpy, so the cores run under a unit test, a
   benchmark or a real-robot bridge alike;
 - the runtime packages (what runs beside a real iCub) never import the simulator or
-  the offline tools: an executive on a robot must not pull in pybullet.
+  the offline tools: an executive on a robot must not pull in pybullet. (The composed
+  graph, gaze_experiments/graph.py, loads the simulator's node by name when it is run:
+  it is the simulated graph in one process, not a runtime module.)
 """
 import ast
 from pathlib import Path
@@ -16,7 +18,7 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 WIRING = {"gaze_common/rosnode.py", "gaze_common/params.py", "gaze_common/graphnode.py",
           "gaze_common/graph_cli.py", "gaze_common/bag_cli.py", "gaze_experiments/trial_client.py",
           "gaze_experiments/run_trial.py", "gaze_experiments/sweep/agent.py",
-          "gaze_experiments/rerun_logger.py"}
+          "gaze_experiments/rerun_logger.py", "gaze_experiments/graph.py"}
 RUNTIME_PACKAGES = ("gaze_common", "visual_memory", "gaze_controller", "arm_executive", "gaze_experiments")
 SIMULATOR_MODULES = ("gaze_sim", "gaze_offline", "pybullet", "pybullet_data")
 
