@@ -4,14 +4,16 @@
 
 A worker of the sweep is this process plus its graph (gaze_sim, visual_memory,
 gaze_arbiter, right and left arm_executive: five processes started as tools/trial
-starts them). It reads trial requests as JSON lines on stdin and answers with JSON
-lines (ready, progress, result, error, restarted, busy) on stdout; its own output
+starts them, or with ``compose`` one process of all five, gaze_experiments.graph). It
+reads trial requests as JSON lines on stdin and answers with JSON lines (ready,
+progress, result, error, restarted, busy) on stdout; its own output
 goes to its log. Whoever starts it (the local supervisor, or a Ray actor on another
 machine) gives it a ROS domain in ROS_DOMAIN_ID; it claims that domain on this
 machine (gaze_experiments.sweep.domains) and checks it is empty before it starts a
 node. Between trials the simulator is reset, no process restarted; a node that died
-is restarted (the whole graph if it was the simulator, whose trial ids start again)
-and the trial it spoiled is reported as an error, to be run again.
+is restarted (the whole graph if it was the simulator, whose trial ids start again,
+or the composed process) once the dead nodes have left the ROS graph, and the trial
+it spoiled is reported as an error, to be run again.
 
 It stops its nodes (SIGINT, then SIGKILL by PID) when its parent dies (it runs under
 ``setpriv --pdeathsig TERM``), on SIGTERM/SIGINT, or when stdin closes; the nodes
@@ -66,7 +68,7 @@ def params_file(package):
 
 
 class Graph:
-    """The five node processes of one worker, started and stopped by PID."""
+    """The node processes of one worker (five, or one composing them), started and stopped by PID."""
 
     def __init__(self, logdir, rtf, lockstep, hold_timeout=None, executor="single", compose=False):
         self.logdir = Path(logdir)
