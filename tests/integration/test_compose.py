@@ -1,6 +1,7 @@
 """The five nodes composed in one process (``gaze_experiments graph``, the sweep's
-``--compose``): the same graph to a user, bad input refused at start, and in a sweep
-the same trials as five processes, a death of the one process costing a retry, not a row."""
+``--compose``): the same graph to a user, bad input refused at start, and in a sweep a
+death of the one process costing a retry, not a row. (That it runs the same trials as
+five processes is test_determinism.py's.)"""
 import os
 import re
 import signal
@@ -60,12 +61,13 @@ def test_composed_graph_refuses_bad_input_naming_it(logdir, node_args, words):
 
 
 @pytest.mark.slow
-def test_composed_sweep_gives_the_same_rows_and_survives_a_killed_graph(tmp_path):
+def test_composed_sweep_survives_a_killed_graph(tmp_path):
     plan = ["--trials", "2", "--strategies", "reward", "--length", "30", "--progress-every", "1"]
-    out_c, out_s = tmp_path / "composed.csv", tmp_path / "separate.csv"
+    out_c = tmp_path / "composed.csv"
     err_c = tmp_path / "composed.err"
     argv = [str(SWEEP), "--out", str(out_c), *plan, "--jobs", "1", "--compose", "--executor", "events",
             "--domain-base", str(_domain(141)), "--logs", str(tmp_path / "logs-c")]
+    shm_before = set(os.listdir("/dev/shm"))
     with open(err_c, "wb") as err:
         runner = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
     watch = Watch(runner.pid)
@@ -98,14 +100,9 @@ def test_composed_sweep_gives_the_same_rows_and_survives_a_killed_graph(tmp_path
     graph_cmds = [c for pid, (_, n) in watch.seen.items() if n == "graph" for c in [watch.cmdlines.get(pid, [])]]
     assert len(graph_cmds) == 2 and all("executor:=events" in c for c in graph_cmds), graph_cmds
 
-    # the same plan on five processes per graph: the same trials
-    separate = subprocess.run([str(SWEEP), "--out", str(out_s), *plan, "--jobs", "2",
-                               "--domain-base", str(_domain(143)), "--logs", str(tmp_path / "logs-s")],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=300)
-    assert separate.returncode == 0, separate.stderr.decode(errors="replace")
-    rows_s = {r["seed"]: r for r in read_results(out_s).rows}
-    for r in composed.rows:
-        s = rows_s[r["seed"]]
-        assert (r["digest"], r["placed_correct"], r["fixations"], r["options_executed"]) == \
-            (s["digest"], s["placed_correct"], s["fixations"], s["options_executed"]), r["seed"]
-        assert r["decisions"] == r["fixations"] and r["hold_timeouts"] == 0
+    for r in composed.rows:    # the same trial as five processes give: test_determinism.py
+        assert r["decisions"] == r["fixations"] and r["hold_timeouts"] == 0, r
+        assert r["sim_s"] == pytest.approx(30.0, abs=0.1) and r["placed_correct"] >= 1, r
+    # what the killed process mapped in /dev/shm is gone too (the agent reaps it)
+    left = watch.shm_leftovers(shm_before, {r["domain"] for r in composed.rows} | {_domain(141)})
+    assert not left, f"/dev/shm leftovers: {left}"
