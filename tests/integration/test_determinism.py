@@ -12,6 +12,9 @@ from graphprobe import Probe
 from procs import ComposedGraph, Graph
 
 LENGTH = 60.0
+# arms and gaze named, as sweeps and tools/trial name them: discovered, a node matched
+# late is left out of the first trial's first points (CI: the first trial parted at event 0)
+NAMED = ["-p", "arms:=right,left", "-p", "gaze:=expected"]
 
 
 def _trial(probe, seed):
@@ -46,10 +49,8 @@ def _first_difference(a, b):
 
 def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_node, logdir):
     events_file = logdir / "digest_events.txt"
-    # arms named, as sweeps and tools/trial name them: discovered, an executive matched late
-    # is left out of the first trial's first points (CI: the first trial parted at event 0)
     graph = Graph(logdir, extra_args={"gaze_sim": ["-p", f"digest_events_file:={events_file}",
-                                                   "-p", "arms:=right,left"]})
+                                                   *NAMED]})
     probe = Probe(ros_node)
     runs, burners = {}, []
     try:
@@ -74,7 +75,7 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
     # the default clock period gives the same trial
     (logdir / "clock_step_0.1").mkdir()
     coarse = Graph(logdir / "clock_step_0.1", extra_args={
-        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left",
+        "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED,
                      "-p", "clock_step_s:=0.1"]})
     try:
         coarse.wait_visible(ros_node)
@@ -86,7 +87,7 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
     (logdir / "events_executor").mkdir()
     events_args = ["-p", "executor:=events"]
     evgraph = Graph(logdir / "events_executor", extra_args={
-        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left", *events_args],
+        "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED, *events_args],
         "visual_memory": events_args, "gaze_arbiter": events_args,
         "right_arm_executive": events_args, "left_arm_executive": events_args})
     try:
@@ -98,7 +99,7 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
     # the five nodes in one process on one EventsExecutor (the sweep's --compose)
     (logdir / "composed").mkdir()
     composed = ComposedGraph(logdir / "composed", ros_args=events_args, extra_args={
-        "gaze_sim": ["-p", f"digest_events_file:={events_file}", "-p", "arms:=right,left"]})
+        "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED]})
     try:
         composed.wait_visible(ros_node)
         probe.scores.clear()

@@ -137,3 +137,30 @@ def test_option_service_refuses_bad_requests_and_runs_an_option(ros_node, sim_on
     assert spin_until(ros_node, lambda: any(s.trial_id == trial and not s.running for s in scores), 60.0)
     final = [s for s in scores if s.trial_id == trial][-1]
     assert final.elapsed == pytest.approx(400.0, abs=0.1) and final.options_executed == 1
+
+
+@pytest.mark.parametrize("gaze, awaited", [("auto", False), ("expected", True)])
+def test_gaze_expected_waits_for_an_arbiter_discovery_has_not_shown(ros_node, logdir, gaze, awaited):
+    """With no /gaze/fixate client in the graph, ``gaze:=auto`` does not hold the first
+    point for a gaze answer (discovery decides), ``gaze:=expected`` does (sweeps say so:
+    an arbiter matched late must not change the trial)."""
+    from gaze_interfaces.msg import DecisionPoint
+    from gaze_interfaces.srv import ResetTrial
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    started = _start_sim(logdir, "-p", "lockstep:=true", "-p", "arms:=none", "-p", f"gaze:={gaze}")
+    proc = next(started)
+    try:
+        reset = ros_node.create_client(ResetTrial, "/gaze_sim/reset_trial")
+        points = []
+        sub = ros_node.create_subscription(DecisionPoint, "/decision_point", points.append,
+                                           QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        # volatile, and with nobody to wait for the point is not announced twice: match first
+        assert spin_until(ros_node, lambda: sub.get_publisher_count() >= 1, 20.0)
+        r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions()))
+        assert r.success, r.reason
+        assert spin_until(ros_node, lambda: any(p.trial_id == r.conditions.trial_id for p in points), 20.0)
+        first = next(p for p in points if p.trial_id == r.conditions.trial_id)
+        assert first.fixation_reached and first.lockstep
+        assert first.awaiting_gaze is awaited, (first, proc.output()[-2000:])
+    finally:
+        next(started, None)          # stops the simulator, checks its exit code

@@ -151,3 +151,12 @@ def test_named_arms_parse_and_refuse_the_rest():
     for bad in ("right,right", "middle", "right;left", "x" * 500):
         with pytest.raises(ValueError, match="arms must be"):
             expected_arms(bad)
+
+
+def test_gaze_awaited_follows_the_mode_and_refuses_others():
+    from gaze_sim.lockstep import gaze_awaited
+    assert gaze_awaited("expected", False) and gaze_awaited("expected", True)
+    assert not gaze_awaited("none", True) and not gaze_awaited("none", False)
+    assert gaze_awaited("auto", True) and not gaze_awaited("auto", False)
+    with pytest.raises(ValueError, match="gaze must be one of"):
+        gaze_awaited("always", True)

@@ -188,6 +188,23 @@ class Lockstep:
 AUTO_ARMS = "auto"
 
 
+GAZE_MODES = ("auto", "expected", "none")
+
+
+def gaze_awaited(mode: str, client_there: bool) -> bool:
+    """Whether a decision point at a fixation waits for a gaze answer (the simulator's
+    ``gaze`` parameter): ``expected`` always, ``none`` never, ``auto`` when a client of
+    /gaze/fixate is there as discovery sees it now.
+
+    Auto is a race at a graph's start, like the arms' auto: a gaze arbiter the simulator
+    has not matched yet is not waited for at the first point, and the trial steps on
+    without its first decision. A graph that must give the same trial for the same seed
+    (sweeps, tools/trial, the determinism test) says ``expected``."""
+    if mode not in GAZE_MODES:
+        raise ValueError(f"gaze must be one of {', '.join(GAZE_MODES)}, got {mode!r}")
+    return mode == "expected" or (mode == "auto" and bool(client_there))
+
+
 def expected_arms(value: str):
     """The arms a simulator's ``arms`` parameter names: None for ``auto`` (the arms whose
     executive publishes its status now), else a tuple of sides ('' or 'none': no arm).

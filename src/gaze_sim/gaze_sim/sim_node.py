@@ -55,7 +55,7 @@ from gaze_common.vocabulary import (
     condition_range,
 )
 from gaze_sim import world as W
-from gaze_sim.lockstep import Lockstep, TrialDigest, expected_arms
+from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
@@ -74,6 +74,10 @@ PARAMS = [
           "is published, as discovery sees them: a race at a graph's start), 'none', or a list such as "
           "'right,left' (a named arm that is not there costs a hold timeout)",
           check=lambda v: _reason(expected_arms, v), read_only=True),
+    Param("gaze", "auto", "whether a decision point at a fixation waits for the gaze arbiter's answer: "
+          "'auto' (when a /gaze/fixate client is there, as discovery sees it: a race at a graph's start), "
+          "'expected' (always: an arbiter that is not there costs a hold timeout) or 'none'",
+          choices=GAZE_MODES, read_only=True),
     Param("digest_events_file", "", "append each trial's digest events, one per line, to this file at the "
           "trial's end ('' = none): two trials whose digests differ diff to their first difference"),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
@@ -390,8 +394,9 @@ class SimNode(Node):
         clock step (or the trial began)."""
         arms = self.arms_taking_part()
         idle = [s for s in arms if s not in self.pending]
+        gaze = gaze_awaited(self.p["gaze"], self.p["gaze"] == "auto" and self.count_clients("/gaze/fixate") > 0)
         point = self.lockstep.open(self.world.t, self._fixation_now, self.fixation_seq, arms, idle,
-                                   self.count_clients("/gaze/fixate") > 0, time.monotonic())
+                                   gaze, time.monotonic())
         msg = M.DecisionPoint(trial_id=self.trial_id, seq=point.seq, lockstep=self.lockstep.enabled,
                               fixation_reached=point.fixation_reached, fixation_seq=self.fixation_seq,
                               outcomes=self._outcomes_now, arms=arms, idle_arms=idle)

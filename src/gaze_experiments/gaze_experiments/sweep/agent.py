@@ -109,9 +109,10 @@ class Graph:
         return [n for n, *_ in GRAPH] if COMPOSED in names else list(names)
 
     def sim_args(self):
-        # arms named, not discovered: a trial is the same trial from the graph's first on
+        # arms and gaze named, not discovered: a trial is the same trial from the graph's first on
         args = ["-p", "autostart:=false", "-p", f"real_time_factor:={float(self.rtf)}",
-                "-p", f"lockstep:={'true' if self.lockstep else 'false'}", "-p", "arms:=right,left"]
+                "-p", f"lockstep:={'true' if self.lockstep else 'false'}", "-p", "arms:=right,left",
+                "-p", "gaze:=expected"]
         if self.hold_timeout is not None:
             args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
         return args
