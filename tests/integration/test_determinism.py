@@ -23,6 +23,16 @@ def _trial(probe, seed):
     return score
 
 
+def _trial_on(graph, ros_node, probe, codes, label):
+    """Seed 21 on a graph of its own, then stop it (its exit codes into ``codes``)."""
+    try:
+        graph.wait_visible(ros_node)
+        probe.scores.clear()           # a new graph numbers its trials from 1 again
+        return _trial(probe, seed=21)
+    finally:
+        codes.update({f"{k} ({label})": v for k, v in graph.stop().items()})
+
+
 def _burners(n):
     """CPU-burning processes of the test's own (one per core), stopped by PID."""
     return [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True)
@@ -77,12 +87,7 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
     coarse = Graph(logdir / "clock_step_0.1", extra_args={
         "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED,
                      "-p", "clock_step_s:=0.1"]})
-    try:
-        coarse.wait_visible(ros_node)
-        probe.scores.clear()           # a new graph numbers its trials from 1 again
-        runs["clock step 0.1 s"] = _trial(probe, seed=21)
-    finally:
-        codes.update({f"{k} (clock step 0.1 s)": v for k, v in coarse.stop().items()})
+    runs["clock step 0.1 s"] = _trial_on(coarse, ros_node, probe, codes, "clock step 0.1 s")
     # every node on rclpy's EventsExecutor (the sweep's --executor events): the same trial
     (logdir / "events_executor").mkdir()
     events_args = ["-p", "executor:=events"]
@@ -90,22 +95,12 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
         "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED, *events_args],
         "visual_memory": events_args, "gaze_arbiter": events_args,
         "right_arm_executive": events_args, "left_arm_executive": events_args})
-    try:
-        evgraph.wait_visible(ros_node)
-        probe.scores.clear()
-        runs["EventsExecutor"] = _trial(probe, seed=21)
-    finally:
-        codes.update({f"{k} (EventsExecutor)": v for k, v in evgraph.stop().items()})
+    runs["EventsExecutor"] = _trial_on(evgraph, ros_node, probe, codes, "EventsExecutor")
     # the five nodes in one process on one EventsExecutor (the sweep's --compose)
     (logdir / "composed").mkdir()
     composed = ComposedGraph(logdir / "composed", ros_args=events_args, extra_args={
         "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED]})
-    try:
-        composed.wait_visible(ros_node)
-        probe.scores.clear()
-        runs["composed, EventsExecutor"] = _trial(probe, seed=21)
-    finally:
-        codes.update({f"{k} (composed)": v for k, v in composed.stop().items()})
+    runs["composed, EventsExecutor"] = _trial_on(composed, ros_node, probe, codes, "composed")
     for name, s in runs.items():
         print(f"seed 21, {name}: digest {s.digest[:16]}, {s.placed_correct} placed, {s.fixations} fixations, "
               f"{s.options_executed} options, {s.decision_points} decision points, {s.resends} resends, "
