@@ -37,7 +37,9 @@ class Watch:
                 name = p.name()
                 # ros2run is bash until it execs the node: keep the latest name.
                 self.seen[p.pid] = (self.seen.get(p.pid, (p, name))[0], name)
-                self.cmdlines[p.pid] = p.cmdline()
+                cmdline = p.cmdline()
+                if cmdline:     # a process on its way out reads as an empty command line
+                    self.cmdlines[p.pid] = cmdline
                 with open(f"/proc/{p.pid}/maps") as f:
                     for line in f:
                         if "/dev/shm/" in line:
