@@ -64,13 +64,18 @@ def run_node(node_factory, args=None, spin_period=0.05):
         if not stopping:
             raise
     finally:
-        for node in nodes:
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
+        close_nodes(nodes)
         rclpy.try_shutdown()
     return code
+
+
+def close_nodes(nodes):
+    """Release each node's own resources (its ``close()``, if it has one) and destroy it."""
+    for node in nodes:
+        close = getattr(node, "close", None)
+        if close is not None:
+            close()
+        node.destroy_node()
 
 
 def make_executor(nodes):

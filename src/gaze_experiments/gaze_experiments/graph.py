@@ -53,6 +53,7 @@ def parse_args(argv):
 
 def make_nodes(own):
     """Build the five nodes in graph order (the simulator first, as a worker starts them)."""
+    from gaze_common.rosnode import close_nodes
     nodes = []
     try:
         for name, module, cls, fixed in NODES:
@@ -60,11 +61,7 @@ def make_nodes(own):
             args = [*fixed, *own.get(name, ())]
             nodes.append(factory(cli_args=["--ros-args", *args]) if args else factory())
     except BaseException:
-        for node in reversed(nodes):     # a refused parameter: close the ones already built
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
+        close_nodes(reversed(nodes))     # a refused parameter: close the ones already built
         raise
     return nodes
 
