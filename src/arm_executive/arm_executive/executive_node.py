@@ -4,7 +4,7 @@ Subscribes  /decision_point       (gaze_interfaces/DecisionPoint)  when to decid
             /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /trial/conditions      (gaze_interfaces/TrialConditions, latched)  threshold, new trial
             /<arm>_arm/hand_state  (gaze_interfaces/HandState, latched)  the state at start
-Publishes   /<arm>_arm/status      (gaze_interfaces/ArmStatus)  at every decision point and at status_rate_hz
+Publishes   /<arm>_arm/status      (gaze_interfaces/ArmStatus)  at every decision point and at status_rate_hz (0: none)
             /arm_events            (gaze_interfaces/ArmEvent)   grasps, placements, drops
 Calls       /<arm>_arm/execute_option (gaze_interfaces/ExecuteOption)  answered when the option ends
                                    (a simulator on EventsExecutor: when it starts); only a refusal
@@ -54,7 +54,8 @@ PARAMS = [
     Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0, read_only=True),
     Param("max_failures", 3, "give an object up after this many failed reaches/grasps in a row", 1, 1000,
           read_only=True),
-    Param("status_rate_hz", 5.0, "sim-time rate of the periodic status publication", 0.1, 100.0,
+    Param("status_rate_hz", 5.0, "sim-time rate of the periodic status publication (0: none, only at "
+          "decision points; no node of a lockstep graph reads the periodic ones)", 0.0, 100.0,
           read_only=True),
     Param("service_timeout_s", 30.0, "wall s to wait for an option's outcome before giving up (a dead "
           "simulator)", 1.0, 3600.0),
@@ -92,7 +93,8 @@ class ArmExecutiveNode(GraphNode):
         self.follow_decision_points(self.on_decision_point)
         # On the wall clock: sim-time timers stop with /clock when the simulator dies.
         self.create_timer(0.2, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.create_timer(1.0 / p["status_rate_hz"], lambda: self.publish_status(0, self.beliefs))
+        if p["status_rate_hz"] > 0:
+            self.create_timer(1.0 / p["status_rate_hz"], lambda: self.publish_status(0, self.beliefs))
         # After the parameters are set, never before: rclpy calls on-set callbacks
         # newest first, so this one would see (and apply) values validation refuses.
         self.add_post_set_parameters_callback(self._on_threshold)

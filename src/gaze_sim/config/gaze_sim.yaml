@@ -16,8 +16,8 @@
     digest_events_file: ""  # append each trial's digest events, one per line, to this file at the trial's end ('' = none): two trials whose digests differ diff to their first difference; any value of its type
     publish_image: true  # publish the eye image and camera info at every fixation; true or false
     image_rate_hz: 0.0  # extra image rate for viewing, sim time (0: fixations only); in [0.0, 30.0]
-    gaze_state_rate_hz: 10.0  # gaze state rate (sim time); in [0.1, 100.0]
-    ground_truth_rate_hz: 10.0  # ground truth rate (sim time); in [0.1, 100.0]
+    gaze_state_rate_hz: 10.0  # gaze state rate (sim time), only while subscribed; in [0.1, 100.0]
+    ground_truth_rate_hz: 10.0  # ground truth rate (sim time), only while subscribed (0: none but at the oracle bound's decision points); in [0.0, 100.0]
     score_rate_hz: 1.0  # score rate (sim time); in [0.1, 100.0]
     joint_state_rate_hz: 10.0  # rate (sim time) of /joint_states, only while subscribed; in [0.1, 100.0]
     neck_time: 0.7  # neck trajectory time (s), as iKinGazeCtrl; in [0.05, 5.0]

@@ -9,8 +9,9 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
             /camera/detections      gaze_interfaces/Detections     at every fixation reached
             /camera/image_raw       sensor_msgs/Image              at fixations (and image_rate_hz)
             /camera/camera_info     sensor_msgs/CameraInfo         with every image
-            /gaze/state             gaze_interfaces/GazeState      at fixations and gaze_state_rate_hz
-            /ground_truth           gaze_interfaces/GroundTruth    ground_truth_rate_hz (evaluation only)
+            /gaze/state             gaze_interfaces/GazeState      at fixations and gaze_state_rate_hz, if subscribed
+            /ground_truth           gaze_interfaces/GroundTruth    ground_truth_rate_hz, if subscribed (evaluation;
+                                                                   the oracle bound's at its decision points)
             /score                  gaze_interfaces/Score          score_rate_hz, on change and at the end
             /<arm>_arm/option_outcome gaze_interfaces/OptionOutcome when an option ends
             /<arm>_arm/hand_state   gaze_interfaces/HandState      latched, on every change
@@ -82,8 +83,9 @@ PARAMS = [
           "trial's end ('' = none): two trials whose digests differ diff to their first difference"),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
     Param("image_rate_hz", 0.0, "extra image rate for viewing, sim time (0: fixations only)", 0.0, 30.0),
-    Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time)", 0.1, 100.0),
-    Param("ground_truth_rate_hz", 10.0, "ground truth rate (sim time)", 0.1, 100.0),
+    Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time), only while subscribed", 0.1, 100.0),
+    Param("ground_truth_rate_hz", 10.0, "ground truth rate (sim time), only while subscribed (0: none "
+          "but at the oracle bound's decision points)", 0.0, 100.0),
     Param("score_rate_hz", 1.0, "score rate (sim time)", 0.1, 100.0),
     Param("joint_state_rate_hz", 10.0, "rate (sim time) of /joint_states, only while subscribed", 0.1, 100.0),
     Param("neck_time", 0.7, "neck trajectory time (s), as iKinGazeCtrl", 0.05, 5.0),
@@ -455,7 +457,8 @@ class SimNode(Node):
             self.open_decision_point()
         if self._due("gaze", self.p["gaze_state_rate_hz"]):
             self.publish_gaze_state()
-        if self._due("truth", self.p["ground_truth_rate_hz"]) and self.truth_pub.get_subscription_count():
+        if (self.p["ground_truth_rate_hz"] > 0 and self._due("truth", self.p["ground_truth_rate_hz"])
+                and self.truth_pub.get_subscription_count()):
             self.publish_ground_truth()
         if self._due("joints", self.p["joint_state_rate_hz"]) and self.joint_pub.get_subscription_count():
             self.publish_joint_states()
@@ -612,6 +615,8 @@ class SimNode(Node):
             self.info_pub.publish(info)
 
     def publish_gaze_state(self):
+        if not self.gaze_pub.get_subscription_count():
+            return      # only viewers read it: a sweep's graph has none
         msg = M.GazeState(trial_id=self.trial_id, motion_done=bool(self.world.gaze_motion_done),
                                fixation_seq=self.fixation_seq)
         msg.header.stamp, msg.header.frame_id = s_to_time(self.world.t), "base"

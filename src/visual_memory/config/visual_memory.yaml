@@ -14,6 +14,6 @@
     seed: 0  # seed of the filter's random numbers (from the next trial); in [0, 2147483647]
     model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type; read-only
     model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type; read-only
-    publish_rate_hz: 5.0  # rate (sim time) of the periodic belief publication; in [0.1, 200.0]; read-only
+    publish_rate_hz: 5.0  # rate (sim time) of the periodic belief publication (0: none, only at decision points and updates; no node of a lockstep graph reads the periodic ones); in [0.0, 200.0]; read-only
     input_wait_s: 10.0  # wall s a decision point waits for its frame before the beliefs go out without it (a lost frame); in [0.1, 600.0]
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only

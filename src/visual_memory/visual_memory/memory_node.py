@@ -6,7 +6,7 @@ Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame update
             /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
             /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
                                                                           and the depth plane's model
-Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   at every decision point and at publish_rate_hz
+Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   at every decision point and at publish_rate_hz (0: none)
 Services    /visual_memory/clear   (std_srvs/Trigger)
             /visual_memory/query   (gaze_interfaces/QueryBeliefs)
             /visual_memory/remove  (gaze_interfaces/RemoveEntity)
@@ -65,7 +65,8 @@ PARAMS = [
           choices=OCCLUDED_VIEWS),
     Param("seed", 0, "seed of the filter's random numbers (from the next trial)", 0, 2**31 - 1),
     *model_file_params(),
-    Param("publish_rate_hz", 5.0, "rate (sim time) of the periodic belief publication", 0.1, 200.0,
+    Param("publish_rate_hz", 5.0, "rate (sim time) of the periodic belief publication (0: none, only at "
+          "decision points and updates; no node of a lockstep graph reads the periodic ones)", 0.0, 200.0,
           read_only=True),
     Param("input_wait_s", 10.0, "wall s a decision point waits for its frame before the beliefs go "
           "out without it (a lost frame)", 0.1, 600.0),
@@ -96,7 +97,8 @@ class VisualMemoryNode(GraphNode):
         self.create_service(Trigger, "/visual_memory/clear", self.on_clear)
         self.create_service(QueryBeliefs, "/visual_memory/query", self.on_query)
         self.create_service(RemoveEntity, "/visual_memory/remove", self.on_remove)
-        self.create_timer(1.0 / p["publish_rate_hz"], self.on_timer)
+        if p["publish_rate_hz"] > 0:
+            self.create_timer(1.0 / p["publish_rate_hz"], self.on_timer)
         self.create_timer(0.2, self.check_waits, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _new_memory(self, k, trial_seed=0):
