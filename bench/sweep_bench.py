@@ -4,12 +4,12 @@
 Runs the same short sweep (8 trials of 60 s by default: the reward strategy at the
 paper's conditions, seeds base_seed + i) on the local backend in today's baseline
 setting (separate node processes on rclpy's SingleThreadedExecutor, ``--jobs 1``), then
-in each setting this code offers (``--executor events``, ``--compose``, at ``--jobs 1``
+in each setting this code offers (``--executor events``, ``--compose``, ``--lean``, at ``--jobs 1``
 and at ``--jobs`` = the cores it may use), and takes the best. Prints JSON lines
 {"name", "value", "unit"} on stdout:
 
   sweep.sim_s_per_wall_s.baseline   single executor, --jobs 1
-  sweep.sim_s_per_wall_s.<setting>  each other setting (e.g. events_jobs1, composed_events_jobs2)
+  sweep.sim_s_per_wall_s.<setting>  each other setting (e.g. events_jobs1, composed_events_lean_jobs2)
   sweep.sim_s_per_wall_s            the best setting
   sweep.speedup                     best / baseline (the issue's goal: >= 2.5)
   sweep.best                        which setting that was
@@ -34,21 +34,22 @@ import _environment  # noqa: F401  (re-runs this script inside the environment w
 from _sweeps import sweep_rows
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan
+from gaze_experiments.sweep.graph_options import GraphOptions
 
 
 def emit(name, value, unit):
     print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
 
 
-def one_sweep(plan, name, jobs, executor, compose, domain_base):
+def one_sweep(plan, name, jobs, options, domain_base):
     t0 = time.monotonic()
-    rows = sweep_rows(plan, f"sweep_bench-{name}", jobs=jobs, executor=executor, compose=compose,
+    rows = sweep_rows(plan, f"sweep_bench-{name}", jobs=jobs, options=options,
                       domain_base=domain_base, progress_every=60.0)
     wall = time.monotonic() - t0
     if rows is None:
         raise SystemExit(1)
     sim = sum(r["sim_s"] for r in rows)
-    print(f"[sweep_bench] {name}: --executor {executor}{' --compose' if compose else ''} --jobs {jobs}, "
+    print(f"[sweep_bench] {name}: {options.flags()} --jobs {jobs}, "
           f"{len(rows)} trials, {sim:.0f} sim s "
           f"in {wall:.1f} s wall ({sim / wall:.2f} sim s/wall s)", file=sys.stderr)
     return sim / wall, {r["seed"]: r for r in rows}
@@ -84,12 +85,14 @@ def main(argv=None):
     ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
     args = ap.parse_args(argv)
     plan = build_plan([make_conditions(trial_length=args.length)], ["reward"], args.trials, args.base_seed)
-    settings = [("baseline", 1, "single", False), ("events_jobs1", 1, "events", False),
-                ("composed_events_jobs1", 1, "events", True)]
+    events, composed = GraphOptions("events"), GraphOptions("events", compose=True)
+    lean = GraphOptions("events", compose=True, lean=True)
+    settings = [("baseline", 1, GraphOptions()), ("events_jobs1", 1, events),
+                ("composed_events_jobs1", 1, composed), ("composed_events_lean_jobs1", 1, lean)]
     if args.jobs > 1:
         n = args.jobs
-        settings += [(f"single_jobs{n}", n, "single", False), (f"events_jobs{n}", n, "events", False),
-                     (f"composed_events_jobs{n}", n, "events", True)]
+        settings += [(f"single_jobs{n}", n, GraphOptions()), (f"events_jobs{n}", n, events),
+                     (f"composed_events_jobs{n}", n, composed), (f"composed_events_lean_jobs{n}", n, lean)]
     if args.settings:
         wanted = args.settings.split(",")
         unknown = sorted(set(wanted) - {s[0] for s in settings})
@@ -99,8 +102,8 @@ def main(argv=None):
     rates = {name: [] for name, *_ in settings}
     digests = []
     for _ in range(max(1, args.rounds)):
-        for name, jobs, executor, compose in settings:
-            rate, d = one_sweep(plan, name, jobs, executor, compose, args.domain_base)
+        for name, jobs, options in settings:
+            rate, d = one_sweep(plan, name, jobs, options, args.domain_base)
             rates[name].append(rate)
             digests.append((name, d))
     median = {name: statistics.median(r) for name, r in rates.items()}

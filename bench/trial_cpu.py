@@ -33,6 +33,7 @@ Categories (a sample goes to the first that matches, innermost frame first):
     tools/run python bench/trial_cpu.py [--length 300] [--seed 0] [--strategy reward]
                                         [--domain D] [--rate 97] [--keep DIR]
                                         [--no-profile | --split-from DIR] [--executor single|events]
+                                        [--compose] [--lean]
 
 py-spy needs ptrace rights on the nodes (root, or kernel.yama.ptrace_scope 0). Its
 stops (it pauses a process for each sample) inflate the CPU time of the threads it
@@ -60,6 +61,7 @@ import psutil
 from gaze_common.vocabulary import EXECUTORS
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import HOLD_TIMEOUT, Worker
+from gaze_experiments.sweep.graph_options import GraphOptions
 from graph_bench import cpu_s, emit, wait_event
 
 CATEGORIES = ("physics", "render", "perception", "sim_other", "ser_msg", "ros_exec", "dds", "science",
@@ -166,6 +168,8 @@ def main(argv=None):
                     help="the nodes' rclpy executor (the sweep's --executor)")
     ap.add_argument("--compose", action="store_true",
                     help="the five nodes in one process (the sweep's --compose)")
+    ap.add_argument("--lean", action="store_true",
+                    help="only what the graph's nodes read is published (the sweep's --lean)")
     args = ap.parse_args(argv)
     pyspy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     logdir = args.keep or tempfile.mkdtemp(prefix="trial-cpu-")
@@ -173,7 +177,7 @@ def main(argv=None):
     conditions = make_conditions(seed=args.seed, strategy=args.strategy, trial_length=args.length)
     # The sweep's hold timeout: py-spy's stops must not release a lockstep hold.
     worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True, hold_timeout=HOLD_TIMEOUT,
-                    executor=args.executor, compose=args.compose)
+                    options=GraphOptions(executor=args.executor, compose=args.compose, lean=args.lean))
     spies = {}
     try:
         ready = wait_event(worker, {"ready", "busy"}, 180.0)

@@ -65,7 +65,7 @@ def test_composed_sweep_survives_a_killed_graph(tmp_path):
     plan = ["--trials", "2", "--strategies", "reward", "--length", "30", "--progress-every", "1"]
     out_c = tmp_path / "composed.csv"
     err_c = tmp_path / "composed.err"
-    argv = [str(SWEEP), "--out", str(out_c), *plan, "--jobs", "1", "--compose", "--executor", "events",
+    argv = [str(SWEEP), "--out", str(out_c), *plan, "--jobs", "1", "--compose", "--executor", "events", "--lean",
             "--domain-base", str(_domain(141)), "--logs", str(tmp_path / "logs-c")]
     shm_before = set(os.listdir("/dev/shm"))
     with open(err_c, "wb") as err:
@@ -98,7 +98,11 @@ def test_composed_sweep_survives_a_killed_graph(tmp_path):
     first = next(r for r in composed.rows if r["seed"] == 1000)
     assert first["attempt"] == 2, (first, text)         # the killed trial ran again, once
     graph_cmds = [c for pid, (_, n) in watch.seen.items() if n == "graph" for c in [watch.cmdlines.get(pid, [])]]
-    assert len(graph_cmds) == 2 and all("executor:=events" in c for c in graph_cmds), graph_cmds
+    assert len(graph_cmds) == 2, graph_cmds
+    for c in graph_cmds:     # --executor and --lean reached the nodes (as their --node-args)
+        words = " ".join(c)
+        assert words.count("-p executor:=events") == 5 and "-p publish_rate_hz:=0.0" in words, c
+        assert words.count("-p status_rate_hz:=0.0") == 2 and "-p clock_step_s:=0.1" in words, c
 
     for r in composed.rows:    # the same trial as five processes give: test_determinism.py
         assert r["decisions"] == r["fixations"] and r["hold_timeouts"] == 0, r

@@ -1,13 +1,15 @@
 """Deterministic lockstep on the real graph: the same seed and conditions give the same
 trial, event for event (Score.digest over the fixations, option requests and outcomes),
 whatever the real-time factor, the clock period, the nodes' rclpy executor, the nodes
-composed in one process or not, and the load on the machine; another seed
+composed in one process or not, the periodic publications off or on (the sweep's
+--lean), and the load on the machine; another seed
 gives another trial. docs/design.md, "Decision points and lockstep"."""
 import os
 import signal
 import subprocess
 import sys
 
+from gaze_experiments.sweep.graph_options import LEAN_ARGS
 from graphprobe import Probe
 from procs import ComposedGraph, Graph
 
@@ -31,6 +33,17 @@ def _trial_on(graph, ros_node, probe, codes, label):
         return _trial(probe, seed=21)
     finally:
         codes.update({f"{k} ({label})": v for k, v in graph.stop().items()})
+
+
+def _count_periodic_beliefs(ros_node):
+    """{"n": Beliefs messages seen that answer no decision point}, counting from now on."""
+    from gaze_interfaces.msg import Beliefs
+    seen = {"n": 0}
+
+    def on_beliefs(msg):
+        seen["n"] += msg.decision_seq == 0
+    ros_node.create_subscription(Beliefs, "/visual_memory/beliefs", on_beliefs, 50)
+    return seen
 
 
 def _burners(n):
@@ -95,12 +108,19 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
         "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED, *events_args],
         "visual_memory": events_args, "gaze_arbiter": events_args,
         "right_arm_executive": events_args, "left_arm_executive": events_args})
+    periodic = _count_periodic_beliefs(ros_node)
     runs["EventsExecutor"] = _trial_on(evgraph, ros_node, probe, codes, "EventsExecutor")
-    # the five nodes in one process on one EventsExecutor (the sweep's --compose)
+    periodic["every publication"], periodic["n"] = periodic["n"], 0
+    # the five nodes in one process on one EventsExecutor, publishing only what they read
+    # (the sweep's --compose --executor events --lean)
     (logdir / "composed").mkdir()
     composed = ComposedGraph(logdir / "composed", ros_args=events_args, extra_args={
-        "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED]})
-    runs["composed, EventsExecutor"] = _trial_on(composed, ros_node, probe, codes, "composed")
+        **LEAN_ARGS, "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED, *LEAN_ARGS["gaze_sim"]]})
+    runs["composed, EventsExecutor, lean"] = _trial_on(composed, ros_node, probe, codes, "composed")
+    periodic["lean"] = periodic["n"]
+    print(f"periodic beliefs in a {LENGTH:g} s trial: {periodic}")
+    # 5 Hz of sim time on; with --lean only those of the trial's start (a new, empty memory)
+    assert periodic["every publication"] >= 0.5 * 5 * LENGTH and periodic["lean"] <= 3, periodic
     for name, s in runs.items():
         print(f"seed 21, {name}: digest {s.digest[:16]}, {s.placed_correct} placed, {s.fixations} fixations, "
               f"{s.options_executed} options, {s.decision_points} decision points, {s.resends} resends, "

@@ -1,8 +1,12 @@
-"""The composed graph's own arguments and the sweep worker's command line for it (no ROS)."""
+"""The composed graph's own arguments, the sweep worker's command lines and its graph options (no ROS)."""
+import json
+import shlex
+
 import pytest
 
 from gaze_experiments import graph
 from gaze_experiments.sweep.agent import COMPOSED, GRAPH, Graph
+from gaze_experiments.sweep.graph_options import GraphOptions
 
 
 def test_node_args_go_to_their_node_and_unknown_nodes_are_refused(capsys):
@@ -23,18 +27,59 @@ def test_the_graph_composes_the_nodes_the_sweep_starts_as_processes():
         assert list(fixed) == (ros_args or [])      # the simulator's come from the worker
 
 
+def _node_args(tail):
+    """{node: its own ROS argument words} of a composed graph's command line."""
+    own = {}
+    for i, a in enumerate(tail[:tail.index("--ros-args")]):
+        if a == "--node-args":
+            own.setdefault(tail[i + 1], []).extend(shlex.split(tail[i + 2]))
+    return own
+
+
 def test_a_composed_worker_starts_one_process_with_every_parameter_file(tmp_path, monkeypatch):
     monkeypatch.setattr("gaze_experiments.sweep.agent.params_file", lambda pkg: f"/p/{pkg}.yaml")
-    g = Graph(tmp_path, rtf=0.0, lockstep=True, hold_timeout=30.0, executor="events", compose=True)
+    g = Graph(tmp_path, rtf=0.0, lockstep=True, hold_timeout=30.0,
+              options=GraphOptions(executor="events", compose=True))
     assert g.names() == [COMPOSED] and g.holds_simulator([COMPOSED])
     argv = g.argv(COMPOSED)
     tail = argv[argv.index("ros2run"):]
     assert tail[:3] == ["ros2run", "gaze_experiments", "graph"]
-    sim = tail[tail.index("--node-args") + 2]
+    own = _node_args(tail)
+    sim = " ".join(own["gaze_sim"])
     assert "-p autostart:=false" in sim and "-p hold_timeout_s:=30.0" in sim and "lockstep:=true" in sim
+    assert all(words[-2:] == ["-p", "executor:=events"] for words in own.values()) and set(own) == set(graph.NAMES)
+    assert not any("rate_hz:=" in w or "clock_step_s" in w for words in own.values() for w in words)
     ros = tail[tail.index("--ros-args") + 1:]
     files = [ros[i + 1] for i, a in enumerate(ros) if a == "--params-file"]
     assert files == [f"/p/{p}.yaml" for p in ("gaze_sim", "visual_memory", "gaze_controller", "arm_executive")]
-    assert ros[-2:] == ["-p", "executor:=events"]
     separate = Graph(tmp_path, rtf=0.0, lockstep=True, hold_timeout=30.0)
     assert separate.names() == [n for n, *_ in GRAPH] and not separate.holds_simulator(["visual_memory"])
+
+
+@pytest.mark.parametrize("compose", [False, True])
+def test_a_lean_worker_turns_off_the_periodic_publications_of_every_node(tmp_path, compose):
+    g = Graph(tmp_path, rtf=0.0, lockstep=True, options=GraphOptions("single", compose=compose, lean=True))
+    if compose:
+        tail = g.argv(COMPOSED)
+        own = _node_args(tail[tail.index("ros2run"):])
+    else:
+        own = {n: (lambda a: a[a.index("--ros-args") + 1:])(g.argv(n)) for n in graph.NAMES}
+    words = {n: " ".join(w) for n, w in own.items()}
+    assert "-p clock_step_s:=0.1" in words["gaze_sim"] and "-p ground_truth_rate_hz:=0.0" in words["gaze_sim"]
+    assert "-p autostart:=false" in words["gaze_sim"]        # the worker's own simulator arguments stay
+    assert "-p publish_rate_hz:=0.0" in words["visual_memory"]
+    for arm in ("right", "left"):
+        assert "-p status_rate_hz:=0.0" in words[f"{arm}_arm_executive"]
+    assert "rate_hz" not in words["gaze_arbiter"]
+    assert all(w.endswith("-p executor:=single") for w in words.values())
+
+
+def test_graph_options_refuse_what_they_do_not_know_and_cross_processes_as_json():
+    with pytest.raises(ValueError, match="unknown executor 'multi'"):
+        GraphOptions(executor="multi")
+    with pytest.raises(ValueError, match="lean must be true or false"):
+        GraphOptions(lean="yes")
+    o = GraphOptions("events", compose=True, lean=True)
+    assert GraphOptions.from_config(json.loads(json.dumps({**o.to_config(), "rtf": 0.0}))) == o
+    assert GraphOptions.from_config({}) == GraphOptions()
+    assert o.flags() == "--executor events --compose --lean" and GraphOptions().flags() == "--executor single"

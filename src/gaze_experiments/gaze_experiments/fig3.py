@@ -52,7 +52,7 @@ from typing import NamedTuple
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
-from gaze_experiments.sweep.cli import add_backend_args
+from gaze_experiments.sweep.cli import add_backend_args, graph_options
 
 PAPER_LENGTH = 300.0
 ORACLE = "oracle"
@@ -1311,10 +1311,10 @@ def parse_args(argv):
 
 
 def backend_options(args):
-    """The sweep's engine options (--backend, --address, --ray-temp-dir, --executor, --compose)
-    for run_sweep."""
+    """The sweep's engine options (--backend, --address, --ray-temp-dir, --executor, --compose,
+    --lean) for run_sweep."""
     return dict(backend=args.backend, address=args.address, ray_temp_dir=args.ray_temp_dir,
-                executor=args.executor, compose=args.compose)
+                options=graph_options(args))
 
 
 def main(argv=None):

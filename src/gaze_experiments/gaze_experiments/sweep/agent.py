@@ -35,6 +35,7 @@ from pathlib import Path
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import domains
+from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS, GraphOptions
 
 GRAPH = [  # name, package, executable, ros args (as tools/trial starts them)
     ("gaze_sim", "gaze_sim", "sim", None),
@@ -70,11 +71,11 @@ def params_file(package):
 class Graph:
     """The node processes of one worker (five, or one composing them), started and stopped by PID."""
 
-    def __init__(self, logdir, rtf, lockstep, hold_timeout=None, executor="single", compose=False):
+    def __init__(self, logdir, rtf, lockstep, hold_timeout=None, options=DEFAULT_OPTIONS):
         self.logdir = Path(logdir)
         self.rtf, self.lockstep, self.hold_timeout = rtf, lockstep, hold_timeout
-        self.executor = executor
-        self.compose = compose      # the five nodes in one process (gaze_experiments.graph)
+        self.options = options
+        self.compose = options.compose      # the five nodes in one process (gaze_experiments.graph)
         self.procs = {}
         self.logs = {}
         self.shm = set()            # Fast DDS files its nodes mapped, reaped once they are gone
@@ -117,17 +118,20 @@ class Graph:
             args += ["-p", f"hold_timeout_s:={float(self.hold_timeout)}"]
         return args
 
+    def node_args(self, node):
+        """The ROS arguments a sweep gives ``node`` besides its parameter file (the
+        composed graph names the executives itself)."""
+        return [*(self.sim_args() if node == "gaze_sim" else []), *self.options.node_args(node)]
+
     def argv(self, name):
-        executor = ["-p", f"executor:={self.executor}"]
         # The nodes get SIGTERM if the agent dies (a clean rclpy shutdown).
         if name == COMPOSED:
             packages = dict.fromkeys(pkg for _, pkg, _, _ in GRAPH)    # each parameter file once
             files = [a for pkg in packages if params_file(pkg) for a in ("--params-file", params_file(pkg))]
-            return pdeathsig_prefix("TERM") + [
-                "ros2run", "gaze_experiments", "graph", "--node-args", "gaze_sim",
-                shlex.join(self.sim_args()), "--ros-args", *files, *executor]
-        _, pkg, exe, ros_args = next(g for g in GRAPH if g[0] == name)
-        ros_args = [*(self.sim_args() if ros_args is None else ros_args), *executor]
+            own = [a for node, *_ in GRAPH for a in ("--node-args", node, shlex.join(self.node_args(node)))]
+            return pdeathsig_prefix("TERM") + ["ros2run", "gaze_experiments", "graph", *own, "--ros-args", *files]
+        _, pkg, exe, naming = next(g for g in GRAPH if g[0] == name)
+        ros_args = [*(naming or []), *self.node_args(name)]
         params = params_file(pkg)
         files = ["--params-file", params] if params else []
         return pdeathsig_prefix("TERM") + ["ros2run", pkg, exe, "--ros-args", *files, *ros_args]
@@ -230,7 +234,7 @@ def agent_main(config):
     )
 
     graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"),
-                  config.get("executor", "single"), bool(config.get("compose", False)))
+                  GraphOptions.from_config(config))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     client = TrialClient(name=f"sweep_worker_{config['index']}")
     executor = SingleThreadedExecutor()

@@ -5,6 +5,7 @@ import sys
 
 from gaze_common.vocabulary import EXECUTORS, ORACLE, PAPER_STRATEGIES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.sweep.graph_options import GraphOptions
 from gaze_experiments.sweep.local import available_cores
 from gaze_experiments.sweep.plan import build_plan
 from gaze_experiments.sweep.runner import BACKENDS, HOLD_TIMEOUT, run_sweep
@@ -90,7 +91,7 @@ def parse_args(argv):
 
 
 def add_backend_args(ap):
-    """--backend, --address, --ray-temp-dir, --executor, --compose (shared with fig3)."""
+    """--backend, --address, --ray-temp-dir, --executor, --compose, --lean (shared with fig3)."""
     ap.add_argument("--backend", choices=BACKENDS, default="local",
                     help="local: worker graphs on this machine; ray: one Ray actor per graph, on a "
                          "local loopback-only Ray instance or the cluster at --address")
@@ -104,6 +105,15 @@ def add_backend_args(ap):
     ap.add_argument("--compose", action="store_true",
                     help="each worker runs its five nodes in one process on one executor "
                          "(gaze_experiments graph: less CPU per trial, the same trial digests)")
+    ap.add_argument("--lean", action="store_true",
+                    help="each graph publishes only what its nodes read: no periodic beliefs, arm "
+                         "statuses or ground truth, /clock every 0.1 s (less CPU per trial, the same "
+                         "trial digests; a viewer sees beliefs at decision points only)")
+
+
+def graph_options(args):
+    """The GraphOptions of the parsed --executor, --compose and --lean."""
+    return GraphOptions(executor=args.executor, compose=args.compose, lean=args.lean)
 
 
 def main(argv=None):
@@ -119,7 +129,7 @@ def main(argv=None):
                          lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
                          max_attempts=args.max_attempts, progress_every=args.progress_every,
                          hold_timeout=args.hold_timeout, backend=args.backend, address=args.address,
-                         ray_temp_dir=args.ray_temp_dir, executor=args.executor, compose=args.compose)
+                         ray_temp_dir=args.ray_temp_dir, options=graph_options(args))
     except (OSError, ValueError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2

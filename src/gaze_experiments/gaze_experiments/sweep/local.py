@@ -19,6 +19,7 @@ from pathlib import Path
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
 from gaze_experiments.sweep.agent import pdeathsig_prefix
 from gaze_experiments.sweep.domains import candidates
+from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS
 
 
 def available_cores():
@@ -35,8 +36,7 @@ class Worker:
     ``domain``, ``node`` (where it runs), ``ready``, ``spec`` / ``attempt`` /
     ``progress`` (the trial it runs), ``pids`` and ``dead`` (None, or why it is gone)."""
 
-    def __init__(self, index, domain, logdir, rtf, lockstep, hold_timeout=None, executor="single",
-                 compose=False):
+    def __init__(self, index, domain, logdir, rtf, lockstep, hold_timeout=None, options=DEFAULT_OPTIONS):
         self.index, self.domain = index, domain
         self.node = socket.gethostname()
         self.logdir = Path(logdir) / f"w{index}"
@@ -51,7 +51,7 @@ class Worker:
         self.pids = {}
         self.eof = False
         config = dict(index=index, domain=domain, logdir=str(self.logdir), rtf=rtf, lockstep=lockstep,
-                      hold_timeout=hold_timeout, executor=executor, compose=bool(compose))
+                      hold_timeout=hold_timeout, **options.to_config())
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
         self.log = open(self.logdir / "agent.log", "ab")
         self.proc = subprocess.Popen(
@@ -163,10 +163,9 @@ class Worker:
 class LocalPool:
     """Worker agents on this machine, one ROS domain each, from ``domain_base`` upward."""
 
-    def __init__(self, logdir, rtf, lockstep, hold_timeout=None, domain_base=None, executor="single",
-                 compose=False):
+    def __init__(self, logdir, rtf, lockstep, hold_timeout=None, domain_base=None, options=DEFAULT_OPTIONS):
         self.logdir, self.rtf, self.lockstep, self.hold_timeout = logdir, rtf, lockstep, hold_timeout
-        self.executor, self.compose = executor, compose
+        self.options = options
         if domain_base is None:
             domain_base = int(os.environ.get("ROS_DOMAIN_ID", "100") or 100)
         self._domains = itertools.cycle(candidates(domain_base))
@@ -176,7 +175,7 @@ class LocalPool:
 
     def spawn(self, index):
         return Worker(index, next(self._domains), self.logdir, self.rtf, self.lockstep, self.hold_timeout,
-                      self.executor, self.compose)
+                      self.options)
 
     def wait(self, workers, timeout):
         """[(worker, events)] of the workers that have news (events, or death) within ``timeout`` s."""

@@ -37,6 +37,7 @@ import time
 from pathlib import Path
 
 from gaze_experiments.sweep.domains import candidates, is_claimed
+from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS, GraphOptions
 from gaze_experiments.sweep.local import Worker, available_cores
 
 POLL_S = 1.0                # longest an actor's poll call blocks
@@ -102,8 +103,7 @@ class GraphActor:
             if is_claimed(d):
                 continue
             self.worker = Worker(self.index, d, self.logdir, self.config["rtf"], self.config["lockstep"],
-                                 self.config["hold_timeout"], self.config.get("executor", "single"),
-                                 bool(self.config.get("compose", False)))
+                                 self.config["hold_timeout"], GraphOptions.from_config(self.config))
             self.pending.append(dict(ev="note", text=f"agent pid {self.worker.pid} on domain {d}"))
             return
         raise RuntimeError(f"no free ROS domain on {self.node} among {DOMAIN_TRIES} from "
@@ -211,7 +211,7 @@ class RayPool:
     """GraphActors on a Ray cluster (or on a loopback-only Ray instance of this sweep)."""
 
     def __init__(self, logdir, rtf, lockstep, hold_timeout=None, domain_base=None, address=None,
-                 temp_dir=None, log=print, executor="single", compose=False):
+                 temp_dir=None, log=print, options=DEFAULT_OPTIONS):
         self.log = log
         self.local = not address
         loopback = self.local or _is_loopback(address)
@@ -226,8 +226,7 @@ class RayPool:
         if domain_base is None:
             domain_base = int(os.environ.get("ROS_DOMAIN_ID", "100") or 100)
         self.config = dict(logdir=str(Path(logdir).resolve()), rtf=rtf, lockstep=lockstep,
-                           hold_timeout=hold_timeout, domain_base=int(domain_base), executor=executor,
-                           compose=bool(compose))
+                           hold_timeout=hold_timeout, domain_base=int(domain_base), **options.to_config())
         candidates(domain_base)     # a bad --domain-base fails here, not on every node
         t0 = time.monotonic()
         if self.local:

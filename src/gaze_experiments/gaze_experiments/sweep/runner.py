@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from gaze_common.vocabulary import EXECUTORS
+from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS
 from gaze_experiments.sweep.plan import describe, fmt_duration
 from gaze_experiments.sweep.results import BEFORE_THE_COLUMN, COLUMNS, ResultsFile
 
@@ -33,7 +33,7 @@ class Sweep:
     def __init__(self, plan, out, jobs=None, resume=False, rtf=0.0, lockstep=True, logdir=None,
                  domain_base=None, max_attempts=3, progress_every=10.0, log=None, label="sweep",
                  hold_timeout=HOLD_TIMEOUT, backend="local", address=None, ray_temp_dir=None,
-                 executor="single", compose=False):
+                 options=DEFAULT_OPTIONS):
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
         if address and backend != "ray":
@@ -44,10 +44,7 @@ class Sweep:
         self.resume = resume
         self.rtf, self.lockstep = float(rtf), bool(lockstep)
         self.hold_timeout = hold_timeout
-        if executor not in EXECUTORS:
-            raise ValueError(f"unknown executor {executor!r}; known: {', '.join(EXECUTORS)}")
-        self.executor = executor
-        self.compose = bool(compose)
+        self.options = options      # how each worker runs its graph
         self.logdir = Path(logdir) if logdir else self.out.parent / (self.out.stem + "-logs")
         self.domain_base = domain_base
         self.backend, self.address, self.ray_temp_dir = backend, address, ray_temp_dir
@@ -63,10 +60,10 @@ class Sweep:
             from gaze_experiments.sweep.ray_backend import RayPool
             return RayPool(self.logdir, self.rtf, self.lockstep, self.hold_timeout, self.domain_base,
                            address=self.address, temp_dir=self.ray_temp_dir, log=self._say,
-                           executor=self.executor, compose=self.compose)
+                           options=self.options)
         from gaze_experiments.sweep.local import LocalPool
         return LocalPool(self.logdir, self.rtf, self.lockstep, self.hold_timeout, self.domain_base,
-                         executor=self.executor, compose=self.compose)
+                         options=self.options)
 
     def _say(self, text):
         self.log(f"[{self.label}] {text}")

@@ -1,0 +1,62 @@
+"""How a sweep worker runs its graph (plain Python, no ROS).
+
+Every option here changes what a trial costs, never what it gives: with the lockstep the
+same seed gives the same trial digest whatever they are (tests/integration/test_determinism.py).
+
+- ``executor``: the nodes' rclpy executor, single (SingleThreadedExecutor) or events
+  (EventsExecutor: less CPU per message).
+- ``compose``: the five nodes in one process on one executor (gaze_experiments graph).
+- ``lean``: the graph publishes only what its own nodes read. Off: the beliefs every 0.2 s
+  of sim time besides those of the decision points, each arm's status likewise, the
+  ground truth every 0.1 s (the oracle bound still gets it at its decision points); /clock
+  every 0.1 s instead of 0.05 s (no node of a lockstep graph keeps a sim-time timer then,
+  and every stamp the graph decides by is a decision point's). A viewer attached to a
+  lean graph sees beliefs and arm statuses at decision points only.
+"""
+from dataclasses import asdict, dataclass, fields
+
+from gaze_common.vocabulary import EXECUTORS
+
+#: node -> its ROS arguments in a lean graph
+LEAN_ARGS = {
+    "gaze_sim": ["-p", "clock_step_s:=0.1", "-p", "ground_truth_rate_hz:=0.0"],
+    "visual_memory": ["-p", "publish_rate_hz:=0.0"],
+    "right_arm_executive": ["-p", "status_rate_hz:=0.0"],
+    "left_arm_executive": ["-p", "status_rate_hz:=0.0"],
+}
+
+
+@dataclass(frozen=True)
+class GraphOptions:
+    executor: str = "single"
+    compose: bool = False
+    lean: bool = False
+
+    def __post_init__(self):
+        if self.executor not in EXECUTORS:
+            raise ValueError(f"unknown executor {self.executor!r}; known: {', '.join(EXECUTORS)}")
+        for name in ("compose", "lean"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"graph option {name} must be true or false, got {getattr(self, name)!r}")
+
+    def node_args(self, node):
+        """ROS arguments these options give ``node`` (the executor reaches every node)."""
+        return [*(LEAN_ARGS.get(node, []) if self.lean else []), "-p", f"executor:={self.executor}"]
+
+    def to_config(self):
+        """A JSON-able dict (the agent's config, a Ray actor's)."""
+        return asdict(self)
+
+    @classmethod
+    def from_config(cls, config):
+        """The options a config dict names (missing ones at their defaults; others ignored)."""
+        return cls(**{f.name: config[f.name] for f in fields(cls) if f.name in config})
+
+    def flags(self):
+        """The sweep command-line flags that give these options."""
+        return " ".join([f"--executor {self.executor}", *(["--compose"] if self.compose else []),
+                         *(["--lean"] if self.lean else [])])
+
+
+#: today's graph: separate processes on SingleThreadedExecutor, every publication (frozen, so shareable)
+DEFAULT_OPTIONS = GraphOptions()
