@@ -1,5 +1,5 @@
 """The five nodes composed in one process (``gaze_experiments graph``, the sweep's
-``--compose``): the same graph to a user, bad input refused at start, and in a sweep a
+``--compose``): the same graph to a user, bad input refused at start, and in a sweep (``--lean``) a
 death of the one process costing a retry, not a row. (That it runs the same trials as
 five processes is test_determinism.py's.)"""
 import os
@@ -62,7 +62,8 @@ def test_composed_graph_refuses_bad_input_naming_it(logdir, node_args, words):
 
 @pytest.mark.slow
 def test_composed_sweep_survives_a_killed_graph(tmp_path):
-    plan = ["--trials", "2", "--strategies", "reward", "--length", "30", "--progress-every", "1"]
+    # the oracle bound too: --lean leaves it the ground truth of its decision points only
+    plan = ["--trials", "2", "--strategies", "reward,oracle", "--length", "30", "--progress-every", "1"]
     out_c = tmp_path / "composed.csv"
     err_c = tmp_path / "composed.err"
     argv = [str(SWEEP), "--out", str(out_c), *plan, "--jobs", "1", "--compose", "--executor", "events", "--lean",
@@ -94,8 +95,8 @@ def test_composed_sweep_survives_a_killed_graph(tmp_path):
         watch.kill_leftovers()
     text = err_c.read_text()
     composed = read_results(out_c)
-    assert composed.bad_lines == 0 and len(composed.rows) == 2 and len(composed.keys) == 2, text
-    first = next(r for r in composed.rows if r["seed"] == 1000)
+    assert composed.bad_lines == 0 and len(composed.rows) == 4 and len(composed.keys) == 4, text
+    first = next(r for r in composed.rows if r["seed"] == 1000 and r["strategy"] == "reward")
     assert first["attempt"] == 2, (first, text)         # the killed trial ran again, once
     graph_cmds = [c for pid, (_, n) in watch.seen.items() if n == "graph" for c in [watch.cmdlines.get(pid, [])]]
     assert len(graph_cmds) == 2, graph_cmds
