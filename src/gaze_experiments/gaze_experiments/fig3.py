@@ -3,6 +3,7 @@
     fig3 PANELS [--strategies LIST] [--quick] [--jobs N] [--out DIR] [--resume] [--report-only]
                 [--trials N] [--length S] [--base-seed S]
                 [--backend local|ray] [--address HOST:PORT] [--ray-temp-dir DIR]
+                [--executor single|events] [--compose] [--lean]
     fig3 rtf-check [--trials N] [--length S] [--rtf X] [--free-running] [--jobs N] [--out DIR]
 
 PANELS is A, B, C, Amid, D, all (= A,B,C, the paper's figure) or a comma list (all,Amid,D).

@@ -7,6 +7,7 @@
           [--conditions FILE.yaml] [--rtf X] [--free-running] [--logs DIR]
           [--domain-base N] [--max-attempts 3] [--progress-every 10]
           [--backend local|ray] [--address HOST:PORT] [--ray-temp-dir DIR]
+          [--executor single|events] [--compose] [--lean]
 
 Conditions are the Cartesian product of the lists given (or the mappings listed in
 ``--conditions``, each like run_trial's YAML). Trial i of a condition uses seed
