@@ -83,3 +83,11 @@ def test_graph_options_refuse_what_they_do_not_know_and_cross_processes_as_json(
     assert GraphOptions.from_config(json.loads(json.dumps({**o.to_config(), "rtf": 0.0}))) == o
     assert GraphOptions.from_config({}) == GraphOptions()
     assert o.flags() == "--executor events --compose --lean" and GraphOptions().flags() == "--executor single"
+
+
+def test_a_lean_sweep_without_the_lockstep_is_refused_before_it_starts(tmp_path, capsys):
+    from gaze_experiments.sweep import cli
+    out = tmp_path / "rows.csv"
+    code = cli.main(["--out", str(out), "--trials", "1", "--length", "5", "--lean", "--free-running"])
+    assert code == 2 and not out.exists()
+    assert "--lean needs the lockstep" in capsys.readouterr().err

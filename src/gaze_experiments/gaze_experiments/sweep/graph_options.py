@@ -6,12 +6,14 @@ same seed gives the same trial digest whatever they are (tests/integration/test_
 - ``executor``: the nodes' rclpy executor, single (SingleThreadedExecutor) or events
   (EventsExecutor: less CPU per message).
 - ``compose``: the five nodes in one process on one executor (gaze_experiments graph).
-- ``lean``: the graph publishes only what its own nodes read. Off: the beliefs every 0.2 s
-  of sim time besides those of the decision points, each arm's status likewise, the
-  ground truth every 0.1 s (the oracle bound still gets it at its decision points); /clock
-  every 0.1 s instead of 0.05 s (no node of a lockstep graph keeps a sim-time timer then,
-  and every stamp the graph decides by is a decision point's). A viewer attached to a
-  lean graph sees beliefs and arm statuses at decision points only.
+- ``lean``: the graph publishes only what its own nodes read, which with the lockstep are
+  the decision points' messages: no beliefs every 0.2 s of sim time besides those of the
+  decision points, no periodic arm statuses, no ground truth every 0.1 s (the oracle
+  bound still gets that of its decision points), and /clock every 0.1 s instead of 0.05 s
+  (no node keeps a sim-time timer then, and every stamp the graph decides by is a
+  decision point's). A viewer attached to a lean graph sees beliefs and arm statuses at
+  decision points only. Free-running (no lockstep) the nodes need the periodic messages:
+  the sweep refuses --lean there.
 """
 from dataclasses import asdict, dataclass, fields
 

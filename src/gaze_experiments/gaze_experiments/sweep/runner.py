@@ -38,6 +38,11 @@ class Sweep:
             raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
         if address and backend != "ray":
             raise ValueError("--address is for --backend ray")
+        if options.lean and not lockstep:
+            # free-running, the nodes decide on the latest periodic messages: without them
+            # the arms and the gaze would wait, and the rows would be wrong, not slow
+            raise ValueError("--lean needs the lockstep (its nodes decide on the decision points' "
+                             "messages alone); drop --lean or --free-running")
         self.plan = list(plan)
         self.out = Path(out)
         self.jobs = jobs
