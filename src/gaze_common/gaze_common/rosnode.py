@@ -65,8 +65,21 @@ def run_node(node_factory, args=None, spin_period=0.05):
             raise
     finally:
         close_nodes(nodes)
-        rclpy.try_shutdown()
+        _try_shutdown(rclpy)
     return code
+
+
+def _try_shutdown(rclpy):
+    """``rclpy.try_shutdown()``, which races rclpy's own signal handler: a SIGINT that shuts
+    the context down between try_shutdown's check and its rcl_shutdown makes it raise
+    "rcl_shutdown already called" (seen in CI, a SIGINT while the simulator was starting).
+    Shut down is what was asked for: only an error that leaves the context up is raised."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    try:
+        rclpy.try_shutdown()
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
 
 
 def close_nodes(nodes):
