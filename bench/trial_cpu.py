@@ -61,7 +61,7 @@ import psutil
 from gaze_common.vocabulary import EXECUTORS
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import HOLD_TIMEOUT, Worker
-from gaze_experiments.sweep.graph_options import GraphOptions
+from gaze_experiments.sweep.cli import graph_options
 from graph_bench import cpu_s, emit, wait_event
 
 CATEGORIES = ("physics", "render", "perception", "sim_other", "ser_msg", "ros_exec", "dds", "science",
@@ -177,7 +177,7 @@ def main(argv=None):
     conditions = make_conditions(seed=args.seed, strategy=args.strategy, trial_length=args.length)
     # The sweep's hold timeout: py-spy's stops must not release a lockstep hold.
     worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True, hold_timeout=HOLD_TIMEOUT,
-                    options=GraphOptions(executor=args.executor, compose=args.compose, lean=args.lean))
+                    options=graph_options(args))
     spies = {}
     try:
         ready = wait_event(worker, {"ready", "busy"}, 180.0)
