@@ -35,15 +35,20 @@ def _trial_on(graph, ros_node, probe, codes, label):
         codes.update({f"{k} ({label})": v for k, v in graph.stop().items()})
 
 
-def _count_periodic_beliefs(ros_node):
-    """{"n": Beliefs messages seen that answer no decision point}, counting from now on."""
+def _periodic_beliefs_during(ros_node, run):
+    """``run()``'s result and the Beliefs messages seen meanwhile that answer no decision
+    point. A subscription of its own, gone before the next graph: the stopped graph's last
+    messages still queued in it must not count as the next graph's."""
     from gaze_interfaces.msg import Beliefs
-    seen = {"n": 0}
+    seen = [0]
 
     def on_beliefs(msg):
-        seen["n"] += msg.decision_seq == 0
-    ros_node.create_subscription(Beliefs, "/visual_memory/beliefs", on_beliefs, 50)
-    return seen
+        seen[0] += msg.decision_seq == 0
+    sub = ros_node.create_subscription(Beliefs, "/visual_memory/beliefs", on_beliefs, 50)
+    try:
+        return run(), seen[0]
+    finally:
+        ros_node.destroy_subscription(sub)
 
 
 def _burners(n):
@@ -108,16 +113,16 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
         "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED, *events_args],
         "visual_memory": events_args, "gaze_arbiter": events_args,
         "right_arm_executive": events_args, "left_arm_executive": events_args})
-    periodic = _count_periodic_beliefs(ros_node)
-    runs["EventsExecutor"] = _trial_on(evgraph, ros_node, probe, codes, "EventsExecutor")
-    periodic["every publication"], periodic["n"] = periodic["n"], 0
+    periodic = {}
+    runs["EventsExecutor"], periodic["every publication"] = _periodic_beliefs_during(
+        ros_node, lambda: _trial_on(evgraph, ros_node, probe, codes, "EventsExecutor"))
     # the five nodes in one process on one EventsExecutor, publishing only what they read
     # (the sweep's --compose --executor events --lean)
     (logdir / "composed").mkdir()
     composed = ComposedGraph(logdir / "composed", ros_args=events_args, extra_args={
         **LEAN_ARGS, "gaze_sim": ["-p", f"digest_events_file:={events_file}", *NAMED, *LEAN_ARGS["gaze_sim"]]})
-    runs["composed, EventsExecutor, lean"] = _trial_on(composed, ros_node, probe, codes, "composed")
-    periodic["lean"] = periodic["n"]
+    runs["composed, EventsExecutor, lean"], periodic["lean"] = _periodic_beliefs_during(
+        ros_node, lambda: _trial_on(composed, ros_node, probe, codes, "composed"))
     print(f"periodic beliefs in a {LENGTH:g} s trial: {periodic}")
     # 5 Hz of sim time on; with --lean only those of the trial's start (a new, empty memory)
     assert periodic["every publication"] >= 0.5 * 5 * LENGTH and periodic["lean"] <= 3, periodic
