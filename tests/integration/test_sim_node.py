@@ -32,9 +32,16 @@ def sim_on_executor(logdir, request):
         yield proc, request.param
 
 
-def _call(node, client, request, timeout=20.0):
+def _call(node, client, request, timeout=20.0, resend_after=None):
+    """Call and wait for the answer. ``resend_after`` (s): send once more if none came by
+    then. For a fresh node's first request, when a reset twice is harmless: a server can
+    see the request before its response writer matched our reader, and then its response
+    is lost ("failed to send response (timeout)", seen on a loaded machine)."""
     assert spin_until(node, client.service_is_ready, 20.0), "service not available"
     future = client.call_async(request)
+    if resend_after is not None and not spin_until(node, future.done, resend_after):
+        client.remove_pending_request(future)
+        future = client.call_async(request)
     assert spin_until(node, future.done, timeout), "no answer"
     return future.result()
 
@@ -61,7 +68,7 @@ def test_reset_refuses_bad_conditions_and_same_seed_gives_same_world(ros_node, s
     for bad, word in ((dict(threshold=float("nan")), "finite"), (dict(threshold=0.5), "threshold"),
                       (dict(strategy="greedy"), "strategy"), (dict(fov_vertical=-1.0), "fov_vertical"),
                       (dict(depth_plane="floor"), "depth_plane"), (dict(depth_plane=""), "depth_plane")):
-        r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(**bad)))
+        r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(**bad)), resend_after=5.0)
         assert not r.success and word in r.reason, (bad, r.reason)
     truths = _collect(ros_node, GroundTruth, "/ground_truth")
     worlds = []
@@ -85,7 +92,7 @@ def test_fixation_is_reached_and_detections_come_with_it(ros_node, sim):
     fixate = ros_node.create_client(Fixate, "/gaze/fixate")
     states = _collect(ros_node, GazeState, "/gaze/state")
     dets = _collect(ros_node, Detections, "/camera/detections")
-    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(trial_length=60.0)))
+    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(trial_length=60.0)), resend_after=5.0)
     assert r.success
     bad = _call(ros_node, fixate, Fixate.Request(target=Point(x=float("inf"), y=0.0, z=-0.12)))
     assert not bad.accepted and "non-finite" in bad.reason
@@ -117,7 +124,7 @@ def test_option_service_refuses_bad_requests_and_runs_an_option(ros_node, sim_on
     _, executor = sim_on_executor
     scores = _collect(ros_node, Score, "/score", latched)
     outcomes = _collect(ros_node, OptionOutcome, "/right_arm/option_outcome")
-    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(trial_length=400.0)))
+    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(trial_length=400.0)), resend_after=5.0)
     assert r.success
     for option, target, word in (("fly", Point(), "unknown option"),
                                  ("moveToObject", Point(x=float("nan")), "non-finite"),
@@ -156,7 +163,7 @@ def test_gaze_expected_waits_for_an_arbiter_discovery_has_not_shown(ros_node, lo
                                            QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
         # volatile, and with nobody to wait for the point is not announced twice: match first
         assert spin_until(ros_node, lambda: sub.get_publisher_count() >= 1, 20.0)
-        r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions()))
+        r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions()), resend_after=5.0)
         assert r.success, r.reason
         assert spin_until(ros_node, lambda: any(p.trial_id == r.conditions.trial_id for p in points), 20.0)
         first = next(p for p in points if p.trial_id == r.conditions.trial_id)
