@@ -2,7 +2,8 @@
 # Source this file (bash) to work inside the project's environment:
 #   . tools/env.sh
 # It puts the venv and the colcon install tree on the paths and sets the
-# loopback-only DDS settings. Values you exported before are kept. It works in
+# loopback-only DDS settings and the pinned BLAS kernels. Values you exported
+# before are kept. It works in
 # scripts run with `set -euo pipefail` too.
 #
 # ROS domain: one per checkout, the same in every shell (derived from the
@@ -42,6 +43,14 @@ else
 fi
 export ROS_DOMAIN_ID
 export GAZE_ROOT="$_gaze_root"
+# The CPU-dependent numerics pinned (BLAS kernels; gaze_common/numerics.py): the same
+# seed gives the same trial on every x86-64 with AVX2. Values you exported are kept.
+if _gaze_pins=$("$_gaze_root/.venv/bin/python" -m gaze_common.numerics --exports); then
+  eval "$_gaze_pins"
+else
+  echo "tools/env.sh: could not read the numerics pins (gaze_common.numerics); trials may differ across CPUs" >&2
+fi
+unset _gaze_pins
 if [ -z "${GAZE_QUIET:-}" ]; then
   echo "tools/env.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID ($_gaze_domain_from; export ROS_DOMAIN_ID=N before sourcing to choose another)" >&2
 fi

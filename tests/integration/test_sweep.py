@@ -1,15 +1,18 @@
 """The sweep runner on the real graph: rows written as trials finish, a SIGKILL mid-trial
 loses no finished row, corrupts nothing and leaves no process, and --resume completes
 the sweep without redoing finished trials (here on the other rclpy executor: a trial is
-the same trial on either)."""
+the same trial on either). Each row says what its graph computed with (numerics)."""
 import os
 import re
 import signal
 import subprocess
+import sys
 import time
 
+import psutil
 import pytest
 
+from gaze_common.numerics import X86_64_PINS, pins
 from gaze_experiments.sweep import read_results
 from procs import INSTALL
 from proctree import Watch, data_rows
@@ -24,6 +27,11 @@ def _domain(offset):
     return 1 + (base + offset) % 220
 
 
+def _describe(env):
+    return subprocess.run([sys.executable, "-m", "gaze_common.numerics", "--describe"], env=env,
+                          check=True, capture_output=True, text=True).stdout.strip()
+
+
 def test_sweep_is_crash_safe_and_resumes(tmp_path):
     out = tmp_path / "results.csv"
     argv = [str(SWEEP), "--out", str(out), "--trials", "2", "--strategies", "reward,random",
@@ -32,8 +40,11 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
     shm_before = set(os.listdir("/dev/shm"))
     err1 = tmp_path / "sweep1.err"
     t0 = time.monotonic()
+    # the pins taken out of the sweep's environment: its workers put them back for their graphs
+    unpinned = {k: v for k, v in os.environ.items() if k not in X86_64_PINS}
     with open(err1, "wb") as err:
-        runner = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+        runner = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True,
+                                  env=unpinned)
     watch = Watch(runner.pid)
     try:
         # Wait for the first finished row, then SIGKILL the runner in the middle of the
@@ -47,8 +58,11 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
         watch.scan()
         before_kill = read_results(out).rows
         assert len(before_kill) < 4, "every trial finished before the kill: the test proves nothing"
-        nodes = [n for _, n in watch.alive() if n in ("sim", "visual_memory", "gaze_arbiter", "arm_executive")]
+        nodes = [(p, n) for p, n in watch.alive() if n in ("sim", "visual_memory", "gaze_arbiter", "arm_executive")]
         assert len(nodes) == 10, f"expected two graphs of five nodes, saw {watch.alive()}"
+        for pid, n in nodes:
+            env = psutil.Process(pid).environ()
+            assert {k: env.get(k) for k in pins()} == pins(), (n, {k: env.get(k) for k in X86_64_PINS})
         os.kill(runner.pid, signal.SIGKILL)
         runner.wait(timeout=10)
         kill_time = time.monotonic() - t0
@@ -71,9 +85,11 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
 
     # Resume: only the missing trials run; the finished rows stay as they were.
     err2 = tmp_path / "sweep2.err"
+    # the user's own BLAS kernels (exported) are kept, and recorded
+    theirs = dict(os.environ, OPENBLAS_CORETYPE="Prescott")
     with open(err2, "wb") as err:
         resumed = subprocess.Popen(argv + ["--resume", "--executor", "events"], stdout=subprocess.DEVNULL,
-                                   stderr=err, start_new_session=True)
+                                   stderr=err, start_new_session=True, env=theirs)
     watch2 = Watch(resumed.pid)
     try:
         assert resumed.wait(timeout=150) == 0, err2.read_text()
@@ -102,6 +118,9 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
         assert r["decisions"] > 0
         assert r["decisions"] == r["fixations"], r      # lockstep: one decision per fixation
     assert all(r["decision_time_mean"] > 0 for r in final.rows if r["strategy"] == "reward")
+    pinned, other = _describe(unpinned | pins()), _describe(theirs)
+    assert pinned != other, pinned
+    assert [r["machine"] for r in final.rows] == [pinned] * k + [other] * (4 - k), final.rows
     # Nothing of either run is left in /dev/shm.
     domains = {r["domain"] for r in final.rows} | {_domain(101), _domain(101) + 1}
     for run, w in (("killed run", watch), ("resumed run", watch2)):

@@ -11,6 +11,7 @@ from gaze_experiments.sweep import domains, ray_backend
 from gaze_experiments.sweep.results import (
     COLUMNS,
     COLUMNS_V1,
+    COLUMNS_V3,
     ResultsFile,
     encode_row,
     read_results,
@@ -88,6 +89,26 @@ def test_a_file_in_the_previous_layout_is_read_and_continued_in_it(tmp_path):
     assert read_results(new).rows[0]["node"] == "host/abc"
     with pytest.raises(ValueError, match="header"):
         read_results(new, columns=COLUMNS_V1)
+
+
+def test_a_file_from_before_the_machine_column_continues_without_it(tmp_path):
+    """results/fig3 is in COLUMNS_V3: resumed, its new rows keep its layout; a new file
+    records each row's machine."""
+    path = tmp_path / "v3.csv"
+    path.write_bytes(encode_row({c: c for c in COLUMNS_V3}, COLUMNS_V3) + encode_row(_row(COLUMNS_V3, "a"), COLUMNS_V3))
+    f = ResultsFile(path)
+    f.open(resume=True)
+    assert f.columns == COLUMNS_V3 and COLUMNS == COLUMNS_V3 + ["machine"]
+    f.append(_row(COLUMNS, "b") | {"machine": "x86_64 CPU; numpy 2 X86_V3; openblas Haswell"})
+    f.close()
+    state = read_results(path)
+    assert state.bad_lines == 0 and [r["machine"] for r in state.rows] == ["", ""]
+    new = tmp_path / "new.csv"
+    f = ResultsFile(new)
+    f.open(resume=False)
+    f.append(_row(COLUMNS, "c") | {"machine": "x86_64 CPU; numpy 2 X86_V3; openblas Haswell"})
+    f.close()
+    assert read_results(new).rows[0]["machine"].endswith("openblas Haswell")
 
 
 def test_the_code_digest_changes_with_a_source_file(tmp_path, monkeypatch):

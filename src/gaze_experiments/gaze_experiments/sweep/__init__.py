@@ -43,6 +43,7 @@ from gaze_experiments.sweep.results import (  # noqa: F401
     COLUMNS,
     COLUMNS_V1,
     COLUMNS_V2,
+    COLUMNS_V3,
     ResultsFile,
     ResultsState,
     encode_row,

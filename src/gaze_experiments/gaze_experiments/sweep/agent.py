@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
+from gaze_common.numerics import describe
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import domains
 from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS, GraphOptions
@@ -252,7 +253,7 @@ def agent_main(config):
         graph.start_all()
         client.wait_for_graph(timeout=90.0)
         graph.note_shm()
-        emit(ev="ready", pids=graph.pids())
+        emit(ev="ready", pids=graph.pids(), machine=describe())
 
         def heal(reason):
             dead = graph.dead()

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
+from gaze_common.numerics import pinned_env
 from gaze_experiments.sweep.agent import pdeathsig_prefix
 from gaze_experiments.sweep.domains import candidates
 from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS
@@ -39,6 +40,7 @@ class Worker:
     def __init__(self, index, domain, logdir, rtf, lockstep, hold_timeout=None, options=DEFAULT_OPTIONS):
         self.index, self.domain = index, domain
         self.node = socket.gethostname()
+        self.machine = ""           # the agent's numerics.describe(), from its ready event
         self.logdir = Path(logdir) / f"w{index}"
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.rtf, self.lockstep = rtf, lockstep
@@ -52,7 +54,8 @@ class Worker:
         self.eof = False
         config = dict(index=index, domain=domain, logdir=str(self.logdir), rtf=rtf, lockstep=lockstep,
                       hold_timeout=hold_timeout, **options.to_config())
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+        # the numerics pinned here too: a Ray node's worker may not come from tools/env.sh
+        env = pinned_env(dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1"))
         self.log = open(self.logdir / "agent.log", "ab")
         self.proc = subprocess.Popen(
             pdeathsig_prefix("TERM") + [sys.executable, "-m", "gaze_experiments.sweep.agent",

@@ -33,8 +33,11 @@ ADDED_CONDITION_COLUMNS = ["decision_time_mode", "decision_time_s", "search", "d
 #: into such a file)
 BEFORE_THE_COLUMN = {"decision_time_mode": "free", "search": "raster", "depth_plane": LEGACY_DEPTH_PLANE}
 ADDED_SCORE_COLUMNS = ["decision_points", "resends", "digest", "longest_wait_right", "longest_wait_left"]
-COLUMNS = COLUMNS_V2 + ADDED_CONDITION_COLUMNS + ADDED_SCORE_COLUMNS
-LAYOUTS = (COLUMNS, COLUMNS_V2, COLUMNS_V1)
+COLUMNS_V3 = COLUMNS_V2 + ADDED_CONDITION_COLUMNS + ADDED_SCORE_COLUMNS
+# "machine": what the worker's graph computed with (gaze_common.numerics.describe: CPU,
+# numpy's SIMD level, OpenBLAS's kernels); one seed gives one trial where this agrees
+COLUMNS = COLUMNS_V3 + ["machine"]
+LAYOUTS = (COLUMNS, COLUMNS_V3, COLUMNS_V2, COLUMNS_V1)
 
 INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_correct", "placed_wrong",
                "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",

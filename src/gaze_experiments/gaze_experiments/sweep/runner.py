@@ -59,6 +59,7 @@ class Sweep:
         self.label = label
         self.failed = []
         self.written = 0
+        self.machines = {}          # numerics.describe() of the workers -> the first with it
 
     def _pool(self):
         if self.backend == "ray":
@@ -179,8 +180,15 @@ class Sweep:
     def _handle(self, w, ev, results, queue):
         kind = ev.get("ev")
         if kind == "ready":
-            w.ready, w.pids = True, ev.get("pids", {})
-            self._say(f"{w.describe()} ready on {w.node} (pids {w.pids})")
+            w.ready, w.pids, w.machine = True, ev.get("pids", {}), ev.get("machine", "")
+            self._say(f"{w.describe()} ready on {w.node} (pids {w.pids}): {w.machine}")
+            if self.machines and w.machine not in self.machines:
+                # rows stay valid trials, but a seed run there can part from its twin elsewhere
+                first, who = next(iter(self.machines.items()))
+                self._say(f"warning: {w.describe()} computes with {w.machine!r}, {who} with {first!r}: "
+                          "the same seed can give another trial on each (the rows' machine column "
+                          "says which; README, \"Determinism across machines\")")
+            self.machines.setdefault(w.machine, w.describe())
         elif kind == "busy":
             self._say(f"{w.describe()}: {ev.get('reason') or ev.get('nodes')}; trying another domain")
         elif kind == "restarted":
@@ -196,7 +204,7 @@ class Sweep:
             h, v = spec.conditions.fov_deg
             row.update(key=spec.key, trial_index=spec.index, base_seed=spec.base_seed,
                        fov_h_deg=h, fov_v_deg=v, graph_rtf=self.rtf, attempt=w.attempt,
-                       worker=w.index, domain=w.domain, node=w.node,
+                       worker=w.index, domain=w.domain, node=w.node, machine=w.machine,
                        finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"))
             for c in COLUMNS:
                 row.setdefault(c, "")
