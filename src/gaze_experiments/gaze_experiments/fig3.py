@@ -50,6 +50,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
 
+from gaze_common.numerics import describe
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
@@ -1123,12 +1124,30 @@ def code_version():
     return (head or "unknown") + ("+dirty" if dirty else "")
 
 
+RUN_LOG_COLUMNS = ["started_at", "finished_at", "wall_s", "command", "rows_before", "rows_after", "exit_code",
+                   "code_version", "machine"]
+
+
 def append_run_log(out, entry):
+    """One line of DIR/runs.csv per part, with one write and fsync. A log from before a
+    column (``machine``: what the driver computed with, gaze_common.numerics.describe) is
+    rewritten once with it, its older lines empty there."""
     path = Path(out) / "runs.csv"
+    cols = RUN_LOG_COLUMNS
+    if path.exists():
+        lines = path.read_text().splitlines()
+        header = lines[0].split(",") if lines else []
+        if header != cols and header == cols[:len(header)]:
+            pad = "," * (len(cols) - len(header))
+            tmp = path.with_suffix(".csv.tmp")
+            tmp.write_text("\n".join([",".join(cols)] + [line + pad for line in lines[1:]]) + "\n")
+            with open(tmp, "rb+") as f:
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        elif header and header != cols:
+            raise ValueError(f"{path}: its header is not a run log's ({header})")
     new = not path.exists()
-    cols = ["started_at", "finished_at", "wall_s", "command", "rows_before", "rows_after", "exit_code",
-            "code_version"]
-    line = ",".join(str(entry[c]).replace(",", ";") for c in cols) + "\n"
+    line = ",".join(str(entry.get(c, "")).replace(",", ";") for c in cols) + "\n"
     fd = os.open(str(path), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     try:
         if new:
@@ -1139,10 +1158,30 @@ def append_run_log(out, entry):
         os.close(fd)
 
 
-def report(panels, out):
+def merge_rows(paths):
+    """The rows of several results files, a later file's row replacing an earlier one of the
+    same key (a trial re-run elsewhere); and one line saying where they came from."""
+    by_key, said = {}, []
+    for path in paths:
+        rows = load_rows(path)
+        if not rows and not Path(path).exists():
+            raise ValueError(f"--rows: no file {path}")
+        replaced = sum(r["key"] in by_key for r in rows)
+        by_key.update({r["key"]: r for r in rows})
+        said.append(f"`{path}` ({len(rows)} rows" + (f", replacing {replaced} of the files before by key)"
+                                                      if replaced else ")"))
+    return list(by_key.values()), "Rows: " + "; ".join(said) + "."
+
+
+def report(panels, out, rows_from=None):
+    """Summary, plots and report.md in ``out``, of OUT/results.csv or of the files ``rows_from``."""
     out = Path(out)
     defaults, given = load_defaults(out)
-    rows = load_rows(out / "results.csv")
+    source = ""
+    if rows_from:
+        rows, source = merge_rows(rows_from)
+    else:
+        rows = load_rows(out / "results.csv")
     summary = summarise(panels, rows, defaults)
     write_summary_csv(out / "summary.csv", summary)
     cells = Cells(rows, defaults, panels[0].base_seed)
@@ -1155,14 +1194,15 @@ def report(panels, out):
                    f"are in (a condition shared by panels is one cell); cells have n = {min(short)}-"
                    f"{max(short)} of the planned {'/'.join(sorted({str(n) for n in planned.values()}))}. "
                    "The verdicts below are on these numbers only.**")
-    (out / "summary.md").write_text(("" if not partial else partial + "\n\n")
-                                    + summary_markdown(panels, summary, defaults))
+    head = "".join(note + "\n\n" for note in (source, partial) if note)
+    (out / "summary.md").write_text(head + summary_markdown(panels, summary, defaults))
     top = y_top(summary)
     for p in panels:
         plot_panels([p], summary, out / f"fig3_{p.name}.png", top, defaults)
     if len(panels) > 1:
         plot_panels(panels, summary, out / "fig3.png", top, defaults)
-    (out / "report.md").write_text(findings_report(panels, rows, summary, partial, defaults, given))
+    notes = "\n\n".join(n for n in (source, partial) if n)
+    (out / "report.md").write_text(findings_report(panels, rows, summary, notes, defaults, given))
     return summary
 
 
@@ -1188,8 +1228,8 @@ def cmd_panels(args):
                                  "wall_s": round(time.monotonic() - t0, 1),
                                  "command": " ".join(["fig3"] + sys.argv[1:]) if sys.argv else "fig3",
                                  "rows_before": before, "rows_after": after, "exit_code": code,
-                                 "code_version": version})
-    summary = report(panels, out)
+                                 "code_version": version, "machine": describe()})
+    summary = report(panels, out, args.rows)
     print(summary_markdown(panels, summary, load_defaults(out)[0]))
     print(f"fig3: wrote {out}/summary.csv, summary.md, report.md and the plots", file=sys.stderr)
     return code
@@ -1291,6 +1331,9 @@ def parse_args(argv):
     ap.add_argument("--out", help="output folder (default results/fig3, results/fig3/quick, results/fig3/rtf-check)")
     ap.add_argument("--resume", action="store_true", help="continue DIR/results.csv")
     ap.add_argument("--report-only", action="store_true", help="no trials: summarise the rows there are")
+    ap.add_argument("--rows", type=lambda t: [x for x in t.split(",") if x], default=None, metavar="F[,F...]",
+                    help="with --report-only: report on these results files instead of DIR/results.csv, "
+                         "a later file's row replacing an earlier one of the same key")
     ap.add_argument("--trials", type=int, help="trials per cell (default: the paper's, 2 with --quick; "
                                                "rtf-check: 6)")
     ap.add_argument("--length", type=float, help="trial length (s; default 300, 30 with --quick; rtf-check: 60)")
@@ -1308,6 +1351,8 @@ def parse_args(argv):
             ap.error(str(err))
         if args.trials is not None and args.trials < 1:
             ap.error("--trials must be >= 1")
+        if args.rows and not args.report_only:
+            ap.error("--rows needs --report-only (trials are run into DIR/results.csv)")
     return args
 
 

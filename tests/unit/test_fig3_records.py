@@ -1,0 +1,63 @@
+"""A Fig. 3 record's files: DIR/runs.csv (one line per part; a log from before the machine
+column upgraded in place without losing a line) and a report over several results files
+(--rows: a trial re-run elsewhere replaces its row by key)."""
+import pytest
+
+from gaze_experiments.conditions import make_conditions
+from gaze_experiments.fig3 import RUN_LOG_COLUMNS, append_run_log, merge_rows
+from gaze_experiments.sweep.results import COLUMNS, encode_row, trial_key
+
+OLD = "started_at,finished_at,wall_s,command,rows_before,rows_after,exit_code,code_version"
+
+
+def _entry(**kw):
+    e = {"started_at": "s", "finished_at": "f", "wall_s": 1.5, "command": "fig3 A --strategies reward,random",
+         "rows_before": 0, "rows_after": 2, "exit_code": 0, "code_version": "abc1234",
+         "machine": "x86_64 CPU; numpy 2.4.6 X86_V3; openblas Haswell"}
+    e.update(kw)
+    return e
+
+
+def test_a_log_from_before_the_machine_column_is_upgraded_and_continued(tmp_path):
+    (tmp_path / "runs.csv").write_text(OLD + "\n" + "a,b,3.0,fig3 all,0,90,130,476917e\n")
+    append_run_log(tmp_path, _entry())
+    lines = (tmp_path / "runs.csv").read_text().splitlines()
+    assert lines[0] == ",".join(RUN_LOG_COLUMNS) and RUN_LOG_COLUMNS[-1] == "machine"
+    assert lines[1] == "a,b,3.0,fig3 all,0,90,130,476917e,"          # the old part: no machine known
+    assert lines[2] == "s,f,1.5,fig3 A --strategies reward;random,0,2,0,abc1234," \
+                       "x86_64 CPU; numpy 2.4.6 X86_V3; openblas Haswell"
+    assert not list(tmp_path.glob("*.tmp"))
+    append_run_log(tmp_path, _entry(code_version="def5678"))
+    assert len((tmp_path / "runs.csv").read_text().splitlines()) == 4
+
+
+def test_a_new_log_and_a_foreign_file(tmp_path):
+    append_run_log(tmp_path, _entry())
+    assert (tmp_path / "runs.csv").read_text().splitlines()[0] == ",".join(RUN_LOG_COLUMNS)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "runs.csv").write_text("x,y\n1,2\n")
+    with pytest.raises(ValueError, match="not a run log"):
+        append_run_log(other, _entry())
+    assert (other / "runs.csv").read_text() == "x,y\n1,2\n"
+
+
+def _rows_file(path, rows):
+    data = encode_row({c: c for c in COLUMNS})
+    for seed, placed in rows:
+        c = make_conditions({}, seed=seed, strategy="reward")
+        row = {k: 0 for k in COLUMNS} | c.as_dict()
+        row.update(key=trial_key(c), lockstep=True, finished_at="t", placed_correct=placed, digest=f"d{placed}")
+        data += encode_row(row)
+    path.write_bytes(data)
+    return path
+
+
+def test_rows_of_several_files_a_later_one_replacing_by_key(tmp_path):
+    a = _rows_file(tmp_path / "a.csv", [(1000, 40), (1001, 41), (1002, 42)])
+    b = _rows_file(tmp_path / "b.csv", [(1001, 50), (1003, 53)])
+    rows, said = merge_rows([a, b])
+    assert sorted((r["seed"], r["placed_correct"]) for r in rows) == [(1000, 40), (1001, 50), (1002, 42), (1003, 53)]
+    assert said == f"Rows: `{a}` (3 rows); `{b}` (2 rows, replacing 1 of the files before by key)."
+    with pytest.raises(ValueError, match="no file"):
+        merge_rows([a, tmp_path / "missing.csv"])
