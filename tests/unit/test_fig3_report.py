@@ -208,11 +208,14 @@ def test_new_strategies_have_their_own_table_and_stay_out_of_the_findings():
 
 # -- new condition columns -----------------------------------------------------------------------
 
+PAPER_ONLY = ["--strategies", "reward,random,round_robin"]     # these records hold no oracle rows
+
+
 def test_absent_condition_columns_take_the_default_or_the_records_value(tmp_path, capsys):
     panels = fig3.make_panels("A", quick=True)
     rows = rows_for(panels, _paper_scores({}))
     write_results(tmp_path / "results.csv", rows, new_columns=False)
-    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path)]) == 0
+    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path), *PAPER_ONLY]) == 0
     text = (tmp_path / "report.md").read_text()
     assert "depth plane table" in text and "(n=2)" in text and "PARTIAL" not in text
     assert "in no cell of these panels" not in text
@@ -221,19 +224,19 @@ def test_absent_condition_columns_take_the_default_or_the_records_value(tmp_path
     # Rows with a plane no panel asks for are not dropped unseen.
     odd = [dict(r, depth_plane="table_top") for r in rows[:3]]
     write_results(tmp_path / "results.csv", rows + odd, new_columns=True)
-    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path)]) == 0
+    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path), *PAPER_ONLY]) == 0
     assert f"3 of the {len(rows) + 3} rows of results.csv are in no cell of these panels" in \
         (tmp_path / "report.md").read_text()
     write_results(tmp_path / "results.csv", rows, new_columns=False)
     # The record says its rows ran on the mid-height plane: every panel takes that, and says so.
     (tmp_path / fig3.DEFAULTS_FILE).write_text(json.dumps({"_why": "old camera", "depth_plane": "mid_height"}))
-    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path)]) == 0
+    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path), *PAPER_ONLY]) == 0
     text = (tmp_path / "report.md").read_text()
     assert "depth plane mid_height" in text and "sets depth_plane=mid_height" in text and "(n=2)" in text
     assert "PARTIAL" not in text
     # A value the conditions do not have is refused, naming it.
     (tmp_path / fig3.DEFAULTS_FILE).write_text(json.dumps({"depth_plane": "ceiling"}))
-    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path)]) == 2
+    assert fig3.main(["A", "--quick", "--report-only", "--out", str(tmp_path), *PAPER_ONLY]) == 2
     assert "depth_plane must be one of table, mid_height" in capsys.readouterr().err
 
 
@@ -327,7 +330,12 @@ def test_strategies_option():
                      ("oracle", "no gaze strategy")):
         with pytest.raises(ValueError, match=msg):
             fig3.parse_strategies(bad)
-    assert fig3.parse_args(["all"]).strategies == {s: None for s in fig3.PAPER_STRATEGIES}
+    # the oracle by default, in every panel, the fixed-strategy ones (Amid, D) included
+    default = fig3.parse_args(["all"]).strategies
+    assert default == {s: None for s in (*fig3.PAPER_STRATEGIES, fig3.ORACLE)}
+    panels = fig3.make_panels("A,Amid,D", strategies=default)
+    assert all(p.strategies[fig3.ORACLE] == fig3.ORACLE_TRIALS for p in panels)
+    assert set(panels[1].strategies) == {"reward", "random", fig3.ORACLE}
     with pytest.raises(SystemExit):
         fig3.parse_args(["all", "--strategies", "reward,bogus"])
     with pytest.raises(SystemExit):

@@ -14,13 +14,14 @@ PANELS is A, B, C, Amid, D, all (= A,B,C, the paper's figure) or a comma list (a
   Amid  panel A on the mid-height depth plane, reward and random; 10 trials
   D     threshold 2.0, 2.5, 3.0 cm, reward and round_robin, decision time free and fixed at the
         paper's 0.65 s (finding 5: does decision time explain round-robin's edge at 3 cm?); 15 trials
-``--strategies`` (panels A, B, C; default reward,random,round_robin) takes any of reward (the
-paper's model; RUG in the follow-up's naming), random, round_robin, reward_timed, unc, ru and
+``--strategies`` (panels A, B, C; default reward,random,round_robin,oracle) takes any of reward
+(the paper's model; RUG in the follow-up's naming), random, round_robin, reward_timed, unc, ru and
 oracle, each optionally as NAME:TRIALS. ``oracle`` is not a gaze strategy but the task's upper
-bound (the arms get ground-truth beliefs): asked for, it is run in every selected panel (5 trials
-per condition unless NAME:TRIALS says otherwise), drawn as the "oracle bound (perfect
-perception)" line and left out of the findings' comparisons. ``--quick`` (for CI): 2 trials of
-30 s and 2 conditions per panel, into results/fig3/quick by default.
+bound (the arms get ground-truth beliefs): named (as by default), it is run and reported in every
+selected panel, Amid and D included (5 trials per condition unless NAME:TRIALS says otherwise),
+drawn as the "oracle bound (perfect perception)" line and left out of the findings' comparisons.
+``--quick`` (for CI): 2 trials of 30 s and 2 conditions per panel, into results/fig3/quick by
+default.
 
 Every panel's trials go into one results file, ``DIR/results.csv`` (the sweep's crash-safe
 CSV). A condition is identified by its values, not by the panel that asks for it: the shared
@@ -1321,7 +1322,8 @@ def parse_args(argv):
     ap = argparse.ArgumentParser(prog="fig3", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("panel", help="A, B, C, Amid, D, all (= A,B,C), a comma list of them, or rtf-check")
-    ap.add_argument("--strategies", default=",".join(PAPER_STRATEGIES),
+    # the oracle by default: every experiment shows its bound beside the strategies
+    ap.add_argument("--strategies", default=",".join(PAPER_STRATEGIES + (ORACLE,)),
                     help=f"strategies of panels A, B, C, each NAME or NAME:TRIALS (known: "
                          f"{', '.join(KNOWN_STRATEGIES)}; default %(default)s); oracle goes into every panel")
     ap.add_argument("--quick", action="store_true", help="2 trials of 30 s, 2 conditions per panel")
