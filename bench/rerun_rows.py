@@ -17,10 +17,13 @@ and one line per row on stderr. ``--select first-trials`` takes each graph's fir
 on a column (``finished_at<2026-12-23``, ``strategy=reward``); ``--limit`` keeps the
 first N. ``--env VAR=VALUE`` runs the graphs with VAR set (for example
 ``OPENBLAS_CORETYPE=Prescott``: other BLAS kernels). ``--out F`` keeps the new rows.
+``--compare F`` runs nothing: it compares the rows of F (run before, anywhere) with the
+selected rows of the same key.
 
     tools/run python bench/rerun_rows.py results/fig3/results.csv [--select all|first-trials]
         [--where COLUMN<VALUE|COLUMN=VALUE ...] [--limit N] [--jobs N] [--env VAR=VALUE ...]
         [--out F] [--domain-base D]
+    tools/run python bench/rerun_rows.py results/fig3/results.csv --compare F [--where ...]
 """
 import argparse
 import json
@@ -97,6 +100,7 @@ def main():
     ap.add_argument("--env", action="append", default=[], metavar="VAR=VALUE")
     ap.add_argument("--out", default=None, help="keep the new rows in this results file")
     ap.add_argument("--domain-base", type=int, default=None)
+    ap.add_argument("--compare", default=None, metavar="F", help="run nothing: compare F's rows by key")
     args = ap.parse_args()
     for item in args.env:
         var, sep, value = item.partition("=")
@@ -106,6 +110,9 @@ def main():
     rows = [r for r in read_results(args.results).rows if matches(r, args.where)]
     if args.select == "first-trials":
         rows = first_trials(rows)
+    if args.compare:
+        theirs = {r["key"] for r in read_results(args.compare).rows}
+        rows = [r for r in rows if r["key"] in theirs]
     rows = rows[:args.limit]
     if not rows:
         raise SystemExit("rerun_rows: no row selected")
@@ -114,7 +121,9 @@ def main():
         raise SystemExit("rerun_rows: a key is selected twice")
     options = GraphOptions(executor="events", compose=True, lean=True)   # the same trials, less CPU
     sweep = dict(jobs=args.jobs, options=options, domain_base=args.domain_base, progress_every=60.0)
-    if args.out:
+    if args.compare:
+        new = read_results(args.compare).rows
+    elif args.out:
         if run_sweep(plan, args.out, label="rerun_rows", **sweep) != 0:
             raise SystemExit(1)
         new = read_results(args.out).rows
