@@ -58,6 +58,6 @@ def test_rows_of_several_files_a_later_one_replacing_by_key(tmp_path):
     b = _rows_file(tmp_path / "b.csv", [(1001, 50), (1003, 53)])
     rows, said = merge_rows([a, b])
     assert sorted((r["seed"], r["placed_correct"]) for r in rows) == [(1000, 40), (1001, 50), (1002, 42), (1003, 53)]
-    assert said == f"Rows: `{a}` (3 rows); `{b}` (2 rows, replacing 1 of the files before by key)."
+    assert said == f"Rows: `{a}` (3 rows); `{b}` (2 rows, 1 of them in place of earlier rows of the same key)."
     with pytest.raises(ValueError, match="no file"):
         merge_rows([a, tmp_path / "missing.csv"])

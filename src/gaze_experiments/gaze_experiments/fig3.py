@@ -1169,7 +1169,7 @@ def merge_rows(paths):
             raise ValueError(f"--rows: no file {path}")
         replaced = sum(r["key"] in by_key for r in rows)
         by_key.update({r["key"]: r for r in rows})
-        said.append(f"`{path}` ({len(rows)} rows" + (f", replacing {replaced} of the files before by key)"
+        said.append(f"`{path}` ({len(rows)} rows" + (f", {replaced} of them in place of earlier rows of the same key)"
                                                       if replaced else ")"))
     return list(by_key.values()), "Rows: " + "; ".join(said) + "."
 
