@@ -110,8 +110,9 @@ def main():
     rows = [r for r in read_results(args.results).rows if matches(r, args.where)]
     if args.select == "first-trials":
         rows = first_trials(rows)
-    if args.compare:
-        theirs = {r["key"] for r in read_results(args.compare).rows}
+    compared = read_results(args.compare).rows if args.compare else None
+    if compared is not None:
+        theirs = {r["key"] for r in compared}
         rows = [r for r in rows if r["key"] in theirs]
     rows = rows[:args.limit]
     if not rows:
@@ -121,8 +122,8 @@ def main():
         raise SystemExit("rerun_rows: a key is selected twice")
     options = GraphOptions(executor="events", compose=True, lean=True)   # the same trials, less CPU
     sweep = dict(jobs=args.jobs, options=options, domain_base=args.domain_base, progress_every=60.0)
-    if args.compare:
-        new = read_results(args.compare).rows
+    if compared is not None:
+        new = compared
     elif args.out:
         if run_sweep(plan, args.out, label="rerun_rows", **sweep) != 0:
             raise SystemExit(1)

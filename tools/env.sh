@@ -3,8 +3,7 @@
 #   . tools/env.sh
 # It puts the venv and the colcon install tree on the paths and sets the
 # loopback-only DDS settings and the pinned BLAS kernels. Values you exported
-# before are kept. It works in
-# scripts run with `set -euo pipefail` too.
+# before are kept. It works in scripts run with `set -euo pipefail` too.
 #
 # ROS domain: one per checkout, the same in every shell (derived from the
 # checkout's path, 120-219), so nodes started by hand in several terminals see
@@ -43,8 +42,8 @@ else
 fi
 export ROS_DOMAIN_ID
 export GAZE_ROOT="$_gaze_root"
-# The CPU-dependent numerics pinned (BLAS kernels; gaze_common/numerics.py): the same
-# seed gives the same trial on every x86-64 with AVX2. Values you exported are kept.
+# The CPU-dependent numerics pinned (BLAS kernels; gaze_common/numerics.py), so that
+# machines that differ only in them run the same trial. Values you exported are kept.
 if _gaze_pins=$("$_gaze_root/.venv/bin/python" -m gaze_common.numerics --exports); then
   eval "$_gaze_pins"
 else

@@ -30,27 +30,25 @@ X86_64_PINS = {
 }
 
 
-def cpu_flags(cpuinfo="/proc/cpuinfo"):
-    """The CPU's feature flags (the first processor's ``flags`` line), empty if unknown."""
+def _cpuinfo(field, cpuinfo):
+    """The first processor's ``field`` in /proc/cpuinfo, or None."""
     try:
         with open(cpuinfo, encoding="utf-8", errors="replace") as f:
             for line in f:
-                if line.startswith("flags"):
-                    return set(line.split(":", 1)[1].split())
-    except OSError:
-        pass
-    return set()
-
-
-def cpu_model(cpuinfo="/proc/cpuinfo"):
-    try:
-        with open(cpuinfo, encoding="utf-8", errors="replace") as f:
-            for line in f:
-                if line.startswith("model name"):
+                if line.startswith(field):
                     return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return platform.processor() or "unknown CPU"
+    return None
+
+
+def cpu_flags(cpuinfo="/proc/cpuinfo"):
+    """The CPU's feature flags, empty if unknown."""
+    return set((_cpuinfo("flags", cpuinfo) or "").split())
+
+
+def cpu_model(cpuinfo="/proc/cpuinfo"):
+    return _cpuinfo("model name", cpuinfo) or platform.processor() or "unknown CPU"
 
 
 def pins(machine=None, flags=None):

@@ -55,7 +55,8 @@ DEAD_PROXY = "http://127.0.0.1:9"
 def code_fingerprint():
     """A digest of the installed code and data of our packages (Python sources, JSON,
     YAML and interface files, in site-packages and share/) and of the versions of the
-    libraries the results depend on: two machines with the same digest run the same trial."""
+    libraries the results depend on: two machines with the same digest run the same code
+    (the same trial where their numerics agree too: each row's machine column)."""
     h = hashlib.sha256()
     roots = []
     for pkg in PACKAGES:
