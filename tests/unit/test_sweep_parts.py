@@ -12,6 +12,7 @@ from gaze_experiments.sweep.results import (
     COLUMNS,
     COLUMNS_V1,
     COLUMNS_V3,
+    COLUMNS_V4,
     ResultsFile,
     encode_row,
     read_results,
@@ -98,7 +99,7 @@ def test_a_file_from_before_the_machine_column_continues_without_it(tmp_path):
     path.write_bytes(encode_row({c: c for c in COLUMNS_V3}, COLUMNS_V3) + encode_row(_row(COLUMNS_V3, "a"), COLUMNS_V3))
     f = ResultsFile(path)
     f.open(resume=True)
-    assert f.columns == COLUMNS_V3 and COLUMNS == COLUMNS_V3 + ["machine"]
+    assert f.columns == COLUMNS_V3 and COLUMNS == COLUMNS_V3 + ["machine", "reset_s", "gap_s"]
     f.append(_row(COLUMNS, "b") | {"machine": "x86_64 CPU; numpy 2 X86_V3; openblas Haswell"})
     f.close()
     state = read_results(path)
@@ -109,6 +110,27 @@ def test_a_file_from_before_the_machine_column_continues_without_it(tmp_path):
     f.append(_row(COLUMNS, "c") | {"machine": "x86_64 CPU; numpy 2 X86_V3; openblas Haswell"})
     f.close()
     assert read_results(new).rows[0]["machine"].endswith("openblas Haswell")
+
+
+def test_rows_record_the_wall_time_between_trials(tmp_path):
+    """reset_s and gap_s are columns of a new file and read back as numbers; a row of a
+    simulator's first trial has no gap (empty), and a COLUMNS_V4 file continues without them."""
+    new = tmp_path / "new.csv"
+    f = ResultsFile(new)
+    f.open(resume=False)
+    f.append(_row(COLUMNS, "a") | {"reset_s": 0.0123, "gap_s": ""})
+    f.append(_row(COLUMNS, "b") | {"reset_s": 0.01, "gap_s": 0.2345})
+    f.close()
+    rows = read_results(new).rows
+    assert [(r["reset_s"], r["gap_s"]) for r in rows] == [(0.0123, ""), (0.01, 0.2345)]
+    old = tmp_path / "v4.csv"
+    old.write_bytes(encode_row({c: c for c in COLUMNS_V4}, COLUMNS_V4))
+    f = ResultsFile(old)
+    f.open(resume=True)
+    f.append(_row(COLUMNS, "c") | {"reset_s": 0.01, "gap_s": 0.2})
+    f.close()
+    state = read_results(old)
+    assert state.columns == COLUMNS_V4 and state.bad_lines == 0 and state.rows[0]["gap_s"] == ""
 
 
 def test_the_code_digest_changes_with_a_source_file(tmp_path, monkeypatch):

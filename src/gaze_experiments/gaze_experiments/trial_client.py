@@ -38,6 +38,9 @@ class TrialClient(Node):
         self.reset = self.create_client(ResetTrial, "/gaze_sim/reset_trial")
         self.scores = {}
         self.decisions = {}            # trial_id -> DecisionStats
+        # wall time between trials, for the rows: a stall between two trials is in the data
+        self.last_end = None           # monotonic time the last trial's final score was heard
+        self.timing = {}               # of the last run: reset_s, gap_s (see run)
         self.score_sub = self.create_subscription(Score, "/score", self._on_score, LATCHED)
         self.decision_sub = self.create_subscription(
             GazeDecision, "/gaze/decision", self._on_decision,
@@ -53,6 +56,7 @@ class TrialClient(Node):
         """Drop what was heard so far (a restarted simulator counts trial ids from 1 again)."""
         self.scores.clear()
         self.decisions.clear()
+        self.last_end = None
 
     def spin_for(self, predicate, timeout):
         deadline = time.monotonic() + timeout
@@ -116,9 +120,29 @@ class TrialClient(Node):
         if crowded:
             raise TrialError(crowded)
         request = ResetTrial.Request(conditions=TrialConditions(**c.as_dict()))   # the same field names
+        t_ask = time.monotonic()
         future = self.reset.call_async(request)
-        if not self.spin_for(future.done, 30.0):
+        # A graph that dies between two trials never answers: watching for that here,
+        # not only during the trial, costs a dead graph no more than a poll (it cost the
+        # whole 30 s timeout before: issue 30's "stall between trials")
+        why = [None]
+
+        def answered_or_aborted():
+            if future.done():
+                return True
+            why[0] = should_abort() if should_abort is not None else None
+            return bool(why[0])
+        if not self.spin_for(answered_or_aborted, 30.0):
+            self.reset.remove_pending_request(future)
             raise TrialError("reset service did not answer in 30 s")
+        if not future.done():
+            self.reset.remove_pending_request(future)
+            raise TrialError(f"reset not answered: {why[0]}")
+        t_answer = time.monotonic()
+        # reset_s: the reset's round trip; gap_s: from the previous trial's final score on
+        # this simulator to this trial's start (None for a simulator's first trial)
+        self.timing = {"reset_s": t_answer - t_ask,
+                       "gap_s": t_answer - self.last_end if self.last_end is not None else None}
         response = future.result()
         if not response.success:
             raise TrialError(f"reset refused: {response.reason}")
@@ -146,6 +170,7 @@ class TrialClient(Node):
             return s is not None and not s.running
         if not self.spin_for(done, timeout):
             raise TrialError(f"trial {trial} did not end within {timeout:.0f} s wall")
+        self.last_end = time.monotonic()
         aborted[0] = aborted[0] or self.other_simulators()
         if aborted[0]:
             raise TrialError(f"trial {trial} aborted: {aborted[0]}")
@@ -195,8 +220,9 @@ class DecisionStats:
                                                  if self.informed_n else 0.0))
 
 
-def score_row(conditions, score, wall_s, decisions=None):
-    """One flat result row (a dict) of a finished trial (with its decision times if given)."""
+def score_row(conditions, score, wall_s, decisions=None, timing=None):
+    """One flat result row (a dict) of a finished trial (with its decision times, and the
+    reset's round trip and the gap since the previous trial, ``TrialClient.timing``, if given)."""
     row = dict(conditions.as_dict())
     row.update(trial_id=score.trial_id, placed_correct=score.placed_correct,
                placed_wrong=score.placed_wrong, dropped=score.dropped, spawned=score.spawned,
@@ -213,4 +239,6 @@ def score_row(conditions, score, wall_s, decisions=None):
                arm_latency_max=round(score.arm_latency_max, 4))
     if decisions is not None:
         row.update(decisions.row())
+    if timing is not None:
+        row.update({k: "" if timing.get(k) is None else round(timing[k], 4) for k in ("reset_s", "gap_s")})
     return row

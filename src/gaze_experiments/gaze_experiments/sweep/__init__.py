@@ -44,6 +44,7 @@ from gaze_experiments.sweep.results import (  # noqa: F401
     COLUMNS_V1,
     COLUMNS_V2,
     COLUMNS_V3,
+    COLUMNS_V4,
     ResultsFile,
     ResultsState,
     encode_row,

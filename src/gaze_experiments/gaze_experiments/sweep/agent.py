@@ -314,7 +314,7 @@ def agent_main(config):
                     heal(str(err) if not graph.dead() else None)
                     continue
                 decisions = client.decisions.pop(accepted.trial_id, DecisionStats())
-                row = score_row(conditions, score, time.monotonic() - t0, decisions)
+                row = score_row(conditions, score, time.monotonic() - t0, decisions, client.timing)
                 emit(ev="result", key=key, row=row)
     except AgentStop:
         code = 0 if stopping["sig"] in (None, signal.SIGTERM, signal.SIGINT) else 1

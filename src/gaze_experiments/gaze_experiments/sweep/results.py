@@ -36,8 +36,12 @@ ADDED_SCORE_COLUMNS = ["decision_points", "resends", "digest", "longest_wait_rig
 COLUMNS_V3 = COLUMNS_V2 + ADDED_CONDITION_COLUMNS + ADDED_SCORE_COLUMNS
 # "machine": what the worker's graph computed with (gaze_common.numerics.describe: CPU,
 # numpy's SIMD level, OpenBLAS's kernels); one seed gives one trial where this agrees
-COLUMNS = COLUMNS_V3 + ["machine"]
-LAYOUTS = (COLUMNS, COLUMNS_V3, COLUMNS_V2, COLUMNS_V1)
+COLUMNS_V4 = COLUMNS_V3 + ["machine"]
+# "reset_s": the reset's round trip (wall s); "gap_s": wall s from the previous trial's
+# final score on the same simulator to this trial's start, empty for a simulator's first
+# trial. A stall between trials shows in them.
+COLUMNS = COLUMNS_V4 + ["reset_s", "gap_s"]
+LAYOUTS = (COLUMNS, COLUMNS_V4, COLUMNS_V3, COLUMNS_V2, COLUMNS_V1)
 
 INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_correct", "placed_wrong",
                "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",
@@ -47,7 +51,7 @@ FLOAT_COLUMNS = {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_l
                  "fov_horizontal", "fov_vertical", "decision_time_mean", "decision_time_informed_mean",
                  "decision_time_max", "sim_s", "wall_s", "real_time_factor", "gaze_latency_mean",
                  "gaze_latency_max", "arm_latency_mean", "arm_latency_max", "graph_rtf",
-                 "decision_time_s", "longest_wait_right", "longest_wait_left"}
+                 "decision_time_s", "longest_wait_right", "longest_wait_left", "reset_s", "gap_s"}
 
 
 def trial_key(c):
