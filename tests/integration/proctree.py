@@ -1,8 +1,10 @@
 """Process trees a test started: every descendant seen while they run (PID + start
 time) and the /dev/shm files they map, so a test can tell exactly what it started,
-wait for it to end and clean up by PID."""
+wait for it to end and clean up by PID; and what a graph of theirs says on its own ROS
+domain (ScoreProbe), so a test acts on the graph's events, not on progress text."""
 import os
 import re
+import signal
 import threading
 import time
 
@@ -106,3 +108,63 @@ def data_rows(path):
         return max(0, path.read_bytes().count(b"\n") - 1)
     except FileNotFoundError:
         return 0
+
+
+def domain_of(pid):
+    """The ROS domain a process of ours runs in (its ROS_DOMAIN_ID)."""
+    with open(f"/proc/{pid}/environ", "rb") as f:
+        env = dict(kv.split(b"=", 1) for kv in f.read().split(b"\0") if b"=" in kv)
+    return int(env[b"ROS_DOMAIN_ID"])
+
+
+class ScoreProbe:
+    """The latest /score of each trial on another ROS domain (a context of its own), so a
+    test can tell from the graph itself whether a trial is under way."""
+
+    def __init__(self, domain):
+        import rclpy
+        from gaze_interfaces.msg import Score
+        from rclpy.executors import SingleThreadedExecutor
+
+        from gaze_common.ros_env import ensure_localhost
+        from gaze_experiments.trial_client import LATCHED
+        ensure_localhost()
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(f"kill_probe_{os.getpid()}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.scores = {}
+        self.node.create_subscription(Score, "/score", lambda m: self.scores.__setitem__(m.trial_id, m), LATCHED)
+
+    def spin(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def under_way(self, min_elapsed=1.0):
+        """The trial id of a trial whose latest score says it is running, past ``min_elapsed``."""
+        running = [t for t, m in self.scores.items() if m.running and m.elapsed >= min_elapsed]
+        return max(running) if running else None
+
+    def freeze_under_way(self, pid, min_elapsed=1.0):
+        """SIGSTOP ``pid`` (the graph's simulator, or the process composing the graph) while
+        a trial is under way; return that trial's id with the process left stopped, or None
+        with it running. Whatever the graph sent before the stop arrives in the 0.5 s spun
+        after it, so a trial that ended just before is never taken for one under way: no
+        trial can end between this look and what the test does next (a kill)."""
+        self.spin(0.05)
+        if self.under_way(min_elapsed) is None:
+            return None
+        os.kill(pid, signal.SIGSTOP)
+        self.spin(0.5)
+        trial = self.under_way(min_elapsed)
+        if trial is None:
+            os.kill(pid, signal.SIGCONT)
+        return trial
+
+    def close(self):
+        import rclpy
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)

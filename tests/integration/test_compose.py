@@ -3,7 +3,6 @@
 death of the one process costing a retry, not a row. (That it runs the same trials as
 five processes is test_determinism.py's.)"""
 import os
-import re
 import signal
 import subprocess
 import time
@@ -12,7 +11,7 @@ import pytest
 
 from gaze_experiments.sweep import read_results
 from procs import GRAPH, INSTALL, ComposedGraph, start_node
-from proctree import Watch, data_rows
+from proctree import ScoreProbe, Watch, data_rows, domain_of
 
 SWEEP = INSTALL / "lib" / "gaze_experiments" / "sweep"
 
@@ -72,32 +71,48 @@ def test_composed_sweep_survives_a_killed_graph(tmp_path):
     with open(err_c, "wb") as err:
         runner = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
     watch = Watch(runner.pid)
+    probe, killed, rows_before = None, None, None
     try:
-        # SIGKILL the one node process once the first trial is under way
-        deadline, killed = time.monotonic() + 180, None
+        # SIGKILL the one node process while a trial is under way, as the graph's own /score
+        # says: stopped first (SIGSTOP), so no trial can end between the look and the kill
+        deadline = time.monotonic() + 180
         while killed is None and runner.poll() is None and time.monotonic() < deadline:
-            m = re.findall(r"w0 reward s1000 (\d+)/30s", err_c.read_text(errors="replace"))
-            if m and int(m[-1]) >= 1 and data_rows(out_c) == 0:
-                watch.scan()
-                graphs = [pid for pid, name in watch.alive() if name == "graph"]
-                assert len(graphs) == 1, watch.alive()
-                nodes = [name for _, name in watch.alive()
-                         if name in ("sim", "visual_memory", "gaze_arbiter", "arm_executive")]
-                assert not nodes, f"--compose started node processes: {nodes}"
-                os.kill(graphs[0], signal.SIGKILL)
-                killed = graphs[0]
-            time.sleep(0.05)
+            watch.scan()
+            graphs = [pid for pid, name in watch.alive() if name == "graph"]
+            if probe is None:
+                if graphs:
+                    probe = ScoreProbe(domain_of(graphs[0]))
+                time.sleep(0.05)
+                continue
+            assert len(graphs) == 1, watch.alive()
+            nodes = [name for _, name in watch.alive()
+                     if name in ("sim", "visual_memory", "gaze_arbiter", "arm_executive")]
+            assert not nodes, f"--compose started node processes: {nodes}"
+            trial = probe.freeze_under_way(graphs[0])
+            if trial is None:
+                continue
+            rows_before = data_rows(out_c)
+            os.kill(graphs[0], signal.SIGKILL)
+            killed = (graphs[0], trial)
         assert killed is not None, f"no trial under way to kill:\n{err_c.read_text()}"
+        probe.close()
+        probe = None
         assert runner.wait(timeout=240) == 0, err_c.read_text()
         assert not watch.wait_gone(15), "the sweep left processes behind"
     finally:
+        if probe is not None:
+            probe.close()
         watch.stop()
         watch.kill_leftovers()
     text = err_c.read_text()
     composed = read_results(out_c)
     assert composed.bad_lines == 0 and len(composed.rows) == 4 and len(composed.keys) == 4, text
-    first = next(r for r in composed.rows if r["seed"] == 1000 and r["strategy"] == "reward")
-    assert first["attempt"] == 2, (first, text)         # the killed trial ran again, once
+    # the trials before the killed one kept their rows; the killed one ran again, once
+    _, trial = killed
+    assert rows_before == trial - 1, (killed, rows_before, text)
+    assert sorted(r["attempt"] for r in composed.rows) == [1, 1, 1, 2], (composed.rows, text)
+    again = next(r for r in composed.rows if r["attempt"] == 2)
+    assert again["trial_id"] == 1, again            # on the restarted graph, its first trial
     graph_cmds = [c for pid, (_, n) in watch.seen.items() if n == "graph" for c in [watch.cmdlines.get(pid, [])]]
     assert len(graph_cmds) == 2, graph_cmds
     for c in graph_cmds:     # --executor and --lean reached the nodes (as their --node-args)
@@ -107,6 +122,10 @@ def test_composed_sweep_survives_a_killed_graph(tmp_path):
 
     for r in composed.rows:    # the same trial as five processes give: test_determinism.py
         assert r["decisions"] == r["fixations"] and r["hold_timeouts"] == 0, r
+        # the wall time between trials is in the rows: none before a simulator's first
+        assert isinstance(r["reset_s"], float) and 0.0 <= r["reset_s"] < 30.0, r
+        assert (r["gap_s"] == "") == (r["trial_id"] == 1), r
+        assert r["gap_s"] == "" or r["gap_s"] >= r["reset_s"], r
         assert r["sim_s"] == pytest.approx(30.0, abs=0.1) and r["placed_correct"] >= 1, r
     # what the killed process mapped in /dev/shm is gone too (the agent reaps it)
     left = watch.shm_leftovers(shm_before, {r["domain"] for r in composed.rows} | {_domain(141)})
