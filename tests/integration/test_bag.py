@@ -37,7 +37,10 @@ def trial_bag(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bag")
     domain = _domain(121)
     bag = tmp / "trial_bag"
-    p, out, err = _trial(["--length", str(LENGTH), "--bag", str(bag), "--seed", "2"], tmp, "first", domain)
+    # at most 2x real time: the first trial runs at least 15 s wall, so the second (refused in
+    # about 2 s) meets it under way however fast the machine; asserted below, not assumed
+    p, out, err = _trial(["--length", str(LENGTH), "--bag", str(bag), "--seed", "2", "--rtf", "2"],
+                         tmp, "first", domain)
     watch = Watch(p.pid)
     second = None
     try:
@@ -51,6 +54,7 @@ def trial_bag(tmp_path_factory):
         except subprocess.TimeoutExpired:
             pytest.fail(f"the second trial ran on for 120 s:\n{second[2].read_text()}\n"
                         f"first trial:\n{err.read_text()}")
+        first_ran_on = p.poll() is None
         rc = p.wait(timeout=600)
         assert not watch.wait_gone(15), "tools/trial left processes"
     finally:
@@ -61,7 +65,7 @@ def trial_bag(tmp_path_factory):
             second[0].wait()
     assert rc == 0, err.read_text()
     return dict(bag=bag, out=out.read_text(), err=err.read_text(), domain=domain,
-                second=(second_rc, second[1].read_text(), second[2].read_text()))
+                second=(second_rc, second[1].read_text(), second[2].read_text()), first_ran_on=first_ran_on)
 
 
 def _reported_counts(text):
@@ -74,6 +78,7 @@ def _reported_counts(text):
 
 def test_a_second_trial_in_a_busy_domain_is_refused(trial_bag):
     rc, out, err = trial_bag["second"]
+    assert trial_bag["first_ran_on"], "the first trial ended before the second was done: nothing was tested"
     assert rc == 3, (out, err)
     assert f"ROS domain {trial_bag['domain']}" in err and "/gaze_sim already runs" in err, err
     assert "score:" not in out

@@ -47,14 +47,15 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
                                   env=unpinned)
     watch = Watch(runner.pid)
     try:
-        # Wait for the first finished row, then SIGKILL the runner in the middle of the
-        # trials that follow it.
+        # SIGKILL the runner as soon as the first row is written: the third trial has just
+        # been handed out then (the runner writes a row before it sends the next trial)
+        # and the second is under way, so the kill falls in the middle of both whatever
+        # the machine's speed (no wait stands in for an event).
         deadline = time.monotonic() + 120
         while data_rows(out) < 1 and runner.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.1)
+            time.sleep(0.01)
         assert runner.poll() is None, f"the sweep ended early:\n{err1.read_text()}"
         assert data_rows(out) >= 1, f"no row after 120 s:\n{err1.read_text()}"
-        time.sleep(1.0)
         watch.scan()
         before_kill = read_results(out).rows
         assert len(before_kill) < 4, "every trial finished before the kill: the test proves nothing"

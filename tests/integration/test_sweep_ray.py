@@ -27,7 +27,7 @@ import pytest
 
 from gaze_experiments.sweep import read_results
 from procs import INSTALL
-from proctree import Watch, data_rows
+from proctree import ScoreProbe, Watch, data_rows, domain_of
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
@@ -167,16 +167,30 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
         actor_pid = {int(i): int(p) for i, _, p in placed}
 
         # SIGKILL the Ray worker process of a graph in the middle of its trial, as early in
-        # the sweep as one is seen running (progress comes every ~10 sim s here: waiting for
-        # the second half of a trial once let the sweep get to its last trial first, and the
-        # other worker finished it before the driver could be killed).
-        half = _wait(lambda: re.findall(rf"w(\d) \S+ s\d+ (\d+)/{LENGTH:g}s", text1()) and
-                     [int(i) for i, s in re.findall(rf"w(\d) \S+ s\d+ (\d+)/{LENGTH:g}s", text1())
-                      if 0 < int(s) < LENGTH],
-                     180, "a trial under way", text1, period=0.05)
-        victim = half[0]
-        assert data_rows(out) < PLANNED
-        os.kill(actor_pid[victim], signal.SIGKILL)
+        # the sweep as one is under way: the graph's own /score says so, its simulator
+        # stopped (SIGSTOP) between that look and the kill, so the trial cannot end first.
+        victim, probe = None, None
+        deadline = time.monotonic() + 180
+        try:
+            while victim is None and time.monotonic() < deadline:
+                sims = {i: [c.pid for c in psutil.Process(a).children(recursive=True) if c.name() == "sim"]
+                        for i, a in actor_pid.items()}
+                i = min((i for i, pids in sims.items() if pids), default=None)
+                if i is None:
+                    time.sleep(0.05)
+                    continue
+                if probe is None:
+                    probe = (i, sims[i][0], ScoreProbe(domain_of(sims[i][0])))
+                _, sim, score_probe = probe
+                if score_probe.freeze_under_way(sim) is not None:
+                    assert data_rows(out) < PLANNED
+                    os.kill(actor_pid[i], signal.SIGKILL)
+                    os.kill(sim, signal.SIGCONT)      # it takes the agent's death signal now
+                    victim = i
+        finally:
+            if probe is not None:
+                probe[2].close()
+        assert victim is not None, f"no trial under way in 180 s:\n{text1()}"
         t_kill = time.monotonic() - t0
         _wait(lambda: re.search(rf"worker {victim} .*lost its Ray actor", text1()), 60,
               "the driver noticing the dead actor", text1)
@@ -190,11 +204,23 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
             return any(r["attempt"] == 2 for r in rows) and len({r["node"] for r in rows}) == 2
         _wait(lambda: retried_on_both() or driver.poll() is not None,
               300, "the retried trial's row and rows from both nodes", text1)
-        state = read_results(out)
-        assert driver.poll() is None and len(state.rows) < PLANNED, \
-            f"the sweep ended before the driver could be killed:\n{text1()}"
-        os.kill(driver.pid, signal.SIGKILL)
-        driver.wait(timeout=10)
+        # the simulators stopped, no trial can end between this look and the kill
+        sims = [c for a in _graph_processes(head.watch) + _graph_processes(nodes[1].watch)
+                if a[1] == "sim" for c in [psutil.Process(a[0])]]
+        for p in sims:
+            p.suspend()
+        try:
+            state = read_results(out)
+            assert driver.poll() is None and len(state.rows) < PLANNED, \
+                f"the sweep ended before the driver could be killed:\n{text1()}"
+            os.kill(driver.pid, signal.SIGKILL)
+            driver.wait(timeout=10)
+        finally:
+            for p in sims:
+                try:
+                    p.resume()
+                except psutil.Error:
+                    pass
         state = read_results(out)
         k = len(state.rows)
         assert state.header_ok and state.torn == b"" and state.bad_lines == 0 and 2 <= k < PLANNED
