@@ -32,8 +32,10 @@ import time
 
 import psutil
 
+from gaze_common.cli_types import condition
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import Worker
+from gaze_experiments.sweep.cli import domain_id
 
 
 def emit(name, value, unit):
@@ -60,14 +62,18 @@ def cpu_s(proc):
     return t.user + t.system
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--length", type=float, default=300.0, help="trial length (sim s)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--length", type=condition("trial_length"), default=300.0, help="trial length (sim s)")
+    ap.add_argument("--seed", type=condition("seed"), default=0)
     ap.add_argument("--strategy", default="reward", choices=STRATEGIES)
-    ap.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
+    ap.add_argument("--domain", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     ap.add_argument("--logs", help="keep the node logs here (default: a temporary folder)")
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
     logdir = args.logs or tempfile.mkdtemp(prefix="graph-bench-")
     conditions = make_conditions(seed=args.seed, strategy=args.strategy, trial_length=args.length)
     worker = Worker(0, args.domain, logdir, rtf=0.0, lockstep=True)

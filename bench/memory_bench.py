@@ -30,6 +30,7 @@ _ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 for _pkg in ("gaze_common", "visual_memory"):
     sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
 
+from gaze_common.cli_types import nonnegative_int, positive_int  # noqa: E402
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_common.testing import synthetic_calibration  # noqa: E402
 from visual_memory.memory import Detections, VisualMemory  # noqa: E402
@@ -85,11 +86,15 @@ def emit(name, value, unit="ms"):
     print(json.dumps({"name": name, "value": round(float(value), 4), "unit": unit}), flush=True)
 
 
-def main() -> int:
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=300)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()
+    ap.add_argument("--repeats", type=positive_int, default=300)
+    ap.add_argument("--seed", type=nonnegative_int, default=0)
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
     model = load_model(args.seed)
     for e, p in SIZES:
         ms, vm = time_updates(model, e, p, args.repeats, args.seed)

@@ -43,6 +43,7 @@ _ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 for _pkg in ("gaze_sim", "gaze_common", "gaze_offline"):
     sys.path.insert(0, os.path.join(_ROOT, "src", _pkg))
 
+from gaze_common.cli_types import nonnegative_int, positive_int  # noqa: E402
 from gaze_common.observation_model import CHI2_2_95, GlobalGaussian, ObservationModel, loglik_gain  # noqa: E402
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, DEPTH_PLANES  # noqa: E402
 from gaze_offline.calibrate import CalibrationDesign, run_calibration  # noqa: E402
@@ -52,14 +53,18 @@ def emit(name: str, value, unit: str) -> None:
     print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
 
 
-def main() -> int:
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seed", type=int, default=1001, help="must differ from the shipped model's seed")
-    ap.add_argument("--fix-nx", type=int, default=6)
-    ap.add_argument("--fix-ny", type=int, default=10)
+    ap.add_argument("--seed", type=nonnegative_int, default=1001, help="must differ from the shipped model's seed")
+    ap.add_argument("--fix-nx", type=positive_int, default=6)
+    ap.add_argument("--fix-ny", type=positive_int, default=10)
     ap.add_argument("--model", default=None, help="model file (default: the plane's shipped one)")
     ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE)
-    args = ap.parse_args()
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
 
     model = ObservationModel.load(args.model, depth_plane=None if args.model else args.depth_plane)
     if model.depth_plane not in (None, args.depth_plane):

@@ -21,25 +21,32 @@ import sys
 
 import _environment  # noqa: F401  (enters the project's environment when run outside it)
 from _sweeps import sweep_rows
+from gaze_common.cli_types import condition, list_of, positive_int
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan
+from gaze_experiments.sweep.cli import domain_id
 
 
 def emit(name, value, unit):
     print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", type=int, default=5, help="trials per threshold (seeds base_seed + i)")
-    ap.add_argument("--base-seed", type=int, default=1000)
-    ap.add_argument("--thresholds", default="0.005,0.01", help="comma-separated thresholds (m)")
-    ap.add_argument("--length", type=float, default=300.0, help="trial length (sim s)")
-    ap.add_argument("--jobs", type=int, default=available_cores())
-    ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
+    ap.add_argument("--seeds", type=positive_int, default=5, help="trials per threshold (seeds base_seed + i)")
+    ap.add_argument("--base-seed", type=condition("seed"), default=1000)
+    ap.add_argument("--thresholds", type=list_of(condition("threshold")), default="0.005,0.01",
+                    help="comma-separated thresholds (m)")
+    ap.add_argument("--length", type=condition("trial_length"), default=300.0, help="trial length (sim s)")
+    ap.add_argument("--jobs", type=positive_int, default=available_cores())
+    ap.add_argument("--domain-base", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
     ap.add_argument("--depth-plane", default="table", help="the camera's depth plane (the oracle ignores the camera)")
-    args = ap.parse_args(argv)
-    thresholds = [float(x) for x in args.thresholds.split(",") if x.strip()]
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    thresholds = args.thresholds
     conditions = [make_conditions(threshold=t, trial_length=args.length, depth_plane=args.depth_plane)
                   for t in thresholds]
     plan = build_plan(conditions, ["oracle"], args.seeds, args.base_seed)

@@ -37,11 +37,13 @@ import numpy as np
 for _pkg in ("gaze_sim", "gaze_common"):
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", _pkg))
 
+from gaze_common.cli_types import int_in, positive_int  # noqa: E402
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_common.vocabulary import (  # noqa: E402
     DEFAULT_DEPTH_PLANE,
     DEPTH_PLANES,
     KIND_CONTAINER,  # noqa: E402
+    condition_range,
 )
 from gaze_sim._bullet import pb  # noqa: E402
 from gaze_sim.camera import detect  # noqa: E402
@@ -83,13 +85,18 @@ def collect(world, model, errors, held=0):
                  for e in (d.estimate_xy, centroid[eid].estimate_xy)])
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=6)
-    ap.add_argument("--objects", type=int, default=6)
+    ap.add_argument("--seeds", type=positive_int, default=6)
+    # at least one: each seed's first object is the one held
+    ap.add_argument("--objects", type=int_in(1, condition_range("initial_objects")[1]), default=6)
     ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE,
                     help="the plane the camera casts onto, and its model (default %(default)s)")
-    a = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    a = parse_args(argv)
     model = ObservationModel.load(depth_plane=a.depth_plane)
     errors = {}
     with TableWorld() as w:

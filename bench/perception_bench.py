@@ -40,6 +40,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from gaze_common.cli_types import nonnegative_int, positive_int
 from gaze_common.observation_model import ObservationModel
 from gaze_common.vocabulary import DEPTH_PLANES, KIND_CONTAINER, KIND_OBJECT
 from gaze_offline.calibrate import CalibrationDesign, run_calibration
@@ -108,13 +109,17 @@ class _Looks:
         return len(self.true_xy)
 
 
-def main() -> int:
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seed", type=int, default=1001, help="must differ from the shipped models' seed")
-    ap.add_argument("--fix-nx", type=int, default=7)
-    ap.add_argument("--fix-ny", type=int, default=12)
+    ap.add_argument("--seed", type=nonnegative_int, default=1001, help="must differ from the shipped models' seed")
+    ap.add_argument("--fix-nx", type=positive_int, default=7)
+    ap.add_argument("--fix-ny", type=positive_int, default=12)
     ap.add_argument("--planes", default=",".join(DEPTH_PLANES))
-    args = ap.parse_args()
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
     planes = [p for p in args.planes.split(",") if p]
     bad = [p for p in planes if p not in DEPTH_PLANES]
     if bad:

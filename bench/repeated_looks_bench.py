@@ -46,6 +46,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 for pkg in ("gaze_sim", "visual_memory", "gaze_common"):
     sys.path.insert(0, os.path.join(HERE, "..", "src", pkg))
 
+from gaze_common.cli_types import condition, positive_int  # noqa: E402
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, DEPTH_PLANES, KIND_CONTAINER, KIND_OBJECT  # noqa: E402
 from gaze_sim.world import TABLE_X, TABLE_Z, TableWorld  # noqa: E402
@@ -71,18 +72,24 @@ def belief_after(model, frames, eid, seed):
     return mem.summary(eid)
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=6)
-    ap.add_argument("--objects", type=int, default=4)
-    ap.add_argument("--looks", type=int, default=10)
+    ap.add_argument("--seeds", type=positive_int, default=6)
+    ap.add_argument("--objects", type=condition("initial_objects"), default=4)
+    ap.add_argument("--looks", type=positive_int, default=10)
     ap.add_argument("--model", default=None, help="observation model file (default: the plane's shipped one)")
     ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE,
                     help="the plane the camera casts onto (default %(default)s)")
-    a = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    a = parse_args(argv)
     model = ObservationModel.load(a.model, depth_plane=None if a.model else a.depth_plane)
     if model.depth_plane not in (None, a.depth_plane):
-        ap.error(f"{a.model} is a model of the {model.depth_plane} plane, not {a.depth_plane}")
+        print(f"repeated_looks_bench: error: {a.model} is a model of the {model.depth_plane} plane, "
+              f"not {a.depth_plane}", file=sys.stderr)
+        return 2
     rng = np.random.default_rng(0)
     out = {(kind, m): {"err": [], "sd": []} for kind in KINDS.values() for m in MODES}
     repeat_diff = 0.0
@@ -130,7 +137,8 @@ def main(argv=None):
                  (f"looks.{kind}.{m}.n", e.size, "entities")]
     for name, value, unit in rows:
         print(json.dumps({"name": name, "value": round(float(value), 3), "unit": unit}))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -34,9 +34,11 @@ from dataclasses import fields
 
 import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
 from _sweeps import sweep_rows
+from gaze_common.cli_types import positive_int
 from gaze_experiments import stats
 from gaze_experiments.conditions import Conditions, make_conditions
 from gaze_experiments.sweep import TrialSpec, read_results, run_sweep, trial_key
+from gaze_experiments.sweep.cli import domain_id
 from gaze_experiments.sweep.graph_options import GraphOptions
 
 
@@ -90,22 +92,29 @@ def spec_of(row):
     return TrialSpec(row["key"], row["trial_index"], row["base_seed"], c)
 
 
-def main():
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("results")
     ap.add_argument("--select", choices=("all", "first-trials"), default="all")
     ap.add_argument("--where", type=parse_where, action="append", default=[])
-    ap.add_argument("--limit", type=int, default=None)
-    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--limit", type=positive_int, default=None)
+    ap.add_argument("--jobs", type=positive_int, default=None)
     ap.add_argument("--env", action="append", default=[], metavar="VAR=VALUE")
     ap.add_argument("--out", default=None, help="keep the new rows in this results file")
-    ap.add_argument("--domain-base", type=int, default=None)
+    ap.add_argument("--domain-base", type=domain_id, default=None)
     ap.add_argument("--compare", default=None, metavar="F", help="run nothing: compare F's rows by key")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     for item in args.env:
-        var, sep, value = item.partition("=")
+        var, sep, _ = item.partition("=")
         if not sep or not var:
             ap.error(f"--env {item!r}: expected VAR=VALUE")
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    for item in args.env:
+        var, _, value = item.partition("=")
         os.environ[var] = value          # the sweep's workers and graphs inherit it
     rows = [r for r in read_results(args.results).rows if matches(r, args.where)]
     if args.select == "first-trials":

@@ -30,7 +30,11 @@ import sys
 import tempfile
 import time
 
+from gaze_common.cli_types import condition, list_of, positive_float, positive_int
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: an image size WxH in pixels, as (W, H)
+image_size = list_of(positive_int, sep="x", count=2)
 
 
 def viewer_executable() -> str:
@@ -151,16 +155,21 @@ def record_trial(rrd: str, length: float, seed: int) -> None:
                     "--record", rrd], check=True, stdout=sys.stderr)
 
 
-def main(argv=None) -> int:
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rrd", help="recording to draw (default: record a new trial)")
-    ap.add_argument("--length", type=float, default=30.0, help="sim s of the trial to record")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--length", type=condition("trial_length"), default=30.0, help="sim s of the trial to record")
+    ap.add_argument("--seed", type=condition("seed"), default=0)
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "rerun_trial.png"))
     ap.add_argument("--view", help="capture only this view (class or name, e.g. 3D)")
-    ap.add_argument("--window-size", default="1600x900")
-    ap.add_argument("--timeout", type=float, default=180.0, help="s to wait for the viewer (a loaded machine is slow)")
-    args = ap.parse_args(argv)
+    ap.add_argument("--window-size", type=image_size, default="1600x900", help="WxH pixels")
+    ap.add_argument("--timeout", type=positive_float, default=180.0,
+                    help="s to wait for the viewer (a loaded machine is slow)")
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="rerun-trial-") as tmp:
         rrd = args.rrd
@@ -170,7 +179,8 @@ def main(argv=None) -> int:
             print(f"recorded {os.path.getsize(rrd) / 1e6:.1f} MB in {time.monotonic() - t0:.1f} s",
                   file=sys.stderr)
         t1 = time.monotonic()
-        screenshot(rrd, args.out, view=args.view, window_size=args.window_size, timeout=args.timeout)
+        screenshot(rrd, args.out, view=args.view, window_size="x".join(map(str, args.window_size)),
+                   timeout=args.timeout)
     print(f"wrote {args.out} ({time.monotonic() - t1:.1f} s to render)", file=sys.stderr)
     return 0
 

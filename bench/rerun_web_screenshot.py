@@ -35,7 +35,10 @@ import urllib.parse
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "bench"))
-from rerun_screenshot import free_loopback_port, viewer_executable  # noqa: E402
+from rerun_screenshot import free_loopback_port, image_size, viewer_executable  # noqa: E402
+
+# isort: split
+from gaze_common.cli_types import condition  # noqa: E402  (on the path once rerun_screenshot entered the environment)
 
 
 class DevTools:
@@ -152,14 +155,18 @@ def web_screenshot(url, width=1600, height=900, timeout=900.0, settle=3, home=No
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def main(argv=None) -> int:
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "rerun_web_trial.png"))
-    ap.add_argument("--length", type=float, default=30.0, help="sim s of the trial")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--size", default="1600x900")
-    args = ap.parse_args(argv)
-    width, height = (int(v) for v in args.size.split("x"))
+    ap.add_argument("--length", type=condition("trial_length"), default=30.0, help="sim s of the trial")
+    ap.add_argument("--seed", type=condition("seed"), default=0)
+    ap.add_argument("--size", type=image_size, default="1600x900", help="WxH pixels of the page")
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    width, height = args.size
     with tempfile.TemporaryDirectory(prefix="rerun-web-shot-") as home:
         env = dict(os.environ, HOME=home, XDG_CONFIG_HOME=f"{home}/config", XDG_CACHE_HOME=f"{home}/cache",
                    XDG_DATA_HOME=f"{home}/data", RUST_LOG="warn")

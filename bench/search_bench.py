@@ -58,8 +58,9 @@ for pkg in ("gaze_sim", "visual_memory", "gaze_common", "gaze_controller", "arm_
 from arm_executive import smdp  # noqa: E402
 from arm_executive.executive import ArmExecutiveCore, default_policy_path  # noqa: E402
 from arm_executive.qlearning import QTable  # noqa: E402
+from gaze_common.cli_types import int_in, nonnegative_float, positive_float, positive_int  # noqa: E402
 from gaze_common.observation_model import ObservationModel  # noqa: E402
-from gaze_common.vocabulary import KIND_OBJECT  # noqa: E402
+from gaze_common.vocabulary import KIND_OBJECT, condition_range  # noqa: E402
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior  # noqa: E402
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
 from gaze_controller.strategies import ArmStatus, GazeContext, RewardBasedStrategy  # noqa: E402
@@ -157,16 +158,21 @@ def spawn_figures(results):
             (".spawn_unfound", unfound, "objects"), (".spawned", len(lat), "objects")]
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenes", type=int, default=6, help="scenes (seeds 0..N-1)")
-    ap.add_argument("--objects", type=int, default=4)
-    ap.add_argument("--limit", type=float, default=120.0, help="sim s before a scene counts as incomplete")
-    ap.add_argument("--spawn-period", type=float, default=15.0,
+    ap.add_argument("--scenes", type=positive_int, default=6, help="scenes (seeds 0..N-1)")
+    # at least one: a fixed scene of none has no time to find them all
+    ap.add_argument("--objects", type=int_in(1, condition_range("initial_objects")[1]), default=4)
+    ap.add_argument("--limit", type=positive_float, default=120.0, help="sim s before a scene counts as incomplete")
+    ap.add_argument("--spawn-period", type=nonnegative_float, default=15.0,
                     help="the spawning scenes: a new object every so many sim s (0: none)")
-    ap.add_argument("--spawn-length", type=float, default=120.0,
+    ap.add_argument("--spawn-length", type=positive_float, default=120.0,
                     help="sim s of spawning; the scene runs half a period more, so the last one can be found")
-    a = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    a = parse_args(argv)
     model = ObservationModel.load()
     arms = idle_arms()
     rows = []

@@ -24,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "src", "gaze_sim"))
 
+from gaze_common.cli_types import condition, positive_float  # noqa: E402
 from gaze_sim.options import OPTIONS  # noqa: E402
 from gaze_sim.world import SIDES, TABLE_Z, TableWorld, TrialConditions  # noqa: E402
 
@@ -74,14 +75,18 @@ def write_eye_png(path: str) -> None:
     print(f"wrote {path}", file=sys.stderr)
 
 
-def main() -> int:
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sim-time", type=float, default=60.0)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--fixation-period", type=float, default=1.0)
-    ap.add_argument("--dt", type=float, default=1.0 / 120.0, help="physics step (s)")
+    ap.add_argument("--sim-time", type=condition("trial_length"), default=60.0, help="trial length (sim s)")
+    ap.add_argument("--seed", type=condition("seed"), default=0)
+    ap.add_argument("--fixation-period", type=positive_float, default=1.0)
+    ap.add_argument("--dt", type=positive_float, default=1.0 / 120.0, help="physics step (s)")
     ap.add_argument("--write-eye-png", metavar="PATH")
-    args = ap.parse_args()
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
     if args.write_eye_png:
         write_eye_png(args.write_eye_png)
         return 0

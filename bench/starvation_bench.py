@@ -24,24 +24,30 @@ import sys
 
 import _environment  # noqa: F401  (enters the project's environment when run outside it)
 from _sweeps import sweep_rows
+from gaze_common.cli_types import condition, positive_int
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan
+from gaze_experiments.sweep.cli import domain_id
 
 
 def emit(name, value, unit):
     print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--strategy", default="round_robin")
-    ap.add_argument("--threshold", type=float, default=0.005, help="m")
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--base-seed", type=int, default=1000)
-    ap.add_argument("--length", type=float, default=300.0, help="trial length (sim s)")
-    ap.add_argument("--jobs", type=int, default=available_cores())
-    ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "160") or 160))
-    args = ap.parse_args(argv)
+    ap.add_argument("--threshold", type=condition("threshold"), default=0.005, help="m")
+    ap.add_argument("--seeds", type=positive_int, default=5)
+    ap.add_argument("--base-seed", type=condition("seed"), default=1000)
+    ap.add_argument("--length", type=condition("trial_length"), default=300.0, help="trial length (sim s)")
+    ap.add_argument("--jobs", type=positive_int, default=available_cores())
+    ap.add_argument("--domain-base", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "160") or 160))
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
     plan = build_plan([make_conditions(threshold=args.threshold, trial_length=args.length)],
                       [args.strategy], args.seeds, args.base_seed)
     rows = sweep_rows(plan, "starvation_bench", jobs=args.jobs, domain_base=args.domain_base)

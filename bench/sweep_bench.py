@@ -32,8 +32,10 @@ import time
 
 import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
 from _sweeps import sweep_rows
+from gaze_common.cli_types import condition, positive_int
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan
+from gaze_experiments.sweep.cli import domain_id
 from gaze_experiments.sweep.graph_options import GraphOptions
 
 
@@ -73,35 +75,50 @@ def report_digests(sweeps):
     return equal
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--trials", type=int, default=8)
-    ap.add_argument("--length", type=float, default=60.0, help="trial length (sim s)")
-    ap.add_argument("--base-seed", type=int, default=1000)
-    ap.add_argument("--jobs", type=int, default=available_cores(), help="graphs at once in the parallel settings")
-    ap.add_argument("--rounds", type=int, default=1, help="interleaved rounds; each setting's median is reported")
-    ap.add_argument("--settings", help="comma-separated settings to run besides the baseline "
-                                       "(default: all of them)")
-    ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
-    args = ap.parse_args(argv)
-    plan = build_plan([make_conditions(trial_length=args.length)], ["reward"], args.trials, args.base_seed)
+def settings_for(jobs):
+    """(name, jobs, GraphOptions) of the baseline, then of every setting it is compared with."""
     events, composed = GraphOptions("events"), GraphOptions("events", compose=True)
     lean = GraphOptions("events", compose=True, lean=True)
     settings = [("baseline", 1, GraphOptions()), ("events_jobs1", 1, events),
                 ("composed_events_jobs1", 1, composed), ("composed_events_lean_jobs1", 1, lean)]
-    if args.jobs > 1:
-        n = args.jobs
+    if jobs > 1:
+        n = jobs
         settings += [(f"single_jobs{n}", n, GraphOptions()), (f"events_jobs{n}", n, events),
                      (f"composed_events_jobs{n}", n, composed), (f"composed_events_lean_jobs{n}", n, lean)]
+    return settings
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trials", type=positive_int, default=8)
+    ap.add_argument("--length", type=condition("trial_length"), default=60.0, help="trial length (sim s)")
+    ap.add_argument("--base-seed", type=condition("seed"), default=1000)
+    ap.add_argument("--jobs", type=positive_int, default=available_cores(),
+                    help="graphs at once in the parallel settings")
+    ap.add_argument("--rounds", type=positive_int, default=1,
+                    help="interleaved rounds; each setting's median is reported")
+    ap.add_argument("--settings", help="comma-separated settings to run besides the baseline "
+                                       "(default: all of them)")
+    ap.add_argument("--domain-base", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
+    args = ap.parse_args(argv)
     if args.settings:
-        wanted = args.settings.split(",")
-        unknown = sorted(set(wanted) - {s[0] for s in settings})
+        settings = settings_for(args.jobs)
+        unknown = sorted(set(args.settings.split(",")) - {s[0] for s in settings})
         if unknown:
             ap.error(f"--settings: unknown {unknown}; known: {', '.join(s[0] for s in settings[1:])}")
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    plan = build_plan([make_conditions(trial_length=args.length)], ["reward"], args.trials, args.base_seed)
+    settings = settings_for(args.jobs)
+    if args.settings:
+        wanted = args.settings.split(",")
         settings = [s for s in settings if s[0] == "baseline" or s[0] in wanted]
     rates = {name: [] for name, *_ in settings}
     digests = []
-    for _ in range(max(1, args.rounds)):
+    for _ in range(args.rounds):
         for name, jobs, options in settings:
             rate, d = one_sweep(plan, name, jobs, options, args.domain_base)
             rates[name].append(rate)

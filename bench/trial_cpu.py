@@ -58,10 +58,11 @@ from pathlib import Path
 
 import psutil
 
+from gaze_common.cli_types import condition, positive_int
 from gaze_common.vocabulary import EXECUTORS
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 from gaze_experiments.sweep import HOLD_TIMEOUT, Worker
-from gaze_experiments.sweep.cli import graph_options
+from gaze_experiments.sweep.cli import domain_id, graph_options
 from graph_bench import cpu_s, emit, wait_event
 
 CATEGORIES = ("physics", "render", "perception", "sim_other", "ser_msg", "ros_exec", "dds", "science",
@@ -152,13 +153,13 @@ def sim_wall_split(log):
     return dict(zip(("total", "physics", "camera", "held", "other"), map(float, m)))
 
 
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--length", type=float, default=300.0, help="trial length (sim s)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--length", type=condition("trial_length"), default=300.0, help="trial length (sim s)")
+    ap.add_argument("--seed", type=condition("seed"), default=0)
     ap.add_argument("--strategy", default="reward", choices=STRATEGIES)
-    ap.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
-    ap.add_argument("--rate", type=int, default=97, help="py-spy samples per second per process")
+    ap.add_argument("--domain", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
+    ap.add_argument("--rate", type=positive_int, default=97, help="py-spy samples per second per process")
     ap.add_argument("--no-profile", action="store_true", help="CPU times only, no py-spy")
     ap.add_argument("--split-from", help="no py-spy: split each main thread's CPU time by the "
                                          "py-spy profiles an earlier run kept in this folder (--keep): "
@@ -170,7 +171,11 @@ def main(argv=None):
                     help="the five nodes in one process (the sweep's --compose)")
     ap.add_argument("--lean", action="store_true",
                     help="only what the graph's nodes read is published (the sweep's --lean)")
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
     pyspy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     logdir = args.keep or tempfile.mkdtemp(prefix="trial-cpu-")
     Path(logdir).mkdir(parents=True, exist_ok=True)

@@ -317,8 +317,6 @@ def cmd_play(graph, args):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from gaze_common.graph_cli import CliError, expand_name, note, out
-    if args.rate <= 0:
-        raise CliError("--rate must be > 0", 2)
     try:
         path, topics, start, end, _ = summary(args.bag)
     except (OSError, ValueError) as err:
@@ -372,19 +370,20 @@ def cmd_play(graph, args):
 
 def add_parser(sub, verb, add_spin_time):
     """The ``bag`` verbs on ros2lite's parser (``verb`` and ``add_spin_time`` are its helpers)."""
+    from gaze_common.cli_types import nonnegative_float, positive_float
     p = verb(sub, "record", cmd_record, "record topics to an MCAP bag (Ctrl-C to stop)")
     p.add_argument("topics", nargs="*", metavar="TOPIC")
     p.add_argument("-a", "--all", action="store_true", help="record every topic, also later ones")
     p.add_argument("-o", "--output", help="bag folder to create (default rosbag2_<date>-<time>)")
     p.add_argument("--include-hidden-topics", action="store_true")
-    p.add_argument("--duration", type=float, help="stop after S seconds (wall)")
+    p.add_argument("--duration", type=positive_float, help="stop after S seconds (wall)")
     add_spin_time(p)
     p = verb(sub, "info", cmd_info, "print a bag's duration, topics and message counts", ros=False)
     p.add_argument("bag", help="bag folder or .mcap file")
     p = verb(sub, "play", cmd_play, "publish a bag's messages at their recorded pace")
     p.add_argument("bag", help="bag folder or .mcap file")
-    p.add_argument("-r", "--rate", type=float, default=1.0, help="pace factor (default 1)")
+    p.add_argument("-r", "--rate", type=positive_float, default=1.0, help="pace factor (default 1)")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
     p.add_argument("--clock-only", action="store_true", help="play the bag's /clock alone")
-    p.add_argument("--delay", type=float, default=0.5,
+    p.add_argument("--delay", type=nonnegative_float, default=0.5,
                    help="seconds to wait for subscribers to match before playing (default 0.5)")

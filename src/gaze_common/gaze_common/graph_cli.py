@@ -52,6 +52,7 @@ import time
 from collections import deque
 
 from gaze_common import msgconv
+from gaze_common.cli_types import nonnegative_float, nonnegative_int, positive_float, positive_int
 from gaze_common.msgconv import ConversionError, InterfaceError
 from gaze_common.ros_env import ensure_localhost
 
@@ -670,8 +671,6 @@ def cmd_topic_pub(graph, args):
     if known and msgconv.type_name_of(cls) not in known:
         raise CliError(f"topic '{topic}' has type {', '.join(known)}, "
                        f"not {msgconv.type_name_of(cls)}")
-    if args.rate <= 0:
-        raise CliError("--rate must be > 0", 2)
     times = 1 if args.once else args.times
     wait_subs = args.wait_matching_subscriptions
     if wait_subs is None:
@@ -798,36 +797,8 @@ def cmd_interface_package(_graph, args):
 
 # ------------------------------------------------------------------ parser
 
-def _nonneg_float(text):
-    value = float(text)
-    if value < 0 or not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text} is not a non-negative number")
-    return value
-
-
-def _pos_float(text):
-    value = float(text)
-    if value <= 0 or not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text} is not a positive number")
-    return value
-
-
-def _nonneg_int(text):
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text} is not a non-negative integer")
-    return value
-
-
-def _pos_int(text):
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text} is not a positive integer")
-    return value
-
-
 def _add_spin_time(p, default=DEFAULT_SPIN_TIME):
-    p.add_argument("--spin-time", type=_nonneg_float, default=default,
+    p.add_argument("--spin-time", type=nonnegative_float, default=default,
                    help=f"seconds to discover the graph, at least (default {default}); "
                    "lists wait on while the graph is still changing")
 
@@ -837,7 +808,7 @@ def _add_qos(p):
                    help="default: match the publishers (ros2's rule)")
     p.add_argument("--qos-durability", choices=["volatile", "transient_local"],
                    help="default: match the publishers (ros2's rule)")
-    p.add_argument("--qos-depth", type=_pos_int, help="history depth")
+    p.add_argument("--qos-depth", type=positive_int, help="history depth")
 
 
 def build_parser():
@@ -883,7 +854,7 @@ def build_parser():
     p.add_argument("node")
     p.add_argument("--include-hidden", action="store_true", help="show hidden topics and services")
     _add_spin_time(p)
-    p.add_argument("--timeout", type=_pos_float, default=DEFAULT_DISCOVERY_WAIT,
+    p.add_argument("--timeout", type=positive_float, default=DEFAULT_DISCOVERY_WAIT,
                    help=f"seconds to wait for the node to appear (default {DEFAULT_DISCOVERY_WAIT:g})")
 
     params = group("param", "parameters of a node (its rcl_interfaces services)")
@@ -895,7 +866,7 @@ def build_parser():
         else:
             p.add_argument("node")
         _add_spin_time(p)
-        p.add_argument("--timeout", type=_pos_float, default=5.0,
+        p.add_argument("--timeout", type=positive_float, default=5.0,
                        help="seconds to wait for the node and each answer (default 5)")
         return p
 
@@ -924,7 +895,7 @@ def build_parser():
     p.add_argument("topic")
     p.add_argument("-v", "--verbose", action="store_true", help="list the endpoints")
     _add_spin_time(p)
-    p.add_argument("--timeout", type=_pos_float, default=DEFAULT_DISCOVERY_WAIT,
+    p.add_argument("--timeout", type=positive_float, default=DEFAULT_DISCOVERY_WAIT,
                    help=f"seconds to wait for the topic to appear (default {DEFAULT_DISCOVERY_WAIT:g})")
 
     p = verb(topics, "echo", cmd_topic_echo, "print messages as YAML, '---' after each")
@@ -932,14 +903,14 @@ def build_parser():
     p.add_argument("type_pos", nargs="?", metavar="TYPE",
                    help="message type (as ros2: optional positional); same as --type")
     p.add_argument("--type", help="message type; default: the topic's type in the graph")
-    p.add_argument("-n", "--count", type=_nonneg_int, default=0,
+    p.add_argument("-n", "--count", type=nonnegative_int, default=0,
                    help="exit after N messages (default: run until Ctrl-C)")
     p.add_argument("--once", action="store_true", help="print one message and exit")
-    p.add_argument("--timeout", type=_pos_float,
+    p.add_argument("--timeout", type=positive_float,
                    help="fail (exit 1) if the messages did not arrive within S seconds")
     p.add_argument("-f", "--full-length", action="store_true",
                    help="print arrays and strings in full")
-    p.add_argument("-l", "--truncate-length", type=_nonneg_int,
+    p.add_argument("-l", "--truncate-length", type=nonnegative_int,
                    default=msgconv.DEFAULT_TRUNCATE_LENGTH,
                    help="cut arrays and strings after N elements (default 128, as ros2)")
     p.add_argument("--no-arr", action="store_true", help="leave array fields out")
@@ -951,14 +922,14 @@ def build_parser():
     p = verb(topics, "hz", cmd_topic_hz, "print the rate of a topic (wall time)")
     p.add_argument("topic")
     p.add_argument("--type", help="message type; default: the topic's type in the graph")
-    p.add_argument("-w", "--window", type=_pos_int, default=10000,
+    p.add_argument("-w", "--window", type=positive_int, default=10000,
                    help="intervals in the sliding window (default 10000)")
     stop = p.add_mutually_exclusive_group()
-    stop.add_argument("-n", "--count", type=_pos_int,
+    stop.add_argument("-n", "--count", type=positive_int,
                       help="exit after N messages, printing the final statistics")
-    stop.add_argument("--duration", type=_pos_float,
+    stop.add_argument("--duration", type=positive_float,
                       help="exit after S seconds, printing the final statistics")
-    p.add_argument("--timeout", type=_pos_float,
+    p.add_argument("--timeout", type=positive_float,
                    help="fail (exit 1) if no message arrives within S seconds")
     _add_qos(p)
     p.set_defaults(spin_time=None)
@@ -968,17 +939,17 @@ def build_parser():
     p.add_argument("type")
     p.add_argument("values", nargs="?", default="{}",
                    help="YAML, e.g. '{x: 1.0}'; Time fields take 'now', Header 'auto'")
-    p.add_argument("-r", "--rate", type=float, default=1.0, help="Hz (default 1)")
+    p.add_argument("-r", "--rate", type=positive_float, default=1.0, help="Hz (default 1)")
     p.add_argument("-1", "--once", action="store_true", help="publish once and exit")
-    p.add_argument("-t", "--times", type=_nonneg_int, default=0,
+    p.add_argument("-t", "--times", type=nonnegative_int, default=0,
                    help="publish N times and exit (default 0: until Ctrl-C)")
-    p.add_argument("-w", "--wait-matching-subscriptions", type=_nonneg_int,
+    p.add_argument("-w", "--wait-matching-subscriptions", type=nonnegative_int,
                    help="wait for N subscriptions first (default 1 with --once/--times)")
-    p.add_argument("--timeout", type=_pos_float,
+    p.add_argument("--timeout", type=positive_float,
                    help="fail if the subscriptions do not appear within S seconds")
-    p.add_argument("-p", "--print", type=_nonneg_int, default=1,
+    p.add_argument("-p", "--print", type=nonnegative_int, default=1,
                    help="print every N-th message (0: never; default 1)")
-    p.add_argument("--keep-alive", type=_nonneg_float, default=0.1,
+    p.add_argument("--keep-alive", type=nonnegative_float, default=0.1,
                    help="seconds to stay after the last message (default 0.1)")
     _add_qos(p)
 
@@ -990,9 +961,9 @@ def build_parser():
     p.add_argument("service")
     p.add_argument("type")
     p.add_argument("values", nargs="?", default="{}", help="request as YAML, e.g. '{a: 1}'")
-    p.add_argument("--timeout", type=_pos_float, default=10.0,
+    p.add_argument("--timeout", type=positive_float, default=10.0,
                    help="seconds to wait for the service, then for the response (default 10)")
-    p.add_argument("-r", "--rate", type=_pos_float,
+    p.add_argument("-r", "--rate", type=positive_float,
                    help="repeat the call at this rate (Hz) until Ctrl-C")
 
     interfaces = group("interface", "message and service definitions (no ROS graph needed)")

@@ -51,11 +51,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
 
+from gaze_common.cli_types import condition, float_in, positive_int
 from gaze_common.numerics import describe
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
-from gaze_experiments.sweep.cli import add_backend_args, graph_options
+from gaze_experiments.sweep.cli import RTF_RANGE, add_backend_args, domain_id, graph_options
 
 PAPER_LENGTH = 300.0
 ORACLE = "oracle"
@@ -1327,7 +1328,7 @@ def parse_args(argv):
                     help=f"strategies of panels A, B, C, each NAME or NAME:TRIALS (known: "
                          f"{', '.join(KNOWN_STRATEGIES)}; default %(default)s); oracle goes into every panel")
     ap.add_argument("--quick", action="store_true", help="2 trials of 30 s, 2 conditions per panel")
-    ap.add_argument("--jobs", type=int, default=None,
+    ap.add_argument("--jobs", type=positive_int, default=None,
                     help=f"graphs in parallel (default: local, the cores available ({available_cores()}); "
                          f"ray, the cluster's CPUs)")
     ap.add_argument("--out", help="output folder (default results/fig3, results/fig3/quick, results/fig3/rtf-check)")
@@ -1336,12 +1337,15 @@ def parse_args(argv):
     ap.add_argument("--rows", type=lambda t: [x for x in t.split(",") if x], default=None, metavar="F[,F...]",
                     help="with --report-only: report on these results files instead of DIR/results.csv, "
                          "a later file's row replacing an earlier one of the same key")
-    ap.add_argument("--trials", type=int, help="trials per cell (default: the paper's, 2 with --quick; "
-                                               "rtf-check: 6)")
-    ap.add_argument("--length", type=float, help="trial length (s; default 300, 30 with --quick; rtf-check: 60)")
-    ap.add_argument("--base-seed", type=int, default=1000)
-    ap.add_argument("--domain-base", type=int)
-    ap.add_argument("--rtf", type=float, default=2.0, help="rtf-check: the second real-time factor")
+    # ranges checked here, not only by the trials' conditions: rtf-check would take
+    # --trials 0 or --length 0 for its defaults
+    ap.add_argument("--trials", type=positive_int, help="trials per cell (default: the paper's, 2 with --quick; "
+                                                        "rtf-check: 6)")
+    ap.add_argument("--length", type=condition("trial_length"),
+                    help="trial length (s; default 300, 30 with --quick; rtf-check: 60)")
+    ap.add_argument("--base-seed", type=condition("seed"), default=1000)
+    ap.add_argument("--domain-base", type=domain_id)
+    ap.add_argument("--rtf", type=float_in(*RTF_RANGE), default=2.0, help="rtf-check: the second real-time factor")
     ap.add_argument("--free-running", action="store_true", help="rtf-check: add a free-running set at rtf 0")
     add_backend_args(ap)
     args = ap.parse_args(argv)
@@ -1351,8 +1355,6 @@ def parse_args(argv):
             args.strategies = parse_strategies(args.strategies)
         except ValueError as err:
             ap.error(str(err))
-        if args.trials is not None and args.trials < 1:
-            ap.error("--trials must be >= 1")
         if args.rows and not args.report_only:
             ap.error("--rows needs --report-only (trials are run into DIR/results.csv)")
     return args

@@ -14,12 +14,14 @@ import time
 
 import yaml
 
+from gaze_common.cli_types import positive_float
 from gaze_common.ros_env import ensure_localhost
 from gaze_common.vocabulary import DECISION_TIME_MODES, DEPTH_PLANES, SEARCHES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
 
 
 def parse_args(argv):
+    # The conditions' ranges are make_conditions' to check (main: exit 2 with the reason).
     ap = argparse.ArgumentParser(prog="run_trial", description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", help="YAML file of conditions (keys as below, fov as 60x40)")
     ap.add_argument("--seed", type=int)
@@ -36,7 +38,7 @@ def parse_args(argv):
     ap.add_argument("--search", choices=SEARCHES, help="table search: raster (the paper's) or map")
     ap.add_argument("--depth-plane", choices=DEPTH_PLANES,
                     help="the plane the camera casts its estimates onto (default table)")
-    ap.add_argument("--graph-timeout", type=float, default=60.0, help="wall s to wait for the graph")
+    ap.add_argument("--graph-timeout", type=positive_float, default=60.0, help="wall s to wait for the graph")
     ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
     ap.add_argument("--check", action="store_true", help="only validate the conditions and exit")
     return ap.parse_args(argv)

@@ -77,6 +77,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gaze_common.cli_types import float_in, list_of, nonnegative_int, positive_float, positive_int
 from gaze_common.vocabulary import (
     DEFAULT_DEPTH_PLANE,
     DEPTH_PLANES,
@@ -485,7 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--depth-plane", choices=DEPTH_PLANES, default=DEFAULT_DEPTH_PLANE,
                     help="the plane the camera casts its estimates onto (default %(default)s)")
-    ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    ap.add_argument("--seed", type=nonnegative_int, default=DEFAULT_SEED)
     ap.add_argument("--out", type=Path, default=None,
                     help="model JSON to write (default: the plane's shipped file in the source tree)")
     ap.add_argument("--samples-out", type=Path, default=None,
@@ -493,14 +494,16 @@ def build_parser() -> argparse.ArgumentParser:
                          "to this .npz")
     ap.add_argument("--quick", action="store_true", help="small run (3 x 4 fixations)")
     d = CalibrationDesign()
-    ap.add_argument("--fix-nx", type=int, help=f"fixation grid rows along x (default {d.fix_nx})")
-    ap.add_argument("--fix-ny", type=int, help=f"fixation grid columns along y (default {d.fix_ny})")
-    ap.add_argument("--obj-spacing", type=float, help=f"object grid spacing, m (default {d.obj_spacing})")
-    ap.add_argument("--max-per-frame", type=int, help=f"objects per frame (default {d.max_per_frame})")
-    ap.add_argument("--holdout", type=float, help=f"held-out fraction of fixations (default {d.holdout})")
-    ap.add_argument("--only-fixations", type=str, default=None,
+    ap.add_argument("--fix-nx", type=positive_int, help=f"fixation grid rows along x (default {d.fix_nx})")
+    ap.add_argument("--fix-ny", type=positive_int, help=f"fixation grid columns along y (default {d.fix_ny})")
+    ap.add_argument("--obj-spacing", type=positive_float, help=f"object grid spacing, m (default {d.obj_spacing})")
+    ap.add_argument("--max-per-frame", type=positive_int, help=f"objects per frame (default {d.max_per_frame})")
+    # 1 would hold every fixation out: nothing left to fit
+    ap.add_argument("--holdout", type=float_in(0.0, 1.0, high_open=True),
+                    help=f"held-out fraction of fixations (default {d.holdout})")
+    ap.add_argument("--only-fixations", type=list_of(nonnegative_int), default=None,
                     help="comma-separated fixation indices: run only these (same samples as the full run)")
-    ap.add_argument("--cov-floor-m", type=float, default=None,
+    ap.add_argument("--cov-floor-m", type=positive_float, default=None,
                     help="eigenvalue floor of the cell covariances, as a std dev in m "
                          "(default: observation_model.DEFAULT_COV_FLOOR_M, 1 mm)")
     ap.add_argument("--no-model", action="store_true", help="record samples only, do not fit or write the model")
@@ -508,6 +511,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="which entities to calibrate (default both, a fresh file); 'object' or "
                          "'container' replaces only that part of the existing --out file")
     return ap
+
+
+def parse_args(argv=None):
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    n = design_from_args(args).n_fixations()
+    if args.only_fixations and max(args.only_fixations) >= n:
+        ap.error(f"--only-fixations: index {max(args.only_fixations)} is outside the design's 0..{n - 1}")
+    return args
 
 
 def design_from_args(args) -> CalibrationDesign:
@@ -533,9 +545,9 @@ def save_samples(path: Path, samples: Samples, seed: int, design: CalibrationDes
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parse_args(argv)
     design = design_from_args(args)
-    only = None if args.only_fixations is None else [int(v) for v in args.only_fixations.split(",") if v]
+    only = args.only_fixations
     kinds = {"both": (KIND_OBJECT, KIND_CONTAINER), "object": (KIND_OBJECT,),
              "container": (KIND_CONTAINER,)}[args.kind]
     plane = args.depth_plane

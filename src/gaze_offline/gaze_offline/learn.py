@@ -22,9 +22,11 @@ from typing import Optional, Sequence
 
 from arm_executive import smdp
 from arm_executive.qlearning import QTable, learn
+from gaze_common.cli_types import condition, int_in, nonnegative_int, positive_int
 from gaze_common.vocabulary import SIDES
 
 DEFAULT_EPISODES = 400
+MIN_OBJECTS = 4     # SimSubTaskEnv's initial_objects: each learning trial starts with these
 
 
 #: where the shipped policies live in the source tree (arm_executive/data)
@@ -109,25 +111,27 @@ def learn_arm(world, arm: str, episodes: int, seed: int, threshold: float,
     return table
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="learn_policy", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
+    ap.add_argument("--episodes", type=positive_int, default=DEFAULT_EPISODES,
                     help=f"learning episodes per arm (an episode ends at a placement; "
                          f"default {DEFAULT_EPISODES})")
-    ap.add_argument("--seed", type=int, default=0, help="exploration and world seed (default 0)")
-    ap.add_argument("--threshold", type=float, default=0.01,
+    ap.add_argument("--seed", type=nonnegative_int, default=0, help="exploration and world seed (default 0)")
+    ap.add_argument("--threshold", type=condition("threshold"), default=0.01,
                     help="reach/grasp sensitivity in m (default 0.01)")
     ap.add_argument("--out", default=None,
                     help="output path; '{arm}' is replaced by the arm, else _<arm> is added "
                          "before the suffix (default src/arm_executive/arm_executive/data/"
                          "policy.json -> policy_right.json, policy_left.json)")
     ap.add_argument("--arms", nargs="+", choices=SIDES, default=list(SIDES))
-    ap.add_argument("--max-objects", type=int, default=10,
-                    help="objects appearing per learning trial (paper: 10)")
-    ap.add_argument("--progress-every", type=int, default=50, help="episodes between reports")
-    args = ap.parse_args(argv)
-    if args.episodes < 1:
-        ap.error("--episodes must be >= 1")
+    ap.add_argument("--max-objects", type=int_in(MIN_OBJECTS), default=10,
+                    help=f"objects appearing per learning trial (paper: 10; at least {MIN_OBJECTS})")
+    ap.add_argument("--progress-every", type=positive_int, default=50, help="episodes between reports")
+    return ap.parse_args(argv)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parse_args(argv)
     out = Path(args.out) if args.out else default_out()
 
     from gaze_sim.world import TableWorld

@@ -3,20 +3,23 @@ import argparse
 import itertools
 import sys
 
+from gaze_common.cli_types import condition, finite_float, float_in, int_in, list_of, nonnegative_float, positive_int
 from gaze_common.vocabulary import EXECUTORS, ORACLE, PAPER_STRATEGIES
 from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.sweep.domains import MAX_DOMAIN
 from gaze_experiments.sweep.graph_options import GraphOptions
 from gaze_experiments.sweep.local import available_cores
 from gaze_experiments.sweep.plan import build_plan
 from gaze_experiments.sweep.runner import BACKENDS, HOLD_TIMEOUT, run_sweep
 
-
-def _floats(text):
-    return [float(x) for x in str(text).split(",") if x.strip()]
-
-
-def _list(text):
-    return [x.strip() for x in str(text).split(",") if x.strip()]
+# The simulator's ranges of the parameters --rtf and --hold-timeout set (gaze_sim.sim_node
+# PARAMS: real_time_factor, hold_timeout_s): a value outside would be refused by every
+# worker's simulator, after the sweep has started.
+RTF_RANGE = (0.0, 1000.0)
+HOLD_TIMEOUT_RANGE = (0.05, 600.0)
+domain_id = int_in(0, MAX_DOMAIN)
+# A comma list that names nothing would cross to no condition: a sweep of no trials.
+name_list = list_of(str)
 
 
 def conditions_from_args(args):
@@ -32,11 +35,11 @@ def conditions_from_args(args):
     else:
         base = [{}]
     overrides = {}
-    for arg, key, parse in (("threshold", "threshold", _floats), ("noise", "noise_factor", _floats),
-                            ("fov", "fov", _list), ("decision_time_mode", "decision_time_mode", _list),
-                            ("search", "search", _list), ("depth_plane", "depth_plane", _list)):
+    for arg, key in (("threshold", "threshold"), ("noise", "noise_factor"), ("fov", "fov"),
+                     ("decision_time_mode", "decision_time_mode"), ("search", "search"),
+                     ("depth_plane", "depth_plane")):
         if getattr(args, arg):
-            overrides[key] = parse(getattr(args, arg))
+            overrides[key] = getattr(args, arg)     # a list (parse_args), the values checked below
     out = []
     keys = list(overrides)
     for b in base:
@@ -59,33 +62,38 @@ def parse_args(argv):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True, help="results CSV (one row per finished trial)")
     ap.add_argument("--resume", action="store_true", help="continue the CSV, skipping finished trials")
-    ap.add_argument("--jobs", type=int, default=None,
+    ap.add_argument("--jobs", type=positive_int, default=None,
                     help=f"graphs in parallel (default: local, the cores available ({available_cores()}); "
                          f"ray, the cluster's CPUs)")
-    ap.add_argument("--trials", type=int, default=1, help="trials per condition and strategy")
-    ap.add_argument("--base-seed", type=int, default=1000, help="trial i uses seed base_seed + i")
-    ap.add_argument("--strategies", default=",".join(PAPER_STRATEGIES),
+    ap.add_argument("--trials", type=positive_int, default=1, help="trials per condition and strategy")
+    ap.add_argument("--base-seed", type=condition("seed"), default=1000, help="trial i uses seed base_seed + i")
+    ap.add_argument("--strategies", type=name_list, default=",".join(PAPER_STRATEGIES),
                     help=f"comma-separated, of {', '.join(STRATEGIES)} (default: the paper's three); "
                          f"{ORACLE} is the task's upper bound (ground-truth beliefs), not a gaze strategy")
-    ap.add_argument("--threshold", help="comma-separated thresholds (m)")
-    ap.add_argument("--noise", help="comma-separated noise factors k")
-    ap.add_argument("--fov", help="comma-separated fields of view HxV (deg)")
+    # the conditions' ranges are make_conditions' to check (main: exit 2 with the reason)
+    ap.add_argument("--threshold", type=list_of(finite_float), help="comma-separated thresholds (m)")
+    ap.add_argument("--noise", type=list_of(finite_float), help="comma-separated noise factors k")
+    ap.add_argument("--fov", type=name_list, help="comma-separated fields of view HxV (deg)")
     ap.add_argument("--length", type=float, help="trial length (sim s; default 300)")
     ap.add_argument("--initial-objects", type=int)
-    ap.add_argument("--depth-plane", help="comma-separated depth planes of the camera (table, mid_height; "
-                                          "default table)")
-    ap.add_argument("--search", help="comma-separated table searches: raster (default, the paper's), map")
-    ap.add_argument("--decision-time-mode", help="comma-separated, of free, measured, fixed (default free)")
+    ap.add_argument("--depth-plane", type=name_list,
+                    help="comma-separated depth planes of the camera (table, mid_height; default table)")
+    ap.add_argument("--search", type=name_list,
+                    help="comma-separated table searches: raster (default, the paper's), map")
+    ap.add_argument("--decision-time-mode", type=name_list,
+                    help="comma-separated, of free, measured, fixed (default free)")
     ap.add_argument("--decision-time-s", type=float, help="s charged per gaze decision in mode fixed (0.65)")
     ap.add_argument("--conditions", help="YAML list of condition mappings (crossed with the lists above)")
-    ap.add_argument("--rtf", type=float, default=0.0, help="simulator real-time factor cap (0: unbounded)")
+    ap.add_argument("--rtf", type=float_in(*RTF_RANGE), default=0.0,
+                    help="simulator real-time factor cap (0: unbounded)")
     ap.add_argument("--free-running", action="store_true", help="turn the lockstep clock off")
     ap.add_argument("--logs", help="folder of the node logs (default: next to --out)")
-    ap.add_argument("--domain-base", type=int, help="first ROS domain of the workers (default: $ROS_DOMAIN_ID)")
-    ap.add_argument("--hold-timeout", type=float, default=HOLD_TIMEOUT,
+    ap.add_argument("--domain-base", type=domain_id, help="first ROS domain of the workers (default: $ROS_DOMAIN_ID)")
+    ap.add_argument("--hold-timeout", type=float_in(*HOLD_TIMEOUT_RANGE), default=HOLD_TIMEOUT,
                     help="wall s the lockstep clock waits for a node's answer (simulator hold_timeout_s)")
-    ap.add_argument("--max-attempts", type=int, default=3)
-    ap.add_argument("--progress-every", type=float, default=10.0, help="wall s between progress lines")
+    ap.add_argument("--max-attempts", type=positive_int, default=3)
+    ap.add_argument("--progress-every", type=nonnegative_float, default=10.0,
+                    help="wall s between progress lines (0: on every pass of the driver loop)")
     add_backend_args(ap)
     return ap.parse_args(argv)
 
@@ -120,7 +128,7 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
     try:
-        strategies = _list(args.strategies)
+        strategies = args.strategies
         bad = [s for s in strategies if s not in STRATEGIES]
         if bad:
             raise ValueError(f"unknown strategies {bad}; known: {', '.join(STRATEGIES)}")
