@@ -104,18 +104,73 @@ def test_the_fig3_results_in_the_repository_still_read():
     assert len(state.rows) >= 500 and {r["search"] for r in state.rows} == {"raster"}
 
 
-def test_search_report_pairs_map_and_raster_by_seed():
-    from gaze_experiments.search_report import report
+def _search_rows():
     rows = []
     for search, placed in (("raster", (30, 32, 31)), ("map", (34, 35, 40))):
         for seed, p in zip((1000, 1001, 1002), placed):
             rows.append(dict(strategy="reward", fov_h_deg=25.0, fov_v_deg=20.0, threshold=0.01,
                              noise_factor=1.0, trial_length=300.0, search=search, seed=seed,
                              placed_correct=p, decisions_searching=10 if search == "map" else 5,
-                             decisions=100))
+                             decisions=100, initial_objects=4, depth_plane="table",
+                             decision_time_mode="free", decision_time_s=0.65))
+    return rows
+
+
+def test_search_report_pairs_map_and_raster_by_seed():
+    from gaze_experiments.search_report import report
+    rows = _search_rows()
     rows.append(dict(rows[0], seed=1003, search="raster"))        # no map twin: left out
     line = report(rows).splitlines()[2]
     # raster 31 +- t(2) * 1/sqrt(3) = 31 +- 2.48; differences 4, 3, 9: mean 5.33,
     # sd 3.21, se 1.856, t = 2.874 on 2 df, p = 0.103, CI 5.33 +- 4.303 * 1.856
-    assert "| reward | 25x20 | 1 | 1 | 300 | 3 | 31.00 [28.52, 33.48] |" in line
+    assert "| reward | 25x20 | 1 | 1 | 300 | 4 | table | free | 3 | 31.00 [28.52, 33.48] |" in line
     assert "| +5.33 [-2.65, +13.32] | 0.103 | 5% / 10% |" in line
+
+
+def test_search_report_keeps_the_rows_of_two_depth_planes_apart():
+    """Regression (issue 31): the cell left out the depth plane, so the mid-height rows of a
+    seed replaced the table rows of the same seed, silently; each plane is a cell now."""
+    from gaze_experiments.search_report import report
+    table = _search_rows()
+    mid = [dict(r, depth_plane="mid_height", placed_correct=r["placed_correct"] + 10) for r in table]
+    lines = report(table + mid).splitlines()[2:]
+    assert len(lines) == 2, lines
+    by_plane = {line.split(" | ")[6]: line for line in lines}
+    assert "| 3 | 31.00 [28.52, 33.48] |" in by_plane["table"]
+    assert "| 3 | 41.00 [38.52, 43.48] |" in by_plane["mid_height"]
+
+
+def test_a_report_refuses_two_rows_of_one_cell_and_seed():
+    import pytest
+
+    from gaze_experiments.search_report import report as search_report
+    from gaze_experiments.strategy_report import report as strategy_report
+    row = dict(strategy="reward", fov_h_deg=60.0, fov_v_deg=40.0, threshold=0.01, noise_factor=1.0,
+               trial_length=300.0, search="raster", seed=1000, placed_correct=3, decisions_searching=0,
+               decisions=10, initial_objects=4, depth_plane="table", decision_time_mode="free",
+               decision_time_s=0.65)
+    for report in (search_report, strategy_report):
+        with pytest.raises(ValueError, match="one would replace the other"):
+            report([row, dict(row, placed_correct=5)])
+
+
+def test_every_report_cell_is_keyed_by_every_condition_column(monkeypatch):
+    """A condition added to CELL_COLUMNS reaches every report's cell key: two rows that differ
+    in any one condition column land in two cells of the search and strategy reports."""
+    from gaze_experiments import search_report, strategy_report
+    from gaze_experiments.sweep import results
+    base = dict(strategy="reward", fov_h_deg=60.0, fov_v_deg=40.0, threshold=0.01, noise_factor=1.0,
+                trial_length=300.0, search="raster", seed=1000, placed_correct=3, decisions_searching=0,
+                decisions=10, initial_objects=4, depth_plane="table", decision_time_mode="free",
+                decision_time_s=0.65, new_condition="a")
+    other = {"threshold": 0.02, "noise_factor": 2.0, "fov_h_deg": 25.0, "fov_v_deg": 20.0, "trial_length": 60.0,
+             "initial_objects": 2, "depth_plane": "mid_height", "search": "map",
+             "decision_time_mode": "fixed", "decision_time_s": 0.3, "new_condition": "b"}
+    monkeypatch.setattr(results, "CELL_COLUMNS", results.CELL_COLUMNS + ("new_condition",))
+    assert set(other) == set(results.CELL_COLUMNS)
+    for column, value in other.items():
+        a, b = base, dict(base, **{column: value})
+        assert results.cell_key(a) != results.cell_key(b), column
+        if column != "search":
+            assert search_report.cell_of(a) != search_report.cell_of(b), column
+    assert len(strategy_report.report([base, dict(base, new_condition="b")]).split("### ")) == 3

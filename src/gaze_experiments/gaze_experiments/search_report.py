@@ -2,11 +2,13 @@
 
     python -m gaze_experiments.search_report results.csv [--out report.md]
 
-For every (strategy, FoV, threshold, noise, length) cell that has both searches, a
-Markdown table: trials, mean objects placed with the Student-t 95% CI per search, the
-paired difference map - raster over the seeds both ran (CI and two-sided p of the
-paired t test, gaze_experiments.stats), and the share of decisions that searched.
-Rows from before the search column count as raster.
+For every strategy and condition cell (sweep.results.CELL_COLUMNS but the search: FoV,
+threshold, noise, length, initial objects, depth plane, decision cost) that has both
+searches, a Markdown table row: trials, mean objects placed with the Student-t 95% CI
+per search, the paired difference map - raster over the seeds both ran (CI and two-sided
+p of the paired t test, gaze_experiments.stats), and the share of decisions that
+searched. Rows from before the search column count as raster. Two rows of one cell,
+search and seed are refused: one would silently replace the other.
 """
 import argparse
 import sys
@@ -14,34 +16,50 @@ from collections import defaultdict
 
 from gaze_experiments.stats import mean_ci, paired_test
 from gaze_experiments.sweep import read_results
+from gaze_experiments.sweep.results import CELL_COLUMNS, cell_key
+
+_COLUMNS = [c for c in CELL_COLUMNS if c != "search"]
 
 
 def cell_of(row):
-    return (row["strategy"], row["fov_h_deg"], row["fov_v_deg"], row["threshold"],
-            row["noise_factor"], row["trial_length"])
+    """(strategy, the row's condition cell without its search)."""
+    return (row["strategy"], *cell_key(row, leave_out=("search",)))
+
+
+def _decisions(mode, seconds):
+    return f"fixed {seconds:g} s" if mode == "fixed" else mode
 
 
 def report(rows):
     """The Markdown report of ``rows`` (typed results rows)."""
     cells = defaultdict(lambda: {"raster": {}, "map": {}})
     for r in rows:
-        cells[cell_of(r)][r.get("search") or "raster"][r["seed"]] = r
-    lines = ["| strategy | FoV (deg) | thr (cm) | k | s | n | raster placed [95% CI] | "
-             "map placed [95% CI] | map - raster, paired [95% CI] | p | searching raster / map |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+        by_seed = cells[cell_of(r)][r.get("search") or "raster"]
+        if r["seed"] in by_seed:
+            raise ValueError(f"two rows of {r['strategy']} seed {r['seed']} search {r.get('search') or 'raster'} "
+                             f"in one cell ({dict(zip(_COLUMNS, cell_of(r)[1:]))}): "
+                             "one would replace the other")
+        by_seed[r["seed"]] = r
+    lines = ["| strategy | FoV (deg) | thr (cm) | k | s | objects | plane | decisions | n | "
+             "raster placed [95% CI] | map placed [95% CI] | map - raster, paired [95% CI] | p | "
+             "searching raster / map |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key in sorted(cells):
         by = cells[key]
         seeds = sorted(set(by["raster"]) & set(by["map"]))
         if not seeds:
             continue
-        strategy, h, v, thr, k, length = key
+        strategy, *values = key
+        c = dict(zip(_COLUMNS, values))
         placed = {s: [by[s][i]["placed_correct"] for i in seeds] for s in ("raster", "map")}
         ci = {s: mean_ci(placed[s]) for s in placed}
         d = paired_test(placed["map"], placed["raster"])
         share = {s: sum(by[s][i]["decisions_searching"] for i in seeds)
                  / max(1, sum(by[s][i]["decisions"] for i in seeds)) for s in placed}
         lines.append(
-            f"| {strategy} | {h:g}x{v:g} | {thr * 100:g} | {k:g} | {length:g} | {len(seeds)} | "
+            f"| {strategy} | {c['fov_h_deg']:g}x{c['fov_v_deg']:g} | {c['threshold'] * 100:g} | "
+            f"{c['noise_factor']:g} | {c['trial_length']:g} | {c['initial_objects']} | {c['depth_plane']} | "
+            f"{_decisions(c['decision_time_mode'], c['decision_time_s'])} | {len(seeds)} | "
             + " | ".join(f"{ci[s].mean:.2f} [{ci[s].low:.2f}, {ci[s].high:.2f}]" for s in ("raster", "map"))
             + f" | {d.diff:+.2f} [{d.low:+.2f}, {d.high:+.2f}] | {d.p:.3g} | "
             f"{share['raster']:.0%} / {share['map']:.0%} |")

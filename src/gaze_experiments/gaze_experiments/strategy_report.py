@@ -3,10 +3,11 @@ seed, with the oracle bound beside them. ROS-free.
 
     python -m gaze_experiments.strategy_report results.csv [--baseline random] [--out report.md]
 
-For every condition cell (threshold, noise, FoV, length, depth plane, search, decision
-cost) a Markdown table: per strategy the trials, mean objects placed with its Student-t
-95% CI, and the paired difference strategy - baseline over the seeds both ran (CI and
-two-sided p of the paired t test, gaze_experiments.stats). The oracle (ground-truth
+For every condition cell (sweep.results.CELL_COLUMNS: threshold, noise, FoV, length,
+initial objects, depth plane, search, decision cost) a Markdown table: per strategy the
+trials, mean objects placed with its Student-t 95% CI, and the paired difference
+strategy - baseline over the seeds both ran (CI and two-sided p of the paired t test,
+gaze_experiments.stats). The oracle (ground-truth
 beliefs) is the task's upper bound, not a gaze strategy: its row is labelled so, and
 its gap to each strategy is the share of the score that perception costs.
 """
@@ -16,22 +17,27 @@ from collections import defaultdict
 from gaze_common.vocabulary import GAZE_STRATEGIES, ORACLE
 from gaze_experiments.search_report import print_report
 from gaze_experiments.stats import mean_ci, paired_test
-
-CELL = ("threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length", "depth_plane",
-        "search", "decision_time_mode")
+from gaze_experiments.sweep.results import CELL_COLUMNS, cell_key
 
 
 def _cell_title(key):
-    thr, k, h, v, length, plane, search, dt = key
-    return (f"threshold {thr * 100:g} cm, k {k:g}, FoV {h:g}x{v:g} deg, {length:g} s, depth plane "
-            f"{plane or 'mid_height'}, search {search or 'raster'}, decisions {dt or 'free'}")
+    c = dict(zip(CELL_COLUMNS, key))
+    dt = c["decision_time_mode"]
+    return (f"threshold {c['threshold'] * 100:g} cm, k {c['noise_factor']:g}, FoV {c['fov_h_deg']:g}x"
+            f"{c['fov_v_deg']:g} deg, {c['trial_length']:g} s, {c['initial_objects']} objects at the start, "
+            f"depth plane {c['depth_plane']}, search {c['search']}, decisions "
+            + (f"fixed {c['decision_time_s']:g} s" if dt == "fixed" else dt))
 
 
 def report(rows, baseline="random"):
     """The Markdown report of ``rows`` (typed results rows)."""
     cells = defaultdict(lambda: defaultdict(dict))
     for r in rows:
-        cells[tuple(r.get(c, "") for c in CELL)][r["strategy"]][r["seed"]] = r["placed_correct"]
+        by_seed = cells[cell_key(r)][r["strategy"]]
+        if r["seed"] in by_seed:
+            raise ValueError(f"two rows of {r['strategy']} seed {r['seed']} in one cell "
+                             f"({_cell_title(cell_key(r))}): one would replace the other")
+        by_seed[r["seed"]] = r["placed_correct"]
     order = [s for s in GAZE_STRATEGIES] + [ORACLE]
     out = []
     for key in sorted(cells):

@@ -54,6 +54,24 @@ FLOAT_COLUMNS = {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_l
                  "decision_time_s", "longest_wait_right", "longest_wait_left", "reset_s", "gap_s"}
 
 
+#: the columns of a row that say under which conditions it ran, seed and strategy aside:
+#: rows alike in all of them are trials of one cell of a report. Every report keys its
+#: cells with cell_key, so a condition added here is told apart in all of them.
+CELL_COLUMNS = ("threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length", "initial_objects",
+                "depth_plane", "search", "decision_time_mode", "decision_time_s")
+
+
+def cell_key(row, leave_out=()):
+    """The condition cell of a typed results row: its values of CELL_COLUMNS but those in
+    ``leave_out`` (the condition a report compares, e.g. search), in CELL_COLUMNS order.
+    A column the row's file predates reads as that code's behaviour (BEFORE_THE_COLUMN)."""
+    unknown = set(leave_out) - set(CELL_COLUMNS)
+    if unknown:
+        raise ValueError(f"not condition columns: {sorted(unknown)}")
+    return tuple(BEFORE_THE_COLUMN.get(c, "") if row.get(c, "") == "" else row[c]
+                 for c in CELL_COLUMNS if c not in leave_out)
+
+
 def trial_key(c):
     """The identity of one trial: its conditions and seed (not how it was run)."""
     h, v = c.fov_deg
