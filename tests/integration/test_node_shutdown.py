@@ -2,6 +2,9 @@
 starts (loading its world or model), in the middle of a running trial (options in
 flight, the clock held or stepping, images rendered for a subscriber), and after the
 trial's end. Exit code 0 each time; measured from the signal to the process's exit."""
+import subprocess
+import sys
+import textwrap
 import time
 
 import pytest
@@ -24,6 +27,28 @@ def test_a_node_sigint_while_it_starts_ends_it_within_2s(logdir):
         assert code in (0, -2), (name, code, proc.output())   # -2: SIGINT before rclpy took it
     print(f"stopped while starting: {({k: round(v, 2) for k, v in took.items()})}")
     assert all(t < LIMIT_S for t in took.values()), took
+
+
+def test_a_sigint_while_the_parameters_are_declared_is_a_stop_not_a_refusal():
+    """The race above, at a chosen moment: rclpy's SIGINT handler shuts the context down
+    while a node declares its parameters; declaring (it publishes a parameter event) then
+    fails, which once read as a refused value (CI: exit 2, "parameter 'real_time_factor'
+    rejected ... publisher's context is invalid"). It is a stop: exit code 0."""
+    code = textwrap.dedent("""
+        import rclpy
+        from gaze_common.params import Param, declare_and_validate
+        from gaze_common.rosnode import run_node
+
+        def factory():
+            node = rclpy.create_node("early_stop_probe")
+            rclpy.shutdown()          # what the SIGINT handler does, here at a known moment
+            declare_and_validate(node, [Param("x", 1.0, "a float", 0.0, 2.0)])
+            return node
+        raise SystemExit(run_node(factory, args=[]))
+    """)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "rejected" not in run.stderr, run.stderr
 
 
 def test_every_node_sigint_mid_trial_and_after_it_ends_within_2s(ros_node, logdir):

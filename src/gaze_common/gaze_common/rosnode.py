@@ -36,6 +36,12 @@ def run_node(node_factory, args=None, spin_period=0.05):
         try:
             made = node_factory()
         except ParameterError as err:
+            if not rclpy.ok():
+                # a SIGINT while the node declared its parameters: rclpy's handler shut the
+                # context down, and declaring (which publishes a parameter event) failed on
+                # it: a stop, not a refused value (seen in CI: exit 2 "real_time_factor
+                # rejected ... publisher's context is invalid")
+                return 0
             for line in str(err).splitlines():
                 print(f"[ERROR] {line}", file=sys.stderr)
             return 2
