@@ -1,11 +1,7 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!-- Loopback-only Fast DDS participant for every process of the gaze graph.
      UDP on 127.0.0.1 and shared memory only (no built-in transports, so nothing
-     leaves the machine), and fast announcements so discovery takes < 0.1 s.
-     A lease of 5 s (Fast DDS's default is 20 s; ten announcements fit in it): a
-     participant killed with its process (SIGKILL, a crash) leaves the others' graph
-     within 5 s, and a sweep worker waits no longer than that before it restarts the
-     graph in its place (sweep/agent.py, heal). -->
+     leaves the machine), and fast announcements so discovery takes < 0.1 s. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -30,10 +26,6 @@
         <useBuiltinTransports>false</useBuiltinTransports>
         <builtin>
           <discovery_config>
-            <leaseDuration>
-              <sec>5</sec>
-              <nanosec>0</nanosec>
-            </leaseDuration>
             <leaseAnnouncement>
               <sec>0</sec>
               <nanosec>500000000</nanosec>
