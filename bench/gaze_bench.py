@@ -30,16 +30,15 @@ for _pkg in ("gaze_common", "gaze_controller", "arm_executive"):
     if _p not in sys.path:
         sys.path.insert(0, _p)
 
+from gaze_common import strategy_registry  # noqa: E402
 from gaze_common.observation_model import ObservationModel  # noqa: E402
 from gaze_common.testing import SyntheticIsotropicModel  # noqa: E402
 from gaze_common.vocabulary import (  # noqa: E402
-    GAZE_STRATEGIES,  # noqa: E402
     KIND_CONTAINER,
     KIND_OBJECT,
 )
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view  # noqa: E402
 from gaze_controller.strategies import (  # noqa: E402
-    STRATEGY_CLASSES,
     ArmStatus,
     EntityBelief,
     GazeContext,
@@ -135,8 +134,8 @@ def main(argv=None):
         if (n_e, n_p, n_o) == (10, 200, 20):
             emit("gaze.decision_ms.median", med)
             emit("gaze.decision_ms.p95", p95)
-    for name in GAZE_STRATEGIES:
-        strategy = STRATEGY_CLASSES[name](search=search, seed=1)
+    for name in strategy_registry.names():     # every registered strategy, at its constructor's defaults
+        strategy = strategy_registry.load(name)(search=search, seed=1)
         time_strategy(strategy, model, in_view, 10, 200, 20, 10)          # warm-up
         med, p95 = time_strategy(strategy, model, in_view, 10, 200, 20, 400)
         emit(f"gaze.{name}.decision_ms.median", med)

@@ -32,8 +32,9 @@ import time
 
 import psutil
 
+from gaze_common import strategy_registry
 from gaze_common.cli_types import condition
-from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import Worker
 from gaze_experiments.sweep.cli import domain_id
 
@@ -66,7 +67,7 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--length", type=condition("trial_length"), default=300.0, help="trial length (sim s)")
     ap.add_argument("--seed", type=condition("seed"), default=0)
-    ap.add_argument("--strategy", default="reward", choices=STRATEGIES)
+    ap.add_argument("--strategy", default="reward", choices=strategy_registry.values())
     ap.add_argument("--domain", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     ap.add_argument("--logs", help="keep the node logs here (default: a temporary folder)")
     return ap.parse_args(argv)

@@ -58,9 +58,10 @@ from pathlib import Path
 
 import psutil
 
+from gaze_common import strategy_registry
 from gaze_common.cli_types import condition, positive_int
 from gaze_common.vocabulary import EXECUTORS
-from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import HOLD_TIMEOUT, Worker
 from gaze_experiments.sweep.cli import domain_id, graph_options
 from graph_bench import cpu_s, emit, wait_event
@@ -157,7 +158,7 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--length", type=condition("trial_length"), default=300.0, help="trial length (sim s)")
     ap.add_argument("--seed", type=condition("seed"), default=0)
-    ap.add_argument("--strategy", default="reward", choices=STRATEGIES)
+    ap.add_argument("--strategy", default="reward", choices=strategy_registry.values())
     ap.add_argument("--domain", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "0") or 0))
     ap.add_argument("--rate", type=positive_int, default=97, help="py-spy samples per second per process")
     ap.add_argument("--no-profile", action="store_true", help="CPU times only, no py-spy")

@@ -25,5 +25,15 @@ setup(
         "console_scripts": [
             "gaze_arbiter = gaze_controller.arbiter_node:main",
         ],
+        # the built-in gaze strategies, as any plugin registers its own
+        # (gaze_common.strategy_registry; docs/strategies.md); this order is fig3's
+        "gaze_allocation.strategies": [
+            "reward = gaze_controller.strategies:RewardBasedStrategy",
+            "random = gaze_controller.strategies:RandomStrategy",
+            "round_robin = gaze_controller.strategies:RoundRobinStrategy",
+            "reward_timed = gaze_controller.strategies:TimedRewardStrategy",
+            "unc = gaze_controller.strategies:UncStrategy",
+            "ru = gaze_controller.strategies:RUStrategy",
+        ],
     },
 )

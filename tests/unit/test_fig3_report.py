@@ -323,7 +323,10 @@ def test_plan_hands_non_default_conditions_to_the_sweep_and_refuses_merged_cells
 
 
 def test_strategies_option():
-    every = fig3.parse_strategies("reward,random,round_robin,reward_timed,unc,ru,oracle")
+    # the registry's strategies (the built-ins, and any plugin installed) and the oracle bound
+    assert {"reward", "random", "round_robin", "reward_timed", "unc", "ru", "oracle"} <= set(fig3.KNOWN_STRATEGIES)
+    assert fig3.KNOWN_STRATEGIES[:3] == fig3.PAPER_STRATEGIES and fig3.KNOWN_STRATEGIES[-1] == fig3.ORACLE
+    every = fig3.parse_strategies(",".join(fig3.KNOWN_STRATEGIES))
     assert list(every) == list(fig3.KNOWN_STRATEGIES)
     assert fig3.parse_strategies("reward,unc:10")["unc"] == 10
     for bad, msg in (("reward,rnd", "unknown strategy 'rnd'"), ("reward:0", "positive integer"),

@@ -233,7 +233,7 @@ def test_decision_record_and_idle_arm():
     c = brute_scene(SyntheticIsotropicModel())
     c.arms.append(arm("idle", [NAN] * 5, [0] * 5))
     d = RewardBasedStrategy().decide(c)
-    assert d.strategy == "reward_based" and not d.searching
+    assert d.strategy == "reward" and not d.searching
     assert d.gains["idle"] == -np.inf and d.arm in ("right", "left")
     assert d.decision_time_s > 0
     assert set(d.values) == {"right", "left", "idle"}

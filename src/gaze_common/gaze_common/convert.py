@@ -8,6 +8,7 @@ from array import array
 
 import numpy as np
 
+from gaze_common import strategy_registry
 from gaze_common.vocabulary import (
     CONDITION_RANGES,
     DECISION_TIME_MODES,
@@ -15,7 +16,6 @@ from gaze_common.vocabulary import (
     KIND_NAMES,
     N_OPTIONS,
     SEARCHES,
-    STRATEGIES,
     condition_range,
 )
 
@@ -91,8 +91,9 @@ def conditions_reason(c, check_trial_id=True):
         value = getattr(c, name)
         if not lo <= value <= hi:
             return f"{name} must be in [{lo}, {hi}], got {value}"
-    if c.strategy not in STRATEGIES:
-        return f"strategy must be one of {', '.join(STRATEGIES)}, got {c.strategy[:40]!r}"
+    why = strategy_registry.reason(c.strategy)     # a registered gaze strategy, or the oracle
+    if why:
+        return why
     if c.decision_time_mode not in ("",) + DECISION_TIME_MODES:
         return (f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
                 f"got {c.decision_time_mode[:40]!r}")

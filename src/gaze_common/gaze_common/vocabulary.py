@@ -1,6 +1,7 @@
 """The project's one vocabulary: entity kinds, sides, options, strategies, depth
 planes and the ranges of the trial conditions. ROS-free; every other module imports these names
-instead of spelling them again, so a new strategy or condition is added here once.
+instead of spelling them again, so a new condition is added here once (a new gaze
+strategy is a plugin: gaze_common.strategy_registry).
 
 The values match the messages in ``gaze_interfaces`` (``Detection.KIND_*``,
 ``TrialConditions``) and the paper's names (options of Sec. 2.3).
@@ -23,16 +24,15 @@ OPTIONS = ("moveToObject", "moveToTable", "moveToContainer", "graspObject", "rel
 N_OPTIONS = len(OPTIONS)
 
 # -- gaze strategies (TrialConditions.strategy) --------------------------------------
-#: the paper's reward-based model (eqs. 2-4; RUG in the authors' follow-up) and its baselines
+# The strategies are plugins (gaze_common.strategy_registry: entry points of group
+# gaze_allocation.strategies); gaze_controller registers the built-in six.
+#: the paper's reward-based model (eqs. 2-4; RUG in the authors' follow-up) and its
+#: baselines: the default set of sweeps and of Fig. 3
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
-#: ... and the models beside it: the timing-aware variant of the paper's model, and the
-#: follow-up's Unc and RU (Nunez-Varela & Wyatt, ACM TAP 2013; the paper's model is RUG)
-GAZE_STRATEGIES = PAPER_STRATEGIES + ("reward_timed", "unc", "ru")
 #: not a gaze strategy: the task's upper bound, in which the arms act on ground-truth
-#: beliefs of negligible spread (the visual memory reads the simulator's ground truth)
+#: beliefs of negligible spread (the visual memory reads the simulator's ground truth);
+#: a reserved value of TrialConditions.strategy beside the registered names
 ORACLE = "oracle"
-#: every value of TrialConditions.strategy
-STRATEGIES = GAZE_STRATEGIES + (ORACLE,)
 #: the spread (m, standard deviation) of the oracle's beliefs about the true positions
 ORACLE_SPREAD_M = 1e-4
 

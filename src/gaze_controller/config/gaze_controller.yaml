@@ -4,7 +4,7 @@
 /gaze_arbiter:
   ros__parameters:
     use_sim_time: true
-    strategy: "reward"  # gaze strategy (trial conditions override it); one of 'reward', 'random', 'round_robin', 'reward_timed', 'unc', 'ru', 'oracle'; read-only
+    strategy: "reward"  # gaze strategy (trial conditions override it): a registered one (gaze_common.strategy_registry) or oracle; any value of its type; read-only
     n_imagined: 20  # |Omega|: imagined observations per perceptual action (eq. 3); in [1, 1000]
     seed: 0  # seed of imagined observations and of the random strategy (from the next trial); in [0, 2147483647]
     model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type; read-only
@@ -15,10 +15,6 @@
     table_size_x: 0.4  # table depth (m); in [0.05, 3.0]; read-only
     table_size_y: 0.9  # table width (m); in [0.05, 3.0]; read-only
     table_z: -0.12  # table top height (m); in [-2.0, 2.0]; read-only
-    gaze_time_s: 0.7  # reward_timed: sim s from a decision to the fixation reached (the neck's trajectory time; from the next trial); in [0.0, 10.0]
-    diffusion_after_s: 1.5  # reward_timed: the memory's diffusion_after_s (from the next trial); in [0.0, 600.0]
-    diffusion_interval_s: 1.5  # reward_timed: the memory's diffusion interval (s; from the next trial); in [0.01, 600.0]
-    diffusion_sigma_m: 0.01  # reward_timed: the memory's diffusion_sigma_m (from the next trial); in [0.0, 0.5]
     search: "raster"  # table search (trial conditions override it); one of 'raster', 'map'; read-only
     spawn_x_min: 0.22  # spawn rectangle of each side: x min (m; from the next trial); in [-2.0, 2.0]
     spawn_x_max: 0.3  # spawn rectangle: x max (m; from the next trial); in [-2.0, 2.0]
@@ -33,3 +29,7 @@
     search_spacing_m: 0.02  # spacing of the map search's candidate fixations (m; from the next trial); in [0.005, 0.2]
     input_wait_s: 10.0  # wall s a decision point waits for the beliefs and arm statuses of that point before deciding on the latest ones (a dead node); in [0.1, 600.0]
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only
+    reward_timed.gaze_time_s: 0.7  # sim s from a decision to the fixation reached (the neck's trajectory time; from the next trial); in [0.0, 10.0]
+    reward_timed.diffusion_after_s: 1.5  # the memory's diffusion_after_s (from the next trial); in [0.0, 600.0]
+    reward_timed.diffusion_interval_s: 1.5  # the memory's diffusion interval (s; from the next trial); in [0.01, 600.0]
+    reward_timed.diffusion_sigma_m: 0.01  # the memory's diffusion_sigma_m (from the next trial); in [0.0, 0.5]

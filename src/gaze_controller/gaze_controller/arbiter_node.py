@@ -13,8 +13,11 @@ A decision is taken on the inputs of its decision point only (docs/design.md): t
 memory's beliefs of that point (the last frame folded in, diffused to the point's time)
 and the status of every arm for that point, so that eq. 3 imagines from the beliefs the
 last look produced and the same seed gives the same decisions. A repeated announcement
-of a point already decided gets the same Fixate again. The strategies are in
-:mod:`gaze_controller.strategies` (ROS-free), the table searches in
+of a point already decided gets the same Fixate again. The strategies are plugins
+(gaze_common.strategy_registry; the built-in ones in :mod:`gaze_controller.strategies`,
+ROS-free): the node declares every registered strategy's own parameters under its name,
+``reward_timed.gaze_time_s`` and so on, as Nav2 does for its plugins, and builds each
+trial's strategy with its class's ``from_params``; the table searches in
 :mod:`gaze_controller.search` (raster) and :mod:`gaze_controller.discovery` (map: at each
 decision it takes the placements announced since the last one, the time of the point
 and the view just reached, with the point's beliefs for the objects it knows).
@@ -23,6 +26,7 @@ import math
 import time
 import zlib
 from array import array
+from dataclasses import replace
 
 import numpy as np
 from gaze_interfaces.msg import ArmStatus as ArmStatusMsg
@@ -32,6 +36,7 @@ from gaze_interfaces.msg import GazeDecision as GazeDecisionMsg
 from gaze_interfaces.srv import Fixate
 from rclpy.clock import Clock, ClockType
 
+from gaze_common import strategy_registry
 from gaze_common.convert import (
     arm_status_reason,
     beliefs_from_msg,
@@ -44,26 +49,26 @@ from gaze_common.convert import (
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SEARCHES, SIDES, STRATEGIES
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SEARCHES, SIDES
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
-from gaze_controller.strategies import STRATEGY_CLASSES as GAZE_STRATEGY_CLASSES
-from gaze_controller.strategies import (
-    ArmStatus,
-    Diffusion,
-    EntityBelief,
-    GazeContext,
-    RoundRobinStrategy,
-    TimedRewardStrategy,
-)
+from gaze_controller.strategies import ArmStatus, EntityBelief, GazeContext, RoundRobinStrategy, TrialInfo
 
-#: the class of each strategy value; the oracle bound's gaze does not matter (the memory
-#: reads the ground truth), so it looks round-robin
-STRATEGY_CLASSES = {**GAZE_STRATEGY_CLASSES, ORACLE: RoundRobinStrategy}
 
-PARAMS = [
-    Param("strategy", "reward", "gaze strategy (trial conditions override it)",
-          choices=STRATEGIES, read_only=True),
+def strategy_class(name):
+    """The class of a strategy value; the oracle bound's gaze does not matter (the memory
+    reads the ground truth), so it looks round-robin."""
+    return RoundRobinStrategy if name == ORACLE else strategy_registry.load(name)
+
+
+def strategy_params(names):
+    """The own parameters of the strategies ``names``, each namespaced ``<strategy>.<param>``."""
+    return [replace(spec, name=f"{name}.{spec.name}") for name in names for spec in strategy_class(name).params]
+
+
+NODE_PARAMS = [
+    Param("strategy", "reward", "gaze strategy (trial conditions override it): a registered one "
+          "(gaze_common.strategy_registry) or oracle", check=strategy_registry.param_check, read_only=True),
     Param("n_imagined", 20, "|Omega|: imagined observations per perceptual action (eq. 3)", 1, 1000),
     Param("seed", 0, "seed of imagined observations and of the random strategy (from the next trial)", 0, 2**31 - 1),
     *model_file_params(),
@@ -74,14 +79,6 @@ PARAMS = [
     Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0, read_only=True),
     Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0, read_only=True),
     Param("table_z", -0.12, "table top height (m)", -2.0, 2.0, read_only=True),
-    Param("gaze_time_s", 0.7, "reward_timed: sim s from a decision to the fixation reached (the neck's "
-          "trajectory time; from the next trial)", 0.0, 10.0),
-    Param("diffusion_after_s", 1.5, "reward_timed: the memory's diffusion_after_s (from the next trial)",
-          0.0, 600.0),
-    Param("diffusion_interval_s", 1.5, "reward_timed: the memory's diffusion interval (s; from the next trial)",
-          0.01, 600.0),
-    Param("diffusion_sigma_m", 0.01, "reward_timed: the memory's diffusion_sigma_m (from the next trial)",
-          0.0, 0.5),
     Param("search", "raster", "table search (trial conditions override it)", choices=SEARCHES, read_only=True),
     # search:=map: the spawn prior (the world's rules, gaze_sim/world.py) and the grids
     Param("spawn_x_min", 0.22, "spawn rectangle of each side: x min (m; from the next trial)", -2.0, 2.0),
@@ -104,12 +101,16 @@ PARAMS = [
           "point before deciding on the latest ones (a dead node)", 0.1, 600.0),
     executor_param(),
 ]
+#: the parameters of the package's YAML file: the node's and its own strategies' (a plugin's
+#: strategy's are declared too, at their defaults unless a parameter file sets them)
+PARAMS = NODE_PARAMS + strategy_params(strategy_registry.names(strategy_registry.HOME))
 
 
 class GazeArbiterNode(GraphNode):
     def __init__(self, **node_options):
         super().__init__("gaze_arbiter", **node_options)
-        p = declare_and_validate(self, PARAMS)
+        plugins = [n for n in strategy_registry.names() if n not in strategy_registry.names(strategy_registry.HOME)]
+        p = declare_and_validate(self, PARAMS + strategy_params(plugins))
         self.models = load_observation_models(p)     # depth plane -> its model
         self.model = self.models[DEFAULT_DEPTH_PLANE]
         self.p = p
@@ -233,16 +234,12 @@ class GazeArbiterNode(GraphNode):
             search.set_camera(camera_xyz)
         else:
             search = TableSearch(self.table, in_view)
-        cls = STRATEGY_CLASSES[self.strategy_name]
+        cls = strategy_class(self.strategy_name)
         # the trial's seed and this node's name: the same trial draws the same numbers
         seed = [int(self.p["seed"]), self.trial_seed, zlib.crc32(self.get_name().encode())]
-        extra = {}
-        if cls is TimedRewardStrategy:
-            p = self.p
-            extra = dict(gaze_time_s=p["gaze_time_s"] + self.decision_delay_s,   # a charged decision waits too
-                         diffusion=Diffusion(p["diffusion_after_s"], p["diffusion_interval_s"],
-                                             p["diffusion_sigma_m"]))
-        self.strategy = cls(search=search, search_when=self.p["search_when"], seed=seed, **extra)
+        own = {spec.name: self.p[f"{self.strategy_name}.{spec.name}"] for spec in cls.params}
+        self.strategy = cls.from_params(own, TrialInfo(decision_delay_s=self.decision_delay_s), search=search,
+                                        search_when=self.p["search_when"], seed=seed)
         self.in_view = in_view
 
     def decide(self, late=False):

@@ -1,9 +1,14 @@
 """Gaze allocation strategies (paper Sec. 2.4 "Gaze Coordination", Sec. 3), ROS-free.
 
 One interface, :meth:`GazeStrategy.decide` ``(GazeContext) -> GazeDecision``, and
-three strategies: :class:`RewardBasedStrategy` (eqs. 2-4), :class:`RandomStrategy`
-and :class:`RoundRobinStrategy` (the paper's baselines). All of them search the table
-instead when the search condition holds, with the search they were given:
+the paper's three strategies: :class:`RewardBasedStrategy` (eqs. 2-4), :class:`RandomStrategy`
+and :class:`RoundRobinStrategy` (its baselines); beside them :class:`TimedRewardStrategy`,
+:class:`UncStrategy` and :class:`RUStrategy`. Each is a plugin: gaze_controller's setup.py
+registers it under its ``name`` as an entry point of group ``gaze_allocation.strategies``
+(gaze_common.strategy_registry; docs/strategies.md), and it declares its fig3 ``label`` and
+``style``, its own ``params`` and how it is built from them (:meth:`GazeStrategy.from_params`).
+All of them search the table instead when the search condition holds, with the search they
+were given:
 
 * ``raster`` (the paper's): the systematic
   :class:`~gaze_controller.search.TableSearch`, the next fixation of its raster;
@@ -36,7 +41,8 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 import numpy as np
 
 from gaze_common.observation_model import kind_groups, per_kind
-from gaze_common.vocabulary import GAZE_STRATEGIES, KIND_OBJECT, N_OPTIONS
+from gaze_common.params import Param
+from gaze_common.vocabulary import KIND_OBJECT, N_OPTIONS
 from gaze_controller.discovery import MapSearch, found_object_worth
 from gaze_controller.search import InView
 
@@ -127,6 +133,13 @@ class GazeDecision:
     current_values: Dict[str, float] = field(default_factory=dict)
     search_gains: Dict[str, float] = field(default_factory=dict)
     decision_time_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class TrialInfo:
+    """What the arbiter knows of a trial when it builds the trial's strategy."""
+
+    decision_delay_s: float = 0.0   # sim s the gaze waits per decision (decision_time_mode fixed), else 0
 
 
 class _Scratch:
@@ -242,7 +255,15 @@ class GazeStrategy(abc.ABC):
     :class:`~gaze_controller.discovery.MapSearch` (map) or None (stay put).
     """
 
+    #: the registered name (entry point of group gaze_allocation.strategies; TrialConditions.strategy)
     name = "base"
+    #: fig3's name of it in legends and tables ('' = ``name``)
+    label = ""
+    #: fig3's line: (matplotlib colour, marker)
+    style = (None, "x")
+    #: its own parameters (gaze_common.params.Param, names without a namespace): the arbiter
+    #: declares each as ``<name>.<param>`` and passes their values to :meth:`from_params`
+    params: Tuple[Param, ...] = ()
     #: weigh the ``map`` search against the decision's eq.-2 gains at every decision
     search_competes = False
 
@@ -252,6 +273,13 @@ class GazeStrategy(abc.ABC):
         self.search = search
         self.search_when = search_when
         self.rng = np.random.default_rng(seed)
+
+    @classmethod
+    def from_params(cls, values: Dict[str, Any], trial: TrialInfo, **common) -> "GazeStrategy":
+        """The strategy of one trial: ``values`` are its own ``params`` ({name without the
+        namespace: value}), ``trial`` what the arbiter knows of the trial, ``common`` the
+        arguments every strategy takes (search, search_when, seed)."""
+        return cls(**common)
 
     def needs_search(self, context: GazeContext) -> bool:
         """The search condition of the module doc."""
@@ -362,6 +390,8 @@ class RandomStrategy(GazeStrategy):
     """Baseline: an entity of the visual memory drawn uniformly (seeded)."""
 
     name = "random"
+    label = "random"
+    style = ("tab:orange", "s")
 
     def _choose(self, context):
         beliefs = _sorted_beliefs(context.beliefs)
@@ -380,6 +410,8 @@ class RoundRobinStrategy(GazeStrategy):
     """
 
     name = "round_robin"
+    label = "round-robin"
+    style = ("tab:green", "^")
 
     def __init__(self, *args, **kw):
         super().__init__(*args, **kw)
@@ -434,7 +466,9 @@ class RewardBasedStrategy(GazeStrategy):
     ``arm = ''``.
     """
 
-    name = "reward_based"
+    name = "reward"
+    label = "reward-based"
+    style = ("tab:blue", "o")
     search_competes = True
 
     def __init__(self, *args, batched_moments: Optional[bool] = None, **kw):
@@ -778,6 +812,8 @@ class RUStrategy(RewardBasedStrategy):
     the baselines."""
 
     name = "ru"
+    label = "RU"
+    style = ("tab:pink", "P")
     search_competes = False
 
     def _select(self, sc, arms, values, gains, current) -> GazeDecision:
@@ -805,6 +841,24 @@ class TimedRewardStrategy(RewardBasedStrategy):
     particles). Without ``context.now`` it is the paper's model."""
 
     name = "reward_timed"
+    label = "timing-aware reward (RUG-t)"
+    style = ("tab:purple", "D")
+    params = (
+        Param("gaze_time_s", 0.7, "sim s from a decision to the fixation reached (the neck's trajectory "
+              "time; from the next trial)", 0.0, 10.0),
+        Param("diffusion_after_s", 1.5, "the memory's diffusion_after_s (from the next trial)", 0.0, 600.0),
+        Param("diffusion_interval_s", 1.5, "the memory's diffusion interval (s; from the next trial)",
+              0.01, 600.0),
+        Param("diffusion_sigma_m", 0.01, "the memory's diffusion_sigma_m (from the next trial)", 0.0, 0.5),
+    )
+
+    @classmethod
+    def from_params(cls, values, trial, **common):
+        """The look lands ``gaze_time_s`` after the decision plus the decision's own charged
+        delay (a charged decision waits too); the diffusion law is the memory's."""
+        return cls(gaze_time_s=values["gaze_time_s"] + trial.decision_delay_s,
+                   diffusion=Diffusion(values["diffusion_after_s"], values["diffusion_interval_s"],
+                                       values["diffusion_sigma_m"]), **common)
 
     def __init__(self, *args, gaze_time_s: float = 0.7, diffusion: Optional[Diffusion] = None, **kw):
         super().__init__(*args, **kw)
@@ -886,6 +940,8 @@ class UncStrategy(RewardBasedStrategy):
     baselines."""
 
     name = "unc"
+    label = "Unc"
+    style = ("tab:brown", "v")
     search_competes = False
 
     def _choose(self, context):
@@ -908,9 +964,3 @@ class UncStrategy(RewardBasedStrategy):
         return GazeDecision(self.name, sc.fixations[p_f], entity_id=sc.ids[p_f], entity_ids=sc.ids,
                             values={"": value})
 
-
-#: the class of each gaze strategy of the vocabulary (gaze_common.vocabulary.GAZE_STRATEGIES)
-STRATEGY_CLASSES = {"reward": RewardBasedStrategy, "random": RandomStrategy, "round_robin": RoundRobinStrategy,
-                    "reward_timed": TimedRewardStrategy, "unc": UncStrategy, "ru": RUStrategy}
-if set(STRATEGY_CLASSES) != set(GAZE_STRATEGIES):
-    raise ImportError(f"strategy classes {sorted(STRATEGY_CLASSES)} do not match the vocabulary's {GAZE_STRATEGIES}")

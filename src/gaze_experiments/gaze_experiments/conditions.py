@@ -7,6 +7,7 @@ the way the paper names its conditions.
 import math
 from dataclasses import asdict, dataclass, fields
 
+from gaze_common import strategy_registry
 from gaze_common.vocabulary import (
     CONDITION_RANGES,
     DECISION_TIME_MODES,
@@ -14,7 +15,6 @@ from gaze_common.vocabulary import (
     DEPTH_PLANES,
     SEARCHES,
     SEED_RANGE,
-    STRATEGIES,
 )
 
 _D = DEFAULT_CONDITIONS
@@ -45,8 +45,7 @@ class Conditions:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
                 raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
-        if self.strategy not in STRATEGIES:
-            raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        strategy_registry.check(self.strategy)     # a registered gaze strategy, or the oracle
         if self.decision_time_mode not in DECISION_TIME_MODES:
             raise ValueError(f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
                              f"got {self.decision_time_mode!r}")

@@ -14,14 +14,15 @@ PANELS is A, B, C, Amid, D, all (= A,B,C, the paper's figure) or a comma list (a
   Amid  panel A on the mid-height depth plane, reward and random; 10 trials
   D     threshold 2.0, 2.5, 3.0 cm, reward and round_robin, decision time free and fixed at the
         paper's 0.65 s (finding 5: does decision time explain round-robin's edge at 3 cm?); 15 trials
-``--strategies`` (panels A, B, C; default reward,random,round_robin,oracle) takes any of reward
-(the paper's model; RUG in the follow-up's naming), random, round_robin, reward_timed, unc, ru and
-oracle, each optionally as NAME:TRIALS. ``oracle`` is not a gaze strategy but the task's upper
-bound (the arms get ground-truth beliefs): named (as by default), it is run and reported in every
-selected panel, Amid and D included (5 trials per condition unless NAME:TRIALS says otherwise),
-drawn as the "oracle bound (perfect perception)" line and left out of the findings' comparisons.
-``--quick`` (for CI): 2 trials of 30 s and 2 conditions per panel, into results/fig3/quick by
-default.
+``--strategies`` (panels A, B, C; default reward,random,round_robin,oracle) takes any registered
+gaze strategy (gaze_common.strategy_registry: the built-in reward, the paper's model, RUG in the
+follow-up's naming; random, round_robin, reward_timed, unc, ru; and any plugin's) and oracle, each
+optionally as NAME:TRIALS; each strategy's label and line style are its class's. ``oracle`` is not
+a gaze strategy but the task's upper bound (the arms get ground-truth beliefs): named (as by
+default), it is run and reported in every selected panel, Amid and D included (5 trials per
+condition unless NAME:TRIALS says otherwise), drawn as the "oracle bound (perfect perception)" line
+and left out of the findings' comparisons. ``--quick`` (for CI): 2 trials of 30 s and 2 conditions
+per panel, into results/fig3/quick by default.
 
 Every panel's trials go into one results file, ``DIR/results.csv`` (the sweep's crash-safe
 CSV). A condition is identified by its values, not by the panel that asks for it: the shared
@@ -51,30 +52,36 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
 
+from gaze_common import strategy_registry
 from gaze_common.cli_types import condition, float_in, positive_int
 from gaze_common.numerics import describe
+from gaze_common.vocabulary import ORACLE, PAPER_STRATEGIES
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
 from gaze_experiments.sweep.cli import RTF_RANGE, add_backend_args, domain_id, graph_options
 
 PAPER_LENGTH = 300.0
-ORACLE = "oracle"
 ORACLE_TRIALS = 5                       # a bound needs few seeds
-PAPER_STRATEGIES = ("reward", "random", "round_robin")
 BASELINES = ("random", "round_robin")
-NEW_STRATEGIES = ("reward_timed", "unc", "ru")
-# name: (label, colour, marker); the order is the order of tables and legends.
-STRATEGY_STYLE = {
-    "reward": ("reward-based", "tab:blue", "o"),
-    "random": ("random", "tab:orange", "s"),
-    "round_robin": ("round-robin", "tab:green", "^"),
-    "reward_timed": ("timing-aware reward (RUG-t)", "tab:purple", "D"),
-    "unc": ("Unc", "tab:brown", "v"),
-    "ru": ("RU", "tab:pink", "P"),
-    ORACLE: ("oracle bound (perfect perception)", "0.45", None),
-}
+
+
+def _strategy_styles():
+    """name: (label, colour, marker) of every registered strategy, from its class (the
+    built-ins first), and the oracle bound's; the order is the order of tables and legends."""
+    out = {}
+    for name in strategy_registry.names():
+        cls = strategy_registry.load(name)
+        colour, marker = cls.style
+        out[name] = (cls.label or name, colour, marker)
+    out[ORACLE] = ("oracle bound (perfect perception)", "0.45", None)
+    return out
+
+
+STRATEGY_STYLE = _strategy_styles()
 KNOWN_STRATEGIES = tuple(STRATEGY_STYLE)
+#: the registered strategies beyond the paper's (reported against it, not as findings)
+NEW_STRATEGIES = tuple(s for s in KNOWN_STRATEGIES if s not in PAPER_STRATEGIES and s != ORACLE)
 PAPER_DECISION_TIME_S = 0.65
 
 # Condition columns the results file may lack (older sweeps): their values when absent.

@@ -14,10 +14,11 @@ import time
 
 import yaml
 
+from gaze_common import strategy_registry
 from gaze_common.cli_types import positive_float
 from gaze_common.ros_env import ensure_localhost
 from gaze_common.vocabulary import DECISION_TIME_MODES, DEPTH_PLANES, SEARCHES
-from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.conditions import make_conditions
 
 
 def parse_args(argv):
@@ -30,8 +31,9 @@ def parse_args(argv):
     ap.add_argument("--fov", help="field of view HxV in degrees, e.g. 60x40")
     ap.add_argument("--length", type=float, help="trial length (sim s)")
     ap.add_argument("--initial-objects", type=int)
-    ap.add_argument("--strategy", choices=STRATEGIES,
-                    help="a gaze strategy, or oracle: the task's upper bound (ground-truth beliefs)")
+    ap.add_argument("--strategy", choices=strategy_registry.values(),
+                    help="a registered gaze strategy (gaze_common.strategy_registry), or oracle: the "
+                         "task's upper bound (ground-truth beliefs)")
     ap.add_argument("--decision-time-mode", choices=DECISION_TIME_MODES,
                     help="how a gaze decision costs task time (default free)")
     ap.add_argument("--decision-time", type=float, help="s charged per decision in mode fixed (0.65)")

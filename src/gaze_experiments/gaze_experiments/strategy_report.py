@@ -14,7 +14,8 @@ its gap to each strategy is the share of the score that perception costs.
 import argparse
 from collections import defaultdict
 
-from gaze_common.vocabulary import GAZE_STRATEGIES, ORACLE
+from gaze_common import strategy_registry
+from gaze_common.vocabulary import ORACLE
 from gaze_experiments.search_report import print_report
 from gaze_experiments.stats import mean_ci, paired_test
 from gaze_experiments.sweep.results import CELL_COLUMNS, cell_key
@@ -38,7 +39,9 @@ def report(rows, baseline="random"):
             raise ValueError(f"two rows of {r['strategy']} seed {r['seed']} in one cell "
                              f"({_cell_title(cell_key(r))}): one would replace the other")
         by_seed[r["seed"]] = r["placed_correct"]
-    order = [s for s in GAZE_STRATEGIES] + [ORACLE]
+    # the registered strategies (built-ins first), any other the rows name, then the bound
+    order = list(strategy_registry.names())
+    order += sorted({s for by in cells.values() for s in by} - set(order) - {ORACLE}) + [ORACLE]
     out = []
     for key in sorted(cells):
         by = cells[key]
@@ -69,7 +72,7 @@ def report(rows, baseline="random"):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="strategy_report", description=__doc__.splitlines()[0])
     ap.add_argument("results", help="a sweep's results CSV")
-    ap.add_argument("--baseline", default="random", choices=GAZE_STRATEGIES,
+    ap.add_argument("--baseline", default="random", choices=strategy_registry.names(),
                     help="the strategy the others are paired against (default random)")
     ap.add_argument("--out", help="write the report here as well")
     a = ap.parse_args(argv)

@@ -34,7 +34,7 @@
     initial_objects: 4  # objects on the table at the start; in [0, 20]; read-only
     spawn_period: 60.0  # a new object every this many sim s (from the next trial); in [1.0, 36000.0]
     max_objects_on_table: 8  # spawns are skipped (and counted) beyond this (from the next trial); in [0, 20]
-    strategy: "reward"  # gaze strategy announced to the arbiter; one of 'reward', 'random', 'round_robin', 'reward_timed', 'unc', 'ru', 'oracle'; read-only
+    strategy: "reward"  # gaze strategy announced to the arbiter: a registered one (gaze_common.strategy_registry) or oracle; any value of its type; read-only
     decision_time_mode: "free"  # how a gaze decision costs task time (the gaze waits that long at its fixation); one of 'free', 'measured', 'fixed'; read-only
     decision_time_s: 0.65  # s charged per decision in mode fixed; in [0.0, 10.0]; read-only
     search: "raster"  # table search announced to the arbiter; one of 'raster', 'map'; read-only

@@ -44,6 +44,7 @@ from gaze_common.convert import conditions_reason, ns_to_time, point_reason, s_t
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
+from gaze_common.strategy_registry import param_check as registered_strategy
 from gaze_common.vocabulary import (
     DECISION_TIME_MODES,
     DEFAULT_CONDITIONS,
@@ -52,7 +53,6 @@ from gaze_common.vocabulary import (
     SEARCHES,
     SEED_RANGE,
     SIDES,
-    STRATEGIES,
     condition_range,
 )
 from gaze_sim import world as W
@@ -105,8 +105,8 @@ PARAMS = [
         ("initial_objects", "objects on the table at the start"))),
     Param("spawn_period", 60.0, "a new object every this many sim s (from the next trial)", 1.0, 36000.0),
     Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this (from the next trial)", 0, 20),
-    Param("strategy", DEFAULT_CONDITIONS["strategy"], "gaze strategy announced to the arbiter",
-          choices=STRATEGIES, read_only=True),
+    Param("strategy", DEFAULT_CONDITIONS["strategy"], "gaze strategy announced to the arbiter: a registered "
+          "one (gaze_common.strategy_registry) or oracle", check=registered_strategy, read_only=True),
     Param("decision_time_mode", DEFAULT_CONDITIONS["decision_time_mode"],
           "how a gaze decision costs task time (the gaze waits that long at its fixation)",
           choices=DECISION_TIME_MODES, read_only=True),

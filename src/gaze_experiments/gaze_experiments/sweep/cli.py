@@ -3,9 +3,10 @@ import argparse
 import itertools
 import sys
 
+from gaze_common import strategy_registry
 from gaze_common.cli_types import condition, finite_float, float_in, int_in, list_of, nonnegative_float, positive_int
 from gaze_common.vocabulary import EXECUTORS, ORACLE, PAPER_STRATEGIES
-from gaze_experiments.conditions import STRATEGIES, make_conditions
+from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep.domains import MAX_DOMAIN
 from gaze_experiments.sweep.graph_options import GraphOptions
 from gaze_experiments.sweep.local import available_cores
@@ -68,7 +69,8 @@ def parse_args(argv):
     ap.add_argument("--trials", type=positive_int, default=1, help="trials per condition and strategy")
     ap.add_argument("--base-seed", type=condition("seed"), default=1000, help="trial i uses seed base_seed + i")
     ap.add_argument("--strategies", type=name_list, default=",".join(PAPER_STRATEGIES),
-                    help=f"comma-separated, of {', '.join(STRATEGIES)} (default: the paper's three); "
+                    help=f"comma-separated, of the registered {', '.join(strategy_registry.names())} "
+                         f"(gaze_common.strategy_registry) and {ORACLE} (default: the paper's three); "
                          f"{ORACLE} is the task's upper bound (ground-truth beliefs), not a gaze strategy")
     # the conditions' ranges are make_conditions' to check (main: exit 2 with the reason)
     ap.add_argument("--threshold", type=list_of(finite_float), help="comma-separated thresholds (m)")
@@ -129,9 +131,9 @@ def main(argv=None):
     args = parse_args(argv)
     try:
         strategies = args.strategies
-        bad = [s for s in strategies if s not in STRATEGIES]
+        bad = [s for s in strategies if s not in strategy_registry.values()]
         if bad:
-            raise ValueError(f"unknown strategies {bad}; known: {', '.join(STRATEGIES)}")
+            raise ValueError(f"unknown strategies {bad}; registered: {', '.join(strategy_registry.values())}")
         plan = build_plan(conditions_from_args(args), strategies, args.trials, args.base_seed)
         return run_sweep(plan, args.out, jobs=args.jobs, resume=args.resume, rtf=args.rtf,
                          lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
