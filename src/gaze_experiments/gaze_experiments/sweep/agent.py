@@ -129,12 +129,14 @@ class Graph:
         if name == COMPOSED:
             packages = dict.fromkeys(pkg for _, pkg, _, _ in GRAPH)    # each parameter file once
             files = [a for pkg in packages if params_file(pkg) for a in ("--params-file", params_file(pkg))]
+            files += [a for f in self.options.params_files for a in ("--params-file", f)]
             own = [a for node, *_ in GRAPH for a in ("--node-args", node, shlex.join(self.node_args(node)))]
             return pdeathsig_prefix("TERM") + ["ros2run", "gaze_experiments", "graph", *own, "--ros-args", *files]
         _, pkg, exe, naming = next(g for g in GRAPH if g[0] == name)
         ros_args = [*(naming or []), *self.node_args(name)]
         params = params_file(pkg)
         files = ["--params-file", params] if params else []
+        files += [a for f in self.options.params_files for a in ("--params-file", f)]   # after: they win
         return pdeathsig_prefix("TERM") + ["ros2run", pkg, exe, "--ros-args", *files, *ros_args]
 
     def start(self, name):

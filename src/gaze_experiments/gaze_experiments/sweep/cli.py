@@ -1,6 +1,7 @@
 """The sweep's command line (see the package docstring for what a sweep is)."""
 import argparse
 import itertools
+import os
 import sys
 
 from gaze_common import strategy_registry
@@ -119,11 +120,19 @@ def add_backend_args(ap):
                     help="each graph publishes only what its nodes read: no periodic beliefs, arm "
                          "statuses or ground truth, /clock every 0.1 s (less CPU per trial, the same "
                          "trial digests; a viewer sees beliefs at decision points only)")
+    ap.add_argument("--params-file", action="append", default=[], metavar="FILE",
+                    help="a ROS parameter file every node of the graphs gets after its own (repeatable), "
+                         "e.g. /gaze_arbiter: ros__parameters: reward_timed.gaze_time_s: 0.5; it changes "
+                         "the trials and the rows do not record it: use another --out")
 
 
 def graph_options(args):
-    """The GraphOptions of the parsed --executor, --compose and --lean."""
-    return GraphOptions(executor=args.executor, compose=args.compose, lean=args.lean)
+    """The GraphOptions of the parsed --executor, --compose, --lean and --params-file."""
+    files = tuple(getattr(args, "params_file", None) or ())    # a bench's parser may not have it
+    for f in files:
+        if not os.path.isfile(f):
+            raise ValueError(f"--params-file {f}: no such file")
+    return GraphOptions(executor=args.executor, compose=args.compose, lean=args.lean, params_files=files)
 
 
 def main(argv=None):

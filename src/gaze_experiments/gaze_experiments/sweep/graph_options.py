@@ -1,7 +1,8 @@
 """How a sweep worker runs its graph (plain Python, no ROS).
 
-Every option here changes what a trial costs, never what it gives: with the lockstep the
-same seed gives the same trial digest whatever they are (tests/integration/test_determinism.py).
+Every option here but ``params_files`` changes what a trial costs, never what it gives: with
+the lockstep the same seed gives the same trial digest whatever they are
+(tests/integration/test_determinism.py).
 
 - ``executor``: the nodes' rclpy executor, single (SingleThreadedExecutor) or events
   (EventsExecutor: less CPU per message).
@@ -14,7 +15,12 @@ same seed gives the same trial digest whatever they are (tests/integration/test_
   decision point's). A viewer attached to a lean graph sees beliefs and arm statuses at
   decision points only. Free-running (no lockstep) the nodes need the periodic messages:
   the sweep refuses --lean there.
+- ``params_files``: ROS parameter files every node gets after its package's own (a node
+  takes the entries of its own name, ``/gaze_arbiter:`` for a strategy's parameters such
+  as ``reward_timed.gaze_time_s``). They change the trials: the results rows do not record
+  them, so a sweep with other files belongs in another results file.
 """
+import os
 from dataclasses import asdict, dataclass, fields
 
 from gaze_common.vocabulary import EXECUTORS
@@ -33,8 +39,11 @@ class GraphOptions:
     executor: str = "single"
     compose: bool = False
     lean: bool = False
+    params_files: tuple = ()
 
     def __post_init__(self):
+        # absolute, so that a worker started elsewhere (another cwd, a Ray actor) reads the same file
+        object.__setattr__(self, "params_files", tuple(os.path.abspath(str(f)) for f in self.params_files))
         if self.executor not in EXECUTORS:
             raise ValueError(f"unknown executor {self.executor!r}; known: {', '.join(EXECUTORS)}")
         for name in ("compose", "lean"):
@@ -57,7 +66,8 @@ class GraphOptions:
     def flags(self):
         """The sweep command-line flags that give these options."""
         return " ".join([f"--executor {self.executor}", *(["--compose"] if self.compose else []),
-                         *(["--lean"] if self.lean else [])])
+                         *(["--lean"] if self.lean else []),
+                         *(f"--params-file {f}" for f in self.params_files)])
 
 
 #: today's graph: separate processes on SingleThreadedExecutor, every publication (frozen, so shareable)
