@@ -1,0 +1,1 @@
+"""An example gaze strategy plugin (docs/strategies.md)."""
