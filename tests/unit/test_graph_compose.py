@@ -91,3 +91,24 @@ def test_a_lean_sweep_without_the_lockstep_is_refused_before_it_starts(tmp_path,
     code = cli.main(["--out", str(out), "--trials", "1", "--length", "5", "--lean", "--free-running"])
     assert code == 2 and not out.exists()
     assert "--lean needs the lockstep" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("compose", [False, True])
+def test_extra_parameter_files_reach_every_node_after_its_own(tmp_path, monkeypatch, compose):
+    monkeypatch.setattr("gaze_experiments.sweep.agent.params_file", lambda pkg: f"/p/{pkg}.yaml")
+    monkeypatch.chdir(tmp_path)
+    o = GraphOptions(compose=compose, params_files=("mine.yaml",))
+    assert o.params_files == (str(tmp_path / "mine.yaml"),)          # absolute: workers start elsewhere
+    assert GraphOptions.from_config(json.loads(json.dumps(o.to_config()))) == o
+    assert o.flags() == f"--executor single{' --compose' if compose else ''} --params-file {tmp_path}/mine.yaml"
+    g = Graph(tmp_path, rtf=0.0, lockstep=True, options=o)
+    for name in g.names():
+        argv = g.argv(name)
+        files = [argv[i + 1] for i, a in enumerate(argv) if a == "--params-file"]
+        assert files[-1] == str(tmp_path / "mine.yaml") and len(files) == (4 if compose else 1) + 1
+
+
+def test_the_sweep_refuses_a_missing_parameter_file(tmp_path, capsys):
+    from gaze_experiments.sweep import cli
+    code = cli.main(["--out", str(tmp_path / "rows.csv"), "--params-file", str(tmp_path / "none.yaml")])
+    assert code == 2 and "--params-file" in capsys.readouterr().err and not (tmp_path / "rows.csv").exists()
