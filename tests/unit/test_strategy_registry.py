@@ -211,3 +211,16 @@ def test_the_example_plugin_is_reward_at_epsilon_0_and_explores_at_1(monkeypatch
     assert seen == {1, 2, 3, 4, 5}
     with pytest.raises(ValueError):
         EpsilonRewardStrategy(epsilon=1.5)
+
+
+def test_the_command_lines_refuse_an_unknown_strategy_with_the_registered_ones(tmp_path, capsys):
+    from gaze_experiments import fig3, run_trial
+    from gaze_experiments.sweep import cli
+    assert cli.main(["--out", str(tmp_path / "rows.csv"), "--strategies", "reward,nearest"]) == 2
+    assert "unknown strategies ['nearest']; registered: " + ", ".join(registry.values()) in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        run_trial.parse_args(["--strategy", "nearest"])
+    assert "invalid choice: 'nearest'" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown strategy 'nearest' in --strategies; known: reward, random"):
+        fig3.parse_strategies("reward,nearest")
+    assert run_trial.main(["--check", "--strategy", "reward_timed"]) == 0
