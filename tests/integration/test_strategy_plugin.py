@@ -112,7 +112,7 @@ def test_a_plugin_parameter_out_of_its_range_and_an_unknown_strategy_are_refused
     rc, out, err = _run([str(TRIAL), "--strategy", "lowest_id", "--length", "20", "--params-file", str(params)],
                         env, tmp_path, 120, "bad_param")
     assert rc == 1, err
-    assert "parameter 'lowest_id.offset_m' must be a number in [-0.05, 0.05], got 0.5" in err, err
+    assert "parameter 'lowest_id.offset_m' must be in [-0.05, 0.05], got 0.5" in err, err
     assert not _builds(log)
     # without the plugin on the path, its name is refused before any node starts, with the list
     plain = dict(os.environ, ROS_DOMAIN_ID=str(_domain(132)))
