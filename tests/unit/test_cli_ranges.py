@@ -269,6 +269,8 @@ BENCH = {   # script: (the arguments it needs besides, its bad numbers)
     "starvation_bench": ([], cases("--threshold 0 | --threshold", "--seeds 0 | --seeds",
                                    "--base-seed -1 | --base-seed", "--length nan | --length", "--jobs 0 | --jobs",
                                    "--domain-base 233 | --domain-base")),
+    "killed_subscriber": ([], cases("--kills 0 | --kills", "--size 0 | --size", "--hz 0 | --hz", "--hz nan | --hz",
+                                    "--seed -1 | --seed", "--domain 233 | --domain")),
     "memory_bench": ([], cases("--repeats 0 | --repeats", "--seed -1 | --seed")),
     "sim_bench": ([], cases("--sim-time 0 | --sim-time", "--seed -1 | --seed",
                             "--fixation-period 0 | --fixation-period", "--dt 0 | --dt", "--dt nan | --dt")),
