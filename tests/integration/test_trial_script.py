@@ -121,7 +121,9 @@ def test_env_sh_gives_one_domain_per_checkout_and_works_under_set_euo(tmp_path):
 
 def test_tools_trial_kills_a_node_that_does_not_stop_and_reaps_its_shm(tmp_path):
     """A node that cannot take SIGINT (stopped with SIGSTOP: as stuck as a process gets) is
-    killed 5 s after it, and the Fast DDS files it mapped are removed from /dev/shm."""
+    killed 5 s after it, and nothing it mapped in /dev/shm stays (the project's profile has
+    no shared-memory transport; a user's profile with one leaves files that tools/trial
+    removes, tests/unit/test_fastdds_shm.py)."""
     shm_before = set(os.listdir("/dev/shm"))
     p, out, err = _start(["--length", "300"], tmp_path, 113)
     watch = Watch(p.pid)
@@ -143,7 +145,6 @@ def test_tools_trial_kills_a_node_that_does_not_stop_and_reaps_its_shm(tmp_path)
     text = err.read_text()
     assert rc == 130, (rc, text)
     assert re.search(rf"visual_memory \(pid {stuck}\) did not stop within 5 s of SIGINT; killing it", text), text
-    assert "removed what the killed nodes left in /dev/shm: fastrtps_" in text, text
     assert not left, left
     shm = watch.shm_leftovers(shm_before, {_domain(113)})
     assert not shm, f"/dev/shm leftovers: {shm}"

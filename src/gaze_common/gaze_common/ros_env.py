@@ -6,7 +6,7 @@ user who deliberately exports other values (a real robot network) keeps them.
 No rclpy import here: importing this module must not start DDS.
 
 Why the discovery range is SUBNET and not LOCALHOST: the project's Fast DDS profile
-already restricts UDP to 127.0.0.1 (plus shared memory) and turns the built-in
+already restricts UDP to 127.0.0.1 (no shared memory either) and turns the built-in
 transports off. With ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` the RMW adds a
 transport of its own on top, which binds one UDP socket on 0.0.0.0 and one on every
 external interface; with SUBNET and the profile, every socket is on 127.0.0.1 (and
