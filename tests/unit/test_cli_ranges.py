@@ -269,6 +269,7 @@ BENCH = {   # script: (the arguments it needs besides, its bad numbers)
     "starvation_bench": ([], cases("--threshold 0 | --threshold", "--seeds 0 | --seeds",
                                    "--base-seed -1 | --base-seed", "--length nan | --length", "--jobs 0 | --jobs",
                                    "--domain-base 233 | --domain-base")),
+    "digests": (["--out", "x.json"], cases("--domain-base 233 | --domain-base", "--domain-base -1 | --domain-base")),
     "killed_subscriber": ([], cases("--kills 0 | --kills", "--size 0 | --size", "--hz 0 | --hz", "--hz nan | --hz",
                                     "--seed -1 | --seed", "--domain 233 | --domain")),
     "memory_bench": ([], cases("--repeats 0 | --repeats", "--seed -1 | --seed")),
