@@ -1,4 +1,5 @@
 """Physical action selection by Q-MDP over particle beliefs (paper eq. 1), ROS-free.
+Eq. 1 itself is gaze_common.option_value, shared with the gaze arbiter.
 
 For one arm in discrete state s, with Q row ``Q(s, .)`` and option o whose target
 entity e has particles g in G with weights w(g)::
@@ -28,31 +29,12 @@ from typing import Iterable, Optional, Sequence, Tuple
 import numpy as np
 
 from arm_executive.smdp import MOVE_TO_OBJECT, N_OPTIONS
+from gaze_common import option_value as eq1
+from gaze_common.option_value import normalised_weights, weighted_mean, within_threshold_mass
 
-
-def normalised_weights(weights, n: Optional[int] = None) -> np.ndarray:
-    """Weights scaled to sum 1 (uniform when None, all zero or non-finite)."""
-    if weights is None:
-        return np.full(n, 1.0 / n)
-    w = np.asarray(weights, dtype=float)
-    total = w.sum()
-    if not np.isfinite(total) or total <= 0.0:
-        return np.full(w.shape[0], 1.0 / w.shape[0])
-    return w / total
-
-
-def weighted_mean(particles, weights=None) -> np.ndarray:
-    """(2,) belief estimate: the weighted mean of the particles (the hand target)."""
-    g = np.asarray(particles, dtype=float).reshape(-1, 2)
-    return normalised_weights(weights, g.shape[0]) @ g
-
-
-def within_threshold_mass(particles, weights, hand_target, threshold: float) -> float:
-    """P_within: belief mass of particles within ``threshold`` of ``hand_target``."""
-    g = np.asarray(particles, dtype=float).reshape(-1, 2)
-    w = normalised_weights(weights, g.shape[0])
-    d2 = ((g - np.asarray(hand_target, dtype=float)) ** 2).sum(axis=1)
-    return float(w[d2 <= threshold * threshold].sum())
+# eq. 1's pieces live in gaze_common.option_value, which the gaze arbiter calls too
+__all__ = ["choose_object_target", "normalised_weights", "on_side", "option_values", "weighted_mean",
+           "within_threshold_mass"]
 
 
 def option_values(q_row, particles_by_option: Sequence, weights_by_option=None,
@@ -70,13 +52,11 @@ def option_values(q_row, particles_by_option: Sequence, weights_by_option=None,
     Ties in the argmax go to the lowest option index (design order). With no
     admissible option, returns all -inf, -1, -inf.
     """
-    q = np.asarray(q_row, dtype=float).reshape(N_OPTIONS)
-    adm = np.isfinite(q) if admissible is None else \
-        (np.asarray(admissible, dtype=bool).reshape(N_OPTIONS) & np.isfinite(q))
+    q, adm = eq1.admissible(q_row, admissible)
     values = np.full(N_OPTIONS, -np.inf)
     if not adm.any():
         return values, -1, -np.inf
-    q_min = q[adm].min()
+    q_min = eq1.min_q(q, adm)
     for o in np.flatnonzero(adm):
         particles = particles_by_option[o] if particles_by_option is not None else None
         if particles is None:
@@ -86,8 +66,7 @@ def option_values(q_row, particles_by_option: Sequence, weights_by_option=None,
         target = hand_targets[o] if hand_targets is not None else None
         if target is None:
             target = weighted_mean(particles, w)
-        p_in = within_threshold_mass(particles, w, target, threshold)
-        values[o] = q_min + (q[o] - q_min) * p_in
+        values[o] = eq1.value(q[o], q_min, within_threshold_mass(particles, w, target, threshold))
     best = int(np.argmax(values))
     return values, best, float(values[best])
 
@@ -117,19 +96,16 @@ def choose_object_target(q_row, objects: Iterable, threshold: float,
     Returns ``(entity_id, V^o)``, or ``(0, -inf)`` when there is no candidate or the
     option is not admissible.
     """
-    q = np.asarray(q_row, dtype=float).reshape(N_OPTIONS)
-    adm = np.isfinite(q) if admissible is None else \
-        (np.asarray(admissible, dtype=bool).reshape(N_OPTIONS) & np.isfinite(q))
+    q, adm = eq1.admissible(q_row, admissible)
     if not adm[option]:
         return 0, -np.inf
-    q_min = q[adm].min()
+    q_min = eq1.min_q(q, adm)
     best = None   # (value, -distance, -id) compared lexicographically with tolerance
     for entity_id, particles, weights in objects:
         mean = weighted_mean(particles, weights)
         if side is not None and not on_side(side, mean)[0]:
             continue
-        value = q_min + (q[option] - q_min) * within_threshold_mass(
-            particles, weights, mean, threshold)
+        value = eq1.value(q[option], q_min, within_threshold_mass(particles, weights, mean, threshold))
         dist = 0.0 if hand_xy is None else float(
             np.hypot(*(mean - np.asarray(hand_xy, dtype=float))))
         cand = (value, dist, int(entity_id))

@@ -40,6 +40,7 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
+from gaze_common import option_value as eq1
 from gaze_common.observation_model import kind_groups, per_kind
 from gaze_common.params import Param
 from gaze_common.vocabulary import KIND_OBJECT, N_OPTIONS
@@ -178,12 +179,7 @@ def _augmented(x) -> np.ndarray:
 
 
 def _weights(b: EntityBelief) -> np.ndarray:
-    n = len(b.particles)
-    if b.weights is None:
-        return np.full(n, 1.0 / n)
-    w = np.asarray(b.weights, dtype=float)
-    s = w.sum()
-    return w / s if np.isfinite(s) and s > 0 else np.full(n, 1.0 / n)
+    return eq1.normalised_weights(b.weights, len(b.particles))
 
 
 def _sorted_beliefs(beliefs) -> list:
@@ -476,23 +472,20 @@ class RewardBasedStrategy(GazeStrategy):
         self.batched_moments = batched_moments   # None: try the row-wise batch once
         self._work = _Scratch()
 
-    # ---- eq. 1 for the current beliefs ----------------------------------------------
+    # ---- eq. 1 for the current beliefs (gaze_common.option_value, the executives' own) --
     @staticmethod
     def _arm_option_values(arm: ArmStatus, index: Dict[int, int], p_cur) -> tuple:
-        q = np.asarray(arm.q_row, dtype=float).reshape(N_OPTIONS)
-        adm = np.isfinite(q)
-        if arm.admissible is not None:
-            adm &= np.asarray(arm.admissible, dtype=bool).reshape(N_OPTIONS)
+        q, adm = eq1.admissible(arm.q_row, arm.admissible)
         v = np.full(N_OPTIONS, -np.inf)
         if not adm.any():
             return q, adm, -np.inf, v, {}
-        q_min = float(q[adm].min())
+        q_min = eq1.min_q(q, adm)
         targets = {}
         for o in np.flatnonzero(adm):
             e = int(arm.option_targets[o])
             if e != 0 and e in index:
                 targets[int(o)] = index[e]
-                v[o] = q_min + (q[o] - q_min) * p_cur(index[e], float(arm.threshold))
+                v[o] = eq1.value(q[o], q_min, p_cur(index[e], float(arm.threshold)))
             else:
                 v[o] = q[o]
         return q, adm, q_min, v, targets
@@ -526,7 +519,7 @@ class RewardBasedStrategy(GazeStrategy):
                 k_idx = pair_of[:, tpos[i]]
                 seen = k_idx >= 0
                 if seen.any():
-                    vo[seen, :, o] = q_min + (q[o] - q_min) * p_within[k_idx[seen], :]
+                    vo[seen, :, o] = eq1.value(q[o], q_min, p_within[k_idx[seen], :])
             vp = vo.max(axis=2).mean(axis=1)
             values[a.name] = vp
             gains[a.name] = float(vp.max() - cur)
