@@ -24,11 +24,16 @@ NODES = [  # package, executable, node name, ros args
 
 
 def _console_scripts(package):
+    """The names of setup.py's console_scripts entry points (not the other groups': a
+    gaze strategy is an entry point too, but no executable)."""
     tree = ast.parse((ROOT / "src" / package / "setup.py").read_text())
     for node in ast.walk(tree):
-        if isinstance(node, ast.Constant) and isinstance(node.value, str) and " = " in node.value \
-                and ":" in node.value:
-            yield node.value.split(" = ")[0].strip()
+        if not isinstance(node, ast.Dict):
+            continue
+        for key, value in zip(node.keys, node.values):
+            if isinstance(key, ast.Constant) and key.value == "console_scripts" and isinstance(value, ast.List):
+                for item in value.elts:
+                    yield item.value.split(" = ")[0].strip()
 
 
 @pytest.mark.parametrize("package", sorted(p.name for p in (ROOT / "src").iterdir()
