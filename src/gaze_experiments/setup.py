@@ -28,6 +28,7 @@ setup(
             "fig3 = gaze_experiments.fig3:main",
             "rerun_logger = gaze_experiments.rerun_logger:main",
             "graph = gaze_experiments.graph:main",
+            "eye_hand = gaze_experiments.eye_hand:main",
         ],
     },
 )

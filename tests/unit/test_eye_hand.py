@@ -1,0 +1,132 @@
+"""The eye-hand measures (gaze_experiments.eye_hand) on constructed event sequences: a
+gaze that leads the hand, one that lags it, a missed landmark, an exit at the contact
+event, and the shares of fixation time. No ROS."""
+import pytest
+
+from gaze_experiments.eye_hand import measure, read_digest_events, summary
+
+OBJ, CONT, ELSE = (0.30, -0.10), (0.26, -0.30), (0.40, 0.30)
+
+
+def fixate(t, xy):
+    return f"fixate {t!r} {xy[0]!r} {xy[1]!r} -0.12"
+
+
+def option(t, side, name, xy, entity):
+    return f"option {t!r} {side} {name} {xy[0]!r} {xy[1]!r} 0.0 {entity}"
+
+
+def outcome(t, side, name, target, grasped=0, placed=0, success=True):
+    return f"outcome {t!r} {side} {name} {success} {target} {grasped} {placed} 0"
+
+
+def trial(*events):
+    return read_digest_events(["trial 1 seed 1000 digest ab", *events])[0]
+
+
+def test_gaze_that_leads_the_hand_and_leaves_at_the_grasp():
+    tr = trial(fixate(1.0, OBJ),                               # lands at 1.5
+               option(2.0, "right", "moveToObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5),
+               option(4.0, "right", "graspObject", OBJ, 5), outcome(5.0, "right", "graspObject", 5, grasped=5),
+               fixate(5.0, ELSE))                              # leaves as the grasp completes
+    r = measure(tr, gaze_travel_s=0.5)
+    (reach,) = r.reaches
+    assert reach.visited and reach.landmark == "object" and reach.entity == 5
+    assert reach.lead_s == pytest.approx(2.5) and reach.lag_s is None
+    (grasp,) = r.contacts
+    assert grasp.event == "grasp" and grasp.entity == 5 and grasp.t == 5.0
+    assert grasp.exit_s == pytest.approx(0.0)                  # the exit locked to the contact
+
+
+def test_gaze_that_stays_on_after_the_contact_and_a_refixation_does_not_leave():
+    tr = trial(fixate(1.0, OBJ),
+               option(2.0, "right", "moveToObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5),
+               option(4.0, "right", "graspObject", OBJ, 5), outcome(5.0, "right", "graspObject", 5, grasped=5),
+               fixate(5.5, (OBJ[0] + 0.01, OBJ[1])),           # the same landmark again
+               fixate(7.0, ELSE))
+    (grasp,) = measure(tr, gaze_travel_s=0.5).contacts
+    assert grasp.on_landmark and grasp.exit_s == pytest.approx(2.0)
+
+
+def test_gaze_that_lags_the_hand():
+    tr = trial(option(10.0, "left", "moveToObject", (0.30, 0.15), 6), outcome(12.0, "left", "moveToObject", 6),
+               fixate(12.5, (0.30, 0.15)), fixate(14.0, ELSE))  # lands 1 s after the hand
+    (reach,) = measure(tr, gaze_travel_s=0.5).reaches
+    assert not reach.visited and reach.lead_s is None and reach.lag_s == pytest.approx(1.0)
+
+
+def test_a_missed_landmark_and_a_release_never_watched():
+    tr = trial(fixate(5.0, ELSE),
+               option(6.0, "right", "moveToContainer", CONT, 1), outcome(8.0, "right", "moveToContainer", 1),
+               option(8.0, "right", "releaseObject", CONT, 1), outcome(9.0, "right", "releaseObject", 1, placed=5))
+    r = measure(tr, gaze_travel_s=0.5)
+    (reach,) = r.reaches
+    assert reach.landmark == "container" and not reach.visited and reach.lag_s is None
+    (release,) = r.contacts
+    assert release.event == "release" and release.entity == 5
+    assert not release.on_landmark and release.exit_s is None
+
+
+def test_gaze_that_left_before_the_contact_has_a_negative_exit():
+    tr = trial(option(6.0, "right", "moveToContainer", CONT, 1), fixate(6.0, CONT),
+               outcome(8.0, "right", "moveToContainer", 1), fixate(8.0, ELSE),
+               option(8.0, "right", "releaseObject", CONT, 1), outcome(9.0, "right", "releaseObject", 1, placed=5))
+    r = measure(tr, gaze_travel_s=0.5)
+    assert r.reaches[0].visited and r.reaches[0].lead_s == pytest.approx(1.5)
+    assert r.contacts[0].exit_s == pytest.approx(-1.0)        # left at 8.0, released at 9.0
+
+
+def test_a_failed_grasp_is_no_contact_event():
+    tr = trial(option(2.0, "right", "moveToObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5),
+               option(4.0, "right", "graspObject", OBJ, 5), outcome(5.0, "right", "graspObject", 5, success=False))
+    assert measure(tr).contacts == []
+
+
+def test_shares_of_fixation_time_on_current_next_and_elsewhere():
+    # 0-10 s: the right arm reaches for the object (current); 2-4 s gaze is on it, 4-6 s
+    # on the container it goes to next, 6-10 s elsewhere (travel 0 for round numbers)
+    tr = trial(option(0.0, "right", "moveToObject", OBJ, 5), fixate(2.0, OBJ), fixate(4.0, CONT),
+               fixate(6.0, ELSE), outcome(10.0, "right", "moveToObject", 5),
+               option(10.0, "right", "moveToContainer", CONT, 1), outcome(12.0, "right", "moveToContainer", 1))
+    share = measure(tr, gaze_travel_s=0.0).share
+    assert share == pytest.approx({"current": 2 / 10, "next": 2 / 10, "elsewhere": 6 / 10})
+
+
+def test_summary_pools_trials():
+    tr = trial(fixate(1.0, OBJ),
+               option(2.0, "right", "moveToObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5))
+    s = summary([measure(tr, gaze_travel_s=0.5)] * 2)
+    assert s["trials"] == 2 and s["reach_object.n"] == 2 and s["reach_object.visited_share"] == 1.0
+    assert s["reach_object.lead_s.median"] == pytest.approx(2.5) and s["grasp.n"] == 0
+
+
+def test_a_malformed_line_names_its_number():
+    with pytest.raises(ValueError, match="line 2"):
+        read_digest_events(["trial 1 seed 1 digest ab", "fixate x 0.3"])
+    with pytest.raises(ValueError, match="before the first trial"):
+        read_digest_events(["fixate 1.0 0.3 0.1 0.0"])
+
+
+@pytest.mark.parametrize("argv,name", [(["f", "--gaze-travel-s", "-1"], "--gaze-travel-s"),
+                                       (["f", "--lookback-s", "nan"], "--lookback-s"),
+                                       (["f", "--object-radius", "0"], "--object-radius"),
+                                       (["f", "--container-radius", "2"], "--container-radius")])
+def test_the_cli_refuses_a_bad_number(argv, name, capsys):
+    from gaze_experiments.eye_hand import parse_args
+    with pytest.raises(SystemExit) as e:
+        parse_args(argv)
+    assert e.value.code == 2 and name in capsys.readouterr().err
+
+
+def test_the_cli_prints_a_table_per_file(tmp_path, capsys):
+    from gaze_experiments.eye_hand import main
+    f = tmp_path / "reward.txt"
+    f.write_text("\n".join(["trial 1 seed 1000 digest ab", fixate(1.0, OBJ),
+                            option(2.0, "right", "moveToObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5),
+                            ""]))
+    assert main([str(f)]) == 0
+    out = capsys.readouterr().out
+    assert "| reward | 1 | 1 | 100 % | 2.30 |" in out, out     # lands at 1.7 s, the hand at 4.0 s
+    bad = tmp_path / "bad.txt"
+    bad.write_text("trial 1 seed 1 digest ab\nfixate x\n")
+    assert main([str(bad)]) == 1 and "line 2" in capsys.readouterr().err
