@@ -130,3 +130,26 @@ def test_the_cli_prints_a_table_per_file(tmp_path, capsys):
     bad = tmp_path / "bad.txt"
     bad.write_text("trial 1 seed 1 digest ab\nfixate x\n")
     assert main([str(bad)]) == 1 and "line 2" in capsys.readouterr().err
+
+
+def test_the_cli_groups_a_sweeps_trials_by_the_rows_strategy(tmp_path, capsys):
+    from gaze_experiments.eye_hand import main
+    from gaze_experiments.sweep.results import COLUMNS
+    events = tmp_path / "events.txt"
+    lines = []
+    for digest, lead_at in (("aa", 1.0), ("bb", 2.0), ("cc", 3.0)):
+        lines += [f"trial 1 seed 1000 digest {digest}", fixate(lead_at, OBJ),
+                  option(3.0, "right", "moveToObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5)]
+    events.write_text("\n".join(lines) + "\n")
+    rows = tmp_path / "rows.csv"
+    rows.write_text(",".join(COLUMNS) + "\n")
+    import csv
+    with open(rows, "a", newline="") as f:
+        w = csv.DictWriter(f, COLUMNS, restval="")
+        for digest, strategy in (("aa", "reward"), ("bb", "reward")):
+            w.writerow({"digest": digest, "strategy": strategy})
+    assert main([str(events), "--rows", str(rows), "--json", "--gaze-travel-s", "0"]) == 0
+    out, err = capsys.readouterr()
+    (line,) = out.strip().splitlines()
+    assert '"file": "reward"' in line and '"trials": 2' in line
+    assert "1 trials have no row" in err

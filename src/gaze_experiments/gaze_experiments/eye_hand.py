@@ -271,8 +271,10 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(
         prog="eye_hand", description="Eye-hand coordination of trials from gaze_sim digest events files: per "
         "reach the gaze's lead on the hand, per contact event the gaze's exit, the shares of fixation time.")
-    ap.add_argument("files", nargs="+", help="digest events files (gaze_sim digest_events_file), one per "
-                    "strategy: the report groups by file, named by its stem")
+    ap.add_argument("files", nargs="+", help="digest events files (gaze_sim digest_events_file): the report "
+                    "groups the trials by file (named by its stem), or with --rows by strategy")
+    ap.add_argument("--rows", help="a sweep's results CSV: each trial goes to its row's strategy (matched by "
+                    "digest), so one events file of a whole sweep is enough")
     ap.add_argument("--gaze-travel-s", type=float_in(0.0, 10.0), default=0.7,
                     help="s from a fixation's request to its landing (gaze_sim neck_time: 0.7)")
     ap.add_argument("--lookback-s", type=float_in(0.0, 60.0), default=1.0,
@@ -292,7 +294,16 @@ def main(argv=None):
 
     args = parse_args(argv)
     radius = {"object": args.object_radius, "container": args.container_radius}
-    rows = []
+    strategy_of = None
+    if args.rows:
+        from gaze_experiments.sweep.results import read_results
+        try:
+            strategy_of = {r["digest"]: r["strategy"] for r in read_results(Path(args.rows)).rows}
+        except (OSError, ValueError) as err:
+            print(f"eye_hand: {args.rows}: {err}", file=sys.stderr)
+            return 1
+    groups: Dict[str, List[EyeHand]] = {}
+    unmatched = 0
     for name in args.files:
         try:
             with open(name, encoding="utf-8") as f:
@@ -300,8 +311,15 @@ def main(argv=None):
         except (OSError, ValueError) as err:
             print(f"eye_hand: {name}: {err}", file=sys.stderr)
             return 1
-        s = summary(measure(t, args.gaze_travel_s, args.lookback_s, radius) for t in trials)
-        rows.append({"file": Path(name).stem, **s})
+        for t in trials:
+            group = Path(name).stem if strategy_of is None else strategy_of.get(t.digest)
+            if group is None:
+                unmatched += 1
+                continue
+            groups.setdefault(group, []).append(measure(t, args.gaze_travel_s, args.lookback_s, radius))
+    if unmatched:
+        print(f"eye_hand: {unmatched} trials have no row in {args.rows} (left out)", file=sys.stderr)
+    rows = [{"file": g, **summary(res)} for g, res in groups.items()]
     if args.json:
         for r in rows:
             print(json.dumps(r))
