@@ -153,3 +153,51 @@ def test_the_cli_groups_a_sweeps_trials_by_the_rows_strategy(tmp_path, capsys):
     (line,) = out.strip().splitlines()
     assert '"file": "reward"' in line and '"trials": 2' in line
     assert "1 trials have no row" in err
+
+
+def _lead_trial():
+    return trial(fixate(1.0, OBJ),
+                 option(2.0, "right", "moveToObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5),
+                 option(4.0, "right", "graspObject", OBJ, 5), outcome(5.0, "right", "graspObject", 5, grasped=5),
+                 fixate(5.0, ELSE), option(10.0, "left", "moveToObject", (0.30, 0.15), 6),
+                 outcome(12.0, "left", "moveToObject", 6), fixate(12.5, (0.30, 0.15)), fixate(14.0, ELSE))
+
+
+def test_the_figure_is_a_png(tmp_path):
+    from gaze_experiments.eye_hand import plot
+    r = measure(_lead_trial(), gaze_travel_s=0.5)
+    plot({"reward": [r], "random": [r]}, tmp_path / "f.png")
+    assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_recording_holds_the_lead_on_the_timeline(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from gaze_experiments.eye_hand import record
+    from gaze_experiments.scene_log import TIMELINE
+    tr = _lead_trial()
+    record(tr, measure(tr, gaze_travel_s=0.5), tmp_path / "t.rrd")
+    got = {}
+    for chunk in RrdReader(str(tmp_path / "t.rrd")).store().stream():
+        batch = chunk.to_record_batch()
+        path = batch.schema.metadata[b"rerun:entity_path"].decode()
+        if TIMELINE in batch.schema.names:
+            got.setdefault(path, []).extend(v * 1e-9 for v in batch.column(TIMELINE).cast("int64").to_pylist())
+    assert got["/eye_hand/lead_s/right"] == [4.0]          # at the hand's arrival
+    assert got["/eye_hand/lead_s/left"] == [12.0]          # a lag, drawn below 0
+    assert got["/eye_hand/exit_s/right"] == [5.0]          # at the grasp
+    assert sorted(got["/eye_hand/fixation"]) == [1.0, 5.0, 12.5, 14.0]
+
+
+def test_the_doc_block_is_filled_and_the_prose_kept(tmp_path):
+    from gaze_experiments.eye_hand import BEGIN, END, update_doc
+    doc = tmp_path / "eye-hand.md"
+    doc.write_text(f"# Eye-hand\n\nprose before\n\n{BEGIN}\nold\n{END}\n\nprose after\n")
+    update_doc(doc, "| a |\n|---|", "Measured by ...")
+    text = doc.read_text()
+    assert "old" not in text and "prose before" in text and "prose after" in text
+    assert f"{BEGIN}\nMeasured by ...\n\n| a |\n|---|\n{END}" in text
+    bare = tmp_path / "bare.md"
+    bare.write_text("no block here\n")
+    with pytest.raises(ValueError, match="no <!-- eye_hand:begin -->"):
+        update_doc(bare, "t", "p")

@@ -263,10 +263,104 @@ def summary(results: Iterable[EyeHand]) -> Dict[str, object]:
     return out
 
 
+
+def plot(groups: Dict[str, List[EyeHand]], path) -> None:
+    """The figure of the human studies, per group (strategy): the distributions of the lead
+    of gaze on the hand per landmark kind (reaches to objects, carries to containers), and of
+    the gaze's exit from the landmark relative to the contact event (grasp, release)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(groups)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 0.9 + 0.55 * 2 * max(1, len(names))), squeeze=False)
+    panels = ((axes[0][0], "lead of gaze on the hand (s): arrival - start of the last fixation",
+               [("object", "reach"), ("container", "carry")]),
+              (axes[0][1], "gaze exit - contact event (s)", [("grasp", "grasp"), ("release", "release")]))
+    for ax, title, parts in panels:
+        data, labels = [], []
+        for g in names:
+            for key, short in parts:
+                if key in ("object", "container"):
+                    v = [r.lead_s for res in groups[g] for r in res.reaches
+                         if r.landmark == key and r.lead_s is not None]
+                else:
+                    v = [c.exit_s for res in groups[g] for c in res.contacts
+                         if c.event == key and c.exit_s is not None]
+                data.append(v if v else [float("nan")])
+                labels.append(f"{g}: {short} (n={len(v)})")
+        ax.boxplot(data, orientation="horizontal", showfliers=True, widths=0.6)
+        ax.set_yticks(range(1, len(labels) + 1), labels)
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_title(title, fontsize=10)
+        ax.invert_yaxis()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def record(trial: TrialEvents, result: EyeHand, path, table_z: float = -0.12) -> None:
+    """A rerun recording of one trial's eye-hand events on the sim_time timeline (the scene
+    logger's): each fixation as a point on the table, each reach's lead (or lag) and each
+    contact's exit as scalars at the hand's arrival and at the contact, with a log line each."""
+    import rerun as rr
+
+    from gaze_experiments.scene_log import TIMELINE
+
+    rec = rr.RecordingStream("gaze_allocation_eye_hand", recording_id=f"eye-hand-{trial.digest}")
+    rec.set_sinks(rr.FileSink(str(path)))
+    rec.log("eye_hand/conditions", rr.TextDocument(f"trial {trial.trial_id}, seed {trial.seed}, digest "
+                                                 f"{trial.digest}"), static=True)
+
+    def at(t):
+        rec.set_time(TIMELINE, duration=float(t))
+
+    for fx in trial.fixations:
+        at(fx.t)
+        rec.log("eye_hand/fixation", rr.Points3D([[fx.xy[0], fx.xy[1], table_z + 0.002]], radii=0.008,
+                                                 colors=[255, 220, 0]))
+    for r in result.reaches:
+        at(r.t_arrival)
+        if r.lead_s is not None:
+            rec.log(f"eye_hand/lead_s/{r.side}", rr.Scalars(r.lead_s))
+            text = f"{r.side}: hand at {r.landmark} {r.entity}, gaze there {r.lead_s:.2f} s before it"
+        elif r.lag_s is not None:
+            rec.log(f"eye_hand/lead_s/{r.side}", rr.Scalars(-r.lag_s))
+            text = f"{r.side}: hand at {r.landmark} {r.entity}, gaze {r.lag_s:.2f} s after it"
+        else:
+            text = f"{r.side}: hand at {r.landmark} {r.entity}, gaze never there"
+        rec.log("eye_hand/log", rr.TextLog(text))
+    for c in result.contacts:
+        at(c.t)
+        if c.exit_s is not None:
+            rec.log(f"eye_hand/exit_s/{c.side}", rr.Scalars(c.exit_s))
+        rec.log("eye_hand/log", rr.TextLog(f"{c.side}: {c.event} of {c.entity}; gaze "
+                                           + (f"left {c.exit_s:+.2f} s from it" if c.exit_s is not None
+                                              else "was not on the landmark")))
+    rec.flush(timeout_sec=10.0)
+    rec.disconnect()
+
+
+BEGIN, END = "<!-- eye_hand:begin -->", "<!-- eye_hand:end -->"
+
+
+def update_doc(path, table: str, provenance: str) -> None:
+    """Replace the measured block of a results page (between BEGIN and END) with the table
+    and its provenance line; the prose around it stays as written."""
+    from pathlib import Path
+    p = Path(path)
+    text = p.read_text(encoding="utf-8")
+    if BEGIN not in text or END not in text:
+        raise ValueError(f"{path}: no {BEGIN} ... {END} block to fill")
+    head, rest = text.split(BEGIN, 1)
+    tail = rest.split(END, 1)[1]
+    p.write_text(f"{head}{BEGIN}\n{provenance}\n\n{table}\n{END}{tail}", encoding="utf-8")
+
+
 def parse_args(argv=None):
     import argparse
 
-    from gaze_common.cli_types import float_in
+    from gaze_common.cli_types import float_in, int_in
 
     ap = argparse.ArgumentParser(
         prog="eye_hand", description="Eye-hand coordination of trials from gaze_sim digest events files: per "
@@ -283,7 +377,13 @@ def parse_args(argv=None):
                     help="m within which a fixation point is on an object")
     ap.add_argument("--container-radius", type=float_in(0.0, 1.0, low_open=True),
                     default=DEFAULT_RADIUS["container"], help="m within which a fixation point is on a container")
-    ap.add_argument("--json", action="store_true", help="one JSON line per file instead of the table")
+    ap.add_argument("--json", action="store_true", help="one JSON line per group instead of the table")
+    ap.add_argument("--plot", help="write the figure (PNG) of the lead and exit distributions per group")
+    ap.add_argument("--record", help="write a rerun recording (.rrd) of one trial's eye-hand events")
+    ap.add_argument("--trial", type=int_in(0), default=0,
+                    help="with --record: the trial, by its index among all trials read (0: the first)")
+    ap.add_argument("--update-doc", help="fill the measured block of this results page with the table "
+                    "and a provenance line")
     return ap.parse_args(argv)
 
 
@@ -303,6 +403,7 @@ def main(argv=None):
             print(f"eye_hand: {args.rows}: {err}", file=sys.stderr)
             return 1
     groups: Dict[str, List[EyeHand]] = {}
+    every: List[TrialEvents] = []
     unmatched = 0
     for name in args.files:
         try:
@@ -311,6 +412,7 @@ def main(argv=None):
         except (OSError, ValueError) as err:
             print(f"eye_hand: {name}: {err}", file=sys.stderr)
             return 1
+        every += trials
         for t in trials:
             group = Path(name).stem if strategy_of is None else strategy_of.get(t.digest)
             if group is None:
@@ -320,6 +422,14 @@ def main(argv=None):
     if unmatched:
         print(f"eye_hand: {unmatched} trials have no row in {args.rows} (left out)", file=sys.stderr)
     rows = [{"file": g, **summary(res)} for g, res in groups.items()]
+    if args.plot:
+        plot(groups, args.plot)
+    if args.record:
+        if not 0 <= args.trial < len(every):
+            print(f"eye_hand: --trial {args.trial}: {len(every)} trials were read", file=sys.stderr)
+            return 2
+        t = every[args.trial]
+        record(t, measure(t, args.gaze_travel_s, args.lookback_s, radius), args.record)
     if args.json:
         for r in rows:
             print(json.dumps(r))
@@ -336,10 +446,27 @@ def main(argv=None):
             ("reach_container.lead_s.median", "lead s", False), ("grasp.exit_s.median", "exit after grasp s", False),
             ("release.exit_s.median", "exit after release s", False), ("share.current", "on current", True),
             ("share.next", "on next", True), ("share.elsewhere", "elsewhere", True)]
-    print("| file | " + " | ".join(c[1] for c in cols) + " |")
-    print("|---|" + "---|" * len(cols))
-    for r in rows:
-        print(f"| {r['file']} | " + " | ".join(fmt(r[k], pct) for k, _, pct in cols) + " |")
+    lines = ["| " + ("strategy" if args.rows else "file") + " | " + " | ".join(c[1] for c in cols) + " |",
+             "|---|" + "---|" * len(cols)]
+    lines += [f"| {r['file']} | " + " | ".join(fmt(r[k], pct) for k, _, pct in cols) + " |" for r in rows]
+    table = "\n".join(lines)
+    print(table)
+    if args.update_doc:
+        import datetime
+
+        from gaze_common.numerics import describe
+        from gaze_experiments.fig3 import code_version
+        provenance = (f"Measured by `eye_hand` on {', '.join(args.files)}"
+                      + (f" with rows {args.rows}" if args.rows else "")
+                      + f": code {code_version()}, {describe()}, "
+                      f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC; gaze travel "
+                      f"{args.gaze_travel_s:g} s, lookback {args.lookback_s:g} s, radii {args.object_radius:g} / "
+                      f"{args.container_radius:g} m.")
+        try:
+            update_doc(args.update_doc, table, provenance)
+        except (OSError, ValueError) as err:
+            print(f"eye_hand: {err}", file=sys.stderr)
+            return 1
     return 0
 
 
