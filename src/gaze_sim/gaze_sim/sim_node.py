@@ -28,6 +28,7 @@ decision point it holds the clock (lockstep) until the graph has answered
 (gaze_sim.lockstep; docs/design.md, "Decision points and lockstep").
 """
 import math
+import os
 import time
 
 import numpy as np
@@ -494,8 +495,15 @@ class SimNode(Node):
     def write_digest_events(self, path):
         head = f"trial {self.trial_id} seed {self.world.conditions.seed} digest {self.digest.hexdigest()}"
         try:
-            with open(path, "a", encoding="utf-8") as f:
-                f.write("\n".join([head, *self.digest.lines, ""]))
+            # one write on an O_APPEND descriptor: the graphs of a sweep's workers may share
+            # the file, and a trial's lines must not interleave with another's
+            fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            try:
+                data = "\n".join([head, *self.digest.lines, ""]).encode("utf-8")
+                if os.write(fd, data) != len(data):
+                    raise OSError(f"a short write of {len(data)} bytes")
+            finally:
+                os.close(fd)
             self.get_logger().info(f"trial {self.trial_id}: {len(self.digest.lines)} digest events appended to {path}")
         except OSError as e:       # the trial's score stands; only the listing is lost
             self.get_logger().error(f"digest_events_file {path}: {e}")
