@@ -126,7 +126,7 @@ def test_the_cli_prints_a_table_per_file(tmp_path, capsys):
                             ""]))
     assert main([str(f)]) == 0
     out = capsys.readouterr().out
-    assert "| reward | 1 | 1 | 100 % | 2.30 |" in out, out     # lands at 1.7 s, the hand at 4.0 s
+    assert "| reward | 1 | 1 | 100 % | 2.80 |" in out, out     # the eyes there at 1.2 s, the hand at 4.0 s
     bad = tmp_path / "bad.txt"
     bad.write_text("trial 1 seed 1 digest ab\nfixate x\n")
     assert main([str(bad)]) == 1 and "line 2" in capsys.readouterr().err
@@ -201,3 +201,14 @@ def test_the_doc_block_is_filled_and_the_prose_kept(tmp_path):
     bare.write_text("no block here\n")
     with pytest.raises(ValueError, match="no <!-- eye_hand:begin -->"):
         update_doc(bare, "t", "p")
+
+
+def test_an_outcome_listed_after_the_next_option_of_its_time_is_read_first():
+    # the digest sorts one time's events by text: "option" comes before "outcome"
+    tr = trial(fixate(1.0, OBJ), option(2.0, "right", "moveToObject", OBJ, 5),
+               option(4.0, "right", "graspObject", OBJ, 5), outcome(4.0, "right", "moveToObject", 5),
+               option(5.0, "right", "moveToContainer", CONT, 1), outcome(5.0, "right", "graspObject", 5, grasped=5))
+    reach, grasp = tr.options[0], tr.options[1]
+    assert (reach.option, reach.t_end, reach.success) == ("moveToObject", 4.0, True)
+    assert (grasp.option, grasp.t_end, grasp.grasped) == ("graspObject", 5.0, 5)
+    assert tr.options[2].t_end is None

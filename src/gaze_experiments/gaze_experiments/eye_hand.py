@@ -24,11 +24,13 @@ every option request with its target, every option outcome with its contact even
   that moment), of an arm's next option (the next one it starts), or elsewhere (search,
   nothing in particular).
 
-A fixation is the interval from its request plus ``gaze_travel_s`` (the eyes' travel:
-the simulator's fixation is reached when its neck's minimum-jerk trajectory ends, 0.7 s
-by default) to the next request; one interrupted before it lands has no time on any
-landmark. A fixation is on a landmark when its point is within ``radius`` of the
-landmark in the table plane (objects: the point the arm reached for; containers: the
+A fixation is the interval from its request plus ``gaze_travel_s`` to the next request.
+The default, 0.2 s, is the eyes' trajectory time (gaze_sim ``eyes_time``, as
+iKinGazeCtrl's): the eyes reach the point first and hold it while the neck completes its
+0.7 s trajectory, and in lockstep the next look is requested when that motion ends, so
+each fixation holds its point for about 0.5 s. One interrupted before it lands has no
+time on any landmark. A fixation is on a landmark when its point is within ``radius`` of
+the landmark in the table plane (objects: the point the arm reached for; containers: the
 point the arm carried to).
 """
 from __future__ import annotations
@@ -110,10 +112,8 @@ def read_digest_events(lines: Iterable[str]) -> List[TrialEvents]:
     a malformed line is a ValueError naming its number."""
     trials: List[TrialEvents] = []
     running: Dict[str, Option] = {}
-    for n, line in enumerate(lines, 1):
+    for n, line in _outcomes_first(lines):
         f = line.split()
-        if not f:
-            continue
         try:
             if f[0] == "trial":
                 trials.append(TrialEvents(int(f[1]), int(f[3]), f[5]))
@@ -139,6 +139,32 @@ def read_digest_events(lines: Iterable[str]) -> List[TrialEvents]:
     return trials
 
 
+def _outcomes_first(lines: Iterable[str]):
+    """(number, line) of the non-empty lines, the events of one sim time with the outcomes
+    first: the digest lists a time's events sorted by their text, so an arm's next option
+    ("option ...") precedes the outcome of the one it follows ("outcome ...")."""
+    group: List[Tuple[int, str, str]] = []
+
+    def flush():
+        yield from ((n, line) for n, line, _ in sorted(group, key=lambda g: (g[2] != "outcome", g[0])))
+        group.clear()
+
+    t_group = None
+    for n, line in enumerate(lines, 1):
+        f = line.split()
+        if not f:
+            continue
+        t = f[1] if f[0] != "trial" and len(f) > 1 else None
+        if f[0] == "trial" or t != t_group:
+            yield from flush()
+            t_group = t
+        if f[0] == "trial":
+            yield n, line
+            continue
+        group.append((n, line, f[0]))
+    yield from flush()
+
+
 def _intervals(fixations: List[Fixation], t_end: float, travel: float):
     """(start, end, xy) of each fixation that landed: from its request plus the travel
     to the next request (the last one: to the trial's last event, the record's end)."""
@@ -155,7 +181,7 @@ def _on(xy, landmark_xy, radius) -> bool:
     return math.hypot(xy[0] - landmark_xy[0], xy[1] - landmark_xy[1]) <= radius
 
 
-def measure(trial: TrialEvents, gaze_travel_s: float = 0.7, lookback_s: float = 1.0,
+def measure(trial: TrialEvents, gaze_travel_s: float = 0.2, lookback_s: float = 1.0,
             radius: Optional[Dict[str, float]] = None) -> EyeHand:
     """The reaches, contact events and fixation shares of one trial (module doc)."""
     radius = {**DEFAULT_RADIUS, **(radius or {})}
@@ -369,8 +395,8 @@ def parse_args(argv=None):
                     "groups the trials by file (named by its stem), or with --rows by strategy")
     ap.add_argument("--rows", help="a sweep's results CSV: each trial goes to its row's strategy (matched by "
                     "digest), so one events file of a whole sweep is enough")
-    ap.add_argument("--gaze-travel-s", type=float_in(0.0, 10.0), default=0.7,
-                    help="s from a fixation's request to its landing (gaze_sim neck_time: 0.7)")
+    ap.add_argument("--gaze-travel-s", type=float_in(0.0, 10.0), default=0.2,
+                    help="s from a fixation's request to the eyes on its point (gaze_sim eyes_time: 0.2)")
     ap.add_argument("--lookback-s", type=float_in(0.0, 60.0), default=1.0,
                     help="s before a reach's start a fixation on its landmark still counts as leading it")
     ap.add_argument("--object-radius", type=float_in(0.0, 1.0, low_open=True), default=DEFAULT_RADIUS["object"],
