@@ -127,6 +127,11 @@ def test_the_cli_prints_a_table_per_file(tmp_path, capsys):
     assert main([str(f)]) == 0
     out = capsys.readouterr().out
     assert "| reward | 1 | 1 | 100 % | 2.80 |" in out, out     # the eyes there at 1.2 s, the hand at 4.0 s
+    import gzip
+    with gzip.open(tmp_path / "reward_gz.txt.gz", "wt") as g:
+        g.write(f.read_text())
+    assert main([str(tmp_path / "reward_gz.txt.gz")]) == 0
+    assert "| reward_gz | 1 | 1 | 100 % | 2.80 |" in capsys.readouterr().out
     bad = tmp_path / "bad.txt"
     bad.write_text("trial 1 seed 1 digest ab\nfixate x\n")
     assert main([str(bad)]) == 1 and "line 2" in capsys.readouterr().err

@@ -391,7 +391,8 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(
         prog="eye_hand", description="Eye-hand coordination of trials from gaze_sim digest events files: per "
         "reach the gaze's lead on the hand, per contact event the gaze's exit, the shares of fixation time.")
-    ap.add_argument("files", nargs="+", help="digest events files (gaze_sim digest_events_file): the report "
+    ap.add_argument("files", nargs="+", help="digest events files (gaze_sim digest_events_file; .gz read as "
+                    "gzip): the report "
                     "groups the trials by file (named by its stem), or with --rows by strategy")
     ap.add_argument("--rows", help="a sweep's results CSV: each trial goes to its row's strategy (matched by "
                     "digest), so one events file of a whole sweep is enough")
@@ -414,6 +415,7 @@ def parse_args(argv=None):
 
 
 def main(argv=None):
+    import gzip
     import json
     import sys
     from pathlib import Path
@@ -433,14 +435,15 @@ def main(argv=None):
     unmatched = 0
     for name in args.files:
         try:
-            with open(name, encoding="utf-8") as f:
+            opener = gzip.open if name.endswith(".gz") else open     # a results folder keeps them gzipped
+            with opener(name, "rt", encoding="utf-8") as f:
                 trials = read_digest_events(f)
         except (OSError, ValueError) as err:
             print(f"eye_hand: {name}: {err}", file=sys.stderr)
             return 1
         every += trials
         for t in trials:
-            group = Path(name).stem if strategy_of is None else strategy_of.get(t.digest)
+            group = Path(name.removesuffix(".gz")).stem if strategy_of is None else strategy_of.get(t.digest)
             if group is None:
                 unmatched += 1
                 continue
