@@ -472,7 +472,9 @@ def main(argv=None):
     cols = [("trials", "trials", False), ("reach_object.n", "reaches to objects", False),
             ("reach_object.visited_share", "gaze there first", True), ("reach_object.lead_s.median", "lead s", False),
             ("reach_container.n", "carries", False), ("reach_container.visited_share", "gaze there first", True),
-            ("reach_container.lead_s.median", "lead s", False), ("grasp.exit_s.median", "exit after grasp s", False),
+            ("reach_container.lead_s.median", "lead s", False), ("grasp.on_landmark_share", "on it at grasp", True),
+            ("grasp.exit_s.median", "exit after grasp s", False),
+            ("release.on_landmark_share", "on it at release", True),
             ("release.exit_s.median", "exit after release s", False), ("share.current", "on current", True),
             ("share.next", "on next", True), ("share.elsewhere", "elsewhere", True)]
     lines = ["| " + ("strategy" if args.rows else "file") + " | " + " | ".join(c[1] for c in cols) + " |",
