@@ -126,7 +126,8 @@ def test_the_cli_prints_a_table_per_file(tmp_path, capsys):
                             ""]))
     assert main([str(f)]) == 0
     out = capsys.readouterr().out
-    assert "| reward | 1 | 1 | 100 % | 2.80 | 0 | - | - | - | - | - | - |" in out, out     # the eyes there at 1.2 s, the hand at 4.0 s
+    # the eyes there at 1.2 s, the hand at 4.0 s: a lead of 2.8 s
+    assert "| reward | 1 | 1 | 100 % | 2.80 | 0 | - | - | - | - | - | - |" in out, out
     import gzip
     with gzip.open(tmp_path / "reward_gz.txt.gz", "wt") as g:
         g.write(f.read_text())
