@@ -31,6 +31,7 @@ def run_node(node_factory, args=None, spin_period=0.05):
 
     rclpy.init(args=args)
     nodes = []
+    executor = None
     code = 0
     try:
         try:
@@ -70,9 +71,25 @@ def run_node(node_factory, args=None, spin_period=0.05):
         if not stopping:
             raise
     finally:
+        _shutdown_executor(executor)
         close_nodes(nodes)
         _try_shutdown(rclpy)
     return code
+
+
+def _shutdown_executor(executor):
+    """Take every node off the executor before the nodes are destroyed, while their entities
+    still exist: rclpy's EventsExecutor registers a callback in rcl for each entity and
+    aborts the process ("Destroying callback manager with callbacks remaining") if it is
+    destroyed with any left, which a node destroyed first and a garbage collection of the
+    executor at exit could leave to chance (seen once in CI, visual_memory on events,
+    exit -6 after a SIGINT). A failure here must not keep the nodes from closing."""
+    if executor is None:
+        return
+    try:
+        executor.shutdown(timeout_sec=1.0)
+    except Exception as err:     # the context is down, a handle gone: log it, go on
+        print(f"[WARN] executor shutdown: {err}", file=sys.stderr)
 
 
 def _try_shutdown(rclpy):
