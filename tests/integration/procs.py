@@ -11,8 +11,11 @@ import subprocess
 import time
 from pathlib import Path
 
+from gaze_common.graph_cli import TEARDOWN_HUNG
+
 ROOT = Path(__file__).resolve().parents[2]
 INSTALL = ROOT / "install"
+CLI = INSTALL / "lib" / "gaze_common" / "ros2lite"
 
 
 def executable(package, exe):
@@ -148,3 +151,39 @@ class ComposedGraph(Graph):
 
     def node_names(self):
         return set(GRAPH)
+
+
+def _cli_checked(result):
+    """A ros2lite result whose process did not hang in its DDS teardown: the watchdog's
+    stacks (graph_cli.Graph.close) fail the test with where it hung, whatever the exit
+    code the test expected (the watchdog's is 1, an error's too)."""
+    if TEARDOWN_HUNG in (result.stderr or ""):
+        raise AssertionError(f"ros2lite {result.args} hung in its DDS teardown; its threads:\n"
+                             f"{result.stderr}")
+    return result
+
+
+def ros2lite(*args, timeout=60.0):
+    """Run the installed CLI once; its CompletedProcess (text)."""
+    return _cli_checked(subprocess.run([str(CLI), *map(str, args)], capture_output=True,
+                                       text=True, timeout=timeout, env=os.environ.copy()))
+
+
+def ros2lite_many(commands, timeout=90.0):
+    """Run several CLI commands at once; their CompletedProcess results, in order. On a
+    timeout, exactly the PIDs still running are killed."""
+    procs = [subprocess.Popen([str(CLI), *map(str, args)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=os.environ.copy())
+             for args in commands]
+    results = []
+    try:
+        deadline = time.monotonic() + timeout
+        for proc, args in zip(procs, commands):
+            out, err = proc.communicate(timeout=max(0.1, deadline - time.monotonic()))
+            results.append(subprocess.CompletedProcess(args, proc.returncode, out, err))
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=5)
+    return [_cli_checked(r) for r in results]

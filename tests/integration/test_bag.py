@@ -12,13 +12,12 @@ import time
 
 import pytest
 
-from procs import INSTALL, ROOT, spin_until
+from procs import CLI, ROOT, ros2lite, spin_until
 from test_sweep import Watch, _domain
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
 TRIAL = ROOT / "tools" / "trial"
-CLI = INSTALL / "lib" / "gaze_common" / "ros2lite"
 LENGTH = 30.0
 
 
@@ -115,8 +114,7 @@ def test_the_bag_reads_back_with_the_counts_the_recorder_reported(trial_bag):
 
 def test_bag_info_prints_the_same_counts(trial_bag):
     counts, _ = _reported_counts(trial_bag["out"])
-    r = subprocess.run([str(CLI), "bag", "info", str(trial_bag["bag"])], capture_output=True, text=True,
-                       timeout=60)
+    r = ros2lite("bag", "info", trial_bag["bag"])
     assert r.returncode == 0, r.stderr
     info = dict((t, int(n)) for t, n in re.findall(r"Topic: (\S+)\s+\| Type: \S+ \| Count: (\d+)", r.stdout))
     assert info == counts, (info, counts)

@@ -7,17 +7,15 @@ independent runs go in concurrent batches; the list verbs only show what
 discovery found, so their checks poll by re-running until a deadline."""
 import os
 import re
-import subprocess
 import time
 
 import pytest
 import yaml
 
 from gaze_common.ros_env import ensure_localhost
-from procs import INSTALL, ROOT, Proc, start_python
+from procs import CLI, ROOT, Proc, ros2lite, ros2lite_many, start_python
 
 PEER = ROOT / "tests" / "integration" / "peers" / "cli_peer.py"
-CLI = INSTALL / "lib" / "gaze_common" / "ros2lite"
 RATE_HZ = 20.0
 # Names unique to this run: a run of another checkout on the same domain cannot mix in.
 TAG = f"t{os.getpid()}"
@@ -26,30 +24,6 @@ TOPIC = f"/cli_{TAG}/score"
 REMOVE = f"/cli_{TAG}/remove_entity"
 TRIGGER = f"/cli_{TAG}/trigger"
 POINT = f"/cli_{TAG}/point"
-
-
-def ros2lite(*args, timeout=30.0):
-    return subprocess.run([str(CLI), *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=os.environ.copy())
-
-
-def ros2lite_many(commands, timeout=30.0):
-    """Run several CLI commands at once; their CompletedProcess results, in order."""
-    procs = [subprocess.Popen([str(CLI), *map(str, args)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env=os.environ.copy())
-             for args in commands]
-    results = []
-    try:
-        deadline = time.monotonic() + timeout
-        for proc, args in zip(procs, commands):
-            out, err = proc.communicate(timeout=max(0.1, deadline - time.monotonic()))
-            results.append(subprocess.CompletedProcess(args, proc.returncode, out, err))
-    finally:
-        for proc in procs:          # only on a timeout: stop exactly those PIDs
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=5)
-    return results
 
 
 def ros2lite_until(args, done, timeout=10.0):

@@ -2,41 +2,16 @@
 every time, --spin-time honoured, node info, and the param verbs on the nodes' own
 parameter services (set/get round trip, a read-only parameter refused, dump)."""
 import os
-import subprocess
 import time
 
 import pytest
 import yaml
 
-from procs import GRAPH, INSTALL, Graph
+from procs import GRAPH, Graph, ros2lite, ros2lite_many
 
 pytestmark = pytest.mark.graph
 
-CLI = INSTALL / "lib" / "gaze_common" / "ros2lite"
 NODES = sorted(f"/{n}" for n in GRAPH)
-
-
-def run(*args, timeout=60.0):
-    return subprocess.run([str(CLI), *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=os.environ.copy())
-
-
-def run_many(commands, timeout=90.0):
-    procs = [subprocess.Popen([str(CLI), *map(str, a)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, env=os.environ.copy())
-             for a in commands]
-    results = []
-    try:
-        deadline = time.monotonic() + timeout
-        for proc, args in zip(procs, commands):
-            out, err = proc.communicate(timeout=max(0.1, deadline - time.monotonic()))
-            results.append(subprocess.CompletedProcess(args, proc.returncode, out, err))
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=5)
-    return results
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +45,7 @@ def test_node_list_sees_all_five_nodes_twenty_times(graph):
     seen, warnings = [], []
     t0 = time.monotonic()
     for _ in range(4):
-        for r in run_many([["node", "list", "--spin-time", 2]] * 5):
+        for r in ros2lite_many([["node", "list", "--spin-time", 2]] * 5):
             assert r.returncode == 0, r.stderr
             seen.append(r.stdout.split())
             warnings += [line for line in r.stderr.splitlines() if "WARNING" in line]
@@ -81,12 +56,12 @@ def test_node_list_sees_all_five_nodes_twenty_times(graph):
 
 def test_spin_time_is_a_lower_bound(graph):
     t0 = time.monotonic()
-    r = run("node", "list", "--spin-time", 4)
+    r = ros2lite("node", "list", "--spin-time", 4)
     took = time.monotonic() - t0
     assert r.returncode == 0 and r.stdout.split() == NODES, r
     assert took >= 4.0, f"--spin-time 4 returned after {took:.2f} s"
     t0 = time.monotonic()
-    r = run("topic", "info", "/right_arm/status", "-v", "--spin-time", 4)
+    r = ros2lite("topic", "info", "/right_arm/status", "-v", "--spin-time", 4)
     took = time.monotonic() - t0
     assert r.returncode == 0, r.stderr
     assert took >= 4.0, f"topic info --spin-time 4 returned after {took:.2f} s"
@@ -100,7 +75,7 @@ def test_node_info_lists_a_nodes_interfaces(graph):
     # A new participant learns a loaded graph's endpoints in bursts, and a node's service
     # endpoints can come more than the 0.3 s settle after its topics (seen once in CI: no
     # service servers listed). As with ros2, a longer --spin-time is the user's answer.
-    r = run("node", "info", "/gaze_sim", "--spin-time", 3)
+    r = ros2lite("node", "info", "/gaze_sim", "--spin-time", 3)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[0] == "/gaze_sim"
@@ -115,12 +90,12 @@ def test_node_info_lists_a_nodes_interfaces(graph):
     assert "/joint_states: sensor_msgs/msg/JointState" in section["Publishers"]
     assert "/gaze_sim/reset_trial: gaze_interfaces/srv/ResetTrial" in section["Service Servers"]
     assert "/right_arm/status: gaze_interfaces/msg/ArmStatus" in section["Subscribers"]
-    missing = run("node", "info", "/no_such_node", "--timeout", 0.5)
+    missing = ros2lite("node", "info", "/no_such_node", "--timeout", 0.5)
     assert missing.returncode == 1 and "not found" in missing.stderr
 
 
 def test_param_verbs_round_trip_and_refuse_read_only(graph):
-    listed, before, described, dumped = run_many([
+    listed, before, described, dumped = ros2lite_many([
         ["param", "list", "/gaze_arbiter"], ["param", "get", "/gaze_arbiter", "n_imagined"],
         ["param", "describe", "/gaze_arbiter", "n_imagined", "table_z"],
         ["param", "dump", "/gaze_arbiter"]])
@@ -135,9 +110,9 @@ def test_param_verbs_round_trip_and_refuse_read_only(graph):
     assert dump["/gaze_arbiter"]["ros__parameters"]["n_imagined"] == 20
     assert dump["/gaze_arbiter"]["ros__parameters"]["strategy"] == "reward"
 
-    set_ok = run("param", "set", "/gaze_arbiter", "n_imagined", 7)
+    set_ok = ros2lite("param", "set", "/gaze_arbiter", "n_imagined", 7)
     assert set_ok.returncode == 0 and set_ok.stdout.strip() == "Set parameter successful", set_ok
-    after, read_only, bad, unknown = run_many([
+    after, read_only, bad, unknown = ros2lite_many([
         ["param", "get", "/gaze_arbiter", "n_imagined"],
         ["param", "set", "/gaze_arbiter", "table_z", 0.3],
         ["param", "set", "/gaze_arbiter", "n_imagined", 0],
@@ -146,5 +121,5 @@ def test_param_verbs_round_trip_and_refuse_read_only(graph):
     assert read_only.returncode == 1 and "read-only" in read_only.stderr and "table_z" in read_only.stderr
     assert bad.returncode == 1 and "n_imagined" in bad.stderr, bad.stderr
     assert unknown.returncode == 1 and "not declared" in unknown.stderr and "n_imagined" in unknown.stderr
-    again = run("param", "get", "/gaze_arbiter", "n_imagined", "--hide-type")
+    again = ros2lite("param", "get", "/gaze_arbiter", "n_imagined", "--hide-type")
     assert again.stdout.strip() == "7"          # the refused 0 changed nothing

@@ -45,6 +45,7 @@ imported after :func:`gaze_common.ros_env.ensure_localhost`.
 """
 import argparse
 import contextlib
+import faulthandler
 import math
 import os
 import sys
@@ -65,6 +66,18 @@ DISCOVERY_TOPIC = "ros_discovery_info"   # where every participant tells its nod
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 NAMED_TOPICS = ("/parameter_events", "/rosout")   # every rclpy node publishes on one of them
 POLL = 0.02
+#: s the DDS teardown may take once a verb is done; past it the process prints every thread's
+#: stack and exits 1 (faulthandler's watchdog, a C thread: it fires with the GIL held too)
+TEARDOWN_TIMEOUT = 10.0
+
+
+def watchdog_header(seconds):
+    """The first line faulthandler writes when ``dump_traceback_later(seconds)`` fires."""
+    minutes, secs = divmod(int(seconds), 60)
+    return f"Timeout ({minutes // 60}:{minutes % 60:02d}:{secs:02d})!"
+
+
+TEARDOWN_HUNG = watchdog_header(TEARDOWN_TIMEOUT)
 
 
 class CliError(Exception):
@@ -172,11 +185,19 @@ class Graph:
         return True
 
     def close(self):
+        """Tear the node and the DDS participant down now, under a watchdog: a verb's
+        answer is out, and a teardown that hangs (once in CI, 87 s after `param get`'s error
+        was printed, cause not known) must end the process loudly with the stacks that show
+        where, not keep its caller waiting. The context is destroyed here, not at interpreter
+        exit, so that Fast DDS deletes the participant while the watchdog is armed; it stays
+        armed to the end of the process."""
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT, exit=True)
         try:
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
         finally:
             self._rclpy.try_shutdown()
+            self._rclpy.get_default_context().destroy()
 
     def spin_once(self, timeout):
         self.executor.spin_once(timeout_sec=max(0.0, timeout))

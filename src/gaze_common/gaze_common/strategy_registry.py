@@ -45,6 +45,11 @@ class Entry(NamedTuple):
 def _entries(path: tuple) -> tuple:
     found = {}
     for dist in distributions(path=list(path)):
+        # a substring test of entry_points.txt before any parsing: parsing every one of a
+        # venv's ~240 distributions' metadata cost 0.05-0.16 s at each node's start
+        # (bench/startup.py), and only a few mention the group
+        if GROUP not in (dist.read_text("entry_points.txt") or ""):
+            continue
         dist_name = re.sub(r"[-_.]+", "_", dist.metadata["Name"] or "?").lower()   # as its package is named
         for ep in dist.entry_points:
             if ep.group != GROUP:
