@@ -13,7 +13,10 @@ from gaze_experiments.sweep.graph_options import LEAN_ARGS
 from graphprobe import Probe
 from procs import ComposedGraph, Graph
 
-LENGTH = 60.0
+# 40 s: 86 decision points at seed 21, enough to part two trials that differ; at 60 s and a
+# 2x cap this was the suite's longest test (79 s of its 746; now 56 s)
+LENGTH = 40.0
+CAP = 3.0      # an rtf cap well below the uncapped graph's (about 8 here)
 # arms and gaze named, as sweeps and tools/trial name them: discovered, a node matched
 # late is left out of the first trial's first points (CI: the first trial parted at event 0)
 NAMED = ["-p", "arms:=right,left", "-p", "gaze:=expected"]
@@ -84,8 +87,8 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
     try:
         graph.wait_visible(ros_node)
         runs["rtf 0"] = _trial(probe, seed=21)
-        assert probe.set_params("gaze_sim", {"real_time_factor": 2.0})[0].successful
-        runs["rtf 2"] = _trial(probe, seed=21)
+        assert probe.set_params("gaze_sim", {"real_time_factor": CAP})[0].successful
+        runs[f"rtf {CAP:g}"] = _trial(probe, seed=21)
         assert probe.set_params("gaze_sim", {"real_time_factor": 0.0})[0].successful
         burners = _burners(os.cpu_count() or 2)
         runs["rtf 0, CPU burners"] = _trial(probe, seed=21)
@@ -140,6 +143,6 @@ def test_same_seed_same_trial_at_any_speed_and_load_other_seed_other_trial(ros_n
             (first.digest, first.placed_correct, first.fixations, first.options_executed), name
         assert s.hold_timeouts == 0, name
         assert len(s.digest) == 64 and s.placed_correct >= 1, name
-    assert runs["rtf 2"].real_time_factor < 2.2          # the cap did hold the simulation back
+    assert runs[f"rtf {CAP:g}"].real_time_factor < 1.1 * CAP    # the cap did hold the simulation back
     assert other.digest != first.digest
     assert all(c == 0 for c in codes.values()), graph.outputs()
