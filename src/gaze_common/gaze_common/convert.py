@@ -8,16 +8,8 @@ from array import array
 
 import numpy as np
 
-from gaze_common import strategy_registry
-from gaze_common.vocabulary import (
-    CONDITION_RANGES,
-    DECISION_TIME_MODES,
-    DEPTH_PLANES,
-    KIND_NAMES,
-    N_OPTIONS,
-    SEARCHES,
-    condition_range,
-)
+from gaze_common import condition_table
+from gaze_common.vocabulary import KIND_NAMES, N_OPTIONS, condition_range
 
 #: Positions in messages (robot frame) farther than this from the robot are refused:
 #: the iCub's table top lies within 1 m, so anything beyond is a fault, not a place.
@@ -84,24 +76,13 @@ def point_reason(point, what):
 
 
 def conditions_reason(c, check_trial_id=True):
-    """None if a TrialConditions message is acceptable, else the first reason it is not."""
-    if not all(np.isfinite([getattr(c, name) for name, _, _ in CONDITION_RANGES])):
-        return "conditions must be finite numbers"
-    for name, lo, hi in CONDITION_RANGES:
-        value = getattr(c, name)
-        if not lo <= value <= hi:
-            return f"{name} must be in [{lo}, {hi}], got {value}"
-    why = strategy_registry.reason(c.strategy)     # a registered gaze strategy, or the oracle
+    """None if a TrialConditions message is acceptable, else the first reason it is not:
+    the table's ranges and choices (gaze_common.condition_table.message_reason; '' is
+    the default of the conditions whose entry says so, refused for the depth plane: a
+    client that does not set it was written for another camera)."""
+    why = condition_table.message_reason(c)
     if why:
         return why
-    if c.decision_time_mode not in ("",) + DECISION_TIME_MODES:
-        return (f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
-                f"got {c.decision_time_mode[:40]!r}")
-    if c.search not in SEARCHES + ("",):
-        return f"search must be one of {', '.join(SEARCHES)}, got {c.search[:40]!r}"
-    if c.depth_plane not in DEPTH_PLANES:
-        # no default for '': a client that does not set it was written for another camera
-        return f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {c.depth_plane[:40]!r}"
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
     return None
@@ -109,7 +90,19 @@ def conditions_reason(c, check_trial_id=True):
 
 def search_of(c) -> str:
     """The search a TrialConditions message asks for ("" means "raster")."""
-    return c.search or "raster"
+    return condition_table.message_value(c, "search")
+
+
+def conditions_msg(c):
+    """The TrialConditions message of conditions ``c`` (any object with the table's names as
+    attributes: gaze_experiments.conditions.Conditions, another message)."""
+    from gaze_interfaces.msg import TrialConditions
+    return TrialConditions(**condition_table.message_fields(c))
+
+
+def conditions_of_msg(msg) -> dict:
+    """{condition: value} of a TrialConditions message, '' read as what it means."""
+    return {e.name: condition_table.message_value(msg, e.name) for e in condition_table.TABLE}
 
 
 def arm_status_reason(msg, arm):

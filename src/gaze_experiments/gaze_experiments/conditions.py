@@ -1,99 +1,93 @@
-"""Trial conditions as plain data: defaults (the paper's), parsing and validation. ROS-free.
+"""Trial conditions as plain data: defaults (the paper's, Sec. 3), parsing, validation and
+the command lines' condition flags, all derived from gaze_common.condition_table. ROS-free.
 
 Units are SI (REP-103): threshold in metres, fields of view in radians, times in
 seconds. The command line and YAML files also accept ``fov: 60x40`` in degrees,
-the way the paper names its conditions.
+the way the paper names its conditions (a group of the table), and ``noise`` for
+noise_factor (an alias).
 """
+import dataclasses
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, fields
 
-from gaze_common import strategy_registry
-from gaze_common.vocabulary import (
-    CONDITION_RANGES,
-    DECISION_TIME_MODES,
-    DEFAULT_CONDITIONS,
-    DEPTH_PLANES,
-    SEARCHES,
-    SEED_RANGE,
-)
-
-_D = DEFAULT_CONDITIONS
+from gaze_common import condition_table as table
+from gaze_common.cli_types import finite_float, list_of
 
 
-@dataclass(frozen=True)
-class Conditions:
-    seed: int = _D["seed"]
-    threshold: float = _D["threshold"]              # m
-    noise_factor: float = _D["noise_factor"]        # k
-    fov_horizontal: float = _D["fov_horizontal"]    # rad
-    fov_vertical: float = _D["fov_vertical"]        # rad
-    trial_length: float = _D["trial_length"]        # s of sim time
-    initial_objects: int = _D["initial_objects"]
-    strategy: str = _D["strategy"]
-    decision_time_mode: str = _D["decision_time_mode"]   # free | measured | fixed
-    decision_time_s: float = _D["decision_time_s"]       # s charged per decision when fixed
-    search: str = _D["search"]                           # raster (the paper's) | map
-    depth_plane: str = _D["depth_plane"]            # table | mid_height (the camera's cast plane)
+def _fov_deg(self):
+    return tuple(e.shown_value(getattr(self, e.name)) for e in table.group_members("fov"))
 
-    @property
-    def fov_deg(self):
-        return (round(math.degrees(self.fov_horizontal), 3), round(math.degrees(self.fov_vertical), 3))
 
-    def validate(self):
-        """Raise ValueError naming the first invalid field."""
-        for name, lo, hi in (*CONDITION_RANGES, ("seed", *SEED_RANGE)):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"{name} must be in [{lo}, {hi}], got {value!r}")
-        strategy_registry.check(self.strategy)     # a registered gaze strategy, or the oracle
-        if self.decision_time_mode not in DECISION_TIME_MODES:
-            raise ValueError(f"decision_time_mode must be one of {', '.join(DECISION_TIME_MODES)}, "
-                             f"got {self.decision_time_mode!r}")
-        if self.search not in SEARCHES:
-            raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {self.search!r}")
-        if self.depth_plane not in DEPTH_PLANES:
-            raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {self.depth_plane!r}")
-        return self
+def _validate(self):
+    """Raise ValueError naming the first invalid field: the numbers in range (those a
+    message is held to first, as before the table), then the strings' choices."""
+    numbers = sorted((e for e in table.TABLE if e.numeric and e.ranged), key=lambda e: not e.message_range)
+    for e in numbers:
+        why = e.range_reason(getattr(self, e.name))
+        if why:
+            raise ValueError(why)
+    for e in table.TABLE:
+        if e.type is not str:
+            continue
+        value = getattr(self, e.name)
+        if e.check is not None:
+            e.check(value)               # the strategy: a registered one, or the oracle
+        else:
+            why = e.choice_reason(value)
+            if why:
+                raise ValueError(why)
+    return self
 
-    def as_dict(self):
-        return asdict(self)
 
-    def key(self):
-        """A stable identity of the conditions (for resuming sweeps)."""
-        d = self.as_dict()
-        return tuple((k, round(v, 9) if isinstance(v, float) else v) for k, v in sorted(d.items()))
+def _as_dict(self):
+    return asdict(self)
+
+
+def _key(self):
+    """A stable identity of the conditions (for resuming sweeps)."""
+    d = self.as_dict()
+    return tuple((k, round(v, 9) if isinstance(v, float) else v) for k, v in sorted(d.items()))
+
+
+#: one trial's conditions: a field per entry of gaze_common.condition_table, in its order,
+#: the paper's value as default
+Conditions = dataclasses.make_dataclass(
+    "Conditions", [(e.name, e.type, dataclasses.field(default=e.default)) for e in table.TABLE],
+    frozen=True, namespace={"fov_deg": property(_fov_deg), "validate": _validate, "as_dict": _as_dict,
+                            "key": _key, "__doc__": "One trial's conditions (gaze_common.condition_table)."})
+Conditions.__module__ = __name__
 
 
 def parse_fov(text):
     """'60x40' (degrees) -> (h, v) in radians."""
-    try:
-        h, v = (float(x) for x in str(text).lower().split("x"))
-    except ValueError:
-        raise ValueError(f"fov must look like 60x40 (degrees), got {text!r}") from None
-    return math.radians(h), math.radians(v)
+    return tuple(table.parse_group("fov", text).values())
 
 
 def make_conditions(mapping=None, **overrides):
-    """Conditions from a mapping (YAML) and keyword overrides; unknown keys are errors."""
+    """Conditions from a mapping (YAML) and keyword overrides; unknown keys are errors.
+    A group ('fov': '60x40') sets its members, an alias ('noise') its condition."""
     data = dict(mapping or {})
     data.update({k: v for k, v in overrides.items() if v is not None})
-    if "fov" in data:
-        data["fov_horizontal"], data["fov_vertical"] = parse_fov(data.pop("fov"))
-    if "noise" in data:
-        data["noise_factor"] = data.pop("noise")
+    for group in dict.fromkeys(e.group for e in table.TABLE if e.group):
+        if group in data:
+            data.update(table.parse_group(group, data.pop(group)))
+    for e in table.TABLE:
+        if e.alias and e.alias in data:
+            data[e.name] = data.pop(e.alias)
     known = {f.name for f in fields(Conditions)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise ValueError(f"unknown condition(s) {unknown}; known: {sorted(known | {'fov', 'noise'})}")
+        extra = {e.group for e in table.TABLE if e.group} | {e.alias for e in table.TABLE if e.alias}
+        raise ValueError(f"unknown condition(s) {unknown}; known: {sorted(known | extra)}")
     for f in fields(Conditions):
-        if f.name not in data or f.type not in ("float", float, "int", int):
+        if f.name not in data or f.type not in (float, int):
             continue
         value = data[f.name]
         try:
             if isinstance(value, bool):
                 raise TypeError
             number = float(value)
-            if f.type in ("int", int):
+            if f.type is int:
                 if not math.isfinite(number) or number != int(number):
                     raise ValueError(f"{f.name} must be an integer, got {value!r}")
                 number = int(number)
@@ -105,3 +99,60 @@ def make_conditions(mapping=None, **overrides):
             raise ValueError(f"{f.name} must be a number, got {value!r}") from None
         data[f.name] = number
     return Conditions(**data).validate()
+
+
+# -- command lines -------------------------------------------------------------------------
+
+def _dest(flag):
+    return flag.lstrip("-").replace("-", "_")
+
+
+def _condition_key(e):
+    """The make_conditions key a flag's value goes under: its group, or its name."""
+    return e.group or e.name
+
+
+def add_condition_flags(ap, sweep=False):
+    """Add a flag per table entry that has one: run_trial's (one value each; a string's
+    choices checked by argparse) or, with ``sweep``, the sweep's (comma lists crossed with
+    each other, or one value). The ranges are make_conditions' to check (the callers'
+    main: exit 2 with the reason, which names the condition)."""
+    for e in table.flag_entries(sweep):
+        flag = (e.sweep_flag or e.flag) if sweep else e.flag
+        kw = {"help": table.flag_help(e, sweep)}
+        if e.group or e.type is str:
+            item = str
+        else:
+            item = e.type
+        if sweep and e.sweep == "list":
+            # a comma list that names nothing would cross to no condition: a sweep of no trials
+            kw["type"] = list_of(finite_float if item is float else item)
+        elif e.type is str and not e.group and not sweep:
+            kw["choices"] = e.choice_values()
+        elif item is not str:
+            kw["type"] = item
+        ap.add_argument(flag, **kw)
+
+
+def flag_values(args, sweep=False):
+    """{make_conditions key: value} of the condition flags given (None: not given), in table
+    order; the sweep's lists as lists."""
+    out = {}
+    for e in table.flag_entries(sweep):
+        value = getattr(args, _dest((e.sweep_flag or e.flag) if sweep else e.flag))
+        if value is not None:
+            out[_condition_key(e)] = value
+    return out
+
+
+def crossed_flags(sweep_args):
+    """(the sweep's list flags given, as {key: values}; its one-value flags given)."""
+    lists, ones = {}, {}
+    for e in table.flag_entries(sweep=True):
+        value = getattr(sweep_args, _dest(e.sweep_flag or e.flag))
+        if e.sweep == "list":
+            if value:
+                lists[_condition_key(e)] = value
+        elif value is not None:
+            ones[_condition_key(e)] = value
+    return lists, ones
