@@ -50,18 +50,17 @@ import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import NamedTuple
 
-from gaze_common import strategy_registry
+from gaze_common import condition_table, strategy_registry
 from gaze_common.cli_types import condition, float_in, positive_int
 from gaze_common.numerics import describe
-from gaze_common.vocabulary import ORACLE, PAPER_STRATEGIES
+from gaze_common.vocabulary import DEFAULT_CONDITIONS, ORACLE, PAPER_DECISION_TIME_S, PAPER_STRATEGIES
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
 from gaze_experiments.sweep.cli import RTF_RANGE, add_backend_args, domain_id, graph_options
 
-PAPER_LENGTH = 300.0
+PAPER_LENGTH = DEFAULT_CONDITIONS["trial_length"]       # Sec. 3: 5-minute trials
 ORACLE_TRIALS = 5                       # a bound needs few seeds
 BASELINES = ("random", "round_robin")
 
@@ -82,13 +81,42 @@ STRATEGY_STYLE = _strategy_styles()
 KNOWN_STRATEGIES = tuple(STRATEGY_STYLE)
 #: the registered strategies beyond the paper's (reported against it, not as findings)
 NEW_STRATEGIES = tuple(s for s in KNOWN_STRATEGIES if s not in PAPER_STRATEGIES and s != ORACLE)
-PAPER_DECISION_TIME_S = 0.65
 
-# Condition columns the results file may lack (older sweeps): their values when absent.
-EXTRA_DEFAULTS = {"depth_plane": "table", "decision_time_mode": "free", "decision_time_s": None,
-                  "search": "raster"}
-EXTRA_CHOICES = {"depth_plane": ("table", "mid_height"), "decision_time_mode": ("free", "measured", "fixed"),
-                 "search": ("raster", "map")}
+# -- the conditions of a cell (gaze_common.condition_table, read when called) ---------------
+# A cell's conditions are the table's cell-key conditions. Those of the first results layout
+# are in every row; the later ones ("extras") a results file may lack (older sweeps): a row
+# without one takes its default, or the value DIR/condition_defaults.json names. An extra
+# that matters only under another's value (decision_time_s: mode fixed) is None otherwise.
+
+#: summary.csv's extras columns, in the order the committed records have them; an extra newer
+#: than these follows them in the table's cell-key order
+_SUMMARY_EXTRAS = ("depth_plane", "decision_time_mode", "decision_time_s", "search")
+
+
+def _cell_entries():
+    return sorted((e for e in condition_table.TABLE if e.cell is not None), key=lambda e: e.cell)
+
+
+def _is_extra(e):
+    return e.since != 1
+
+
+def extra_defaults():
+    """{extra: its value when a row lacks it}: the table's default (None for a condition that
+    applies only under another's value)."""
+    es = {e.name: e for e in _cell_entries() if _is_extra(e)}
+    order = [n for n in _SUMMARY_EXTRAS if n in es] + [n for n in es if n not in _SUMMARY_EXTRAS]
+    return {n: (None if es[n].applies else es[n].default) for n in order}
+
+
+def extra_choices():
+    """{extra: its values} of the extras with fixed choices."""
+    return {n: condition_table.entry(n).choice_values() for n in extra_defaults()
+            if condition_table.entry(n).type is str and condition_table.entry(n).choice_values()}
+
+
+EXTRA_DEFAULTS = extra_defaults()        # as at import; the functions read the table when called
+EXTRA_CHOICES = extra_choices()
 DEFAULTS_FILE = "condition_defaults.json"
 
 
@@ -98,56 +126,107 @@ def label(strategy):
 
 # -- conditions as values -----------------------------------------------------------------
 
-class Cond(NamedTuple):
-    """The identity of a condition (a cell is a Cond and a strategy): the values, rounded."""
-    threshold: float            # m
-    noise_factor: float
-    fov: tuple                  # (h, v) deg
-    trial_length: float         # s
-    initial_objects: int
-    depth_plane: str
-    decision_time_mode: str
-    decision_time_s: float      # None unless the mode is fixed
-    search: str
+class Cond(tuple):
+    """The identity of a condition (a cell is a Cond and a strategy): the values of the table's
+    cell-key conditions, rounded to their ``digits``, in cell-key order, a group (the fields of
+    view) as one tuple in its shown unit ((h, v) deg). Read as attributes (``c.threshold``,
+    ``c.fov``); compared and hashed as its (name, value) pairs."""
+    __slots__ = ()
+
+    def __new__(cls, values):
+        return tuple.__new__(cls, tuple(dict(values).items()))
+
+    def __getattr__(self, name):
+        for k, v in tuple.__iter__(self):
+            if k == name:
+                return v
+        raise AttributeError(f"Cond has no condition {name!r}")
+
+    def _asdict(self):
+        return dict(tuple.__iter__(self))
+
+    def _replace(self, **changes):
+        d = self._asdict()
+        unknown = set(changes) - set(d)
+        if unknown:
+            raise ValueError(f"Cond has no conditions {sorted(unknown)}")
+        d.update(changes)
+        return Cond(d)
 
     def extras(self):
-        return {k: getattr(self, k) for k in EXTRA_DEFAULTS}
+        d = self._asdict()
+        return {k: d[k] for k in extra_defaults() if k in d}
+
+    def __repr__(self):
+        return "Cond(" + ", ".join(f"{k}={v!r}" for k, v in tuple.__iter__(self)) + ")"
 
 
-def make_cond(threshold, noise_factor, fov, trial_length, initial_objects, extras):
-    mode = extras["decision_time_mode"]
-    dt = extras.get("decision_time_s")
-    if mode == "fixed":
-        if dt is None or not math.isfinite(float(dt)) or float(dt) < 0:
-            raise ValueError(f"decision_time_mode fixed needs a decision_time_s >= 0, got {dt!r}")
-        dt = round(float(dt), 6)
-    else:
-        dt = None
-    return Cond(round(float(threshold), 9), round(float(noise_factor), 6),
-                (round(float(fov[0]), 3), round(float(fov[1]), 3)), round(float(trial_length), 3),
-                int(initial_objects), str(extras["depth_plane"]), str(mode), dt, str(extras["search"]))
+def make_cond(values):
+    """The Cond of ``values``: {condition (a group's name for its members, in the shown
+    unit): value}, one for each of the table's cell-key conditions."""
+    out = {}
+    for e in _cell_entries():             # first: a condition that applies only under another's value
+        if e.applies:
+            on, when = e.applies
+            v = values.get(e.name)
+            if values[on] == when:
+                if v is None or not math.isfinite(float(v)) or float(v) < e.low:
+                    raise ValueError(f"{on} {when} needs a {e.name} >= {e.low:g}, got {v!r}")
+                out[e.name] = round(float(v), e.digits)
+            else:
+                out[e.name] = None
+    cond = {}
+    for e in _cell_entries():
+        if e.group:
+            if e.group not in cond:
+                members = condition_table.group_members(e.group)
+                cond[e.group] = tuple(round(float(v), m.digits) for m, v in zip(members, values[e.group]))
+        elif e.name in out:
+            cond[e.name] = out[e.name]
+        elif e.type is float:
+            cond[e.name] = round(float(values[e.name]), e.digits)
+        else:
+            cond[e.name] = e.type(values[e.name])
+    return Cond(cond)
+
+
+def base_values():
+    """The values of the cell conditions that every row has: the paper's (a group in its
+    shown unit: the FoV (60, 40) deg)."""
+    out = {}
+    for e in _cell_entries():
+        if _is_extra(e):
+            continue
+        if e.group:
+            out.setdefault(e.group, tuple(m.shown_value(m.default) for m in condition_table.group_members(e.group)))
+        else:
+            out[e.name] = e.default
+    return out
 
 
 def check_extras(mapping, where):
+    known = extra_defaults()
     for k, v in mapping.items():
-        if k not in EXTRA_DEFAULTS:
-            raise ValueError(f"{where}: unknown condition {k!r}; known: {', '.join(EXTRA_DEFAULTS)}")
-        if k in EXTRA_CHOICES and v not in EXTRA_CHOICES[k]:
-            raise ValueError(f"{where}: {k} must be one of {', '.join(EXTRA_CHOICES[k])}, got {v!r}")
-        if k == "decision_time_s" and v is not None:
+        if k not in known:
+            raise ValueError(f"{where}: unknown condition {k!r}; known: {', '.join(known)}")
+        e = condition_table.entry(k)
+        choices = extra_choices().get(k)
+        if choices and v not in choices:
+            raise ValueError(f"{where}: {k} must be one of {', '.join(choices)}, got {v!r}")
+        if e.numeric and v is not None:
             try:
-                ok = math.isfinite(float(v)) and float(v) >= 0
+                ok = math.isfinite(float(v)) and float(v) >= e.low
             except (TypeError, ValueError):
                 ok = False
             if not ok:
-                raise ValueError(f"{where}: decision_time_s must be a number >= 0, got {v!r}")
+                raise ValueError(f"{where}: {k} must be a number >= {e.low:g}, got {v!r}")
     return mapping
 
 
 def load_defaults(out):
     """The record's condition defaults: EXTRA_DEFAULTS, overridden by DIR/condition_defaults.json
     (keys starting with '_' are comments). Returns (defaults, the overridden keys)."""
-    d = dict(EXTRA_DEFAULTS)
+    d = extra_defaults()
     path = Path(out) / DEFAULTS_FILE
     if not path.exists():
         return d, {}
@@ -163,20 +242,29 @@ def load_defaults(out):
 
 
 def row_cond(row, defaults):
-    """The Cond of a results row; a condition column it lacks (or leaves empty) takes ``defaults``."""
-    ex = {}
-    for k, dflt in defaults.items():
+    """The Cond of a results row; a condition column it lacks (or leaves empty) takes ``defaults``
+    (an extra newer than ``defaults``: its own, extra_defaults)."""
+    values = {}
+    for k, dflt in {**extra_defaults(), **defaults}.items():
         v = row.get(k, "")
-        ex[k] = dflt if v in ("", None) else v
-    if ex.get("decision_time_s") not in (None, ""):
-        ex["decision_time_s"] = float(ex["decision_time_s"])
-    return make_cond(row["threshold"], row["noise_factor"], (row["fov_h_deg"], row["fov_v_deg"]),
-                     row["trial_length"], row["initial_objects"], ex)
+        v = dflt if v in ("", None) else v
+        e = condition_table.entry(k)
+        values[k] = e.type(v) if (e.numeric and v not in (None, "")) else v
+    for e in _cell_entries():
+        if _is_extra(e):
+            continue
+        if e.group:
+            values.setdefault(e.group, []).append(row[e.column])
+        else:
+            values[e.name] = row[e.column]
+    return make_cond(values)
 
 
-REQUIRED_COLUMNS = ("key", "strategy", "seed", "base_seed", "trial_index", "threshold", "noise_factor",
-                    "fov_h_deg", "fov_v_deg", "trial_length", "initial_objects", "placed_correct",
-                    "fixations", "decisions", "decisions_searching", "decision_time_mean",
+#: the trial's identity (the strategy, then the seed), then the cell conditions every row has
+REQUIRED_COLUMNS = ("key", *(e.column for e in sorted((e for e in condition_table.TABLE
+                                                      if e.since == 1 and e.cell is None), key=lambda e: not e.lead)),
+                    "base_seed", "trial_index", *(e.column for e in _cell_entries() if not _is_extra(e)),
+                    "placed_correct", "fixations", "decisions", "decisions_searching", "decision_time_mean",
                     "decision_time_informed_mean", "decision_time_max", "hold_timeouts", "lockstep")
 
 
@@ -250,25 +338,24 @@ class Panel:
         return float(value[0] * value[1]) if self.var == "fov" else float(value)
 
     def cond(self, value, variant, defaults):
-        ex = dict(defaults)
-        ex.update(self.fixed)
-        ex.update(variant)
-        thr, k, fov = 0.01, 1.0, (60, 40)
+        values = {**base_values(), **extra_defaults(), **defaults, **self.fixed, **variant}
+        values["trial_length"] = self.length
         if self.var == "threshold":
-            thr = value / 100.0
+            values["threshold"] = value / 100.0
         elif self.var == "noise":
-            k = value
+            values["noise_factor"] = value
         else:
-            fov = value
-        return make_cond(thr, k, fov, self.length, 4, ex)
+            values["fov"] = value
+        return make_cond(values)
 
     def held(self, defaults=None):
         """The conditions this panel holds away from the defaults (for titles), its variants aside."""
-        ex = dict(defaults or EXTRA_DEFAULTS)
+        known = extra_defaults()
+        ex = dict(defaults or known)
         ex.update(self.fixed)
         varied = {k for v in self.variants for k in v}
         parts = [f"{k.replace('_', ' ')} {v}" for k, v in ex.items()
-                 if k not in varied and k != "decision_time_s" and v != EXTRA_DEFAULTS[k]]
+                 if k not in varied and not condition_table.entry(k).applies and v != known.get(k)]
         if "decision_time_mode" not in varied and ex["decision_time_mode"] == "fixed":
             parts = [x for x in parts if not x.startswith("decision time")]
             parts.append(f"decision time fixed {float(ex['decision_time_s']):g} s")
@@ -364,10 +451,15 @@ def sweep_plan(panels, defaults):
     base_seed = base_seed.pop()
     plan, seen = [], {}
     for (c, s), n in cells.items():
-        m = {"threshold": c.threshold, "noise_factor": c.noise_factor, "fov": f"{c.fov[0]:g}x{c.fov[1]:g}",
-             "trial_length": c.trial_length, "initial_objects": c.initial_objects}
-        for k, v in c.extras().items():
-            if v != EXTRA_DEFAULTS[k] and v is not None:
+        # every condition the rows always had; an extra only away from its default
+        extras, m = extra_defaults(), {}
+        for k, v in c._asdict().items():
+            if k in extras:
+                if v != extras[k] and v is not None:
+                    m[k] = v
+            elif isinstance(v, tuple):          # a group: "60x40"
+                m[k] = "x".join(f"{x:g}" for x in v)
+            else:
                 m[k] = v
         try:
             specs = build_plan([make_conditions(m)], [s], n, base_seed)
@@ -441,12 +533,11 @@ def series_label(p, vi, s):
 # -- summaries --------------------------------------------------------------------------
 
 SUMMARY_COLUMNS = ["panel", "condition", "x", "variant", "strategy", "n", "planned", "mean", "sd", "ci_low",
-                   "ci_high", "ci_half_width", "decision_time_mean_s", "fixations_mean", "depth_plane",
-                   "decision_time_mode", "decision_time_s", "search"]
+                   "ci_high", "ci_half_width", "decision_time_mean_s", "fixations_mean", *EXTRA_DEFAULTS]
 
 
 def summarise(panels, rows, defaults=None):
-    defaults = defaults or dict(EXTRA_DEFAULTS)
+    defaults = defaults or extra_defaults()
     out = []
     for p in panels:
         cells = Cells(rows, defaults, p.base_seed)
@@ -462,9 +553,7 @@ def summarise(panels, rows, defaults=None):
                             "ci_low": sm.low, "ci_high": sm.high, "ci_half_width": sm.half_width,
                             "decision_time_mean_s": (sum(dt) / len(dt)) if dt else float("nan"),
                             "fixations_mean": (sum(r["fixations"] for r in rs) / len(rs)) if rs else float("nan"),
-                            "depth_plane": c.depth_plane, "decision_time_mode": c.decision_time_mode,
-                            "decision_time_s": "" if c.decision_time_s is None else c.decision_time_s,
-                            "search": c.search, "_vi": vi})
+                            **{k: "" if v is None else v for k, v in c.extras().items()}, "_vi": vi})
     return out
 
 
@@ -778,7 +867,7 @@ def _verdict_lines(by_group, what="against"):
 # -- the report ------------------------------------------------------------------------------
 
 def findings_report(panels, rows, summary, partial_note="", defaults=None, given_defaults=None):
-    defaults = defaults or dict(EXTRA_DEFAULTS)
+    defaults = defaults or extra_defaults()
     given_defaults = given_defaults or {}
     by = {p.name: p for p in panels}
     base_seed = panels[0].base_seed

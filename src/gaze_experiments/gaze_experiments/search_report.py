@@ -16,9 +16,12 @@ from collections import defaultdict
 
 from gaze_experiments.stats import mean_ci, paired_test
 from gaze_experiments.sweep import read_results
-from gaze_experiments.sweep.results import CELL_COLUMNS, cell_key
+from gaze_experiments.sweep.results import cell_columns, cell_key
 
-_COLUMNS = [c for c in CELL_COLUMNS if c != "search"]
+
+def _columns():
+    """The cell columns but the search (the table's, when called)."""
+    return [c for c in cell_columns() if c != "search"]
 
 
 def cell_of(row):
@@ -37,7 +40,7 @@ def report(rows):
         by_seed = cells[cell_of(r)][r.get("search") or "raster"]
         if r["seed"] in by_seed:
             raise ValueError(f"two rows of {r['strategy']} seed {r['seed']} search {r.get('search') or 'raster'} "
-                             f"in one cell ({dict(zip(_COLUMNS, cell_of(r)[1:]))}): "
+                             f"in one cell ({dict(zip(_columns(), cell_of(r)[1:]))}): "
                              "one would replace the other")
         by_seed[r["seed"]] = r
     lines = ["| strategy | FoV (deg) | thr (cm) | k | s | objects | plane | decisions | n | "
@@ -50,7 +53,7 @@ def report(rows):
         if not seeds:
             continue
         strategy, *values = key
-        c = dict(zip(_COLUMNS, values))
+        c = dict(zip(_columns(), values))
         placed = {s: [by[s][i]["placed_correct"] for i in seeds] for s in ("raster", "map")}
         ci = {s: mean_ci(placed[s]) for s in placed}
         d = paired_test(placed["map"], placed["raster"])

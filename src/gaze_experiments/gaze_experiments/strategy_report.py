@@ -18,16 +18,22 @@ from gaze_common import strategy_registry
 from gaze_common.vocabulary import ORACLE
 from gaze_experiments.search_report import print_report
 from gaze_experiments.stats import mean_ci, paired_test
-from gaze_experiments.sweep.results import CELL_COLUMNS, cell_key
+from gaze_experiments.sweep.results import cell_columns, cell_key
+
+#: the cell columns the title says in words; any other (a condition added to the table) follows
+#: them as "name value"
+_TITLED = ("threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length", "initial_objects",
+           "depth_plane", "search", "decision_time_mode", "decision_time_s")
 
 
 def _cell_title(key):
-    c = dict(zip(CELL_COLUMNS, key))
+    c = dict(zip(cell_columns(), key))
     dt = c["decision_time_mode"]
     return (f"threshold {c['threshold'] * 100:g} cm, k {c['noise_factor']:g}, FoV {c['fov_h_deg']:g}x"
             f"{c['fov_v_deg']:g} deg, {c['trial_length']:g} s, {c['initial_objects']} objects at the start, "
             f"depth plane {c['depth_plane']}, search {c['search']}, decisions "
-            + (f"fixed {c['decision_time_s']:g} s" if dt == "fixed" else dt))
+            + (f"fixed {c['decision_time_s']:g} s" if dt == "fixed" else dt)
+            + "".join(f", {k.replace('_', ' ')} {v}" for k, v in c.items() if k not in _TITLED))
 
 
 def report(rows, baseline="random"):

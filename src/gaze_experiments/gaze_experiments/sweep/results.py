@@ -10,10 +10,11 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from gaze_common.vocabulary import LEGACY_DEPTH_PLANE
+from gaze_common import condition_table as table
 
-CONDITION_COLUMNS = ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg", "fov_v_deg",
-                     "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
+#: the condition columns of the first layout (gaze_common.condition_table: the lead, the
+#: strategy, then each condition's shown column, then the SI ones of the fields of view)
+CONDITION_COLUMNS = table.layout_columns(1)
 SCORE_COLUMNS = ["placed_correct", "placed_wrong", "dropped", "spawned", "spawns_skipped",
                  "fixations", "options_executed", "decisions", "decisions_searching",
                  "decision_time_mean", "decision_time_informed_mean", "decision_time_max",
@@ -27,11 +28,11 @@ COLUMNS_V1 = RUN_COLUMNS[:3] + CONDITION_COLUMNS + SCORE_COLUMNS + RUN_COLUMNS[3
 # "node": where the trial ran (the host name; with Ray also the Ray node id).
 COLUMNS_V2 = COLUMNS_V1 + ["node"]
 # the conditions and the determinism / evaluation figures added since
-ADDED_CONDITION_COLUMNS = ["decision_time_mode", "decision_time_s", "search", "depth_plane"]
+ADDED_CONDITION_COLUMNS = table.layout_columns(3)
 #: the value every row of a file without that column had: the behaviour before the
 #: condition existed (read for the missing column; a row with another value cannot go
-#: into such a file)
-BEFORE_THE_COLUMN = {"decision_time_mode": "free", "search": "raster", "depth_plane": LEGACY_DEPTH_PLANE}
+#: into such a file); the table's ``before`` values
+BEFORE_THE_COLUMN = table.before_the_column()
 ADDED_SCORE_COLUMNS = ["decision_points", "resends", "digest", "longest_wait_right", "longest_wait_left"]
 COLUMNS_V3 = COLUMNS_V2 + ADDED_CONDITION_COLUMNS + ADDED_SCORE_COLUMNS
 # "machine": what the worker's graph computed with (gaze_common.numerics.describe: CPU,
@@ -40,46 +41,69 @@ COLUMNS_V4 = COLUMNS_V3 + ["machine"]
 # "reset_s": the reset's round trip (wall s); "gap_s": wall s from the previous trial's
 # final score on the same simulator to this trial's start, empty for a simulator's first
 # trial. A stall between trials shows in them.
-COLUMNS = COLUMNS_V4 + ["reset_s", "gap_s"]
-LAYOUTS = (COLUMNS, COLUMNS_V4, COLUMNS_V3, COLUMNS_V2, COLUMNS_V1)
+COLUMNS_V5 = COLUMNS_V4 + ["reset_s", "gap_s"]
+# a condition newer than these (condition_table: since None) adds its columns at the end: a
+# layout of its own, so the files above are still read and continued in theirs
+_NEWER = table.layout_columns(None)
+COLUMNS = COLUMNS_V5 + _NEWER if _NEWER else COLUMNS_V5
+LAYOUTS = ((COLUMNS,) if _NEWER else ()) + (COLUMNS_V5, COLUMNS_V4, COLUMNS_V3, COLUMNS_V2, COLUMNS_V1)
 
-INT_COLUMNS = {"trial_index", "base_seed", "seed", "initial_objects", "placed_correct", "placed_wrong",
+
+def _condition_columns(kind):
+    return {c for e in table.TABLE if e.type is kind for c in e.columns}
+
+
+INT_COLUMNS = {"trial_index", "base_seed", "placed_correct", "placed_wrong",
                "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",
                "decisions_searching", "hold_timeouts", "attempt", "worker", "domain", "trial_id",
-               "decision_points", "resends"}
-FLOAT_COLUMNS = {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length",
-                 "fov_horizontal", "fov_vertical", "decision_time_mean", "decision_time_informed_mean",
+               "decision_points", "resends"} | _condition_columns(int)
+FLOAT_COLUMNS = {"decision_time_mean", "decision_time_informed_mean",
                  "decision_time_max", "sim_s", "wall_s", "real_time_factor", "gaze_latency_mean",
                  "gaze_latency_max", "arm_latency_mean", "arm_latency_max", "graph_rtf",
-                 "decision_time_s", "longest_wait_right", "longest_wait_left", "reset_s", "gap_s"}
+                 "longest_wait_right", "longest_wait_left", "reset_s", "gap_s"} | _condition_columns(float)
 
 
 #: the columns of a row that say under which conditions it ran, seed and strategy aside:
-#: rows alike in all of them are trials of one cell of a report. Every report keys its
-#: cells with cell_key, so a condition added here is told apart in all of them.
-CELL_COLUMNS = ("threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length", "initial_objects",
-                "depth_plane", "search", "decision_time_mode", "decision_time_s")
+#: rows alike in all of them are trials of one cell of a report (condition_table: the
+#: entries with a ``cell`` place). Every report keys its cells with cell_key.
+CELL_COLUMNS = table.cell_columns()
+
+
+def cell_columns():
+    """The cell key's columns, read when called: CELL_COLUMNS and any the table has gained
+    since import, so a condition added to either is told apart in every report."""
+    return tuple(dict.fromkeys(CELL_COLUMNS + table.cell_columns()))
 
 
 def cell_key(row, leave_out=()):
-    """The condition cell of a typed results row: its values of CELL_COLUMNS but those in
-    ``leave_out`` (the condition a report compares, e.g. search), in CELL_COLUMNS order.
+    """The condition cell of a typed results row: its values of the cell columns but those
+    in ``leave_out`` (the condition a report compares, e.g. search), in their order.
     A column the row's file predates reads as that code's behaviour (BEFORE_THE_COLUMN)."""
-    unknown = set(leave_out) - set(CELL_COLUMNS)
+    columns = cell_columns()
+    unknown = set(leave_out) - set(columns)
     if unknown:
         raise ValueError(f"not condition columns: {sorted(unknown)}")
-    return tuple(BEFORE_THE_COLUMN.get(c, "") if row.get(c, "") == "" else row[c]
-                 for c in CELL_COLUMNS if c not in leave_out)
+    before = table.before_the_column()
+    return tuple(before.get(c, "") if row.get(c, "") == "" else row[c]
+                 for c in columns if c not in leave_out)
 
 
 def trial_key(c):
-    """The identity of one trial: its conditions and seed (not how it was run)."""
-    h, v = c.fov_deg
-    return (f"{c.strategy}|seed={c.seed}|thr={c.threshold:.6g}|k={c.noise_factor:.6g}|fov={h:g}x{v:g}"
-            f"|len={c.trial_length:g}|init={c.initial_objects}|plane={c.depth_plane}"
-            # conditions added later appear only when not at their default, so older keys stay valid
-            + (f"|dt={c.decision_time_mode}:{c.decision_time_s:g}" if c.decision_time_mode != "free" else "")
-            + (f"|search={c.search}" if c.search != "raster" else ""))
+    """The identity of one trial: its conditions and seed (not how it was run). Conditions
+    added after the first keys appear only when not at their default, so older keys stay
+    valid (condition_table.key_parts)."""
+    return "|".join(table.key_parts(c))
+
+
+def condition_row(c):
+    """The results columns of conditions ``c``: each condition's SI column and its shown one."""
+    out = {}
+    for e in table.TABLE:
+        v = getattr(c, e.name)
+        out[e.name] = v
+        if e.shown:
+            out[e.shown] = e.shown_value(v)
+    return out
 
 
 def encode_row(row, columns=COLUMNS):
@@ -147,6 +171,8 @@ def read_results(path, columns=COLUMNS):
         raise ValueError(f"{path}: its header is not this sweep's columns "
                          f"(first difference at {_first_diff(header, columns)}); use another --out")
     rows, bad = [], 0
+    late_keys = [e for e in table.TABLE if e.column not in header and e.key and e.before is not None
+                 and (e.key_always or e.before != e.default)]
     for line in lines[1:]:
         try:
             fields_ = next(csv.reader([line]))
@@ -163,10 +189,11 @@ def read_results(path, columns=COLUMNS):
             continue
         for c in columns:
             row.setdefault(c, BEFORE_THE_COLUMN.get(c, ""))
-        if "depth_plane" not in header and "|plane=" not in row["key"]:
-            # a row from before the depth plane was a condition: its key names its plane as
-            # trial_key spells it now, so it never passes for a trial of the table plane
-            row["key"] += f"|plane={LEGACY_DEPTH_PLANE}"
+        for e in late_keys:
+            # a row from before the condition (the depth plane): its key names the value it ran
+            # with as trial_key spells it now, so it never passes for a trial of the default
+            if "|" + table.key_prefix(e) not in row["key"]:
+                row["key"] += "|" + e.key.format(**{**row, e.name: e.before})
         rows.append(row)
     return ResultsState(rows, end, torn, bad, True, header)
 
