@@ -14,32 +14,16 @@ import time
 
 import yaml
 
-from gaze_common import strategy_registry
 from gaze_common.cli_types import positive_float
 from gaze_common.ros_env import ensure_localhost
-from gaze_common.vocabulary import DECISION_TIME_MODES, DEPTH_PLANES, SEARCHES
-from gaze_experiments.conditions import make_conditions
+from gaze_experiments.conditions import add_condition_flags, flag_values, make_conditions
 
 
 def parse_args(argv):
     # The conditions' ranges are make_conditions' to check (main: exit 2 with the reason).
     ap = argparse.ArgumentParser(prog="run_trial", description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", help="YAML file of conditions (keys as below, fov as 60x40)")
-    ap.add_argument("--seed", type=int)
-    ap.add_argument("--threshold", type=float, help="reach/grasp sensitivity (m), e.g. 0.01")
-    ap.add_argument("--noise", type=float, help="observation noise factor k")
-    ap.add_argument("--fov", help="field of view HxV in degrees, e.g. 60x40")
-    ap.add_argument("--length", type=float, help="trial length (sim s)")
-    ap.add_argument("--initial-objects", type=int)
-    ap.add_argument("--strategy", choices=strategy_registry.values(),
-                    help="a registered gaze strategy (gaze_common.strategy_registry), or oracle: the "
-                         "task's upper bound (ground-truth beliefs)")
-    ap.add_argument("--decision-time-mode", choices=DECISION_TIME_MODES,
-                    help="how a gaze decision costs task time (default free)")
-    ap.add_argument("--decision-time", type=float, help="s charged per decision in mode fixed (0.65)")
-    ap.add_argument("--search", choices=SEARCHES, help="table search: raster (the paper's) or map")
-    ap.add_argument("--depth-plane", choices=DEPTH_PLANES,
-                    help="the plane the camera casts its estimates onto (default table)")
+    add_condition_flags(ap)      # a flag per condition of gaze_common.condition_table
     ap.add_argument("--graph-timeout", type=positive_float, default=60.0, help="wall s to wait for the graph")
     ap.add_argument("--json", action="store_true", help="print the result row as one JSON line")
     ap.add_argument("--check", action="store_true", help="only validate the conditions and exit")
@@ -55,13 +39,7 @@ def main(argv=None):
                 base = yaml.safe_load(f) or {}
             if not isinstance(base, dict):
                 raise ValueError(f"{args.config}: expected a mapping of conditions")
-        conditions = make_conditions(base, seed=args.seed, threshold=args.threshold,
-                                     noise_factor=args.noise, fov=args.fov,
-                                     trial_length=args.length,
-                                     initial_objects=args.initial_objects, strategy=args.strategy,
-                                     decision_time_mode=args.decision_time_mode,
-                                     decision_time_s=args.decision_time, search=args.search,
-                                     depth_plane=args.depth_plane)
+        conditions = make_conditions(base, **flag_values(args))
     except (OSError, ValueError, yaml.YAMLError) as err:
         print(f"run_trial: {err}", file=sys.stderr)
         return 2

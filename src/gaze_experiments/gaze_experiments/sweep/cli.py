@@ -5,9 +5,9 @@ import os
 import sys
 
 from gaze_common import strategy_registry
-from gaze_common.cli_types import condition, finite_float, float_in, int_in, list_of, nonnegative_float, positive_int
+from gaze_common.cli_types import condition, float_in, int_in, list_of, nonnegative_float, positive_int
 from gaze_common.vocabulary import EXECUTORS, ORACLE, PAPER_STRATEGIES
-from gaze_experiments.conditions import make_conditions
+from gaze_experiments.conditions import add_condition_flags, crossed_flags, make_conditions
 from gaze_experiments.sweep.domains import MAX_DOMAIN
 from gaze_experiments.sweep.graph_options import GraphOptions
 from gaze_experiments.sweep.local import available_cores
@@ -36,24 +36,15 @@ def conditions_from_args(args):
         base = data
     else:
         base = [{}]
-    overrides = {}
-    for arg, key in (("threshold", "threshold"), ("noise", "noise_factor"), ("fov", "fov"),
-                     ("decision_time_mode", "decision_time_mode"), ("search", "search"),
-                     ("depth_plane", "depth_plane")):
-        if getattr(args, arg):
-            overrides[key] = getattr(args, arg)     # a list (parse_args), the values checked below
+    # the list flags' values crossed, in table order; the one-value flags set in every condition
+    overrides, ones = crossed_flags(args)     # the values checked by make_conditions below
     out = []
     keys = list(overrides)
     for b in base:
         for combo in itertools.product(*(overrides[k] for k in keys)):
             m = dict(b)
             m.update(zip(keys, combo))
-            if args.length is not None:
-                m["trial_length"] = args.length
-            if args.initial_objects is not None:
-                m["initial_objects"] = args.initial_objects
-            if args.decision_time_s is not None:
-                m["decision_time_s"] = args.decision_time_s
+            m.update(ones)
             out.append(make_conditions(m))
     return out
 
@@ -73,19 +64,10 @@ def parse_args(argv):
                     help=f"comma-separated, of the registered {', '.join(strategy_registry.names())} "
                          f"(gaze_common.strategy_registry) and {ORACLE} (default: the paper's three); "
                          f"{ORACLE} is the task's upper bound (ground-truth beliefs), not a gaze strategy")
-    # the conditions' ranges are make_conditions' to check (main: exit 2 with the reason)
-    ap.add_argument("--threshold", type=list_of(finite_float), help="comma-separated thresholds (m)")
-    ap.add_argument("--noise", type=list_of(finite_float), help="comma-separated noise factors k")
-    ap.add_argument("--fov", type=name_list, help="comma-separated fields of view HxV (deg)")
-    ap.add_argument("--length", type=float, help="trial length (sim s; default 300)")
-    ap.add_argument("--initial-objects", type=int)
-    ap.add_argument("--depth-plane", type=name_list,
-                    help="comma-separated depth planes of the camera (table, mid_height; default table)")
-    ap.add_argument("--search", type=name_list,
-                    help="comma-separated table searches: raster (default, the paper's), map")
-    ap.add_argument("--decision-time-mode", type=name_list,
-                    help="comma-separated, of free, measured, fixed (default free)")
-    ap.add_argument("--decision-time-s", type=float, help="s charged per gaze decision in mode fixed (0.65)")
+    # a flag per condition of gaze_common.condition_table that the sweep takes (--threshold,
+    # --noise, --fov, --length, ...); the ranges are make_conditions' to check (main: exit 2
+    # with the reason)
+    add_condition_flags(ap, sweep=True)
     ap.add_argument("--conditions", help="YAML list of condition mappings (crossed with the lists above)")
     ap.add_argument("--rtf", type=float_in(*RTF_RANGE), default=0.0,
                     help="simulator real-time factor cap (0: unbounded)")
