@@ -167,6 +167,25 @@ def executor_param():
                                        "callback)", choices=EXECUTORS, read_only=True)
 
 
+def condition_param(name, **overrides):
+    """The Param of trial condition ``name`` from its entry in gaze_common.condition_table:
+    the paper's default, the range or the choices (the strategies': those registered at
+    call time), the table's help and unit. ``overrides``: other Param fields."""
+    from gaze_common import condition_table
+
+    e = condition_table.entry(name)
+    spec = {"default": e.default, "description": e.help + (f" ({e.unit})" if e.unit else "")}
+    if e.ranged:
+        spec.update(low=e.low, high=e.high)
+    elif callable(e.choices):
+        spec["check"] = lambda v: None if v in e.choice_values() else \
+            "must be one of " + ", ".join(e.choice_values())
+    elif e.choices:
+        spec["choices"] = e.choice_values()
+    spec.update(overrides)
+    return Param(name, **spec)
+
+
 def model_file_params(prefix="model_file"):
     """One parameter ``<prefix>_<plane>`` per depth plane: the observation model file of
     that plane ('' = the shipped one). The arbiter and the visual memory declare them."""

@@ -17,10 +17,12 @@ TrialError (its decision counts and times would be silently short).
 import os
 import time
 
-from gaze_interfaces.msg import GazeDecision, Score, TrialConditions
+from gaze_interfaces.msg import GazeDecision, Score
 from gaze_interfaces.srv import ResetTrial
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from gaze_common.convert import conditions_msg
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -119,7 +121,7 @@ class TrialClient(Node):
         crowded = self.other_simulators()
         if crowded:
             raise TrialError(crowded)
-        request = ResetTrial.Request(conditions=TrialConditions(**c.as_dict()))   # the same field names
+        request = ResetTrial.Request(conditions=conditions_msg(c))   # condition_table's message fields
         t_ask = time.monotonic()
         future = self.reset.call_async(request)
         # A graph that dies between two trials never answers: watching for that here,

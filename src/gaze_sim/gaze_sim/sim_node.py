@@ -30,6 +30,7 @@ decision point it holds the clock (lockstep) until the graph has answered
 import math
 import os
 import time
+from types import SimpleNamespace
 
 import numpy as np
 from gaze_interfaces import msg as M
@@ -41,21 +42,20 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image
 
-from gaze_common.convert import conditions_reason, ns_to_time, point_reason, s_to_time, to_point
-from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
-from gaze_common.params import Param, declare_and_validate, executor_param
-from gaze_common.rosnode import ParameterError, run_node
-from gaze_common.strategy_registry import param_check as registered_strategy
-from gaze_common.vocabulary import (
-    DECISION_TIME_MODES,
-    DEFAULT_CONDITIONS,
-    DEPTH_PLANES,
-    ORACLE,
-    SEARCHES,
-    SEED_RANGE,
-    SIDES,
-    condition_range,
+from gaze_common import condition_table
+from gaze_common.convert import (
+    conditions_msg,
+    conditions_of_msg,
+    conditions_reason,
+    ns_to_time,
+    point_reason,
+    s_to_time,
+    to_point,
 )
+from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
+from gaze_common.params import Param, condition_param, declare_and_validate, executor_param
+from gaze_common.rosnode import ParameterError, run_node
+from gaze_common.vocabulary import DEPTH_PLANES, ORACLE, SIDES
 from gaze_sim import world as W
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
 
@@ -96,27 +96,9 @@ PARAMS = [
             read_only=True) for plane in DEPTH_PLANES),
     Param("autostart", True, "start a trial with the conditions below at start-up", read_only=True),
     # Default trial conditions (the paper's); a reset request carries its own.
-    Param("seed", DEFAULT_CONDITIONS["seed"], "seed of the first trial", *SEED_RANGE, read_only=True),
-    *(Param(name, DEFAULT_CONDITIONS[name], text, *condition_range(name), read_only=True) for name, text in (
-        ("threshold", "reach/grasp sensitivity (m)"),
-        ("noise_factor", "observation noise factor k"),
-        ("fov_horizontal", "horizontal field of view (rad)"),
-        ("fov_vertical", "vertical field of view (rad)"),
-        ("trial_length", "trial length (sim s)"),
-        ("initial_objects", "objects on the table at the start"))),
+    *(condition_param(name, read_only=True) for name in condition_table.names()),
     Param("spawn_period", 60.0, "a new object every this many sim s (from the next trial)", 1.0, 36000.0),
     Param("max_objects_on_table", 8, "spawns are skipped (and counted) beyond this (from the next trial)", 0, 20),
-    Param("strategy", DEFAULT_CONDITIONS["strategy"], "gaze strategy announced to the arbiter: a registered "
-          "one (gaze_common.strategy_registry) or oracle", check=registered_strategy, read_only=True),
-    Param("decision_time_mode", DEFAULT_CONDITIONS["decision_time_mode"],
-          "how a gaze decision costs task time (the gaze waits that long at its fixation)",
-          choices=DECISION_TIME_MODES, read_only=True),
-    Param("decision_time_s", DEFAULT_CONDITIONS["decision_time_s"], "s charged per decision in mode fixed",
-          *condition_range("decision_time_s"), read_only=True),
-    Param("search", DEFAULT_CONDITIONS["search"], "table search announced to the arbiter", choices=SEARCHES,
-          read_only=True),
-    Param("depth_plane", DEFAULT_CONDITIONS["depth_plane"], "the plane the camera casts its estimates onto",
-          choices=DEPTH_PLANES, read_only=True),
     executor_param(),
 ]
 
@@ -227,14 +209,7 @@ class SimNode(Node):
             raise ParameterError(f"parameter '{name}': cannot load: {err}") from err
 
     def _default_conditions(self):
-        p = self.p
-        return M.TrialConditions(
-            seed=p["seed"], threshold=p["threshold"], noise_factor=p["noise_factor"],
-            fov_horizontal=p["fov_horizontal"], fov_vertical=p["fov_vertical"],
-            trial_length=p["trial_length"], initial_objects=p["initial_objects"],
-            decision_time_mode=p["decision_time_mode"], decision_time_s=p["decision_time_s"],
-            strategy=p["strategy"], search=p["search"],
-            depth_plane=p["depth_plane"])
+        return conditions_msg(SimpleNamespace(**{name: self.p[name] for name in condition_table.names()}))
 
     # -- trials --------------------------------------------------------------
     def validate_conditions(self, c):
@@ -284,12 +259,8 @@ class SimNode(Node):
         self._wall_anchor = None
         self._wall_start = time.monotonic()
         self._score_key = None
-        msg = M.TrialConditions()
-        for field in msg.get_fields_and_field_types():
-            if field not in ("trial_id", "issued"):
-                setattr(msg, field, getattr(c, field))
-        msg.decision_time_mode = msg.decision_time_mode or "free"
-        msg.search = msg.search or "raster"
+        # the accepted conditions, '' read as what it means (decision_time_mode free, search raster)
+        msg = conditions_msg(SimpleNamespace(**conditions_of_msg(c)))
         msg.trial_id = self.trial_id
         msg.issued = ns_to_time(time.time_ns())
         self.conditions_msg = msg

@@ -38,7 +38,7 @@ import numpy as np
 
 from gaze_common.vocabulary import (
     CONDITION_RANGES,
-    DEFAULT_DEPTH_PLANE,
+    DEFAULT_CONDITIONS,
     DEPTH_PLANES,
     KIND_CONTAINER,
     KIND_NAMES,
@@ -114,21 +114,26 @@ def side_of(y: float) -> str:
     return "right" if y < 0.0 else "left"
 
 
+_D = DEFAULT_CONDITIONS
+
+
 @dataclass
 class TrialConditions:
-    """Everything that defines one trial (paper defaults)."""
+    """Everything that defines one trial in the world: the trial conditions it uses, named
+    and defaulted as gaze_common.condition_table has them (the paper's, Sec. 3), and the
+    world's own."""
 
-    seed: int = 0
-    threshold: float = 0.01              # m, reach/grasp sensitivity
-    noise_factor: float = 1.0            # k
-    fov_horizontal: float = float(np.radians(60.0))   # rad
-    fov_vertical: float = float(np.radians(40.0))     # rad
-    trial_length: float = 300.0          # s
-    initial_objects: int = 4
+    seed: int = _D["seed"]
+    threshold: float = _D["threshold"]            # m, reach/grasp sensitivity
+    noise_factor: float = _D["noise_factor"]      # k
+    fov_horizontal: float = _D["fov_horizontal"]  # rad
+    fov_vertical: float = _D["fov_vertical"]      # rad
+    trial_length: float = _D["trial_length"]      # s
+    initial_objects: int = _D["initial_objects"]
     spawn_period: float = 60.0           # s
     max_objects_on_table: int = 8
     lens_k1: float = -0.4                # radial lens distortion the estimates do not correct (camera.py)
-    depth_plane: str = DEFAULT_DEPTH_PLANE   # where estimates are cast: table | mid_height (camera.py)
+    depth_plane: str = _D["depth_plane"]     # where estimates are cast: table | mid_height (camera.py)
 
     @classmethod
     def make(cls, conditions=None, **overrides) -> "TrialConditions":
