@@ -49,13 +49,19 @@ def _key(self):
     return tuple((k, round(v, 9) if isinstance(v, float) else v) for k, v in sorted(d.items()))
 
 
-#: one trial's conditions: a field per entry of gaze_common.condition_table, in its order,
-#: the paper's value as default
-Conditions = dataclasses.make_dataclass(
-    "Conditions", [(e.name, e.type, dataclasses.field(default=e.default)) for e in table.TABLE],
-    frozen=True, namespace={"fov_deg": property(_fov_deg), "validate": _validate, "as_dict": _as_dict,
-                            "key": _key, "__doc__": "One trial's conditions (gaze_common.condition_table)."})
-Conditions.__module__ = __name__
+def conditions_class():
+    """A frozen dataclass with a field per entry of gaze_common.condition_table, in its order,
+    the paper's value as default (Conditions is made once, at import)."""
+    cls = dataclasses.make_dataclass(
+        "Conditions", [(e.name, e.type, dataclasses.field(default=e.default)) for e in table.TABLE],
+        frozen=True, namespace={"fov_deg": property(_fov_deg), "validate": _validate, "as_dict": _as_dict,
+                                "key": _key, "__doc__": "One trial's conditions (gaze_common.condition_table)."})
+    cls.__module__ = __name__
+    return cls
+
+
+#: one trial's conditions
+Conditions = conditions_class()
 
 
 def parse_fov(text):
