@@ -232,3 +232,17 @@ def test_the_existing_flags_keep_their_names():
     assert flags(lambda ap: C.add_condition_flags(ap, sweep=True), []) >= {
         "--threshold", "--noise", "--fov", "--length", "--initial-objects", "--decision-time-mode",
         "--decision-time-s", "--search", "--depth-plane"}
+
+
+def test_the_world_takes_its_conditions_from_a_message_by_the_table():
+    """The simulator resets its world with the conditions of a message (sim_node): the world's
+    fields among them, each of its table type, the table's defaults being the world's."""
+    from gaze_sim import world as W
+    msg = _msg(seed=7, initial_objects=2, depth_plane="mid_height", decision_time_mode="")
+    given = W.TrialConditions.fields_of(conditions_of_msg(msg))
+    assert given == {"seed": 7, "threshold": 0.01, "noise_factor": 1.0, "fov_horizontal": math.radians(60),
+                     "fov_vertical": math.radians(40), "trial_length": 300.0, "initial_objects": 2,
+                     "depth_plane": "mid_height"}
+    assert W.TrialConditions.make(**given) == W.TrialConditions(seed=7, initial_objects=2, depth_plane="mid_height")
+    world = vars(W.TrialConditions())
+    assert all(world[e.name] == e.default for e in table.TABLE if e.name in world)

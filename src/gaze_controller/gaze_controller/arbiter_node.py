@@ -47,9 +47,16 @@ from gaze_common.convert import (
     to_point,
 )
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
+from gaze_common.params import (
+    Param,
+    condition_param,
+    declare_and_validate,
+    executor_param,
+    load_observation_models,
+    model_file_params,
+)
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SEARCHES, SIDES
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SIDES
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import ArmStatus, EntityBelief, GazeContext, RoundRobinStrategy, TrialInfo
@@ -79,7 +86,7 @@ NODE_PARAMS = [
     Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0, read_only=True),
     Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0, read_only=True),
     Param("table_z", -0.12, "table top height (m)", -2.0, 2.0, read_only=True),
-    Param("search", "raster", "table search (trial conditions override it)", choices=SEARCHES, read_only=True),
+    condition_param("search", description="table search (trial conditions override it)", read_only=True),
     # search:=map: the spawn prior (the world's rules, gaze_sim/world.py) and the grids
     Param("spawn_x_min", 0.22, "spawn rectangle of each side: x min (m; from the next trial)", -2.0, 2.0),
     Param("spawn_x_max", 0.30, "spawn rectangle: x max (m; from the next trial)", -2.0, 2.0),

@@ -229,11 +229,8 @@ class SimNode(Node):
             return False, reason
         try:
             events = self.world.reset(
-                seed=int(c.seed), threshold=float(c.threshold), noise_factor=float(c.noise_factor),
-                fov_horizontal=float(c.fov_horizontal), fov_vertical=float(c.fov_vertical),
-                trial_length=float(c.trial_length), initial_objects=int(c.initial_objects),
-                spawn_period=float(self.p["spawn_period"]),
-                max_objects_on_table=int(self.p["max_objects_on_table"]), depth_plane=str(c.depth_plane))
+                **W.TrialConditions.fields_of(conditions_of_msg(c)), spawn_period=float(self.p["spawn_period"]),
+                max_objects_on_table=int(self.p["max_objects_on_table"]))
         except ValueError as err:
             return False, str(err)
         # the extra noise follows the model of the camera that makes the estimates

@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from gaze_common import condition_table
 from gaze_common.vocabulary import (
     CONDITION_RANGES,
     DEFAULT_CONDITIONS,
@@ -134,6 +135,13 @@ class TrialConditions:
     max_objects_on_table: int = 8
     lens_k1: float = -0.4                # radial lens distortion the estimates do not correct (camera.py)
     depth_plane: str = _D["depth_plane"]     # where estimates are cast: table | mid_height (camera.py)
+
+    @classmethod
+    def fields_of(cls, conditions) -> dict:
+        """The world's fields among the trial conditions ``conditions`` ({name: value}, e.g. a
+        message's: gaze_common.convert.conditions_of_msg), each of its table type."""
+        return {e.name: e.type(conditions[e.name]) for e in condition_table.TABLE
+                if e.name in cls.__dataclass_fields__}
 
     @classmethod
     def make(cls, conditions=None, **overrides) -> "TrialConditions":
