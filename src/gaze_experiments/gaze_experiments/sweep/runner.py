@@ -15,7 +15,7 @@ from pathlib import Path
 
 from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS
 from gaze_experiments.sweep.plan import describe, fmt_duration
-from gaze_experiments.sweep.results import BEFORE_THE_COLUMN, COLUMNS, ResultsFile
+from gaze_experiments.sweep.results import BEFORE_THE_COLUMN, COLUMNS, ResultsFile, condition_row
 
 # Lockstep holds the clock until the graph answers; the simulator's default gives up
 # after 2 wall s (meant for a dead node). On a loaded machine a live node can take
@@ -201,9 +201,9 @@ class Sweep:
         elif kind == "result" and w.spec is not None and ev.get("key") == w.spec.key:
             spec = w.spec
             row = dict(ev["row"])
-            h, v = spec.conditions.fov_deg
+            row.update(condition_row(spec.conditions))     # the shown columns too (fov_h_deg, ...)
             row.update(key=spec.key, trial_index=spec.index, base_seed=spec.base_seed,
-                       fov_h_deg=h, fov_v_deg=v, graph_rtf=self.rtf, attempt=w.attempt,
+                       graph_rtf=self.rtf, attempt=w.attempt,
                        worker=w.index, domain=w.domain, node=w.node, machine=w.machine,
                        finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"))
             for c in COLUMNS:
