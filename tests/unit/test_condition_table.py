@@ -88,6 +88,17 @@ def test_the_message_has_a_field_for_every_entry_and_no_other_condition():
         assert types[fields[e.message]] is e.type, e.name
 
 
+def test_every_condition_is_in_the_trial_key():
+    """Two trials that differ in any condition must have two keys (or a sweep would take one
+    for the other): every entry is named by a key part, its own or its group's or that of
+    the condition it applies under (decision_time_s: in mode fixed's part)."""
+    parts = " ".join(e.key for e in table.TABLE if e.key)
+    for e in table.TABLE:
+        assert "{" + e.name in parts or (e.shown and "{" + e.shown in parts), e.name
+    later = [e for e in table.TABLE if e.key and not e.key_always]
+    assert all(e.since != 1 for e in later)     # at its default a later one leaves older keys as they were
+
+
 # -- a made-up condition reaches every key -------------------------------------------------
 
 COLOUR = Condition("colour", str, "grey", "the table's colour: grey or red", choices=("grey", "red"),

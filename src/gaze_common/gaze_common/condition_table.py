@@ -6,7 +6,9 @@ TrialConditions message's checks and conversion), gaze_experiments.conditions (t
 Conditions dataclass, make_conditions, the command lines' flags), the sweep's results
 file (columns, the trial key, the cell key of every report) and fig3 all derive theirs
 from TABLE when they are called. Adding a condition means one entry here and one field of
-gaze_interfaces/TrialConditions.
+gaze_interfaces/TrialConditions: an entry with ``before`` (what the rows of older results
+files ran with), ``cell`` (the next free place) and a ``key`` part (shown only away from
+the default) reaches every file, key, flag and check; its behaviour is the nodes' to add.
 
 The entries are in the message's field order, which is also Conditions' field order and
 run_trial's flag order. The orders fixed by records on disk are derived by rules that
@@ -24,11 +26,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Optional
-
-#: the layout the sweep's results file had when this code was written (sweep.results:
-#: COLUMNS_V1 .. COLUMNS = layout 5); an entry with ``since=None`` is newer: its columns
-#: form the next layout, appended at the end, so older files are read and continued
-NEWEST_LAYOUT = 5
 
 
 def _strategies():
@@ -74,8 +71,10 @@ class Condition:
     #: the results column shown in reports beside the SI one, and its unit (deg)
     shown: Optional[str] = None
     shown_unit: Optional[str] = None
-    #: results file: the layout that added the column (None: newer than NEWEST_LAYOUT), and
-    #: the value rows of a file from before it read as (None: it has none / always there)
+    #: results file: the layout of sweep.results that added the column (1 or 3; None: newer
+    #: than its newest, COLUMNS_V5: the columns go at the end, a layout of their own, so older
+    #: files are read and continued), and the value rows of a file from before the column
+    #: read as (None: it was always there, or it has none: decision_time_s, free before)
     since: Optional[int] = None
     before: Any = None
     lead: bool = False          # leads the results rows and trial keys (the strategy)
@@ -241,7 +240,7 @@ def flag_entries(sweep=False) -> tuple:
 
 
 def flag_help(e: Condition, sweep=False) -> str:
-    """The help of ``e``'s flag: what it is, its choices, its unit and default."""
+    """The help of ``e``'s flag: what it is, its unit and its default (the sweep's lists: said so)."""
     what = e.flag_help or e.help
     if e.group:
         unit, default = e.shown_unit, group_default_text(e.group)
@@ -256,7 +255,7 @@ def flag_help(e: Condition, sweep=False) -> str:
 def layout_columns(since) -> list:
     """The condition columns a results layout added: the first layout's led by the lead
     entry, each entry's shown column, then the SI columns of those that have one; a later
-    layout's in table order. ``since=None``: the columns newer than NEWEST_LAYOUT."""
+    layout's in table order. ``since=None``: the columns newer than sweep.results' newest layout."""
     es = [e for e in TABLE if e.since == since]
     if since == 1:
         es.sort(key=lambda e: not e.lead)
@@ -277,7 +276,8 @@ def before_the_column() -> dict:
 
 def value_map(c) -> dict:
     """The values of conditions ``c`` (any object with their attributes) and the shown ones,
-    by name and shown column: what trial key parts are formatted with."""
+    by name and shown column: what trial key parts are formatted with, and a results row's
+    condition columns."""
     out = {}
     for e in TABLE:
         v = getattr(c, e.name)

@@ -97,13 +97,7 @@ def trial_key(c):
 
 def condition_row(c):
     """The results columns of conditions ``c``: each condition's SI column and its shown one."""
-    out = {}
-    for e in table.TABLE:
-        v = getattr(c, e.name)
-        out[e.name] = v
-        if e.shown:
-            out[e.shown] = e.shown_value(v)
-    return out
+    return table.value_map(c)
 
 
 def encode_row(row, columns=COLUMNS):
