@@ -25,18 +25,18 @@
     observation_model_file_table: ""  # model of the table depth plane for the extra noise of k > 1 ('' = the shipped one); any value of its type; read-only
     observation_model_file_mid_height: ""  # model of the mid_height depth plane for the extra noise of k > 1 ('' = the shipped one); any value of its type; read-only
     autostart: true  # start a trial with the conditions below at start-up; true or false; read-only
-    seed: 0  # seed of the first trial; in [0, 2147483647]; read-only
+    seed: 0  # the trial's seed; in [0, 2147483647]; read-only
     threshold: 0.01  # reach/grasp sensitivity (m); in [0.001, 0.2]; read-only
     noise_factor: 1.0  # observation noise factor k; in [1.0, 10.0]; read-only
     fov_horizontal: 1.0471975512  # horizontal field of view (rad); in [0.05, 2.5]; read-only
     fov_vertical: 0.6981317008  # vertical field of view (rad); in [0.05, 2.5]; read-only
     trial_length: 300.0  # trial length (sim s); in [1.0, 36000.0]; read-only
     initial_objects: 4  # objects on the table at the start; in [0, 20]; read-only
+    strategy: "reward"  # a registered gaze strategy (gaze_common.strategy_registry), or oracle: the task's upper bound (ground-truth beliefs); any value of its type; read-only
+    decision_time_mode: "free"  # how a gaze decision costs task time: free (none, as in lockstep), measured (its own wall time) or fixed (decision_time_s); one of 'free', 'measured', 'fixed'; read-only
+    decision_time_s: 0.65  # time charged per gaze decision in mode fixed (s); in [0.0, 10.0]; read-only
+    search: "raster"  # how the arbiter searches the table: raster (the paper's systematic search) or map (gaze_controller.discovery); one of 'raster', 'map'; read-only
+    depth_plane: "table"  # the plane the camera casts its estimates onto; one of 'table', 'mid_height'; read-only
     spawn_period: 60.0  # a new object every this many sim s (from the next trial); in [1.0, 36000.0]
     max_objects_on_table: 8  # spawns are skipped (and counted) beyond this (from the next trial); in [0, 20]
-    strategy: "reward"  # gaze strategy announced to the arbiter: a registered one (gaze_common.strategy_registry) or oracle; any value of its type; read-only
-    decision_time_mode: "free"  # how a gaze decision costs task time (the gaze waits that long at its fixation); one of 'free', 'measured', 'fixed'; read-only
-    decision_time_s: 0.65  # s charged per decision in mode fixed; in [0.0, 10.0]; read-only
-    search: "raster"  # table search announced to the arbiter; one of 'raster', 'map'; read-only
-    depth_plane: "table"  # the plane the camera casts its estimates onto; one of 'table', 'mid_height'; read-only
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only
