@@ -61,14 +61,18 @@ def test_a_broken_link_and_a_missing_image_are_found(tmp_path):
     (tmp_path / "fig.png").write_bytes(b"\x89PNG")
     text = ("See [the page](there.md), [its section](there.md#its-section) and ![a figure](fig.png).\n"
             "Broken: [gone](docs/gone.md), [no such section](there.md#nowhere), ![missing](img/missing.png).\n"
-            "Not links: `[x](inline-code.md)`, [the web](https://example.org/nowhere.md).\n"
+            "Not links: `[x](inline-code.md)`, [the web](https://example.org/nowhere.md), `a code span\n"
+            "over two lines [x](nowhere.md)`.\n"
+            "A link over a line break: [a broken\n"
+            "one](gone-too.md).\n"
             "```\n[in a code block](nowhere.md)\n```\n")
     findings, stats, _ = _check(tmp_path, text)
-    assert len(findings) == 3, findings
+    assert len(findings) == 4, findings
     assert "page.md:2: link target docs/gone.md does not exist" in findings
+    assert "page.md:5: link target gone-too.md does not exist" in findings
     assert any("page.md:2: link there.md#nowhere: no heading #nowhere" in f for f in findings), findings
     assert "page.md:2: image target img/missing.png does not exist" in findings
-    assert stats["links"] == 6
+    assert stats["links"] == 7
 
 
 def test_an_unknown_command_fails_and_a_real_one_passes(tmp_path):
