@@ -8,7 +8,7 @@ searches exactly as the arbiter node builds them (gaze_controller: TableSearch f
 ``GazeStrategy.search_decision``). Without ROS, because the question is the search
 alone: the same scenes, the same camera and memory, no arm moving and no DDS or
 scheduling in the way, so every run of a seed is the same and a few hundred fixations
-take seconds; what the search does to the task score is the sweep's question (README).
+take seconds; what the search does to the task score is the sweep's question (docs/results/search.md).
 
 Fixed scenes: a world reset with ``--objects`` objects (seed s for scene s, the world's
 own spawn rules) and no further spawns, so "all objects" is a fixed set; the map's prior

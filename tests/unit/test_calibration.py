@@ -69,9 +69,9 @@ def test_which_shipped_model_shows_the_paper_asymmetry(models, plane):
     # Fig. 2 B-D: objects left / right of the fixation point are located less accurately
     # than objects in line with it (lateral spread, pooled over the data cells at the
     # fixation's depth). The mid-height plane's cells show it; the table plane's do not
-    # (README, "The observation model": the cast's bias dominates every cell, and left /
+    # (docs/model.md, "The observation model": the cast's bias dominates every cell, and left /
     # right of the fixation the spread is no larger than in line). A change of camera
-    # that turns this around must change the README too.
+    # that turns this around must change docs/model.md too.
     shipped = models[plane]
     _, _, lat, dep = ObservationModel.split_index(np.arange(N_CELLS))
     data = shipped.fills == "data"

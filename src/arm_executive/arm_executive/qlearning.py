@@ -106,7 +106,7 @@ class QTable:
                 for s, o in enumerate(self.greedy_policy())}
 
     def policy_table_markdown(self, include_terminal: bool = False) -> str:
-        """Markdown table state -> greedy option (and its Q) for the README."""
+        """Markdown table state -> greedy option (and its Q) for docs/model.md, "The learnt policy"."""
         lines = ["| armPosition | handStatus | tableStatus | greedy option | Q(s, o) |",
                  "|---|---|---|---|---|"]
         for s, o in enumerate(self.greedy_policy()):

@@ -6,8 +6,8 @@ lockstep"), but the same seed on another CPU can give another trial: the particl
 filter, the strategies and the arm's inverse kinematics call BLAS (numpy's bundled
 OpenBLAS picks its kernels for the CPU it finds at load time), and one last-digit
 difference in a weight or a solve moves a resampling or an argmax, after which the
-trial goes its own way. Measured on one machine (README, "Determinism across
-machines"): OpenBLAS's Haswell kernels against its Prescott ones change the trial of
+trial goes its own way. Measured on one machine (docs/determinism.md, "Determinism
+across machines"): OpenBLAS's Haswell kernels against its Prescott ones change the trial of
 seed 1000 (reward, 0.5 cm: 34 against 38 objects placed).
 
 ``pins`` names the kernels every x86-64 machine with AVX2 and FMA runs, so that machines

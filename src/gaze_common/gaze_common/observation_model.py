@@ -1,5 +1,5 @@
 """Observation model of the monocular table-plane estimate (paper Sec. 2, "Visual
-Analysis", Fig. 2; README "The observation model").
+Analysis", Fig. 2; docs/model.md, "The observation model").
 
 The right eye estimates an entity's location by intersecting the pixel ray with the
 table plane; that estimate is noisy and biased, most of all away from the fixation
@@ -368,8 +368,8 @@ class ObservationModel:
     def error_mean_cov(self, camera_xyz, fixation_xyz, locations_xy, k: float = 1.0):
         """Robot-frame error mean (N,2) and covariance k^2 Sigma (N,2,2) per location.
 
-        The camera adds (k^2 - 1) Sigma of extra noise from this (README,
-        "Readings and departures"); the visual memory uses k^2 Sigma.
+        The camera adds (k^2 - 1) Sigma of extra noise from this
+        (docs/readings-and-departures.md); the visual memory uses k^2 Sigma.
         """
         cell, ux, uy, _, _ = self._locate(camera_xyz, fixation_xyz, locations_xy)
         p = self._cov_table.take(cell, axis=1)

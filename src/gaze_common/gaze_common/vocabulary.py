@@ -40,8 +40,8 @@ ORACLE_SPREAD_M = 1e-4
 #: where the monocular estimate casts the ray through the silhouette's centroid:
 #: "table", the table top, as the paper has it ("calculated using the plane of the
 #: table to obtain an estimate of the depth"); "mid_height", the horizontal plane at the
-#: entity's known mid-height, a reading that removes most of the depth bias (README,
-#: "Readings and departures"). Each plane has its own observation model.
+#: entity's known mid-height, a reading that removes most of the depth bias
+#: (docs/readings-and-departures.md). Each plane has its own observation model.
 DEPTH_PLANES = ("table", "mid_height")
 DEFAULT_DEPTH_PLANE = "table"
 #: the plane of results recorded before the condition existed (their rows lack it)

@@ -143,7 +143,7 @@ def extra_noise(obs_model, camera_xyz, fixation_xyz, estimates_xy, k: float, rng
 
     The rendered estimate already carries the k = 1 error; adding zero-mean Gaussian
     noise of covariance (k^2 - 1) * Sigma_cell makes the total covariance k^2 * Sigma
-    (README, "Readings and departures": the paper leaves it open). The cell is looked up
+    (docs/readings-and-departures.md: the paper leaves it open). The cell is looked up
     from the estimate, since the camera does not know the true location. No model, or
     k <= 1, returns the estimates as is.
     """

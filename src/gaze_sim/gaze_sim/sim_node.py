@@ -1,7 +1,7 @@
 """gaze_sim node: the table-top world on sim time, wiring around gaze_sim.world.TableWorld.
 
 This node is the clock of the graph and the part a real iCub bridge replaces; a
-bridge offers the same topics and services (README, "Topics and services").
+bridge offers the same topics and services (docs/graph-api.md, "Topics and services").
 
 Publishes   /clock                  rosgraph_msgs/Clock            every clock_step_s of sim time
             /decision_point         gaze_interfaces/DecisionPoint  a fixation reached, an option ended, a trial began

@@ -20,7 +20,7 @@ This keeps physics at the cost of a few rigid bodies (physics cost follows the r
 joint count: 10x real time with the robot as a multibody, see notes) and lets the camera
 render the physics client directly without drawing the robot.
 
-Spawning (the paper leaves it open; README, "Readings and departures"): ``initial_objects`` at reset, one more every
+Spawning (the paper leaves it open; docs/readings-and-departures.md): ``initial_objects`` at reset, one more every
 ``spawn_period`` s of sim time and one after every correct or wrong placement; the side
 is drawn uniformly at random for each new object (falling back to the other side when
 its region has no room). When ``max_objects_on_table`` objects are already there, or no

@@ -6,7 +6,7 @@ over its table-plane location (robot frame, metres) is a particle filter G_i of
 and one (E, P) log-weight array, so an observation of many entities is one
 vectorised update (no Python loop per entity or particle).
 
-Decisions where the paper is silent (README, "Readings and departures"):
+Decisions where the paper is silent (docs/readings-and-departures.md):
 
 * Update: during a fixation every detection passed in (fixated or peripheral) is used
   (paper: "every entity inside the field of view is updated"). A known entity's

@@ -187,7 +187,7 @@ class Sweep:
                 first, who = next(iter(self.machines.items()))
                 self._say(f"warning: {w.describe()} computes with {w.machine!r}, {who} with {first!r}: "
                           "the same seed can give another trial on each (the rows' machine column "
-                          "says which; README, \"Determinism across machines\")")
+                          "says which; docs/determinism.md, \"Determinism across machines\")")
             self.machines.setdefault(w.machine, w.describe())
         elif kind == "busy":
             self._say(f"{w.describe()}: {ev.get('reason') or ev.get('nodes')}; trying another domain")
