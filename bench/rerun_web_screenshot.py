@@ -5,8 +5,8 @@
 
 What a user does with the live recipe of docs/running-experiments.md ("Watching it in
 rerun"), end to end: start the rerun server bound to 127.0.0.1 (``rerun --serve-web
---bind 127.0.0.1``), run a trial whose rerun_logger streams to it (``tools/trial --connect ...``), and open the viewer at the
-address that loads the data at once (``http://127.0.0.1:P1/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3AP2%2Fproxy``).
+--bind 127.0.0.1``), run a trial whose rerun_logger streams to it (``tools/trial
+--connect ...``), and open the viewer at the address that loads the data at once (``http://127.0.0.1:P1/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3AP2%2Fproxy``).
 Chromium (Debian's ``chromium``: ``apt-get install chromium``) runs headless with the
 flags that stop its background networking, every host name but loopback unresolvable
 (the page would otherwise try analytics and version checks), driven over the DevTools
