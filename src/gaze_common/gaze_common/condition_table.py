@@ -186,8 +186,8 @@ TABLE = (
               key="search={search}"),
     #: "table", the table top, as the paper has it ("calculated using the plane of the table to
     #: obtain an estimate of the depth"); "mid_height", the horizontal plane at the entity's
-    #: known mid-height, a reading that removes most of the depth bias (README, "Readings and
-    #: departures"). Rows from before the column were cast onto the mid-height plane.
+    #: known mid-height, a reading that removes most of the depth bias (docs/readings-and-departures.md).
+    #: Rows from before the column were cast onto the mid-height plane.
     Condition("depth_plane", str, "table", "the plane the camera casts its estimates onto",
               choices=("table", "mid_height"), flag="--depth-plane", sweep="list", since=3,
               before="mid_height", cell=6, key="plane={depth_plane}", key_always=True),

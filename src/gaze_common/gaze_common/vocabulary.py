@@ -40,7 +40,8 @@ ORACLE_SPREAD_M = 1e-4
 # -- trial conditions (gaze_common.condition_table: one entry each; these are derived) --
 #: the camera's depth plane (TrialConditions.depth_plane): where the monocular estimate casts
 #: the ray through the silhouette's centroid: "table", the table top, as the paper has it;
-#: "mid_height", the plane at the entity's known mid-height. Each has its own observation model.
+#: "mid_height", the plane at the entity's known mid-height, a reading that removes most of
+#: the depth bias (docs/readings-and-departures.md). Each has its own observation model.
 DEPTH_PLANES = _T.entry("depth_plane").choices
 DEFAULT_DEPTH_PLANE = _T.entry("depth_plane").default
 #: the plane of results recorded before the condition existed (their rows lack it)
