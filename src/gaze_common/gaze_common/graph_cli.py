@@ -50,6 +50,7 @@ import math
 import os
 import sys
 import time
+import traceback
 from collections import deque
 
 from gaze_common import msgconv
@@ -162,6 +163,12 @@ class Graph:
         rclpy.init(args=[PROG, *ros_args])
         self.node = rclpy.create_node(f"_{PROG}_{os.getpid()}", enable_rosout=False,
                                       start_parameter_services=False)
+        # A second node of the same DDS participant, never destroyed, so that close() can
+        # take the CLI's node and its endpoints off the graph without the participant's
+        # deletion, which can deadlock (see close). It also keeps the participant named on
+        # /parameter_events until the peers drop it, as complete() needs of every participant.
+        self._keeper = rclpy.create_node(f"_{PROG}_{os.getpid()}_keeper", enable_rosout=False,
+                                         start_parameter_services=False)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
 
@@ -184,20 +191,30 @@ class Graph:
                 return False
         return True
 
-    def close(self):
-        """Tear the node and the DDS participant down now, under a watchdog: a verb's
-        answer is out, and a teardown that hangs (once in CI, 87 s after `param get`'s error
-        was printed, cause not known) must end the process loudly with the stacks that show
-        where, not keep its caller waiting. The context is destroyed here, not at interpreter
-        exit, so that Fast DDS deletes the participant while the watchdog is armed; it stays
-        armed to the end of the process."""
+    def close(self, code):
+        """End the process with exit status ``code`` once the CLI's node and its endpoints
+        are off the graph, leaving the DDS participant to the peers' lease.
+
+        Fast DDS 2.14 can deadlock deleting a participant: rmw_fastrtps' destroy_participant
+        calls DomainParticipant::set_listener(nullptr), which spins until no listener callback
+        is running, while a receive thread sits in onWriterDiscovery (a peer's endpoint going
+        away) blocked on a lock (gdb, 3 of 220 rounds of five concurrent `ros2lite ... list`
+        beside a peer; seen in CI as `param get` and `topic list -t` not exiting). The node is
+        destroyed (its endpoints' removal is announced, so no peer matches a reader that is
+        gone) and the process exits without deleting the participant, which its peers drop at
+        the end of its lease. The watchdog stays: any other hang here prints every thread's
+        stack and exits 1."""
         faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT, exit=True)
         try:
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
         finally:
-            self._rclpy.try_shutdown()
-            self._rclpy.get_default_context().destroy()
+            for stream in (sys.stdout, sys.stderr):
+                try:
+                    stream.flush()
+                except (OSError, ValueError):    # a closed pipe: nothing more to say there
+                    pass
+            os._exit(code)
 
     def spin_once(self, timeout):
         self.executor.spin_once(timeout_sec=max(0.0, timeout))
@@ -1018,29 +1035,33 @@ def main(argv=None):
             parser.error("give the type once: positional TYPE or --type")
         args.type = args.type_pos
     graph = None
+    code = 1
     try:
         if args.ros:
             graph = Graph(ros_args)
-        return args.func(graph, args) or 0
+        code = args.func(graph, args) or 0
     except CliError as err:
         note(f"{PROG}: error: {err}")
-        return err.code
+        code = err.code
     except (InterfaceError, ConversionError) as err:
         note(f"{PROG}: error: {err}")
-        return 1
     except BrokenPipeError:
         # `ros2lite topic echo /x | head`: stop quietly.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+        code = 0
     except KeyboardInterrupt:
-        return 0
+        code = 0
     except Exception as err:  # noqa: BLE001
         if _interrupted(err):
-            return 0
-        raise
+            code = 0
+        elif graph is None:
+            raise
+        else:                   # close() ends the process: the traceback first
+            traceback.print_exc()
     finally:
         if graph is not None:
-            graph.close()
+            graph.close(code)   # does not return
+    return code
 
 
 if __name__ == "__main__":
