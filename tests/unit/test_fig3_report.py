@@ -484,3 +484,21 @@ def test_rtf_check_seed_agreement_needs_the_same_digest_and_score():
     same, differ = seed_agreement(ref, other)
     # 2: another digest; 3: another score; 4: no digest is no evidence; 5: not in ref
     assert same == [1] and differ == [2, 3, 4]
+
+
+def test_values_option_plans_a_subset_of_a_panels_cells_and_refuses_others():
+    a = fig3.make_panels("A", trials=10, values="0.5,1")[0]
+    assert a.values == (0.5, 1.0)
+    plan = fig3.sweep_plan(fig3.make_panels("A", trials=10, values="1,0.5", base_seed=2000,
+                                            strategies="reward,oracle:10"), dict(fig3.EXTRA_DEFAULTS))
+    assert len(plan) == 2 * 2 * 10
+    assert {s.conditions.threshold for s in plan} == {0.005, 0.01}
+    assert {s.base_seed + s.index for s in plan} == set(range(2000, 2010))
+    c = fig3.make_panels("C", values="25x20,60x40")[0]
+    assert c.values == ((60, 40), (25, 20))                 # the panel's order, not the text's
+    for bad, msg in (("0.7", "no value 0.7"), ("", "names no value"), ("60x41", "no value 60x41")):
+        with pytest.raises(ValueError, match=msg):
+            fig3.make_panels("C" if "x" in bad else "A", values=bad)
+    with pytest.raises(SystemExit):
+        fig3.parse_args(["A", "--values", "0.7"])
+    assert fig3.parse_args(["A", "--values", "0.5,1"]).values == "0.5,1"

@@ -398,10 +398,31 @@ def parse_targets(text):
     return names
 
 
-def make_panels(which, quick=False, trials=None, length=None, base_seed=1000, strategies=None):
+def pick_values(panel_values, text, name):
+    """The values of a panel that ``text`` ('0.5,1' or '60x40,25x20', in the panel's units) names,
+    in the panel's order; a value the panel does not have is refused (a cell of another panel is
+    another experiment)."""
+    wanted = [x.strip() for x in str(text).split(",") if x.strip()]
+    if not wanted:
+        raise ValueError("--values names no value")
+    def same(v, w):
+        if isinstance(v, tuple):
+            return w.lower() in (f"{v[0]}x{v[1]}", f"{float(v[0]):g}x{float(v[1]):g}")
+        try:
+            return abs(float(w) - v) < 1e-9
+        except ValueError:
+            return False
+    missing = [w for w in wanted if not any(same(v, w) for v in panel_values)]
+    if missing:
+        labels = ", ".join(f"{v[0]}x{v[1]}" if isinstance(v, tuple) else f"{v:g}" for v in panel_values)
+        raise ValueError(f"--values: panel {name} has no value {', '.join(missing)} (its values: {labels})")
+    return tuple(v for v in panel_values if any(same(v, w) for w in wanted))
+
+
+def make_panels(which, quick=False, trials=None, length=None, base_seed=1000, strategies=None, values=None):
     """Panel specs of ``which`` ('all', 'A', 'A,Amid', ...). ``strategies``: a --strategies text or
     mapping for the paper's panels (default reward, random, round_robin); an oracle in it is added
-    to every panel."""
+    to every panel. ``values``: a --values text, the subset of each panel's values to plan."""
     if strategies is None:
         strategies = {s: None for s in PAPER_STRATEGIES}
     elif isinstance(strategies, str):
@@ -418,7 +439,10 @@ def make_panels(which, quick=False, trials=None, length=None, base_seed=1000, st
             if k is None:
                 k = min(ORACLE_TRIALS, t) if s == ORACLE else t
             planned[s] = k
-        panels.append(Panel(n, spec["title"], spec["var"], tuple(spec["quick"] if quick else spec["values"]),
+        vals = tuple(spec["quick"] if quick else spec["values"])
+        if values is not None:
+            vals = pick_values(vals, values, n)
+        panels.append(Panel(n, spec["title"], spec["var"], vals,
                             planned, length if length is not None else (30.0 if quick else PAPER_LENGTH),
                             base_seed, dict(spec["fixed"]), tuple(spec["variants"]),
                             takes_strategies=spec["strategies"] is None))
@@ -1307,7 +1331,8 @@ def report(panels, out, rows_from=None):
 def cmd_panels(args):
     out = Path(args.out or ("results/fig3/quick" if args.quick else "results/fig3"))
     out.mkdir(parents=True, exist_ok=True)
-    panels = make_panels(args.panel, args.quick, args.trials, args.length, args.base_seed, args.strategies)
+    panels = make_panels(args.panel, args.quick, args.trials, args.length, args.base_seed, args.strategies,
+                         args.values)
     code = 0
     if not args.report_only:
         defaults, _ = load_defaults(out)
@@ -1439,6 +1464,9 @@ def parse_args(argv):
                                                         "rtf-check: 6)")
     ap.add_argument("--length", type=condition("trial_length"),
                     help="trial length (s; default 300, 30 with --quick; rtf-check: 60)")
+    ap.add_argument("--values", metavar="V[,V...]",
+                    help="only these of the panels' values, in their units (A, Amid, D: threshold cm; B: k; "
+                         "C: HxV deg), e.g. --values 0.5,1 (default: all of them)")
     ap.add_argument("--base-seed", type=condition("seed"), default=1000)
     ap.add_argument("--domain-base", type=domain_id)
     ap.add_argument("--rtf", type=float_in(*RTF_RANGE), default=2.0, help="rtf-check: the second real-time factor")
@@ -1449,6 +1477,8 @@ def parse_args(argv):
         try:
             parse_targets(args.panel)
             args.strategies = parse_strategies(args.strategies)
+            if args.values is not None:
+                make_panels(args.panel, args.quick, values=args.values)
         except ValueError as err:
             ap.error(str(err))
         if args.rows and not args.report_only:
