@@ -59,17 +59,22 @@ def test_the_layouts_and_keys_on_disk_are_the_ones_derived():
                                          "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
     assert results.ADDED_CONDITION_COLUMNS == ["decision_time_mode", "decision_time_s", "search", "depth_plane"]
     assert results.BEFORE_THE_COLUMN == {"decision_time_mode": "free", "search": "raster",
-                                         "depth_plane": "mid_height"}
+                                         "depth_plane": "mid_height", "perception": "estimated"}
+    # but the oracle's rows, which perceived the ground truth
+    assert table.before_value("perception", {"strategy": "oracle"}) == "ground_truth"
+    assert table.before_value("perception", {"strategy": "reward"}) == "estimated"
     assert results.CELL_COLUMNS == ("threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length",
                                     "initial_objects", "depth_plane", "search", "decision_time_mode",
-                                    "decision_time_s")
-    assert results.COLUMNS[-2:] == ["reset_s", "gap_s"] and len(results.LAYOUTS) == 5
+                                    "decision_time_s", "perception")
+    assert results.COLUMNS_V5[-2:] == ["reset_s", "gap_s"] and results.COLUMNS[-1:] == ["perception"]
+    assert len(results.LAYOUTS) == 6
     assert {"seed", "initial_objects"} <= results.INT_COLUMNS
     assert {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "fov_horizontal", "fov_vertical",
             "trial_length", "decision_time_s"} <= results.FLOAT_COLUMNS
     assert fig3.EXTRA_DEFAULTS == {"depth_plane": "table", "decision_time_mode": "free", "decision_time_s": None,
-                                   "search": "raster"}
-    assert fig3.SUMMARY_COLUMNS[-4:] == ["depth_plane", "decision_time_mode", "decision_time_s", "search"]
+                                   "search": "raster", "perception": "estimated"}
+    assert fig3.SUMMARY_COLUMNS[-5:] == ["depth_plane", "decision_time_mode", "decision_time_s", "search",
+                                         "perception"]
     # the paper's conditions (Sec. 3) are the defaults
     assert C.Conditions().as_dict() == DEFAULT_CONDITIONS == table.defaults()
     assert C.Conditions().fov_deg == (60.0, 40.0) and DEFAULT_CONDITIONS["threshold"] == 0.01
@@ -102,7 +107,7 @@ def test_every_condition_is_in_the_trial_key():
 # -- a made-up condition reaches every key -------------------------------------------------
 
 COLOUR = Condition("colour", str, "grey", "the table's colour: grey or red", choices=("grey", "red"),
-                   flag="--colour", sweep="list", before="grey", cell=10, key="colour={colour}")
+                   flag="--colour", sweep="list", before="grey", cell=11, key="colour={colour}")
 
 
 @pytest.fixture
@@ -145,7 +150,7 @@ def test_a_condition_added_to_the_table_appears_in_every_key(with_colour):
     assert results.trial_key(SimpleNamespace(**c, colour="grey")) == PINNED[0][1]
     assert results.trial_key(SimpleNamespace(**c, colour="red")) == PINNED[0][1] + "|colour=red"
     # the results file: its column is a layout of its own, after the newest
-    assert table.layout_columns(None) == ["colour"]
+    assert table.layout_columns(None) == ["perception", "colour"]
 
 
 def test_a_condition_added_to_the_table_is_a_field_a_flag_and_a_message_check(with_colour):

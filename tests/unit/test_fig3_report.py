@@ -10,7 +10,7 @@ import pytest
 from gaze_experiments import fig3, stats
 from gaze_experiments.sweep import COLUMNS, encode_row
 
-NEW_COLUMNS = ["depth_plane", "decision_time_mode", "decision_time_s", "search"]
+NEW_COLUMNS = ["depth_plane", "decision_time_mode", "decision_time_s", "search", "perception"]
 OLD_COLUMNS = [c for c in COLUMNS if c not in NEW_COLUMNS]
 RECORD = Path(__file__).resolve().parents[2] / "results" / "fig3-midheight"
 JITTER = (-3, 0, 3, -2, 0, 2)          # per seed: mean 0, enough spread for a non-significant +-1
@@ -29,7 +29,9 @@ def make_row(cond, strategy, seed, score, base_seed=1000):
              decisions_searching=10, decision_time_mean=0.009, decision_time_informed_mean=0.01,
              decision_time_max=0.05, hold_timeouts=0, lockstep=True, finished_at="2026-01-01T00:00:00",
              depth_plane=cond.depth_plane, decision_time_mode=cond.decision_time_mode,
-             decision_time_s="" if cond.decision_time_s is None else cond.decision_time_s, search=cond.search)
+             decision_time_s="" if cond.decision_time_s is None else cond.decision_time_s, search=cond.search,
+             # the oracle's rows say what it perceived; its cell is the strategies' (estimated)
+             perception="ground_truth" if strategy == fig3.ORACLE else cond.perception)
     return r
 
 

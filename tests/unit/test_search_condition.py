@@ -32,7 +32,7 @@ def test_conditions_default_to_the_raster_and_refuse_other_searches():
 def msg(**kw):
     base = dict(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0,
                 fov_vertical=0.7, trial_length=60.0, initial_objects=4, strategy="reward",
-                search="map", decision_time_mode="", decision_time_s=0.65, depth_plane="table")
+                search="map", decision_time_mode="", decision_time_s=0.65, depth_plane="table", perception="")
     base.update(kw)
     return SimpleNamespace(**base)
 
@@ -162,10 +162,11 @@ def test_every_report_cell_is_keyed_by_every_condition_column(monkeypatch):
     base = dict(strategy="reward", fov_h_deg=60.0, fov_v_deg=40.0, threshold=0.01, noise_factor=1.0,
                 trial_length=300.0, search="raster", seed=1000, placed_correct=3, decisions_searching=0,
                 decisions=10, initial_objects=4, depth_plane="table", decision_time_mode="free",
-                decision_time_s=0.65, new_condition="a")
+                decision_time_s=0.65, perception="estimated", new_condition="a")
     other = {"threshold": 0.02, "noise_factor": 2.0, "fov_h_deg": 25.0, "fov_v_deg": 20.0, "trial_length": 60.0,
              "initial_objects": 2, "depth_plane": "mid_height", "search": "map",
-             "decision_time_mode": "fixed", "decision_time_s": 0.3, "new_condition": "b"}
+             "decision_time_mode": "fixed", "decision_time_s": 0.3, "perception": "ground_truth_seen",
+             "new_condition": "b"}
     monkeypatch.setattr(results, "CELL_COLUMNS", results.CELL_COLUMNS + ("new_condition",))
     assert set(other) == set(results.CELL_COLUMNS)
     for column, value in other.items():

@@ -87,6 +87,11 @@ class Condition:
     key_always: bool = False
     digits: Optional[int] = None    # decimals that tell two values apart in fig3's cells
     applies: Optional[tuple] = None  # (condition, value) this one matters under (fig3's cells)
+    #: (condition, value, this one's value): under that condition's value this one is fixed
+    #: (the oracle bound perceives the ground truth): its default is read as the implied
+    #: value, another is refused, and trial and cell keys leave it out there, as they leave
+    #: out a default
+    implied: Optional[tuple] = None
 
     def __post_init__(self):
         if not self.message:
@@ -170,7 +175,7 @@ TABLE = (
               flag="--initial-objects", sweep="one", since=1, cell=5, key="init={initial_objects}",
               key_always=True),
     Condition("strategy", str, "reward", "a registered gaze strategy (gaze_common.strategy_registry), "
-              "or oracle: the task's upper bound (ground-truth beliefs)", choices=_strategies,
+              "or oracle: the task's upper bound (round-robin gaze on perception ground_truth)", choices=_strategies,
               check=_check_strategy, flag="--strategy", since=1, lead=True, key="{strategy}", key_always=True),
     Condition("decision_time_mode", str, "free", "how a gaze decision costs task time: free (none, as in "
               "lockstep), measured (its own wall time) or fixed (decision_time_s)",
@@ -191,6 +196,19 @@ TABLE = (
     Condition("depth_plane", str, "table", "the plane the camera casts its estimates onto",
               choices=("table", "mid_height"), flag="--depth-plane", sweep="list", since=3,
               before="mid_height", cell=6, key="plane={depth_plane}", key_always=True),
+    #: what the beliefs the strategies and the arms act on are made of. "estimated": the
+    #: camera's detections through the particle filter (the paper's). "ground_truth": the true
+    #: positions of every entity on the table, seen or not (the oracle bound perceives this;
+    #: any gaze strategy can). "ground_truth_seen": the true positions of the entities detected
+    #: at least once in the trial, nothing of the others: at a small field of view the bound
+    #: of gaze allocation, not of search. Rows from before the column ran estimated, but the
+    #: oracle's, which ran ground_truth (``implied``).
+    Condition("perception", str, "estimated", "what the beliefs are made of: estimated (the camera's "
+              "detections in the particle filter), ground_truth (the true positions of every entity "
+              "on the table) or ground_truth_seen (those of the entities detected so far in the trial)",
+              choices=("estimated", "ground_truth", "ground_truth_seen"), message_empty="estimated",
+              flag="--perception", sweep="list", before="estimated", cell=10, key="perc={perception}",
+              implied=("strategy", "oracle", "ground_truth")),
 )
 
 
@@ -200,6 +218,36 @@ def entry(name: str) -> Condition:
         if e.name == name:
             return e
     raise KeyError(f"no trial condition {name!r}")
+
+
+def implied_value(e: Condition, values) -> Any:
+    """The value ``e`` is fixed to by the other conditions ``values`` (a mapping), or None."""
+    if e.implied is None:
+        return None
+    cond, value, mine = e.implied
+    return mine if values.get(cond) == value else None
+
+
+def settled(values: dict) -> dict:
+    """``values`` (name: value) with each implied condition at its default set to the value
+    implied (the oracle's perception: ground_truth); ValueError for one set to another."""
+    out = dict(values)
+    for e in TABLE:
+        mine = implied_value(e, out)
+        if mine is None:
+            continue
+        if out.get(e.name) in (e.default, "", None):
+            out[e.name] = mine
+        elif out[e.name] != mine:
+            cond, value, _ = e.implied
+            raise ValueError(f"{e.name} must be {mine} when {cond} is {value} (or left at its default), "
+                             f"got {out[e.name]!r}")
+    return out
+
+
+def at_default(e: Condition, value, values) -> bool:
+    """Whether ``value`` of ``e`` is its default, or the value the other conditions imply."""
+    return value == e.default or value == implied_value(e, values)
 
 
 def names() -> tuple:
@@ -270,8 +318,18 @@ def cell_columns() -> tuple:
 
 def before_the_column() -> dict:
     """column: the value a row of a file without that column had (the behaviour before the
-    condition existed)."""
+    condition existed; before_value for a row's own)."""
     return {e.column: e.before for e in TABLE if e.before is not None}
+
+
+def before_value(column: str, row) -> Any:
+    """The value of ``column`` a row of a file without it ran with: the value its other
+    conditions imply (an oracle row's perception: ground_truth), else the entry's ``before``."""
+    for e in TABLE:
+        if e.column == column:
+            mine = implied_value(e, row)
+            return mine if mine is not None else e.before
+    return None
 
 
 def value_map(c) -> dict:
@@ -295,7 +353,7 @@ def key_parts(c) -> list:
     lead = [e for e in TABLE if e.lead and e.key]
     always = [e for e in TABLE if e.key and e.key_always and not e.lead]
     rest = [e for e in TABLE if e.key and not e.key_always and not e.lead
-            and getattr(c, e.name) != e.default]
+            and not at_default(e, getattr(c, e.name), values)]
     return [e.key.format(**values) for e in lead + always + rest]
 
 
@@ -334,4 +392,8 @@ def message_reason(msg):
             why = e.choice_reason(getattr(msg, e.message), empty_ok=e.message_empty is not None, cut=40)
             if why:
                 return why
+    try:
+        settled({e.name: message_value(msg, e.name) for e in TABLE})
+    except ValueError as err:
+        return str(err)
     return None

@@ -101,8 +101,11 @@ def conditions_msg(c):
 
 
 def conditions_of_msg(msg) -> dict:
-    """{condition: value} of a TrialConditions message, '' read as what it means."""
-    return {e.name: condition_table.message_value(msg, e.name) for e in condition_table.TABLE}
+    """{condition: value} of a TrialConditions message, '' read as what it means and an
+    implied condition as its value (condition_table.settled: the oracle's perception is
+    ground_truth). ValueError for a message message_reason refuses that way."""
+    return condition_table.settled({e.name: condition_table.message_value(msg, e.name)
+                                    for e in condition_table.TABLE})
 
 
 def arm_status_reason(msg, arm):

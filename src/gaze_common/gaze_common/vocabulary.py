@@ -31,7 +31,8 @@ N_OPTIONS = len(OPTIONS)
 #: baselines: the default set of sweeps and of Fig. 3
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
 #: not a gaze strategy: the task's upper bound, in which the arms act on ground-truth
-#: beliefs of negligible spread (the visual memory reads the simulator's ground truth);
+#: beliefs of negligible spread: round-robin gaze on perception ground_truth (the visual
+#: memory reads the simulator's ground truth; any strategy can, with that condition);
 #: a reserved value of TrialConditions.strategy beside the registered names
 ORACLE = "oracle"
 #: the spread (m, standard deviation) of the oracle's beliefs about the true positions
@@ -43,6 +44,10 @@ ORACLE_SPREAD_M = 1e-4
 #: "mid_height", the plane at the entity's known mid-height, a reading that removes most of
 #: the depth bias (docs/readings-and-departures.md). Each has its own observation model.
 DEPTH_PLANES = _T.entry("depth_plane").choices
+#: what the beliefs are made of (TrialConditions.perception): the camera's estimates (the
+#: paper's), or the simulator's ground truth of every entity or of those detected so far
+PERCEPTIONS = _T.entry("perception").choices
+ESTIMATED, GROUND_TRUTH, GROUND_TRUTH_SEEN = PERCEPTIONS
 DEFAULT_DEPTH_PLANE = _T.entry("depth_plane").default
 #: the plane of results recorded before the condition existed (their rows lack it)
 LEGACY_DEPTH_PLANE = _T.entry("depth_plane").before

@@ -104,7 +104,7 @@ def make_conditions(mapping=None, **overrides):
                 raise
             raise ValueError(f"{f.name} must be a number, got {value!r}") from None
         data[f.name] = number
-    return Conditions(**data).validate()
+    return Conditions(**table.settled(data)).validate()
 
 
 # -- command lines -------------------------------------------------------------------------
@@ -162,3 +162,31 @@ def crossed_flags(sweep_args):
         elif value is not None:
             ones[_condition_key(e)] = value
     return lists, ones
+
+
+def flags_usage(width=17):
+    """run_trial's (and tools/trial's) condition flags, one line each with its help, from the
+    table: what tools/trial's --help lists and the flags it hands on."""
+    import textwrap
+    lines = []
+    for e in table.flag_entries():
+        if e.type is str and not e.group:
+            arg = "|".join(e.choice_values()) if len(e.choice_values()) <= 4 else "NAME"
+        else:
+            arg = {"fov": "HxV"}.get(e.group, "N" if e.type is int else "X")
+        head = f"{e.flag} {arg}"
+        body = textwrap.wrap(table.flag_help(e), 88 - width)
+        first = f"  {head:<{width}} {body[0]}" if len(head) < width else f"  {head}\n  {'':<{width}} {body[0]}"
+        lines.append("\n".join([first] + [f"  {'':<{width}} {b}" for b in body[1:]]))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    import sys
+    # tools/trial: `python -m gaze_experiments.conditions flags` (one flag a line) or `usage`
+    if sys.argv[1:] == ["flags"]:
+        print("\n".join(e.flag for e in table.flag_entries()))
+    elif sys.argv[1:] == ["usage"]:
+        print(flags_usage())
+    else:
+        raise SystemExit("usage: python -m gaze_experiments.conditions flags|usage")

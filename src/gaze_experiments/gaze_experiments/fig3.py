@@ -249,6 +249,8 @@ def row_cond(row, defaults):
         v = row.get(k, "")
         v = dflt if v in ("", None) else v
         e = condition_table.entry(k)
+        if v == condition_table.implied_value(e, row):
+            v = e.default            # the oracle's ground truth: the oracle bound's cell is its default's
         values[k] = e.type(v) if (e.numeric and v not in (None, "")) else v
     for e in _cell_entries():
         if _is_extra(e):

@@ -17,7 +17,7 @@
     publish_image: true  # publish the eye image and camera info at every fixation; true or false
     image_rate_hz: 0.0  # extra image rate for viewing, sim time (0: fixations only); in [0.0, 30.0]
     gaze_state_rate_hz: 10.0  # gaze state rate (sim time), only while subscribed; in [0.1, 100.0]
-    ground_truth_rate_hz: 10.0  # ground truth rate (sim time), only while subscribed (0: none but at the oracle bound's decision points); in [0.0, 100.0]
+    ground_truth_rate_hz: 10.0  # ground truth rate (sim time), only while subscribed (0: none but at the decision points of a trial on ground-truth perception); in [0.0, 100.0]
     score_rate_hz: 1.0  # score rate (sim time); in [0.1, 100.0]
     joint_state_rate_hz: 10.0  # rate (sim time) of /joint_states, only while subscribed; in [0.1, 100.0]
     neck_time: 0.7  # neck trajectory time (s), as iKinGazeCtrl; in [0.05, 5.0]
@@ -37,6 +37,7 @@
     decision_time_s: 0.65  # time charged per gaze decision in mode fixed (s); in [0.0, 10.0]; read-only
     search: "raster"  # how the arbiter searches the table: raster (the paper's systematic search) or map (gaze_controller.discovery); one of 'raster', 'map'; read-only
     depth_plane: "table"  # the plane the camera casts its estimates onto; one of 'table', 'mid_height'; read-only
+    perception: "estimated"  # what the beliefs are made of: estimated (the camera's detections in the particle filter), ground_truth (the true positions of every entity on the table) or ground_truth_seen (those of the entities detected so far in the trial); one of 'estimated', 'ground_truth', 'ground_truth_seen'; read-only
     spawn_period: 60.0  # a new object every this many sim s (from the next trial); in [1.0, 36000.0]
     max_objects_on_table: 8  # spawns are skipped (and counted) beyond this (from the next trial); in [0, 20]
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only

@@ -11,7 +11,7 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
             /camera/camera_info     sensor_msgs/CameraInfo         with every image
             /gaze/state             gaze_interfaces/GazeState      at fixations and gaze_state_rate_hz, if subscribed
             /ground_truth           gaze_interfaces/GroundTruth    ground_truth_rate_hz, if subscribed (evaluation;
-                                                                   the oracle bound's at its decision points)
+                                                                   at decision points on ground-truth perception)
             /score                  gaze_interfaces/Score          score_rate_hz, on change and at the end
             /<arm>_arm/option_outcome gaze_interfaces/OptionOutcome when an option ends
             /<arm>_arm/hand_state   gaze_interfaces/HandState      latched, on every change
@@ -55,7 +55,7 @@ from gaze_common.convert import (
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, condition_param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
-from gaze_common.vocabulary import DEPTH_PLANES, ORACLE, SIDES
+from gaze_common.vocabulary import DEPTH_PLANES, ESTIMATED, SIDES
 from gaze_sim import world as W
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
 
@@ -86,7 +86,7 @@ PARAMS = [
     Param("image_rate_hz", 0.0, "extra image rate for viewing, sim time (0: fixations only)", 0.0, 30.0),
     Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time), only while subscribed", 0.1, 100.0),
     Param("ground_truth_rate_hz", 10.0, "ground truth rate (sim time), only while subscribed (0: none "
-          "but at the oracle bound's decision points)", 0.0, 100.0),
+          "but at the decision points of a trial on ground-truth perception)", 0.0, 100.0),
     Param("score_rate_hz", 1.0, "score rate (sim time)", 0.1, 100.0),
     Param("joint_state_rate_hz", 10.0, "rate (sim time) of /joint_states, only while subscribed", 0.1, 100.0),
     Param("neck_time", 0.7, "neck trajectory time (s), as iKinGazeCtrl", 0.05, 5.0),
@@ -377,8 +377,8 @@ class SimNode(Node):
         msg.oculomotor = self.oculomotor_msg()
         self.dp_msg = msg
         self._fixation_now, self._outcomes_now = False, []
-        if self.conditions_msg.strategy == ORACLE:
-            self.publish_ground_truth()      # the oracle bound's memory reads it at every point
+        if self.conditions_msg.perception != ESTIMATED:
+            self.publish_ground_truth()      # a memory on ground truth reads it at every point
         self.publish_decision_point()
 
     def publish_decision_point(self, resend=False):

@@ -1,7 +1,7 @@
 """visual_memory node: wiring around :class:`visual_memory.memory.VisualMemory`.
 
 Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame updates the beliefs
-            /ground_truth      (gaze_interfaces/GroundTruth)   the oracle bound only (see below)
+            /ground_truth      (gaze_interfaces/GroundTruth)   on ground-truth perception only (see below)
             /decision_point    (gaze_interfaces/DecisionPoint) the beliefs of that point
             /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
             /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
@@ -17,11 +17,13 @@ applied, the beliefs are diffused to the point's time and published with its
 ``decision_seq``, the answer the arbiter and the executives wait for. A repeated
 announcement gets the same message again.
 
-The oracle bound (trial strategy ``oracle``, gaze_common.vocabulary.ORACLE) is not a
-gaze strategy but the task's upper bound: the memory then ignores the camera and, at
-every decision point, holds exactly the entities of the simulator's ground truth of
-that point (held objects left out), each a cloud of ORACLE_SPREAD_M around its true
-position.
+Perception (the trial condition ``perception``): ``estimated``, the paper's, folds the
+camera's detections into the particle filter. On ``ground_truth`` (the oracle bound's:
+trial strategy ``oracle``, gaze_common.vocabulary.ORACLE, is round-robin gaze on it) the
+memory ignores the detections and, at every decision point, holds exactly the entities
+of the simulator's ground truth of that point (held objects left out), each a cloud of
+ORACLE_SPREAD_M around its true position; on ``ground_truth_seen`` only those of them
+detected at least once in the trial (a detection of any view, partial or not).
 
 How the memory learns that an object left the table: from the outcomes of each decision
 point (a placed object is dropped, a grasped one is held), and from the ArmEvent that
@@ -42,11 +44,11 @@ from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
-from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_ns, time_to_s
+from gaze_common.convert import belief_msg, conditions_of_msg, point_reason, point_xyz, time_to_ns, time_to_s
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
-from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, ORACLE, ORACLE_SPREAD_M
+from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, ESTIMATED, GROUND_TRUTH_SEEN, ORACLE_SPREAD_M
 from visual_memory.memory import OCCLUDED_VIEWS, Detections, VisualMemory
 
 PARAMS = [
@@ -121,20 +123,24 @@ class VisualMemoryNode(GraphNode):
         self.answers = {}               # decision seq -> the Beliefs message published for it
         self.applied = set()            # (event, entity) already applied this trial
         self.folded = {}                # fixation seqs folded in lately (a point waits for its own)
-        self.oracle = False             # the oracle bound: beliefs from the ground truth
+        self.perception = ESTIMATED     # the trial's condition
+        self.oracle = False             # perception on the ground truth: beliefs from it
         self.truths = {}                # stamp (ns) -> GroundTruth of this trial (oracle only)
+        self.seen = set()               # entities detected this trial (ground_truth_seen)
 
     # -- callbacks ---------------------------------------------------------
     def on_new_trial(self, msg):
         self.fixation_seq = 0
         self.held = set()
         self._new_trial_state()
-        self.oracle = msg.strategy == ORACLE
+        self.perception = conditions_of_msg(msg)["perception"]
+        self.oracle = self.perception != ESTIMATED
         self.model = self.models[msg.depth_plane]    # the model of the camera that makes the estimates
         self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
         self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}, "
                                f"depth plane {msg.depth_plane}"
-                               + ("; oracle bound: beliefs from the ground truth" if self.oracle else ""))
+                               + (f"; perception {self.perception}: beliefs from the ground truth"
+                                  if self.oracle else ""))
         self.publish()
         early, self.early_frames = [m for m in self.early_frames if m.trial_id == msg.trial_id], []
         for frame in early:
@@ -162,8 +168,10 @@ class VisualMemoryNode(GraphNode):
             self.refuse(f"detections: {reason}")
             return
         if self.oracle:
-            # the oracle bound's beliefs come from the ground truth; the frame only marks
-            # its fixation as seen, so that the point waiting for it is answered
+            # beliefs from the ground truth; the frame only says which entities have
+            # been detected and marks its fixation as seen, so that the point waiting
+            # for it is answered
+            self.seen.update(int(x.entity_id) for x in msg.detections)
             if msg.at_fixation:
                 self.fixation_seq = msg.fixation_seq
                 remember(self.folded, msg.fixation_seq, True, keep=16)
@@ -250,9 +258,12 @@ class VisualMemoryNode(GraphNode):
         self.answer_point()
 
     def hold_the_truth(self, truth, t):
-        """The oracle bound: the beliefs are the true positions of the table's entities."""
+        """Ground-truth perception: the beliefs are the true positions of the table's
+        entities (on ground_truth_seen, of those detected so far)."""
         held = {truth.right_hand_holding, truth.left_hand_holding} - {0}
-        keep = [i for i, e in enumerate(truth.entity_ids) if e not in held]
+        seen_only = self.perception == GROUND_TRUTH_SEEN
+        keep = [i for i, e in enumerate(truth.entity_ids)
+                if e not in held and (not seen_only or int(e) in self.seen)]
         xyz = np.asarray(truth.positions, dtype=float).reshape(-1, 3)
         self.memory.replace_all(t, [truth.entity_ids[i] for i in keep], [truth.kinds[i] for i in keep],
                                 xyz[keep, :2], ORACLE_SPREAD_M)

@@ -63,7 +63,8 @@ def parse_args(argv):
     ap.add_argument("--strategies", type=name_list, default=",".join(PAPER_STRATEGIES),
                     help=f"comma-separated, of the registered {', '.join(strategy_registry.names())} "
                          f"(gaze_common.strategy_registry) and {ORACLE} (default: the paper's three); "
-                         f"{ORACLE} is the task's upper bound (ground-truth beliefs), not a gaze strategy")
+                         f"{ORACLE} is the task's upper bound (round-robin gaze on --perception "
+                         "ground_truth), not a gaze strategy")
     # a flag per condition of gaze_common.condition_table that the sweep takes (--threshold,
     # --noise, --fov, --length, ...); the ranges are make_conditions' to check (main: exit 2
     # with the reason)

@@ -83,9 +83,19 @@ def cell_key(row, leave_out=()):
     unknown = set(leave_out) - set(columns)
     if unknown:
         raise ValueError(f"not condition columns: {sorted(unknown)}")
-    before = table.before_the_column()
-    return tuple(before.get(c, "") if row.get(c, "") == "" else row[c]
-                 for c in columns if c not in leave_out)
+    values = {c: _value(row, c) for c in columns}
+    implied = {e.column: e.default for e in table.TABLE
+               if e.column in values and table.implied_value(e, row) == values[e.column]}
+    # a condition at the value its strategy implies (the oracle's ground truth) is in the
+    # cell of its default: the oracle bound sits beside the strategies it bounds
+    return tuple(implied.get(c, values[c]) for c in columns if c not in leave_out)
+
+
+def _value(row, c):
+    if row.get(c, "") != "":
+        return row[c]
+    before = table.before_value(c, row)
+    return "" if before is None else before
 
 
 def trial_key(c):
@@ -182,7 +192,9 @@ def read_results(path, columns=COLUMNS):
             bad += 1
             continue
         for c in columns:
-            row.setdefault(c, BEFORE_THE_COLUMN.get(c, ""))
+            if c not in row:
+                before = table.before_value(c, row)
+                row[c] = "" if before is None else before
         for e in late_keys:
             # a row from before the condition (the depth plane): its key names the value it ran
             # with as trial_key spells it now, so it never passes for a trial of the default
@@ -249,8 +261,9 @@ class ResultsFile:
         os.fsync(self.fd)
 
     def append(self, row):
-        for col, default in BEFORE_THE_COLUMN.items():
-            if col not in self.columns and row.get(col, default) not in ("", default):
+        for col in BEFORE_THE_COLUMN:
+            before = table.before_value(col, row)       # what a row like this one ran with then
+            if col not in self.columns and row.get(col, before) not in ("", before):
                 raise ValueError(f"{self.path} predates the {col} column: a {col}={row[col]} row cannot "
                                  f"go in it (its {col} would be lost); use another --out")
         self._write(encode_row(row, self.columns))

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from gaze_common import condition_table as table
 from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS
 from gaze_experiments.sweep.plan import describe, fmt_duration
 from gaze_experiments.sweep.results import BEFORE_THE_COLUMN, COLUMNS, ResultsFile, condition_row
@@ -87,7 +88,8 @@ class Sweep:
                       f"{', '.join(c for c in COLUMNS if c not in results.columns)}")
         queue = [(spec, 1) for spec in self.plan if spec.key not in done]
         for col, before in BEFORE_THE_COLUMN.items():   # refuse now, not after hours of trials
-            other = sorted({getattr(s.conditions, col) for s, _ in queue} - {before})
+            other = sorted({getattr(s.conditions, col) for s, _ in queue
+                            if getattr(s.conditions, col) != table.before_value(col, condition_row(s.conditions))})
             if col not in results.columns and other:
                 results.close()
                 raise ValueError(f"{self.out} predates the {col} column (its rows are {col} {before}): "
