@@ -75,6 +75,14 @@ def test_verdict_rule_on_constructed_outcomes():
     assert fig3.verdict([oc(+1)] * 15).word == "PARTLY"
     # Half significant but one significantly against: not HOLDS.
     assert fig3.verdict([oc(+1, True)] * 3 + [oc(-1, True)] + [oc(+1)] * 2).word == "PARTLY"
+    # The significant tests split one each way (finding 3 on the table plane): no lean, a TIE,
+    # however many of the rest point the paper's way; so does an even split of two each way.
+    v = fig3.verdict([oc(+1, True), oc(-1, True)])
+    assert (v.word, v.s_for, v.s_against) == ("TIE", 1, 1)
+    assert fig3.verdict([oc(+1, True), oc(-1, True)] + [oc(+1)] * 4).word == "TIE"
+    assert fig3.verdict([oc(+1, True)] * 2 + [oc(-1, True)] * 2 + [oc(+1)] * 2).word == "TIE"
+    # One more significantly for than against keeps PARTLY.
+    assert fig3.verdict([oc(+1, True)] * 2 + [oc(-1, True)]).word == "PARTLY"
     # One test, significantly against: DOES NOT HOLD; one test in direction, not significant: TIE.
     assert fig3.verdict([oc(-1, True)]).word == "DOES NOT HOLD"
     assert fig3.verdict([oc(+1)]).word == "TIE"

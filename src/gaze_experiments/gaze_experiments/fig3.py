@@ -779,10 +779,12 @@ VERDICT_RULE = (
     "significantly in its direction (2 s+ >= n), and more tests its way than the other (k+ > k-).\n"
     "- DOES NOT HOLD: more tests significantly against the paper than for it while most point the "
     "other way (s- > s+ and k- >= k+), or the sign test shows the other direction.\n"
-    "- PARTLY: neither of those, no more tests significantly against than for (s+ >= s-), and either "
-    "the sign test shows the paper's direction or at least half of the tests are significantly in it.\n"
-    "- TIE: anything else: the tests show no consistent difference either way (the finding is not "
-    "shown, nor its opposite).\n"
+    "- PARTLY: neither of those, more tests significantly for the paper than against it (s+ > s-) or "
+    "none significant either way (s+ = s- = 0), and either the sign test shows the paper's direction "
+    "or at least half of the tests are significantly in it.\n"
+    "- TIE: anything else, among it every even split of the significant tests (s+ = s- > 0, e.g. one "
+    "each way): the tests show no consistent difference either way (the finding is not shown, nor its "
+    "opposite).\n"
     "The tests of one finding share seeds and are not independent; the sign test treats them as if "
     "they were, so read it as a summary, not as a p value of the finding.")
 
@@ -824,7 +826,8 @@ def verdict(outcomes):
         word = "HOLDS"
     elif (sm > sp and km >= kp) or (math.isfinite(p_against) and p_against < 0.05):
         word = "DOES NOT HOLD"
-    elif sp >= sm and ((math.isfinite(p_for) and p_for < 0.05) or (sp > 0 and 2 * sp >= n)):
+    elif (sp > sm or sp == sm == 0) and ((math.isfinite(p_for) and p_for < 0.05) or (sp > 0 and 2 * sp >= n)):
+        # an even split of the significant tests (s+ = s- > 0) is no lean either way: TIE
         word = "PARTLY"
     else:
         word = "TIE"
