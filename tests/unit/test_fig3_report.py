@@ -203,7 +203,9 @@ def test_new_strategies_have_their_own_table_and_stay_out_of_the_findings():
     other = section(text, "## Other strategies")
     assert "### Unc (`unc`)" in other
     assert "| threshold (cm) | unc - random | unc - round-robin | unc - reward |" in other
-    assert "- unc against reward-based: ahead in 6 of 6 conditions (6 significantly), behind in 0" in other
+    # unc is 2 above reward on each of its 4 seeds: a constant difference, whose exact sign-flip p at
+    # 4 pairs is 2 * 0.5^4 = 0.125, not the 0 a t test with no spread would claim.
+    assert "- unc against reward-based: ahead in 6 of 6 conditions (0 significantly), behind in 0" in other
     plain = [r for r in rows if r["strategy"] != "unc"]
     p3 = fig3.make_panels("A", trials=6)
     base = fig3.findings_report(p3, plain, fig3.summarise(p3, plain))

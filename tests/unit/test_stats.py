@@ -104,16 +104,83 @@ def test_paired_test_of_a_known_pair():
 def test_samples_without_spread_are_answered_not_nan():
     c = stats.paired_test([3, 4, 5], [3, 4, 5])
     assert c.diff == 0 and c.p == 1.0 and not c.significant and c.low == c.high == 0.0
+    assert c.test == "exact sign-flip"
+    # A constant offset: the exact sign-flip test, of whose 2^3 sign patterns only the observed one
+    # and its full flip reach |mean| = 1: p = 2 / 8, not the 0 a t test with no spread would give.
     off = stats.paired_test([4, 5, 6], [3, 4, 5])
-    assert off.diff == 1 and off.p == 0.0 and off.significant and off.low == off.high == 1.0
+    assert off.diff == 1 and off.p == 0.25 and not off.significant and off.low == off.high == 1.0
+    assert off.test == "exact sign-flip"
     w = stats.welch_test([3, 3, 3], [3, 3, 3])
-    assert w.p == 1.0
+    assert w.p == 1.0 and w.test == "exact permutation"
     # One constant sample is an ordinary Welch test (scipy's precision warning is silenced).
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         one = stats.welch_test([46, 46], [42, 46, 41, 26, 58, 32, 60])
     assert math.isfinite(one.p) and one.df > 0
+
+
+def test_a_constant_paired_difference_gets_the_exact_tests_p_never_0():
+    # n pairs all differing by the same amount: p = 2 * 0.5^n, the smallest p n pairs can give.
+    for n, want in ((2, 0.5), (5, 0.0625), (6, 0.03125), (10, 2 * 0.5 ** 10)):
+        c = stats.paired_test([7] * n, [5] * n)
+        assert c.p == want and c.test == "exact sign-flip", n
+    assert stats.sign_flip_p([2]) == 1.0 and math.isnan(stats.paired_test([7], [5]).p)    # one pair: no test
+    assert not stats.paired_test([7] * 5, [5] * 5).significant          # 0.0625: 5 seeds cannot show it
+    assert stats.paired_test([7] * 6, [5] * 6).significant
+    assert stats.paired_test([1, 2, 3, 4, 5], [2, 4, 6, 8, 10]).test == "paired t"
+    # The general exact test against a hand count: d = 1, 2, 3, -1, 4 (sum 9); of the 32 sign
+    # patterns of |d| = 1, 2, 3, 1, 4 (sum 11), a sum >= 9 takes flipping nothing or one of the 1s:
+    # 3 patterns, and 3 with sum <= -9: p = 6 / 32.
+    assert stats.sign_flip_p([1, 2, 3, -1, 4]) == pytest.approx(6 / 32, rel=1e-12)
+    assert stats.sign_flip_p([2, 2, 2, 2, 2]) == 0.0625 == stats.sign_flip_p([-2] * 5)
+    # Two constant samples: the exact two-sample permutation test, 2 of the C(6, 3) = 20 labellings
+    # (the observed and its swap) as far apart: p = 0.1; with 3 and 4 values 1 of C(7, 3) = 35.
+    w = stats.welch_test([3, 3, 3], [4, 4, 4])
+    assert w.p == pytest.approx(0.1) and w.test == "exact permutation"
+    assert stats.welch_test([3, 3, 3], [4, 4, 4, 4]).p == pytest.approx(1 / 35)
+
+
+def test_holm_against_a_hand_computed_family():
+    # p = 0.01, 0.04, 0.03, 0.005 (m = 4). Sorted: 0.005 * 4 = 0.02, 0.01 * 3 = 0.03, 0.03 * 2 = 0.06,
+    # 0.04 * 1 = 0.04 -> raised to 0.06 to keep the order; back in the given order:
+    assert stats.holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    # an untestable (NaN) p is no member of the family: m = 2 here (0.02 * 2, then 0.6 * 1)
+    out = stats.holm([0.6, float("nan"), 0.02])
+    assert out[0] == 0.6 and math.isnan(out[1]) and out[2] == pytest.approx(0.04)
+    assert stats.holm([0.6, 0.7]) == [1.0, 1.0]                 # 0.6 * 2 capped at 1, and kept in order
+    assert stats.holm([]) == [] and stats.holm([0.3]) == [0.3]
+
+
+def test_seed_trend_where_the_pooled_regression_and_the_per_seed_one_disagree():
+    # Four seeds, each at x = 0, 1, 2, each rising by about 1 per unit of x (slopes 1, 1.1, 0.9, 1),
+    # but 10 apart from each other. Pooled, the seeds' offsets are residual noise and the slope of 1
+    # is nowhere near significant; per seed they cancel out of each slope.
+    # python -c "from scipy import stats as S; r = S.ttest_1samp([1, 1.1, 0.9, 1], 0);
+    #   print(repr(float(r.pvalue))); print(S.linregress([0,1,2]*4, [0,1,2, 10,11.1,12.2,
+    #   20,20.9,21.8, 30,31,32]).pvalue)"  -> 0.00014915720128493622 0.8216734514646613
+    ys = {1000: [0, 1, 2], 1001: [10, 11.1, 12.2], 1002: [20, 20.9, 21.8], 1003: [30, 31, 32]}
+    points = {s: list(zip([0, 1, 2], y)) for s, y in ys.items()}
+    pooled = stats.linregress([x for pts in points.values() for x, _ in pts],
+                              [y for pts in points.values() for _, y in pts])
+    per_seed = stats.seed_trend(points)
+    assert pooled.slope == pytest.approx(1.0) and pooled.p == pytest.approx(0.8216734514646613, rel=1e-9)
+    assert not pooled.significant
+    assert per_seed.slope == pytest.approx(1.0) and per_seed.p == pytest.approx(0.00014915720128493622, rel=1e-6)
+    assert per_seed.significant and (per_seed.n, per_seed.points) == (4, 12)
+    assert per_seed.test == "t on per-seed slopes" and pooled.test == "least-squares t"
+    # Seeds that lack a condition are left out, so that every slope is the same contrast: three
+    # seeds falling by 1 from x = 0 to 1, and three more seen only at x = 1, high. Pooled, those
+    # make the trend rise; per seed it falls, by 1 on every complete seed: the exact sign-flip test.
+    points = {1000: [(0, 10), (1, 9)], 1001: [(0, 20), (1, 19)], 1002: [(0, 30), (1, 29)],
+              1003: [(1, 50)], 1004: [(1, 55)], 1005: [(1, 60)]}
+    pooled = stats.linregress([x for pts in points.values() for x, _ in pts],
+                              [y for pts in points.values() for _, y in pts])
+    per_seed = stats.seed_trend(points)
+    assert pooled.slope > 0 and per_seed.slope == pytest.approx(-1.0)
+    assert per_seed.n == 3 and per_seed.test == "exact sign-flip" and per_seed.p == 0.25
+    assert math.isnan(stats.seed_trend({1000: [(0, 1), (1, 2)]}).p)          # one seed: no spread to test
+    assert math.isnan(stats.seed_trend({}).slope)
 
 
 def test_too_small_samples_give_nan():
