@@ -95,6 +95,13 @@ def test_verdict_rule_on_constructed_outcomes():
     assert fig3.verdict([]).word == "UNTESTED"
     untestable = fig3.Outcome(float("nan"), float("nan"), float("nan"), float("nan"), False, +1, "n=0")
     assert fig3.verdict([untestable]).text() == "UNTESTED (no data)"
+    # With Holm p values the line says how many stay significant; the word does not change.
+    v = fig3.verdict(fig3.with_holm([oc(+1, True)] * 3 + [oc(+1)]))       # p 0.01 x 3, 0.5: Holm 0.03 x 3, 0.5
+    assert v.word == "HOLDS" and (v.holm_for, v.holm_against) == (3, 0)
+    assert "; significant after Holm: 3 for, 0 against; sign test" in v.text()
+    v = fig3.verdict(fig3.with_holm([oc(+1, True)] * 6))                   # 0.01 x 6 = 0.06: none
+    assert v.word == "HOLDS" and v.holm_for == 0
+    assert "Holm" not in fig3.verdict([oc(+1, True)]).text()        # no Holm p given
 
 
 # -- findings on constructed rows ---------------------------------------------------------------
@@ -137,10 +144,14 @@ def test_shared_condition_is_one_cell_counted_once_and_verdicts_are_per_baseline
     text = fig3.findings_report(panels, rows, summary)
     f1 = section(text, "## Finding 1", "## Finding 2")
     # 13 distinct conditions against random (A 6, B 3, C 4), not 15 (the shared one 3 times).
-    assert "**Verdict against random: 13 of 13 in the paper's direction, 13 significant; 0 the other way" in f1
+    # reward - random is +5 on every seed: the exact sign-flip test's p at 6 seeds, 2 * 0.5^6 = 0.03125,
+    # significant alone, but not after Holm over the 13 (0.03125 * 13 > 0.05).
+    assert "**Verdict against random: 13 of 13 in the paper's direction, 13 significant; 0 the other way, " \
+           "0 significant; significant after Holm: 0 for, 0 against; sign test p=0.00012 -> HOLDS.**" in f1
+    assert "| 0.5 | +5.00 [+5.00, +5.00] * (n=6) | 0.0312 (exact sign-flip) | 0.406 |" in f1
     assert f1.count("-> HOLDS.**") == 1
     assert "**Verdict against round-robin: 6 of 12 in the paper's direction, 0 significant; 6 the other way, " \
-           "0 significant; sign test p=0.61 -> TIE.**" in f1
+           "0 significant; significant after Holm: 0 for, 0 against; sign test p=0.61 -> TIE.**" in f1
     assert f1.count("the cell of A 1, counted once") == 4      # B 1 and C 60x40, both columns
     # The shared cell is in every panel's table and plot with the same trials.
     cell = {(r["panel"], r["condition"], r["strategy"]): r for r in summary}
@@ -171,13 +182,12 @@ def test_the_oracle_is_a_bound_left_out_of_the_findings_with_its_gap_reported(tm
     # Findings 1-5 read the same with or without the oracle's rows.
     assert section(text, "## Finding 1", "## Gap to the oracle") == section(base, "## Finding 1", "## Gap to")
     gaps = section(text, "## Gap to the oracle bound", "## Other strategies")
-    assert "| threshold (cm) | oracle mean | oracle - reward-based | oracle - random | oracle - round-robin |" in gaps
-    c = panels[0].cond(0.5, {}, dict(fig3.EXTRA_DEFAULTS))
-    orc = [70 + (i % 3) for i in range(5)]
-    rw = [int(_paper_scores(signs)(c, "reward", i)) for i in range(6)]
-    expect = fig3._diff_cell(stats.welch_test(orc, rw))
-    assert expect.endswith("(n=5, 6)")
-    assert f"| 0.5 | {stats.mean_ci(orc).mean:.2f} | {expect} |" in gaps
+    assert "| strategy | threshold (cm) | oracle - strategy, paired [95% CI] | p (test) | Holm p |" in gaps
+    # Paired on the oracle's 5 seeds, not the strategy's 6: oracle 70, 71, 72, 70, 71 against reward
+    # 37, 38, 37, 38, 37 (seeds 1000-1004): differences 33, 33, 35, 32, 34, mean +33.40.
+    row = next(line for line in gaps.splitlines() if line.startswith("| reward-based | 0.5 |"))
+    assert row.startswith("| reward-based | 0.5 | +33.40 [") and "(n=5) | " in row and "(paired t)" in row
+    assert "(n=5, 6)" not in gaps
     assert "No oracle rows" in section(base, "## Gap to the oracle bound", "## Other")
     # Plots: the oracle's own line, 95% CI said, y from 0 to one top for all panels, C over the area.
     summary = fig3.summarise(panels, rows)
@@ -202,10 +212,13 @@ def test_new_strategies_have_their_own_table_and_stay_out_of_the_findings():
     text = fig3.findings_report(panels, rows, fig3.summarise(panels, rows))
     other = section(text, "## Other strategies")
     assert "### Unc (`unc`)" in other
-    assert "| threshold (cm) | unc - random | unc - round-robin | unc - reward |" in other
+    assert "| threshold (cm) | unc - random | p (test) | Holm p | unc - round-robin | p (test) | Holm p | " \
+           "unc - reward | p (test) | Holm p |" in other
     # unc is 2 above reward on each of its 4 seeds: a constant difference, whose exact sign-flip p at
     # 4 pairs is 2 * 0.5^4 = 0.125, not the 0 a t test with no spread would claim.
-    assert "- unc against reward-based: ahead in 6 of 6 conditions (0 significantly), behind in 0" in other
+    assert "| +2.00 [+2.00, +2.00] (n=4) | 0.125 (exact sign-flip) | 0.75 |" in other
+    assert "- unc against reward-based: ahead in 6 of 6 conditions (0 significantly, 0 after Holm), behind in 0" \
+        in other
     plain = [r for r in rows if r["strategy"] != "unc"]
     p3 = fig3.make_panels("A", trials=6)
     base = fig3.findings_report(p3, plain, fig3.summarise(p3, plain))
@@ -214,6 +227,51 @@ def test_new_strategies_have_their_own_table_and_stay_out_of_the_findings():
     found = fig3.summarise(p3, rows)
     unc = [r for r in found if r["strategy"] == "unc"]
     assert len(unc) == 6 and all(r["n"] == 4 and r["planned"] == "" for r in unc)
+
+
+def test_the_oracle_gap_is_paired_on_the_seeds_the_oracle_ran():
+    panels = fig3.make_panels("A", trials=10, values="1", strategies="reward,random,round_robin,oracle")
+    assert panels[0].strategies[fig3.ORACLE] == 5
+
+    def score(c, s, i):
+        if s == fig3.ORACLE:
+            return 41 + i % 3                  # seeds 1000-1004: 41, 42, 43, 41, 42
+        if s == "reward":
+            return 40 if i < 5 else 0          # its seeds 1005-1009 are no pair of the oracle's
+        if s == "round_robin":
+            return 40 + i % 3                  # one less than the oracle on every shared seed
+        return 30 + i % 4
+    rows = rows_for(panels, score)
+    gaps = section(fig3.findings_report(panels, rows, fig3.summarise(panels, rows)), "## Gap to the oracle",
+                   "## Other")
+    reward = next(line for line in gaps.splitlines() if line.startswith("| reward-based | 1 |"))
+    # 41-40, 42-40, 43-40, 41-40, 42-40: +1.80 over the 5 shared seeds (unpaired: 41.8 - 20 = +21.80)
+    assert reward.startswith("| reward-based | 1 | +1.80 [") and "(n=5) |" in reward and "(paired t)" in reward
+    rr = next(line for line in gaps.splitlines() if line.startswith("| round-robin | 1 |"))
+    assert rr == "| round-robin | 1 | +1.00 [+1.00, +1.00] (n=5) | 0.0625 (exact sign-flip) | 0.0625 |"
+
+
+def test_trends_are_per_seed_where_a_pooled_regression_sees_only_the_seeds_spread():
+    panels = fig3.make_panels("A", trials=6, strategies="reward,random,round_robin")
+
+    def score(c, s, i):       # 2 objects per cm of threshold on every seed, the seeds 10 apart
+        v = round(c.threshold * 100, 1)
+        return 30 + 10 * i + 2 * v + (i % 2) * (v == 3.0) + (s == "random")
+    rows = rows_for(panels, score)
+    cells = fig3.Cells(rows, dict(fig3.EXTRA_DEFAULTS), 1000)
+    p = panels[0]
+    pooled = stats.linregress([r["threshold"] * 100 for r in rows if r["strategy"] == "reward"],
+                              [r["placed_correct"] for r in rows if r["strategy"] == "reward"])
+    per_seed = fig3.level_trend(p, cells, dict(fig3.EXTRA_DEFAULTS), "reward")
+    assert pooled.slope == pytest.approx(per_seed.slope) and not pooled.significant
+    assert per_seed.significant and per_seed.n == 6 and per_seed.test == "t on per-seed slopes"
+    text = fig3.findings_report(panels, rows, fig3.summarise(panels, rows))
+    f2 = section(text, "## Finding 2", "## Finding 3")
+    row = next(line for line in f2.splitlines() if line.startswith("| A | reward |"))
+    assert "(n=6 seeds) | " in row and "(t on per-seed slopes)" in row and row.endswith("| as the paper |")
+    # reward - random is -1 on every seed at every threshold: its gap has slope 0 on each seed
+    gap = fig3.gap_trend(p, cells, dict(fig3.EXTRA_DEFAULTS), "reward", "random")
+    assert gap.slope == 0 and gap.p == 1.0
 
 
 # -- new condition columns -----------------------------------------------------------------------
@@ -270,7 +328,11 @@ def test_a_panel_restricted_to_the_mid_height_plane_sits_beside_panel_a(tmp_path
     assert a[("A", "reward")]["depth_plane"] == "table" and a[("Amid", "reward")]["depth_plane"] == "mid_height"
     assert float(a[("A", "reward")]["mean"]) == 46.0 and float(a[("Amid", "reward")]["mean"]) == 42.0
     extra = section(text, "## Panel A on the mid-height plane")
-    assert "| 1 | +2.00 [" in extra and "| +6.00 [" in extra and "-4.00 [" in extra
+    assert "| 1 | +2.00 [" in extra and "| +6.00 [" in extra
+    # The gaps' difference is paired by seed: random's jitter is the same seed's on both planes, so
+    # each seed's mid-height gap is its table gap - 4 exactly (Welch over the gaps would see the
+    # jitter twice); a constant difference, hence the exact sign-flip test, 2 * 0.5^6.
+    assert "| -4.00 [-4.00, -4.00] * (n=6) | 0.0312 (exact sign-flip) |" in extra
     # Only panel A's cells enter finding 1 (6 conditions, not 12).
     assert "against random: 6 of 6" in section(text, "## Finding 1", "## Finding 2")
     assert (tmp_path / "fig3.png").exists() and (tmp_path / "fig3_Amid.png").exists()
@@ -295,13 +357,17 @@ def test_finding5_with_decision_time_fixed_at_the_papers_065_s(tmp_path):
                       "--out", str(tmp_path)]) == 0
     text = (tmp_path / "report.md").read_text()
     f5 = section(text, "### Does decision time explain", "## Gap to the oracle")
-    assert "| 3 | +1.00 [+1.00, +1.00] * (n=6) | -1.00 [-1.00, -1.00] * (n=6) | -1.00 [-1.00, -1.00] * (n=6) | " \
-           "-2.00 [-2.00, -2.00] * (n=6) |" in f5
+    # Every difference is the same on each of the 6 seeds: the exact sign-flip test, p = 2 * 0.5^6,
+    # and Holm over a column's 3 thresholds, 3 * 0.03125.
+    cell = "{} * (n=6) | 0.0312 (exact sign-flip) | 0.0938"
+    diffs = ("+1.00 [+1.00, +1.00]", "-1.00 [-1.00, -1.00]", "-1.00 [-1.00, -1.00]", "-2.00 [-2.00, -2.00]")
+    assert "| 3 | " + " | ".join(cell.format(d) for d in diffs) + " |" in f5
     assert "**Verdict (the explanation), reward against round-robin: 3 of 3 in the paper's direction, 3 " \
-           "significant; 0 the other way, 0 significant; sign test p=0.12 -> HOLDS.**" in f5
+           "significant; 0 the other way, 0 significant; significant after Holm: 0 for, 0 against; sign test p=0.12 " \
+           "-> HOLDS.**" in f5
     assert "round-robin is ahead (significantly)" in f5
     assert "decision time fixed 0.65 s" in (tmp_path / "summary.md").read_text()
-    assert "oracle - reward-based, decision time fixed 0.65 s" in section(text, "## Gap to the oracle")
+    assert "| reward-based, decision time fixed 0.65 s | 3 | " in section(text, "## Gap to the oracle")
 
 
 # -- planning and options --------------------------------------------------------------------------
@@ -465,13 +531,18 @@ def test_the_mid_height_record_gives_todays_numbers():
         for b, want in zip(fig3.BASELINES, wants):
             got = fig3._diff_cell(fig3.paired(src, c, "reward", c, b))
             assert got == f"{want} (n={10 if pn == 'C' else 15})", (pn, lab, b)
+    # The trends are per seed now (stats.seed_trend): every seed ran every condition of these
+    # panels, so the mean of the per-seed slopes is the old pooled slope; n counts seeds, not trials.
+    def same_slope(trend, want, seeds):
+        got = fig3._trend_cell(trend)
+        return got.split(" [")[0] == want.split(" [")[0] and got.endswith(f"(n={seeds} seeds)")
     for (pn, s), want in OLD_F2.items():
         src = old_c if pn == "C" else cells
-        assert fig3._trend_cell(fig3.level_trend(by[pn], src, defaults, s)) == want, (pn, s)
+        assert same_slope(fig3.level_trend(by[pn], src, defaults, s), want, 10 if pn == "C" else 15), (pn, s)
     for (pn, b), want in OLD_F3.items():
-        assert fig3._trend_cell(fig3.gap_trend(by[pn], cells, defaults, "reward", b)) == want
+        assert same_slope(fig3.gap_trend(by[pn], cells, defaults, "reward", b), want, 15), (pn, b)
     for b, want in OLD_F4.items():
-        assert fig3._trend_cell(fig3.gap_trend(by["C"], old_c, defaults, "reward", b)) == want
+        assert same_slope(fig3.gap_trend(by["C"], old_c, defaults, "reward", b), want, 10), b
     small = by["C"].cond((25, 20), {}, defaults)
     for s, want in OLD_F4_LOSS.items():
         got = fig3._diff_cell(stats.welch_test(list(old_c.scores(shared, s).values()),

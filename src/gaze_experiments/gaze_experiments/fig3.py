@@ -725,7 +725,8 @@ def y_top(summary):
 
 @dataclass(frozen=True)
 class Outcome:
-    """One test of a finding: its estimate against the paper's expected sign."""
+    """One test of a finding: its estimate against the paper's expected sign, its p, the
+    test that gave it, and its Holm-adjusted p within the finding's family (NaN: not set)."""
     estimate: float
     low: float
     high: float
@@ -733,6 +734,8 @@ class Outcome:
     significant: bool
     expect: int                 # +1: the paper expects > 0, -1: < 0
     n: str                      # as printed
+    test: str = ""
+    p_holm: float = float("nan")
 
     @property
     def direction(self):
@@ -744,6 +747,10 @@ class Outcome:
     @property
     def testable(self):
         return math.isfinite(self.estimate)
+
+    @property
+    def significant_holm(self):
+        return math.isfinite(self.p_holm) and self.p_holm < 0.05
 
     @property
     def result(self):
@@ -760,21 +767,27 @@ class Outcome:
 def outcome_of_comparison(c, expect=+1):
     n = f"n={c.n_x}" if c.kind == "paired" else f"n={c.n_x}, {c.n_y}"
     if c.n_x == 0 or c.n_y == 0:
-        return Outcome(float("nan"), float("nan"), float("nan"), float("nan"), False, expect, n)
-    return Outcome(c.diff, c.low, c.high, c.p, c.significant, expect, n)
+        return Outcome(float("nan"), float("nan"), float("nan"), float("nan"), False, expect, n, c.test)
+    return Outcome(c.diff, c.low, c.high, c.p, c.significant, expect, n, c.test)
 
 
 def outcome_of_trend(t, expect):
-    return Outcome(t.slope, t.low, t.high, t.p, t.significant, expect, f"n={t.n}")
+    return Outcome(t.slope, t.low, t.high, t.p, t.significant, expect, f"n={t.n} seeds", t.test)
+
+
+def with_holm(outcomes):
+    """The outcomes of one family with their Holm-adjusted p (stats.holm over their p)."""
+    outcomes = list(outcomes)
+    return [replace(o, p_holm=h) for o, h in zip(outcomes, stats.holm([o.p for o in outcomes]))]
 
 
 VERDICT_RULE = (
     "Verdict rule, applied to each finding separately against each baseline (finding 2: for each "
-    "strategy), over its tests, a condition shared by panels counted once. Each test is a 95% CI "
-    "(significant when it excludes 0, p < 0.05) and has a direction: the paper's, the other, or no "
-    "difference. With n tests, k+ in the paper's direction (s+ of them significant) and k- the other "
-    "way (s- significant), and a sign test of k+ against k- (one-sided exact binomial, p < 0.05; "
-    "tests with no difference left out):\n"
+    "strategy), over its tests, a condition shared by panels counted once. Each test is significant "
+    "when its p < 0.05 (for a t test: when its 95% CI excludes 0) and has a direction: the paper's, the "
+    "other, or no difference. With n tests, k+ in the paper's direction (s+ of them significant) and k- "
+    "the other way (s- significant), and a sign test of k+ against k- (one-sided exact binomial, "
+    "p < 0.05; tests with no difference left out):\n"
     "- HOLDS: no test significantly against the paper (s- = 0), at least half of the tests "
     "significantly in its direction (2 s+ >= n), and more tests its way than the other (k+ > k-).\n"
     "- DOES NOT HOLD: more tests significantly against the paper than for it while most point the "
@@ -785,8 +798,10 @@ VERDICT_RULE = (
     "- TIE: anything else, among it every even split of the significant tests (s+ = s- > 0, e.g. one "
     "each way): the tests show no consistent difference either way (the finding is not shown, nor its "
     "opposite).\n"
-    "The tests of one finding share seeds and are not independent; the sign test treats them as if "
-    "they were, so read it as a summary, not as a p value of the finding.")
+    "The verdict counts each test at its own p < 0.05; the verdict line also says how many of s+ and "
+    "s- stay significant after Holm's adjustment within the finding's family (the tests the verdict "
+    "counts). The tests of one finding share seeds and are not independent; the sign test treats them "
+    "as if they were, so read it as a summary, not as a p value of the finding.")
 
 
 @dataclass(frozen=True)
@@ -799,18 +814,24 @@ class Verdict:
     s_against: int
     zero: int
     sign_p: float
+    holm_for: int = -1          # of s_for, those significant after Holm (-1: no Holm p given)
+    holm_against: int = -1
 
     def text(self):
         if self.word == "UNTESTED":
             return "UNTESTED (no data)"
         tail = f", {self.zero} with no difference" if self.zero else ""
+        holm = (f"; significant after Holm: {self.holm_for} for, {self.holm_against} against"
+                if self.holm_for >= 0 else "")
         sp = f"; sign test p={self.sign_p:.2g}" if math.isfinite(self.sign_p) else ""
         return (f"{self.k_for} of {self.n} in the paper's direction, {self.s_for} significant; "
-                f"{self.k_against} the other way, {self.s_against} significant{tail}{sp} -> {self.word}")
+                f"{self.k_against} the other way, {self.s_against} significant{tail}{holm}{sp} -> {self.word}")
 
 
 def verdict(outcomes):
-    """The verdict rule (VERDICT_RULE) over a finding's outcomes against one baseline."""
+    """The verdict rule (VERDICT_RULE) over a finding's outcomes against one baseline. The
+    word counts each test at its own p; the Holm counts are reported beside it when every
+    outcome carries a Holm p (``with_holm``)."""
     r = [o for o in outcomes if o.testable]
     n = len(r)
     if n == 0:
@@ -831,11 +852,15 @@ def verdict(outcomes):
         word = "PARTLY"
     else:
         word = "TIE"
-    return Verdict(word, n, kp, sp, km, sm, zero, p_for)
+    hf = ha = -1
+    if all(math.isfinite(o.p_holm) or not math.isfinite(o.p) for o in r) and any(math.isfinite(o.p_holm) for o in r):
+        hf = sum(o.direction > 0 and o.significant_holm for o in r)
+        ha = sum(o.direction < 0 and o.significant_holm for o in r)
+    return Verdict(word, n, kp, sp, km, sm, zero, p_for, hf, ha)
 
 
 def _diff_cell(c, note=""):
-    """A comparison as printed: difference [95% CI], * = significant, and its n."""
+    """A comparison as printed: difference [95% CI], * = significant (p < 0.05), and its n."""
     n = f"n={c.n_x}" if c.kind == "paired" else f"n={c.n_x}, {c.n_y}"
     if c.n_x == 0 or (c.kind == "welch" and c.n_y == 0):
         return "-"
@@ -846,44 +871,58 @@ def _diff_cell(c, note=""):
 
 
 def _trend_cell(t):
+    """A trend as printed: slope [95% CI] (n seeds); its p goes in a column of its own."""
     if not math.isfinite(t.slope):
-        return f"n/a (n={t.n})"
+        return f"n/a (n={t.n} seeds)"
     lo, hi = (f"{t.low:+.3g}", f"{t.high:+.3g}") if math.isfinite(t.low) else ("?", "?")
-    p = f", p={t.p:.2g}" if math.isfinite(t.p) else ""
-    return f"{t.slope:+.3g} [{lo}, {hi}] (n={t.n}{p})"
+    return f"{t.slope:+.3g} [{lo}, {hi}] (n={t.n} seeds)"
+
+
+def _p_cell(x):
+    """A p as printed, with the test that gave it (a Comparison, Trend or Outcome)."""
+    return f"{x.p:.3g} ({x.test})" if math.isfinite(x.p) else "-"
+
+
+def _holm_cell(p):
+    return f"{p:.3g}" if math.isfinite(p) else "-"
+
+
+def _tested_cells(x, p_holm, note=""):
+    """The three cells of a test in a table: estimate, p (test), Holm p."""
+    est = _trend_cell(x) if isinstance(x, stats.Trend) else _diff_cell(x, note)
+    return f"{est} | {_p_cell(x)} | {_holm_cell(p_holm)}"
 
 
 def paired(cells, ca, sa, cb, sb):
-    """Paired comparison of cell (ca, sa) with (cb, sb) on the seeds both have."""
+    """Paired comparison of cell (ca, sa) with (cb, sb) on the seeds both have (stats.paired_test:
+    paired t, or the exact sign-flip test when the differences are all the same)."""
     ra, rb = cells.scores(ca, sa), cells.scores(cb, sb)
     seeds = sorted(set(ra) & set(rb))
     return stats.paired_test([ra[s] for s in seeds], [rb[s] for s in seeds])
 
 
-def welch(cells, ca, sa, cb, sb):
-    return stats.welch_test(list(cells.scores(ca, sa).values()), list(cells.scores(cb, sb).values()))
-
-
 def gap_trend(p, cells, defaults, a, b, variant=None):
-    """Least-squares slope of the paired gap a - b (per seed) over the panel's condition."""
+    """The trend of the paired gap a - b over the panel's condition, per seed (stats.seed_trend:
+    each seed's least-squares slope of its gaps, on the seeds with a gap at every condition,
+    then a one-sample t test of the slopes)."""
     variant = p.variants[0] if variant is None else variant
-    xs, ds = [], []
+    pts = {}
     for v in p.values:
         c = p.cond(v, variant, defaults)
         ra, rb = cells.scores(c, a), cells.scores(c, b)
         for sd in sorted(set(ra) & set(rb)):
-            xs.append(p.x_of(v))
-            ds.append(ra[sd] - rb[sd])
-    return stats.linregress(xs, ds)
+            pts.setdefault(sd, []).append((p.x_of(v), ra[sd] - rb[sd]))
+    return stats.seed_trend(pts)
 
 
 def level_trend(p, cells, defaults, s):
-    xs, ys = [], []
+    """The trend of strategy s's score over the panel's condition, per seed (stats.seed_trend,
+    as gap_trend)."""
+    pts = {}
     for v in p.values:
         for r in cells.get(p.cond(v, p.variants[0], defaults), s):
-            xs.append(p.x_of(v))
-            ys.append(r["placed_correct"])
-    return stats.linregress(xs, ys)
+            pts.setdefault(r["seed"], []).append((p.x_of(v), r["placed_correct"]))
+    return stats.seed_trend(pts)
 
 
 def _verdict_lines(by_group, what="against"):
@@ -891,7 +930,31 @@ def _verdict_lines(by_group, what="against"):
     return [f"**Verdict {what} {label(g)}: {verdict(o).text()}.**" for g, o in by_group.items()] + [""]
 
 
+def _holm_of(comparisons):
+    """{key: Holm-adjusted p} of one family, a mapping key -> Comparison (or Trend)."""
+    return dict(zip(comparisons, stats.holm([c.p for c in comparisons.values()])))
+
+
 # -- the report ------------------------------------------------------------------------------
+
+METHODS = (
+    "Scores are objects correctly placed per trial. Trial i has seed base_seed + i under every strategy "
+    "and in every condition, so every comparison here is paired by seed, on the seeds both sides have "
+    "(the oracle, with fewer trials per cell than the strategies, on its seeds): mean difference [95% CI] (n = seeds "
+    "paired), by the paired t test, or, when the differences are all the same (no spread, where the t "
+    "test has no answer), by the exact sign-flip permutation test (p = 2 * 0.5^n at n seeds: never 0; "
+    "its CI is the point). * = p < 0.05. Trends over a panel's condition (threshold, k, FoV area) are "
+    "per seed, as the seeds repeat across the conditions: each seed's least-squares slope over the "
+    "panel's conditions, on the seeds that ran every one of them, then a one-sample t test of those "
+    "slopes (n = seeds; the mean slope is the pooled least-squares slope of those seeds' trials, its CI "
+    "and p are the seeds'). Every p column names the test that gave it; the Holm p column beside it is "
+    "Holm's step-down adjustment within its family: in findings 1-4 a finding's tests against one "
+    "baseline (finding 2: of one strategy), the tests its verdict counts; elsewhere one column of a "
+    "table (one comparison over the conditions of the table), as each section says. All intervals are "
+    "Student-t 95% CIs (scipy.stats). The oracle (ground-truth beliefs for the arms) is the task's "
+    "upper bound, not a gaze strategy: it is in no finding's comparison; its gap to every strategy is in "
+    "its own section.")
+
 
 def findings_report(panels, rows, summary, partial_note="", defaults=None, given_defaults=None):
     defaults = defaults or extra_defaults()
@@ -903,13 +966,7 @@ def findings_report(panels, rows, summary, partial_note="", defaults=None, given
     L = ["# Fig. 3 reproduction: the paper's findings against our numbers", ""]
     if partial_note:
         L += [partial_note, ""]
-    L += ["Scores are objects correctly placed per trial. Strategy differences are paired by seed "
-          "(trial i has seed base_seed + i under every strategy): mean difference [95% CI] (n = seeds "
-          "paired), * = the CI excludes 0; comparisons of independent samples are Welch tests (n of each "
-          "side). Trends are least-squares slopes over the trials of a panel, with their 95% CI, p and n "
-          "(points fitted). All intervals are Student-t 95% CIs (scipy.stats). The oracle "
-          "(ground-truth beliefs for the arms) is the task's upper bound, not a gaze strategy: it is in no "
-          "finding's comparison; its gap to every strategy is in its own section.", ""]
+    L += [METHODS, ""]
     L += [VERDICT_RULE, ""]
     held = (f"depth plane {defaults['depth_plane']}, decision time {defaults['decision_time_mode']}"
             + (f" {defaults['decision_time_s']:g} s" if defaults["decision_time_mode"] == "fixed" else "")
@@ -958,12 +1015,23 @@ def finding1(paper, cells, defaults):
          "round-robin is slightly better)", ""]
     if not paper:
         return L + ["**Verdict: UNTESTED (none of panels A, B, C in this run).**", ""]
-    tests = {b: {} for b in BASELINES}          # baseline -> {Cond: Outcome}, a shared cell once
-    first = {}                                  # Cond -> where it was first shown
+    comps = {}                                  # (panel, value, baseline) -> Comparison
+    tests = {b: {} for b in BASELINES}          # baseline -> {Cond: Comparison}, a shared cell once
     exc = None
     for p in paper:
-        L += [f"Panel {p.name}:", "", f"| {XLABEL[p.var].replace('$^2$', '^2')} | reward - random | "
-              "reward - round-robin |", "|---|---|---|"]
+        for v in p.values:
+            c = p.cond(v, p.variants[0], defaults)
+            for b in BASELINES:
+                cmp_ = comps[(p.name, v, b)] = paired(cells, c, "reward", c, b)
+                if p.name == "A" and abs(v - 3.0) < 1e-9 and b == "round_robin":
+                    exc = cmp_
+                elif c not in tests[b]:
+                    tests[b][c] = cmp_
+    holm = {b: _holm_of(t) for b, t in tests.items()}
+    first = {}                                  # Cond -> where it was first shown
+    for p in paper:
+        L += [f"Panel {p.name}:", "", f"| {XLABEL[p.var].replace('$^2$', '^2')} | reward - random | p (test) | "
+              "Holm p | reward - round-robin | p (test) | Holm p |", "|---|---|---|---|---|---|---|"]
         for v in p.values:
             c = p.cond(v, p.variants[0], defaults)
             note = ""
@@ -973,22 +1041,21 @@ def finding1(paper, cells, defaults):
                 first[c] = f"{p.name} {p.label_of(v)}"
             out = []
             for b in BASELINES:
-                cmp_ = paired(cells, c, "reward", c, b)
-                out.append(_diff_cell(cmp_, note))
-                if p.name == "A" and abs(v - 3.0) < 1e-9 and b == "round_robin":
-                    exc = cmp_
-                elif c not in tests[b]:
-                    tests[b][c] = outcome_of_comparison(cmp_, +1)
+                cmp_ = comps[(p.name, v, b)]
+                # the exception is a family of its own: its Holm p is its p
+                out.append(_tested_cells(cmp_, cmp_.p if cmp_ is exc else holm[b].get(c, float("nan")), note))
             L.append(f"| {p.label_of(v)} | {out[0]} | {out[1]} |")
         L.append("")
     L.append("Tests: every condition of the panels once (the shared one once), reward - baseline "
-             "expected > 0; threshold 3.0 cm against round-robin is the paper's exception, judged apart.")
+             "expected > 0; threshold 3.0 cm against round-robin is the paper's exception, judged apart "
+             "(a family of its own). Holm families: the tests against one baseline.")
     L.append("")
-    L += _verdict_lines({b: list(t.values()) for b, t in tests.items()})
+    L += _verdict_lines({b: with_holm(outcome_of_comparison(x, +1) for x in t.values())
+                         for b, t in tests.items()})
     if exc is not None and exc.n_x:
         rr_better = exc.diff < 0
-        L.append(f"At threshold 3.0 cm reward - round-robin = {_diff_cell(exc)}: the paper's exception "
-                 f"(round-robin slightly better) {'is seen' if rr_better else 'is NOT seen'}"
+        L.append(f"At threshold 3.0 cm reward - round-robin = {_diff_cell(exc)}, p={_p_cell(exc)}: the paper's "
+                 f"exception (round-robin slightly better) {'is seen' if rr_better else 'is NOT seen'}"
                  f"{' (not significant)' if not exc.significant else ''}.")
         L.append("")
     return L
@@ -997,18 +1064,21 @@ def finding1(paper, cells, defaults):
 def finding2(paper, cells, defaults):
     L = ["## Finding 2: every strategy does worse as the threshold tightens, the noise grows and "
          "the FoV shrinks", "",
-         "Slope of objects placed over the condition (A: per cm of threshold, expected > 0; B: per "
-         "unit of k, expected < 0; C: per deg^2 of FoV area, expected > 0). The finding is about each "
-         "strategy, so it is judged per strategy.", "",
-         "| panel | strategy | slope [95% CI] (n, p) | vs the paper |", "|---|---|---|---|"]
+         "Slope of objects placed over the condition, per seed (A: per cm of threshold, expected > 0; B: "
+         "per unit of k, expected < 0; C: per deg^2 of FoV area, expected > 0). The finding is about each "
+         "strategy, so it is judged per strategy; Holm families: the panels' tests of one strategy.", "",
+         "| panel | strategy | slope [95% CI] (n seeds) | p (test) | Holm p | vs the paper |",
+         "|---|---|---|---|---|---|"]
     expect = {"A": +1, "B": -1, "C": +1}
-    groups = {s: [] for s in PAPER_STRATEGIES}
+    trends = {s: {p.name: level_trend(p, cells, defaults, s) for p in paper} for s in PAPER_STRATEGIES}
+    groups = {}
+    for s in PAPER_STRATEGIES:
+        groups[s] = with_holm(outcome_of_trend(t, expect[name]) for name, t in trends[s].items())
     for p in paper:
         for s in PAPER_STRATEGIES:
-            t = level_trend(p, cells, defaults, s)
-            o = outcome_of_trend(t, expect[p.name])
-            groups[s].append(o)
-            L.append(f"| {p.name} | {s} | {_trend_cell(t)} | {o.result} |")
+            t = trends[s][p.name]
+            o = groups[s][list(trends[s]).index(p.name)]
+            L.append(f"| {p.name} | {s} | {_tested_cells(t, o.p_holm)} | {o.result} |")
     L.append("")
     return L + _verdict_lines(groups, "for")
 
@@ -1016,41 +1086,46 @@ def finding2(paper, cells, defaults):
 def finding34(by, cells, defaults):
     L = ["## Finding 3: the gap between the uninformed strategies and reward-based grows as the "
          "threshold tightens and as the noise grows", "",
-         "Slope of the paired gap (reward - baseline, per seed) over the condition (A: expected < 0, the "
-         "gap is larger at small thresholds; B: expected > 0).", "",
-         "| panel | baseline | gap slope [95% CI] (n, p) | vs the paper |", "|---|---|---|---|"]
-    g3 = {b: [] for b in BASELINES}
-    for name, e in (("A", -1), ("B", +1)):
-        if name not in by:
-            continue
+         "Slope of the paired gap (reward - baseline, per seed) over the condition, per seed (A: expected "
+         "< 0, the gap is larger at small thresholds; B: expected > 0). Holm families: the panels' tests "
+         "against one baseline.", "",
+         "| panel | baseline | gap slope [95% CI] (n seeds) | p (test) | Holm p | vs the paper |",
+         "|---|---|---|---|---|---|"]
+    names = [(name, e) for name, e in (("A", -1), ("B", +1)) if name in by]
+    t3 = {b: {name: gap_trend(by[name], cells, defaults, "reward", b) for name, _ in names} for b in BASELINES}
+    g3 = {b: with_holm(outcome_of_trend(t3[b][name], e) for name, e in names) for b in BASELINES}
+    for i, (name, _) in enumerate(names):
         for b in BASELINES:
-            t = gap_trend(by[name], cells, defaults, "reward", b)
-            o = outcome_of_trend(t, e)
-            g3[b].append(o)
-            L.append(f"| {name} | {b} | {_trend_cell(t)} | {o.result} |")
+            o = g3[b][i]
+            L.append(f"| {name} | {b} | {_tested_cells(t3[b][name], o.p_holm)} | {o.result} |")
     L.append("")
     L += _verdict_lines(g3)
 
     L += ["## Finding 4: with a smaller FoV the uninformed strategies lose less than reward-based", "",
-          "Slope of the paired gap (reward - baseline) over the FoV area (expected > 0: the gap shrinks "
-          "with the FoV), and each strategy's loss from the largest to the smallest FoV.", ""]
+          "Slope of the paired gap (reward - baseline) over the FoV area, per seed (expected > 0: the gap "
+          "shrinks with the FoV), and each strategy's loss from the largest to the smallest FoV, paired by "
+          "seed. Holm families: the one test against each baseline (its Holm p is its p); the loss table.", ""]
     g4 = {b: [] for b in BASELINES}
     if "C" in by:
         p = by["C"]
-        L += ["| baseline | gap slope per deg^2 [95% CI] (n, p) | vs the paper |", "|---|---|---|"]
+        L += ["| baseline | gap slope per deg^2 [95% CI] (n seeds) | p (test) | Holm p | vs the paper |",
+              "|---|---|---|---|---|"]
         for b in BASELINES:
             t = gap_trend(p, cells, defaults, "reward", b)
-            o = outcome_of_trend(t, +1)
+            o = with_holm([outcome_of_trend(t, +1)])[0]
             g4[b].append(o)
-            L.append(f"| {b} | {_trend_cell(t)} | {o.result} |")
+            L.append(f"| {b} | {_tested_cells(t, o.p_holm)} | {o.result} |")
         big, small = p.cond(p.values[0], {}, defaults), p.cond(p.values[-1], {}, defaults)
         bl, sl = p.label_of(p.values[0]), p.label_of(p.values[-1])
-        L += ["", f"| strategy | mean at {bl} | mean at {sl} | loss (Welch 95% CI, n of each) |",
-              "|---|---|---|---|"]
+        loss = {s: paired(cells, big, s, small, s) for s in PAPER_STRATEGIES}
+        holm = _holm_of(loss)
+        L += ["", f"| strategy | mean at {bl} | mean at {sl} (the seeds of both) | loss, paired [95% CI] | "
+              "p (test) | Holm p |", "|---|---|---|---|---|---|"]
         for s in PAPER_STRATEGIES:
-            a, b = list(cells.scores(big, s).values()), list(cells.scores(small, s).values())
-            L.append(f"| {s} | {_f(stats.mean_ci(a).mean)} | {_f(stats.mean_ci(b).mean)} | "
-                     f"{_diff_cell(stats.welch_test(a, b))} |")
+            ra, rb = cells.scores(big, s), cells.scores(small, s)
+            seeds = sorted(set(ra) & set(rb))
+            L.append(f"| {s} | {_f(stats.mean_ci([ra[x] for x in seeds]).mean)} | "
+                     f"{_f(stats.mean_ci([rb[x] for x in seeds]).mean)} | {_tested_cells(loss[s], holm[s])} |")
         L.append("")
     else:
         L += ["Panel C is not in this run.", ""]
@@ -1094,66 +1169,66 @@ def finding5(by, cells, defaults, used):
           "next gaze shift, while the arms and the world go on) and compares reward with round-robin "
           "under free and fixed decision time at 2-3 cm. Expected if the paper is right: the gap reward - "
           "round-robin shrinks when decision time is charged (change < 0), and round-robin is ahead at "
-          "3 cm with it charged.", ""]
+          "3 cm with it charged. Holm families: each column over the thresholds.", ""]
     if "D" not in by:
         return L + ["Panel D is not in this run.", "", "**Verdict (the explanation): UNTESTED.**", ""]
     p = by["D"]
     free, fixed = p.variants[0], p.variants[1]
-    L += ["| threshold (cm) | reward - round-robin, free | reward - round-robin, fixed | reward fixed - "
-          "round-robin free | change of the gap, fixed - free (per seed) |", "|---|---|---|---|---|"]
-    changes = []
-    at3 = None
+    cols = {k: {} for k in ("free", "fixed", "only_rw", "change")}
     for v in p.values:
         cf, cx = p.cond(v, free, defaults), p.cond(v, fixed, defaults)
-        d_free = paired(cells, cf, "reward", cf, "round_robin")
-        d_fixed = paired(cells, cx, "reward", cx, "round_robin")
-        only_rw = paired(cells, cx, "reward", cf, "round_robin")
+        cols["free"][v] = paired(cells, cf, "reward", cf, "round_robin")
+        cols["fixed"][v] = paired(cells, cx, "reward", cx, "round_robin")
+        cols["only_rw"][v] = paired(cells, cx, "reward", cf, "round_robin")
         # The gap's change per seed: (reward - rr)_fixed - (reward - rr)_free.
         g = {}
         for cond in (cf, cx):
             ra, rb = cells.scores(cond, "reward"), cells.scores(cond, "round_robin")
             g[cond] = {sd: ra[sd] - rb[sd] for sd in set(ra) & set(rb)}
         seeds = sorted(set(g[cf]) & set(g[cx]))
-        ch = stats.paired_test([g[cx][s] for s in seeds], [g[cf][s] for s in seeds])
-        changes.append(outcome_of_comparison(ch, -1))
-        if abs(v - 3.0) < 1e-9:
-            at3 = d_fixed
-        L.append(f"| {p.label_of(v)} | {_diff_cell(d_free)} | {_diff_cell(d_fixed)} | {_diff_cell(only_rw)} | "
-                 f"{_diff_cell(ch)} |")
+        cols["change"][v] = stats.paired_test([g[cx][s] for s in seeds], [g[cf][s] for s in seeds])
+    holm = {k: _holm_of(c) for k, c in cols.items()}
+    L += ["| threshold (cm) | reward - round-robin, free | p (test) | Holm p | reward - round-robin, fixed | "
+          "p (test) | Holm p | reward fixed - round-robin free | p (test) | Holm p | change of the gap, fixed - "
+          "free (per seed) | p (test) | Holm p |", "|---|" + "---|" * 12]
+    for v in p.values:
+        L.append(f"| {p.label_of(v)} | " + " | ".join(_tested_cells(cols[k][v], holm[k][v]) for k in cols) + " |")
+    changes = with_holm(outcome_of_comparison(cols["change"][v], -1) for v in p.values)
+    at3 = next((cols["fixed"][v] for v in p.values if abs(v - 3.0) < 1e-9), None)
     L += ["", "'reward fixed - round-robin free' is the paper's situation if only the informed strategy "
           "pays for deciding; the tests of the verdict are the changes of the gap (expected < 0).", ""]
     L.append(f"**Verdict (the explanation), reward against round-robin: {verdict(changes).text()}.**")
     if at3 is not None and at3.n_x:
-        L.append(f"At 3 cm with decision time charged, reward - round-robin = {_diff_cell(at3)}: round-robin "
-                 f"{'is' if at3.diff < 0 else 'is NOT'} ahead{' (significantly)' if at3.significant else ''}.")
+        L.append(f"At 3 cm with decision time charged, reward - round-robin = {_diff_cell(at3)}, p={_p_cell(at3)}: "
+                 f"round-robin {'is' if at3.diff < 0 else 'is NOT'} ahead"
+                 f"{' (significantly)' if at3.significant else ''}.")
     L.append("")
     return L
 
 
 def oracle_gaps(panels, cells, defaults):
     L = ["## Gap to the oracle bound", "",
-         "Mean oracle - mean strategy per condition (the task's upper bound minus what the strategy "
-         "placed), [Welch 95% CI] (n of oracle, n of strategy).", ""]
+         "Oracle - strategy per condition (the task's upper bound minus what the strategy placed), paired "
+         "on the seeds both ran (the oracle's), [95% CI] (n = seeds paired). Holm families: one strategy's "
+         "conditions in one panel.", ""]
     any_oracle = False
     for p in panels:
         strategies = [s for s in report_strategies(p, cells, defaults) if s != ORACLE]
-        series = [(vi, s) for vi, s in series_of(p, strategies)]
         rows_ = []
-        for v in p.values:
-            co = p.cond(v, p.variants[0], defaults)
-            if not cells.get(co, ORACLE):
-                continue
-            any_oracle = True
-            out = []
-            for vi, s in series:
+        for vi, s in series_of(p, strategies):
+            gaps = {}
+            for v in p.values:
+                co = p.cond(v, p.variants[0], defaults)
                 cs = p.cond(v, p.variants[vi], defaults)
-                out.append(_diff_cell(welch(cells, co, ORACLE, cs, s)))
-            rows_.append(f"| {p.label_of(v)} | {stats.mean_ci(list(cells.scores(co, ORACLE).values())).mean:.2f} | "
-                         + " | ".join(out) + " |")
+                if cells.get(co, ORACLE) and cells.get(cs, s):
+                    gaps[v] = paired(cells, co, ORACLE, cs, s)
+            holm = _holm_of(gaps)
+            rows_ += [f"| {series_label(p, vi, s)} | {p.label_of(v)} | {_tested_cells(g, holm[v])} |"
+                      for v, g in gaps.items()]
         if rows_:
-            L += [f"Panel {p.name}:", "", f"| {XLABEL[p.var].replace('$^2$', '^2')} | oracle mean | "
-                  + " | ".join(f"oracle - {series_label(p, vi, s)}" for vi, s in series) + " |",
-                  "|---|---|" + "---|" * len(series)] + rows_ + [""]
+            any_oracle = True
+            L += [f"Panel {p.name}:", "", f"| strategy | {XLABEL[p.var].replace('$^2$', '^2')} | oracle - strategy, "
+                  "paired [95% CI] | p (test) | Holm p |", "|---|---|---|---|---|"] + rows_ + [""]
     if not any_oracle:
         L += ["No oracle rows in this record (run with `--strategies ...,oracle`).", ""]
     return L
@@ -1161,41 +1236,51 @@ def oracle_gaps(panels, cells, defaults):
 
 def new_strategies(panels, cells, defaults):
     """The strategies beyond the paper's, against the baselines and against reward (not findings)."""
-    L = ["## Other strategies (not in the paper): against the baselines and against reward", ""]
+    L = ["## Other strategies (not in the paper): against the baselines and against reward", "",
+         "Paired by seed. Holm families: one strategy against one other over its conditions (a condition "
+         "shared by panels once).", ""]
     found = False
     for s in NEW_STRATEGIES:
-        tallies = {b: [] for b in ("random", "round_robin", "reward")}
-        block = []
+        against = ("random", "round_robin", "reward")
+        tallies = {b: {} for b in against}      # baseline -> {Cond: Comparison}, a shared condition once
+        shown = []                              # (panel, value, Cond)
         for p in panels:
             if s not in report_strategies(p, cells, defaults):
                 continue
-            rws = []
             for v in p.values:
                 c = p.cond(v, p.variants[0], defaults)
                 if not cells.get(c, s):
                     continue
-                out = []
-                for b in tallies:
+                shown.append((p, v, c))
+                for b in against:
                     cmp_ = paired(cells, c, s, c, b)
-                    out.append(_diff_cell(cmp_))
                     if cmp_.n_x:
-                        tallies[b].append((c, cmp_))
-                rws.append(f"| {p.label_of(v)} | " + " | ".join(out) + " |")
-            if rws:
-                block += [f"Panel {p.name}:", "", f"| {XLABEL[p.var].replace('$^2$', '^2')} | {s} - random | "
-                          f"{s} - round-robin | {s} - reward |", "|---|---|---|---|"] + rws + [""]
-        if not block:
+                        tallies[b][c] = cmp_
+        if not shown:
             continue
         found = True
-        L += [f"### {label(s)} (`{s}`)", ""] + block
-        for b, t in tallies.items():
-            once = dict(t)                              # a shared condition once
+        holm = {b: _holm_of(t) for b, t in tallies.items()}
+        L += [f"### {label(s)} (`{s}`)", ""]
+        for p in dict.fromkeys(x[0].name for x in shown):
+            panel = next(x[0] for x in shown if x[0].name == p)
+            L += [f"Panel {p}:", "", f"| {XLABEL[panel.var].replace('$^2$', '^2')} | "
+                  + " | ".join(f"{s} - {b.replace('_', '-')} | p (test) | Holm p" for b in against) + " |",
+                  "|---|" + "---|" * (3 * len(against))]
+            for q, v, c in shown:
+                if q.name != p:
+                    continue
+                L.append(f"| {q.label_of(v)} | " + " | ".join(
+                    _tested_cells(paired(cells, c, s, c, b), holm[b].get(c, float("nan"))) for b in against) + " |")
+            L.append("")
+        for b, once in tallies.items():
             ups = sum(x.diff > 0 for x in once.values())
             sig = sum(x.diff > 0 and x.significant for x in once.values())
+            hup = sum(x.diff > 0 and holm[b][c] < 0.05 for c, x in once.items())
             downs = sum(x.diff < 0 for x in once.values())
             sigd = sum(x.diff < 0 and x.significant for x in once.values())
-            L.append(f"- {s} against {label(b)}: ahead in {ups} of {len(once)} conditions ({sig} significantly), "
-                     f"behind in {downs} ({sigd} significantly).")
+            hdown = sum(x.diff < 0 and holm[b][c] < 0.05 for c, x in once.items())
+            L.append(f"- {s} against {label(b)}: ahead in {ups} of {len(once)} conditions ({sig} significantly, "
+                     f"{hup} after Holm), behind in {downs} ({sigd} significantly, {hdown} after Holm).")
         L.append("")
     if not found:
         L += ["No rows of reward_timed, unc or ru in this record.", ""]
@@ -1208,28 +1293,33 @@ def extra_panels(by, cells, defaults):
     pm = by["Amid"]
     L = ["## Panel A on the mid-height plane: the value of informed gaze against perception precision",
          "", "reward - random per threshold on the mid-height plane, and on the table plane's panel A "
-         "(paired by seed), and the difference of the two gaps (Welch over the per-seed gaps).", "",
-         "| threshold (cm) | mid-height: reward - random | table: reward - random | mid-height gap - table gap |",
-         "|---|---|---|---|"]
+         "(paired by seed), and the difference of the two gaps, paired by seed (mid-height gap - table gap "
+         "of each seed both planes ran). Holm families: each column over the thresholds.", "",
+         "| threshold (cm) | mid-height: reward - random | p (test) | Holm p | table: reward - random | p (test) | "
+         "Holm p | mid-height gap - table gap | p (test) | Holm p |", "|---|" + "---|" * 9]
     # The same cells with the table plane: panel A's, whatever this record's default plane.
     twin = replace(pm, fixed={k: x for k, x in pm.fixed.items() if k != "depth_plane"})
     table_defaults = dict(defaults, depth_plane="table")
+    cols = {k: {} for k in ("mid", "table", "diff")}
     for v in pm.values:
         cm = pm.cond(v, {}, defaults)
         ct = twin.cond(v, {}, table_defaults)
-        dm = paired(cells, cm, "reward", cm, "random")
-        dt = paired(cells, ct, "reward", ct, "random")
-        gm = _gaps(cells, cm, "reward", "random")
-        gt = _gaps(cells, ct, "reward", "random")
-        L.append(f"| {pm.label_of(v)} | {_diff_cell(dm)} | {_diff_cell(dt)} | "
-                 f"{_diff_cell(stats.welch_test(gm, gt))} |")
+        cols["mid"][v] = paired(cells, cm, "reward", cm, "random")
+        cols["table"][v] = paired(cells, ct, "reward", ct, "random")
+        gm, gt = _gaps(cells, cm, "reward", "random"), _gaps(cells, ct, "reward", "random")
+        seeds = sorted(set(gm) & set(gt))
+        cols["diff"][v] = stats.paired_test([gm[s] for s in seeds], [gt[s] for s in seeds])
+    holm = {k: _holm_of(c) for k, c in cols.items()}
+    for v in pm.values:
+        L.append(f"| {pm.label_of(v)} | " + " | ".join(_tested_cells(cols[k][v], holm[k][v]) for k in cols) + " |")
     L.append("")
     return L
 
 
 def _gaps(cells, c, a, b):
+    """{seed: a - b} over the seeds both strategies ran in cell c."""
     ra, rb = cells.scores(c, a), cells.scores(c, b)
-    return [ra[s] - rb[s] for s in sorted(set(ra) & set(rb))]
+    return {s: ra[s] - rb[s] for s in sorted(set(ra) & set(rb))}
 
 
 # -- commands ---------------------------------------------------------------------------
