@@ -124,7 +124,8 @@ def test_search_report_pairs_map_and_raster_by_seed():
     # raster 31 +- t(2) * 1/sqrt(3) = 31 +- 2.48; differences 4, 3, 9: mean 5.33,
     # sd 3.21, se 1.856, t = 2.874 on 2 df, p = 0.103, CI 5.33 +- 4.303 * 1.856
     assert "| reward | 25x20 | 1 | 1 | 300 | 4 | table | free | 3 | 31.00 [28.52, 33.48] |" in line
-    assert "| +5.33 [-2.65, +13.32] | 0.103 | 5% / 10% |" in line
+    # the p column names its test; the Holm p of the table's one row is its p
+    assert "| +5.33 [-2.65, +13.32] | 0.103 (paired t) | 0.103 | 5% / 10% |" in line
 
 
 def test_search_report_keeps_the_rows_of_two_depth_planes_apart():
@@ -138,6 +139,8 @@ def test_search_report_keeps_the_rows_of_two_depth_planes_apart():
     by_plane = {line.split(" | ")[6]: line for line in lines}
     assert "| 3 | 31.00 [28.52, 33.48] |" in by_plane["table"]
     assert "| 3 | 41.00 [38.52, 43.48] |" in by_plane["mid_height"]
+    # Holm over the table's rows: two tests of p 0.103 each, 2 * 0.103
+    assert all("| 0.103 (paired t) | 0.206 |" in line for line in lines)
 
 
 def test_a_report_refuses_two_rows_of_one_cell_and_seed():

@@ -22,10 +22,25 @@ def test_strategies_pair_with_the_baseline_by_seed_and_the_oracle_is_the_bound()
     # reward over 4 seeds: 39.75; paired with random on 1000-1002: differences 4, 3, 9:
     # mean 5.33, sd 3.21, se 1.856, t(2) = 4.303: CI 5.33 +- 7.99, p = 0.103
     assert reward.startswith("| reward | 4 | 39.75 [")
-    assert "| +5.33 [-2.65, +13.32] (n 3) | 0.103 |" in reward
-    # the oracle's gap over the seeds both ran: (24 + 24 + 20 + 0 * ...) / 3 on 1000-1002
-    assert reward.endswith("| 22.67 |")
+    assert "| +5.33 [-2.65, +13.32] (n 3) | 0.103 (paired t) | 0.103 |" in reward     # a family of one
+    # the oracle's gap, paired over the seeds both ran: 24, 24, 20 on 1000-1002 (not seed 1003):
+    # mean 22.67, sd 2.31, se 1.33, t(2) = 17.0, p = 0.00344; Holm with random's gap (28, 27, 29:
+    # p = 0.000425, the smaller) leaves it max(2 * 0.000425, 0.00344)
+    assert reward.endswith("| +22.67 [+16.93, +28.40] (n 3) | 0.00344 (paired t) | 0.00344 |")
     oracle = next(line for line in lines if line.startswith("| oracle"))
     assert oracle.startswith("| oracle (upper bound, not a gaze strategy) | 3 | 59.00 [")
     baseline = next(line for line in lines if line.startswith("| random | 3 |"))
     assert "| |  |" not in baseline and baseline.split("|")[4].strip() == ""
+
+
+def test_a_constant_paired_difference_gets_the_exact_test_and_holm_adjusts_within_the_table():
+    rows = []
+    for strategy, placed in (("random", (30, 32, 31)), ("round_robin", (32, 34, 33)), ("reward", (34, 35, 40))):
+        rows += [_row(strategy, 1000 + i, p) for i, p in enumerate(placed)]
+    lines = report(rows).splitlines()
+    rr = next(line for line in lines if line.startswith("| round_robin |"))
+    # +2 on each of 3 seeds: the exact sign-flip test, 2 * 0.5^3 = 0.25, never the 0 of a t test with no
+    # spread; Holm over the table's two tests against random: 0.103 * 2 = 0.206, then max(0.206, 0.25)
+    assert "| +2.00 [+2.00, +2.00] (n 3) | 0.25 (exact sign-flip) | 0.25 |" in rr
+    reward = next(line for line in lines if line.startswith("| reward |"))
+    assert "| 0.103 (paired t) | 0.206 |" in reward

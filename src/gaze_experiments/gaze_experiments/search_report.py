@@ -6,15 +6,18 @@ For every strategy and condition cell (sweep.results.CELL_COLUMNS but the search
 threshold, noise, length, initial objects, depth plane, decision cost) that has both
 searches, a Markdown table row: trials, mean objects placed with the Student-t 95% CI
 per search, the paired difference map - raster over the seeds both ran (CI and two-sided
-p of the paired t test, gaze_experiments.stats), and the share of decisions that
-searched. Rows from before the search column count as raster. Two rows of one cell,
-search and seed are refused: one would silently replace the other.
+p: gaze_experiments.stats.paired_test, the paired t test, or the exact sign-flip test when
+the differences are all the same; the p column names which), its Holm-adjusted p (the
+family: every row of the table), and the share of decisions that searched. Rows from
+before the search column count as raster. Two rows of one cell, search and seed are
+refused: one would silently replace the other.
 """
 import argparse
+import math
 import sys
 from collections import defaultdict
 
-from gaze_experiments.stats import mean_ci, paired_test
+from gaze_experiments.stats import holm, mean_ci, paired_test
 from gaze_experiments.sweep import read_results
 from gaze_experiments.sweep.results import cell_columns, cell_key
 
@@ -43,29 +46,34 @@ def report(rows):
                              f"in one cell ({dict(zip(_columns(), cell_of(r)[1:]))}): "
                              "one would replace the other")
         by_seed[r["seed"]] = r
-    lines = ["| strategy | FoV (deg) | thr (cm) | k | s | objects | plane | decisions | n | "
-             "raster placed [95% CI] | map placed [95% CI] | map - raster, paired [95% CI] | p | "
-             "searching raster / map |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    found = []
     for key in sorted(cells):
         by = cells[key]
         seeds = sorted(set(by["raster"]) & set(by["map"]))
         if not seeds:
             continue
+        placed = {s: [by[s][i]["placed_correct"] for i in seeds] for s in ("raster", "map")}
+        found.append((key, by, seeds, placed, paired_test(placed["map"], placed["raster"])))
+    adjusted = holm([d.p for *_, d in found])
+    lines = ["| strategy | FoV (deg) | thr (cm) | k | s | objects | plane | decisions | n | "
+             "raster placed [95% CI] | map placed [95% CI] | map - raster, paired [95% CI] | p (test) | Holm p | "
+             "searching raster / map |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (key, by, seeds, placed, d), p_holm in zip(found, adjusted):
         strategy, *values = key
         c = dict(zip(_columns(), values))
-        placed = {s: [by[s][i]["placed_correct"] for i in seeds] for s in ("raster", "map")}
         ci = {s: mean_ci(placed[s]) for s in placed}
-        d = paired_test(placed["map"], placed["raster"])
         share = {s: sum(by[s][i]["decisions_searching"] for i in seeds)
                  / max(1, sum(by[s][i]["decisions"] for i in seeds)) for s in placed}
+        p = f"{d.p:.3g} ({d.test})" if math.isfinite(d.p) else "-"
         lines.append(
             f"| {strategy} | {c['fov_h_deg']:g}x{c['fov_v_deg']:g} | {c['threshold'] * 100:g} | "
             f"{c['noise_factor']:g} | {c['trial_length']:g} | {c['initial_objects']} | {c['depth_plane']} | "
             f"{_decisions(c['decision_time_mode'], c['decision_time_s'])} | {len(seeds)} | "
             + " | ".join(f"{ci[s].mean:.2f} [{ci[s].low:.2f}, {ci[s].high:.2f}]" for s in ("raster", "map"))
-            + f" | {d.diff:+.2f} [{d.low:+.2f}, {d.high:+.2f}] | {d.p:.3g} | "
-            f"{share['raster']:.0%} / {share['map']:.0%} |")
+            + f" | {d.diff:+.2f} [{d.low:+.2f}, {d.high:+.2f}] | {p} | "
+            + (f"{p_holm:.3g}" if math.isfinite(p_holm) else "-")
+            + f" | {share['raster']:.0%} / {share['map']:.0%} |")
     return "\n".join(lines) + "\n"
 
 

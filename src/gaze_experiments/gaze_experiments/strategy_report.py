@@ -5,19 +5,24 @@ seed, with the oracle bound beside them. ROS-free.
 
 For every condition cell (sweep.results.CELL_COLUMNS: threshold, noise, FoV, length,
 initial objects, depth plane, search, decision cost) a Markdown table: per strategy the
-trials, mean objects placed with its Student-t 95% CI, and the paired difference
-strategy - baseline over the seeds both ran (CI and two-sided p of the paired t test,
-gaze_experiments.stats). The oracle (ground-truth
+trials, mean objects placed with its Student-t 95% CI, the paired difference
+strategy - baseline over the seeds both ran, and the oracle's gap to it, oracle -
+strategy, paired over the seeds both ran (each with its CI and two-sided p:
+gaze_experiments.stats.paired_test, the paired t test, or the exact sign-flip test when
+the differences are all the same; the p column names which). Beside each p column its
+Holm-adjusted p; the family is the column of one table: the strategies of one cell
+against the baseline, and the oracle's gaps in one cell. The oracle (ground-truth
 beliefs) is the task's upper bound, not a gaze strategy: its row is labelled so, and
 its gap to each strategy is the share of the score that perception costs.
 """
 import argparse
+import math
 from collections import defaultdict
 
 from gaze_common import strategy_registry
 from gaze_common.vocabulary import ORACLE
 from gaze_experiments.search_report import print_report
-from gaze_experiments.stats import mean_ci, paired_test
+from gaze_experiments.stats import holm, mean_ci, paired_test
 from gaze_experiments.sweep.results import cell_columns, cell_key
 
 #: the cell columns the title says in words; any other (a condition added to the table) follows
@@ -52,27 +57,41 @@ def report(rows, baseline="random"):
     for key in sorted(cells):
         by = cells[key]
         base = by.get(baseline, {})
-        out += [f"### {_cell_title(key)}", "",
-                f"| strategy | n | placed [95% CI] | - {baseline}, paired [95% CI] | p | oracle - strategy |",
-                "|---|---|---|---|---|---|"]
         oracle = by.get(ORACLE, {})
-        for s in [s for s in order if s in by]:
+        shown = [s for s in order if s in by]
+        vs_base, vs_oracle = {}, {}
+        for s in shown:
+            paired = sorted(set(by[s]) & set(base))
+            if s != baseline and len(paired) >= 2:
+                vs_base[s] = paired_test([by[s][i] for i in paired], [base[i] for i in paired])
+            both = sorted(set(by[s]) & set(oracle))
+            if s != ORACLE and both:
+                vs_oracle[s] = paired_test([oracle[i] for i in both], [by[s][i] for i in both])
+        holm_base = dict(zip(vs_base, holm([d.p for d in vs_base.values()])))
+        holm_oracle = dict(zip(vs_oracle, holm([d.p for d in vs_oracle.values()])))
+        out += [f"### {_cell_title(key)}", "",
+                f"| strategy | n | placed [95% CI] | - {baseline}, paired [95% CI] | p (test) | Holm p | "
+                "oracle - strategy, paired [95% CI] | p (test) | Holm p |",
+                "|---|---|---|---|---|---|---|---|---|"]
+        for s in shown:
             seeds = sorted(by[s])
             ci = mean_ci([by[s][i] for i in seeds])
             label = f"{s} (upper bound, not a gaze strategy)" if s == ORACLE else s
-            paired = sorted(set(seeds) & set(base))
-            if s != baseline and len(paired) >= 2:
-                d = paired_test([by[s][i] for i in paired], [base[i] for i in paired])
-                vs = f"{d.diff:+.2f} [{d.low:+.2f}, {d.high:+.2f}] (n {len(paired)})"
-                p = f"{d.p:.3g}"
-            else:
-                vs, p = "", ""
-            both = sorted(set(seeds) & set(oracle))
-            gap = (f"{sum(oracle[i] - by[s][i] for i in both) / len(both):.2f}"
-                   if both and s != ORACLE else "")
-            out.append(f"| {label} | {len(seeds)} | {ci.mean:.2f} [{ci.low:.2f}, {ci.high:.2f}] | {vs} | {p} | {gap} |")
+            out.append(f"| {label} | {len(seeds)} | {ci.mean:.2f} [{ci.low:.2f}, {ci.high:.2f}] | "
+                       f"{_tested(vs_base.get(s), holm_base.get(s))} | "
+                       f"{_tested(vs_oracle.get(s), holm_oracle.get(s))} |")
         out.append("")
     return "\n".join(out)
+
+
+def _tested(d, p_holm):
+    """A paired comparison's three cells: difference [95% CI] (n), p (test), Holm p; empty if none."""
+    if d is None:
+        return " |  | "
+    if d.n_x < 2:
+        return f"{d.diff:+.2f} (n {d.n_x}) |  | "
+    return (f"{d.diff:+.2f} [{d.low:+.2f}, {d.high:+.2f}] (n {d.n_x}) | {d.p:.3g} ({d.test}) | "
+            + (f"{p_holm:.3g}" if math.isfinite(p_holm) else ""))
 
 
 def main(argv=None):
