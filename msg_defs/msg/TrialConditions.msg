@@ -13,5 +13,13 @@ string decision_time_mode        # free ('' too) | measured | fixed: how a gaze 
 float64 decision_time_s          # s the gaze waits per decision in mode fixed (the paper: 0.65)
 string search                    # raster (also "") | map: how the arbiter searches the table
 string depth_plane               # table | mid_height: the plane the camera casts its estimates onto
+# The fields below have defaults (a sender that does not set them gets today's trial):
+float64 duration_cv 0.0          # coefficient of variation of each option's duration about the paper's
+                                 # mean, in [0, 1] (0: exactly the mean)
+float64 diffusion_after_s 1.5    # s: an entity unseen for more than this diffuses (the paper: 1.5)
+float64 diffusion_interval_s 1.5 # s between diffusion events after the first (law periodic)
+float64 diffusion_sigma_m 0.01   # m: std dev of one diffusion event's noise (the paper: 1 cm)
+string diffusion_law "periodic"  # periodic ('' too): an event after the delay and every interval after |
+                                 # single: one event after the delay (the paper's literal reading)
 builtin_interfaces/Time issued   # set by the simulator: its system clock when it published these
                                  # conditions (a restarted simulator's trial 1 is a new trial)

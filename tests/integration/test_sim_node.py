@@ -67,9 +67,18 @@ def test_reset_refuses_bad_conditions_and_same_seed_gives_same_world(ros_node, s
     reset = ros_node.create_client(ResetTrial, "/gaze_sim/reset_trial")
     for bad, word in ((dict(threshold=float("nan")), "finite"), (dict(threshold=0.5), "threshold"),
                       (dict(strategy="greedy"), "strategy"), (dict(fov_vertical=-1.0), "fov_vertical"),
-                      (dict(depth_plane="floor"), "depth_plane"), (dict(depth_plane=""), "depth_plane")):
+                      (dict(depth_plane="floor"), "depth_plane"), (dict(depth_plane=""), "depth_plane"),
+                      (dict(duration_cv=1.5), "duration_cv"), (dict(diffusion_law="twice"), "diffusion_law"),
+                      (dict(diffusion_interval_s=0.0), "diffusion_interval_s")):
         r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(**bad)), resend_after=5.0)
         assert not r.success and word in r.reason, (bad, r.reason)
+    # the fields a sender leaves unset are today's trial; '' is the periodic law; the rest is echoed
+    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions()))
+    c = r.conditions
+    assert r.success and (c.duration_cv, c.diffusion_after_s, c.diffusion_interval_s, c.diffusion_sigma_m,
+                          c.diffusion_law) == (0.0, 1.5, 1.5, 0.01, "periodic"), r
+    r = _call(ros_node, reset, ResetTrial.Request(conditions=_conditions(duration_cv=0.3, diffusion_law="")))
+    assert r.success and (r.conditions.duration_cv, r.conditions.diffusion_law) == (0.3, "periodic"), r
     truths = _collect(ros_node, GroundTruth, "/ground_truth")
     worlds = []
     for seed in (3, 4, 3):

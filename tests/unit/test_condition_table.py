@@ -28,7 +28,23 @@ PINNED = [
 ]
 
 
-@pytest.mark.parametrize("mapping,key", PINNED, ids=[k for _, k in PINNED])
+#: the keys of the conditions added since (duration_cv and the diffusion law, issue 34):
+#: shown only away from their default, after the older parts, in table order
+PINNED_SINCE = [
+    (dict(seed=1, duration_cv=0.2), "reward|seed=1|thr=0.01|k=1|fov=60x40|len=300|init=4|plane=table|dcv=0.2"),
+    (dict(seed=1, diffusion_law="single"),
+     "reward|seed=1|thr=0.01|k=1|fov=60x40|len=300|init=4|plane=table|dlaw=single"),
+    (dict(seed=2, strategy="reward_timed", search="map", duration_cv=0.05, diffusion_after_s=3.0,
+          diffusion_interval_s=0.5, diffusion_sigma_m=0.005, diffusion_law="periodic"),
+     "reward_timed|seed=2|thr=0.01|k=1|fov=60x40|len=300|init=4|plane=table|search=map|dcv=0.05|dafter=3"
+     "|dint=0.5|dsigma=0.005"),
+    # at their defaults they leave the key as it was
+    (dict(duration_cv=0.0, diffusion_after_s=1.5, diffusion_interval_s=1.5, diffusion_sigma_m=0.01,
+          diffusion_law="periodic"), PINNED[0][1]),
+]
+
+
+@pytest.mark.parametrize("mapping,key", PINNED + PINNED_SINCE, ids=[k for _, k in PINNED + PINNED_SINCE])
 def test_trial_keys_are_the_ones_sweeps_resume_by(mapping, key):
     assert trial_key(make_conditions(mapping)) == key
 
@@ -51,6 +67,10 @@ from gaze_experiments.sweep import cli as sweep_cli  # noqa: E402
 from gaze_experiments.sweep import results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
+#: the conditions added since the fifth results layout, and what rows from before them ran with
+NEWER_BEFORE = {"duration_cv": 0.0, "diffusion_after_s": 1.5, "diffusion_interval_s": 1.5,
+                "diffusion_sigma_m": 0.01, "diffusion_law": "periodic"}
+NEWER = tuple(NEWER_BEFORE)
 
 
 def test_the_layouts_and_keys_on_disk_are_the_ones_derived():
@@ -58,18 +78,22 @@ def test_the_layouts_and_keys_on_disk_are_the_ones_derived():
     assert results.CONDITION_COLUMNS == ["strategy", "seed", "threshold", "noise_factor", "fov_h_deg", "fov_v_deg",
                                          "trial_length", "initial_objects", "fov_horizontal", "fov_vertical"]
     assert results.ADDED_CONDITION_COLUMNS == ["decision_time_mode", "decision_time_s", "search", "depth_plane"]
-    assert results.BEFORE_THE_COLUMN == {"decision_time_mode": "free", "search": "raster",
-                                         "depth_plane": "mid_height"}
     assert results.CELL_COLUMNS == ("threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "trial_length",
                                     "initial_objects", "depth_plane", "search", "decision_time_mode",
-                                    "decision_time_s")
-    assert results.COLUMNS[-2:] == ["reset_s", "gap_s"] and len(results.LAYOUTS) == 5
+                                    "decision_time_s") + NEWER
+    # the layout of the fifth, then the conditions added since (a layout of their own, at the end)
+    assert results.COLUMNS_V5[-2:] == ["reset_s", "gap_s"] and len(results.LAYOUTS) == 6
+    assert results.COLUMNS == results.COLUMNS_V5 + list(NEWER) and results.LAYOUTS[1] == results.COLUMNS_V5
+    assert results.BEFORE_THE_COLUMN == {"decision_time_mode": "free", "search": "raster",
+                                         "depth_plane": "mid_height", **NEWER_BEFORE}
     assert {"seed", "initial_objects"} <= results.INT_COLUMNS
     assert {"threshold", "noise_factor", "fov_h_deg", "fov_v_deg", "fov_horizontal", "fov_vertical",
-            "trial_length", "decision_time_s"} <= results.FLOAT_COLUMNS
+            "trial_length", "decision_time_s", "duration_cv", "diffusion_after_s", "diffusion_interval_s",
+            "diffusion_sigma_m"} <= results.FLOAT_COLUMNS
     assert fig3.EXTRA_DEFAULTS == {"depth_plane": "table", "decision_time_mode": "free", "decision_time_s": None,
-                                   "search": "raster"}
-    assert fig3.SUMMARY_COLUMNS[-4:] == ["depth_plane", "decision_time_mode", "decision_time_s", "search"]
+                                   "search": "raster", **NEWER_BEFORE}
+    assert fig3.SUMMARY_COLUMNS[-9:] == ["depth_plane", "decision_time_mode", "decision_time_s", "search",
+                                         *NEWER]
     # the paper's conditions (Sec. 3) are the defaults
     assert C.Conditions().as_dict() == DEFAULT_CONDITIONS == table.defaults()
     assert C.Conditions().fov_deg == (60.0, 40.0) and DEFAULT_CONDITIONS["threshold"] == 0.01
@@ -102,7 +126,7 @@ def test_every_condition_is_in_the_trial_key():
 # -- a made-up condition reaches every key -------------------------------------------------
 
 COLOUR = Condition("colour", str, "grey", "the table's colour: grey or red", choices=("grey", "red"),
-                   flag="--colour", sweep="list", before="grey", cell=10, key="colour={colour}")
+                   flag="--colour", sweep="list", before="grey", cell=16, key="colour={colour}")
 
 
 @pytest.fixture
@@ -115,7 +139,7 @@ def _row(**changes):
     row = dict(strategy="reward", seed=1000, base_seed=1000, trial_index=0, key="k", threshold=0.01,
                noise_factor=1.0, fov_h_deg=60.0, fov_v_deg=40.0, trial_length=300.0, initial_objects=4,
                depth_plane="table", search="raster", decision_time_mode="free", decision_time_s=0.65,
-               colour="grey", placed_correct=3, decisions=10, decisions_searching=1)
+               **NEWER_BEFORE, colour="grey", placed_correct=3, decisions=10, decisions_searching=1)
     row.update(changes)
     return row
 
@@ -145,7 +169,7 @@ def test_a_condition_added_to_the_table_appears_in_every_key(with_colour):
     assert results.trial_key(SimpleNamespace(**c, colour="grey")) == PINNED[0][1]
     assert results.trial_key(SimpleNamespace(**c, colour="red")) == PINNED[0][1] + "|colour=red"
     # the results file: its column is a layout of its own, after the newest
-    assert table.layout_columns(None) == ["colour"]
+    assert table.layout_columns(None) == [*NEWER, "colour"]
 
 
 def test_a_condition_added_to_the_table_is_a_field_a_flag_and_a_message_check(with_colour):

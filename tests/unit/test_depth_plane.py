@@ -178,9 +178,10 @@ def test_conditions_parsers_refuse_an_unknown_plane():
     for bad in ("floor", "", "Table"):
         with pytest.raises(ValueError, match="depth_plane"):
             make_conditions({"depth_plane": bad})
-    msg = SimpleNamespace(seed=1, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0, fov_vertical=0.7,
-                          trial_length=60.0, initial_objects=4, strategy="reward", depth_plane="table",
-                          decision_time_mode="", decision_time_s=0.0, search="", trial_id=1)
+    msg = SimpleNamespace(**{**DEFAULT_CONDITIONS, **dict(
+        seed=1, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0, fov_vertical=0.7, trial_length=60.0,
+        initial_objects=4, strategy="reward", depth_plane="table", decision_time_mode="", decision_time_s=0.0,
+        search="", trial_id=1)})
     assert conditions_reason(msg) is None
     for bad in ("", "floor", "x" * 5000):
         msg.depth_plane = bad

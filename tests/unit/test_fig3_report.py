@@ -7,11 +7,14 @@ from pathlib import Path
 
 import pytest
 
+from gaze_common import condition_table
 from gaze_experiments import fig3, stats
 from gaze_experiments.sweep import COLUMNS, encode_row
 
 NEW_COLUMNS = ["depth_plane", "decision_time_mode", "decision_time_s", "search"]
-OLD_COLUMNS = [c for c in COLUMNS if c not in NEW_COLUMNS]
+#: the conditions added since (duration_cv, the diffusion law): a layout of their own, at the end
+LATER_COLUMNS = condition_table.layout_columns(None)
+OLD_COLUMNS = [c for c in COLUMNS if c not in NEW_COLUMNS + LATER_COLUMNS]
 RECORD = Path(__file__).resolve().parents[2] / "results" / "fig3-midheight"
 JITTER = (-3, 0, 3, -2, 0, 2)          # per seed: mean 0, enough spread for a non-significant +-1
 
@@ -30,6 +33,7 @@ def make_row(cond, strategy, seed, score, base_seed=1000):
              decision_time_max=0.05, hold_timeouts=0, lockstep=True, finished_at="2026-01-01T00:00:00",
              depth_plane=cond.depth_plane, decision_time_mode=cond.decision_time_mode,
              decision_time_s="" if cond.decision_time_s is None else cond.decision_time_s, search=cond.search)
+    r.update({c: getattr(cond, c) for c in LATER_COLUMNS})
     return r
 
 
@@ -44,7 +48,7 @@ def rows_for(panels, score, defaults=None):
 
 def write_results(path, rows, new_columns=True):
     """A results CSV as the sweep writes it: with the newer condition columns, or without (older)."""
-    cols = OLD_COLUMNS + NEW_COLUMNS if new_columns else OLD_COLUMNS
+    cols = OLD_COLUMNS + NEW_COLUMNS + LATER_COLUMNS if new_columns else OLD_COLUMNS
     with open(path, "wb") as f:
         f.write(encode_row({c: c for c in cols}, cols))
         for r in rows:

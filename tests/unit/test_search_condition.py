@@ -6,6 +6,7 @@ from types import SimpleNamespace
 import pytest
 
 from gaze_common.convert import arm_status_reason, conditions_reason, search_of
+from gaze_common.vocabulary import DEFAULT_CONDITIONS
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import (
     COLUMNS,
@@ -30,7 +31,7 @@ def test_conditions_default_to_the_raster_and_refuse_other_searches():
 
 
 def msg(**kw):
-    base = dict(trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0,
+    base = dict(DEFAULT_CONDITIONS, trial_id=1, seed=0, threshold=0.01, noise_factor=1.0, fov_horizontal=1.0,
                 fov_vertical=0.7, trial_length=60.0, initial_objects=4, strategy="reward",
                 search="map", decision_time_mode="", decision_time_s=0.65, depth_plane="table")
     base.update(kw)
@@ -162,10 +163,13 @@ def test_every_report_cell_is_keyed_by_every_condition_column(monkeypatch):
     base = dict(strategy="reward", fov_h_deg=60.0, fov_v_deg=40.0, threshold=0.01, noise_factor=1.0,
                 trial_length=300.0, search="raster", seed=1000, placed_correct=3, decisions_searching=0,
                 decisions=10, initial_objects=4, depth_plane="table", decision_time_mode="free",
-                decision_time_s=0.65, new_condition="a")
+                decision_time_s=0.65, duration_cv=0.0, diffusion_after_s=1.5, diffusion_interval_s=1.5,
+                diffusion_sigma_m=0.01, diffusion_law="periodic", new_condition="a")
     other = {"threshold": 0.02, "noise_factor": 2.0, "fov_h_deg": 25.0, "fov_v_deg": 20.0, "trial_length": 60.0,
              "initial_objects": 2, "depth_plane": "mid_height", "search": "map",
-             "decision_time_mode": "fixed", "decision_time_s": 0.3, "new_condition": "b"}
+             "decision_time_mode": "fixed", "decision_time_s": 0.3, "duration_cv": 0.2, "diffusion_after_s": 3.0,
+             "diffusion_interval_s": 0.5, "diffusion_sigma_m": 0.02, "diffusion_law": "single",
+             "new_condition": "b"}
     monkeypatch.setattr(results, "CELL_COLUMNS", results.CELL_COLUMNS + ("new_condition",))
     assert set(other) == set(results.CELL_COLUMNS)
     for column, value in other.items():

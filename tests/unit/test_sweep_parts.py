@@ -99,7 +99,7 @@ def test_a_file_from_before_the_machine_column_continues_without_it(tmp_path):
     path.write_bytes(encode_row({c: c for c in COLUMNS_V3}, COLUMNS_V3) + encode_row(_row(COLUMNS_V3, "a"), COLUMNS_V3))
     f = ResultsFile(path)
     f.open(resume=True)
-    assert f.columns == COLUMNS_V3 and COLUMNS == COLUMNS_V3 + ["machine", "reset_s", "gap_s"]
+    assert f.columns == COLUMNS_V3 and COLUMNS[:len(COLUMNS_V3) + 3] == COLUMNS_V3 + ["machine", "reset_s", "gap_s"]
     f.append(_row(COLUMNS, "b") | {"machine": "x86_64 CPU; numpy 2 X86_V3; openblas Haswell"})
     f.close()
     state = read_results(path)

@@ -19,7 +19,11 @@ from the default, so older keys stay valid) and cell keys (``cell``: a place).
 The defaults are the paper's (Nunez-Varela et al., SAB 2012, Sec. 3: threshold 1 cm,
 k = 1, FoV 60 x 40 deg, 5-minute trials, four objects at the start, the reward-based
 model, the raster search, estimates cast onto the table plane); decision time 0.65 s is
-the paper's measured decision time, charged only in mode fixed.
+the paper's measured decision time, charged only in mode fixed; every option lasts the
+paper's mean duration (Sec. 2, "Modelling the task": averages of its executions over 60
+minutes), with no variability about it; the diffusion law is the paper's 1.5 s and 1 cm
+("Visual Analysis"), repeated every 1.5 s while unseen (the reading the code had before the
+law was a condition).
 """
 from __future__ import annotations
 
@@ -191,6 +195,30 @@ TABLE = (
     Condition("depth_plane", str, "table", "the plane the camera casts its estimates onto",
               choices=("table", "mid_height"), flag="--depth-plane", sweep="list", since=3,
               before="mid_height", cell=6, key="plane={depth_plane}", key_always=True),
+    #: the paper gives each option's mean duration only (Sec. 2); 0 runs every option for
+    #: exactly that mean, as every trial before the condition did; above 0 the simulator draws
+    #: each execution's duration from a gamma law of that mean and this coefficient of
+    #: variation (gaze_sim.durations). The executives and the arbiter still predict the means.
+    Condition("duration_cv", float, 0.0, "coefficient of variation of each option's duration about "
+              "the paper's mean (0: exactly the mean)", low=0.0, high=1.0, flag="--duration-cv",
+              sweep="list", before=0.0, cell=11, key="dcv={duration_cv:g}", digits=6),
+    #: the diffusion law (gaze_common.diffusion): the paper's "an entity not seen for more than
+    #: 1.5 s gets zero-mean Gaussian noise of 1.0 cm standard deviation"; the memory applies it
+    #: and reward_timed predicts it, both from the trial's conditions. The defaults are the
+    #: behaviour of every trial before these conditions (periodic: an event every 1.5 s).
+    Condition("diffusion_after_s", float, 1.5, "an entity unseen for more than this diffuses (the "
+              "diffusion law's delay)", unit="s", low=0.0, high=600.0, flag="--diffusion-after",
+              sweep="list", before=1.5, cell=12, key="dafter={diffusion_after_s:g}", digits=6),
+    Condition("diffusion_interval_s", float, 1.5, "the time between diffusion events after the first "
+              "(law periodic)", unit="s", low=0.01, high=600.0, flag="--diffusion-interval",
+              sweep="list", before=1.5, cell=13, key="dint={diffusion_interval_s:g}", digits=6),
+    Condition("diffusion_sigma_m", float, 0.01, "std dev of one diffusion event's noise per "
+              "coordinate", unit="m", low=0.0, high=0.5, flag="--diffusion-sigma", sweep="list",
+              before=0.01, cell=14, key="dsigma={diffusion_sigma_m:g}", digits=9),
+    Condition("diffusion_law", str, "periodic", "how an unseen entity diffuses: periodic (an event "
+              "after the delay and every interval after) or single (one event after the delay: the "
+              "paper's literal reading)", choices=("periodic", "single"), message_empty="periodic",
+              flag="--diffusion-law", sweep="list", before="periodic", cell=15, key="dlaw={diffusion_law}"),
 )
 
 

@@ -37,6 +37,11 @@
     decision_time_s: 0.65  # time charged per gaze decision in mode fixed (s); in [0.0, 10.0]; read-only
     search: "raster"  # how the arbiter searches the table: raster (the paper's systematic search) or map (gaze_controller.discovery); one of 'raster', 'map'; read-only
     depth_plane: "table"  # the plane the camera casts its estimates onto; one of 'table', 'mid_height'; read-only
+    duration_cv: 0.0  # coefficient of variation of each option's duration about the paper's mean (0: exactly the mean); in [0.0, 1.0]; read-only
+    diffusion_after_s: 1.5  # an entity unseen for more than this diffuses (the diffusion law's delay) (s); in [0.0, 600.0]; read-only
+    diffusion_interval_s: 1.5  # the time between diffusion events after the first (law periodic) (s); in [0.01, 600.0]; read-only
+    diffusion_sigma_m: 0.01  # std dev of one diffusion event's noise per coordinate (m); in [0.0, 0.5]; read-only
+    diffusion_law: "periodic"  # how an unseen entity diffuses: periodic (an event after the delay and every interval after) or single (one event after the delay: the paper's literal reading); one of 'periodic', 'single'; read-only
     spawn_period: 60.0  # a new object every this many sim s (from the next trial); in [1.0, 36000.0]
     max_objects_on_table: 8  # spawns are skipped (and counted) beyond this (from the next trial); in [0, 20]
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only
