@@ -168,3 +168,18 @@ def test_an_unknown_parameter_name_stops_the_node_listing_the_known_ones(logdir,
     assert line is not None, out
     assert f"did you mean '{typo[1]}'" in line
     assert all(s.name in line for s in param_specs(exe)), line
+
+
+@pytest.mark.parametrize("exe,name", [("visual_memory", "diffusion_after_s"),
+                                      ("gaze_arbiter", "reward_timed.diffusion_sigma_m")])
+def test_a_parameter_that_became_a_trial_condition_stops_the_node_saying_so(logdir, exe, name):
+    """The diffusion law was the memory's parameters and copies of them in reward_timed's; it
+    is the trial's conditions now (issue 31): an old parameter file must not pass silently."""
+    package, exe_name, _, _, base = NODE_MODULES[exe]
+    proc = start_node(package, exe_name, logdir, name=f"{exe}_moved", ros_args=base + ["-p", f"{name}:=2.0"])
+    proc.popen.wait(timeout=30)
+    code, _ = proc.stop()
+    out = proc.output()
+    assert code == 2, out
+    line = next((ln for ln in out.splitlines() if f"unknown parameter '{name}'" in ln), None)
+    assert line is not None and "a trial condition" in line and "--diffusion-" in line, out

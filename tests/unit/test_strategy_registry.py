@@ -13,6 +13,7 @@ import pytest
 
 from gaze_common import strategy_registry as registry
 from gaze_common.convert import conditions_reason
+from gaze_common.diffusion import DiffusionLaw
 from gaze_common.params import Param
 from gaze_common.testing import SyntheticIsotropicModel
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, KIND_OBJECT, ORACLE, PAPER_STRATEGIES
@@ -180,12 +181,14 @@ def test_the_built_in_labels_are_fig3s():
                       "reward_timed": "timing-aware reward (RUG-t)", "unc": "Unc", "ru": "RU"}
 
 
-def test_reward_timed_builds_from_its_own_parameters_and_the_decision_delay():
-    values = {"gaze_time_s": 0.5, "diffusion_after_s": 2.0, "diffusion_interval_s": 1.0, "diffusion_sigma_m": 0.02}
-    s = TimedRewardStrategy.from_params(values, TrialInfo(decision_delay_s=0.65), seed=1)
+def test_reward_timed_builds_from_its_own_parameters_the_decision_delay_and_the_trials_diffusion_law():
+    values = {"gaze_time_s": 0.5}
+    law = DiffusionLaw(2.0, 1.0, 0.02, "single")
+    s = TimedRewardStrategy.from_params(values, TrialInfo(decision_delay_s=0.65, diffusion=law), seed=1)
     assert s.gaze_time_s == pytest.approx(1.15)
-    assert (s.diffusion.after_s, s.diffusion.interval_s, s.diffusion.sigma_m) == (2.0, 1.0, 0.02)
+    assert s.diffusion == law          # the trial's law, the memory's: no parameter of its own
     assert {p.name for p in TimedRewardStrategy.params} == set(values)
+    assert TimedRewardStrategy.from_params(values, TrialInfo(), seed=1).diffusion == DiffusionLaw()
 
 
 def _scene(seed):

@@ -128,6 +128,7 @@ def declare_and_validate(node, specs):
             continue
         close = difflib.get_close_matches(name, list(by_name), n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
+        hint = _condition_hint(name) or hint
         reasons.append(f"unknown parameter '{name}'{hint}; {node.get_name()} knows: "
                        + ", ".join(sorted(by_name)))
     if reasons:
@@ -165,6 +166,19 @@ def executor_param():
     return Param("executor", "single", "rclpy executor to spin on: single (SingleThreadedExecutor) or "
                                        "events (rclpy.experimental.EventsExecutor, fewer CPU s per "
                                        "callback)", choices=EXECUTORS, read_only=True)
+
+
+def _condition_hint(name):
+    """Why a parameter named like a trial condition is unknown: the condition is the trial's
+    (e.g. the diffusion law, once the visual memory's and reward_timed's parameters)."""
+    from gaze_common import condition_table
+
+    base = name.rsplit(".", 1)[-1]
+    if base not in condition_table.names():
+        return ""
+    e = condition_table.entry(base)
+    how = f" (run_trial and tools/trial: {e.flag})" if e.flag else ""
+    return f" (a trial condition, not a parameter of this node: set {base} in the trial's conditions{how})"
 
 
 def condition_param(name, **overrides):

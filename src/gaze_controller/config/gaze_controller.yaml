@@ -30,6 +30,3 @@
     input_wait_s: 10.0  # wall s a decision point waits for the beliefs and arm statuses of that point before deciding on the latest ones (a dead node); in [0.1, 600.0]
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only
     reward_timed.gaze_time_s: 0.7  # sim s from a decision to the fixation reached (the neck's trajectory time; from the next trial); in [0.0, 10.0]
-    reward_timed.diffusion_after_s: 1.5  # the memory's diffusion_after_s (from the next trial); in [0.0, 600.0]
-    reward_timed.diffusion_interval_s: 1.5  # the memory's diffusion interval (s; from the next trial); in [0.01, 600.0]
-    reward_timed.diffusion_sigma_m: 0.01  # the memory's diffusion_sigma_m (from the next trial); in [0.0, 0.5]

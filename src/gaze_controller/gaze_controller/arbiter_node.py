@@ -4,7 +4,8 @@ Subscribes  /decision_point        (gaze_interfaces/DecisionPoint)  a fixation r
             /visual_memory/beliefs (gaze_interfaces/Beliefs)
             /right_arm/status, /left_arm/status (gaze_interfaces/ArmStatus)
             /trial/conditions      (gaze_interfaces/TrialConditions, latched)  strategy, search, FoV, k,
-                                                                              depth plane (its model)
+                                                                              depth plane (its model),
+                                                                              diffusion law
 Publishes   /gaze/decision         (gaze_interfaces/GazeDecision) one per decision
             /gaze/discovery_map    (gaze_interfaces/DiscoveryMap) search:=map, after every view, if subscribed
 Calls       /gaze/fixate           (gaze_interfaces/Fixate)
@@ -17,7 +18,8 @@ of a point already decided gets the same Fixate again. The strategies are plugin
 (gaze_common.strategy_registry; the built-in ones in :mod:`gaze_controller.strategies`,
 ROS-free): the node declares every registered strategy's own parameters under its name,
 ``reward_timed.gaze_time_s`` and so on, as Nav2 does for its plugins, and builds each
-trial's strategy with its class's ``from_params``; the table searches in
+trial's strategy with its class's ``from_params`` (and a TrialInfo: the trial's decision
+delay and its diffusion law, the one the memory applies); the table searches in
 :mod:`gaze_controller.search` (raster) and :mod:`gaze_controller.discovery` (map: at each
 decision it takes the placements announced since the last one, the time of the point
 and the view just reached, with the point's beliefs for the objects it knows).
@@ -40,12 +42,14 @@ from gaze_common import strategy_registry
 from gaze_common.convert import (
     arm_status_reason,
     beliefs_from_msg,
+    conditions_of_msg,
     point_reason,
     point_xyz,
     search_of,
     time_to_s,
     to_point,
 )
+from gaze_common.diffusion import DiffusionLaw
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import (
     Param,
@@ -130,6 +134,7 @@ class GazeArbiterNode(GraphNode):
         self.strategy_name = p["strategy"]
         self.search_name = p["search"]
         self.decision_delay_s = 0.0
+        self.diffusion = DiffusionLaw()   # the trial's diffusion law (its conditions; the memory's too)
         self._new_trial_state()
         self.decision_pub = self.create_publisher(GazeDecisionMsg, "/gaze/decision", 10)
         self.map_pub = self.create_publisher(DiscoveryMapMsg, "/gaze/discovery_map", 2)
@@ -165,11 +170,12 @@ class GazeArbiterNode(GraphNode):
         self.strategy_name = msg.strategy
         self.search_name = search_of(msg)
         self.decision_delay_s = float(msg.decision_time_s) if msg.decision_time_mode == "fixed" else 0.0
+        self.diffusion = DiffusionLaw.of(conditions_of_msg(msg))
         self._new_trial_state()
         if self.search_name == "map":
             self.dmap = self._new_map(int(msg.initial_objects))
         self.get_logger().info(f"trial {msg.trial_id}: strategy {msg.strategy}, search {self.search_name}, "
-                               f"depth plane {msg.depth_plane}")
+                               f"depth plane {msg.depth_plane}, diffusion {self.diffusion.law}")
 
     def _new_map(self, initial_objects):
         p = self.p
@@ -245,8 +251,8 @@ class GazeArbiterNode(GraphNode):
         # the trial's seed and this node's name: the same trial draws the same numbers
         seed = [int(self.p["seed"]), self.trial_seed, zlib.crc32(self.get_name().encode())]
         own = {spec.name: self.p[f"{self.strategy_name}.{spec.name}"] for spec in cls.params}
-        self.strategy = cls.from_params(own, TrialInfo(decision_delay_s=self.decision_delay_s), search=search,
-                                        search_when=self.p["search_when"], seed=seed)
+        trial = TrialInfo(decision_delay_s=self.decision_delay_s, diffusion=self.diffusion)
+        self.strategy = cls.from_params(own, trial, search=search, search_when=self.p["search_when"], seed=seed)
         self.in_view = in_view
 
     def decide(self, late=False):

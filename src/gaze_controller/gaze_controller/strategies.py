@@ -41,6 +41,7 @@ from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 import numpy as np
 
 from gaze_common import option_value as eq1
+from gaze_common.diffusion import DiffusionLaw
 from gaze_common.observation_model import kind_groups, per_kind
 from gaze_common.params import Param
 from gaze_common.vocabulary import KIND_OBJECT, N_OPTIONS
@@ -141,6 +142,8 @@ class TrialInfo:
     """What the arbiter knows of a trial when it builds the trial's strategy."""
 
     decision_delay_s: float = 0.0   # sim s the gaze waits per decision (decision_time_mode fixed), else 0
+    #: the trial's diffusion law (its conditions diffusion_*: the one the visual memory applies)
+    diffusion: DiffusionLaw = field(default_factory=DiffusionLaw)
 
 
 class _Scratch:
@@ -186,20 +189,9 @@ def _sorted_beliefs(beliefs) -> list:
     return sorted(beliefs, key=lambda b: int(b.entity_id))
 
 
-@dataclass(frozen=True)
-class Diffusion:
-    """The visual memory's prediction step (visual_memory.memory: an entity unseen for more
-    than ``after_s`` gets N(0, sigma_m^2) noise per particle, then again every
-    ``interval_s``); the timing-aware variant predicts beliefs with it."""
-
-    after_s: float = 1.5
-    interval_s: float = 1.5
-    sigma_m: float = 0.01
-
-    def events(self, last_seen, t):
-        """Diffusion events due by time ``t`` for an entity last seen at ``last_seen``."""
-        late = np.asarray(t, dtype=float) - np.asarray(last_seen, dtype=float) - self.after_s
-        return np.where(late > 0, np.ceil(late / self.interval_s), 0).astype(np.int64)
+#: the visual memory's prediction step (gaze_common.diffusion.DiffusionLaw: the trial's law,
+#: which visual_memory.memory applies); the timing-aware variant predicts beliefs with it
+Diffusion = DiffusionLaw
 
 
 class _Scene:
@@ -822,8 +814,10 @@ class TimedRewardStrategy(RewardBasedStrategy):
     For arm ms, whose next decision comes at T_ms (ArmStatus.decision_time: the end of
     its running option; an arm that runs nothing decides at the next decision point,
     taken as the moment the fixation is reached), every belief is predicted to T_ms by
-    applying the memory's diffusion due by then (:class:`Diffusion`, from each entity's
-    last full view). A look at p is reached at t_look = now + ``gaze_time_s``: the target's
+    applying the memory's diffusion due by then (the trial's diffusion law,
+    gaze_common.diffusion.DiffusionLaw, the very one the memory applies, from each
+    entity's last full view: n events add n sigma_m^2 of variance). A look at p is
+    reached at t_look = now + ``gaze_time_s``: the target's
     belief is diffused to t_look, the imagined observation reweights it (eq. 3), and it
     is diffused on from t_look (its new last view) to T_ms. A look reached after T_ms
     cannot inform that decision: its V^p is the no-look prediction. max_o V^o_ms of
@@ -839,26 +833,22 @@ class TimedRewardStrategy(RewardBasedStrategy):
     params = (
         Param("gaze_time_s", 0.7, "sim s from a decision to the fixation reached (the neck's trajectory "
               "time; from the next trial)", 0.0, 10.0),
-        Param("diffusion_after_s", 1.5, "the memory's diffusion_after_s (from the next trial)", 0.0, 600.0),
-        Param("diffusion_interval_s", 1.5, "the memory's diffusion interval (s; from the next trial)",
-              0.01, 600.0),
-        Param("diffusion_sigma_m", 0.01, "the memory's diffusion_sigma_m (from the next trial)", 0.0, 0.5),
     )
 
     @classmethod
     def from_params(cls, values, trial, **common):
         """The look lands ``gaze_time_s`` after the decision plus the decision's own charged
-        delay (a charged decision waits too); the diffusion law is the memory's."""
+        delay (a charged decision waits too); the diffusion law is the trial's (its
+        conditions, which the memory applies too: ``trial.diffusion``)."""
         return cls(gaze_time_s=values["gaze_time_s"] + trial.decision_delay_s,
-                   diffusion=Diffusion(values["diffusion_after_s"], values["diffusion_interval_s"],
-                                       values["diffusion_sigma_m"]), **common)
+                   diffusion=trial.diffusion, **common)
 
-    def __init__(self, *args, gaze_time_s: float = 0.7, diffusion: Optional[Diffusion] = None, **kw):
+    def __init__(self, *args, gaze_time_s: float = 0.7, diffusion: Optional[DiffusionLaw] = None, **kw):
         super().__init__(*args, **kw)
         if not gaze_time_s >= 0.0:
             raise ValueError("gaze_time_s must be >= 0")
         self.gaze_time_s = float(gaze_time_s)
-        self.diffusion = diffusion or Diffusion()
+        self.diffusion = diffusion or DiffusionLaw()
 
     def _timing(self, context, sc):
         """Per decision: decision times, diffusion counts and the noise draws."""
@@ -885,6 +875,8 @@ class TimedRewardStrategy(RewardBasedStrategy):
         return t
 
     def _noise(self, t, z, k):
+        """The noise of ``k`` diffusion events in one draw: ``k`` independent N(0, sigma_m^2)
+        sum to N(0, k sigma_m^2), the variance the memory's ``k`` events add."""
         return None if k <= 0 else (self.diffusion.sigma_m * np.sqrt(k)) * z
 
     def _p_now(self, context, sc, k, i, thr) -> float:

@@ -6,8 +6,6 @@
     use_sim_time: true
     n_particles: 500  # particles per entity (from the next trial); in [10, 100000]
     resample_ess_fraction: 0.5  # resample when ESS < this fraction of the particles (from the next trial); in [0.0, 1.0]
-    diffusion_after_s: 1.5  # an entity unseen this long (s) starts to diffuse (from the next trial); in [0.0, 600.0]
-    diffusion_sigma_m: 0.01  # std dev (m) of the diffusion per interval (from the next trial); in [0.0, 0.5]
     noise_factor: 1.0  # k: scales the observation model's std devs (trial conditions override); in [0.1, 10.0]; read-only
     border_cut_sigma_m: 0.02  # extra std dev (m) of a view cut by the image border (and of an occluded one, with occluded_views weak; from the next trial); in [0.0, 1.0]
     occluded_views: "full"  # a known entity's view occluded by a held object, completed by the camera: full (a full view), weak (as a border-cut view) or skip (from the next trial); one of 'full', 'weak', 'skip'

@@ -48,10 +48,14 @@ Decisions where the paper is silent (docs/readings-and-departures.md):
   one is added with the border-cut variance).
   Views behind a nearer entity on the table (``behind_entity``, completed by the
   camera: 1.5 mm left for objects, 3.8 for containers) count as full views.
-* Diffusion (prediction step): an entity not seen for more than diffusion_after_s
-  (1.5 s) gets zero-mean Gaussian noise of diffusion_sigma_m (1 cm) std added to
-  every particle, once per elapsed interval of diffusion_interval_s (default
-  1.5 s): at 1.5+ s, 3.0+ s, ... after last_seen. Each event's noise is drawn from a
+* Diffusion (prediction step; the paper: "an entity not seen for more than 1.5 s gets
+  zero-mean Gaussian noise of 1.0 cm"): the trial's diffusion law
+  (gaze_common.diffusion.DiffusionLaw, trial conditions diffusion_law, diffusion_after_s,
+  diffusion_interval_s, diffusion_sigma_m). An entity not seen for more than
+  diffusion_after_s (1.5 s) gets zero-mean Gaussian noise of diffusion_sigma_m (1 cm)
+  std added to every particle; under the law ``periodic`` (the default) again once per
+  elapsed interval of diffusion_interval_s (default 1.5 s): at 1.5+ s, 3.0+ s, ... after
+  last_seen; under ``single`` once only, at 1.5+ s. Each event's noise is drawn from a
   generator keyed by the memory's seed, the entity and the event's time, so the beliefs
   at time t are the same whenever and however often ``diffuse`` is called (the periodic
   publication's timer and the decision points can interleave in any order).
@@ -73,6 +77,7 @@ from typing import Mapping
 
 import numpy as np
 
+from gaze_common.diffusion import DiffusionLaw
 from gaze_common.observation_model import per_kind
 from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 
@@ -187,7 +192,8 @@ class VisualMemory:
     Parameters: model (gaze_common ObservationModel, or anything with its
     ``log_likelihood_parts`` and ``sample_error``), n_particles P, resample when
     ESS < resample_ess_fraction * P, diffusion_after_s / diffusion_sigma_m /
-    diffusion_interval_s (paper: 1.5 s, 1 cm), noise_factor k (covariance k^2 Sigma),
+    diffusion_interval_s / diffusion_law (paper: 1.5 s, 1 cm; the law periodic or single,
+    gaze_common.diffusion), noise_factor k (covariance k^2 Sigma),
     seed of the memory's own generator, border_cut_sigma_m, occluded_views, reinit_gate_p,
     regularisation_bandwidth h (None: Silverman's (1/P)^(1/6); 0: off). See the
     module docstring for why each rule.
@@ -199,7 +205,8 @@ class VisualMemory:
                  diffusion_interval_s: float | None = None,
                  border_cut_sigma_m: float | None = 0.02, occluded_views: str = "full",
                  reinit_gate_p: float = 1e-6,
-                 regularisation_bandwidth: float | None = None, max_range_m: float = 10.0):
+                 regularisation_bandwidth: float | None = None, max_range_m: float = 10.0,
+                 diffusion_law: str = "periodic"):
         if n_particles < 2:
             raise ValueError("n_particles must be >= 2")
         if not 0.0 <= resample_ess_fraction <= 1.0:
@@ -211,12 +218,15 @@ class VisualMemory:
         self.model = model
         self.n_particles = int(n_particles)
         self.resample_ess_fraction = float(resample_ess_fraction)
-        self.diffusion_after_s = float(diffusion_after_s)
-        self.diffusion_interval_s = float(diffusion_interval_s if diffusion_interval_s
-                                          is not None else diffusion_after_s)
-        if self.diffusion_interval_s <= 0:
+        interval = diffusion_interval_s if diffusion_interval_s is not None else diffusion_after_s
+        if interval <= 0:
             raise ValueError("diffusion_interval_s must be > 0")
-        self.diffusion_sigma_m = float(diffusion_sigma_m)
+        #: the trial's diffusion law (gaze_common.diffusion): what diffuse applies
+        self.diffusion = DiffusionLaw(float(diffusion_after_s), float(interval), float(diffusion_sigma_m),
+                                      diffusion_law)
+        self.diffusion_after_s = self.diffusion.after_s
+        self.diffusion_interval_s = self.diffusion.interval_s
+        self.diffusion_sigma_m = self.diffusion.sigma_m
         self.noise_factor = float(noise_factor)
         self.border_cut_sigma_m = None if border_cut_sigma_m is None else float(border_cut_sigma_m)
         if occluded_views not in OCCLUDED_VIEWS:
@@ -349,16 +359,16 @@ class VisualMemory:
     def diffuse(self, t: float) -> list[int]:
         """Prediction step: noise for entities unseen for more than diffusion_after_s.
 
-        Event j (j = 1, 2, ...) falls at last_seen + diffusion_after_s +
-        (j - 1) * diffusion_interval_s; every event due by t and not yet applied adds
-        zero-mean Gaussian noise of std diffusion_sigma_m to each particle, drawn from
-        its own keyed generator (:meth:`_event_noise`), so the result is independent of
-        the call pattern. Returns the diffused ids.
+        The events are the law's (gaze_common.diffusion.DiffusionLaw.events): periodic,
+        event j (j = 1, 2, ...) falls at last_seen + diffusion_after_s +
+        (j - 1) * diffusion_interval_s; single, event 1 only. Every event due by t and not
+        yet applied adds zero-mean Gaussian noise of std diffusion_sigma_m to each
+        particle, drawn from its own keyed generator (:meth:`_event_noise`), so the result
+        is independent of the call pattern. Returns the diffused ids.
         """
-        if len(self) == 0 or self.diffusion_sigma_m == 0.0:
+        if len(self) == 0 or self.diffusion.sigma_m == 0.0:
             return []
-        late = float(t) - self._last_seen - self.diffusion_after_s
-        due = np.where(late > 0, np.ceil(late / self.diffusion_interval_s), 0).astype(np.int64)
+        due = self.diffusion.events(self._last_seen, float(t))
         rows = np.flatnonzero(due > self._diffused)
         for r in rows.tolist():
             for j in range(int(self._diffused[r]) + 1, int(due[r]) + 1):
@@ -369,9 +379,9 @@ class VisualMemory:
     def _event_noise(self, row: int, j: int) -> np.ndarray:
         """(P, 2) noise of diffusion event j of the entity in ``row``, from a generator keyed
         by (memory seed, entity id, event time in microseconds)."""
-        t_event = self._last_seen[row] + self.diffusion_after_s + (j - 1) * self.diffusion_interval_s
+        t_event = self.diffusion.event_time(self._last_seen[row], j)
         key = [*self._noise_key, int(self._ids[row]), int(round(t_event * 1e6))]
-        return self.diffusion_sigma_m * np.random.default_rng(key).standard_normal((self.n_particles, 2))
+        return self.diffusion.sigma_m * np.random.default_rng(key).standard_normal((self.n_particles, 2))
 
     # ------------------------------------------------------------------ observation
     def observe(self, t: float, camera_xyz, fixation_xyz, detections) -> ObserveReport:

@@ -4,8 +4,9 @@ Subscribes  /camera/detections (gaze_interfaces/Detections)   every frame update
             /ground_truth      (gaze_interfaces/GroundTruth)   the oracle bound only (see below)
             /decision_point    (gaze_interfaces/DecisionPoint) the beliefs of that point
             /arm_events        (gaze_interfaces/ArmEvent)      PLACED removes the object
-            /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k
-                                                                          and the depth plane's model
+            /trial/conditions  (gaze_interfaces/TrialConditions, latched)  new trial: clear, set k,
+                                                                          the depth plane's model and
+                                                                          the diffusion law
 Publishes   /visual_memory/beliefs (gaze_interfaces/Beliefs)   at every decision point and at publish_rate_hz (0: none)
 Services    /visual_memory/clear   (std_srvs/Trigger)
             /visual_memory/query   (gaze_interfaces/QueryBeliefs)
@@ -16,6 +17,13 @@ belong to arrives, in the order the camera took them; then the point's outcomes 
 applied, the beliefs are diffused to the point's time and published with its
 ``decision_seq``, the answer the arbiter and the executives wait for. A repeated
 announcement gets the same message again.
+
+The diffusion law (when an unseen entity's belief spreads, and by how much:
+gaze_common.diffusion) is the trial's: its conditions diffusion_law, diffusion_after_s,
+diffusion_interval_s and diffusion_sigma_m, announced with the trial, so that the memory
+and the timing-aware gaze strategy that predicts it cannot disagree. It is no parameter of
+this node; before the first trial's conditions arrive the memory diffuses by the table's
+defaults (the paper's 1.5 s and 1 cm, periodic).
 
 The oracle bound (trial strategy ``oracle``, gaze_common.vocabulary.ORACLE) is not a
 gaze strategy but the task's upper bound: the memory then ignores the camera and, at
@@ -42,7 +50,9 @@ from gaze_interfaces.srv import QueryBeliefs, RemoveEntity
 from rclpy.clock import Clock, ClockType
 from std_srvs.srv import Trigger
 
-from gaze_common.convert import belief_msg, point_reason, point_xyz, time_to_ns, time_to_s
+from gaze_common import condition_table
+from gaze_common.convert import belief_msg, conditions_of_msg, point_reason, point_xyz, time_to_ns, time_to_s
+from gaze_common.diffusion import DiffusionLaw
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
 from gaze_common.rosnode import run_node
@@ -53,9 +63,6 @@ PARAMS = [
     Param("n_particles", 500, "particles per entity (from the next trial)", 10, 100000),
     Param("resample_ess_fraction", 0.5, "resample when ESS < this fraction of the particles (from the next "
           "trial)", 0.0, 1.0),
-    Param("diffusion_after_s", 1.5, "an entity unseen this long (s) starts to diffuse (from the next trial)",
-          0.0, 600.0),
-    Param("diffusion_sigma_m", 0.01, "std dev (m) of the diffusion per interval (from the next trial)", 0.0, 0.5),
     Param("noise_factor", 1.0, "k: scales the observation model's std devs (trial conditions override)",
           0.1, 10.0, read_only=True),
     Param("border_cut_sigma_m", 0.02, "extra std dev (m) of a view cut by the image border (and of an "
@@ -86,7 +93,7 @@ class VisualMemoryNode(GraphNode):
         self.fixation_seq = 0
         self.held = set()               # objects in a hand: their plane estimates are wrong
         self.early_frames = []          # frames of the next trial that came before its conditions
-        self.memory = self._new_memory(p["noise_factor"])
+        self.memory = self._new_memory(p["noise_factor"], law=DiffusionLaw.of(condition_table.defaults()))
         self._new_trial_state()
         self.pub = self.create_publisher(Beliefs, "/visual_memory/beliefs", DECISION_QOS)
         self.create_subscription(DetectionsMsg, "/camera/detections", self.on_detections, DECISION_QOS)
@@ -101,14 +108,14 @@ class VisualMemoryNode(GraphNode):
             self.create_timer(1.0 / p["publish_rate_hz"], self.on_timer)
         self.create_timer(0.2, self.check_waits, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def _new_memory(self, k, trial_seed=0):
+    def _new_memory(self, k, trial_seed=0, law=None):
         p = self.p
         # the trial's seed and this node's name: the same trial draws the same numbers
         seed = [int(p["seed"]), int(trial_seed), zlib.crc32(self.get_name().encode())]
         return VisualMemory(self.model, n_particles=p["n_particles"],
                             resample_ess_fraction=p["resample_ess_fraction"],
-                            diffusion_after_s=p["diffusion_after_s"],
-                            diffusion_sigma_m=p["diffusion_sigma_m"], noise_factor=k, seed=seed,
+                            diffusion_after_s=law.after_s, diffusion_interval_s=law.interval_s,
+                            diffusion_sigma_m=law.sigma_m, diffusion_law=law.law, noise_factor=k, seed=seed,
                             border_cut_sigma_m=p["border_cut_sigma_m"],
                             occluded_views=p["occluded_views"])
 
@@ -131,9 +138,12 @@ class VisualMemoryNode(GraphNode):
         self._new_trial_state()
         self.oracle = msg.strategy == ORACLE
         self.model = self.models[msg.depth_plane]    # the model of the camera that makes the estimates
-        self.memory = self._new_memory(float(msg.noise_factor), msg.seed)
+        law = DiffusionLaw.of(conditions_of_msg(msg))   # the trial's: the arbiter predicts the same
+        self.memory = self._new_memory(float(msg.noise_factor), msg.seed, law)
         self.get_logger().info(f"trial {msg.trial_id}: memory cleared, k = {msg.noise_factor}, "
-                               f"depth plane {msg.depth_plane}"
+                               f"depth plane {msg.depth_plane}, diffusion {law.law} after {law.after_s:g} s"
+                               + (f" every {law.interval_s:g} s" if law.law == "periodic" else "")
+                               + f", {law.sigma_m * 100:g} cm"
                                + ("; oracle bound: beliefs from the ground truth" if self.oracle else ""))
         self.publish()
         early, self.early_frames = [m for m in self.early_frames if m.trial_id == msg.trial_id], []
