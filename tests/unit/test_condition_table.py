@@ -277,7 +277,7 @@ def test_the_world_takes_its_conditions_from_a_message_by_the_table():
     given = W.TrialConditions.fields_of(conditions_of_msg(msg))
     assert given == {"seed": 7, "threshold": 0.01, "noise_factor": 1.0, "fov_horizontal": math.radians(60),
                      "fov_vertical": math.radians(40), "trial_length": 300.0, "initial_objects": 2,
-                     "depth_plane": "mid_height"}
+                     "depth_plane": "mid_height", "duration_cv": 0.0}
     assert W.TrialConditions.make(**given) == W.TrialConditions(seed=7, initial_objects=2, depth_plane="mid_height")
     world = vars(W.TrialConditions())
     assert all(world[e.name] == e.default for e in table.TABLE if e.name in world)

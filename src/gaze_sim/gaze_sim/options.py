@@ -12,9 +12,12 @@ target exceeds the threshold. The real target point is the true (x, y) of the en
 at the height the option commands (hover or grasp height), so that an IK residual
 counts against the option too.
 
-Durations are fixed per option (min-jerk moves plus settling), set to the paper's
-means: moveToObject 2.65 s, moveToTable 2.95 s, moveToContainer 3.25 s,
-graspObject 2.87 s, releaseObject 1.0 s.
+Durations (min-jerk moves plus settling) are set to the paper's means (Sec. 2,
+"Modelling the task"): moveToObject 2.65 s, moveToTable 2.95 s, moveToContainer 3.25 s,
+graspObject 2.87 s, releaseObject 1.0 s. At the trial condition duration_cv 0 (the
+default) every execution takes exactly its mean; above 0 each execution's duration is
+drawn about the mean (gaze_sim.durations: gamma, that mean and sd duration_cv * mean) and
+every phase of the option is scaled by drawn / mean.
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ import numpy as np
 
 from gaze_common.vocabulary import OPTIONS  # noqa: F401  (re-exported: world.OPTIONS)
 
+from .durations import DurationDraws
 from .kinematics import slots
 from .robot_model import ARM_JOINTS
 from .trajectories import MinJerkSegment
@@ -97,6 +101,9 @@ class ArmController:
         self._path: np.ndarray | None = None   # grasp-point positions along the segment
         self.pivot: np.ndarray | None = None   # where the magnet holds the object now
         self._t_start = 0.0
+        #: this trial's draws of option durations (the world sets them at reset)
+        self.durations = DurationDraws()
+        self._scale = 1.0                  # this execution's phases: drawn duration / mean
 
     # ---- public --------------------------------------------------------------------
     @property
@@ -145,6 +152,7 @@ class ArmController:
             return StartResult(False, f"{self.side} hand is empty: nothing to release")
         self.option = option
         self._t_start = w.t
+        self._scale = self.durations.factor(self.timing.total(option))   # 1.0, nothing drawn, at cv 0
         gen = {"moveToObject": self._move_to_object, "moveToTable": self._move_to_table,
                "moveToContainer": self._move_to_container, "graspObject": self._grasp,
                "releaseObject": self._release}[option]
@@ -194,6 +202,10 @@ class ArmController:
     def _wait(self, duration):
         yield self.world.t + duration
 
+    def _phase(self, duration: float) -> float:
+        """A phase's duration in this execution: its mean share scaled by drawn / mean."""
+        return duration if self._scale == 1.0 else duration * self._scale
+
     def _outcome(self, success, reason, offset, entity_id=0, placement="", container_id=0):
         return OptionOutcome(self.side, self.option, bool(success), reason, self._t_start, self.world.t,
                              float(offset), int(entity_id), placement, int(container_id))
@@ -219,8 +231,8 @@ class ArmController:
         w = self.world
         ent = entity_id or w.nearest_entity(target[:2], "object")
         z = w.hover_z
-        yield from self._move((target[0], target[1], z), self.timing.move_to_object)
-        yield from self._wait(self.timing.move_settle)
+        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_object))
+        yield from self._wait(self._phase(self.timing.move_settle))
         off = self._judge(ent, z) if ent else None
         ok, why = self._verdict("object", ent, off)
         return self._outcome(ok, why, np.nan if off is None else off, ent)
@@ -228,8 +240,8 @@ class ArmController:
     def _move_to_table(self, _target, _entity_id, _kind):
         w = self.world
         point = w.table_pose_point[self.side]
-        yield from self._move(point, self.timing.move_to_table)
-        yield from self._wait(self.timing.move_settle)
+        yield from self._move(point, self._phase(self.timing.move_to_table))
+        yield from self._wait(self._phase(self.timing.move_settle))
         off = float(np.linalg.norm(w.grasp_point(self.side) - point))
         ok = off <= w.threshold
         why = "over the table" if ok else f"IK left the hand {off * 100:.2f} cm off the table pose"
@@ -239,8 +251,8 @@ class ArmController:
         w = self.world
         ent = entity_id or w.nearest_entity(target[:2], "container")
         z = w.container_hover_z
-        yield from self._move((target[0], target[1], z), self.timing.move_to_container)
-        yield from self._wait(self.timing.move_settle)
+        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_container))
+        yield from self._wait(self._phase(self.timing.move_settle))
         off = self._judge(ent, z) if ent else None
         ok, why = self._verdict("container", ent, off)
         return self._outcome(ok, why, np.nan if off is None else off, ent)
@@ -250,7 +262,7 @@ class ArmController:
         t = self.timing
         ent = entity_id or w.nearest_entity(target[:2], "object", free_only=True)
         z = w.grasp_z
-        yield from self._move((target[0], target[1], z), t.grasp_lower)
+        yield from self._move((target[0], target[1], z), self._phase(t.grasp_lower))
         off = self._judge(ent, z) if ent and not w.is_held(ent) else None
         ok, why = self._verdict("object", ent, off)
         if ok:
@@ -260,10 +272,10 @@ class ArmController:
                 self.pivot = w.grasp_point(self.side)
             else:
                 why = "the magnet could not attach the object"
-        yield from self._wait(t.grasp_close)
+        yield from self._wait(self._phase(t.grasp_close))
         hand = w.grasp_point(self.side)
-        yield from self._move((hand[0], hand[1], w.hover_z), t.grasp_lift)
-        yield from self._wait(t.grasp_settle)
+        yield from self._move((hand[0], hand[1], w.hover_z), self._phase(t.grasp_lift))
+        yield from self._wait(self._phase(t.grasp_settle))
         if ok and not w.is_held(ent):
             ok, why = False, "the object slipped out of the hand"
             self.held = 0
@@ -275,7 +287,7 @@ class ArmController:
         w.detach(self.side)
         self.held = 0
         self.pivot = None
-        yield from self._wait(self.timing.release)
+        yield from self._wait(self._phase(self.timing.release))
         placement, container = w.judge_release(ent)
         why = {"correct": "placed in its own side's container", "wrong": "placed in the other side's container",
                "drop": "released outside any container"}[placement]

@@ -28,6 +28,9 @@ free spot is found, the spawn is skipped and counted. A placed object is removed
 the world (so containers never fill up) and counted once. A released object that lands
 outside both containers is a drop; it stays on the table as an object again, unless it
 fell off the table, where it is removed.
+
+Option durations: the paper's means (options.py), or at ``duration_cv`` > 0 drawn about
+them per execution, from a stream per arm keyed by the seed (durations.py).
 """
 from __future__ import annotations
 
@@ -49,6 +52,7 @@ from gaze_common.vocabulary import (
 
 from ._bullet import pb
 from .camera import CameraFrame, EyeCamera, detect, extra_noise
+from .durations import DurationDraws, duration_stream
 from .gaze import GAZE_JOINTS, GazeController, GazeResult
 from .kinematics import Kinematics, slots
 from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult
@@ -135,6 +139,7 @@ class TrialConditions:
     max_objects_on_table: int = 8
     lens_k1: float = -0.4                # radial lens distortion the estimates do not correct (camera.py)
     depth_plane: str = _D["depth_plane"]     # where estimates are cast: table | mid_height (camera.py)
+    duration_cv: float = _D["duration_cv"]   # option durations' coefficient of variation (durations.py)
 
     @classmethod
     def fields_of(cls, conditions) -> dict:
@@ -281,9 +286,12 @@ class TableWorld:
         self.events, self._pending = [], []
         self._constraints: dict[str, int] = {}
         self._hold_orn: dict[str, tuple] = {}
-        for side in SIDES:
+        for i, side in enumerate(SIDES):
             self.arms[side].reset()
             self.q[self.arms[side].idx] = self.home_q[side]
+            # each arm's durations from a stream of its own (none at duration_cv 0: nothing drawn)
+            self.arms[side].durations = DurationDraws(
+                c.duration_cv, duration_stream(c.seed, i) if c.duration_cv > 0 else None)
         res = self.gaze.solve(TABLE_CENTRE, self.q)
         self.gaze.set_immediately(res.q if res.accepted else np.zeros(len(GAZE_JOINTS)))
         self.gaze.fixation_point = TABLE_CENTRE.copy() if res.accepted else None
