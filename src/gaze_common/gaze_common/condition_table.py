@@ -322,9 +322,15 @@ def key_parts(c) -> list:
     values = value_map(c)
     lead = [e for e in TABLE if e.lead and e.key]
     always = [e for e in TABLE if e.key and e.key_always and not e.lead]
-    rest = [e for e in TABLE if e.key and not e.key_always and not e.lead
+    return [e.key.format(**values) for e in lead + always] + away_parts(c)
+
+
+def away_parts(c) -> list:
+    """The trial key's parts of the conditions ``c`` has away from their default (those
+    shown only then), in table order: what sets a trial apart from the paper's."""
+    values = value_map(c)
+    return [e.key.format(**values) for e in TABLE if e.key and not e.key_always and not e.lead
             and getattr(c, e.name) != e.default]
-    return [e.key.format(**values) for e in lead + always + rest]
 
 
 def key_prefix(e: Condition) -> str:

@@ -2,7 +2,11 @@
 
     run_trial [--config conditions.yaml] [--seed N] [--threshold M] [--noise K]
               [--fov HxV] [--length S] [--initial-objects N] [--strategy NAME]
-              [--search raster|map] [--depth-plane table|mid_height] [--json]
+              [--search raster|map] [--depth-plane table|mid_height] [--duration-cv C]
+              [--diffusion-law periodic|single] [--diffusion-after S] [--diffusion-interval S]
+              [--diffusion-sigma M] [--json]
+
+(every condition of gaze_common.condition_table that has a flag; --help lists them all)
 
 The graph (gaze_sim, visual_memory, gaze_arbiter, two arm executives) must be
 running; tools/trial starts it, runs this and stops it again.
@@ -15,6 +19,7 @@ import time
 import yaml
 
 from gaze_common.cli_types import positive_float
+from gaze_common.condition_table import away_parts
 from gaze_common.ros_env import ensure_localhost
 from gaze_experiments.conditions import add_condition_flags, flag_values, make_conditions
 
@@ -61,7 +66,8 @@ def main(argv=None):
         print(f"trial: strategy {conditions.strategy}, search {conditions.search}, "
               f"seed {conditions.seed}, threshold "
               f"{conditions.threshold * 100:g} cm, noise {conditions.noise_factor:g}, FoV {h:g}x{v:g} deg, "
-              f"{conditions.trial_length:g} s, depth plane {conditions.depth_plane}", file=sys.stderr)
+              f"{conditions.trial_length:g} s, depth plane {conditions.depth_plane}"
+              + "".join(f", {part}" for part in away_parts(conditions)), file=sys.stderr)
         t0 = time.monotonic()
         _, score = client.run(conditions, progress=lambda s: print(
             f"  t = {s.elapsed:5.0f} s: {s.placed_correct} placed", file=sys.stderr))
