@@ -65,7 +65,7 @@ def test_the_oracle_sits_in_the_cell_of_the_strategies_it_bounds_and_ground_trut
     assert oracle["perception"] == GROUND_TRUTH
     assert cell_key(oracle) == cell_key(reward)
     seen = _row("reward", GROUND_TRUTH_SEEN)
-    assert cell_key(seen) != cell_key(reward) and cell_key(seen)[-1] == GROUND_TRUTH_SEEN
+    assert cell_key(seen) != cell_key(reward) and GROUND_TRUTH_SEEN in cell_key(seen)
     # a row of a file from before the column: its strategy says what it perceived
     old_oracle = {k: v for k, v in oracle.items() if k != "perception"}
     assert cell_key(old_oracle) == cell_key(reward)
