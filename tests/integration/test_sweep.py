@@ -2,6 +2,7 @@
 loses no finished row, corrupts nothing and leaves no process, and --resume completes
 the sweep without redoing finished trials (here on the other rclpy executor: a trial is
 the same trial on either). Each row says what its graph computed with (numerics)."""
+import csv
 import os
 import re
 import signal
@@ -108,6 +109,12 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
     assert final.torn == b"" and final.bad_lines == 0 and len(final.rows) == 4
     assert len(final.keys) == 4
     assert final.rows[:k] == state.rows               # untouched
+    # provenance: the resumed run's line in runs.csv beside --out (the SIGKILLed run could write none)
+    with open(tmp_path / "runs.csv", newline="") as f:
+        log = list(csv.DictReader(f))
+    assert len(log) == 1 and log[0]["command"].startswith("sweep --out"), log
+    assert (int(log[0]["rows_before"]), int(log[0]["rows_after"]), log[0]["exit_code"]) == (k, 4, "0"), log
+    assert log[0]["code_version"] and log[0]["machine"], log
     # Seeds and conditions are recorded; both strategies ran the same seeds.
     seeds = {s: sorted(r["seed"] for r in final.rows if r["strategy"] == s) for s in ("reward", "random")}
     assert seeds == {"reward": [1000, 1001], "random": [1000, 1001]}

@@ -1,6 +1,8 @@
 """A Fig. 3 record's files: DIR/runs.csv (one line per part; a log from before the machine
 column upgraded in place without losing a line) and a report over several results files
 (--rows: a trial re-run elsewhere replaces its row by key)."""
+import csv
+
 import pytest
 
 from gaze_experiments.conditions import make_conditions
@@ -61,3 +63,19 @@ def test_rows_of_several_files_a_later_one_replacing_by_key(tmp_path):
     assert said == f"Rows: `{a}` (3 rows); `{b}` (2 rows, 1 of them in place of earlier rows of the same key)."
     with pytest.raises(ValueError, match="no file"):
         merge_rows([a, tmp_path / "missing.csv"])
+
+
+def test_a_run_log_line_is_written_however_the_run_ends(tmp_path):
+    from gaze_experiments.provenance import RunLog
+    rows = [1, 2]
+    with RunLog(tmp_path / "new", "sweep --out x.csv", lambda: len(rows)) as log:
+        rows.append(3)
+        log.code = 0
+    with pytest.raises(KeyboardInterrupt):
+        with RunLog(tmp_path / "new", "sweep --out x.csv --resume", lambda: len(rows)):
+            rows.append(4)
+            raise KeyboardInterrupt          # interrupted: its finished rows are in, and so is its line
+    with open(tmp_path / "new" / "runs.csv", newline="") as f:
+        lines = list(csv.DictReader(f))
+    assert [(r["rows_before"], r["rows_after"], r["exit_code"]) for r in lines] == [("2", "3", "0"), ("3", "4", "1")]
+    assert lines[1]["command"] == "sweep --out x.csv --resume" and all(r["machine"] for r in lines)

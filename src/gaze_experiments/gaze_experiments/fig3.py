@@ -45,7 +45,6 @@ import argparse
 import csv
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -57,6 +56,7 @@ from gaze_common.numerics import describe
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, ORACLE, PAPER_DECISION_TIME_S, PAPER_STRATEGIES
 from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
+from gaze_experiments.provenance import RUN_LOG_COLUMNS, append_run_log, code_version  # noqa: F401
 from gaze_experiments.sweep import available_cores, build_plan, read_results, run_sweep
 from gaze_experiments.sweep.cli import RTF_RANGE, add_backend_args, domain_id, graph_options
 
@@ -1326,53 +1326,8 @@ def _gaps(cells, c, a, b):
 
 # -- commands ---------------------------------------------------------------------------
 
-def code_version():
-    """The git commit the installed code was built from, as far as we can tell ('+dirty': the
-    tree had uncommitted changes to tracked files)."""
-    import subprocess
-    root = os.environ.get("GAZE_ROOT") or str(Path(__file__).resolve().parents[3])
-    try:
-        head = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10, check=False).stdout.strip()
-        dirty = subprocess.run(["git", "-C", root, "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=False).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return (head or "unknown") + ("+dirty" if dirty else "")
-
-
-RUN_LOG_COLUMNS = ["started_at", "finished_at", "wall_s", "command", "rows_before", "rows_after", "exit_code",
-                   "code_version", "machine"]
-
-
-def append_run_log(out, entry):
-    """One line of DIR/runs.csv per part, with one write and fsync. A log from before a
-    column (``machine``: what the driver computed with, gaze_common.numerics.describe) is
-    rewritten once with it, its older lines empty there."""
-    path = Path(out) / "runs.csv"
-    cols = RUN_LOG_COLUMNS
-    if path.exists():
-        lines = path.read_text().splitlines()
-        header = lines[0].split(",") if lines else []
-        if header != cols and header == cols[:len(header)]:
-            pad = "," * (len(cols) - len(header))
-            tmp = path.with_suffix(".csv.tmp")
-            tmp.write_text("\n".join([",".join(cols)] + [line + pad for line in lines[1:]]) + "\n")
-            with open(tmp, "rb+") as f:
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        elif header and header != cols:
-            raise ValueError(f"{path}: its header is not a run log's ({header})")
-    new = not path.exists()
-    line = ",".join(str(entry.get(c, "")).replace(",", ";") for c in cols) + "\n"
-    fd = os.open(str(path), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-    try:
-        if new:
-            os.write(fd, (",".join(cols) + "\n").encode())
-        os.write(fd, line.encode())
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+# code_version, RUN_LOG_COLUMNS, append_run_log: gaze_experiments.provenance (the sweep logs
+# its runs the same way)
 
 
 def merge_rows(paths):

@@ -3,15 +3,18 @@ import argparse
 import itertools
 import os
 import sys
+from pathlib import Path
 
 from gaze_common import strategy_registry
 from gaze_common.cli_types import condition, float_in, int_in, list_of, nonnegative_float, positive_int
 from gaze_common.vocabulary import EXECUTORS, ORACLE, PAPER_STRATEGIES
 from gaze_experiments.conditions import add_condition_flags, crossed_flags, make_conditions
+from gaze_experiments.provenance import RunLog
 from gaze_experiments.sweep.domains import MAX_DOMAIN
 from gaze_experiments.sweep.graph_options import GraphOptions
 from gaze_experiments.sweep.local import available_cores
 from gaze_experiments.sweep.plan import build_plan
+from gaze_experiments.sweep.results import read_results
 from gaze_experiments.sweep.runner import BACKENDS, HOLD_TIMEOUT, run_sweep
 
 # The simulator's ranges of the parameters --rtf and --hold-timeout set (gaze_sim.sim_node
@@ -127,11 +130,16 @@ def main(argv=None):
         if bad:
             raise ValueError(f"unknown strategies {bad}; registered: {', '.join(strategy_registry.values())}")
         plan = build_plan(conditions_from_args(args), strategies, args.trials, args.base_seed)
-        return run_sweep(plan, args.out, jobs=args.jobs, resume=args.resume, rtf=args.rtf,
-                         lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
-                         max_attempts=args.max_attempts, progress_every=args.progress_every,
-                         hold_timeout=args.hold_timeout, backend=args.backend, address=args.address,
-                         ray_temp_dir=args.ray_temp_dir, options=graph_options(args))
+        read_results(args.out)        # a file that is no results file: refused before a run is logged
+        # provenance: a line per run in runs.csv beside --out (gaze_experiments.provenance)
+        with RunLog(Path(args.out).resolve().parent, " ".join(["sweep", *argv]),
+                    lambda: len(read_results(args.out).rows)) as log:
+            log.code = run_sweep(plan, args.out, jobs=args.jobs, resume=args.resume, rtf=args.rtf,
+                                 lockstep=not args.free_running, logdir=args.logs, domain_base=args.domain_base,
+                                 max_attempts=args.max_attempts, progress_every=args.progress_every,
+                                 hold_timeout=args.hold_timeout, backend=args.backend, address=args.address,
+                                 ray_temp_dir=args.ray_temp_dir, options=graph_options(args))
+        return log.code
     except (OSError, ValueError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2
