@@ -79,3 +79,17 @@ def test_a_run_log_line_is_written_however_the_run_ends(tmp_path):
         lines = list(csv.DictReader(f))
     assert [(r["rows_before"], r["rows_after"], r["exit_code"]) for r in lines] == [("2", "3", "0"), ("3", "4", "1")]
     assert lines[1]["command"] == "sweep --out x.csv --resume" and all(r["machine"] for r in lines)
+
+
+def test_the_provenance_line_says_what_the_records_hold(tmp_path):
+    from gaze_experiments.provenance import provenance_line
+    rows = [{"finished_at": "2026-12-21T11:50:36", "machine": "x86_64 A"},
+            {"finished_at": "2026-12-23T15:21:49", "machine": "x86_64 B"},
+            {"finished_at": "2026-12-22T10:00:00", "machine": "x86_64 B"}, {"finished_at": ""}]
+    text = provenance_line(rows, [tmp_path])
+    assert text.startswith("Provenance: 4 trials, finished 2026-12-21T11:50 to 2026-12-23T15:21; "
+                           "machines: x86_64 B (2); x86_64 A (1); not recorded (1)")
+    assert text.endswith("no runs.csv beside the rows: their code version is not recorded.")
+    append_run_log(tmp_path, _entry())
+    append_run_log(tmp_path, _entry(code_version="def5678"))
+    assert provenance_line(rows, [tmp_path, tmp_path]).endswith("; 2 runs in runs.csv, code abc1234, def5678.")

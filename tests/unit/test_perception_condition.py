@@ -93,3 +93,16 @@ def test_a_file_from_before_the_column_takes_the_oracle_but_not_a_strategy_on_gr
     finally:
         f.close()
     assert [r["key"] for r in read_results(path).rows] == [old["key"], "oracle-2", "reward-2"]
+
+
+def test_the_search_report_names_a_condition_it_has_no_column_for():
+    rows = []
+    for search in ("raster", "map"):
+        for p in (ESTIMATED, GROUND_TRUTH_SEEN):
+            for seed in (1000, 1001, 1002):
+                r = _row("reward", p, search=search, seed=seed, placed_correct=30 + seed % 3 + (search == "map"))
+                r["key"] += f"|{search}|{seed}"
+                rows.append(r)
+    text = search_report.report(rows)
+    lines = [x for x in text.splitlines() if x.startswith("| reward |")]
+    assert len(lines) == 2 and lines[0].endswith("| - |") and lines[1].endswith("| perception ground_truth_seen |")

@@ -82,3 +82,35 @@ class RunLog:
                                      "rows_before": self.before, "rows_after": self.count_rows(),
                                      "exit_code": self.code, "code_version": self.version, "machine": describe()})
         return False
+
+
+def read_run_log(folder):
+    """The lines of DIR/runs.csv as dicts ([] without one)."""
+    import csv
+    path = Path(folder) / "runs.csv"
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def provenance_line(rows, folders=()):
+    """One line a report starts with, from what the records hold: how many trials, when they
+    finished, on which machines (the rows' ``machine``), and with which code (the runs.csv
+    of ``folders``, the folders of the results files; said so when there is none)."""
+    done = sorted(str(r.get("finished_at") or "") for r in rows if r.get("finished_at"))
+    machines = {}
+    for r in rows:
+        m = r.get("machine") or "not recorded"
+        machines[m] = machines.get(m, 0) + 1
+    runs = [line for folder in dict.fromkeys(str(Path(f)) for f in folders) for line in read_run_log(folder)]
+    versions = list(dict.fromkeys(line["code_version"] for line in runs if line.get("code_version")))
+    text = f"Provenance: {len(rows)} trials"
+    if done:
+        text += f", finished {done[0][:16]} to {done[-1][:16]}"
+    text += "; machines: " + "; ".join(f"{m} ({n})" for m, n in sorted(machines.items(), key=lambda x: -x[1]))
+    if runs:
+        text += f"; {len(runs)} runs in runs.csv, code " + ", ".join(versions)
+    else:
+        text += "; no runs.csv beside the rows: their code version is not recorded"
+    return text + "."

@@ -30,9 +30,11 @@ import argparse
 import math
 import sys
 from collections import defaultdict
+from pathlib import Path
 
 from gaze_common import condition_table as table
 from gaze_common.vocabulary import ORACLE
+from gaze_experiments.provenance import provenance_line
 from gaze_experiments.stats import holm, mean_ci, paired_test, seed_trend
 from gaze_experiments.sweep.results import cell_columns, cell_key, read_results
 
@@ -280,8 +282,12 @@ def main(argv=None):
             if not at:
                 raise ValueError(f"--bound takes oracle or STRATEGY@VALUE, got {a.bound!r}")
             bound = (name, [x.strip() for x in value.split(",")])
-        text = report(merge([p for p in a.rows.split(",") if p]), vary, parse_where(a.where), a.focus, ref, bound,
-                      a.title)
+        paths = [p for p in a.rows.split(",") if p]
+        rows = merge(paths)
+        text = report(rows, vary, parse_where(a.where), a.focus, ref, bound, a.title)
+        # what the records say of themselves (all the rows read, not only those kept)
+        head, rest = text.split("\n\n", 1)
+        text = head + "\n\n" + provenance_line(rows, [Path(p).parent for p in paths]) + "\n\n" + rest
     except (OSError, ValueError) as err:
         print(f"robustness_report: {err}", file=sys.stderr)
         return 2

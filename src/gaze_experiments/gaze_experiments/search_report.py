@@ -16,7 +16,9 @@ import argparse
 import math
 import sys
 from collections import defaultdict
+from pathlib import Path
 
+from gaze_experiments.provenance import provenance_line
 from gaze_experiments.stats import holm, mean_ci, paired_test
 from gaze_experiments.sweep import read_results
 from gaze_experiments.sweep.results import cell_columns, cell_key
@@ -30,6 +32,24 @@ def _columns():
 def cell_of(row):
     """(strategy, the row's condition cell without its search)."""
     return (row["strategy"], *cell_key(row, leave_out=("search",)))
+
+
+#: the cell columns the table has columns of its own for
+_SHOWN = ("fov_h_deg", "fov_v_deg", "threshold", "noise_factor", "trial_length", "initial_objects", "depth_plane",
+          "decision_time_mode", "decision_time_s")
+
+
+def _others(c):
+    """The cell's other conditions away from their default (a condition added to the table
+    since the columns were chosen: perception, duration_cv, the diffusion law), or '-'."""
+    from gaze_common import condition_table as table
+    away = []
+    for e in table.TABLE:
+        if e.column in c and e.column not in _SHOWN and c[e.column] not in ("", None) \
+                and c[e.column] != e.shown_value(e.default):
+            v = c[e.column]
+            away.append(f"{e.column} {v:g}" if isinstance(v, float) else f"{e.column} {v}")
+    return ", ".join(away) or "-"
 
 
 def _decisions(mode, seconds):
@@ -57,8 +77,8 @@ def report(rows):
     adjusted = holm([d.p for *_, d in found])
     lines = ["| strategy | FoV (deg) | thr (cm) | k | s | objects | plane | decisions | n | "
              "raster placed [95% CI] | map placed [95% CI] | map - raster, paired [95% CI] | p (test) | Holm p | "
-             "searching raster / map |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "searching raster / map | other conditions |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for (key, by, seeds, placed, d), p_holm in zip(found, adjusted):
         strategy, *values = key
         c = dict(zip(_columns(), values))
@@ -73,7 +93,7 @@ def report(rows):
             + " | ".join(f"{ci[s].mean:.2f} [{ci[s].low:.2f}, {ci[s].high:.2f}]" for s in ("raster", "map"))
             + f" | {d.diff:+.2f} [{d.low:+.2f}, {d.high:+.2f}] | {p} | "
             + (f"{p_holm:.3g}" if math.isfinite(p_holm) else "-")
-            + f" | {share['raster']:.0%} / {share['map']:.0%} |")
+            + f" | {share['raster']:.0%} / {share['map']:.0%} | {_others(c)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -89,7 +109,8 @@ def print_report(prog, results, make_text, out=None):
     """Print ``make_text(rows)`` of the results file ``results`` (and write it to ``out``);
     the exit code: 2 with the reason on stderr if the file cannot be read."""
     try:
-        text = make_text(read_results(results).rows)
+        rows = read_results(results).rows
+        text = provenance_line(rows, [Path(results).parent]) + "\n\n" + make_text(rows)
     except (OSError, ValueError) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 2
