@@ -24,6 +24,7 @@ set(msg_files
   msg/OptionOutcome.msg
   msg/Score.msg
   msg/TrialConditions.msg
+  msg/WorldGeometry.msg
 )
 set(srv_files
   srv/ExecuteOption.srv

@@ -27,3 +27,5 @@ string diffusion_law "periodic"  # periodic ('' too): an event after the delay a
                                  # single: one event after the delay (the paper's literal reading)
 builtin_interfaces/Time issued   # set by the simulator: its system clock when it published these
                                  # conditions (a restarted simulator's trial 1 is a new trial)
+WorldGeometry world              # set by the simulator (the world): its table, objects, containers and
+                                 # spawn rules, which every node plans with (a reset request's is ignored)

@@ -137,16 +137,13 @@ def test_read_only_means_read_at_start_only(nodes):
     read_at_start = {
         "sim": {"clock_step_s", "image_width", "image_height", "autostart", "seed", "threshold",
                 "noise_factor", "fov_horizontal", "fov_vertical", "trial_length", "initial_objects",
-                "strategy", "decision_time_mode", "decision_time_s", "search", "depth_plane",
+                "strategy", "decision_time_mode", "decision_time_s", "search", "depth_plane", "perception",
                 "duration_cv", "diffusion_after_s", "diffusion_interval_s", "diffusion_sigma_m", "diffusion_law",
                 "lockstep", "arms", "gaze", "executor",
                 *(f"observation_model_file_{p}" for p in planes)},
         "visual_memory": {"noise_factor", "publish_rate_hz", "executor", *(f"model_file_{p}" for p in planes)},
-        "gaze_arbiter": {"strategy", "search", "table_centre_x", "table_centre_y",
-                         "table_size_x", "table_size_y", "table_z", "executor",
-                         *(f"model_file_{p}" for p in planes)},
-        "arm_executive": {"arm", "policy_file", "table_centre_x", "table_centre_y", "max_failures",
-                          "status_rate_hz", "executor"},
+        "gaze_arbiter": {"strategy", "search", "executor", *(f"model_file_{p}" for p in planes)},
+        "arm_executive": {"arm", "policy_file", "max_failures", "status_rate_hz", "executor"},
         "rerun_logger": {"output", "connect", "image_every_n", "robot"},
     }
     for exe, names in read_at_start.items():

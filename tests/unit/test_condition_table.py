@@ -110,7 +110,7 @@ def test_the_message_has_a_field_for_every_entry_and_no_other_condition():
         m = re.match(r"\s*(\S+)\s+(\w+)", line.split("#", 1)[0])
         if m:
             fields[m.group(2)] = m.group(1)
-    assert set(fields) - {e.message for e in table.TABLE} == {"trial_id", "issued"}
+    assert set(fields) - {e.message for e in table.TABLE} == {"trial_id", "issued", "world"}   # the world sets them
     for e in table.TABLE:
         assert types[fields[e.message]] is e.type, e.name
 

@@ -299,18 +299,34 @@ def test_every_cell_the_map_calls_seen_is_seen_by_the_camera(fov):
 
 
 def test_the_arbiters_spawn_prior_is_the_worlds():
+    """The arbiter keeps no copy of the world's spawn rules: it plans with the layout the world
+    announces (TrialConditions.world), which gaze_sim builds from gaze_common.world_geometry."""
+    from gaze_common.params import _world_hint
+    from gaze_common.world_geometry import ICUB_TABLE as G
     from gaze_controller.arbiter_node import PARAMS
     from gaze_sim import world as W
     from gaze_sim.sim_node import PARAMS as SIM_PARAMS
     p = {q.name: q.default for q in PARAMS}
     sim = {q.name: q.default for q in SIM_PARAMS}
-    assert (p["spawn_x_min"], p["spawn_x_max"]) == W.SPAWN_X
-    assert (p["spawn_abs_y_min"], p["spawn_abs_y_max"]) == W.SPAWN_ABS_Y
-    assert p["spawn_period_s"] == sim["spawn_period"] == W.TrialConditions().spawn_period
-    assert p["max_objects_on_table"] == sim["max_objects_on_table"] == \
-        W.TrialConditions().max_objects_on_table
+    assert not {"spawn_x_min", "spawn_period_s", "max_objects_on_table", "table_z", "table_size_x"} & set(p)
+    assert "the world's layout" in _world_hint("spawn_x_min") and _world_hint("map_cell_m") == ""
+    assert (G.spawn_x_min, G.spawn_x_max) == W.SPAWN_X and (G.spawn_abs_y_min, G.spawn_abs_y_max) == W.SPAWN_ABS_Y
+    assert G.spawn_period_s == sim["spawn_period"] == W.TrialConditions().spawn_period
+    assert G.max_objects_on_table == sim["max_objects_on_table"] == W.TrialConditions().max_objects_on_table
+    assert (G.table_x_min, G.table_x_max, G.table_z) == (*W.TABLE_X, W.TABLE_Z)
     assert p["map_plane_height"] == W.OBJECT_HEIGHT / 2
     assert SpawnPrior().x == W.SPAWN_X and SpawnPrior().abs_y == W.SPAWN_ABS_Y
+    assert G.reason() is None
+
+
+def test_a_world_layout_that_cannot_be_is_refused_with_its_field():
+    from dataclasses import replace
+
+    from gaze_common.world_geometry import ICUB_TABLE as G
+    assert "world.table_x_min must be < world.table_x_max" in replace(G, table_x_min=0.6).reason()
+    assert "world.spawn_period_s must be > 0" in replace(G, spawn_period_s=0.0).reason()
+    assert "finite" in replace(G, table_z=float("nan")).reason()
+    assert G.of_msg(G) == G and G.table_centre == (0.32, 0.0)
 
 
 @settings(max_examples=60, deadline=None)
@@ -340,3 +356,39 @@ def test_a_refused_candidate_is_never_asked_for_again():
     assert not search.unreachable((0.3, 0.0005, TABLE.z))      # an entity's point, no candidate
     again = search.arm_gains(worth)["right"][1]
     assert np.linalg.norm(again - first) > 1e-6
+
+
+def test_the_world_geometry_message_is_the_dataclass_field_for_field():
+    """gaze_interfaces/WorldGeometry and gaze_common.world_geometry.WorldGeometry name the same
+    fields, in order, with the same defaults (a sender that leaves the message at its defaults
+    announces gaze_sim's table)."""
+    import dataclasses
+    import re
+    from pathlib import Path
+
+    from gaze_common.world_geometry import WorldGeometry
+    text = (Path(__file__).resolve().parents[2] / "msg_defs" / "msg" / "WorldGeometry.msg").read_text()
+    declared = [re.match(r"\s*(\w+)\s+(\w+)\s+(\S+)", line.split("#", 1)[0]).groups()
+                for line in text.splitlines() if line.split("#", 1)[0].strip()]
+    fields = dataclasses.fields(WorldGeometry)
+    assert [d[1] for d in declared] == [f.name for f in fields]
+    for (kind, name, default), f in zip(declared, fields):
+        assert (kind == "uint32") == (f.type in (int, "int")), name
+        assert float(default) == float(f.default), name
+
+
+def test_a_trial_announcing_an_impossible_world_is_refused_by_every_node():
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from gaze_common.convert import conditions_reason
+    from gaze_common.vocabulary import DEFAULT_CONDITIONS
+    from gaze_common.world_geometry import ICUB_TABLE as G
+
+    def msg(world):
+        return SimpleNamespace(**DEFAULT_CONDITIONS, trial_id=3, world=SimpleNamespace(**world.as_dict()))
+    assert conditions_reason(msg(G)) is None
+    assert conditions_reason(msg(replace(G, spawn_abs_y_min=0.3))) == \
+        "world.spawn_abs_y_min must be < world.spawn_abs_y_max, got 0.3 and 0.22"
+    # a reset request's world is not the client's to set: the simulator announces its own
+    assert conditions_reason(msg(replace(G, table_z=float("inf"))), check_trial_id=False) is None

@@ -37,11 +37,12 @@ from rclpy.clock import Clock, ClockType
 from arm_executive import smdp
 from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_path
 from arm_executive.qlearning import QTable
-from gaze_common.convert import beliefs_from_msg, time_to_ns, time_to_s, to_point
+from gaze_common.convert import beliefs_from_msg, time_to_ns, time_to_s, to_point, world_of_msg
 from gaze_common.graphnode import DECISION_QOS, LATCHED, GraphNode, remember
 from gaze_common.params import Param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, SIDES, condition_range
+from gaze_common.world_geometry import ICUB_TABLE
 
 PARAMS = [
     Param("arm", "right", "which arm this executive drives", choices=SIDES,
@@ -49,9 +50,6 @@ PARAMS = [
     Param("policy_file", "", "learnt Q-table JSON ('' = the shipped one)", read_only=True),
     Param("threshold", DEFAULT_CONDITIONS["threshold"], "reach/grasp sensitivity (m); trial conditions override it",
           *condition_range("threshold")),
-    Param("table_centre_x", 0.32, "x (m) of the table centre, the one location known exactly", -2.0, 2.0,
-          read_only=True),
-    Param("table_centre_y", 0.0, "y (m) of the table centre", -2.0, 2.0, read_only=True),
     Param("max_failures", 3, "give an object up after this many failed reaches/grasps in a row", 1, 1000,
           read_only=True),
     Param("status_rate_hz", 5.0, "sim-time rate of the periodic status publication (0: none, only at "
@@ -78,8 +76,8 @@ class ArmExecutiveNode(GraphNode):
         except (OSError, ValueError, KeyError) as err:
             raise ParameterError(f"parameter 'policy_file': cannot load {path}: {err}") from err
         self.p = p
-        self.core = ArmExecutiveCore(self.arm, qtable, p["threshold"],
-                                     (p["table_centre_x"], p["table_centre_y"]),
+        # the table centre, the one location known exactly: the world's, announced with each trial
+        self.core = ArmExecutiveCore(self.arm, qtable, p["threshold"], ICUB_TABLE.table_centre,
                                      max_failures=p["max_failures"])
         self.trial_id = 0
         self.hand = None             # (last HandState, its issued stamp in ns)
@@ -118,6 +116,7 @@ class ArmExecutiveNode(GraphNode):
     def on_new_trial(self, msg):
         self.core.reset()
         self.core.threshold = float(msg.threshold)
+        self.core.table_centre_xy = world_of_msg(msg.world).table_centre
         self._drop_pending()
         self._new_trial_state()
         self.sync()

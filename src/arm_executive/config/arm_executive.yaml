@@ -7,8 +7,6 @@
     arm: "right"  # which arm this executive drives; one of 'right', 'left'; read-only
     policy_file: ""  # learnt Q-table JSON ('' = the shipped one); any value of its type; read-only
     threshold: 0.01  # reach/grasp sensitivity (m); trial conditions override it; in [0.001, 0.2]
-    table_centre_x: 0.32  # x (m) of the table centre, the one location known exactly; in [-2.0, 2.0]; read-only
-    table_centre_y: 0.0  # y (m) of the table centre; in [-2.0, 2.0]; read-only
     max_failures: 3  # give an object up after this many failed reaches/grasps in a row; in [1, 1000]; read-only
     status_rate_hz: 5.0  # sim-time rate of the periodic status publication (0: none, only at decision points; no node of a lockstep graph reads the periodic ones); in [0.0, 100.0]; read-only
     service_timeout_s: 30.0  # wall s to wait for an option's outcome before giving up (a dead simulator); in [1.0, 3600.0]
@@ -20,8 +18,6 @@
     arm: "left"  # which arm this executive drives; one of 'right', 'left'; read-only
     policy_file: ""  # learnt Q-table JSON ('' = the shipped one); any value of its type; read-only
     threshold: 0.01  # reach/grasp sensitivity (m); trial conditions override it; in [0.001, 0.2]
-    table_centre_x: 0.32  # x (m) of the table centre, the one location known exactly; in [-2.0, 2.0]; read-only
-    table_centre_y: 0.0  # y (m) of the table centre; in [-2.0, 2.0]; read-only
     max_failures: 3  # give an object up after this many failed reaches/grasps in a row; in [1, 1000]; read-only
     status_rate_hz: 5.0  # sim-time rate of the periodic status publication (0: none, only at decision points; no node of a lockstep graph reads the periodic ones); in [0.0, 100.0]; read-only
     service_timeout_s: 30.0  # wall s to wait for an option's outcome before giving up (a dead simulator); in [1.0, 3600.0]

@@ -85,7 +85,22 @@ def conditions_reason(c, check_trial_id=True):
         return why
     if check_trial_id and c.trial_id == 0:
         return "trial_id 0 means no trial"
+    if check_trial_id and getattr(c, "world", None) is not None:
+        # the world's layout, announced with the trial (a reset request's is the world's to set)
+        return world_of_msg(c.world).reason()
     return None
+
+
+def world_of_msg(msg):
+    """The gaze_common.world_geometry.WorldGeometry a gaze_interfaces/WorldGeometry announces."""
+    from gaze_common.world_geometry import WorldGeometry
+    return WorldGeometry.of_msg(msg)
+
+
+def world_msg(g):
+    """The gaze_interfaces/WorldGeometry of a WorldGeometry ``g``."""
+    from gaze_interfaces.msg import WorldGeometry as WorldGeometryMsg
+    return WorldGeometryMsg(**g.msg_fields())
 
 
 def search_of(c) -> str:

@@ -128,7 +128,7 @@ def declare_and_validate(node, specs):
             continue
         close = difflib.get_close_matches(name, list(by_name), n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        hint = _condition_hint(name) or hint
+        hint = _condition_hint(name) or _world_hint(name) or hint
         reasons.append(f"unknown parameter '{name}'{hint}; {node.get_name()} knows: "
                        + ", ".join(sorted(by_name)))
     if reasons:
@@ -166,6 +166,20 @@ def executor_param():
     return Param("executor", "single", "rclpy executor to spin on: single (SingleThreadedExecutor) or "
                                        "events (rclpy.experimental.EventsExecutor, fewer CPU s per "
                                        "callback)", choices=EXECUTORS, read_only=True)
+
+
+#: parameters the arbiter and the executives had before the world announced its layout
+_WORLD_PARAMS = {"table_centre_x", "table_centre_y", "table_size_x", "table_size_y", "table_z", "spawn_x_min",
+                 "spawn_x_max", "spawn_abs_y_min", "spawn_abs_y_max", "spawn_period_s", "spawn_per_placement",
+                 "max_objects_on_table"}
+
+
+def _world_hint(name):
+    """Why a parameter of the world's layout is unknown to a node that is not the world."""
+    if name not in _WORLD_PARAMS:
+        return ""
+    return (" (the world's layout, announced with every trial in TrialConditions.world: the "
+            "world sets it, gaze_common/world_geometry.py; no other node keeps a copy)")
 
 
 def _condition_hint(name):

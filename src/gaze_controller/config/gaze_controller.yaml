@@ -10,19 +10,7 @@
     model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type; read-only
     model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type; read-only
     search_when: "no_objects"  # when to run the table search (from the next trial); one of 'no_objects', 'empty_memory'
-    table_centre_x: 0.32  # table centre x (m), robot frame; in [-2.0, 2.0]; read-only
-    table_centre_y: 0.0  # table centre y (m); in [-2.0, 2.0]; read-only
-    table_size_x: 0.4  # table depth (m); in [0.05, 3.0]; read-only
-    table_size_y: 0.9  # table width (m); in [0.05, 3.0]; read-only
-    table_z: -0.12  # table top height (m); in [-2.0, 2.0]; read-only
     search: "raster"  # table search (trial conditions override it); one of 'raster', 'map'; read-only
-    spawn_x_min: 0.22  # spawn rectangle of each side: x min (m; from the next trial); in [-2.0, 2.0]
-    spawn_x_max: 0.3  # spawn rectangle: x max (m; from the next trial); in [-2.0, 2.0]
-    spawn_abs_y_min: 0.04  # spawn rectangle: |y| min (m); y < 0 for the right arm (from the next trial); in [0.0, 2.0]
-    spawn_abs_y_max: 0.22  # spawn rectangle: |y| max (m; from the next trial); in [0.0, 2.0]
-    spawn_period_s: 60.0  # a new object every this many sim s (from the next trial); in [1.0, 36000.0]
-    spawn_per_placement: 1.0  # new objects after each placement (from the next trial); in [0.0, 10.0]
-    max_objects_on_table: 8  # no spawn while the memory holds this many objects (from the next trial); in [0, 100]
     map_cell_m: 0.01  # discovery map cell size (m; from the next trial); in [0.002, 0.1]
     map_plane_height: 0.03  # height above the table top a view must see a cell at (m): an object's centre (from the next trial); in [0.0, 0.5]
     map_margin_deg: 0.5  # taken off the roll-free view cone, min(FoV)/2 (deg; from the next trial); in [0.0, 10.0]

@@ -48,6 +48,7 @@ from gaze_common.convert import (
     search_of,
     time_to_s,
     to_point,
+    world_of_msg,
 )
 from gaze_common.diffusion import DiffusionLaw
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
@@ -61,9 +62,15 @@ from gaze_common.params import (
 )
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SIDES
+from gaze_common.world_geometry import ICUB_TABLE
 from gaze_controller.discovery import DiscoveryMap, MapSearch, SpawnPrior
 from gaze_controller.search import TableGeometry, TableSearch, make_in_view
 from gaze_controller.strategies import ArmStatus, EntityBelief, GazeContext, RoundRobinStrategy, TrialInfo
+
+
+def table_of(g):
+    """The table the search covers, of a WorldGeometry ``g``."""
+    return TableGeometry(np.array(g.table_centre), np.array(g.table_size), g.table_z)
 
 
 def strategy_class(name):
@@ -85,22 +92,8 @@ NODE_PARAMS = [
     *model_file_params(),
     Param("search_when", "no_objects", "when to run the table search (from the next trial)",
           choices=("no_objects", "empty_memory")),
-    Param("table_centre_x", 0.32, "table centre x (m), robot frame", -2.0, 2.0, read_only=True),
-    Param("table_centre_y", 0.0, "table centre y (m)", -2.0, 2.0, read_only=True),
-    Param("table_size_x", 0.40, "table depth (m)", 0.05, 3.0, read_only=True),
-    Param("table_size_y", 0.90, "table width (m)", 0.05, 3.0, read_only=True),
-    Param("table_z", -0.12, "table top height (m)", -2.0, 2.0, read_only=True),
     condition_param("search", description="table search (trial conditions override it)", read_only=True),
-    # search:=map: the spawn prior (the world's rules, gaze_sim/world.py) and the grids
-    Param("spawn_x_min", 0.22, "spawn rectangle of each side: x min (m; from the next trial)", -2.0, 2.0),
-    Param("spawn_x_max", 0.30, "spawn rectangle: x max (m; from the next trial)", -2.0, 2.0),
-    Param("spawn_abs_y_min", 0.04, "spawn rectangle: |y| min (m); y < 0 for the right arm (from the next "
-          "trial)", 0.0, 2.0),
-    Param("spawn_abs_y_max", 0.22, "spawn rectangle: |y| max (m; from the next trial)", 0.0, 2.0),
-    Param("spawn_period_s", 60.0, "a new object every this many sim s (from the next trial)", 1.0, 36000.0),
-    Param("spawn_per_placement", 1.0, "new objects after each placement (from the next trial)", 0.0, 10.0),
-    Param("max_objects_on_table", 8, "no spawn while the memory holds this many objects (from the next "
-          "trial)", 0, 100),
+    # search:=map: the grids (the spawn prior is the world's rules, announced with the trial)
     Param("map_cell_m", 0.01, "discovery map cell size (m; from the next trial)", 0.002, 0.1),
     Param("map_plane_height", 0.03, "height above the table top a view must see a cell at (m): "
           "an object's centre (from the next trial)", 0.0, 0.5),
@@ -125,8 +118,8 @@ class GazeArbiterNode(GraphNode):
         self.models = load_observation_models(p)     # depth plane -> its model
         self.model = self.models[DEFAULT_DEPTH_PLANE]
         self.p = p
-        self.table = TableGeometry(np.array([p["table_centre_x"], p["table_centre_y"]]),
-                                   np.array([p["table_size_x"], p["table_size_y"]]), p["table_z"])
+        self.world = ICUB_TABLE         # the world's layout: announced with every trial
+        self.table = table_of(self.world)
         self.trial_id = 0
         self.trial_seed = 0
         self.k = 1.0
@@ -171,6 +164,8 @@ class GazeArbiterNode(GraphNode):
         self.search_name = search_of(msg)
         self.decision_delay_s = float(msg.decision_time_s) if msg.decision_time_mode == "fixed" else 0.0
         self.diffusion = DiffusionLaw.of(conditions_of_msg(msg))
+        self.world = world_of_msg(msg.world)
+        self.table = table_of(self.world)
         self._new_trial_state()
         if self.search_name == "map":
             self.dmap = self._new_map(int(msg.initial_objects))
@@ -179,9 +174,9 @@ class GazeArbiterNode(GraphNode):
 
     def _new_map(self, initial_objects):
         p = self.p
-        prior = SpawnPrior((p["spawn_x_min"], p["spawn_x_max"]),
-                           (p["spawn_abs_y_min"], p["spawn_abs_y_max"]), p["spawn_period_s"],
-                           p["spawn_per_placement"], p["max_objects_on_table"])
+        g = self.world
+        prior = SpawnPrior((g.spawn_x_min, g.spawn_x_max), (g.spawn_abs_y_min, g.spawn_abs_y_max),
+                           g.spawn_period_s, g.spawn_per_placement, g.max_objects_on_table)
         dmap = DiscoveryMap(self.table, prior, p["map_cell_m"], self.table.z + p["map_plane_height"],
                             self.fov_deg, p["map_margin_deg"])
         dmap.reset(initial_objects)

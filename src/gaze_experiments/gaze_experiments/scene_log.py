@@ -56,6 +56,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_CONTAINER, KIND_NAMES, KIND_OBJECT
+from gaze_common.world_geometry import ICUB_TABLE
 
 TIMELINE = "sim_time"
 
@@ -75,20 +76,24 @@ SCORE_RGB = {"placed_correct": (40, 200, 90), "placed_wrong": (230, 50, 40),
 _RAMP = np.array([(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], float)
 
 
+_G = ICUB_TABLE
+
+
 @dataclass(frozen=True)
 class Geometry:
-    """The table-top layout (metres, robot frame). Defaults are gaze_sim.world's constants
-    (tests/unit/test_scene_log.py checks they agree); a real set-up passes its own."""
-    table_z: float = -0.12
-    table_x: tuple = (0.12, 0.52)
-    table_y: tuple = (-0.45, 0.45)
+    """The table-top layout (metres, robot frame). Defaults are the world's
+    (gaze_common.world_geometry.ICUB_TABLE, what gaze_sim builds; the table's thickness and
+    the containers' walls are drawn only); a real set-up passes its own."""
+    table_z: float = _G.table_z
+    table_x: tuple = (_G.table_x_min, _G.table_x_max)
+    table_y: tuple = (_G.table_y_min, _G.table_y_max)
     table_thickness: float = 0.04
-    object_radius: float = 0.02
-    object_height: float = 0.06
-    container_size: float = 0.10
-    container_height: float = 0.03
+    object_radius: float = _G.object_radius
+    object_height: float = _G.object_height
+    container_size: float = _G.container_size
+    container_height: float = _G.container_height
     container_wall: float = 0.005
-    container_xy: dict = field(default_factory=lambda: {"right": (0.26, -0.30), "left": (0.26, 0.30)})
+    container_xy: dict = field(default_factory=lambda: {s: _G.container_xy(s) for s in ("right", "left")})
     lift: float = 0.001            # beliefs drawn this far above the table top
 
 

@@ -51,6 +51,7 @@ from gaze_common.convert import (
     point_reason,
     s_to_time,
     to_point,
+    world_msg,
 )
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, condition_param, declare_and_validate, executor_param
@@ -260,6 +261,7 @@ class SimNode(Node):
         msg = conditions_msg(SimpleNamespace(**conditions_of_msg(c)))
         msg.trial_id = self.trial_id
         msg.issued = ns_to_time(time.time_ns())
+        msg.world = world_msg(self.world.geometry)    # the layout every node plans with
         self.conditions_msg = msg
         self.publish_clock()
         self.conditions_pub.publish(msg)

@@ -49,6 +49,7 @@ from gaze_common.vocabulary import (
     KIND_OBJECT,
     SIDES,
 )
+from gaze_common.world_geometry import ICUB_TABLE
 
 from ._bullet import pb
 from .camera import CameraFrame, EyeCamera, detect, extra_noise
@@ -58,20 +59,22 @@ from .kinematics import Kinematics, slots
 from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult
 from .robot_model import ACTIVE_JOINTS, TORSO_JOINTS, connect_direct
 
-TABLE_Z = -0.12
-TABLE_X = (0.12, 0.52)
-TABLE_Y = (-0.45, 0.45)
-TABLE_CENTRE = np.array([0.32, 0.0, TABLE_Z])
+# the layout, defined once (gaze_common.world_geometry) and announced with every trial
+_G = ICUB_TABLE
+TABLE_Z = _G.table_z
+TABLE_X = (_G.table_x_min, _G.table_x_max)
+TABLE_Y = (_G.table_y_min, _G.table_y_max)
+TABLE_CENTRE = np.array([*_G.table_centre, TABLE_Z])
 TABLE_THICKNESS = 0.04
-OBJECT_RADIUS = 0.02
-OBJECT_HEIGHT = 0.06
+OBJECT_RADIUS = _G.object_radius
+OBJECT_HEIGHT = _G.object_height
 OBJECT_MASS = 0.05
-CONTAINER_SIZE = 0.10
-CONTAINER_HEIGHT = 0.03
+CONTAINER_SIZE = _G.container_size
+CONTAINER_HEIGHT = _G.container_height
 CONTAINER_WALL = 0.005
-CONTAINER_XY = {"right": np.array([0.26, -0.30]), "left": np.array([0.26, 0.30])}
-SPAWN_X = (0.22, 0.30)
-SPAWN_ABS_Y = (0.04, 0.22)
+CONTAINER_XY = {s: np.array(_G.container_xy(s)) for s in SIDES}
+SPAWN_X = (_G.spawn_x_min, _G.spawn_x_max)
+SPAWN_ABS_Y = (_G.spawn_abs_y_min, _G.spawn_abs_y_max)
 MIN_OBJECT_SPACING = 2 * OBJECT_RADIUS + 0.02
 TORSO_LEAN = 0.35                       # rad of torso pitch: brings the table into reach
 GRASP_Z = TABLE_Z + OBJECT_HEIGHT - 0.015   # grasp point 1.5 cm below an object's top
@@ -622,6 +625,15 @@ class TableWorld:
             return None
         pos, _ = pb.getBasePositionAndOrientation(ent.body, physicsClientId=self.client)
         return np.array(pos)
+
+    @property
+    def geometry(self):
+        """The layout and spawn rules of this world, its trial's spawn settings in them: what
+        the simulator announces with the trial (TrialConditions.world)."""
+        import dataclasses
+        c = self.conditions
+        return dataclasses.replace(ICUB_TABLE, spawn_period_s=float(c.spawn_period),
+                                   max_objects_on_table=int(c.max_objects_on_table))
 
     def true_positions(self) -> dict:
         """{entity id: true (x, y, z)} of every entity in the world."""
