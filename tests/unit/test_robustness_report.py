@@ -72,3 +72,9 @@ def test_the_command_line_refuses_with_a_reason(tmp_path, capsys):
     assert rr.parse_where(["threshold=0.01"]) == {"threshold": "0.01"}
     with pytest.raises(ValueError, match="COLUMN=VALUE"):
         rr.parse_where(["threshold"])
+
+
+def test_only_the_strategies_asked_for_and_the_provenance_of_the_rows_kept(tmp_path):
+    text = rr.report(rows_for_cv(), ["duration_cv"], reference=["0"], strategies=["reward_timed"], folders=[tmp_path])
+    assert "round_robin" not in text and "| duration_cv | reward_timed | oracle (bound) |" in text
+    assert "Provenance: 23 trials" in text        # 18 of reward_timed and the oracle's 5, not the 18 others

@@ -2,7 +2,7 @@
 
     python -m gaze_experiments.robustness_report ROWS[,ROWS...] --vary COLUMN[,COLUMN]
         [--where COLUMN=VALUE ...] [--focus reward_timed] [--reference V[,V]]
-        [--bound oracle | STRATEGY@V[,V]] [--title T] [--out report.md]
+        [--bound oracle | STRATEGY@V[,V]] [--strategies S[,S]] [--title T] [--out report.md]
 
 The rows of several results files (a later file's row replacing an earlier one of the same
 trial key, as fig3 --rows does) are kept where every ``--where`` column has its value; what
@@ -76,6 +76,21 @@ def merge(paths):
             raise ValueError(f"{path}: no results file")
         by_key.update({r["key"]: r for r in state.rows})
     return list(by_key.values())
+
+
+def kept(rows, vary, where, strategies=None):
+    """The rows ``where`` keeps (and of ``strategies`` only, the oracle always)."""
+    columns = cell_columns()
+    unknown = [c for c in list(vary) + list(where) if c not in columns]
+    if unknown:
+        raise ValueError(f"not condition columns: {unknown}; known: {', '.join(columns)}")
+    out = []
+    for r in rows:
+        cell = dict(zip(columns, cell_key(r)))
+        if all(_same(cell[c], v) for c, v in where.items()) and \
+                (not strategies or r["strategy"] in strategies or r["strategy"] == ORACLE):
+            out.append(r)
+    return out
 
 
 def series(rows, vary, where):
@@ -221,14 +236,19 @@ def section_report(vary, values, focus, reference, bound):
     return L
 
 
-def report(rows, vary, where=None, focus="reward_timed", reference=None, bound=None, title=None):
+def report(rows, vary, where=None, focus="reward_timed", reference=None, bound=None, title=None, strategies=None,
+           folders=()):
     """The Markdown report of typed results ``rows`` (see the module docstring). ``reference``
-    and ``bound``'s value: texts or values of the ``vary`` columns."""
+    and ``bound``'s value: texts or values of the ``vary`` columns; ``strategies``: only these
+    (and the oracle); ``folders``: where the rows' files are (their runs.csv: the provenance)."""
     where = dict(where or {})
+    rows = kept(rows, vary, where, strategies)
     data = series(rows, vary, where)
     if not data:
         raise ValueError("no rows where " + (", ".join(f"{c}={v}" for c, v in where.items()) or "anything"))
     out = [f"# {title or 'Robustness: ' + ', '.join(vary)}", ""]
+    if folders:
+        out += [provenance_line(rows, folders), ""]
     out += [f"Rows where {', '.join(f'{c} = {v}' for c, v in where.items()) or 'any'}; varied: {', '.join(vary)}. "
             "Every comparison is paired by seed (trial i has seed base_seed + i under every strategy and value). "
             "* = p < 0.05.", ""]
@@ -270,6 +290,7 @@ def main(argv=None):
     ap.add_argument("--focus", default="reward_timed", help="the strategy set against the others")
     ap.add_argument("--reference", help="the value(s) of the --vary columns the changes are from, comma-separated")
     ap.add_argument("--bound", help="the bound: oracle (default) or STRATEGY@V[,V] (a strategy at a value)")
+    ap.add_argument("--strategies", help="only these strategies (comma-separated; the oracle is always in)")
     ap.add_argument("--title")
     ap.add_argument("--out", help="write the report here as well")
     a = ap.parse_args(argv)
@@ -283,11 +304,9 @@ def main(argv=None):
                 raise ValueError(f"--bound takes oracle or STRATEGY@VALUE, got {a.bound!r}")
             bound = (name, [x.strip() for x in value.split(",")])
         paths = [p for p in a.rows.split(",") if p]
-        rows = merge(paths)
-        text = report(rows, vary, parse_where(a.where), a.focus, ref, bound, a.title)
-        # what the records say of themselves (all the rows read, not only those kept)
-        head, rest = text.split("\n\n", 1)
-        text = head + "\n\n" + provenance_line(rows, [Path(p).parent for p in paths]) + "\n\n" + rest
+        strategies = [x.strip() for x in a.strategies.split(",")] if a.strategies else None
+        text = report(merge(paths), vary, parse_where(a.where), a.focus, ref, bound, a.title, strategies,
+                      [Path(p).parent for p in paths])
     except (OSError, ValueError) as err:
         print(f"robustness_report: {err}", file=sys.stderr)
         return 2
