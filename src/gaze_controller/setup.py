@@ -28,12 +28,12 @@ setup(
         # the built-in gaze strategies, as any plugin registers its own
         # (gaze_common.strategy_registry; docs/strategies.md); this order is fig3's
         "gaze_allocation.strategies": [
-            "reward = gaze_controller.strategies:RewardBasedStrategy",
-            "random = gaze_controller.strategies:RandomStrategy",
-            "round_robin = gaze_controller.strategies:RoundRobinStrategy",
-            "reward_timed = gaze_controller.strategies:TimedRewardStrategy",
-            "unc = gaze_controller.strategies:UncStrategy",
-            "ru = gaze_controller.strategies:RUStrategy",
+            "reward = gaze_controller.strategies.reward:RewardBasedStrategy",
+            "random = gaze_controller.strategies.random:RandomStrategy",
+            "round_robin = gaze_controller.strategies.round_robin:RoundRobinStrategy",
+            "reward_timed = gaze_controller.strategies.reward_timed:TimedRewardStrategy",
+            "unc = gaze_controller.strategies.unc:UncStrategy",
+            "ru = gaze_controller.strategies.ru:RUStrategy",
         ],
     },
 )

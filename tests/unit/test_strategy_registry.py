@@ -142,7 +142,7 @@ def test_a_bad_registration_is_refused_with_its_distribution(plugin_path):
     plugin_path(name="reward", dist="shadow", module="shadow_mod")
     with pytest.raises(ValueError, match="'reward' is registered twice: by ") as err:
         registry.names()
-    assert "gaze_controller (gaze_controller.strategies:RewardBasedStrategy)" in str(err.value)
+    assert "gaze_controller (gaze_controller.strategies.reward:RewardBasedStrategy)" in str(err.value)
     assert "shadow (shadow_mod:LowestIdStrategy)" in str(err.value)
 
 
