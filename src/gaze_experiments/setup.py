@@ -25,7 +25,7 @@ setup(
         "console_scripts": [
             "run_trial = gaze_experiments.run_trial:main",
             "sweep = gaze_experiments.sweep:main",
-            "fig3 = gaze_experiments.fig3:main",
+            "fig3 = gaze_experiments.fig3.cli:main",
             "rerun_logger = gaze_experiments.rerun_logger:main",
             "graph = gaze_experiments.graph:main",
             "eye_hand = gaze_experiments.eye_hand:main",

@@ -393,7 +393,7 @@ def test_plan_hands_non_default_conditions_to_the_sweep_and_refuses_merged_cells
     def without_extras(m):       # a sweep that does not know the newer conditions
         seen.append(dict(m))
         return real({k: v for k, v in m.items() if k not in fig3.EXTRA_DEFAULTS})
-    monkeypatch.setattr(fig3, "make_conditions", without_extras)
+    monkeypatch.setattr(fig3.panels, "make_conditions", without_extras)   # where sweep_plan calls it
     fig3.sweep_plan(fig3.make_panels("Amid", quick=True), dict(fig3.EXTRA_DEFAULTS))
     assert all(m["depth_plane"] == "mid_height" for m in seen)
     seen.clear()
