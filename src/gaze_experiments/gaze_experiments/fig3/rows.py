@@ -206,6 +206,8 @@ def load_rows(path):
     return read_results(path, columns=header).rows
 
 
+# -- cells -----------------------------------------------------------------------------------
+
 class Cells:
     """The rows of a results file by (Cond, strategy), one row per seed (the first wins), of one
     base seed."""
