@@ -73,7 +73,7 @@ CATEGORIES = ("physics", "render", "perception", "sim_other", "ser_msg", "ros_ex
 IDLE = re.compile(r"^(pthread_cond_(timed)?wait|epoll_wait|__?poll|select|__select|nanosleep|"
                   r"clock_nanosleep|sem_(timed)?wait|lock_PyThread_acquire_lock|"
                   r"eprosima::fastdds::dds::detail::WaitSetImpl::wait) ")
-SCIENCE = re.compile(r"\((visual_memory/(memory|resampling)|gaze_controller/(strategies|search)|"
+SCIENCE = re.compile(r"\((visual_memory/(memory|resampling)|gaze_controller/(strategies/[a-z_]+|search)|"
                      r"arm_executive/(executive|qmdp|smdp)|gaze_common/observation_model)\.py:")
 SIM_OWN = re.compile(r"\(gaze_sim/[a-z_]+\.py:")
 MSG = re.compile(r"(/msg/_[a-z0-9_]+\.py:|/srv/_[a-z0-9_]+\.py:|\(gaze_common/(msgconv|convert)\.py:|"
