@@ -26,6 +26,10 @@ The simulator does not use sim time itself: a steady wall-clock timer advances t
 physics at ``real_time_factor`` (0: as fast as it can) and publishes /clock. At every
 decision point it holds the clock (lockstep) until the graph has answered
 (gaze_sim.lockstep; docs/design.md, "Decision points and lockstep").
+
+This module is the wiring: the parameters, topics, services and timers. What they do is
+ROS-free: the pacing and the holds in gaze_sim.clock, the arms' option servers in
+gaze_sim.option_server, the score in gaze_sim.score, the world in gaze_sim.world.
 """
 import math
 import os
@@ -57,7 +61,10 @@ from gaze_common.params import Param, condition_param, declare_and_validate, exe
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import DEPTH_PLANES, ESTIMATED, SIDES
 from gaze_sim import world as W
+from gaze_sim.clock import SimClock, decision_delay, no_second_chance
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
+from gaze_sim.option_server import OptionServers, answer, finite
+from gaze_sim.score import ScoreChanges, score_fields
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
@@ -111,10 +118,6 @@ def _reason(parse, value):
     return None
 
 
-def _finite(*values):
-    return all(math.isfinite(v) for v in values)
-
-
 class SimNode(Node):
     def __init__(self, **node_options):
         super().__init__("gaze_sim", **node_options)
@@ -134,23 +137,17 @@ class SimNode(Node):
         self.fixation_seq = 0
         self.gaze_target = None
         self.t_fixation_done = None
-        self.pending = {}                   # side -> (Future or None, request_id, decision_seq, start)
-        self.t_option_done = {}             # side -> sim time of the last outcome
-        self.latency = {"gaze": [], "arm": []}
-        self.options_executed = 0
-        self.request_id = 0
-        self._score_key = None
-        self._next = {}
-        self._wall_anchor = None
-        self._wall_start = None
+        self.gaze_latency = []              # sim s from a fixation reached to the next Fixate
+        self.scoreboard = ScoreChanges()
         self.lockstep = Lockstep(p["lockstep"], p["resend_after_s"], p["hold_timeout_s"])
         if p["lockstep"] and p["hold_timeout_s"] <= p["resend_after_s"]:
-            self.get_logger().warning(self._no_second_chance())
+            self.get_logger().warning(no_second_chance(p["hold_timeout_s"], p["resend_after_s"]))
+        self.sim_clock = SimClock(self.lockstep)
+        self.options = OptionServers(self.world, self.lockstep)
         self.digest = TrialDigest()
         self._fixation_now = False          # this clock step: a fixation was reached
         self._outcomes_now = []             # ... and these options ended (OptionOutcome messages)
         self.dp_msg = None                  # the open decision point's message
-        self.wall = {"hold": 0.0, "step": 0.0, "camera": 0.0}   # where the trial's wall time went
 
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self.dp_pub = self.create_publisher(M.DecisionPoint, "/decision_point", DECISION_QOS)
@@ -170,8 +167,6 @@ class SimNode(Node):
         # executive (re)started mid-trial recovers its state from it.
         self.hand_pub = {s: self.create_publisher(M.HandState, f"/{s}_arm/hand_state", LATCHED)
                          for s in SIDES}
-        self._hand_key = {}
-        self.last_request = {}              # side -> request_id of the last outcome
         for side in SIDES:
             self.create_subscription(M.ArmStatus, f"/{side}_arm/status",
                                      lambda msg, side=side: self.on_arm_status(side, msg), 10)
@@ -193,7 +188,6 @@ class SimNode(Node):
         # While a lockstep hold waits for answers the stepping timer is off (500 wake-ups a
         # second of nothing cost the deciding nodes CPU); an answer restarts it at once, and
         # this slower timer resends, times holds out and restarts it if nothing else did.
-        self._hold_since = None
         self.create_timer(0.02, self.watch_hold, clock=self._steady)
         if p["autostart"]:
             ok, reason = self.start_trial(self._default_conditions())
@@ -235,27 +229,22 @@ class SimNode(Node):
             return False, str(err)
         # the extra noise follows the model of the camera that makes the estimates
         self.world.observation_model = self.models.get(c.depth_plane)
-        for side in list(self.pending):
+        for side in list(self.options.pending):
             self._finish_option(side, None, "trial reset")
         self.trial_id += 1
         self.running = True
-        self._hold_since = None
         self._tick_timer.reset()
         self.fixation_seq = 0
         self.gaze_target = self.world.fixation_point
         self.t_fixation_done = None
-        self.t_option_done = {}
-        self.latency = {"gaze": [], "arm": []}
-        self.options_executed = 0
+        self.gaze_latency = []
+        self.options.start_trial()
         self.lockstep.reset()
         self.digest = TrialDigest()
         self._outcomes_now = []
         self.dp_msg = None
-        self.wall = {"hold": 0.0, "step": 0.0, "camera": 0.0}
-        self._next = {}
-        self._wall_anchor = None
-        self._wall_start = time.monotonic()
-        self._score_key = None
+        self.sim_clock.start_trial()
+        self.scoreboard.reset()
         # the accepted conditions, '' read as what it means (decision_time_mode free, search raster)
         msg = conditions_msg(SimpleNamespace(**conditions_of_msg(c)))
         msg.trial_id = self.trial_id
@@ -263,7 +252,6 @@ class SimNode(Node):
         self.conditions_msg = msg
         self.publish_clock()
         self.conditions_pub.publish(msg)
-        self.last_request = {}
         for side in SIDES:            # after the conditions: executives order them so
             self.publish_hand_state(side)
         self.get_logger().info(
@@ -290,28 +278,8 @@ class SimNode(Node):
             self._tick_timer.cancel()         # until the next trial starts
             return
         rtf = self.get_parameter("real_time_factor").value   # may change at run time
-        now = time.monotonic()
-        if self._hold_since is not None and not self.holding():
-            self.wall["hold"] += now - self._hold_since
-            self._hold_since = None
-        if self._wall_anchor is None:
-            self._wall_anchor = (now, self.world.t)
-        budget_end = now + 0.02           # keep services and subscriptions responsive
-        while time.monotonic() < budget_end and self.running:
-            if self.holding():
-                self._wall_anchor = None      # the held wall time is not owed to the sim
-                self._hold_since = time.monotonic()
-                self._tick_timer.cancel()     # until an answer (kick) or watch_hold
-                return
-            if rtf > 0.0:
-                wall0, sim0 = self._wall_anchor
-                if self.world.t >= sim0 + rtf * (time.monotonic() - wall0):
-                    break
-            self.advance()
-        if rtf > 0.0:
-            wall0, sim0 = self._wall_anchor
-            if self.world.t + 0.5 < sim0 + rtf * (time.monotonic() - wall0):
-                self._wall_anchor = (time.monotonic(), self.world.t)   # cannot keep up: re-anchor
+        if self.sim_clock.run(rtf, lambda: self.world.t, self.holding, self.advance, lambda: self.running):
+            self._tick_timer.cancel()     # until an answer (kick) or watch_hold
 
     def kick(self):
         """After an answer: step on at once if it ended the hold."""
@@ -330,25 +298,12 @@ class SimNode(Node):
             self._tick_timer.reset()
 
     def holding(self):
-        """Lockstep: does the open decision point still wait for an answer?
-
-        Thinking then costs no task time, so a trial's result does not depend on the
-        real-time factor or the machine load. A hold longer than hold_timeout_s (a dead
-        or absent node) is released and counted (Score.hold_timeouts)."""
-        # both wall-clock guards may be set at run time; they apply to the open point at once
-        self.lockstep.hold_timeout_s = self.p["hold_timeout_s"]
-        self.lockstep.resend_after_s = self.p["resend_after_s"]
-        held, why = self.lockstep.holding(time.monotonic())
+        """Lockstep: does the open decision point still wait for an answer (SimClock.holding,
+        with the guards' values of now)?"""
+        held, why = self.sim_clock.holding(time.monotonic(), self.p["hold_timeout_s"], self.p["resend_after_s"])
         if why:
-            if self.p["hold_timeout_s"] <= self.p["resend_after_s"]:
-                why += f" ({self._no_second_chance()})"
             self.get_logger().warning(f"lockstep: {why}")
         return held
-
-    def _no_second_chance(self):
-        return (f"hold_timeout_s {self.p['hold_timeout_s']:g} s is not above resend_after_s "
-                f"{self.p['resend_after_s']:g} s: a decision point whose messages were lost is "
-                "given up before it is announced again")
 
     # -- decision points -------------------------------------------------------
     def arms_taking_part(self):
@@ -364,7 +319,7 @@ class SimNode(Node):
         """Announce a decision point: a fixation was reached and/or options ended at this
         clock step (or the trial began)."""
         arms = self.arms_taking_part()
-        idle = [s for s in arms if s not in self.pending]
+        idle = [s for s in arms if s not in self.options.pending]
         gaze = gaze_awaited(self.p["gaze"], self.p["gaze"] == "auto" and self.count_clients("/gaze/fixate") > 0)
         point = self.lockstep.open(self.world.t, self._fixation_now, self.fixation_seq, arms, idle,
                                    gaze, time.monotonic())
@@ -414,7 +369,7 @@ class SimNode(Node):
         their event, so the trial does not depend on clock_step_s."""
         t0 = time.monotonic()
         events = self.world.step(self.steps_per_clock, until_event=True)
-        self.wall["step"] += time.monotonic() - t0
+        self.sim_clock.wall["step"] += time.monotonic() - t0
         self.publish_clock()
         t = self.world.t
         for ev in events:
@@ -439,20 +394,16 @@ class SimNode(Node):
         return t
 
     def _due(self, key, rate):
-        t = self.world.t
-        if t + 1e-9 >= self._next.get(key, 0.0):
-            self._next[key] = t + 1.0 / rate
-            return True
-        return False
+        return self.sim_clock.due(key, rate, self.world.t)
 
     def end_trial(self):
         self.running = False
-        for side in list(self.pending):
+        for side in list(self.options.pending):
             self._finish_option(side, None, "trial ended")
         self.publish_score(force=True)
         s = self.world.score
-        wall = time.monotonic() - self._wall_start
-        w = self.wall
+        wall = self.sim_clock.elapsed()
+        w = self.sim_clock.wall
         self.get_logger().info(
             f"trial {self.trial_id} ended at {self.world.t:.1f} s: {s.correct} correct, {s.wrong} wrong, "
             f"{s.drops} dropped; wall {wall:.1f} s = physics {w['step']:.1f} + camera {w['camera']:.1f} "
@@ -482,7 +433,7 @@ class SimNode(Node):
         if not self.running:
             response.accepted, response.reason = False, "no trial running"
             return response
-        if not _finite(*target, request.neck_time, request.eyes_time):
+        if not finite(*target, request.neck_time, request.eyes_time):
             response.accepted, response.reason = False, f"non-finite fixation request {target}"
             return response
         reason = point_reason(request.target, "fixation point")   # > 10 m: no table to see
@@ -502,12 +453,12 @@ class SimNode(Node):
         gaze = self.world.gaze
         gaze.neck_time = request.neck_time if request.neck_time > 0 else self.p["neck_time"]
         gaze.eyes_time = request.eyes_time if request.eyes_time > 0 else self.p["eyes_time"]
-        result = self.world.look_at(np.array(target), delay=self.decision_delay(request))
+        result = self.world.look_at(np.array(target), delay=decision_delay(self.conditions_msg, request.decision_time))
         if not result.accepted:
             response.accepted, response.reason = False, result.reason
             return response
         if self.t_fixation_done is not None:
-            self.latency["gaze"].append(self.world.t - self.t_fixation_done)
+            self.gaze_latency.append(self.world.t - self.t_fixation_done)
         self.lockstep.fixation_started(int(request.decision_seq))
         self.kick()
         self.digest.add("fixate", self.world.t, *target)
@@ -517,22 +468,12 @@ class SimNode(Node):
         response.accepted, response.fixation_seq = True, self.fixation_seq
         return response
 
-    def decision_delay(self, request):
-        """Sim s the gaze waits at its fixation before it moves: the decision's cost in task
-        time (TrialConditions.decision_time_mode; free: none, as in lockstep)."""
-        c = self.conditions_msg
-        if c.decision_time_mode == "fixed":
-            return float(c.decision_time_s)
-        if c.decision_time_mode == "measured":
-            return max(0.0, float(request.decision_time)) if math.isfinite(request.decision_time) else 0.0
-        return 0.0
-
     def on_fixation_reached(self):
         self.t_fixation_done = self.world.t
         self._fixation_now = True
         t0 = time.monotonic()
         frame = self.world.capture()
-        self.wall["camera"] += time.monotonic() - t0
+        self.sim_clock.wall["camera"] += time.monotonic() - t0
         self.publish_frame(frame, at_fixation=True, detections=True)
         self.publish_gaze_state()
 
@@ -628,92 +569,39 @@ class SimNode(Node):
         return response
 
     def start_option(self, side, request, response, await_outcome):
-        """Check and start one option: ``(response, future)``; the future (None if refused
-        or not ``await_outcome``) gets ``(OptionOutcome or None, reason)`` when it ends."""
-        target = (request.target.x, request.target.y, request.target.z)
-        if not self.running:
-            response.accepted, response.reason = False, "no trial running"
+        """Check and start one option (OptionServers.start): ``(response, future)``; the future
+        (None if refused or not ``await_outcome``) gets ``(OptionOutcome or None, reason)`` when
+        it ends."""
+        accepted, reason, future = self.options.start(side, request, self.running, self.digest, self.kick,
+                                                      Future if await_outcome else None)
+        response.accepted = accepted
+        if not accepted:
+            response.reason = reason
             return response, None
-        if request.option not in W.OPTIONS:
-            response.accepted = False
-            response.reason = f"unknown option {request.option[:40]!r}; expected one of {', '.join(W.OPTIONS)}"
-            return response, None
-        if not _finite(*target):
-            response.accepted, response.reason = False, f"non-finite target {target}"
-            return response, None
-        seq = int(request.decision_seq)
-        verdict = self.lockstep.on_request(side, seq)
-        if not verdict.apply:
-            response.accepted, response.reason = False, verdict.reason
-            return response, None
-        if side in self.pending:
-            response.accepted, response.reason = False, f"{side} arm is busy"
-            return response, None
-        started = self.world.start_option(side, request.option, np.array(target),
-                                          int(request.target_entity))
-        self.lockstep.request_answered(side, seq)     # started or refused: the arm has answered
-        self.kick()
-        if not started.accepted:
-            response.accepted, response.reason = False, started.reason
-            return response, None
-        if side in self.t_option_done:
-            self.latency["arm"].append(self.world.t - self.t_option_done.pop(side))
-        self.digest.add("option", self.world.t, side, request.option, *target, int(request.target_entity))
-        self.request_id += 1
-        future = Future() if await_outcome else None
-        self.pending[side] = (future, self.request_id, seq, self.world.t)
         self.publish_hand_state(side)
-        response.accepted = True
         return response, future
 
     def _finish_option(self, side, outcome, reason):
-        entry = self.pending.pop(side, None)
-        if outcome is None:
-            if entry is not None and entry[0] is not None and not entry[0].done():
-                entry[0].set_result((None, reason))
+        entry, fields = self.options.end(side, outcome, self.trial_id)
+        if fields is None:
+            answer(entry, (None, reason))
             self.publish_hand_state(side)
             return
-        if entry is not None:
-            self.last_request[side] = entry[1]
-        self.options_executed += 1
-        self.t_option_done[side] = self.world.t
-        msg = M.OptionOutcome(trial_id=self.trial_id, arm=side,
-                                   request_id=entry[1] if entry else 0,
-                                   decision_seq=entry[2] if entry else 0,
-                                   start=float(entry[3]) if entry else 0.0, option=outcome.option,
-                                   target_entity=int(outcome.entity_id), success=bool(outcome.success),
-                                   reason=outcome.reason, duration=float(outcome.duration),
-                                   final_offset=float(outcome.final_offset)
-                                   if math.isfinite(outcome.final_offset) else -1.0)
+        msg = M.OptionOutcome(**fields)
         msg.header.stamp = s_to_time(self.world.t)
-        if outcome.option == "graspObject" and outcome.success:
-            msg.grasped_entity = int(outcome.entity_id)
-        if outcome.option == "releaseObject" and outcome.entity_id:
-            if outcome.placement in ("correct", "wrong"):
-                msg.placed_entity = int(outcome.entity_id)
-                msg.placed_correctly = outcome.placement == "correct"
-            else:
-                msg.dropped_entity = int(outcome.entity_id)
         self.digest.add("outcome", self.world.t, side, msg.option, msg.success, msg.target_entity,
                         msg.grasped_entity, msg.placed_entity, msg.dropped_entity)
         self._outcomes_now.append(msg)
         self.outcome_pub[side].publish(msg)
         self.publish_hand_state(side)
-        if entry is not None and entry[0] is not None and not entry[0].done():
-            entry[0].set_result((msg, ""))
+        answer(entry, (msg, ""))
 
     def publish_hand_state(self, side):
         """HandState of one arm, when it differs from the last one published."""
-        arm = self.world.arms[side]
-        at_home = bool(np.allclose(self.world.q[arm.idx], self.world.home_q[side], atol=1e-6))
-        key = (self.trial_id, int(arm.held), side in self.pending, arm.option, at_home,
-               self.last_request.get(side, 0))
-        if key == self._hand_key.get(side):
+        fields = self.options.hand_state(side, self.trial_id)
+        if fields is None:
             return
-        self._hand_key[side] = key
-        msg = M.HandState(trial_id=self.trial_id, arm=side, held_entity=int(arm.held),
-                               executing=side in self.pending, option=arm.option if side in self.pending else "",
-                               at_home=at_home, last_request_id=self.last_request.get(side, 0))
+        msg = M.HandState(**fields)
         msg.header.stamp = s_to_time(self.world.t)
         msg.issued = ns_to_time(time.time_ns())
         self.hand_pub[side].publish(msg)
@@ -746,32 +634,14 @@ class SimNode(Node):
         self.joint_pub.publish(msg)
 
     def score_msg(self):
-        s = self.world.score
-        g, a = self.latency["gaze"], self.latency["arm"]
-        wall = time.monotonic() - self._wall_start if self._wall_start else 0.0
-        msg = M.Score(trial_id=self.trial_id, running=self.running, elapsed=float(self.world.t),
-                           trial_length=float(self.world.conditions.trial_length),
-                           placed_correct=s.correct, placed_wrong=s.wrong, dropped=s.drops,
-                           spawned=s.spawned, spawns_skipped=s.spawn_skipped,
-                           gaze_latency_mean=float(np.mean(g)) if g else 0.0,
-                           gaze_latency_max=float(np.max(g)) if g else 0.0,
-                           arm_latency_mean=float(np.mean(a)) if a else 0.0,
-                           arm_latency_max=float(np.max(a)) if a else 0.0,
-                           fixations=self.fixation_seq, options_executed=self.options_executed,
-                           real_time_factor=float(self.world.t / wall) if wall > 0 else 0.0,
-                           lockstep=bool(self.p["lockstep"]), hold_timeouts=self.lockstep.hold_timeouts,
-                           decision_points=self.lockstep.seq, resends=self.lockstep.resends,
-                           digest=self.digest.hexdigest(),
-                           longest_wait_right=float(s.longest_wait["right"]),
-                           longest_wait_left=float(s.longest_wait["left"]))
+        msg = M.Score(**score_fields(self.trial_id, self.running, self.world, self.gaze_latency,
+                                     self.options.latency, self.fixation_seq, self.options.options_executed,
+                                     self.p["lockstep"], self.lockstep, self.digest, self.sim_clock.elapsed()))
         msg.header.stamp = s_to_time(self.world.t)
         return msg
 
     def publish_score(self, force=False):
-        s = self.world.score
-        key = (self.trial_id, self.running, s.correct, s.wrong, s.drops, s.spawned, s.spawn_skipped)
-        if force or key != self._score_key:
-            self._score_key = key
+        if self.scoreboard.due(self.trial_id, self.running, self.world.score, force):
             self.score_pub.publish(self.score_msg())
 
     def close(self):
