@@ -24,7 +24,7 @@ Categories (a sample goes to the first that matches, innermost frame first):
   perception    the rest of gaze_sim/camera.py: detection and completion of partial views
   sim_other     the rest of the simulator's own Python (world, options, gaze, sim node)
   ser_msg       building/reading message objects and (de)serialising them: generated
-                message modules, gaze_common.msgconv, rclpy publish/take
+                message modules, ros2lite.msgconv, rclpy publish/take
   ros_exec      rclpy's executor, timers, services, clock, graph (the rest of rclpy)
   dds           native DDS / rmw / rcl code on the main thread (writing, taking, waking)
   science       the cores: visual_memory, gaze_controller, arm_executive, observation model
@@ -76,7 +76,7 @@ IDLE = re.compile(r"^(pthread_cond_(timed)?wait|epoll_wait|__?poll|select|__sele
 SCIENCE = re.compile(r"\((visual_memory/(memory|resampling)|gaze_controller/(strategies/[a-z_]+|search)|"
                      r"arm_executive/(executive|qmdp|smdp)|gaze_common/observation_model)\.py:")
 SIM_OWN = re.compile(r"\(gaze_sim/[a-z_]+\.py:")
-MSG = re.compile(r"(/msg/_[a-z0-9_]+\.py:|/srv/_[a-z0-9_]+\.py:|\(gaze_common/(msgconv|convert)\.py:|"
+MSG = re.compile(r"(/msg/_[a-z0-9_]+\.py:|/srv/_[a-z0-9_]+\.py:|\((ros2lite/msgconv|gaze_common/convert)\.py:|"
                  r"\(rclpy/(publisher|serialization)\.py:|__convert_(from|to)_py|convert_(from|to)_py|"
                  r"_take_subscription|fastcdr|serialize)")
 RCLPY = re.compile(r"\(rclpy/")

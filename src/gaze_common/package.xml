@@ -3,7 +3,7 @@
 <package format="3">
   <name>gaze_common</name>
   <version>0.1.0</version>
-  <description>ROS-free shared core of the gaze graph (observation model, DDS loopback guard) and the shell tools (graph inspection).</description>
+  <description>ROS-free shared core of the gaze graph (observation model, DDS loopback guard).</description>
   <maintainer email="dev@gaze-allocation.invalid">gaze-allocation developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -21,9 +21,4 @@ setup(
     maintainer_email="dev@gaze-allocation.invalid",
     description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
     license="Apache-2.0",
-    entry_points={
-        "console_scripts": [
-            "ros2lite = gaze_common.graph_cli:main",
-        ],
-    },
 )

@@ -11,11 +11,11 @@ import subprocess
 import time
 from pathlib import Path
 
-from gaze_common.graph_cli import TEARDOWN_HUNG
+from ros2lite.graph_cli import TEARDOWN_HUNG
 
 ROOT = Path(__file__).resolve().parents[2]
 INSTALL = ROOT / "install"
-CLI = INSTALL / "lib" / "gaze_common" / "ros2lite"
+CLI = INSTALL / "lib" / "ros2lite" / "ros2lite"
 
 
 def executable(package, exe):

@@ -219,7 +219,7 @@ def test_interface_show_prints_the_definition():
 
 def test_rate_stats_match_ros2_hz_arithmetic():
 
-    from gaze_common.graph_cli import RateStats
+    from ros2lite.graph_cli import RateStats
 
     stats = RateStats(window=3)
     for t in (0.0, 0.1, 0.2, 0.4, 0.5):

@@ -19,9 +19,9 @@ from pathlib import Path
 import pytest
 
 from gaze_common import cli_types
-from gaze_common.graph_cli import build_parser as ros2lite_parser
 from gaze_experiments import fig3, run_trial
 from gaze_experiments.sweep import cli as sweep_cli
+from ros2lite.graph_cli import build_parser as ros2lite_parser
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -311,14 +311,14 @@ def test_bench_script_takes_its_defaults(script, bench):
 def test_the_parsers_import_no_rclpy():
     """Parsing a command line starts no ROS: checked in a fresh interpreter (this one may
     have imported rclpy in an earlier test of the same pytest run)."""
-    code = ("import sys; sys.path[:0] = [%r, %r, %r]\n"
+    code = ("import sys; sys.path[:0] = [%r, %r, %r, %r]\n"
             "from gaze_common import cli_types\n"
-            "from gaze_common.graph_cli import build_parser\n"
+            "from ros2lite.graph_cli import build_parser\n"
             "from gaze_experiments import fig3, run_trial\n"
             "from gaze_experiments.sweep import cli\n"
             "build_parser(); cli.parse_args(['--out', 'x.csv'])\n"
             "print('rclpy' in sys.modules)\n") % tuple(str(ROOT / "src" / p) for p in
-                                                   ("gaze_common", "gaze_experiments", "gaze_offline"))
+                                                   ("gaze_common", "ros2lite", "gaze_experiments", "gaze_offline"))
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "False", run.stdout + run.stderr

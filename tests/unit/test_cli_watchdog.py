@@ -4,7 +4,7 @@ No ROS."""
 import subprocess
 import sys
 
-from gaze_common.graph_cli import TEARDOWN_HUNG, TEARDOWN_TIMEOUT, watchdog_header
+from ros2lite.graph_cli import TEARDOWN_HUNG, TEARDOWN_TIMEOUT, watchdog_header
 
 
 def test_the_header_is_the_one_faulthandler_writes_when_it_fires():

@@ -1,4 +1,4 @@
-"""gaze_common.msgconv: type names, dict <-> message, YAML, interface definitions.
+"""ros2lite.msgconv: type names, dict <-> message, YAML, interface definitions.
 
 Pure conversions: the generated message modules are imported, no node is made.
 """
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from gaze_common import msgconv
-from gaze_common.msgconv import ConversionError, InterfaceError
 from msgfill import fill, interface_types, to_plain
+from ros2lite import msgconv
+from ros2lite.msgconv import ConversionError, InterfaceError
 
 
 def roundtrip(cls, values):

@@ -37,10 +37,10 @@ warning); verbs on a named topic or service wait for the name to appear (2 s, or
 node's service endpoints, can reach a new participant more than 0.3 s after the rest
 (a participant not heard of at all leaves nothing to wait for), so give the list and
 info verbs a longer ``--spin-time`` there, as with ros2. ``param`` verbs call the node's standard parameter services
-(rcl_interfaces), as ``ros2 param`` does; ``bag`` is in :mod:`gaze_common.bag_cli`.
+(rcl_interfaces), as ``ros2 param`` does; ``bag`` is in :mod:`ros2lite.bag_cli`.
 
 The conversion work (types, YAML, msg <-> dict) lives in
-:mod:`gaze_common.msgconv`; this module only talks to the graph. rclpy is
+:mod:`ros2lite.msgconv`; this module only talks to the graph. rclpy is
 imported after :func:`gaze_common.ros_env.ensure_localhost`.
 """
 import argparse
@@ -53,10 +53,10 @@ import time
 import traceback
 from collections import deque
 
-from gaze_common import msgconv
 from gaze_common.cli_types import nonnegative_float, nonnegative_int, positive_float, positive_int
-from gaze_common.msgconv import ConversionError, InterfaceError
 from gaze_common.ros_env import ensure_localhost
+from ros2lite import msgconv
+from ros2lite.msgconv import ConversionError, InterfaceError
 
 PROG = "ros2lite"
 DEFAULT_SPIN_TIME = 0.5      # s of discovery for the list verbs (ros2cli's --spin-time)
@@ -921,7 +921,7 @@ def build_parser():
     p.add_argument("names", nargs="+", metavar="name")
     param_verb("dump", cmd_param_dump, "every parameter of a node as a --params-file YAML")
 
-    from gaze_common import bag_cli
+    from ros2lite import bag_cli
     bag_cli.add_parser(group("bag", "record, inspect and play MCAP bags (ros2 bag's format)"),
                        verb, _add_spin_time)
 

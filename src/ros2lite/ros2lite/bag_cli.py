@@ -26,7 +26,7 @@ import os
 import signal
 import time
 
-from gaze_common import msgconv
+from ros2lite import msgconv
 
 PROFILE_SEP = "=" * 80
 TOPIC_RESCAN_S = 0.5
@@ -107,7 +107,7 @@ class BagWriter:
         self.path = os.path.join(self.folder, self.file_name)
         self._fh = open(self.path, "wb")
         self._writer = Writer(self._fh, compression=CompressionType.ZSTD)
-        self._writer.start(profile="ros2", library="ros2lite (gaze_common.bag_cli)")
+        self._writer.start(profile="ros2", library="ros2lite (ros2lite.bag_cli)")
         self.channels = {}           # topic -> (channel id, type name, qos yaml)
         self.counts = {}
         self.first = self.last = None
@@ -192,7 +192,7 @@ def summary(bag):
 # ------------------------------------------------------------------ verbs
 
 def cmd_info(_graph, args):
-    from gaze_common.graph_cli import CliError, out
+    from ros2lite.graph_cli import CliError, out
     try:
         path, topics, start, end, size = summary(args.bag)
     except (OSError, ValueError) as err:
@@ -231,7 +231,7 @@ def _record_qos(graph, topic):
 
 
 def cmd_record(graph, args):
-    from gaze_common.graph_cli import CliError, expand_name, is_hidden, note, out
+    from ros2lite.graph_cli import CliError, expand_name, is_hidden, note, out
     if not args.all and not args.topics:
         raise CliError("name the topics to record, or -a for all of them", 2)
     wanted = {expand_name(t) for t in args.topics}
@@ -316,7 +316,7 @@ def cmd_play(graph, args):
     from mcap.reader import make_reader
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from gaze_common.graph_cli import CliError, expand_name, note, out
+    from ros2lite.graph_cli import CliError, expand_name, note, out
     try:
         path, topics, start, end, _ = summary(args.bag)
     except (OSError, ValueError) as err:
@@ -346,7 +346,7 @@ def cmd_play(graph, args):
     out(f"Playing {path} ({len(pubs)} topics, rate {args.rate:g})")
     played = {t: 0 for t in pubs}
     t0_wall = time.monotonic()
-    from gaze_common.graph_cli import _until_interrupted
+    from ros2lite.graph_cli import _until_interrupted
     with _until_interrupted():
         with open(path, "rb") as fh:
             for _schema, channel, message in make_reader(fh).iter_messages(log_time_order=True):
