@@ -36,11 +36,16 @@ def _console_scripts(package):
                     yield item.value.split(" = ")[0].strip()
 
 
+#: packages with no executable of their own (the shared core: its shell tool is ros2lite's)
+LIBRARIES = ("gaze_common",)
+
+
 @pytest.mark.parametrize("package", sorted(p.name for p in (ROOT / "src").iterdir()
                                            if (p / "setup.py").is_file()))
 def test_console_scripts_are_installed_where_ros2_run_looks(package):
     scripts = list(_console_scripts(package))
-    assert scripts, f"{package} declares no console script"
+    assert bool(scripts) != (package in LIBRARIES), \
+        f"{package} declares {'no console script' if not scripts else 'console scripts, but is listed in LIBRARIES'}"
     assert (INSTALL / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     for exe in scripts:
         assert (INSTALL / "lib" / package / exe).is_file(), f"install/lib/{package}/{exe} missing"
