@@ -589,3 +589,13 @@ def test_values_option_plans_a_subset_of_a_panels_cells_and_refuses_others():
     with pytest.raises(SystemExit):
         fig3.parse_args(["A", "--values", "0.7"])
     assert fig3.parse_args(["A", "--values", "0.5,1"]).values == "0.5,1"
+
+
+def test_the_report_says_where_its_rows_came_from(tmp_path):
+    panels = fig3.make_panels("A", quick=True, strategies="reward,random,round_robin,oracle")
+    write_results(tmp_path / "results.csv", rows_for(panels, lambda c, s, i: 40 + i))
+    fig3.append_run_log(tmp_path, {"command": "fig3 A --quick", "code_version": "abc1234", "exit_code": 0})
+    fig3.report(panels, tmp_path)
+    text = (tmp_path / "report.md").read_text()
+    line = next(x for x in text.splitlines() if x.startswith("Provenance: "))
+    assert "trials" in line and line.endswith("; 1 runs in runs.csv, code abc1234."), line

@@ -61,7 +61,7 @@ from gaze_experiments.fig3.panels import (
 from gaze_experiments.fig3.plots import plot_panels, y_top
 from gaze_experiments.fig3.rows import Cells, load_defaults, load_rows, merge_rows
 from gaze_experiments.fig3.summary import summarise, summary_markdown, write_summary_csv
-from gaze_experiments.provenance import append_run_log, code_version
+from gaze_experiments.provenance import append_run_log, code_version, provenance_line
 from gaze_experiments.sweep import available_cores, run_sweep
 from gaze_experiments.sweep.cli import RTF_RANGE, add_backend_args, domain_id, graph_options
 
@@ -99,7 +99,9 @@ def report(panels, out, rows_from=None):
         plot_panels([p], summary, out / f"fig3_{p.name}.png", top, defaults)
     if len(panels) > 1:
         plot_panels(panels, summary, out / "fig3.png", top, defaults)
-    notes = "\n\n".join(n for n in (source, partial) if n)
+    # where the rows came from, as their records say (the runs.csv of each results file's folder)
+    folders = [Path(f).parent for f in rows_from] if rows_from else [out]
+    notes = "\n\n".join(n for n in (provenance_line(rows, folders), source, partial) if n)
     (out / "report.md").write_text(findings_report(panels, rows, summary, notes, defaults, given))
     return summary
 
