@@ -9,6 +9,7 @@ from gaze_experiments import stats
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.fig3.cli import backend_options
 from gaze_experiments.fig3.verdicts import _diff_cell, _f
+from gaze_experiments.provenance import RunLog, provenance_line
 from gaze_experiments.sweep import build_plan, read_results, run_sweep
 
 
@@ -37,14 +38,18 @@ def cmd_rtf_check(args):
     walls = {}
     for name, fn, rtf, lockstep in sets:
         t0 = time.monotonic()
-        c = run_sweep(plan, out / fn, jobs=args.jobs, resume=True, rtf=rtf, lockstep=lockstep,
-                      logdir=out / "logs", domain_base=args.domain_base, label=f"rtf-check {name}",
-                      **backend_options(args))
+        # each set's run in DIR/runs.csv: its code version and machine (the report's provenance)
+        with RunLog(out, " ".join(["fig3", *sys.argv[1:], f"({name}: {fn})"]),
+                    lambda fn=fn: len(read_results(out / fn).rows)) as log:
+            c = log.code = run_sweep(plan, out / fn, jobs=args.jobs, resume=True, rtf=rtf, lockstep=lockstep,
+                                     logdir=out / "logs", domain_base=args.domain_base, label=f"rtf-check {name}",
+                                     **backend_options(args))
         walls[name] = time.monotonic() - t0
         code = code or c
     data = {name: {r["seed"]: r for r in read_results(out / fn).rows} for name, fn, _, _ in sets}
     ref = sets[0][0]
     L = ["# Sim-time honesty: the same seeds at different real-time factors", "",
+         provenance_line([r for d in data.values() for r in d.values()], [out]), "",
          (f"{args.trials} trials of {args.length:g} s, reward-based strategy, the paper's conditions "
           f"(threshold 1 cm, k 1, FoV 60x40), seeds {args.base_seed}..{args.base_seed + args.trials - 1} in "
           "every set."), "",
