@@ -92,4 +92,13 @@ def test_the_provenance_line_says_what_the_records_hold(tmp_path):
     assert text.endswith("no runs.csv beside the rows: their code version is not recorded.")
     append_run_log(tmp_path, _entry())
     append_run_log(tmp_path, _entry(code_version="def5678"))
-    assert provenance_line(rows, [tmp_path, tmp_path]).endswith("; 2 runs in runs.csv, code abc1234, def5678.")
+    assert "; 2 runs in runs.csv, code abc1234, def5678 (machines of 2 of the runs: x86_64 CPU;" in \
+        provenance_line(rows, [tmp_path, tmp_path])
+
+
+def test_the_runs_say_their_machine_where_the_rows_cannot(tmp_path):
+    from gaze_experiments.provenance import provenance_line
+    append_run_log(tmp_path, _entry(machine=""))            # no machine: an old run
+    append_run_log(tmp_path, _entry(code_version="def5678", machine="x86_64 EPYC"))
+    text = provenance_line([{"finished_at": "2026-12-25T02:41:00"}], [tmp_path])
+    assert text.endswith("code abc1234, def5678 (machines of 1 of the runs: x86_64 EPYC).")

@@ -111,6 +111,10 @@ def provenance_line(rows, folders=()):
     text += "; machines: " + "; ".join(f"{m} ({n})" for m, n in sorted(machines.items(), key=lambda x: -x[1]))
     if runs:
         text += f"; {len(runs)} runs in runs.csv, code " + ", ".join(versions)
+        # a results file from before the rows' machine column: its runs may still say theirs
+        ran_on = list(dict.fromkeys(line["machine"] for line in runs if line.get("machine")))
+        if ran_on and "not recorded" in machines:
+            text += f" (machines of {sum(bool(x.get('machine')) for x in runs)} of the runs: " + "; ".join(ran_on) + ")"
     else:
         text += "; no runs.csv beside the rows: their code version is not recorded"
     return text + "."
