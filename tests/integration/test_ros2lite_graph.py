@@ -97,15 +97,15 @@ def test_node_info_lists_a_nodes_interfaces(graph):
 def test_param_verbs_round_trip_and_refuse_read_only(graph):
     listed, before, described, dumped = ros2lite_many([
         ["param", "list", "/gaze_arbiter"], ["param", "get", "/gaze_arbiter", "n_imagined"],
-        ["param", "describe", "/gaze_arbiter", "n_imagined", "table_z"],
+        ["param", "describe", "/gaze_arbiter", "n_imagined", "search"],
         ["param", "dump", "/gaze_arbiter"]])
     assert listed.returncode == 0, listed.stderr
     assert "  n_imagined" in listed.stdout.splitlines() and listed.stdout.startswith("/gaze_arbiter:")
     assert before.stdout.strip() == "Integer value is: 20", before
     assert described.returncode == 0, described.stderr
-    n_part, z_part = described.stdout.split("Parameter name: table_z")
+    n_part, z_part = described.stdout.split("Parameter name: search")
     assert "Min value: 1" in n_part and "Max value: 1000" in n_part and "Read only" not in n_part
-    assert "Read only: true" in z_part and "Description: table top height (m)" in z_part
+    assert "Read only: true" in z_part and "Description: table search (trial conditions override it)" in z_part
     dump = yaml.safe_load(dumped.stdout)
     assert dump["/gaze_arbiter"]["ros__parameters"]["n_imagined"] == 20
     assert dump["/gaze_arbiter"]["ros__parameters"]["strategy"] == "reward"
@@ -114,11 +114,11 @@ def test_param_verbs_round_trip_and_refuse_read_only(graph):
     assert set_ok.returncode == 0 and set_ok.stdout.strip() == "Set parameter successful", set_ok
     after, read_only, bad, unknown = ros2lite_many([
         ["param", "get", "/gaze_arbiter", "n_imagined"],
-        ["param", "set", "/gaze_arbiter", "table_z", 0.3],
+        ["param", "set", "/gaze_arbiter", "search", "map"],
         ["param", "set", "/gaze_arbiter", "n_imagined", 0],
         ["param", "get", "/gaze_arbiter", "n_imaginedd"]])
     assert after.stdout.strip() == "Integer value is: 7", after
-    assert read_only.returncode == 1 and "read-only" in read_only.stderr and "table_z" in read_only.stderr
+    assert read_only.returncode == 1 and "read-only" in read_only.stderr and "search" in read_only.stderr
     assert bad.returncode == 1 and "n_imagined" in bad.stderr, bad.stderr
     assert unknown.returncode == 1 and "not declared" in unknown.stderr and "n_imagined" in unknown.stderr
     again = ros2lite("param", "get", "/gaze_arbiter", "n_imagined", "--hide-type")
