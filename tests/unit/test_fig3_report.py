@@ -429,6 +429,10 @@ def test_strategies_option():
     assert [p.name for p in quick] == ["A", "B", "C", "Amid", "D"]
     assert all(p.strategies[fig3.ORACLE] == 2 for p in quick)          # the quick mode's 2 trials
     assert quick[3].strategies == {"reward": 2, "random": 2, fig3.ORACLE: 2}
+    # a strategy beyond the paper's three joins the fixed-strategy panels; the paper's do not
+    more = fig3.make_panels("Amid,D", trials=4, strategies="round_robin,reward_timed:3,oracle")
+    assert more[0].strategies == {"reward": 4, "random": 4, "reward_timed": 3, fig3.ORACLE: 4}
+    assert more[1].strategies == {"reward": 4, "round_robin": 4, "reward_timed": 3, fig3.ORACLE: 4}
 
 
 def test_a_file_without_the_reports_columns_is_refused(tmp_path):

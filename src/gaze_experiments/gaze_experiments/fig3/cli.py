@@ -14,7 +14,8 @@ PANELS is A, B, C, Amid, D, all (= A,B,C, the paper's figure) or a comma list (a
   Amid  panel A on the mid-height depth plane, reward and random; 10 trials
   D     threshold 2.0, 2.5, 3.0 cm, reward and round_robin, decision time free and fixed at the
         paper's 0.65 s (finding 5: does decision time explain round-robin's edge at 3 cm?); 15 trials
-``--strategies`` (panels A, B, C; default reward,random,round_robin,oracle) takes any registered
+``--strategies`` (panels A, B, C; default reward,random,round_robin,oracle; Amid and D run their
+own and any named beyond the paper's three, reward_timed for one) takes any registered
 gaze strategy (gaze_common.strategy_registry: the built-in reward, the paper's model, RUG in the
 follow-up's naming; random, round_robin, reward_timed, unc, ru; and any plugin's) and oracle, each
 optionally as NAME:TRIALS; each strategy's label and line style are its class's. ``oracle`` is not

@@ -185,6 +185,12 @@ def make_panels(which, quick=False, trials=None, length=None, base_seed=1000, st
         spec = CATALOGUE[n]
         t = trials if trials is not None else (2 if quick else spec["trials"])
         chosen = dict(strategies) if spec["strategies"] is None else {s: None for s in spec["strategies"]}
+        if spec["strategies"] is not None:
+            # a panel of its own strategies also runs those beyond the paper's named in
+            # --strategies (reward_timed in Amid): the question it asks, for the new model
+            for s in strategies:
+                if s not in PAPER_STRATEGIES and s != ORACLE and s not in chosen:
+                    chosen[s] = strategies[s]
         if ORACLE in strategies:
             chosen[ORACLE] = strategies[ORACLE]
         planned = {}
