@@ -603,3 +603,25 @@ def test_the_report_says_where_its_rows_came_from(tmp_path):
     text = (tmp_path / "report.md").read_text()
     line = next(x for x in text.splitlines() if x.startswith("Provenance: "))
     assert "trials" in line and line.endswith("; 1 runs in runs.csv, code abc1234."), line
+
+
+def test_reward_timed_on_the_mid_height_plane_is_set_against_random_reward_and_its_table_self(tmp_path):
+    strategies = "reward,random,reward_timed"
+    panels = fig3.make_panels("A,Amid", trials=6, strategies=strategies)
+    assert panels[1].strategies == {"reward": 6, "random": 6, "reward_timed": 6}
+
+    def score(c, s, i):   # reward_timed 8 above random on the mid-height plane, 10 on the table plane
+        base = 40 + JITTER[i] * (s == "random")
+        return base + {"reward": 2, "random": 0}.get(s, 8 if c.depth_plane == "mid_height" else 10)
+    write_results(tmp_path / "results.csv", rows_for(panels, score))
+    assert fig3.main(["A,Amid", "--trials", "6", "--strategies", strategies, "--report-only",
+                      "--out", str(tmp_path)]) == 0
+    extra = section((tmp_path / "report.md").read_text(), "on the mid-height plane: against random")
+    line = next(x for x in extra.splitlines() if x.startswith("| 1 | "))
+    assert line.startswith("| 1 | 48.00 [48.00, 48.00] (n=6) | +8.00 [")
+    # against itself on the table plane: exactly -2 on every seed, the exact sign-flip test
+    assert "| -2.00 [-2.00, -2.00] * (n=6) | 0.0312 (exact sign-flip) |" in line
+    # without reward_timed rows in Amid the table is not there
+    write_results(tmp_path / "results.csv", rows_for(fig3.make_panels("A,Amid", trials=6), score))
+    assert fig3.main(["A,Amid", "--trials", "6", "--report-only", "--out", str(tmp_path)]) == 0
+    assert "on the mid-height plane: against random" not in (tmp_path / "report.md").read_text()

@@ -78,3 +78,25 @@ def test_only_the_strategies_asked_for_and_the_provenance_of_the_rows_kept(tmp_p
     text = rr.report(rows_for_cv(), ["duration_cv"], reference=["0"], strategies=["reward_timed"], folders=[tmp_path])
     assert "round_robin" not in text and "| duration_cv | reward_timed | oracle (bound) |" in text
     assert "Provenance: 23 trials" in text        # 18 of reward_timed and the oracle's 5, not the 18 others
+
+
+def test_the_plot_draws_each_series_and_the_bound_it_is_measured_against(tmp_path):
+    path = tmp_path / "cv.png"
+    drawn = rr.plot(rows_for_cv(), ["duration_cv"], path, reference=["0"])
+    assert path.stat().st_size > 0 and len(drawn) == 1
+    panel = drawn[0]
+    assert panel["x"] == ["duration_cv 0", "duration_cv 0.1", "duration_cv 0.2"]
+    assert set(panel["lines"]) == {"reward_timed", "round_robin"}          # the oracle is the bound, not a line
+    assert [round(m, 2) for m, _ in panel["lines"]["reward_timed"]] == [55.5, 53.5, 51.5]
+    # the oracle ran at cv 0 only: its band is drawn at every value from there
+    assert all(b is not None and b[0] == 58 for b in panel["bound"])
+    # a bound of a strategy at a value, one panel per section
+    rows = [row("round_robin", s, 40 + JITTER[i] + 10 * gt, fov=fov,
+                perception="ground_truth_seen" if gt else "estimated")
+            for fov in ("60x40", "25x20") for i, s in enumerate(SEEDS) for gt in (0, 1)]
+    drawn = rr.plot(rows, ["perception"], tmp_path / "fair.png", reference=["estimated"],
+                    bound=("round_robin", ["ground_truth_seen"]))
+    assert len(drawn) == 2 and all(set(p["lines"]) == {"round_robin"} for p in drawn)
+    assert all(p["lines"]["round_robin"][1] is None and p["lines"]["round_robin"][0][0] == 40.5 for p in drawn)
+    assert all(b[0] == 50.5 for p in drawn for b in p["bound"])
+    assert rr.main([str(tmp_path / "none.csv"), "--vary", "duration_cv", "--plot", str(tmp_path / "x.png")]) == 2

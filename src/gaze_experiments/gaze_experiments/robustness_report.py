@@ -3,6 +3,7 @@
     python -m gaze_experiments.robustness_report ROWS[,ROWS...] --vary COLUMN[,COLUMN]
         [--where COLUMN=VALUE ...] [--focus reward_timed] [--reference V[,V]]
         [--bound oracle | STRATEGY@V[,V]] [--strategies S[,S]] [--title T] [--out report.md]
+        [--plot report.png]
 
 The rows of several results files (a later file's row replacing an earlier one of the same
 trial key, as fig3 --rows does) are kept where every ``--where`` column has its value; what
@@ -23,6 +24,10 @@ with Holm's adjustment (stats.holm) within the family named under each table:
 4. the bound minus every series (family: the series of one strategy): the oracle at the
    same value, or at the reference when it did not run there (it perceives the ground
    truth: the diffusion law does not reach it), or ``--bound STRATEGY@V``.
+
+``--plot``: one panel per section, each strategy's mean and 95% CI over the values, the
+bound a dashed grey line with its CI as a band (the oracle at each value, or at the
+reference when it ran there only; or the ``--bound`` series, flat across the values).
 
 The oracle (ground-truth beliefs) is the task's upper bound, not a gaze strategy.
 """
@@ -138,7 +143,7 @@ def _strategies(values):
 
 def section_report(vary, values, focus, reference, bound):
     """The four tables of one section (see the module docstring)."""
-    order = sorted(values, key=lambda v: tuple((_number(x) is None, _number(x) or 0.0, str(x)) for x in v))
+    order = _ordered(values)
     names = _strategies(values)
     L = ["| " + ", ".join(vary) + " | " + " | ".join(
         f"{s} (bound)" if s == ORACLE else s for s in names) + " |", "|---" * (len(names) + 1) + "|"]
@@ -263,6 +268,84 @@ def report(rows, vary, where=None, focus="reward_timed", reference=None, bound=N
     return "\n".join(out) + "\n"
 
 
+def _ordered(values):
+    return sorted(values, key=lambda v: tuple((_number(x) is None, _number(x) or 0.0, str(x)) for x in v))
+
+
+def plot(rows, vary, path, where=None, reference=None, bound=None, title=None, strategies=None):
+    """The report's figure (see the module docstring) as a PNG at ``path``. Returns, per panel,
+    what it draws ({"title", "x", "lines": {strategy: [(mean, ci half-width) or None per x]},
+    "bound": [(mean, low, high) or None per x]}) for the tests."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from gaze_experiments.fig3.panels import STRATEGY_STYLE, label
+
+    where = dict(where or {})
+    data = series(kept(rows, vary, where, strategies), vary, where)
+    if not data:
+        raise ValueError("no rows to plot")
+    sections = sorted(data, key=str)
+    fig, axes = plt.subplots(1, len(sections), figsize=(5.2 * len(sections), 4.2), squeeze=False)
+    drawn, ytop = [], 0.0
+    for ax, section in zip(axes.flat, sections):
+        values = data[section]
+        order = _ordered(values)
+        ref = _match(values, reference, "--reference")
+        bnd = None if bound is None else (bound[0], _match(values, bound[1], "--bound"))
+        names = [s for s in _strategies(values) if s != ORACLE]
+        xs = list(range(len(order)))
+        panel = {"title": ", ".join(f"{c} {_fmt(v)}" for c, v in section if not _same(v, _default(c)))
+                 or "the paper's conditions", "x": [_label(vary, v) for v in order], "lines": {}, "bound": []}
+        for j, s in enumerate(names):
+            name, color, marker = STRATEGY_STYLE.get(s, (s, None, "x"))
+            pts = []
+            for v in order:
+                by = None if bnd is not None and (s, v) == bnd else values[v].get(s)   # the bound is drawn as one
+                pts.append(None if not by else mean_ci(list(by.values())))
+            panel["lines"][s] = [None if c is None else (c.mean, c.high - c.mean if math.isfinite(c.high) else 0.0)
+                                 for c in pts]
+            off = (j - (len(names) - 1) / 2) * 0.04
+            got = [(x + off, c.mean, c.high - c.mean if math.isfinite(c.high) else 0.0)
+                   for x, c in zip(xs, pts) if c is not None]
+            if got:
+                px, py, pe = zip(*got)
+                ax.errorbar(px, py, yerr=pe, color=color, marker=marker, capsize=3, linewidth=1.2,
+                            markersize=5, label=label(s))
+                ytop = max(ytop, max(y + e for _, y, e in got))
+        for v in order:
+            if bnd is not None:
+                b = values.get(bnd[1], {}).get(bnd[0])
+            else:
+                b = values[v].get(ORACLE) or (values[ref].get(ORACLE) if ref is not None else None)
+            c = mean_ci(list(b.values())) if b else None
+            panel["bound"].append(None if c is None else (
+                c.mean, c.low if math.isfinite(c.low) else c.mean, c.high if math.isfinite(c.high) else c.mean))
+        got = [(x, b) for x, b in zip(xs, panel["bound"]) if b is not None]
+        if got:
+            bx = [x for x, _ in got]
+            ax.fill_between(bx, [b[1] for _, b in got], [b[2] for _, b in got], color="0.85", alpha=0.7,
+                            linewidth=0)
+            ax.plot(bx, [b[0] for _, b in got], color="0.45", linestyle="--", linewidth=1.5,
+                    label=label(ORACLE) if bnd is None else f"bound: {bnd[0]} at {_label(vary, bnd[1])}")
+            ytop = max(ytop, max(b[2] for _, b in got))
+        ax.set_xticks(xs)
+        ax.set_xticklabels([_label(vary, v).replace(", ", "\n") for v in order], fontsize=8)
+        ax.set_xlabel(", ".join(vary))
+        ax.set_ylabel("objects correctly placed per 300 s")
+        ax.set_title(panel["title"], fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+        drawn.append(panel)
+    for ax in axes.flat:
+        ax.set_ylim(0, ytop * 1.08 if ytop > 0 else 1)
+    axes.flat[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{title or 'Robustness: ' + ', '.join(vary)} (mean and 95% CI, paired seeds)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return drawn
+
+
 def _default(column):
     """A cell column's default, in the column's unit (the FoV in degrees)."""
     for e in table.TABLE:
@@ -293,6 +376,7 @@ def main(argv=None):
     ap.add_argument("--strategies", help="only these strategies (comma-separated; the oracle is always in)")
     ap.add_argument("--title")
     ap.add_argument("--out", help="write the report here as well")
+    ap.add_argument("--plot", metavar="PNG", help="draw the figure here (one panel per section)")
     a = ap.parse_args(argv)
     try:
         vary = [c.strip() for c in a.vary.split(",") if c.strip()]
@@ -305,7 +389,8 @@ def main(argv=None):
             bound = (name, [x.strip() for x in value.split(",")])
         paths = [p for p in a.rows.split(",") if p]
         strategies = [x.strip() for x in a.strategies.split(",")] if a.strategies else None
-        text = report(merge(paths), vary, parse_where(a.where), a.focus, ref, bound, a.title, strategies,
+        rows = merge(paths)
+        text = report(rows, vary, parse_where(a.where), a.focus, ref, bound, a.title, strategies,
                       [Path(p).parent for p in paths])
     except (OSError, ValueError) as err:
         print(f"robustness_report: {err}", file=sys.stderr)
@@ -314,6 +399,12 @@ def main(argv=None):
     if a.out:
         with open(a.out, "w") as f:
             f.write(text)
+    if a.plot:
+        try:
+            plot(rows, vary, a.plot, parse_where(a.where), ref, bound, a.title, strategies)
+        except (OSError, ValueError) as err:
+            print(f"robustness_report: --plot: {err}", file=sys.stderr)
+            return 2
     return 0
 
 

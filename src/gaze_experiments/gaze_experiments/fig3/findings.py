@@ -412,6 +412,33 @@ def extra_panels(by, cells, defaults):
     for v in pm.values:
         L.append(f"| {pm.label_of(v)} | " + " | ".join(_tested_cells(cols[k][v], holm[k][v]) for k in cols) + " |")
     L.append("")
+    return L + _timed_on_mid_height(pm, twin, cells, defaults, table_defaults)
+
+
+def _timed_on_mid_height(pm, twin, cells, defaults, table_defaults, s="reward_timed"):
+    """reward_timed on the mid-height plane (issue 34): against random and reward there, and
+    against itself on the table plane, paired by seed; nothing when it has no Amid rows."""
+    both = [v for v in pm.values if len(cells.scores(pm.cond(v, {}, defaults), s)) >= 2]
+    if not both:
+        return []
+    cols = {k: {} for k in ("random", "reward", "plane")}
+    for v in both:
+        cm, ct = pm.cond(v, {}, defaults), twin.cond(v, {}, table_defaults)
+        cols["random"][v] = paired(cells, cm, s, cm, "random")
+        cols["reward"][v] = paired(cells, cm, s, cm, "reward")
+        cols["plane"][v] = paired(cells, cm, s, ct, s)
+    holm = {k: _holm_of(c) for k, c in cols.items()}
+    L = [f"{label(s)} on the mid-height plane: against random and the paper's model there, and against "
+         "itself on the table plane (mid-height - table), each paired by seed. Holm families: each column "
+         "over the thresholds.", "",
+         f"| threshold (cm) | mid-height: {s} | mid-height: {s} - random | p (test) | Holm p | "
+         f"mid-height: {s} - reward | p (test) | Holm p | {s}: mid-height - table | p (test) | Holm p |",
+         "|---|" + "---|" * 10]
+    for v in both:
+        ci = stats.mean_ci(list(cells.scores(pm.cond(v, {}, defaults), s).values()))
+        L.append(f"| {pm.label_of(v)} | {ci.mean:.2f} [{ci.low:.2f}, {ci.high:.2f}] (n={ci.n}) | "
+                 + " | ".join(_tested_cells(cols[k][v], holm[k][v]) for k in cols) + " |")
+    L.append("")
     return L
 
 
