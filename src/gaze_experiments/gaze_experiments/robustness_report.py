@@ -279,6 +279,7 @@ def plot(rows, vary, path, where=None, reference=None, bound=None, title=None, s
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from gaze_experiments.fig3.panels import STRATEGY_STYLE, label
 
     where = dict(where or {})
