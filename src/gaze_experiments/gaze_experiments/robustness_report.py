@@ -287,7 +287,11 @@ def plot(rows, vary, path, where=None, reference=None, bound=None, title=None, s
     if not data:
         raise ValueError("no rows to plot")
     sections = sorted(data, key=str)
-    fig, axes = plt.subplots(1, len(sections), figsize=(5.2 * len(sections), 4.2), squeeze=False)
+    ncols = min(3, len(sections))
+    nrows = math.ceil(len(sections) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(6.8, 5.2 * ncols), 4.2 * nrows + 0.4), squeeze=False)
+    for ax in axes.flat[len(sections):]:
+        ax.axis("off")
     drawn, ytop = [], 0.0
     for ax, section in zip(axes.flat, sections):
         values = data[section]
@@ -331,13 +335,13 @@ def plot(rows, vary, path, where=None, reference=None, bound=None, title=None, s
                     label=label(ORACLE) if bnd is None else f"bound: {bnd[0]} at {_label(vary, bnd[1])}")
             ytop = max(ytop, max(b[2] for _, b in got))
         ax.set_xticks(xs)
-        ax.set_xticklabels([_label(vary, v).replace(", ", "\n") for v in order], fontsize=8)
+        ax.set_xticklabels(["\n".join(_fmt(x) for x in v) for v in order], fontsize=8)
         ax.set_xlabel(", ".join(vary))
         ax.set_ylabel("objects correctly placed per 300 s")
         ax.set_title(panel["title"], fontsize=10)
         ax.grid(axis="y", alpha=0.3)
         drawn.append(panel)
-    for ax in axes.flat:
+    for ax in axes.flat[:len(sections)]:
         ax.set_ylim(0, ytop * 1.08 if ytop > 0 else 1)
     axes.flat[0].legend(fontsize=7, loc="lower left")
     fig.suptitle(f"{title or 'Robustness: ' + ', '.join(vary)} (mean and 95% CI, paired seeds)", fontsize=11)
