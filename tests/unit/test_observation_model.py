@@ -342,3 +342,30 @@ def test_per_kind_puts_each_kinds_result_back_in_row_order():
     per_kind(obj, np.zeros(5), lambda m, i: calls.append(i) or m.error_mean_cov(CAMERA, FIX, loc[i]), 2)
     assert calls == [slice(None)]
     assert [len(r) for _, r in kind_groups(_constant_model([0, 0], 0.002), kinds)] == [5]
+
+
+@pytest.mark.parametrize("k", [1.0, 2.5])
+def test_error_mean_cov_cells_is_error_mean_cov_bit_for_bit(model, k):
+    # the imagined observations of eq. 3 take every particle's Gaussian from these
+    # per-cell tables; a trial's digest needs the very numbers error_mean_cov gives
+    box = _constant_model([0.0, 0.004], 0.003, seed=1)
+    box.edges["lateral"] = box.edges["lateral"] * 0.5             # other bins than the objects'
+    two = ObservationModel.from_dict(model.to_dict()).with_kind_model(KIND_CONTAINER, box)
+    rng = np.random.default_rng(4)
+    r, n = 7, 60
+    cam = CAMERA + rng.uniform(-0.02, 0.02, (r, 3))
+    fix = np.column_stack([rng.uniform(0.2, 0.5, r), rng.uniform(-0.4, 0.4, r), np.zeros(r)])
+    loc = fix[:, None, :2] + rng.uniform(-0.2, 0.2, (r, n, 2))
+    kinds = np.array([KIND_OBJECT, KIND_CONTAINER, KIND_OBJECT, KIND_OBJECT, KIND_CONTAINER, KIND_OBJECT,
+                      KIND_CONTAINER])
+    for m, kk in ((model, None), (two, kinds)):
+        rel, table = m.error_mean_cov_cells(cam, fix, loc, k, kinds=kk)
+        assert rel.shape == (r, n) and table.shape == (r, 5, 45)
+        for i in range(r):
+            mi = m if kk is None else m.for_kind(kk[i])
+            mu, cov = mi.error_mean_cov(cam[i, None], fix[i, None], loc[i], k)
+            got = table[i][:, rel[i]]
+            assert np.array_equal(got[0], mu[:, 0]) and np.array_equal(got[1], mu[:, 1])
+            assert np.array_equal(got[2], cov[:, 0, 0]) and np.array_equal(got[3], cov[:, 0, 1])
+            assert np.array_equal(got[4], cov[:, 1, 1])
+            np.testing.assert_array_equal(rel[i], mi._locate(cam[i, None], fix[i, None], loc[i])[0] % 45)

@@ -382,6 +382,58 @@ class ObservationModel:
         cov = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)
         return np.stack([mx, my], -1), cov
 
+    def error_mean_cov_cells(self, camera_xyz, fixation_xyz, locations_xy, k: float = 1.0, kinds=None):
+        """:meth:`error_mean_cov` for R oculomotor states at once, by relative cell.
+
+        ``camera_xyz``, ``fixation_xyz``: (R, 3), one state per row; ``locations_xy``:
+        (R, N, 2); ``kinds`` (R,), optional: row r uses ``for_kind(kinds[r])``'s bins and
+        Gaussians (the geometry is computed once for every row). Returns ``rel``
+        (R, N), the relative cell (0..44) of each location, and ``table`` (R, 5, 45): per
+        row and relative cell the robot-frame error mean and k^2 Sigma, ``[mean_x, mean_y,
+        cov_xx, cov_xy, cov_yy]``. Element for element ``table[r, :, rel[r, n]]`` is what
+        ``for_kind(kinds[r]).error_mean_cov(camera_xyz[r, None], fixation_xyz[r, None],
+        locations_xy[r], k)`` gives for location n (the same operations on the same
+        numbers, done once per cell instead of once per location): eq. 3's imagined
+        observations need the Gaussian of every particle of every (fixation, target)
+        pair, and a pair's particles fall in at most 45 cells.
+        """
+        cam = np.asarray(camera_xyz, dtype=float)
+        fix = np.asarray(fixation_xyz, dtype=float)
+        u, az, el = gaze_axes(cam, fix)
+        ux, uy = u[:, 0:1], u[:, 1:2]                                   # (R, 1)
+        loc = np.asarray(locations_xy, dtype=float)
+        depth, lateral = _to_gaze(loc[..., 0] - fix[:, 0:1], loc[..., 1] - fix[:, 1:2], ux, uy)
+        groups = kind_groups(self, kinds) if kinds is not None else [(self, None)]
+        if len(groups) == 1:
+            rel, cells = groups[0][0]._cells(az, el, depth, lateral)
+            params = groups[0][0]._cov_table
+        else:                   # each kind's bins, and its table beside the others'
+            rel = np.empty(lateral.shape, np.int16)
+            cells = np.empty((len(az), N_RELATIVE), np.intp)
+            for g, (m, rows) in enumerate(groups):
+                rel[rows], cells[rows] = m._cells(az[rows], el[rows], depth[rows], lateral[rows])
+                cells[rows] += g * N_CELLS
+            params = np.concatenate([m._cov_table for m, _ in groups], axis=1)
+        p = params.take(cells, axis=1)                                   # (5, R, 45)
+        table = np.empty((len(cells), 5, N_RELATIVE))
+        table[:, 0], table[:, 1] = _to_robot(p[0], p[1], ux, uy)
+        a, b, c = p[2], p[3], p[4]
+        k2 = float(k) ** 2
+        table[:, 2] = k2 * (ux * ux * a - 2 * ux * uy * b + uy * uy * c)
+        table[:, 3] = k2 * (ux * uy * (a - c) + (ux * ux - uy * uy) * b)
+        table[:, 4] = k2 * (uy * uy * a + 2 * ux * uy * b + ux * ux * c)
+        return rel, table
+
+    def _cells(self, az, el, depth, lateral):
+        """Relative cell (R, N) of each location and the row's 45 cells (R, 45), for
+        :meth:`error_mean_cov_cells` (the bins of :meth:`_locate`)."""
+        ocu = (_bin(az, self.edges["azimuth"]) * N_ELEVATION
+               + _bin(el, self.edges["elevation"]))
+        rel = _bin(lateral, self.edges["lateral"])
+        rel *= N_DEPTH
+        rel += _bin(depth, self.edges["depth"])
+        return rel, ocu.astype(np.intp)[:, None] * N_RELATIVE + np.arange(N_RELATIVE)
+
     # ---------------------------------------------------------------- likelihood
     def log_likelihood_parts(self, observation_xy, hypotheses_xy, camera_xyz, fixation_xyz,
                              k: float = 1.0, extra_var=0.0):

@@ -13,6 +13,7 @@ from gaze_common.observation_model import kind_groups, per_kind
 from gaze_controller.strategies.api import GazeContext, _sorted_beliefs, _weights
 
 _LOG0 = -1e30        # log weight of a padding particle (finite, so matmuls stay NaN-free)
+N_CELL = 45          # relative cells of an oculomotor state (ObservationModel.error_mean_cov_cells)
 
 
 class _Scratch:
@@ -167,27 +168,46 @@ class ImaginedObservations:
                      else np.asarray(kinds, dtype=np.int64)[tt])
         if hasattr(model, "error_mean_cov"):
             work = self._work
+            lw = logw[tt]                                  # (K, N) prior log weights
             loc = x + centre[:, None, :]
-            mu, cov = per_kind(model, pair_kind,
-                               lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
-            h = x + mu                                     # predicted observations
-            a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
-            det = a * c - b * b
-            pa, pb, pc = c / det, -b / det, a / det
-            hx, hy = h[..., 0], h[..., 1]
+            coef = work.get("coef", (kk, 6, n_max))
+            if self._by_cell(model):
+                # the Gaussians and their inverses once per (pair, cell), then each particle's
+                rel, table = model.error_mean_cov_cells(cam, fix, loc, k, kinds=pair_kind)
+                cells = rel + (N_CELL * np.arange(kk))[:, None]          # (K, N) into (K x 45)
+                mux, muy, a, b, c = table.transpose(1, 0, 2).reshape(5, -1)
+                det = a * c - b * b
+                pa, pb, pc = c / det, -b / det, a / det
+                per_cell = np.stack([mux, muy, -0.5 * pa, -pb, -0.5 * pc, pa, pb, pc, 0.5 * np.log(det)])
+                got = per_cell.take(cells, axis=1, mode="clip")            # (9, K, N)
+                hx, hy = x[..., 0] + got[0], x[..., 1] + got[1]           # predicted observations
+                pa, pb, pc, half_logdet = got[5], got[6], got[7], got[8]
+                coef[:, 0:3] = got[2:5].transpose(1, 0, 2)
+                cj_flat = np.take_along_axis(cells, j, axis=1)             # (K, M) cells of g_j
+                aj, bj, cj = a[cj_flat], b[cj_flat], c[cj_flat]
+            else:
+                mu, cov = per_kind(model, pair_kind,
+                                   lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
+                h = x + mu                                     # predicted observations
+                a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+                det = a * c - b * b
+                pa, pb, pc = c / det, -b / det, a / det
+                hx, hy = h[..., 0], h[..., 1]
+                half_logdet = 0.5 * np.log(det)
+                coef[:, 0], coef[:, 1], coef[:, 2] = -0.5 * pa, -pb, -0.5 * pc
+                kidx = np.arange(kk)[:, None]
+                aj, bj, cj = a[kidx, j], b[kidx, j], c[kidx, j]
             phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
             # log N(omega; h, S) = feat(omega) . coef: quadratic features of omega
-            coef = work.get("coef", (kk, 6, n_max))
-            coef[:, 0], coef[:, 1], coef[:, 2], coef[:, 3], coef[:, 4] = -0.5 * pa, -pb, -0.5 * pc, phx, phy
-            coef[:, 5] = -0.5 * (hx * phx + hy * phy) - 0.5 * np.log(det) + logw[tt]
-            kidx = np.arange(kk)[:, None]
-            aj, bj, cj, hj = a[kidx, j], b[kidx, j], c[kidx, j], h[kidx, j]
+            coef[:, 3], coef[:, 4] = phx, phy
+            coef[:, 5] = -0.5 * (hx * phx + hy * phy) - half_logdet + lw
+            hjx, hjy = np.take_along_axis(hx, j, axis=1), np.take_along_axis(hy, j, axis=1)
             z = rng.standard_normal((kk, m, 2))
             l11 = np.sqrt(aj)
             l21 = bj / l11
             l22 = np.sqrt(np.maximum(cj - l21 * l21, 0.0))
-            ox = hj[..., 0] + l11 * z[..., 0]
-            oy = hj[..., 1] + l21 * z[..., 0] + l22 * z[..., 1]
+            ox = hjx + l11 * z[..., 0]
+            oy = hjy + l21 * z[..., 0] + l22 * z[..., 1]
             feat = work.get("feat", (kk, m, 6))                 # (K, M, 6)
             feat[..., 0], feat[..., 1], feat[..., 2], feat[..., 3], feat[..., 4] = ox * ox, ox * oy, oy * oy, ox, oy
             feat[..., 5] = 1.0
@@ -198,7 +218,7 @@ class ImaginedObservations:
             # passes over (K, M, N). Rows that still underflow are redone exactly.
             coef_j = np.take_along_axis(coef, j[:, None, :], axis=2)     # (K, 6, M)
             ref = np.einsum("kmf,kfm->km", feat, coef_j) \
-                - np.take_along_axis(logw[tt], j, axis=1) + logw[tt].max(axis=1)[:, None]
+                - np.take_along_axis(lw, j, axis=1) + lw.max(axis=1)[:, None]
             ll = np.matmul(feat, coef, out=work.get("ll", (kk, m, n_max)))    # (K, M, N)
             ll -= ref[..., None]
             if want == "logdet":
@@ -227,6 +247,14 @@ class ImaginedObservations:
         w, s, pm = self._posterior_mean(ll, x, shifted=shifted, work=self._work, key="w shared")
         memo["posterior"] = (w, s, pm)
         return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
+
+    def _by_cell(self, model) -> bool:
+        """Whether the model gives its moments per relative cell (``error_mean_cov_cells``:
+        the numbers of ``error_mean_cov``, in fewer operations)."""
+        if self.batched_moments is False or not hasattr(model, "error_mean_cov_cells"):
+            return False
+        self.batched_moments = True
+        return True
 
     def _moments(self, model, cam, fix, loc, k):
         """Error mean (K, N, 2) and covariance (K, N, 2, 2) for every pair's particles."""
