@@ -385,3 +385,16 @@ def test_imagined_observations_of_a_container_use_the_containers_model():
     blurred_containers = gain(TwoKindModel(sigma0=0.002, container_sigma0=0.05))
     assert sharp_containers > 0.5 and blurred_containers < 0.1 * sharp_containers
     assert gain(SyntheticIsotropicModel(sigma0=0.002, slope=0.0)) == pytest.approx(sharp_containers, rel=0.2)
+
+
+def test_posterior_exp_is_np_exp_bit_for_bit():
+    # the posterior weights skip exp() where it is 0.0: the numbers must be exp()'s
+    from gaze_controller.strategies.kernel import _EXP_ZERO, _exp
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-2000.0, 5.0, 200_000), rng.uniform(-750.0, -740.0, 20_000),
+                        [_EXP_ZERO, np.nextafter(_EXP_ZERO, 0.0), -745.1, -1e30, -np.inf, np.inf, np.nan, 0.0]])
+    got = _exp(x, np.empty_like(x), np.empty(x.shape, bool))
+    with np.errstate(under="ignore", over="ignore"):
+        want = np.exp(x)
+    assert got.tobytes() == want.tobytes()
+    assert (want[x < _EXP_ZERO] == 0.0).all() and (want[(x > -745.1) & (x < -740.0)] > 0.0).all()

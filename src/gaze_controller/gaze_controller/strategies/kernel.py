@@ -40,6 +40,21 @@ def _scratch(work: Optional[_Scratch], name: str, shape, dtype=float) -> np.ndar
     return np.empty(shape, dtype) if work is None else work.get(name, shape, dtype)
 
 
+#: below this, exp() is exactly 0.0 (the smallest subnormal is exp(-744.44); checked in the tests)
+_EXP_ZERO = -746.0
+
+
+def _exp(x, out, mask) -> np.ndarray:
+    """np.exp(x) into ``out``, element for element the same numbers, faster: exp() is 0.0
+    below _EXP_ZERO, where libm's underflow path costs several times a normal exp(), and
+    a posterior's far particles (several percent of eq. 3's log-likelihoods) are there."""
+    np.less(x, _EXP_ZERO, out=mask)
+    np.logical_not(mask, out=mask)             # NaN stays NaN
+    out.fill(0.0)
+    with np.errstate(over="ignore", under="ignore"):
+        return np.exp(x, out=out, where=mask)
+
+
 def _moment_features(x) -> np.ndarray:
     """(..., N, 5) particle features (x, y, xx, xy, yy) whose weighted sums are the moments."""
     x0, x1 = x[..., :1], x[..., 1:]
@@ -292,8 +307,7 @@ class ImaginedObservations:
         """
         if not shifted:
             ll -= ll.max(axis=2, keepdims=True)
-        with np.errstate(over="ignore", under="ignore"):
-            w = np.exp(ll, out=_scratch(work, key, ll.shape))
+        w = _exp(ll, _scratch(work, key, ll.shape), _scratch(work, "exp mask", ll.shape, bool))
         s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
