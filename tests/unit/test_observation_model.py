@@ -369,3 +369,11 @@ def test_error_mean_cov_cells_is_error_mean_cov_bit_for_bit(model, k):
             assert np.array_equal(got[2], cov[:, 0, 0]) and np.array_equal(got[3], cov[:, 0, 1])
             assert np.array_equal(got[4], cov[:, 1, 1])
             np.testing.assert_array_equal(rel[i], mi._locate(cam[i, None], fix[i, None], loc[i])[0] % 45)
+
+
+def test_bin_many_is_bin():
+    from gaze_common.observation_model import _bin, _bin_many
+    edges = np.array([-0.15, -0.10, -0.06, -0.02, 0.02, 0.06, 0.10, 0.15])
+    v = np.concatenate([np.random.default_rng(5).uniform(-0.3, 0.3, 5003), edges, np.nextafter(edges, -1.0),
+                        [np.nan, np.inf, -np.inf]]).reshape(-1, 9)
+    assert np.array_equal(_bin_many(v, edges), _bin(v, edges))

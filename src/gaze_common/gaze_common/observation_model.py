@@ -155,6 +155,17 @@ def _bin(values, edges, dtype=np.int16):
     return out
 
 
+def _bin_many(values, edges):
+    """:func:`_bin` (intp) by a binary search: faster on the thousands of locations of
+    eq. 3's imagined observations (NaN falls in bin 0 as there)."""
+    values = np.asarray(values)
+    out = np.searchsorted(edges, values, side="right")
+    nan = np.isnan(values)
+    if nan.any():
+        out[nan] = 0
+    return out
+
+
 def _clamp_eigen(a, b, c, floor_var):
     """Clamp the eigenvalues of [[a, b], [b, c]] at floor_var (closed form).
 
@@ -403,12 +414,22 @@ class ObservationModel:
         ux, uy = u[:, 0:1], u[:, 1:2]                                   # (R, 1)
         loc = np.asarray(locations_xy, dtype=float)
         depth, lateral = _to_gaze(loc[..., 0] - fix[:, 0:1], loc[..., 1] - fix[:, 1:2], ux, uy)
-        groups = kind_groups(self, kinds) if kinds is not None else [(self, None)]
+        groups = [(self, None)]
+        if kinds is not None:
+            kinds = np.asarray(kinds).reshape(-1)
+            by_model = {}
+            for kind in sorted(set(kinds.tolist())):
+                m = self.for_kind(int(kind))
+                by_model.setdefault(id(m), (m, []))[1].append(kind)
+            if len(by_model) > 1:
+                groups = [(m, np.flatnonzero(np.isin(kinds, ks))) for m, ks in by_model.values()]
+            else:
+                groups = list(by_model.values())[:1]
         if len(groups) == 1:
             rel, cells = groups[0][0]._cells(az, el, depth, lateral)
             params = groups[0][0]._cov_table
         else:                   # each kind's bins, and its table beside the others'
-            rel = np.empty(lateral.shape, np.int16)
+            rel = np.empty(lateral.shape, np.intp)
             cells = np.empty((len(az), N_RELATIVE), np.intp)
             for g, (m, rows) in enumerate(groups):
                 rel[rows], cells[rows] = m._cells(az[rows], el[rows], depth[rows], lateral[rows])
@@ -427,12 +448,12 @@ class ObservationModel:
     def _cells(self, az, el, depth, lateral):
         """Relative cell (R, N) of each location and the row's 45 cells (R, 45), for
         :meth:`error_mean_cov_cells` (the bins of :meth:`_locate`)."""
-        ocu = (_bin(az, self.edges["azimuth"]) * N_ELEVATION
-               + _bin(el, self.edges["elevation"]))
-        rel = _bin(lateral, self.edges["lateral"])
+        ocu = (_bin_many(az, self.edges["azimuth"]) * N_ELEVATION
+               + _bin_many(el, self.edges["elevation"]))
+        rel = _bin_many(lateral, self.edges["lateral"])
         rel *= N_DEPTH
-        rel += _bin(depth, self.edges["depth"])
-        return rel, ocu.astype(np.intp)[:, None] * N_RELATIVE + np.arange(N_RELATIVE)
+        rel += _bin_many(depth, self.edges["depth"])
+        return rel, ocu[:, None] * N_RELATIVE + np.arange(N_RELATIVE)
 
     # ---------------------------------------------------------------- likelihood
     def log_likelihood_parts(self, observation_xy, hypotheses_xy, camera_xyz, fixation_xyz,
