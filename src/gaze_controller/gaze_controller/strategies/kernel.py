@@ -66,6 +66,20 @@ def _augmented(x) -> np.ndarray:
     return np.concatenate([x, (x * x).sum(-1, keepdims=True)], axis=-1)
 
 
+def _all_weights(beliefs, g) -> list:
+    """Every belief's normalised weights (:func:`~gaze_controller.strategies.api._weights`,
+    the same numbers): one pass over all of them when they are alike (weights given,
+    as many particles each, a positive finite sum each), else belief by belief."""
+    n = {len(x) for x in g}
+    if len(n) == 1 and all(b.weights is not None for b in beliefs):
+        w = np.array([b.weights for b in beliefs], dtype=float)
+        if w.shape == (len(beliefs), n.pop()):
+            total = w.sum(axis=1)
+            if np.isfinite(total).all() and (total > 0.0).all():
+                return list(w / total[:, None])
+    return [_weights(b) for b in beliefs]
+
+
 class _Scene:
     """The beliefs of one decision as arrays, shared by the steps of a strategy."""
 
@@ -73,8 +87,8 @@ class _Scene:
         self.beliefs = _sorted_beliefs(context.beliefs)
         self.ids = tuple(int(b.entity_id) for b in self.beliefs)
         self.index = {e: i for i, e in enumerate(self.ids)}
-        self.w = [_weights(b) for b in self.beliefs]
         self.g = [np.asarray(b.particles, dtype=float).reshape(-1, 2) for b in self.beliefs]
+        self.w = _all_weights(self.beliefs, self.g)
         self.means = np.array([w @ g for w, g in zip(self.w, self.g)]).reshape(-1, 2)
         self.fixations = np.column_stack([self.means, np.full(len(self.ids), table_z)])
         self.cache = {}
@@ -141,19 +155,23 @@ class ImaginedObservations:
         n_t = len(targ)
         # targets padded to n_max particles, centred on their mean (small numbers
         # keep the quadratic-feature matmul exact to ~1e-12)
-        xc = np.zeros((n_t, n_max, 2))
-        wt = np.zeros((n_t, n_max))
         post = np.zeros((n_t, n_max, 2)) if post_noise is not None else None
-        for t, i in enumerate(targ):
-            n = len(g_all[i])
-            xc[t, :n] = g_all[i] - means[i]
-            if pre_noise is not None and pre_noise[t] is not None:
-                xc[t, :n] += pre_noise[t]
-            if post is not None and post_noise[t] is not None:
-                post[t, :n] = post_noise[t]
-            wt[t, :n] = w_all[i]
-            if n < n_max:
-                xc[t, n:] = xc[t, :1]
+        if pre_noise is None and post is None and all(len(g_all[i]) == n_max for i in targ):
+            xc = np.array([g_all[i] for i in targ]) - means[np.asarray(targ)][:, None, :]
+            wt = np.array([w_all[i] for i in targ])
+        else:
+            xc = np.zeros((n_t, n_max, 2))
+            wt = np.zeros((n_t, n_max))
+            for t, i in enumerate(targ):
+                n = len(g_all[i])
+                xc[t, :n] = g_all[i] - means[i]
+                if pre_noise is not None and pre_noise[t] is not None:
+                    xc[t, :n] += pre_noise[t]
+                if post is not None and post_noise[t] is not None:
+                    post[t, :n] = post_noise[t]
+                wt[t, :n] = w_all[i]
+                if n < n_max:
+                    xc[t, n:] = xc[t, :1]
         logw = np.where(wt > 0, np.log(np.where(wt > 0, wt, 1.0)), _LOG0)
         kk = len(pairs)
         pp, tt = pairs[:, 0], pairs[:, 1]

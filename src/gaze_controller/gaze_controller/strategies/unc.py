@@ -28,6 +28,22 @@ class UncStrategy(RewardBasedStrategy):
     style = ("tab:brown", "v")
     search_competes = False
 
+    @staticmethod
+    def _prior_logdet(sc) -> np.ndarray:
+        """log det of each belief's weighted covariance (floored at 1e-16): all at once
+        when the beliefs have as many particles each, else one by one (same numbers)."""
+        n = len(sc.ids)
+        if n and len({len(g) for g in sc.g}) == 1:
+            d = np.array(sc.g) - sc.means[:, None, :]
+            cov = np.matmul(np.swapaxes(d * np.array(sc.w)[:, :, None], 1, 2), d)
+            return np.log(np.maximum(np.linalg.det(cov), 1e-16))
+        prior = np.empty(n)
+        for i in range(n):
+            d = sc.g[i] - sc.means[i]
+            cov = (d * sc.w[i][:, None]).T @ d
+            prior[i] = np.log(max(float(np.linalg.det(cov)), 1e-16))
+        return prior
+
     def _choose(self, context):
         sc = _Scene(context, self._table_z(context))
         n = len(sc.ids)
@@ -36,11 +52,7 @@ class UncStrategy(RewardBasedStrategy):
         kinds = np.array([int(b.kind) for b in sc.beliefs])
         post = self._imagine(context, pairs, sc.targ, sc.g, sc.w, sc.means, sc.fixations, [0.0], kinds,
                              want="logdet")                                 # (K, M)
-        prior = np.empty(n)
-        for i in range(n):
-            d = sc.g[i] - sc.means[i]
-            cov = (d * sc.w[i][:, None]).T @ d
-            prior[i] = np.log(max(float(np.linalg.det(cov)), 1e-16))
+        prior = self._prior_logdet(sc)
         reduction = 0.5 * (prior[pairs[:, 1]] - post.mean(axis=1))
         value = np.zeros(n)
         np.add.at(value, pairs[:, 0], reduction)
