@@ -153,3 +153,14 @@ def test_ru_differs_from_the_papers_model_when_gain_and_value_disagree():
     assert (rug.arm, rug.entity_id) == ("left", 2)               # the largest gain
     assert max(ru.values["right"]) > max(ru.values["left"])
     assert (ru.arm, ru.entity_id) == ("right", 1)                # the best value of acting
+
+
+def test_one_normal_draw_is_the_pieces_drawn_one_by_one():
+    # reward_timed draws its diffusion noise in one call where it drew one per entity
+    # and arm: the same numbers only because the generator's normals are a stream
+    shapes = [(200, 2), (57, 2), (1, 2), (0, 2), (300, 2)]
+    a, b = np.random.default_rng(9), np.random.default_rng(9)
+    pieces = [a.standard_normal(s) for s in shapes]
+    whole = b.standard_normal(sum(int(np.prod(s)) for s in shapes))
+    assert np.concatenate([p.ravel() for p in pieces]).tobytes() == whole.tobytes()
+    assert a.random() == b.random()

@@ -75,8 +75,14 @@ class TimedRewardStrategy(RewardBasedStrategy):
         t = dict(now=now, t_look=t_look, applied=applied, last=last,
                  decide=[t_look if a.decision_time is None else max(float(a.decision_time), now)
                          for a in context.arms],
-                 z_pre=[rng.standard_normal(g.shape) for g in sc.g],
-                 z_post=[[rng.standard_normal(g.shape) for g in sc.g] for _ in context.arms])
+                 z_pre=None, z_post=None)
+        # the noise draws of every entity, then of every entity again per arm: one call
+        # (the generator's normals are a stream, so the pieces are those of one call each)
+        sizes = [g.size for g in sc.g]
+        z = iter(np.split(rng.standard_normal(sum(sizes) * (1 + len(context.arms))),
+                          np.cumsum(sizes * (1 + len(context.arms)))[:-1]))
+        t["z_pre"] = [next(z).reshape(g.shape) for g in sc.g]
+        t["z_post"] = [[next(z).reshape(g.shape) for g in sc.g] for _ in context.arms]
         t["k_pre"] = d.events(last, t_look) - applied                      # to the look
         t["k_cur"] = [d.events(last, T) - applied for T in t["decide"]]   # no look, to T
         t["k_post"] = [int(d.events(t_look, T)) for T in t["decide"]]     # after the look
