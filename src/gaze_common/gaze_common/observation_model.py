@@ -160,9 +160,8 @@ def _bin_many(values, edges):
     eq. 3's imagined observations (NaN falls in bin 0 as there)."""
     values = np.asarray(values)
     out = np.searchsorted(edges, values, side="right")
-    nan = np.isnan(values)
-    if nan.any():
-        out[nan] = 0
+    if np.isnan(values.sum()):         # a NaN (or inf - inf) somewhere
+        out[np.isnan(values)] = 0
     return out
 
 
@@ -422,7 +421,9 @@ class ObservationModel:
                 m = self.for_kind(int(kind))
                 by_model.setdefault(id(m), (m, []))[1].append(kind)
             if len(by_model) > 1:
-                groups = [(m, np.flatnonzero(np.isin(kinds, ks))) for m, ks in by_model.values()]
+                groups = [(m, np.flatnonzero(kinds == ks[0]) if len(ks) == 1
+                           else np.flatnonzero(np.logical_or.reduce([kinds == kd for kd in ks])))
+                          for m, ks in by_model.values()]
             else:
                 groups = list(by_model.values())[:1]
         if len(groups) == 1:

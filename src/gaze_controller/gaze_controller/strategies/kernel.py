@@ -5,6 +5,7 @@ vectorised over every (fixation, target) pair at once (see
 """
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import numpy as np
@@ -29,10 +30,10 @@ class _Scratch:
         self._flat = {}
 
     def get(self, name: str, shape, dtype=float) -> np.ndarray:
-        size = int(np.prod(shape))
-        buf = self._flat.get((name, np.dtype(dtype)))
+        size = math.prod(shape)
+        buf = self._flat.get((name, dtype))
         if buf is None or buf.size < size:
-            buf = self._flat[(name, np.dtype(dtype))] = np.empty(max(size, 1), dtype)
+            buf = self._flat[(name, dtype)] = np.empty(max(size, 1), dtype)
         return buf[:size].reshape(shape)
 
 
@@ -94,9 +95,17 @@ class _Scene:
         self.cache = {}
         self.targ, self.pairs = [], np.zeros((0, 2), dtype=np.int64)
 
+    def d2(self, i) -> np.ndarray:
+        """(N,) squared distances of entity i's particles from its mean (kept: eq. 1's
+        P_within and the spread both need them)."""
+        key = ("d2", i)
+        if key not in self.cache:
+            self.cache[key] = ((self.g[i] - self.means[i]) ** 2).sum(1)
+        return self.cache[key]
+
     def spread(self, i) -> float:
         """Trace of entity i's belief covariance (m^2)."""
-        return float(self.w[i] @ ((self.g[i] - self.means[i]) ** 2).sum(1))
+        return float(self.w[i] @ self.d2(i))
 
     def most_uncertain(self, candidates) -> int:
         """The entity of largest spread among ``candidates`` (the first of equal ones)."""
@@ -189,13 +198,12 @@ class ImaginedObservations:
 
         # particles g_j by weight, one inverse-CDF search per target entity
         u = rng.random((kk, m))
+        cdf = np.cumsum(wt, axis=1)                  # (n_t, N), row by row
+        scaled = u * cdf[tt, -1][:, None]
         j = np.empty((kk, m), dtype=np.int64)
-        for t in range(n_t):
-            rows = tt == t
-            if rows.any():
-                cdf = np.cumsum(wt[t])
-                j[rows] = np.minimum(np.searchsorted(cdf, u[rows] * cdf[-1], side="right"),
-                                     n_max - 1)
+        for r in range(kk):
+            j[r] = cdf[tt[r]].searchsorted(scaled[r], side="right")
+        np.minimum(j, n_max - 1, out=j)
 
         pair_kind = (np.zeros(kk, np.int64) if kinds is None
                      else np.asarray(kinds, dtype=np.int64)[tt])

@@ -141,8 +141,7 @@ class RewardBasedStrategy(GazeStrategy, ImaginedObservations):
         """Eq. 1's P_within for entity i as the arm k decides: its belief now."""
         key = ("now", i, thr)
         if key not in sc.cache:
-            d2 = ((sc.g[i] - sc.means[i]) ** 2).sum(1)
-            sc.cache[key] = float(sc.w[i][d2 <= thr * thr].sum())
+            sc.cache[key] = float(sc.w[i][sc.d2(i) <= thr * thr].sum())
         return sc.cache[key]
 
     def _p_within_pairs(self, context, sc, k) -> np.ndarray:
