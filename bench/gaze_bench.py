@@ -25,6 +25,9 @@ the rounds).
 
     tools/run python bench/gaze_bench.py --against-tree ../wt-ref --rounds 5 --clock thread
 
+``--exp-float32`` turns on the strategies' ``exp_float32`` option (CHANGED ARITHMETIC, off by
+default and in every trial: eq. 3's posterior weights by a float32 exp()), to measure it.
+
 Observation model: gaze_common's ObservationModel, loaded from the shipped file if
 present, else fitted on synthetic calibration samples drawn from gaze_common's
 SyntheticIsotropicModel.
@@ -175,8 +178,9 @@ class _Runner:
     """Runs jobs in this process: each a fresh strategy, 10 warm-up decisions, then its
     decisions chunk by chunk."""
 
-    def __init__(self, clock):
+    def __init__(self, clock, exp_float32=False):
         self.clock = clock
+        self.exp_float32 = exp_float32
         self.model = observation_model()
         self.in_view = make_in_view(CAMERA, 60.0, 40.0, TABLE.z)
         self.search = TableSearch(TABLE, self.in_view)
@@ -185,6 +189,8 @@ class _Runner:
     def start(self, key, name, size, decisions):
         cls = RewardBasedStrategy if name == "reward" and key != name else strategy_registry.load(name)
         strategy = cls(search=self.search, seed=1)
+        if self.exp_float32 and hasattr(strategy, "exp_float32"):
+            strategy.exp_float32 = True           # the changed-arithmetic option
         time_strategy(strategy, self.model, self.in_view, *size, 10, clock=self.clock)     # warm-up
         self.live[key] = decision_times(strategy, self.model, self.in_view, *size, decisions,
                                         clock=self.clock)
@@ -200,9 +206,10 @@ class _Runner:
 class _Worker:
     """A runner in a subprocess (this script with --worker TREE): the same protocol over pipes."""
 
-    def __init__(self, tree, clock):
-        self.proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--clock", clock,
-                                      "--worker", os.path.abspath(tree)],
+    def __init__(self, tree, clock, exp_float32=False):
+        self.proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--clock", clock]
+                                     + (["--exp-float32"] if exp_float32 else [])
+                                     + ["--worker", os.path.abspath(tree)],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
 
     def _ask(self, msg):
@@ -224,9 +231,9 @@ class _Worker:
         self.proc.wait()
 
 
-def serve(clock):
+def serve(clock, exp_float32=False):
     """--worker: answer the runner protocol on stdin/stdout, one JSON line each."""
-    runner = _Runner(clock)
+    runner = _Runner(clock, exp_float32)
     for line in sys.stdin:
         msg = json.loads(line)
         try:
@@ -293,6 +300,9 @@ def parse_args(argv=None):
     ap.add_argument("--strategies", help="comma-separated strategies to time (default: every registered one)")
     ap.add_argument("--against-tree", metavar="PATH",
                     help="another checkout whose strategies to time beside this one's, taking turns")
+    ap.add_argument("--exp-float32", action="store_true",
+                    help="CHANGED ARITHMETIC: the strategies' exp_float32 option on (in both trees, where "
+                         "they have it); off by default, as in every trial")
     ap.add_argument("--worker", metavar="TREE", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.rounds < 1:
@@ -305,7 +315,7 @@ def parse_args(argv=None):
 def main(argv=None):
     args = parse_args(argv)
     if args.worker:
-        return serve(args.clock)
+        return serve(args.clock, args.exp_float32)
     names = strategy_registry.names()      # every registered strategy, at its constructor's defaults
     if args.strategies:
         wanted = [n.strip() for n in args.strategies.split(",") if n.strip()]
@@ -314,9 +324,10 @@ def main(argv=None):
             raise SystemExit(f"gaze_bench: unknown strategies {unknown} (registered: {', '.join(names)})")
         names = [n for n in names if n in wanted]
     if args.against_tree:
-        runners = {"this": _Worker(_ROOT, args.clock), "against": _Worker(args.against_tree, args.clock)}
+        runners = {"this": _Worker(_ROOT, args.clock, args.exp_float32),
+                   "against": _Worker(args.against_tree, args.clock, args.exp_float32)}
     else:
-        runners = {"this": _Runner(args.clock)}
+        runners = {"this": _Runner(args.clock, args.exp_float32)}
     t0 = time.perf_counter()
     rounds = []
     for r in range(args.rounds):
@@ -339,7 +350,8 @@ def main(argv=None):
         vals = [f[name] for f in rounds if name in f]
         emit(name, float(np.median(vals)), "x" if "speedup" in name else "ms")
     print(f"[gaze_bench] done in {time.perf_counter() - t0:.1f} s ({args.rounds} round(s), "
-          f"clock {args.clock}{', against ' + args.against_tree if args.against_tree else ''})",
+          f"clock {args.clock}{', against ' + args.against_tree if args.against_tree else ''}"
+          f"{', exp_float32 ON (changed arithmetic)' if args.exp_float32 else ''})",
           file=sys.stderr)
 
 

@@ -398,3 +398,19 @@ def test_posterior_exp_is_np_exp_bit_for_bit():
         want = np.exp(x)
     assert got.tobytes() == want.tobytes()
     assert (want[x < _EXP_ZERO] == 0.0).all() and (want[(x > -745.1) & (x < -740.0)] > 0.0).all()
+
+
+def test_exp_float32_option_is_off_by_default_and_close_when_on():
+    # the changed-arithmetic option: never on unless asked for; when on, eq. 3's values
+    # move only in the digits float32 cannot hold
+    c = brute_scene(SyntheticIsotropicModel(sigma0=0.003, slope=0.05))
+    assert RewardBasedStrategy().exp_float32 is False
+    exact = RewardBasedStrategy(seed=2).decide(c)
+    c.rng = np.random.default_rng(0)
+    fast = RewardBasedStrategy(seed=2, exp_float32=True).decide(c)
+    c.rng = np.random.default_rng(0)
+    again = RewardBasedStrategy(seed=2).decide(c)
+    for name in ("right", "left"):
+        assert np.array_equal(exact.values[name], again.values[name])
+        np.testing.assert_allclose(fast.values[name], exact.values[name], rtol=0, atol=1e-5)
+    assert any(not np.array_equal(fast.values[n], exact.values[n]) for n in ("right", "left"))

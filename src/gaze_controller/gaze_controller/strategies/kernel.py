@@ -45,10 +45,17 @@ def _scratch(work: Optional[_Scratch], name: str, shape, dtype=float) -> np.ndar
 _EXP_ZERO = -746.0
 
 
-def _exp(x, out, mask) -> np.ndarray:
+def _exp(x, out, mask, float32=False) -> np.ndarray:
     """np.exp(x) into ``out``, element for element the same numbers, faster: exp() is 0.0
     below _EXP_ZERO, where libm's underflow path costs several times a normal exp(), and
-    a posterior's far particles (several percent of eq. 3's log-likelihoods) are there."""
+    a posterior's far particles (several percent of eq. 3's log-likelihoods) are there.
+
+    ``float32`` (the strategies' ``exp_float32`` option, off by default): CHANGED
+    ARITHMETIC, exp() in float32 (numpy's vectorised loop; relative error ~1e-7, zero
+    below about -103, overflow above 88.7, where the caller redoes the row in float64)."""
+    if float32:
+        with np.errstate(over="ignore", under="ignore"):
+            return np.exp(x, out=out, dtype=np.float32, casting="unsafe")
     np.less(x, _EXP_ZERO, out=mask)
     np.logical_not(mask, out=mask)             # NaN stays NaN
     out.fill(0.0)
@@ -135,8 +142,12 @@ class _Scene:
 class ImaginedObservations:
     """Eq. 3's imagined observations and the posterior moments they give, for a strategy
     class that provides ``_rng(context)`` (:class:`~gaze_controller.strategies.api.GazeStrategy`),
-    a :class:`_Scratch` as ``_work`` and ``batched_moments`` (None, True or False), as
+    a :class:`_Scratch` as ``_work``, ``batched_moments`` (None, True or False) and
+    ``exp_float32`` (bool), as
     :class:`~gaze_controller.strategies.reward.RewardBasedStrategy` does."""
+
+    #: the changed-arithmetic option of :func:`_exp` (off: every number as before)
+    exp_float32 = False
 
     # ---- imagined observations (eq. 3) ----------------------------------------------
     def _imagine(self, context, pairs, targ, g_all, w_all, means, fixations,
@@ -263,7 +274,8 @@ class ImaginedObservations:
             ll = np.matmul(feat, coef, out=work.get("ll", (kk, m, n_max)))    # (K, M, N)
             ll -= ref[..., None]
             if want == "logdet":
-                return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt])
+                return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt],
+                                              exp32=self.exp_float32)
             shifted = True
         else:
             ll = np.empty((kk, m, n_max))
@@ -280,12 +292,13 @@ class ImaginedObservations:
             ll += logw[tt][:, None, :]
             shifted = False
             if want == "logdet":
-                return self._posterior_logdet(ll, x, work=self._work)
+                return self._posterior_logdet(ll, x, work=self._work, exp32=self.exp_float32)
         if memo is None:
-            return self._posterior_mass(ll, x, thresholds, shifted=shifted, work=self._work,
+            return self._posterior_mass(ll, x, thresholds, shifted=shifted, work=self._work, exp32=self.exp_float32,
                                         xa=_augmented(xw)[tt])
         # weights of their own: the next arm's call reads them after this one's test
-        w, s, pm = self._posterior_mean(ll, x, shifted=shifted, work=self._work, key="w shared")
+        w, s, pm = self._posterior_mean(ll, x, shifted=shifted, work=self._work, key="w shared",
+                                        exp32=self.exp_float32)
         memo["posterior"] = (w, s, pm)
         return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
 
@@ -324,16 +337,17 @@ class ImaginedObservations:
         return np.asarray(mus, dtype=float), np.asarray(covs, dtype=float)
 
     @staticmethod
-    def _posterior_weights(ll, shifted=False, work=None, key="w"):
+    def _posterior_weights(ll, shifted=False, work=None, key="w", exp32=False):
         """Unnormalised posterior weights (K, M, N) from log-likelihoods and their sums (K, M).
 
         ``shifted``: rows already shifted so that their max is moderate (see
         ``_imagine``); otherwise the row max is subtracted first. ``work``: a
-        :class:`_Scratch` for the weights (else a new array), under ``key``.
+        :class:`_Scratch` for the weights (else a new array), under ``key``. ``exp32``: the
+        ``exp_float32`` option (:func:`_exp`; changed arithmetic, off by default).
         """
         if not shifted:
             ll -= ll.max(axis=2, keepdims=True)
-        w = _exp(ll, _scratch(work, key, ll.shape), _scratch(work, "exp mask", ll.shape, bool))
+        w = _exp(ll, _scratch(work, key, ll.shape), _scratch(work, "exp mask", ll.shape, bool), exp32)
         s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
@@ -343,11 +357,11 @@ class ImaginedObservations:
         return w, s
 
     @classmethod
-    def _posterior_logdet(cls, ll, x, shifted=False, work=None, feats=None) -> np.ndarray:
+    def _posterior_logdet(cls, ll, x, shifted=False, work=None, feats=None, exp32=False) -> np.ndarray:
         """(K, M) log det of each posterior's weighted covariance (floored at (0.1 mm)^4).
 
         ``feats``: :func:`_moment_features` of ``x`` if the caller has them."""
-        w, s = cls._posterior_weights(ll, shifted, work)
+        w, s = cls._posterior_weights(ll, shifted, work, exp32=exp32)
         # first and second moments in one matmul over (x, y, xx, xy, yy): no (K, M, N)
         # pass for normalising w and none for a 4-D einsum
         if feats is None:
@@ -359,21 +373,21 @@ class ImaginedObservations:
         return np.log(np.maximum(det, 1e-16))
 
     @classmethod
-    def _posterior_mass(cls, ll, x, thresholds, shifted=False, work=None, xa=None) -> np.ndarray:
+    def _posterior_mass(cls, ll, x, thresholds, shifted=False, work=None, xa=None, exp32=False) -> np.ndarray:
         """Posterior weights from log-likelihoods (K, M, N) -> P_within (K, n_thr, M).
 
         ``xa``: :func:`_augmented` of the particles the within-threshold test is made on
         (K, N, 3; the diffused ones for the timing-aware variant); by default ``x``'s.
         """
-        w, s, pm = cls._posterior_mean(ll, x, shifted, work)
+        w, s, pm = cls._posterior_mean(ll, x, shifted, work, exp32=exp32)
         if xa is None:
             xa = _augmented(x)                                       # (K, N, 3)
         return cls._within_mass(w, s, pm, xa, thresholds, work)
 
     @classmethod
-    def _posterior_mean(cls, ll, x, shifted=False, work=None, key="w"):
+    def _posterior_mean(cls, ll, x, shifted=False, work=None, key="w", exp32=False):
         """Posterior weights (K, M, N), their sums (K, M) and the posterior means (K, M, 2)."""
-        w, s = cls._posterior_weights(ll, shifted, work, key)
+        w, s = cls._posterior_weights(ll, shifted, work, key, exp32)
         return w, s, (w @ x) / s[..., None]
 
     @staticmethod

@@ -55,9 +55,13 @@ class RewardBasedStrategy(GazeStrategy, ImaginedObservations):
     style = ("tab:blue", "o")
     search_competes = True
 
-    def __init__(self, *args, batched_moments: Optional[bool] = None, **kw):
+    def __init__(self, *args, batched_moments: Optional[bool] = None, exp_float32: bool = False, **kw):
         super().__init__(*args, **kw)
         self.batched_moments = batched_moments   # None: try the row-wise batch once
+        #: CHANGED ARITHMETIC, off by default (no trial parameter sets it): eq. 3's posterior
+        #: weights by a float32 exp() (kernel._exp), several times faster than float64's under
+        #: the pinned numerics; decisions then differ from the default's in the last digits
+        self.exp_float32 = bool(exp_float32)
         self._work = _Scratch()
 
     # ---- eq. 1 for the current beliefs (gaze_common.option_value, the executives' own) --
