@@ -221,6 +221,7 @@ class ImaginedObservations:
         if hasattr(model, "error_mean_cov"):
             work = self._work
             lw = logw[tt]                                  # (K, N) prior log weights
+            kidx = np.arange(kk)[:, None]                  # pair of each (K, M) draw
             loc = x + centre[:, None, :]
             coef = work.get("coef", (kk, 6, n_max))
             if self._by_cell(model):
@@ -235,7 +236,7 @@ class ImaginedObservations:
                 hx, hy = x[..., 0] + got[0], x[..., 1] + got[1]           # predicted observations
                 pa, pb, pc, half_logdet = got[5], got[6], got[7], got[8]
                 coef[:, 0:3] = got[2:5].transpose(1, 0, 2)
-                cj_flat = np.take_along_axis(cells, j, axis=1)             # (K, M) cells of g_j
+                cj_flat = cells[kidx, j]                                   # (K, M) cells of g_j
                 aj, bj, cj = a[cj_flat], b[cj_flat], c[cj_flat]
             else:
                 mu, cov = per_kind(model, pair_kind,
@@ -247,13 +248,12 @@ class ImaginedObservations:
                 hx, hy = h[..., 0], h[..., 1]
                 half_logdet = 0.5 * np.log(det)
                 coef[:, 0], coef[:, 1], coef[:, 2] = -0.5 * pa, -pb, -0.5 * pc
-                kidx = np.arange(kk)[:, None]
                 aj, bj, cj = a[kidx, j], b[kidx, j], c[kidx, j]
             phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
             # log N(omega; h, S) = feat(omega) . coef: quadratic features of omega
             coef[:, 3], coef[:, 4] = phx, phy
             coef[:, 5] = -0.5 * (hx * phx + hy * phy) - half_logdet + lw
-            hjx, hjy = np.take_along_axis(hx, j, axis=1), np.take_along_axis(hy, j, axis=1)
+            hjx, hjy = hx[kidx, j], hy[kidx, j]
             z = rng.standard_normal((kk, m, 2))
             l11 = np.sqrt(aj)
             l21 = bj / l11
@@ -268,9 +268,9 @@ class ImaginedObservations:
             # row max: that particle is within a few Mahalanobis units of the best, so
             # exp() cannot overflow, and the shift costs (K, M, 6) instead of two
             # passes over (K, M, N). Rows that still underflow are redone exactly.
-            coef_j = np.take_along_axis(coef, j[:, None, :], axis=2)     # (K, 6, M)
+            coef_j = coef[kidx[:, :, None], np.arange(6)[None, :, None], j[:, None, :]]     # (K, 6, M)
             ref = np.einsum("kmf,kfm->km", feat, coef_j) \
-                - np.take_along_axis(lw, j, axis=1) + lw.max(axis=1)[:, None]
+                - lw[kidx, j] + lw.max(axis=1)[:, None]
             ll = np.matmul(feat, coef, out=work.get("ll", (kk, m, n_max)))    # (K, M, N)
             ll -= ref[..., None]
             if want == "logdet":

@@ -105,7 +105,8 @@ class RewardBasedStrategy(GazeStrategy, ImaginedObservations):
                 values[a.name] = np.full(n_p, -np.inf)
                 gains[a.name] = -np.inf
                 continue
-            vo = np.broadcast_to(v_cur, (n_p, m, N_OPTIONS)).copy()
+            vo = np.empty((n_p, m, N_OPTIONS))
+            vo[...] = v_cur
             p_within = self._p_within_pairs(context, sc, k) if len(sc.pairs) else None   # (K, M)
             for o, i in targets.items():
                 k_idx = pair_of[:, tpos[i]]
