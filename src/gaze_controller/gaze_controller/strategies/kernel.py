@@ -176,6 +176,15 @@ class ImaginedObservations:
         # targets padded to n_max particles, centred on their mean (small numbers
         # keep the quadratic-feature matmul exact to ~1e-12)
         post = np.zeros((n_t, n_max, 2)) if post_noise is not None else None
+        if memo is not None and "posterior" in memo and want == "mass":
+            # a later arm: the first call's particles and posterior, this arm's post-noise
+            for t, i in enumerate(targ):
+                if post is not None and post_noise[t] is not None:
+                    post[t, :len(g_all[i])] = post_noise[t]
+            xc, tt = memo["xc"], pairs[:, 1]
+            w, s, pm = memo["posterior"]
+            xw = xc if post is None else xc + post
+            return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
         if pre_noise is None and post is None and all(len(g_all[i]) == n_max for i in targ):
             xc = np.array([g_all[i] for i in targ]) - means[np.asarray(targ)][:, None, :]
             wt = np.array([w_all[i] for i in targ])
@@ -199,9 +208,6 @@ class ImaginedObservations:
         centre = means[np.asarray(targ)[tt]]         # (K, 2)
         fix = fixations[pp]                          # (K, 3)
         xw = xc if post is None else xc + post       # the particles of the within test
-        if memo is not None and "posterior" in memo and want == "mass":
-            w, s, pm = memo["posterior"]
-            return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
         if context.camera_for_fixation is None:
             cam = np.broadcast_to(np.asarray(context.camera_xyz, dtype=float), (kk, 3))
         else:
@@ -299,7 +305,7 @@ class ImaginedObservations:
         # weights of their own: the next arm's call reads them after this one's test
         w, s, pm = self._posterior_mean(ll, x, shifted=shifted, work=self._work, key="w shared",
                                         exp32=self.exp_float32)
-        memo["posterior"] = (w, s, pm)
+        memo["posterior"], memo["xc"] = (w, s, pm), xc
         return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
 
     def _by_cell(self, model) -> bool:
