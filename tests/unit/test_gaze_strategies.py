@@ -385,3 +385,32 @@ def test_imagined_observations_of_a_container_use_the_containers_model():
     blurred_containers = gain(TwoKindModel(sigma0=0.002, container_sigma0=0.05))
     assert sharp_containers > 0.5 and blurred_containers < 0.1 * sharp_containers
     assert gain(SyntheticIsotropicModel(sigma0=0.002, slope=0.0)) == pytest.approx(sharp_containers, rel=0.2)
+
+
+def test_posterior_exp_is_np_exp_bit_for_bit():
+    # the posterior weights skip exp() where it is 0.0: the numbers must be exp()'s
+    from gaze_controller.strategies.kernel import _EXP_ZERO, _exp
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-2000.0, 5.0, 200_000), rng.uniform(-750.0, -740.0, 20_000),
+                        [_EXP_ZERO, np.nextafter(_EXP_ZERO, 0.0), -745.1, -1e30, -np.inf, np.inf, np.nan, 0.0]])
+    got = _exp(x, np.empty_like(x), np.empty(x.shape, bool))
+    with np.errstate(under="ignore", over="ignore"):
+        want = np.exp(x)
+    assert got.tobytes() == want.tobytes()
+    assert (want[x < _EXP_ZERO] == 0.0).all() and (want[(x > -745.1) & (x < -740.0)] > 0.0).all()
+
+
+def test_exp_float32_option_is_off_by_default_and_close_when_on():
+    # the changed-arithmetic option: never on unless asked for; when on, eq. 3's values
+    # move only in the digits float32 cannot hold
+    c = brute_scene(SyntheticIsotropicModel(sigma0=0.003, slope=0.05))
+    assert RewardBasedStrategy().exp_float32 is False
+    exact = RewardBasedStrategy(seed=2).decide(c)
+    c.rng = np.random.default_rng(0)
+    fast = RewardBasedStrategy(seed=2, exp_float32=True).decide(c)
+    c.rng = np.random.default_rng(0)
+    again = RewardBasedStrategy(seed=2).decide(c)
+    for name in ("right", "left"):
+        assert np.array_equal(exact.values[name], again.values[name])
+        np.testing.assert_allclose(fast.values[name], exact.values[name], rtol=0, atol=1e-5)
+    assert any(not np.array_equal(fast.values[n], exact.values[n]) for n in ("right", "left"))

@@ -155,6 +155,16 @@ def _bin(values, edges, dtype=np.int16):
     return out
 
 
+def _bin_many(values, edges):
+    """:func:`_bin` (intp) by a binary search: faster on the thousands of locations of
+    eq. 3's imagined observations (NaN falls in bin 0 as there)."""
+    values = np.asarray(values)
+    out = np.searchsorted(edges, values, side="right")
+    if np.isnan(values.sum()):         # a NaN (or inf - inf) somewhere
+        out[np.isnan(values)] = 0
+    return out
+
+
 def _clamp_eigen(a, b, c, floor_var):
     """Clamp the eigenvalues of [[a, b], [b, c]] at floor_var (closed form).
 
@@ -381,6 +391,70 @@ class ObservationModel:
         syy = k2 * (uy * uy * a + 2 * ux * uy * b + ux * ux * c)
         cov = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)
         return np.stack([mx, my], -1), cov
+
+    def error_mean_cov_cells(self, camera_xyz, fixation_xyz, locations_xy, k: float = 1.0, kinds=None):
+        """:meth:`error_mean_cov` for R oculomotor states at once, by relative cell.
+
+        ``camera_xyz``, ``fixation_xyz``: (R, 3), one state per row; ``locations_xy``:
+        (R, N, 2); ``kinds`` (R,), optional: row r uses ``for_kind(kinds[r])``'s bins and
+        Gaussians (the geometry is computed once for every row). Returns ``rel``
+        (R, N), the relative cell (0..44) of each location, and ``table`` (R, 5, 45): per
+        row and relative cell the robot-frame error mean and k^2 Sigma, ``[mean_x, mean_y,
+        cov_xx, cov_xy, cov_yy]``. Element for element ``table[r, :, rel[r, n]]`` is what
+        ``for_kind(kinds[r]).error_mean_cov(camera_xyz[r, None], fixation_xyz[r, None],
+        locations_xy[r], k)`` gives for location n (the same operations on the same
+        numbers, done once per cell instead of once per location): eq. 3's imagined
+        observations need the Gaussian of every particle of every (fixation, target)
+        pair, and a pair's particles fall in at most 45 cells.
+        """
+        cam = np.asarray(camera_xyz, dtype=float)
+        fix = np.asarray(fixation_xyz, dtype=float)
+        u, az, el = gaze_axes(cam, fix)
+        ux, uy = u[:, 0:1], u[:, 1:2]                                   # (R, 1)
+        loc = np.asarray(locations_xy, dtype=float)
+        depth, lateral = _to_gaze(loc[..., 0] - fix[:, 0:1], loc[..., 1] - fix[:, 1:2], ux, uy)
+        groups = [(self, None)]
+        if kinds is not None:
+            kinds = np.asarray(kinds).reshape(-1)
+            by_model = {}
+            for kind in sorted(set(kinds.tolist())):
+                m = self.for_kind(int(kind))
+                by_model.setdefault(id(m), (m, []))[1].append(kind)
+            if len(by_model) > 1:
+                groups = [(m, np.flatnonzero(kinds == ks[0]) if len(ks) == 1
+                           else np.flatnonzero(np.logical_or.reduce([kinds == kd for kd in ks])))
+                          for m, ks in by_model.values()]
+            else:
+                groups = list(by_model.values())[:1]
+        if len(groups) == 1:
+            rel, cells = groups[0][0]._cells(az, el, depth, lateral)
+            params = groups[0][0]._cov_table
+        else:                   # each kind's bins, and its table beside the others'
+            rel = np.empty(lateral.shape, np.intp)
+            cells = np.empty((len(az), N_RELATIVE), np.intp)
+            for g, (m, rows) in enumerate(groups):
+                rel[rows], cells[rows] = m._cells(az[rows], el[rows], depth[rows], lateral[rows])
+                cells[rows] += g * N_CELLS
+            params = np.concatenate([m._cov_table for m, _ in groups], axis=1)
+        p = params.take(cells, axis=1)                                   # (5, R, 45)
+        table = np.empty((len(cells), 5, N_RELATIVE))
+        table[:, 0], table[:, 1] = _to_robot(p[0], p[1], ux, uy)
+        a, b, c = p[2], p[3], p[4]
+        k2 = float(k) ** 2
+        table[:, 2] = k2 * (ux * ux * a - 2 * ux * uy * b + uy * uy * c)
+        table[:, 3] = k2 * (ux * uy * (a - c) + (ux * ux - uy * uy) * b)
+        table[:, 4] = k2 * (uy * uy * a + 2 * ux * uy * b + ux * ux * c)
+        return rel, table
+
+    def _cells(self, az, el, depth, lateral):
+        """Relative cell (R, N) of each location and the row's 45 cells (R, 45), for
+        :meth:`error_mean_cov_cells` (the bins of :meth:`_locate`)."""
+        ocu = (_bin_many(az, self.edges["azimuth"]) * N_ELEVATION
+               + _bin_many(el, self.edges["elevation"]))
+        rel = _bin_many(lateral, self.edges["lateral"])
+        rel *= N_DEPTH
+        rel += _bin_many(depth, self.edges["depth"])
+        return rel, ocu[:, None] * N_RELATIVE + np.arange(N_RELATIVE)
 
     # ---------------------------------------------------------------- likelihood
     def log_likelihood_parts(self, observation_xy, hypotheses_xy, camera_xyz, fixation_xyz,

@@ -5,6 +5,7 @@ vectorised over every (fixation, target) pair at once (see
 """
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import numpy as np
@@ -13,6 +14,7 @@ from gaze_common.observation_model import kind_groups, per_kind
 from gaze_controller.strategies.api import GazeContext, _sorted_beliefs, _weights
 
 _LOG0 = -1e30        # log weight of a padding particle (finite, so matmuls stay NaN-free)
+N_CELL = 45          # relative cells of an oculomotor state (ObservationModel.error_mean_cov_cells)
 
 
 class _Scratch:
@@ -28,15 +30,37 @@ class _Scratch:
         self._flat = {}
 
     def get(self, name: str, shape, dtype=float) -> np.ndarray:
-        size = int(np.prod(shape))
-        buf = self._flat.get((name, np.dtype(dtype)))
+        size = math.prod(shape)
+        buf = self._flat.get((name, dtype))
         if buf is None or buf.size < size:
-            buf = self._flat[(name, np.dtype(dtype))] = np.empty(max(size, 1), dtype)
+            buf = self._flat[(name, dtype)] = np.empty(max(size, 1), dtype)
         return buf[:size].reshape(shape)
 
 
 def _scratch(work: Optional[_Scratch], name: str, shape, dtype=float) -> np.ndarray:
     return np.empty(shape, dtype) if work is None else work.get(name, shape, dtype)
+
+
+#: below this, exp() is exactly 0.0 (the smallest subnormal is exp(-744.44); checked in the tests)
+_EXP_ZERO = -746.0
+
+
+def _exp(x, out, mask, float32=False) -> np.ndarray:
+    """np.exp(x) into ``out``, element for element the same numbers, faster: exp() is 0.0
+    below _EXP_ZERO, where libm's underflow path costs several times a normal exp(), and
+    a posterior's far particles (several percent of eq. 3's log-likelihoods) are there.
+
+    ``float32`` (the strategies' ``exp_float32`` option, off by default): CHANGED
+    ARITHMETIC, exp() in float32 (numpy's vectorised loop; relative error ~1e-7, zero
+    below about -103, overflow above 88.7, where the caller redoes the row in float64)."""
+    if float32:
+        with np.errstate(over="ignore", under="ignore"):
+            return np.exp(x, out=out, dtype=np.float32, casting="unsafe")
+    np.less(x, _EXP_ZERO, out=mask)
+    np.logical_not(mask, out=mask)             # NaN stays NaN
+    out.fill(0.0)
+    with np.errstate(over="ignore", under="ignore"):
+        return np.exp(x, out=out, where=mask)
 
 
 def _moment_features(x) -> np.ndarray:
@@ -50,6 +74,20 @@ def _augmented(x) -> np.ndarray:
     return np.concatenate([x, (x * x).sum(-1, keepdims=True)], axis=-1)
 
 
+def _all_weights(beliefs, g) -> list:
+    """Every belief's normalised weights (:func:`~gaze_controller.strategies.api._weights`,
+    the same numbers): one pass over all of them when they are alike (weights given,
+    as many particles each, a positive finite sum each), else belief by belief."""
+    n = {len(x) for x in g}
+    if len(n) == 1 and all(b.weights is not None for b in beliefs):
+        w = np.array([b.weights for b in beliefs], dtype=float)
+        if w.shape == (len(beliefs), n.pop()):
+            total = w.sum(axis=1)
+            if np.isfinite(total).all() and (total > 0.0).all():
+                return list(w / total[:, None])
+    return [_weights(b) for b in beliefs]
+
+
 class _Scene:
     """The beliefs of one decision as arrays, shared by the steps of a strategy."""
 
@@ -57,16 +95,24 @@ class _Scene:
         self.beliefs = _sorted_beliefs(context.beliefs)
         self.ids = tuple(int(b.entity_id) for b in self.beliefs)
         self.index = {e: i for i, e in enumerate(self.ids)}
-        self.w = [_weights(b) for b in self.beliefs]
         self.g = [np.asarray(b.particles, dtype=float).reshape(-1, 2) for b in self.beliefs]
+        self.w = _all_weights(self.beliefs, self.g)
         self.means = np.array([w @ g for w, g in zip(self.w, self.g)]).reshape(-1, 2)
         self.fixations = np.column_stack([self.means, np.full(len(self.ids), table_z)])
         self.cache = {}
         self.targ, self.pairs = [], np.zeros((0, 2), dtype=np.int64)
 
+    def d2(self, i) -> np.ndarray:
+        """(N,) squared distances of entity i's particles from its mean (kept: eq. 1's
+        P_within and the spread both need them)."""
+        key = ("d2", i)
+        if key not in self.cache:
+            self.cache[key] = ((self.g[i] - self.means[i]) ** 2).sum(1)
+        return self.cache[key]
+
     def spread(self, i) -> float:
         """Trace of entity i's belief covariance (m^2)."""
-        return float(self.w[i] @ ((self.g[i] - self.means[i]) ** 2).sum(1))
+        return float(self.w[i] @ self.d2(i))
 
     def most_uncertain(self, candidates) -> int:
         """The entity of largest spread among ``candidates`` (the first of equal ones)."""
@@ -96,8 +142,12 @@ class _Scene:
 class ImaginedObservations:
     """Eq. 3's imagined observations and the posterior moments they give, for a strategy
     class that provides ``_rng(context)`` (:class:`~gaze_controller.strategies.api.GazeStrategy`),
-    a :class:`_Scratch` as ``_work`` and ``batched_moments`` (None, True or False), as
+    a :class:`_Scratch` as ``_work``, ``batched_moments`` (None, True or False) and
+    ``exp_float32`` (bool), as
     :class:`~gaze_controller.strategies.reward.RewardBasedStrategy` does."""
+
+    #: the changed-arithmetic option of :func:`_exp` (off: every number as before)
+    exp_float32 = False
 
     # ---- imagined observations (eq. 3) ----------------------------------------------
     def _imagine(self, context, pairs, targ, g_all, w_all, means, fixations,
@@ -125,19 +175,32 @@ class ImaginedObservations:
         n_t = len(targ)
         # targets padded to n_max particles, centred on their mean (small numbers
         # keep the quadratic-feature matmul exact to ~1e-12)
-        xc = np.zeros((n_t, n_max, 2))
-        wt = np.zeros((n_t, n_max))
         post = np.zeros((n_t, n_max, 2)) if post_noise is not None else None
-        for t, i in enumerate(targ):
-            n = len(g_all[i])
-            xc[t, :n] = g_all[i] - means[i]
-            if pre_noise is not None and pre_noise[t] is not None:
-                xc[t, :n] += pre_noise[t]
-            if post is not None and post_noise[t] is not None:
-                post[t, :n] = post_noise[t]
-            wt[t, :n] = w_all[i]
-            if n < n_max:
-                xc[t, n:] = xc[t, :1]
+        if memo is not None and "posterior" in memo and want == "mass":
+            # a later arm: the first call's particles and posterior, this arm's post-noise
+            for t, i in enumerate(targ):
+                if post is not None and post_noise[t] is not None:
+                    post[t, :len(g_all[i])] = post_noise[t]
+            xc, tt = memo["xc"], pairs[:, 1]
+            w, s, pm = memo["posterior"]
+            xw = xc if post is None else xc + post
+            return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
+        if pre_noise is None and post is None and all(len(g_all[i]) == n_max for i in targ):
+            xc = np.array([g_all[i] for i in targ]) - means[np.asarray(targ)][:, None, :]
+            wt = np.array([w_all[i] for i in targ])
+        else:
+            xc = np.zeros((n_t, n_max, 2))
+            wt = np.zeros((n_t, n_max))
+            for t, i in enumerate(targ):
+                n = len(g_all[i])
+                xc[t, :n] = g_all[i] - means[i]
+                if pre_noise is not None and pre_noise[t] is not None:
+                    xc[t, :n] += pre_noise[t]
+                if post is not None and post_noise[t] is not None:
+                    post[t, :n] = post_noise[t]
+                wt[t, :n] = w_all[i]
+                if n < n_max:
+                    xc[t, n:] = xc[t, :1]
         logw = np.where(wt > 0, np.log(np.where(wt > 0, wt, 1.0)), _LOG0)
         kk = len(pairs)
         pp, tt = pairs[:, 0], pairs[:, 1]
@@ -145,9 +208,6 @@ class ImaginedObservations:
         centre = means[np.asarray(targ)[tt]]         # (K, 2)
         fix = fixations[pp]                          # (K, 3)
         xw = xc if post is None else xc + post       # the particles of the within test
-        if memo is not None and "posterior" in memo and want == "mass":
-            w, s, pm = memo["posterior"]
-            return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
         if context.camera_for_fixation is None:
             cam = np.broadcast_to(np.asarray(context.camera_xyz, dtype=float), (kk, 3))
         else:
@@ -155,39 +215,57 @@ class ImaginedObservations:
 
         # particles g_j by weight, one inverse-CDF search per target entity
         u = rng.random((kk, m))
+        cdf = np.cumsum(wt, axis=1)                  # (n_t, N), row by row
+        scaled = u * cdf[tt, -1][:, None]
         j = np.empty((kk, m), dtype=np.int64)
-        for t in range(n_t):
-            rows = tt == t
-            if rows.any():
-                cdf = np.cumsum(wt[t])
-                j[rows] = np.minimum(np.searchsorted(cdf, u[rows] * cdf[-1], side="right"),
-                                     n_max - 1)
+        for r in range(kk):
+            j[r] = cdf[tt[r]].searchsorted(scaled[r], side="right")
+        np.minimum(j, n_max - 1, out=j)
 
         pair_kind = (np.zeros(kk, np.int64) if kinds is None
                      else np.asarray(kinds, dtype=np.int64)[tt])
         if hasattr(model, "error_mean_cov"):
             work = self._work
+            lw = logw[tt]                                  # (K, N) prior log weights
+            kidx = np.arange(kk)[:, None]                  # pair of each (K, M) draw
             loc = x + centre[:, None, :]
-            mu, cov = per_kind(model, pair_kind,
-                               lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
-            h = x + mu                                     # predicted observations
-            a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
-            det = a * c - b * b
-            pa, pb, pc = c / det, -b / det, a / det
-            hx, hy = h[..., 0], h[..., 1]
+            coef = work.get("coef", (kk, 6, n_max))
+            if self._by_cell(model):
+                # the Gaussians and their inverses once per (pair, cell), then each particle's
+                rel, table = model.error_mean_cov_cells(cam, fix, loc, k, kinds=pair_kind)
+                cells = rel + (N_CELL * np.arange(kk))[:, None]          # (K, N) into (K x 45)
+                mux, muy, a, b, c = table.transpose(1, 0, 2).reshape(5, -1)
+                det = a * c - b * b
+                pa, pb, pc = c / det, -b / det, a / det
+                per_cell = np.stack([mux, muy, -0.5 * pa, -pb, -0.5 * pc, pa, pb, pc, 0.5 * np.log(det)])
+                got = per_cell.take(cells, axis=1, mode="clip")            # (9, K, N)
+                hx, hy = x[..., 0] + got[0], x[..., 1] + got[1]           # predicted observations
+                pa, pb, pc, half_logdet = got[5], got[6], got[7], got[8]
+                coef[:, 0:3] = got[2:5].transpose(1, 0, 2)
+                cj_flat = cells[kidx, j]                                   # (K, M) cells of g_j
+                aj, bj, cj = a[cj_flat], b[cj_flat], c[cj_flat]
+            else:
+                mu, cov = per_kind(model, pair_kind,
+                                   lambda mk, i: self._moments(mk, cam[i], fix[i], loc[i], k), 2)
+                h = x + mu                                     # predicted observations
+                a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
+                det = a * c - b * b
+                pa, pb, pc = c / det, -b / det, a / det
+                hx, hy = h[..., 0], h[..., 1]
+                half_logdet = 0.5 * np.log(det)
+                coef[:, 0], coef[:, 1], coef[:, 2] = -0.5 * pa, -pb, -0.5 * pc
+                aj, bj, cj = a[kidx, j], b[kidx, j], c[kidx, j]
             phx, phy = pa * hx + pb * hy, pb * hx + pc * hy
             # log N(omega; h, S) = feat(omega) . coef: quadratic features of omega
-            coef = work.get("coef", (kk, 6, n_max))
-            coef[:, 0], coef[:, 1], coef[:, 2], coef[:, 3], coef[:, 4] = -0.5 * pa, -pb, -0.5 * pc, phx, phy
-            coef[:, 5] = -0.5 * (hx * phx + hy * phy) - 0.5 * np.log(det) + logw[tt]
-            kidx = np.arange(kk)[:, None]
-            aj, bj, cj, hj = a[kidx, j], b[kidx, j], c[kidx, j], h[kidx, j]
+            coef[:, 3], coef[:, 4] = phx, phy
+            coef[:, 5] = -0.5 * (hx * phx + hy * phy) - half_logdet + lw
+            hjx, hjy = hx[kidx, j], hy[kidx, j]
             z = rng.standard_normal((kk, m, 2))
             l11 = np.sqrt(aj)
             l21 = bj / l11
             l22 = np.sqrt(np.maximum(cj - l21 * l21, 0.0))
-            ox = hj[..., 0] + l11 * z[..., 0]
-            oy = hj[..., 1] + l21 * z[..., 0] + l22 * z[..., 1]
+            ox = hjx + l11 * z[..., 0]
+            oy = hjy + l21 * z[..., 0] + l22 * z[..., 1]
             feat = work.get("feat", (kk, m, 6))                 # (K, M, 6)
             feat[..., 0], feat[..., 1], feat[..., 2], feat[..., 3], feat[..., 4] = ox * ox, ox * oy, oy * oy, ox, oy
             feat[..., 5] = 1.0
@@ -196,13 +274,14 @@ class ImaginedObservations:
             # row max: that particle is within a few Mahalanobis units of the best, so
             # exp() cannot overflow, and the shift costs (K, M, 6) instead of two
             # passes over (K, M, N). Rows that still underflow are redone exactly.
-            coef_j = np.take_along_axis(coef, j[:, None, :], axis=2)     # (K, 6, M)
+            coef_j = coef[kidx[:, :, None], np.arange(6)[None, :, None], j[:, None, :]]     # (K, 6, M)
             ref = np.einsum("kmf,kfm->km", feat, coef_j) \
-                - np.take_along_axis(logw[tt], j, axis=1) + logw[tt].max(axis=1)[:, None]
+                - lw[kidx, j] + lw.max(axis=1)[:, None]
             ll = np.matmul(feat, coef, out=work.get("ll", (kk, m, n_max)))    # (K, M, N)
             ll -= ref[..., None]
             if want == "logdet":
-                return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt])
+                return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt],
+                                              exp32=self.exp_float32)
             shifted = True
         else:
             ll = np.empty((kk, m, n_max))
@@ -219,14 +298,23 @@ class ImaginedObservations:
             ll += logw[tt][:, None, :]
             shifted = False
             if want == "logdet":
-                return self._posterior_logdet(ll, x, work=self._work)
+                return self._posterior_logdet(ll, x, work=self._work, exp32=self.exp_float32)
         if memo is None:
-            return self._posterior_mass(ll, x, thresholds, shifted=shifted, work=self._work,
+            return self._posterior_mass(ll, x, thresholds, shifted=shifted, work=self._work, exp32=self.exp_float32,
                                         xa=_augmented(xw)[tt])
         # weights of their own: the next arm's call reads them after this one's test
-        w, s, pm = self._posterior_mean(ll, x, shifted=shifted, work=self._work, key="w shared")
-        memo["posterior"] = (w, s, pm)
+        w, s, pm = self._posterior_mean(ll, x, shifted=shifted, work=self._work, key="w shared",
+                                        exp32=self.exp_float32)
+        memo["posterior"], memo["xc"] = (w, s, pm), xc
         return self._within_mass(w, s, pm, _augmented(xw)[tt], thresholds, self._work)
+
+    def _by_cell(self, model) -> bool:
+        """Whether the model gives its moments per relative cell (``error_mean_cov_cells``:
+        the numbers of ``error_mean_cov``, in fewer operations)."""
+        if self.batched_moments is False or not hasattr(model, "error_mean_cov_cells"):
+            return False
+        self.batched_moments = True
+        return True
 
     def _moments(self, model, cam, fix, loc, k):
         """Error mean (K, N, 2) and covariance (K, N, 2, 2) for every pair's particles."""
@@ -255,17 +343,17 @@ class ImaginedObservations:
         return np.asarray(mus, dtype=float), np.asarray(covs, dtype=float)
 
     @staticmethod
-    def _posterior_weights(ll, shifted=False, work=None, key="w"):
+    def _posterior_weights(ll, shifted=False, work=None, key="w", exp32=False):
         """Unnormalised posterior weights (K, M, N) from log-likelihoods and their sums (K, M).
 
         ``shifted``: rows already shifted so that their max is moderate (see
         ``_imagine``); otherwise the row max is subtracted first. ``work``: a
-        :class:`_Scratch` for the weights (else a new array), under ``key``.
+        :class:`_Scratch` for the weights (else a new array), under ``key``. ``exp32``: the
+        ``exp_float32`` option (:func:`_exp`; changed arithmetic, off by default).
         """
         if not shifted:
             ll -= ll.max(axis=2, keepdims=True)
-        with np.errstate(over="ignore", under="ignore"):
-            w = np.exp(ll, out=_scratch(work, key, ll.shape))
+        w = _exp(ll, _scratch(work, key, ll.shape), _scratch(work, "exp mask", ll.shape, bool), exp32)
         s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
@@ -275,11 +363,11 @@ class ImaginedObservations:
         return w, s
 
     @classmethod
-    def _posterior_logdet(cls, ll, x, shifted=False, work=None, feats=None) -> np.ndarray:
+    def _posterior_logdet(cls, ll, x, shifted=False, work=None, feats=None, exp32=False) -> np.ndarray:
         """(K, M) log det of each posterior's weighted covariance (floored at (0.1 mm)^4).
 
         ``feats``: :func:`_moment_features` of ``x`` if the caller has them."""
-        w, s = cls._posterior_weights(ll, shifted, work)
+        w, s = cls._posterior_weights(ll, shifted, work, exp32=exp32)
         # first and second moments in one matmul over (x, y, xx, xy, yy): no (K, M, N)
         # pass for normalising w and none for a 4-D einsum
         if feats is None:
@@ -291,21 +379,21 @@ class ImaginedObservations:
         return np.log(np.maximum(det, 1e-16))
 
     @classmethod
-    def _posterior_mass(cls, ll, x, thresholds, shifted=False, work=None, xa=None) -> np.ndarray:
+    def _posterior_mass(cls, ll, x, thresholds, shifted=False, work=None, xa=None, exp32=False) -> np.ndarray:
         """Posterior weights from log-likelihoods (K, M, N) -> P_within (K, n_thr, M).
 
         ``xa``: :func:`_augmented` of the particles the within-threshold test is made on
         (K, N, 3; the diffused ones for the timing-aware variant); by default ``x``'s.
         """
-        w, s, pm = cls._posterior_mean(ll, x, shifted, work)
+        w, s, pm = cls._posterior_mean(ll, x, shifted, work, exp32=exp32)
         if xa is None:
             xa = _augmented(x)                                       # (K, N, 3)
         return cls._within_mass(w, s, pm, xa, thresholds, work)
 
     @classmethod
-    def _posterior_mean(cls, ll, x, shifted=False, work=None, key="w"):
+    def _posterior_mean(cls, ll, x, shifted=False, work=None, key="w", exp32=False):
         """Posterior weights (K, M, N), their sums (K, M) and the posterior means (K, M, 2)."""
-        w, s = cls._posterior_weights(ll, shifted, work, key)
+        w, s = cls._posterior_weights(ll, shifted, work, key, exp32)
         return w, s, (w @ x) / s[..., None]
 
     @staticmethod

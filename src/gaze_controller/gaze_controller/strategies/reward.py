@@ -55,9 +55,13 @@ class RewardBasedStrategy(GazeStrategy, ImaginedObservations):
     style = ("tab:blue", "o")
     search_competes = True
 
-    def __init__(self, *args, batched_moments: Optional[bool] = None, **kw):
+    def __init__(self, *args, batched_moments: Optional[bool] = None, exp_float32: bool = False, **kw):
         super().__init__(*args, **kw)
         self.batched_moments = batched_moments   # None: try the row-wise batch once
+        #: CHANGED ARITHMETIC, off by default (no trial parameter sets it): eq. 3's posterior
+        #: weights by a float32 exp() (kernel._exp), several times faster than float64's under
+        #: the pinned numerics; decisions then differ from the default's in the last digits
+        self.exp_float32 = bool(exp_float32)
         self._work = _Scratch()
 
     # ---- eq. 1 for the current beliefs (gaze_common.option_value, the executives' own) --
@@ -101,7 +105,8 @@ class RewardBasedStrategy(GazeStrategy, ImaginedObservations):
                 values[a.name] = np.full(n_p, -np.inf)
                 gains[a.name] = -np.inf
                 continue
-            vo = np.broadcast_to(v_cur, (n_p, m, N_OPTIONS)).copy()
+            vo = np.empty((n_p, m, N_OPTIONS))
+            vo[...] = v_cur
             p_within = self._p_within_pairs(context, sc, k) if len(sc.pairs) else None   # (K, M)
             for o, i in targets.items():
                 k_idx = pair_of[:, tpos[i]]
@@ -141,8 +146,7 @@ class RewardBasedStrategy(GazeStrategy, ImaginedObservations):
         """Eq. 1's P_within for entity i as the arm k decides: its belief now."""
         key = ("now", i, thr)
         if key not in sc.cache:
-            d2 = ((sc.g[i] - sc.means[i]) ** 2).sum(1)
-            sc.cache[key] = float(sc.w[i][d2 <= thr * thr].sum())
+            sc.cache[key] = float(sc.w[i][sc.d2(i) <= thr * thr].sum())
         return sc.cache[key]
 
     def _p_within_pairs(self, context, sc, k) -> np.ndarray:
