@@ -19,7 +19,8 @@ WIRING = {"gaze_common/rosnode.py", "gaze_common/params.py", "gaze_common/graphn
           "ros2lite/graph_cli.py", "ros2lite/bag_cli.py", "gaze_experiments/trial_client.py",
           "gaze_experiments/run_trial.py", "gaze_experiments/sweep/agent.py",
           "gaze_experiments/rerun_logger.py", "gaze_experiments/graph.py"}
-RUNTIME_PACKAGES = ("gaze_common", "ros2lite", "visual_memory", "gaze_controller", "arm_executive", "gaze_experiments")
+RUNTIME_PACKAGES = ("gaze_common", "perception", "ros2lite", "visual_memory", "gaze_controller", "arm_executive",
+                    "gaze_experiments")
 SIMULATOR_MODULES = ("gaze_sim", "gaze_offline", "pybullet", "pybullet_data")
 
 

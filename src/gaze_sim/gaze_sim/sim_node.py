@@ -66,6 +66,7 @@ from gaze_sim.clock import SimClock, decision_delay, no_second_chance
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
 from gaze_sim.option_server import OptionServers, answer, finite
 from gaze_sim.score import ScoreChanges, score_fields
+from perception.core import table_detections
 
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
@@ -502,10 +503,7 @@ class SimNode(Node):
             msg.fixation_point = to_point(fix)
             c = self.world.conditions
             msg.fov_horizontal, msg.fov_vertical = float(c.fov_horizontal), float(c.fov_vertical)
-            held = {e for e in self.world.held().values() if e}
-            for d in frame.detections:
-                if d.entity_id in held:
-                    continue   # an object in the hand is no table entity (its plane estimate is wrong)
+            for d in table_detections(frame.detections, self.world.held().values()):
                 msg.detections.append(M.Detection(
                     entity_id=int(d.entity_id), kind=int(d.kind),
                     position=to_point((d.estimate_xy[0], d.estimate_xy[1], W.TABLE_Z)),

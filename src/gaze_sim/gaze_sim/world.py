@@ -43,16 +43,18 @@ from gaze_common import condition_table
 from gaze_common.vocabulary import (
     CONDITION_RANGES,
     DEFAULT_CONDITIONS,
-    DEPTH_PLANES,
     KIND_CONTAINER,
     KIND_NAMES,
     KIND_OBJECT,
     SIDES,
 )
 from gaze_common.world_geometry import ICUB_TABLE
+from perception import labels as perception_labels
+from perception import shapes as perception_shapes
+from perception.core import Frame, Perception
 
 from ._bullet import pb
-from .camera import CameraFrame, EyeCamera, detect, extra_noise
+from .camera import CameraFrame, EyeCamera
 from .durations import DurationDraws, duration_stream
 from .gaze import GAZE_JOINTS, GazeController, GazeResult
 from .kinematics import Kinematics, slots
@@ -85,34 +87,19 @@ HOME_ARM_Q = np.array([0.0, 0.3, 0.0, 0.5, 0.0, 0.0, 0.0])
 TABLE_POSE = {s: np.array([0.26, sg * 0.13, HOVER_Z]) for s, sg in (("right", -1), ("left", 1))}
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
 #: each kind's known mid-height: where its outline (OUTLINES) is centred, and the plane
-#: its estimates are cast onto at the depth plane "mid_height"
-PLANE_Z = {KIND_OBJECT: TABLE_Z + OBJECT_HEIGHT / 2, KIND_CONTAINER: TABLE_Z + CONTAINER_HEIGHT / 2}
+#: its estimates are cast onto at the depth plane "mid_height" (perception.shapes)
+PLANE_Z = perception_shapes.plane_z(ICUB_TABLE)
 
 
 def cast_plane_z(depth_plane: str):
     """The z the camera casts its estimates onto at a trial's ``depth_plane``: the table
     top (``table``), or None, each entity's PLANE_Z (``mid_height``), as camera.detect's
-    ``cast_z`` takes it."""
-    if depth_plane not in DEPTH_PLANES:
-        raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {depth_plane!r}")
-    return TABLE_Z if depth_plane == "table" else None
+    ``cast_z`` takes it (perception.shapes.cast_plane_z)."""
+    return perception_shapes.cast_plane_z(depth_plane, ICUB_TABLE)
 
 
-def _outline(kind: int) -> np.ndarray:
-    """Outline points (M, 3) of an entity relative to (x, y, PLANE_Z[kind]): the rims of a
-    cylinder, the corners of a box; their projections' convex hull is its silhouette."""
-    if kind == KIND_OBJECT:
-        a = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
-        ring = np.column_stack([OBJECT_RADIUS * np.cos(a), OBJECT_RADIUS * np.sin(a)])
-        return np.vstack([np.column_stack([ring, np.full(len(a), dz)])
-                          for dz in (-OBJECT_HEIGHT / 2, OBJECT_HEIGHT / 2)])
-    h = CONTAINER_SIZE / 2
-    return np.array([[sx * h, sy * h, dz] for sx in (-1, 1) for sy in (-1, 1)
-                     for dz in (-CONTAINER_HEIGHT / 2, CONTAINER_HEIGHT / 2)])
-
-
-#: the camera's silhouette fit of partial views (camera.detect ``shapes``)
-OUTLINES = {k: _outline(k) for k in (KIND_OBJECT, KIND_CONTAINER)}
+#: the camera's silhouette fit of partial views (camera.detect ``shapes``; perception.shapes)
+OUTLINES = perception_shapes.outlines(ICUB_TABLE)
 # collision groups: static (table, containers), free objects, held objects;
 # a held object passes through free objects, so carrying never knocks another one over
 _G_STATIC, _G_FREE, _G_HELD = 1, 2, 4
@@ -253,6 +240,7 @@ class TableWorld:
         self.gaze = GazeController(self.kin)
         self.arms = {s: ArmController(self, s, timing) for s in SIDES}
         self.camera: EyeCamera | None = None
+        self.perception = Perception(ICUB_TABLE)     # the paper's perception (perception.core)
         self.conditions = TrialConditions()
         self.t = 0.0
         self.steps = 0
@@ -274,7 +262,10 @@ class TableWorld:
         c = TrialConditions.make(conditions, **overrides)
         self.conditions = c
         ss = np.random.SeedSequence(int(c.seed))
-        self.rng_spawn, self.rng_noise = (np.random.default_rng(s) for s in ss.spawn(2))
+        self.rng_spawn = np.random.default_rng(ss.spawn(2)[0])
+        # perception's noise stream is the seed's second child (perception.noise.noise_stream)
+        self.perception.start_trial(c.seed, c.depth_plane, c.noise_factor, c.lens_k1)
+        self.rng_noise = self.perception.rng
         cam = self.camera
         if cam is None or (cam.hfov, cam.vfov) != (c.fov_horizontal, c.fov_vertical):
             self.camera = EyeCamera(c.fov_horizontal, c.fov_vertical, *self.image_size)
@@ -679,9 +670,10 @@ class TableWorld:
         self.kin.sync(self.q)
         return self.camera.pose(*self.kin.eye_pose())
 
-    def capture(self, observation_model=None, with_noise: bool = True) -> CameraFrame:
-        """Render the eye image and detect entities, cast onto the trial's depth plane,
-        with the trial's extra noise.
+    def capture(self, observation_model=None, with_noise: bool = True, detections: bool = True) -> CameraFrame:
+        """Render the eye image and detect entities with perception's core
+        (perception.core.Perception: cast onto the trial's depth plane, with the trial's
+        extra noise); ``detections`` False renders only (the perception node detects).
 
         Extra noise (k > 1) needs an observation model, of the trial's depth plane (the
         camera that made the estimate): the one passed here, else
@@ -691,27 +683,27 @@ class TableWorld:
         pos, rot = self.camera_pose()
         rgb, seg, depth = self.camera.render(self.client, pos, rot)
         self.frames += 1
-        plane = self.conditions.depth_plane
-        dets, seg_ent = detect(seg, self._body_entity, self.camera.intrinsics, pos, rot,
-                               self.conditions.lens_k1, depth,
-                               occluders=[self.entities[e].body for e in self.held().values() if e],
-                               shapes=OUTLINES, cast_z=cast_plane_z(plane))
-        model = observation_model if observation_model is not None else self.observation_model
-        k = self.conditions.noise_factor
-        fix = self.fixation_point
-        if with_noise and dets and model is not None and k > 1.0 and fix is not None:
-            model_plane = getattr(model, "depth_plane", None)
-            if model_plane is not None and model_plane != plane:
-                raise ValueError(f"the extra noise of a {plane} trial needs the {plane} observation "
-                                 f"model, not the {model_plane} one")
-            est = np.array([d.estimate_xy for d in dets])
-            noisy = extra_noise(model, pos, fix, est, k, self.rng_noise, [d.kind for d in dets])
-            dets = [type(d)(d.entity_id, d.kind, noisy[i], d.cut_by_border, d.pixel_count, d.centroid_px,
-                            d.occluded, d.behind_entity)
-                    for i, d in enumerate(dets)]
+        bodies = sorted(self._body_entity)
+        codes = self._label_codes(bodies)
+        frame = Frame(self.t, self.camera.intrinsics, pos, rot, self.fixation_point, rgb=rgb,
+                      labels=perception_labels.relabel(seg, bodies, codes), depth=depth)
+        dets = []
+        if detections:
+            model = observation_model if observation_model is not None else self.observation_model
+            dets = self.perception.detect(frame, held=[e for e in self.held().values() if e], known=codes,
+                                          observation_model=model, with_noise=with_noise)
+        seg_ent = np.where(frame.labels > 0, frame.labels & perception_labels.ID_MASK, 0).astype(np.int32)
         return CameraFrame(t=self.t, rgb=rgb, seg=seg_ent, table_mask=seg == self.table_body,
                            detections=dets, intrinsics=self.camera.intrinsics, camera_position=pos,
-                           camera_rotation=rot, fixation_point=fix)
+                           camera_rotation=rot, fixation_point=frame.fixation_point,
+                           labels=frame.labels, depth=depth)
+
+    def _label_codes(self, bodies):
+        """The label code (perception.labels) of each body's entity, in the order of ``bodies``."""
+        if not bodies:
+            return np.zeros(0, np.int32)
+        return perception_labels.label_code([self._body_entity[b][0] for b in bodies],
+                                            [self._body_entity[b][1] for b in bodies])
 
     def close(self) -> None:
         if self.client is not None and pb.isConnected(self.client):

@@ -1,0 +1,110 @@
+"""The paper's perception of one trial, ROS-free: what the simulator and the perception
+node both call (``perception:=internal`` and ``perception:=node`` make the same detections).
+
+Per frame: a segmenter's regions (``labels`` or ``colour``), the estimates of
+``estimate.measure`` (the table-plane cast through the lens model, the completion of
+partial views), the extra noise of k > 1 (``noise.extra_noise``, drawn for every
+detection of the frame in id order, the trial's stream ``noise.noise_stream``), and the
+table detections: an object in a hand is no table entity (its plane estimate is wrong),
+so it is dropped after the noise is drawn.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaze_common.world_geometry import ICUB_TABLE, WorldGeometry
+
+from . import labels as L
+from . import shapes
+from .estimate import Detection, measure
+from .lens import Intrinsics
+from .noise import extra_noise, noise_stream
+
+
+@dataclass
+class Frame:
+    """One eye image and the camera that took it: intrinsics, pose in ``base`` at the
+    image's stamp, the fixation point; ``labels`` (a label image, labels.py) for the
+    ``labels`` segmenter, ``rgb`` for ``colour``; ``depth`` (optional, nearer is smaller)
+    for the occlusion flags."""
+
+    t: float
+    intrinsics: Intrinsics
+    camera_position: np.ndarray
+    camera_rotation: np.ndarray
+    fixation_point: np.ndarray | None
+    rgb: np.ndarray | None = None
+    labels: np.ndarray | None = None
+    depth: np.ndarray | None = None
+
+
+class Perception:
+    """One trial's perception: the depth plane, the lens distortion ``lens_k1``, the
+    noise factor k with its model and stream, the world's outlines."""
+
+    def __init__(self, geometry: WorldGeometry = ICUB_TABLE):
+        self.set_geometry(geometry)
+        self.depth_plane, self.lens_k1, self.noise_factor = "table", 0.0, 1.0
+        self.observation_model = None
+        self.rng = noise_stream(0)
+
+    def set_geometry(self, geometry: WorldGeometry) -> None:
+        self.geometry = geometry
+        self.shapes = shapes.outlines(geometry)
+        self.plane_z = shapes.plane_z(geometry)
+
+    def start_trial(self, seed: int, depth_plane: str, noise_factor: float, lens_k1: float,
+                    observation_model=None, geometry: WorldGeometry | None = None) -> None:
+        """A new trial: its conditions, and the noise stream of its seed."""
+        shapes.cast_plane_z(depth_plane, self.geometry)           # refuses an unknown plane
+        if geometry is not None and geometry != self.geometry:
+            self.set_geometry(geometry)
+        self.depth_plane, self.noise_factor, self.lens_k1 = depth_plane, float(noise_factor), float(lens_k1)
+        self.observation_model = observation_model
+        self.rng = noise_stream(seed)
+
+    def regions(self, frame: Frame, known=None):
+        """``(regions, ids, kinds)`` of the labels segmenter (labels.segment)."""
+        if frame.labels is None:
+            raise ValueError("the labels segmenter needs a label image")
+        return L.segment(frame.labels, known)
+
+    def detect(self, frame: Frame, held=(), known=None, observation_model=None,
+               with_noise: bool = True) -> list:
+        """Every detection of the frame (sorted by id, the hands' objects among them),
+        with the trial's extra noise. ``held``: the entity ids the hands hold.
+
+        Extra noise (k > 1) needs an observation model, of the trial's depth plane (the
+        camera that made the estimate): ``observation_model``, else the trial's; without
+        one the estimates carry only the rendering error. A model that records another
+        plane is refused.
+        """
+        regions, ids, kinds = self.regions(frame, known)
+        held_regions = [int(r) + 1 for r in np.flatnonzero(np.isin(ids, list(held)))] if held else []
+        dets = measure(regions, ids, kinds, frame.intrinsics, frame.camera_position, frame.camera_rotation,
+                       self.plane_z, self.lens_k1, frame.depth, held=held_regions, shapes=self.shapes,
+                       cast_z=shapes.cast_plane_z(self.depth_plane, self.geometry))
+        model = observation_model if observation_model is not None else self.observation_model
+        k, fix = self.noise_factor, frame.fixation_point
+        if with_noise and dets and model is not None and k > 1.0 and fix is not None:
+            model_plane = getattr(model, "depth_plane", None)
+            if model_plane is not None and model_plane != self.depth_plane:
+                raise ValueError(f"the extra noise of a {self.depth_plane} trial needs the {self.depth_plane} "
+                                 f"observation model, not the {model_plane} one")
+            est = np.array([d.estimate_xy for d in dets])
+            noisy = extra_noise(model, frame.camera_position, fix, est, k, self.rng, [d.kind for d in dets])
+            dets = [dataclasses.replace(d, estimate_xy=noisy[i]) for i, d in enumerate(dets)]
+        return dets
+
+
+def table_detections(detections, held) -> list:
+    """The detections of table entities: an object in a hand is none (its plane estimate is
+    wrong: it is carried above the table)."""
+    held = {int(e) for e in held if e}
+    return [d for d in detections if d.entity_id not in held]
+
+
+__all__ = ["Detection", "Frame", "Perception", "table_detections"]
