@@ -17,8 +17,10 @@ import numpy as np
 
 from gaze_common.world_geometry import ICUB_TABLE, WorldGeometry
 
+from . import colour as C
 from . import labels as L
 from . import shapes
+from .association import Associator
 from .estimate import Detection, measure
 from .lens import Intrinsics
 from .noise import extra_noise, noise_stream
@@ -41,11 +43,20 @@ class Frame:
     depth: np.ndarray | None = None
 
 
-class Perception:
-    """One trial's perception: the depth plane, the lens distortion ``lens_k1``, the
-    noise factor k with its model and stream, the world's outlines."""
+SEGMENTERS = ("labels", "colour")
 
-    def __init__(self, geometry: WorldGeometry = ICUB_TABLE):
+
+class Perception:
+    """One trial's perception: the segmenter (``labels`` or ``colour``, with its
+    associator), the depth plane, the lens distortion ``lens_k1``, the noise factor k
+    with its model and stream, the world's outlines."""
+
+    def __init__(self, geometry: WorldGeometry = ICUB_TABLE, segmenter: str = "labels",
+                 palette: C.Palette = C.DEFAULT_PALETTE, gates: C.Gates = C.DEFAULT_GATES):
+        if segmenter not in SEGMENTERS:
+            raise ValueError(f"segmenter must be one of {', '.join(SEGMENTERS)}, got {segmenter!r}")
+        self.segmenter, self.palette, self.gates = segmenter, palette, gates
+        self.associator = Associator()
         self.set_geometry(geometry)
         self.depth_plane, self.lens_k1, self.noise_factor = "table", 0.0, 1.0
         self.observation_model = None
@@ -65,6 +76,7 @@ class Perception:
         self.depth_plane, self.noise_factor, self.lens_k1 = depth_plane, float(noise_factor), float(lens_k1)
         self.observation_model = observation_model
         self.rng = noise_stream(seed)
+        self.associator.reset()
 
     def regions(self, frame: Frame, known=None):
         """``(regions, ids, kinds)`` of the labels segmenter (labels.segment)."""
@@ -73,21 +85,26 @@ class Perception:
         return L.segment(frame.labels, known)
 
     def detect(self, frame: Frame, held=(), known=None, observation_model=None,
-               with_noise: bool = True) -> list:
+               with_noise: bool = True, held_points=()) -> list:
         """Every detection of the frame (sorted by id, the hands' objects among them),
-        with the trial's extra noise. ``held``: the entity ids the hands hold.
+        with the trial's extra noise. ``held``: the entity ids the hands hold;
+        ``held_points`` (colour): where those hands' grasp points are (base, (N, 3)).
 
         Extra noise (k > 1) needs an observation model, of the trial's depth plane (the
         camera that made the estimate): ``observation_model``, else the trial's; without
         one the estimates carry only the rendering error. A model that records another
         plane is refused.
         """
-        regions, ids, kinds = self.regions(frame, known)
-        held_regions = [int(r) + 1 for r in np.flatnonzero(np.isin(ids, list(held)))] if held else []
-        dets = measure(regions, ids, kinds, frame.intrinsics, frame.camera_position, frame.camera_rotation,
-                       self.plane_z, self.lens_k1, frame.depth, held=held_regions, shapes=self.shapes,
-                       cast_z=shapes.cast_plane_z(self.depth_plane, self.geometry))
         model = observation_model if observation_model is not None else self.observation_model
+        cast_z = shapes.cast_plane_z(self.depth_plane, self.geometry)
+        if self.segmenter == "colour":
+            dets = self._colour(frame, held, held_points, model, cast_z)
+        else:
+            regions, ids, kinds = self.regions(frame, known)
+            held_regions = [int(r) + 1 for r in np.flatnonzero(np.isin(ids, list(held)))] if held else []
+            dets = measure(regions, ids, kinds, frame.intrinsics, frame.camera_position, frame.camera_rotation,
+                           self.plane_z, self.lens_k1, frame.depth, held=held_regions, shapes=self.shapes,
+                           cast_z=cast_z)
         k, fix = self.noise_factor, frame.fixation_point
         if with_noise and dets and model is not None and k > 1.0 and fix is not None:
             model_plane = getattr(model, "depth_plane", None)
@@ -98,6 +115,29 @@ class Perception:
             noisy = extra_noise(model, frame.camera_position, fix, est, k, self.rng, [d.kind for d in dets])
             dets = [dataclasses.replace(d, estimate_xy=noisy[i]) for i, d in enumerate(dets)]
         return dets
+
+    def _colour(self, frame: Frame, held, held_points, model, cast_z) -> list:
+        """The colour segmenter's regions measured as the labels', then associated
+        (association.py); a held region takes its hand's entity id."""
+        if frame.rgb is None:
+            raise ValueError("the colour segmenter needs an RGB image")
+        seg = C.segment(frame.rgb, frame.intrinsics, frame.camera_position, frame.camera_rotation, self.plane_z,
+                        self.shapes, self.palette, self.gates, held_points)
+        n = len(seg.kinds)
+        if n == 0:
+            return []
+        dets = measure(seg.regions, np.arange(1, n + 1), seg.kinds, frame.intrinsics, frame.camera_position,
+                       frame.camera_rotation, self.plane_z, self.lens_k1, seg.depth, held=seg.held,
+                       shapes=self.shapes, cast_z=cast_z)
+        held = [int(e) for e in held if e]
+        in_hand = [d for d in dets if d.entity_id in seg.held]
+        free = [d for d in dets if d.entity_id not in seg.held]
+        ids = self.associator.associate(free, held, model, frame.camera_position, frame.fixation_point,
+                                        self.noise_factor)
+        out = [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids)]
+        # a region in a hand is that hand's object (one hand's object per region, in order)
+        out += [dataclasses.replace(d, entity_id=e) for d, e in zip(in_hand, held)]
+        return sorted(out, key=lambda d: d.entity_id)
 
 
 def table_detections(detections, held) -> list:

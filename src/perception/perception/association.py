@@ -1,0 +1,116 @@
+"""Data association: which entity a detection of the colour segmenter is.
+
+A real camera gives no ids, and the visual memory trusts the ids it is given (an object
+seen again under a new id would leave a ghost belief). The rule:
+
+    A detection z of kind c joins the entity e of kind c that makes it most likely,
+    among those within the gate, or starts a new entity. Entity e predicts z as
+    N(mu_e + b, S_e), S_e = Sigma_e + R: mu_e and Sigma_e its belief's weighted mean and
+    covariance (the memory's particles), b and R the observation model's error mean and
+    covariance at the view (k^2 Sigma_cell; without a model R = sigma_r^2 I, b = 0).
+    Its cost is the negative log-likelihood, d^2 / 2 + log det S_e / 2 (+ const), with the
+    Mahalanobis distance d^2 = (z - mu_e - b)^T S_e^-1 (z - mu_e - b). The gate:
+    d^2 <= GATE_CHI2 = 13.82, the 99.9 % quantile of chi^2 with 2 degrees of freedom
+    (one true association in a thousand falls outside it).
+
+One frame's detections are assigned jointly (the assignment of least total cost,
+scipy's linear_sum_assignment): two detections never join one entity, as two objects
+never share a place. Entities in a hand are no candidates (their belief is not where
+the object is). A new entity takes the next id above every id the associator has seen.
+Between two belief messages the associator keeps its own track of each entity: the last
+estimate joined, with R as its covariance.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+GATE_CHI2 = 13.815510557964274        # chi^2_2 quantile 0.999 = -2 ln(0.001)
+SIGMA_R = 0.01                        # m: a detection's own spread without a model
+
+
+@dataclass
+class Track:
+    entity_id: int
+    kind: int
+    mean: np.ndarray          # (2,)
+    cov: np.ndarray           # (2, 2)
+
+
+def belief_moments(particles_xy, weights):
+    """Weighted mean (2,) and covariance (2, 2) of a particle belief."""
+    p = np.asarray(particles_xy, float).reshape(-1, 2)
+    w = np.asarray(weights, float).ravel()
+    w = w / w.sum() if w.sum() > 0 else np.full(len(p), 1.0 / len(p))
+    mu = w @ p
+    d = p - mu
+    return mu, (d * w[:, None]).T @ d
+
+
+class Associator:
+    """The entities known to perception and the association of each frame's detections."""
+
+    def __init__(self, gate_chi2: float = GATE_CHI2, sigma_r: float = SIGMA_R):
+        self.gate_chi2, self.sigma_r = float(gate_chi2), float(sigma_r)
+        self.tracks: dict[int, Track] = {}
+        self.next_id = 1
+
+    def reset(self) -> None:
+        self.tracks, self.next_id = {}, 1
+
+    def set_beliefs(self, tracks) -> None:
+        """The memory's beliefs (Tracks) replace the associator's own of those entities; an
+        entity the memory no longer holds (placed, removed) is forgotten."""
+        self.tracks = {t.entity_id: t for t in tracks}
+        if self.tracks:
+            self.next_id = max(self.next_id, max(self.tracks) + 1)
+
+    def measurement(self, det_xy, kind, model, camera_xyz, fixation_xyz, k):
+        """(b, R) of a detection: the observation model's error mean and covariance there."""
+        if model is None or camera_xyz is None or fixation_xyz is None:
+            return np.zeros(2), self.sigma_r ** 2 * np.eye(2)
+        m = model.for_kind(kind) if hasattr(model, "for_kind") else model
+        mean, cov = m.error_mean_cov(np.asarray(camera_xyz, float), np.asarray(fixation_xyz, float),
+                                     np.asarray(det_xy, float).reshape(1, 2), k)
+        return np.asarray(mean).reshape(2), np.asarray(cov).reshape(2, 2)
+
+    def costs(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0):
+        """(D, T) negative log-likelihoods (inf outside the gate or the kind) and the track ids."""
+        held = {int(e) for e in held}
+        ids = [i for i in sorted(self.tracks) if i not in held]
+        cost = np.full((len(detections), len(ids)), np.inf)
+        for a, det in enumerate(detections):
+            b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
+            for j, e in enumerate(ids):
+                t = self.tracks[e]
+                if t.kind != det.kind:
+                    continue
+                s = t.cov + r
+                innov = np.asarray(det.estimate_xy, float) - t.mean - b
+                try:
+                    d2 = float(innov @ np.linalg.solve(s, innov))
+                except np.linalg.LinAlgError:
+                    continue
+                if d2 <= self.gate_chi2:
+                    cost[a, j] = 0.5 * d2 + 0.5 * float(np.log(np.linalg.det(s)))
+        return cost, ids
+
+    def associate(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0) -> list:
+        """The entity id of each detection (the rule above); the tracks take the estimates."""
+        cost, ids = self.costs(detections, held, model, camera_xyz, fixation_xyz, k)
+        out = [0] * len(detections)
+        if len(detections) and len(ids):
+            big = 1e9
+            rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, big))
+            for a, j in zip(rows, cols):
+                if np.isfinite(cost[a, j]):
+                    out[a] = ids[j]
+        for a, det in enumerate(detections):
+            if out[a] == 0:
+                out[a] = self.next_id
+                self.next_id += 1
+            b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
+            self.tracks[out[a]] = Track(out[a], det.kind, np.asarray(det.estimate_xy, float) - b, r)
+        return out

@@ -1,0 +1,221 @@
+"""The ``colour`` segmenter: entities from the RGB image alone, as a robot's camera gives it.
+
+What the robot knows: the colours of the task's objects and containers (``Palette``:
+hue ranges with a minimum saturation; the simulator's are a saturated red and blue on a
+brown table) and their sizes (the world's geometry: ``shapes.outlines``). No depth, no
+ids. Per frame:
+
+1. **Colour classes.** A pixel is of a kind when its hue lies in the kind's range and its
+   saturation and value exceed the minimums (HSV, OpenCV's 0-179 hue).
+2. **Connected components** (8-connected) of each class; components under
+   ``min_pixels`` are dropped (specks of the image's edges, not entities).
+3. **Size and shape gates.** A component's expected full-view area A_exp is that of the
+   kind's outline, projected from where the component's centroid casts onto the kind's
+   mid-height. An object component larger than ``split_ratio`` A_exp, or whose solidity
+   (area over convex hull area) is under ``min_solidity``, is two or more objects
+   touching in the image: it is split into n = max(round(area / A_exp), 2) parts by
+   k-means on its pixel coordinates (at most ``max_split``). A component of under
+   ``min_fraction`` A_exp that touches neither the image border nor another entity's
+   region is no entity (a fleck of colour, not an object hidden in part).
+4. **Who hides whom.** Without depth the nearer of two regions that share an edge is the
+   one whose cast lies nearer the camera (objects and containers stand on the table,
+   seen from above), and an object in a hand is nearer than everything (it is carried
+   above the table); it is found as the object region nearest the image of the hand's
+   grasp point (``held_points``: the robot knows where its hands are). A pseudo-depth
+   image of those distances goes to ``estimate.measure``, which then flags and completes
+   the partial views as it does with the simulator's depth buffer.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
+
+from .lens import Intrinsics, pixel_rays_to_plane, project_points
+
+
+@dataclass(frozen=True)
+class Palette:
+    """Each kind's colour: hue range (OpenCV hue 0-179, wrapping when lo > hi), minimum
+    saturation and value (0-255). The defaults are the simulator's red objects and blue
+    containers (gaze_sim/world.py)."""
+
+    object_hue: tuple = (170, 10)
+    container_hue: tuple = (100, 125)
+    min_saturation: int = 150
+    min_value: int = 40
+
+    def masks(self, rgb: np.ndarray) -> dict:
+        hsv = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3], dtype=np.uint8), cv2.COLOR_RGB2HSV)
+        h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+        strong = (s >= self.min_saturation) & (v >= self.min_value)
+        out = {}
+        for kind, (lo, hi) in ((KIND_OBJECT, self.object_hue), (KIND_CONTAINER, self.container_hue)):
+            in_hue = (h >= lo) & (h <= hi) if lo <= hi else (h >= lo) | (h <= hi)
+            out[kind] = strong & in_hue
+        return out
+
+
+@dataclass(frozen=True)
+class Gates:
+    """The segmenter's gates (module docstring, step 2-3)."""
+
+    min_pixels: int = 12
+    split_ratio: float = 1.5
+    min_solidity: float = 0.85
+    max_split: int = 4
+    min_fraction: float = 0.1
+
+
+DEFAULT_PALETTE = Palette()
+DEFAULT_GATES = Gates()
+
+
+def expected_area(kind: int, xy, z: float, outline: np.ndarray, intr: Intrinsics, cam_pos, cam_rot) -> float:
+    """Image area (px) of the kind's whole silhouette standing at table-plane ``xy``."""
+    pts = np.column_stack([xy[0] + outline[:, 0], xy[1] + outline[:, 1], z + outline[:, 2]])
+    uv, depth = project_points(pts, intr, cam_pos, cam_rot)
+    if not (depth > 0).all():
+        return float("nan")
+    return float(cv2.contourArea(cv2.convexHull(uv.astype(np.float32))))
+
+
+@dataclass
+class Segmentation:
+    """Regions of one frame: ``regions`` (H, W) int32 (r = 1..n, 0 none), ``kinds`` (n,),
+    a pseudo-``depth`` (H, W) float32 (metres from the camera of each region's cast;
+    the held object 0), and the ``held`` region numbers."""
+
+    regions: np.ndarray
+    kinds: np.ndarray
+    depth: np.ndarray
+    held: list
+
+
+def _cast(uv, z, intr, cam_pos, cam_rot):
+    pts, ok = pixel_rays_to_plane(np.atleast_2d(uv), intr, cam_pos, cam_rot, z)
+    return pts[0], bool(ok[0])
+
+
+def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, outlines: dict,
+            palette: Palette = DEFAULT_PALETTE, gates: Gates = DEFAULT_GATES, held_points=()) -> Segmentation:
+    """The colour segmentation of one RGB frame (module docstring)."""
+    h, w = rgb.shape[:2]
+    cam_pos = np.asarray(cam_pos, float)
+    regions = np.zeros((h, w), np.int32)
+    kinds, dist = [], []
+    n = 0
+    for kind, mask in palette.masks(rgb).items():
+        count, comp, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        for c in range(1, count):
+            area = int(stats[c, cv2.CC_STAT_AREA])
+            if area < gates.min_pixels:
+                continue
+            pix = comp == c
+            p, ok = _cast(cents[c], plane_z[kind], intr, cam_pos, cam_rot)
+            if not ok:
+                continue
+            a_exp = expected_area(kind, p[:2], plane_z[kind], outlines[kind], intr, cam_pos, cam_rot)
+            parts = [pix]
+            if kind == KIND_OBJECT and np.isfinite(a_exp) and a_exp > 0:
+                ys, xs = np.nonzero(pix)
+                hull = cv2.convexHull(np.column_stack([xs, ys]).astype(np.int32))
+                solidity = area / max(cv2.contourArea(hull) + 0.5 * cv2.arcLength(hull, True) + 1.0, 1.0)
+                k = int(round(area / a_exp))
+                if area > gates.split_ratio * a_exp or solidity < gates.min_solidity:
+                    k = min(max(k, 2), gates.max_split)
+                else:
+                    k = 1
+                if k > 1 and area >= 2 * k:
+                    parts = _split(xs, ys, k, (h, w))
+            for part in parts:
+                n += 1
+                regions[part] = n
+                kinds.append(kind)
+                ys, xs = np.nonzero(part)
+                q, _ = _cast([xs.mean(), ys.mean()], plane_z[kind], intr, cam_pos, cam_rot)
+                dist.append(float(np.linalg.norm(q - cam_pos)))
+    kinds = np.array(kinds, dtype=np.int64)
+    dist = np.array(dist, dtype=np.float32)
+    held = _held_regions(regions, kinds, held_points, intr, cam_pos, cam_rot)
+    if held:
+        dist[np.array(held) - 1] = 0.0
+    regions, kinds, dist, held = _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos,
+                                              cam_rot, gates)
+    depth = np.where(regions > 0, np.concatenate([[np.inf], dist])[regions], np.inf).astype(np.float32)
+    return Segmentation(regions, kinds, depth, held)
+
+
+def _split(xs, ys, k, shape):
+    """k parts of one component by k-means on its pixel coordinates (seeded: the same
+    image gives the same parts)."""
+    data = np.column_stack([xs, ys]).astype(np.float32)
+    cv2.setRNGSeed(0)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.1)
+    _, lab, _ = cv2.kmeans(data, k, None, crit, 3, cv2.KMEANS_PP_CENTERS)
+    parts = []
+    for j in range(k):
+        m = np.zeros(shape, bool)
+        sel = lab.ravel() == j
+        m[ys[sel], xs[sel]] = True
+        if m.any():
+            parts.append(m)
+    return parts
+
+
+def _held_regions(regions, kinds, held_points, intr, cam_pos, cam_rot):
+    """The object region nearest the image of each held point (within 40 px of it)."""
+    held = []
+    if len(held_points) == 0 or len(kinds) == 0:
+        return held
+    uv, z = project_points(np.asarray(held_points, float).reshape(-1, 3), intr, cam_pos, cam_rot)
+    ys, xs = np.nonzero(regions)
+    lab = regions[ys, xs]
+    obj = kinds[lab - 1] == KIND_OBJECT
+    for (u, v), depth in zip(uv, z):
+        if depth <= 0 or not obj.any():
+            continue
+        d2 = (xs[obj] - u) ** 2 + (ys[obj] - v) ** 2
+        i = int(np.argmin(d2))
+        if d2[i] <= 40.0 ** 2:
+            held.append(int(lab[obj][i]))
+    return sorted(set(held))
+
+
+def _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos, cam_rot, gates):
+    """Drop regions far under their kind's expected area that touch neither the border nor
+    another region (step 3), and renumber."""
+    if len(kinds) == 0:
+        return regions, kinds, dist, held
+    h, w = regions.shape
+    n = len(kinds) + 1
+    counts = np.bincount(regions.ravel(), minlength=n)
+    border = np.zeros(n, bool)
+    border[np.concatenate([regions[0], regions[-1], regions[:, 0], regions[:, -1]])] = True
+    touch = np.zeros(n, bool)
+    grown = cv2.dilate(regions.astype(np.float32), np.ones((3, 3), np.uint8))   # the largest neighbour label
+    shrunk = -cv2.dilate(-np.where(regions > 0, regions, n).astype(np.float32), np.ones((3, 3), np.uint8))
+    for a, b in ((regions, grown), (regions, shrunk)):
+        diff = (a > 0) & (b.astype(np.int64) != a) & (b.astype(np.int64) > 0) & (b.astype(np.int64) < n)
+        touch[a[diff]] = True
+    keep = np.ones(n, bool)
+    keep[0] = False
+    vv, uu = np.divmod(np.arange(h * w), w)
+    su = np.bincount(regions.ravel(), weights=uu, minlength=n)
+    sv = np.bincount(regions.ravel(), weights=vv, minlength=n)
+    for r in range(1, n):
+        if border[r] or touch[r] or counts[r] == 0:
+            continue
+        kind = int(kinds[r - 1])
+        p, ok = _cast([su[r] / counts[r], sv[r] / counts[r]], plane_z[kind], intr, cam_pos, cam_rot)
+        a_exp = expected_area(kind, p[:2], plane_z[kind], outlines[kind], intr, cam_pos, cam_rot) if ok else np.nan
+        if not ok or (np.isfinite(a_exp) and counts[r] < gates.min_fraction * a_exp):
+            keep[r] = False
+    if keep[1:].all():
+        return regions, kinds, dist, held
+    new = np.zeros(n, np.int32)
+    new[keep] = np.arange(1, int(keep.sum()) + 1)
+    return (new[regions], kinds[keep[1:]], dist[keep[1:]], [int(new[r]) for r in held if keep[r]])

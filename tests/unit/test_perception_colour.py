@@ -1,0 +1,217 @@
+"""The colour segmenter and the data association, on the simulator's rendered eye images
+with known truth: the labels segmenter's detections of the same frame (the simulator's
+own mask, noiseless) and the world's true positions."""
+
+import numpy as np
+import pytest
+
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
+from gaze_sim._bullet import pb
+from gaze_sim.world import CONTAINER_XY, HOVER_Z, TABLE_Z, TableWorld
+from perception import colour as C
+from perception.association import GATE_CHI2, Associator, Track, belief_moments
+from perception.core import Frame, Perception, table_detections
+from perception.estimate import Detection
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = TableWorld()
+    yield w
+    w.close()
+
+
+def look(w, xy, objects=(), seed=1):
+    """A world with ``objects`` placed, the gaze at ``xy`` on the table."""
+    w.reset(seed=seed, initial_objects=0)
+    ids = [w.place_object(p) for p in objects]
+    assert w.look_at([xy[0], xy[1], TABLE_Z]).accepted
+    assert w.run_until(lambda: w.gaze_motion_done, 3.0)
+    return ids
+
+
+def colour_of(frame, perception=None, held_points=(), held=()):
+    p = perception or Perception(segmenter="colour")
+    if perception is None:
+        p.start_trial(1, "table", 1.0, -0.4)
+    return p.detect(Frame(frame.t, frame.intrinsics, frame.camera_position, frame.camera_rotation,
+                          frame.fixation_point, rgb=frame.rgb), held=held, held_points=held_points)
+
+
+def match(truth, found):
+    """Each truth detection's nearest found one of its kind (by image centroid) and the
+    distance (px); every found one used once."""
+    out, used = {}, set()
+    for d in truth:
+        cands = [(np.hypot(c.centroid_px[0] - d.centroid_px[0], c.centroid_px[1] - d.centroid_px[1]), i)
+                 for i, c in enumerate(found) if c.kind == d.kind and i not in used]
+        assert cands, f"entity {d.entity_id} (kind {d.kind}) not found by colour"
+        px, i = min(cands)
+        used.add(i)
+        out[d.entity_id] = (found[i], px)
+    return out
+
+
+def test_full_views_give_the_labels_detections(world):
+    look(world, (0.26, 0.0), [(0.24, -0.10), (0.28, 0.10)])
+    f = world.capture(with_noise=False)
+    found = colour_of(f)
+    assert len(found) == len(f.detections) == 2
+    for d in f.detections:
+        c, px = match(f.detections, found)[d.entity_id]
+        assert px < 0.01 and c.pixel_count == d.pixel_count and not (c.cut_by_border or c.behind_entity)
+        assert np.hypot(*(c.estimate_xy - d.estimate_xy)) < 1e-6
+
+
+def test_two_objects_touching_are_split_and_completed(world):
+    a, b = look(world, (0.26, -0.2), [(0.26, -0.12), (0.26, -0.08)])   # 4 cm apart: radii 2 cm, touching
+    f = world.capture(with_noise=False)
+    objs = [d for d in f.detections if d.kind == KIND_OBJECT]
+    assert len(objs) == 2 and any(d.behind_entity for d in objs), "the objects do not overlap in the image"
+    found = [c for c in colour_of(f) if c.kind == KIND_OBJECT]
+    assert len(found) == 2, "one blob of two objects must be split in two"
+    m = match(objs, found)
+    for d in objs:
+        c, px = m[d.entity_id]
+        err = np.hypot(*(c.estimate_xy - d.estimate_xy))
+        print(f"touching: entity {d.entity_id} centroid {px:.2f} px, estimate {err * 1000:.2f} mm from the labels'")
+        assert px < 1.5 and err < 0.002
+    assert any(c.behind_entity for c, _ in m.values())       # the farther one is a partial view
+
+
+def test_an_object_partly_behind_a_container_is_flagged_and_completed(world):
+    cxy = CONTAINER_XY["right"]
+    (obj,) = look(world, cxy, [(cxy[0] + 0.08, cxy[1])])     # beyond the container, seen over its wall
+    f = world.capture(with_noise=False)
+    truth = {d.entity_id: d for d in f.detections}
+    assert truth[obj].behind_entity, "the container does not hide the object: not this test"
+    m = match(f.detections, colour_of(f))
+    c, px = m[obj]
+    assert c.behind_entity and not c.occluded
+    assert px < 0.5 and np.hypot(*(c.estimate_xy - truth[obj].estimate_xy)) < 0.001
+    cont = next(d for d in f.detections if d.kind == KIND_CONTAINER)
+    assert not m[cont.entity_id][0].behind_entity         # the nearer one is whole
+
+
+def test_an_object_in_the_hand_over_a_container_is_the_hands_and_occludes_it(world):
+    w = world
+    cxy = CONTAINER_XY["right"]
+    (obj,) = look(w, cxy, [(0.24, -0.10)])
+    cont = next(e.entity_id for e in w.containers() if e.side == "right")
+    held_at = [cxy[0] - 0.03, cxy[1], HOVER_Z - 0.03]
+    pb.resetBasePositionAndOrientation(w.entities[obj].body, held_at, [0, 0, 0, 1], physicsClientId=w.client)
+    w.arms["right"].held = obj
+    try:
+        f = w.capture(with_noise=False)
+    finally:
+        w.arms["right"].held = 0
+    truth = {d.entity_id: d for d in f.detections}
+    assert truth[cont].occluded, "the held object does not hide the container: not this test"
+    p = Perception(segmenter="colour")
+    p.start_trial(1, "table", 1.0, w.conditions.lens_k1)
+    found = {d.entity_id: d for d in colour_of(f, p, held_points=[held_at], held=[obj])}
+    assert obj in found, "the region in the hand takes the hand's entity id"
+    conts = [d for d in found.values() if d.kind == KIND_CONTAINER]
+    assert len(conts) == 1 and conts[0].occluded and not conts[0].behind_entity
+    err = np.hypot(*(conts[0].estimate_xy - truth[cont].estimate_xy))
+    print(f"container behind the hand's object: {err * 1000:.2f} mm from the labels' estimate")
+    assert err < 0.002
+    assert obj not in {d.entity_id for d in table_detections(found.values(), [obj])}
+    # the control: without the hand's point the object is taken for a table object (cast far
+    # beyond it, so behind the container) and nothing flags the container as occluded
+    blind = colour_of(f)
+    assert not any(d.kind == KIND_CONTAINER and d.occluded for d in blind)
+
+
+def test_an_object_cut_by_the_image_border_is_flagged_and_completed(world):
+    w = world
+    obj_xy = (0.26, -0.10)
+    for dy in np.arange(0.10, 0.30, 0.01):        # move the gaze away until the border cuts the object
+        (obj,) = look(w, (0.26, obj_xy[1] + dy), [obj_xy])
+        f = w.capture(with_noise=False)
+        d = next((x for x in f.detections if x.entity_id == obj), None)
+        if d is not None and d.cut_by_border and 300 < d.pixel_count < 1500:
+            break
+    else:
+        pytest.fail("no fixation cut the object by the border")
+    c, px = match([d], colour_of(f))[obj]
+    err = np.hypot(*(c.estimate_xy - d.estimate_xy))
+    print(f"cut by the border ({d.pixel_count} px): centroid {px:.2f} px, estimate {err * 1000:.2f} mm")
+    assert c.cut_by_border and c.pixel_count == d.pixel_count and px < 0.5 and err < 0.001
+
+
+def test_a_fleck_of_colour_is_no_entity(world):
+    look(world, (0.26, 0.0), [(0.24, -0.10)])
+    f = world.capture(with_noise=False)
+    rgb = f.rgb.copy()
+    rgb[60:63, 150:156] = (217, 38, 25)         # 18 red pixels on the table, far from anything
+    found = colour_of(type(f)(**{**f.__dict__, "rgb": rgb}))
+    assert [d.kind for d in found] == [KIND_OBJECT]
+    gates = C.Gates(min_fraction=0.0)
+    seg = C.segment(rgb, f.intrinsics, f.camera_position, f.camera_rotation,
+                    Perception().plane_z, Perception().shapes, gates=gates)
+    assert len(seg.kinds) == 2                  # the control: without the gate it is a region
+
+
+def det(kind, xy):
+    return Detection(0, kind, np.asarray(xy, float), False, 100, (0.0, 0.0))
+
+
+def test_association_keeps_identities_starts_new_ones_and_never_joins_two():
+    a = Associator(sigma_r=0.003)             # the gate: 1.6 cm about a track of its own
+    ids = a.associate([det(KIND_OBJECT, (0.25, -0.10)), det(KIND_OBJECT, (0.25, -0.06)),
+                       det(KIND_CONTAINER, (0.26, -0.30))])
+    assert ids == [1, 2, 3]
+    # seen again, a little off and in another order: the same entities
+    assert a.associate([det(KIND_CONTAINER, (0.262, -0.301)), det(KIND_OBJECT, (0.251, -0.061)),
+                        det(KIND_OBJECT, (0.249, -0.099))]) == [3, 2, 1]
+    # two detections near one entity: one joins it, the other is new
+    ids = a.associate([det(KIND_OBJECT, (0.251, -0.100)), det(KIND_OBJECT, (0.252, -0.101))])
+    assert sorted(ids)[0] == 1 and max(ids) == 4
+    # a kind never joins another kind's entity; outside the gate is a new entity
+    assert a.associate([det(KIND_CONTAINER, (0.25, -0.06))]) == [5]
+    assert a.associate([det(KIND_OBJECT, (0.40, 0.20))]) == [6]
+
+
+def test_the_gate_is_the_mahalanobis_distance_under_the_belief_and_the_measurement():
+    a = Associator(sigma_r=0.01)
+    a.set_beliefs([Track(7, KIND_OBJECT, np.array([0.25, 0.0]), np.diag([0.01 ** 2, 0.01 ** 2]))])
+    s = np.sqrt(2 * 0.01 ** 2)                        # the predicted spread per axis
+    inside = 0.999 * np.sqrt(GATE_CHI2) * s
+    assert a.associate([det(KIND_OBJECT, (0.25 + inside, 0.0))]) == [7]
+    a.set_beliefs([Track(7, KIND_OBJECT, np.array([0.25, 0.0]), np.diag([0.01 ** 2, 0.01 ** 2]))])
+    assert a.associate([det(KIND_OBJECT, (0.25 + 1.002 * np.sqrt(GATE_CHI2) * s, 0.0))]) == [8]
+    # a held entity is no candidate
+    a.set_beliefs([Track(7, KIND_OBJECT, np.array([0.25, 0.0]), np.diag([1e-4, 1e-4]))])
+    assert a.associate([det(KIND_OBJECT, (0.25, 0.0))], held=[7]) == [9]
+
+
+def test_belief_moments_are_the_weighted_particles():
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    mu, cov = belief_moments(p, [0.5, 0.25, 0.25])
+    assert np.allclose(mu, [0.5, 0.5])
+    assert np.allclose(cov, np.cov(p.T, aweights=[0.5, 0.25, 0.25], bias=True))
+
+
+def test_identities_hold_across_fixations_on_the_simulator(world):
+    """Eight fixations over a table of six objects: colour's ids map one to one onto
+    the simulator's (no identity switch, no ghost entity)."""
+    w = world
+    objs = look(w, (0.26, 0.0), [(0.23, -0.15), (0.27, -0.08), (0.24, 0.05), (0.29, 0.12), (0.25, 0.2),
+                                 (0.28, -0.2)])
+    p = Perception(segmenter="colour")
+    p.start_trial(1, "table", 1.0, w.conditions.lens_k1)
+    pairs = set()
+    for xy in [(0.26, 0.0), (0.25, -0.15), (0.28, 0.15), (0.26, -0.28), (0.26, 0.28), (0.3, 0.0),
+               (0.22, -0.05), (0.26, 0.0)]:
+        assert w.look_at([xy[0], xy[1], TABLE_Z]).accepted
+        w.run_until(lambda: w.gaze_motion_done, 3.0)
+        f = w.capture(with_noise=False)
+        big = [d for d in f.detections if d.pixel_count >= C.Gates().min_pixels]   # colour drops slivers
+        for tid, (c, _) in match(big, colour_of(f, p)).items():
+            pairs.add((tid, c.entity_id))
+    truth_to_colour = {}
+    for tid, cid in pairs:
+        truth_to_colour.setdefault(tid, set()).add(cid)
+    assert all(len(v) == 1 for v in truth_to_colour.values()), f"identity switches: {truth_to_colour}"
+    assert len({c for _, c in pairs}) == len(truth_to_colour) >= len(objs)
