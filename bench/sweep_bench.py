@@ -9,7 +9,8 @@ and at ``--jobs`` = the cores it may use), and takes the best. Prints JSON lines
 {"name", "value", "unit"} on stdout:
 
   sweep.sim_s_per_wall_s.baseline   single executor, --jobs 1
-  sweep.sim_s_per_wall_s.<setting>  each other setting (e.g. events_jobs1, composed_events_lean_jobs2)
+  sweep.sim_s_per_wall_s.<setting>  each other setting (e.g. events_jobs1, composed_events_lean_jobs2;
+                                    *_perception_node_*: detection in the perception node, its cost)
   sweep.sim_s_per_wall_s            the best setting
   sweep.speedup                     best / baseline (the issue's goal: >= 2.5)
   sweep.best                        which setting that was
@@ -79,12 +80,16 @@ def settings_for(jobs):
     """(name, jobs, GraphOptions) of the baseline, then of every setting it is compared with."""
     events, composed = GraphOptions("events"), GraphOptions("events", compose=True)
     lean = GraphOptions("events", compose=True, lean=True)
+    # the cost of the perception node (detection out of the simulator: perception_mode:=node)
+    node = GraphOptions("events", compose=True, lean=True, perception_node=True)
     settings = [("baseline", 1, GraphOptions()), ("events_jobs1", 1, events),
-                ("composed_events_jobs1", 1, composed), ("composed_events_lean_jobs1", 1, lean)]
+                ("composed_events_jobs1", 1, composed), ("composed_events_lean_jobs1", 1, lean),
+                ("composed_events_lean_perception_node_jobs1", 1, node)]
     if jobs > 1:
         n = jobs
         settings += [(f"single_jobs{n}", n, GraphOptions()), (f"events_jobs{n}", n, events),
-                     (f"composed_events_jobs{n}", n, composed), (f"composed_events_lean_jobs{n}", n, lean)]
+                     (f"composed_events_jobs{n}", n, composed), (f"composed_events_lean_jobs{n}", n, lean),
+                     (f"composed_events_lean_perception_node_jobs{n}", n, node)]
     return settings
 
 
@@ -124,7 +129,8 @@ def main(argv=None):
             rates[name].append(rate)
             digests.append((name, d))
     median = {name: statistics.median(r) for name, r in rates.items()}
-    best = max((n for n in median if n != "baseline"), key=median.get)
+    # the perception node is a way to run, not a speed-up: never "best"
+    best = max((n for n in median if n != "baseline" and "perception_node" not in n), key=median.get)
     emit("sweep.sim_s_per_wall_s.baseline", round(median["baseline"], 3), "sim s / wall s")
     for name, *_ in settings[1:]:
         emit(f"sweep.sim_s_per_wall_s.{name}", round(median[name], 3), "sim s / wall s")

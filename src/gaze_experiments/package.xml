@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>gaze_interfaces</exec_depend>
   <exec_depend>gaze_common</exec_depend>
+  <exec_depend>perception</exec_depend>
   <exec_depend>gaze_sim</exec_depend>
   <exec_depend>visual_memory</exec_depend>
   <exec_depend>gaze_controller</exec_depend>

@@ -21,6 +21,8 @@ setup(
     description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "perception = perception.perception_node:main",
+        ],
     },
 )

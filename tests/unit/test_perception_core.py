@@ -75,3 +75,13 @@ def test_a_perception_of_its_own_makes_the_simulators_detections(plane):
                 assert np.array_equal(a.estimate_xy, b.estimate_xy) and a == Detection(
                     b.entity_id, b.kind, a.estimate_xy, b.cut_by_border, b.pixel_count, b.centroid_px,
                     b.occluded, b.behind_entity)
+
+
+def test_the_quaternion_gives_pybullets_own_matrix_bit_for_bit():
+    from gaze_sim._bullet import pb
+    from perception.lens import rotation_of_quaternion
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        q = rng.standard_normal(4)
+        q /= np.linalg.norm(q)
+        assert np.array_equal(rotation_of_quaternion(q), np.array(pb.getMatrixFromQuaternion(list(q))).reshape(3, 3))

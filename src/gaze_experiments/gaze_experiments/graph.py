@@ -33,7 +33,9 @@ NODES = (
     ("left_arm_executive", "arm_executive.executive_node", "ArmExecutiveNode",
      ("-r", "__node:=left_arm_executive", "-p", "arm:=left")),
 )
-NAMES = tuple(n for n, *_ in NODES)
+#: with --perception-node: the perception node beside them (gaze_sim's perception_mode node)
+PERCEPTION = ("perception", "perception.perception_node", "PerceptionNode", ())
+NAMES = tuple(n for n, *_ in NODES) + (PERCEPTION[0],)
 
 
 def parse_args(argv):
@@ -42,12 +44,16 @@ def parse_args(argv):
     ap.add_argument("--node-args", nargs=2, action="append", default=[], metavar=("NODE", "ARGS"),
                     help="ROS arguments for one node only, one string (shell words), "
                          f"e.g. --node-args gaze_sim '-p autostart:=false'; NODE: {', '.join(NAMES)}")
+    ap.add_argument("--perception-node", action="store_true",
+                    help="also compose the perception node (give gaze_sim -p perception_mode:=node)")
     ns = ap.parse_args(argv)
     own = {n: [] for n in NAMES}
     for name, words in ns.node_args:
         if name not in own:
             ap.error(f"--node-args: unknown node {name!r}; the graph's nodes: {', '.join(NAMES)}")
         own[name] += shlex.split(words)
+    if not ns.perception_node:
+        own.pop(PERCEPTION[0])
     return own
 
 
@@ -56,7 +62,7 @@ def make_nodes(own):
     from gaze_common.rosnode import close_nodes
     nodes = []
     try:
-        for name, module, cls, fixed in NODES:
+        for name, module, cls, fixed in NODES + ((PERCEPTION,) if PERCEPTION[0] in own else ()):
             factory = getattr(importlib.import_module(module), cls)
             args = [*fixed, *own.get(name, ())]
             nodes.append(factory(cli_args=["--ros-args", *args]) if args else factory())

@@ -68,6 +68,8 @@ from gaze_sim.option_server import OptionServers, answer, finite
 from gaze_sim.score import ScoreChanges, score_fields
 from perception.core import table_detections
 
+PERCEPTION_MODES = ("internal", "node")
+
 PARAMS = [
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
     Param("clock_step_s", 0.05, "sim time between /clock messages (at most: a decision point comes at its "
@@ -91,6 +93,10 @@ PARAMS = [
           choices=GAZE_MODES, read_only=True),
     Param("digest_events_file", "", "append each trial's digest events, one per line, to this file at the "
           "trial's end ('' = none): two trials whose digests differ diff to their first difference"),
+    Param("perception_mode", "internal", "who detects: internal (this node, with the perception package's core: "
+          "the default, for sweep speed) or node (the perception node: this node publishes /camera/labels, "
+          "/camera/depth and /camera/pose with every fixation's image, and no detections)",
+          choices=PERCEPTION_MODES, read_only=True),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
     Param("image_rate_hz", 0.0, "extra image rate for viewing, sim time (0: fixations only)", 0.0, 30.0),
     Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time), only while subscribed", 0.1, 100.0),
@@ -156,8 +162,17 @@ class SimNode(Node):
         self.conditions_pub = self.create_publisher(M.TrialConditions, "/trial/conditions", LATCHED)
         self.det_pub = self.create_publisher(M.Detections, "/camera/detections", DECISION_QOS)
         self.fixation_frame = None      # the last frame at a fixation: sent again with its point
-        self.image_pub = self.create_publisher(Image, "/camera/image_raw", 2)
-        self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", 2)
+        # perception:=node: every fixation's frame goes to the perception node whole (reliable,
+        # deep enough for the frames of a held point); the viewers' images stay best effort
+        self.node_perception = p["perception_mode"] == "node"
+        image_qos = DECISION_QOS if self.node_perception else 2
+        self.image_pub = self.create_publisher(Image, "/camera/image_raw", image_qos)
+        self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", image_qos)
+        if self.node_perception:
+            from geometry_msgs.msg import PoseStamped
+            self.labels_pub = self.create_publisher(Image, "/camera/labels", DECISION_QOS)
+            self.depth_pub = self.create_publisher(Image, "/camera/depth", DECISION_QOS)
+            self.pose_pub = self.create_publisher(PoseStamped, "/camera/pose", DECISION_QOS)
         self.gaze_pub = self.create_publisher(M.GazeState, "/gaze/state", 10)
         self.truth_pub = self.create_publisher(M.GroundTruth, "/ground_truth", 10)
         from sensor_msgs.msg import JointState
@@ -475,9 +490,12 @@ class SimNode(Node):
         self.t_fixation_done = self.world.t
         self._fixation_now = True
         t0 = time.monotonic()
-        frame = self.world.capture()
+        frame = self.world.capture(detections=not self.node_perception)
         self.sim_clock.wall["camera"] += time.monotonic() - t0
-        self.publish_frame(frame, at_fixation=True, detections=True)
+        if self.node_perception:
+            self.publish_node_frame(frame)
+        else:
+            self.publish_frame(frame, at_fixation=True, detections=True)
         self.publish_gaze_state()
 
     def oculomotor_msg(self, frame=None):
@@ -517,19 +535,45 @@ class SimNode(Node):
         # Converting a 230 KB image costs milliseconds: only when someone looks.
         if (self.p["publish_image"] and frame.rgb is not None
                 and self.image_pub.get_subscription_count() + self.info_pub.get_subscription_count()):
-            h, w = frame.rgb.shape[:2]
-            img = Image(height=h, width=w, encoding="rgb8", is_bigendian=0, step=3 * w)
+            self.publish_image(frame, stamp)
+
+    def publish_image(self, frame, stamp):
+        h, w = frame.rgb.shape[:2]
+        img = Image(height=h, width=w, encoding="rgb8", is_bigendian=0, step=3 * w)
+        img.header.stamp, img.header.frame_id = stamp, "r_eye_camera"
+        img.data = np.ascontiguousarray(frame.rgb[:, :, :3], dtype=np.uint8).tobytes()
+        self.image_pub.publish(img)
+        intr = frame.intrinsics
+        info = CameraInfo(height=h, width=w, distortion_model="plumb_bob")
+        info.header = img.header
+        info.d = [float(self.world.conditions.lens_k1), 0.0, 0.0, 0.0, 0.0]
+        info.k = [intr.fx, 0.0, intr.cx, 0.0, intr.fy, intr.cy, 0.0, 0.0, 1.0]
+        info.p = [intr.fx, 0.0, intr.cx, 0.0, 0.0, intr.fy, intr.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+        info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        self.info_pub.publish(info)
+
+    def publish_node_frame(self, frame):
+        """perception:=node: what the perception node detects from, in the order it expects
+        (perception_node's doc): the hands (now, not at their option's end: a grasp holds
+        its object from the magnet on), the image, its camera info, the label image, the
+        depth buffer and the camera's pose; the decision point follows."""
+        from geometry_msgs.msg import PoseStamped
+        for side in SIDES:
+            self.publish_hand_state(side)
+        stamp = s_to_time(frame.t)
+        self.publish_image(frame, stamp)
+        h, w = frame.labels.shape
+        for pub, data, enc in ((self.labels_pub, frame.labels, "32SC1"), (self.depth_pub, frame.depth, "32FC1")):
+            img = Image(height=h, width=w, encoding=enc, is_bigendian=0, step=4 * w)
             img.header.stamp, img.header.frame_id = stamp, "r_eye_camera"
-            img.data = np.ascontiguousarray(frame.rgb[:, :, :3], dtype=np.uint8).tobytes()
-            self.image_pub.publish(img)
-            intr = frame.intrinsics
-            info = CameraInfo(height=h, width=w, distortion_model="plumb_bob")
-            info.header = img.header
-            info.d = [float(self.world.conditions.lens_k1), 0.0, 0.0, 0.0, 0.0]
-            info.k = [intr.fx, 0.0, intr.cx, 0.0, intr.fy, intr.cy, 0.0, 0.0, 1.0]
-            info.p = [intr.fx, 0.0, intr.cx, 0.0, 0.0, intr.fy, intr.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
-            info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-            self.info_pub.publish(info)
+            img.data = np.ascontiguousarray(data).astype("<" + data.dtype.str[1:], copy=False).tobytes()
+            pub.publish(img)
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, "base"
+        pose.pose.position = to_point(frame.camera_position)
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = self.world.camera_quaternion()
+        self.pose_pub.publish(pose)
 
     def publish_gaze_state(self):
         if not self.gaze_pub.get_subscription_count():

@@ -59,7 +59,7 @@ from .durations import DurationDraws, duration_stream
 from .gaze import GAZE_JOINTS, GazeController, GazeResult
 from .kinematics import Kinematics, slots
 from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult
-from .robot_model import ACTIVE_JOINTS, TORSO_JOINTS, connect_direct
+from .robot_model import ACTIVE_JOINTS, EYE_LINK, TORSO_JOINTS, connect_direct
 
 # the layout, defined once (gaze_common.world_geometry) and announced with every trial
 _G = ICUB_TABLE
@@ -669,6 +669,15 @@ class TableWorld:
         """Right-eye camera position and rotation now (columns: x right, y down, z axis)."""
         self.kin.sync(self.q)
         return self.camera.pose(*self.kin.eye_pose())
+
+    def camera_quaternion(self) -> tuple:
+        """The eye link's orientation (x, y, z, w) now, from which pybullet makes the camera
+        rotation (perception.lens.rotation_of_quaternion remakes it exactly)."""
+        self.kin.sync(self.q)
+        robot = self.kin.robot
+        st = pb.getLinkState(robot.body, robot.link_index[EYE_LINK], computeForwardKinematics=1,
+                             physicsClientId=robot.client)
+        return tuple(float(v) for v in st[5])
 
     def capture(self, observation_model=None, with_noise: bool = True, detections: bool = True) -> CameraFrame:
         """Render the eye image and detect entities with perception's core

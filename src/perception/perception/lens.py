@@ -79,3 +79,20 @@ def project_points(points_xyz, intr: Intrinsics, cam_pos, cam_rot):
     with np.errstate(divide="ignore", invalid="ignore"):
         uv = np.column_stack([intr.fx * p[:, 0] / z + intr.cx, intr.fy * p[:, 1] / z + intr.cy])
     return uv, z
+
+
+def rotation_of_quaternion(q) -> np.ndarray:
+    """The rotation matrix (3, 3) of a quaternion (x, y, z, w), by Bullet's own arithmetic
+    (btMatrix3x3::setRotation, operation for operation): the simulator's camera rotation is
+    pybullet's matrix of the eye link's quaternion, so a pose sent as a quaternion gives
+    the perception node the very matrix, bit for bit (tests/unit/test_perception_core.py)."""
+    x, y, z, w = (float(v) for v in q)
+    d = x * x + y * y + z * z + w * w
+    s = 2.0 / d
+    xs, ys, zs = x * s, y * s, z * s
+    wx, wy, wz = w * xs, w * ys, w * zs
+    xx, xy, xz = x * xs, x * ys, x * zs
+    yy, yz, zz = y * ys, y * zs, z * zs
+    return np.array([[1.0 - (yy + zz), xy - wz, xz + wy],
+                     [xy + wz, 1.0 - (xx + zz), yz - wx],
+                     [xz - wy, yz + wx, 1.0 - (xx + yy)]])

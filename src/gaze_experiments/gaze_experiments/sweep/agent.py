@@ -47,6 +47,8 @@ GRAPH = [  # name, package, executable, ros args (as tools/trial starts them)
     ("left_arm_executive", "arm_executive", "arm_executive",
      ["-r", "__node:=left_arm_executive", "-p", "arm:=left"]),
 ]
+#: the perception node, with GraphOptions.perception_node (gaze_sim then detects nothing)
+PERCEPTION = ("perception", "perception", "perception", [])
 COMPOSED = "graph"   # the process of a composed graph (gaze_experiments.graph: all five nodes)
 
 
@@ -99,7 +101,11 @@ class Graph:
 
     def names(self):
         """The processes of the graph: the five nodes, or the one that composes them."""
-        return [COMPOSED] if self.compose else [n for n, *_ in GRAPH]
+        return [COMPOSED] if self.compose else [n for n, *_ in self.graph()]
+
+    def graph(self):
+        """The graph's nodes: GRAPH, and the perception node if the options want it."""
+        return GRAPH + ([PERCEPTION] if self.options.perception_node else [])
 
     @staticmethod
     def holds_simulator(names):
@@ -127,12 +133,14 @@ class Graph:
     def argv(self, name):
         # The nodes get SIGTERM if the agent dies (a clean rclpy shutdown).
         if name == COMPOSED:
-            packages = dict.fromkeys(pkg for _, pkg, _, _ in GRAPH)    # each parameter file once
+            packages = dict.fromkeys(pkg for _, pkg, _, _ in self.graph())    # each parameter file once
             files = [a for pkg in packages if params_file(pkg) for a in ("--params-file", params_file(pkg))]
             files += [a for f in self.options.params_files for a in ("--params-file", f)]
-            own = [a for node, *_ in GRAPH for a in ("--node-args", node, shlex.join(self.node_args(node)))]
-            return pdeathsig_prefix("TERM") + ["ros2run", "gaze_experiments", "graph", *own, "--ros-args", *files]
-        _, pkg, exe, naming = next(g for g in GRAPH if g[0] == name)
+            own = [a for node, *_ in self.graph() for a in ("--node-args", node, shlex.join(self.node_args(node)))]
+            extra = ["--perception-node"] if self.options.perception_node else []
+            return pdeathsig_prefix("TERM") + ["ros2run", "gaze_experiments", "graph", *extra, *own,
+                                               "--ros-args", *files]
+        _, pkg, exe, naming = next(g for g in self.graph() if g[0] == name)
         ros_args = [*(naming or []), *self.node_args(name)]
         params = params_file(pkg)
         files = ["--params-file", params] if params else []

@@ -106,6 +106,9 @@ def add_backend_args(ap):
                     help="each graph publishes only what its nodes read: no periodic beliefs, arm "
                          "statuses or ground truth, /clock every 0.1 s (less CPU per trial, the same "
                          "trial digests; a viewer sees beliefs at decision points only)")
+    ap.add_argument("--perception-node", action="store_true",
+                    help="detection by the perception node beside the simulator (perception_mode:=node, "
+                         "labels segmenter) instead of inside it: the same trial digests, more CPU per trial")
     ap.add_argument("--params-file", action="append", default=[], metavar="FILE",
                     help="a ROS parameter file every node of the graphs gets after its own (repeatable), "
                          "e.g. /gaze_arbiter: ros__parameters: reward_timed.gaze_time_s: 0.5; it changes "
@@ -118,7 +121,8 @@ def graph_options(args):
     for f in files:
         if not os.path.isfile(f):
             raise ValueError(f"--params-file {f}: no such file")
-    return GraphOptions(executor=args.executor, compose=args.compose, lean=args.lean, params_files=files)
+    return GraphOptions(executor=args.executor, compose=args.compose, lean=args.lean, params_files=files,
+                        perception_node=bool(getattr(args, "perception_node", False)))
 
 
 def main(argv=None):

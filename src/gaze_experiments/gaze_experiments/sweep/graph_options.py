@@ -15,6 +15,9 @@ the lockstep the same seed gives the same trial digest whatever they are
   decision point's). A viewer attached to a lean graph sees beliefs and arm statuses at
   decision points only. Free-running (no lockstep) the nodes need the periodic messages:
   the sweep refuses --lean there.
+- ``perception_node``: detection by the perception node (``perception`` package, labels
+  segmenter) beside the simulator (``perception_mode:=node``) instead of inside it: the
+  same detections, the cost of a sixth node and of sending every fixation's images.
 - ``params_files``: ROS parameter files every node gets after its package's own (a node
   takes the entries of its own name, ``/gaze_arbiter:`` for a strategy's parameters such
   as ``reward_timed.gaze_time_s``). They change the trials: the results rows do not record
@@ -40,19 +43,21 @@ class GraphOptions:
     compose: bool = False
     lean: bool = False
     params_files: tuple = ()
+    perception_node: bool = False
 
     def __post_init__(self):
         # absolute, so that a worker started elsewhere (another cwd, a Ray actor) reads the same file
         object.__setattr__(self, "params_files", tuple(os.path.abspath(str(f)) for f in self.params_files))
         if self.executor not in EXECUTORS:
             raise ValueError(f"unknown executor {self.executor!r}; known: {', '.join(EXECUTORS)}")
-        for name in ("compose", "lean"):
+        for name in ("compose", "lean", "perception_node"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"graph option {name} must be true or false, got {getattr(self, name)!r}")
 
     def node_args(self, node):
         """ROS arguments these options give ``node`` (the executor reaches every node)."""
-        return [*(LEAN_ARGS.get(node, []) if self.lean else []), "-p", f"executor:={self.executor}"]
+        own = ["-p", "perception_mode:=node"] if self.perception_node and node == "gaze_sim" else []
+        return [*(LEAN_ARGS.get(node, []) if self.lean else []), *own, "-p", f"executor:={self.executor}"]
 
     def to_config(self):
         """A JSON-able dict (the agent's config, a Ray actor's)."""
@@ -67,6 +72,7 @@ class GraphOptions:
         """The sweep command-line flags that give these options."""
         return " ".join([f"--executor {self.executor}", *(["--compose"] if self.compose else []),
                          *(["--lean"] if self.lean else []),
+                         *(["--perception-node"] if self.perception_node else []),
                          *(f"--params-file {f}" for f in self.params_files)])
 
 

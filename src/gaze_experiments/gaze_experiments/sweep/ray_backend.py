@@ -43,7 +43,7 @@ from gaze_experiments.sweep.local import Worker, available_cores
 POLL_S = 1.0                # longest an actor's poll call blocks
 CPUS_PER_GRAPH = 1.0        # Ray CPUs an actor reserves: as many graphs per node as it has CPUs
 DOMAIN_TRIES = 40           # domains an actor tries on its machine before it gives up
-PACKAGES = ("gaze_common", "gaze_sim", "visual_memory", "gaze_controller", "arm_executive",
+PACKAGES = ("gaze_common", "perception", "gaze_sim", "visual_memory", "gaze_controller", "arm_executive",
             "gaze_experiments", "gaze_interfaces")
 DEPENDENCIES = ("numpy", "pybullet", "opencv-python-headless", "ray")
 LOOPBACK = ("127.0.0.1", "::ffff:127.0.0.1")
