@@ -10,7 +10,7 @@ from gaze_sim._bullet import pb
 from gaze_sim.world import CONTAINER_XY, HOVER_Z, TABLE_Z, TableWorld
 from perception import colour as C
 from perception.association import GATE_CHI2, Associator, Track, belief_moments
-from perception.core import Frame, Perception, table_detections
+from perception.core import Frame, Perception
 from perception.estimate import Detection
 
 
@@ -96,7 +96,7 @@ def test_an_object_partly_behind_a_container_is_flagged_and_completed(world):
 def test_an_object_in_the_hand_over_a_container_is_the_hands_and_occludes_it(world):
     w = world
     cxy = CONTAINER_XY["right"]
-    (obj,) = look(w, cxy, [(0.24, -0.10)])
+    (obj, _) = look(w, cxy, [(0.24, -0.10), (cxy[0] - 0.02, cxy[1] + 0.13)])   # one held, one on the table
     cont = next(e.entity_id for e in w.containers() if e.side == "right")
     held_at = [cxy[0] - 0.03, cxy[1], HOVER_Z - 0.03]
     pb.resetBasePositionAndOrientation(w.entities[obj].body, held_at, [0, 0, 0, 1], physicsClientId=w.client)
@@ -110,13 +110,12 @@ def test_an_object_in_the_hand_over_a_container_is_the_hands_and_occludes_it(wor
     p = Perception(segmenter="colour")
     p.start_trial(1, "table", 1.0, w.conditions.lens_k1)
     found = {d.entity_id: d for d in colour_of(f, p, held_points=[held_at], held=[obj])}
-    assert obj in found, "the region in the hand takes the hand's entity id"
+    assert [d.kind for d in found.values()].count(KIND_OBJECT) == 1, "the region in the hand is left out"
     conts = [d for d in found.values() if d.kind == KIND_CONTAINER]
     assert len(conts) == 1 and conts[0].occluded and not conts[0].behind_entity
     err = np.hypot(*(conts[0].estimate_xy - truth[cont].estimate_xy))
     print(f"container behind the hand's object: {err * 1000:.2f} mm from the labels' estimate")
     assert err < 0.002
-    assert obj not in {d.entity_id for d in table_detections(found.values(), [obj])}
     # the control: without the hand's point the object is taken for a table object (cast far
     # beyond it, so behind the container) and nothing flags the container as occluded
     blind = colour_of(f)

@@ -18,7 +18,10 @@ scipy's linear_sum_assignment): two detections never join one entity, as two obj
 never share a place. Entities in a hand are no candidates (their belief is not where
 the object is). A new entity takes the next id above every id the associator has seen.
 Between two belief messages the associator keeps its own track of each entity: the last
-estimate joined, with R as its covariance.
+estimate joined, with R as its covariance, growing by the memory's diffusion rate
+(DIFFUSION_VAR_PER_S: 1 cm of noise per 1.5 s, the paper's, as a variance per second)
+from the time it was seen, as an unseen belief spreads; a track that is not an entity of
+the memory's beliefs when they come is forgotten.
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ from scipy.optimize import linear_sum_assignment
 
 GATE_CHI2 = 13.815510557964274        # chi^2_2 quantile 0.999 = -2 ln(0.001)
 SIGMA_R = 0.01                        # m: a detection's own spread without a model
+DIFFUSION_VAR_PER_S = 0.01 ** 2 / 1.5  # m^2/s: the memory's diffusion, 1 cm per 1.5 s
 
 
 @dataclass
@@ -37,6 +41,7 @@ class Track:
     kind: int
     mean: np.ndarray          # (2,)
     cov: np.ndarray           # (2, 2)
+    t: float | None = None    # when that was its belief (s); None: a belief, it does not grow here
 
 
 def belief_moments(particles_xy, weights):
@@ -52,8 +57,10 @@ def belief_moments(particles_xy, weights):
 class Associator:
     """The entities known to perception and the association of each frame's detections."""
 
-    def __init__(self, gate_chi2: float = GATE_CHI2, sigma_r: float = SIGMA_R):
+    def __init__(self, gate_chi2: float = GATE_CHI2, sigma_r: float = SIGMA_R,
+                 diffusion_var_per_s: float = DIFFUSION_VAR_PER_S):
         self.gate_chi2, self.sigma_r = float(gate_chi2), float(sigma_r)
+        self.diffusion_var_per_s = float(diffusion_var_per_s)
         self.tracks: dict[int, Track] = {}
         self.next_id = 1
 
@@ -76,19 +83,25 @@ class Associator:
                                      np.asarray(det_xy, float).reshape(1, 2), k)
         return np.asarray(mean).reshape(2), np.asarray(cov).reshape(2, 2)
 
-    def costs(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0):
+    def track_cov(self, track, t):
+        """A track's covariance at time ``t``: its own, grown by the diffusion since its time."""
+        if track.t is None or t is None:
+            return track.cov
+        return track.cov + max(0.0, t - track.t) * self.diffusion_var_per_s * np.eye(2)
+
+    def costs(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0, t=None):
         """(D, T) negative log-likelihoods (inf outside the gate or the kind) and the track ids."""
-        held = {int(e) for e in held}
+        held, now = {int(e) for e in held}, t
         ids = [i for i in sorted(self.tracks) if i not in held]
         cost = np.full((len(detections), len(ids)), np.inf)
         for a, det in enumerate(detections):
             b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
             for j, e in enumerate(ids):
-                t = self.tracks[e]
-                if t.kind != det.kind:
+                track = self.tracks[e]
+                if track.kind != det.kind:
                     continue
-                s = t.cov + r
-                innov = np.asarray(det.estimate_xy, float) - t.mean - b
+                s = self.track_cov(track, now) + r
+                innov = np.asarray(det.estimate_xy, float) - track.mean - b
                 try:
                     d2 = float(innov @ np.linalg.solve(s, innov))
                 except np.linalg.LinAlgError:
@@ -97,9 +110,11 @@ class Associator:
                     cost[a, j] = 0.5 * d2 + 0.5 * float(np.log(np.linalg.det(s)))
         return cost, ids
 
-    def associate(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0) -> list:
-        """The entity id of each detection (the rule above); the tracks take the estimates."""
-        cost, ids = self.costs(detections, held, model, camera_xyz, fixation_xyz, k)
+    def associate(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0,
+                  t=None) -> list:
+        """The entity id of each detection (the rule above) in a frame of time ``t``; the
+        tracks take the estimates."""
+        cost, ids = self.costs(detections, held, model, camera_xyz, fixation_xyz, k, t)
         out = [0] * len(detections)
         if len(detections) and len(ids):
             big = 1e9
@@ -112,5 +127,5 @@ class Associator:
                 out[a] = self.next_id
                 self.next_id += 1
             b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
-            self.tracks[out[a]] = Track(out[a], det.kind, np.asarray(det.estimate_xy, float) - b, r)
+            self.tracks[out[a]] = Track(out[a], det.kind, np.asarray(det.estimate_xy, float) - b, r, t)
         return out

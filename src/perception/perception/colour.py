@@ -20,8 +20,10 @@ ids. Per frame:
 4. **Who hides whom.** Without depth the nearer of two regions that share an edge is the
    one whose cast lies nearer the camera (objects and containers stand on the table,
    seen from above), and an object in a hand is nearer than everything (it is carried
-   above the table); it is found as the object region nearest the image of the hand's
-   grasp point (``held_points``: the robot knows where its hands are). A pseudo-depth
+   above the table); it is found as the object component its silhouette overlaps most,
+   the kind's outline projected about where the hand holds it (``held_points``: the held
+   objects' centres, which the robot knows from its hand's pose), and is never split
+   (nearer, it looks larger than one on the table). A pseudo-depth
    image of those distances goes to ``estimate.measure``, which then flags and completes
    the partial views as it does with the simulator's depth buffer.
 """
@@ -108,19 +110,40 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
     regions = np.zeros((h, w), np.int32)
     kinds, dist = [], []
     n = 0
+    silhouettes = _held_silhouettes(held_points, (h, w), intr, cam_pos, cam_rot, outlines[KIND_OBJECT])
+    held = []
     for kind, mask in palette.masks(rgb).items():
         count, comp, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        # the component each held object's silhouette overlaps most is the hand's (never split:
+        # it is nearer, so larger, than an object on the table)
+        in_hand, hand_of = set(), {}
+        if kind == KIND_OBJECT:
+            for sil in silhouettes:
+                overlap = np.bincount(comp[sil], minlength=count)
+                overlap[0] = 0
+                c = int(np.argmax(overlap))
+                # at least half of the smaller of the two: a table object the silhouette only
+                # grazes (the hand's object out of view, or hidden) is not the hand's
+                if overlap[c] > 0 and overlap[c] >= 0.5 * min(stats[c, cv2.CC_STAT_AREA], int(sil.sum())):
+                    in_hand.add(c)
+                    hand_of[c] = cv2.dilate(sil.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
         for c in range(1, count):
             area = int(stats[c, cv2.CC_STAT_AREA])
             if area < gates.min_pixels:
                 continue
             pix = comp == c
             p, ok = _cast(cents[c], plane_z[kind], intr, cam_pos, cam_rot)
-            if not ok:
+            if not ok and c not in in_hand:
                 continue
-            a_exp = expected_area(kind, p[:2], plane_z[kind], outlines[kind], intr, cam_pos, cam_rot)
             parts = [pix]
-            if kind == KIND_OBJECT and np.isfinite(a_exp) and a_exp > 0:
+            if c in in_hand:
+                # the hand's object in front of a table object of its colour: one component;
+                # what lies outside its silhouette is that other object, a region of its own
+                rest = pix & ~hand_of[c]
+                if rest.sum() >= gates.min_pixels:
+                    parts = [pix & hand_of[c], rest]
+            a_exp = expected_area(kind, p[:2], plane_z[kind], outlines[kind], intr, cam_pos, cam_rot) if ok else np.nan
+            if kind == KIND_OBJECT and c not in in_hand and np.isfinite(a_exp) and a_exp > 0:
                 ys, xs = np.nonzero(pix)
                 hull = cv2.convexHull(np.column_stack([xs, ys]).astype(np.int32))
                 solidity = area / max(cv2.contourArea(hull) + 0.5 * cv2.arcLength(hull, True) + 1.0, 1.0)
@@ -131,18 +154,19 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
                     k = 1
                 if k > 1 and area >= 2 * k:
                     parts = _split(xs, ys, k, (h, w))
-            for part in parts:
+            for i_part, part in enumerate(parts):
                 n += 1
                 regions[part] = n
                 kinds.append(kind)
+                if c in in_hand and i_part == 0:
+                    held.append(n)
+                    dist.append(0.0)          # nearer than anything on the table
+                    continue
                 ys, xs = np.nonzero(part)
                 q, _ = _cast([xs.mean(), ys.mean()], plane_z[kind], intr, cam_pos, cam_rot)
                 dist.append(float(np.linalg.norm(q - cam_pos)))
     kinds = np.array(kinds, dtype=np.int64)
     dist = np.array(dist, dtype=np.float32)
-    held = _held_regions(regions, kinds, held_points, intr, cam_pos, cam_rot)
-    if held:
-        dist[np.array(held) - 1] = 0.0
     regions, kinds, dist, held = _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos,
                                               cam_rot, gates)
     depth = np.where(regions > 0, np.concatenate([[np.inf], dist])[regions], np.inf).astype(np.float32)
@@ -166,28 +190,23 @@ def _split(xs, ys, k, shape):
     return parts
 
 
-def _held_regions(regions, kinds, held_points, intr, cam_pos, cam_rot):
-    """The object region nearest the image of each held point (within 40 px of it)."""
-    held = []
-    if len(held_points) == 0 or len(kinds) == 0:
-        return held
-    uv, z = project_points(np.asarray(held_points, float).reshape(-1, 3), intr, cam_pos, cam_rot)
-    ys, xs = np.nonzero(regions)
-    lab = regions[ys, xs]
-    obj = kinds[lab - 1] == KIND_OBJECT
-    for (u, v), depth in zip(uv, z):
-        if depth <= 0 or not obj.any():
+def _held_silhouettes(held_points, shape, intr, cam_pos, cam_rot, outline):
+    """(H, W) bool masks: each held object's outline projected about its centre (none for
+    one behind the camera)."""
+    out = []
+    for centre in np.asarray(held_points, float).reshape(-1, 3):
+        uv, depth = project_points(centre + outline, intr, cam_pos, cam_rot)
+        if not (depth > 0).all():
             continue
-        d2 = (xs[obj] - u) ** 2 + (ys[obj] - v) ** 2
-        i = int(np.argmin(d2))
-        if d2[i] <= 40.0 ** 2:
-            held.append(int(lab[obj][i]))
-    return sorted(set(held))
+        mask = np.zeros(shape, np.uint8)
+        cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, lineType=cv2.LINE_8, shift=4)
+        out.append(mask > 0)
+    return out
 
 
 def _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos, cam_rot, gates):
     """Drop regions far under their kind's expected area that touch neither the border nor
-    another region (step 3), and renumber."""
+    another region nor are in a hand (step 3), and renumber."""
     if len(kinds) == 0:
         return regions, kinds, dist, held
     h, w = regions.shape
@@ -207,7 +226,7 @@ def _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos, c
     su = np.bincount(regions.ravel(), weights=uu, minlength=n)
     sv = np.bincount(regions.ravel(), weights=vv, minlength=n)
     for r in range(1, n):
-        if border[r] or touch[r] or counts[r] == 0:
+        if border[r] or touch[r] or counts[r] == 0 or r in held:
             continue
         kind = int(kinds[r - 1])
         p, ok = _cast([su[r] / counts[r], sv[r] / counts[r]], plane_z[kind], intr, cam_pos, cam_rot)

@@ -86,9 +86,11 @@ class Perception:
 
     def detect(self, frame: Frame, held=(), known=None, observation_model=None,
                with_noise: bool = True, held_points=()) -> list:
-        """Every detection of the frame (sorted by id, the hands' objects among them),
-        with the trial's extra noise. ``held``: the entity ids the hands hold;
-        ``held_points`` (colour): where those hands' grasp points are (base, (N, 3)).
+        """Every detection of the frame (sorted by id; with labels the hands' objects among
+        them, ``table_detections`` drops them; colour leaves them out itself, its ids
+        being its own), with the trial's extra noise. ``held``: the entity ids the hands hold;
+        ``held_points`` (colour): where the held objects' centres are (base, (N, 3): the
+        hand's grasp point and the grasp's known offset).
 
         Extra noise (k > 1) needs an observation model, of the trial's depth plane (the
         camera that made the estimate): ``observation_model``, else the trial's; without
@@ -118,7 +120,7 @@ class Perception:
 
     def _colour(self, frame: Frame, held, held_points, model, cast_z) -> list:
         """The colour segmenter's regions measured as the labels', then associated
-        (association.py); a held region takes its hand's entity id."""
+        (association.py); the regions of the hands' objects are left out."""
         if frame.rgb is None:
             raise ValueError("the colour segmenter needs an RGB image")
         seg = C.segment(frame.rgb, frame.intrinsics, frame.camera_position, frame.camera_rotation, self.plane_z,
@@ -129,14 +131,12 @@ class Perception:
         dets = measure(seg.regions, np.arange(1, n + 1), seg.kinds, frame.intrinsics, frame.camera_position,
                        frame.camera_rotation, self.plane_z, self.lens_k1, seg.depth, held=seg.held,
                        shapes=self.shapes, cast_z=cast_z)
-        held = [int(e) for e in held if e]
-        in_hand = [d for d in dets if d.entity_id in seg.held]
-        free = [d for d in dets if d.entity_id not in seg.held]
-        ids = self.associator.associate(free, held, model, frame.camera_position, frame.fixation_point,
-                                        self.noise_factor)
+        free = [d for d in dets if d.entity_id not in seg.held]     # a region in a hand is no table entity
+        # the hands' ids (HandState) are the world's; the tracks are perception's own: no
+        # track is left out by them (a held object's region is found by its hand's point)
+        ids = self.associator.associate(free, (), model, frame.camera_position, frame.fixation_point,
+                                        self.noise_factor, frame.t)
         out = [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids)]
-        # a region in a hand is that hand's object (one hand's object per region, in order)
-        out += [dataclasses.replace(d, entity_id=e) for d, e in zip(in_hand, held)]
         return sorted(out, key=lambda d: d.entity_id)
 
 

@@ -184,7 +184,9 @@ class PerceptionNode(GraphNode):
         if "depth" in parts:
             frame.depth = image_array(parts["depth"], "32FC1", np.float32)
         held = [e for e in self.held.values() if e]
-        dets = table_detections(self.perception.detect(frame, held=held), held)
+        dets = self.perception.detect(frame, held=held)
+        if self.p["segmenter"] == "labels":
+            dets = table_detections(dets, held)     # colour leaves the hands' objects out itself
         c = self.conditions
         msg = M.Detections(trial_id=self.trial_id, at_fixation=True, fixation_seq=point.fixation_seq)
         msg.header.stamp, msg.header.frame_id = point.header.stamp, "base"

@@ -1,0 +1,188 @@
+#!/usr/bin/env python3
+"""The colour segmenter against the labels segmenter on fresh fixations of the simulator.
+
+Per seed, a 300 s stretch of the task world (gaze_sim.world, the paper's conditions:
+60 x 40 deg, k = 1, the table plane; objects spawn as in a trial): each arm carries
+its side's objects to its container with the true positions (moveToObject,
+graspObject, moveToContainer, releaseObject, moveToTable: held objects pass over the
+containers), while the gaze fixates a new point every ``--every`` s of sim time (an
+entity's true centre plus a few centimetres, or a point of the table, at random). At
+every fixation both segmenters see the same frame: the labels segmenter (the
+simulator's mask: the truth of which entity is where) and the colour segmenter (the
+RGB image, the hands' grasp points, its own association). A colour detection matches
+the labels detection of its kind with the nearest image centroid within 5 px (each
+used once). Prints JSON lines {"name", "value", "unit"} on stdout:
+
+  colour.recall.full / .all          matched labels detections / labels detections
+                                     (full: neither cut, occluded nor behind, >= 12 px)
+  colour.precision.all               matched colour detections / colour detections
+  colour.centroid_px.full_mean / .all_mean / .all_p95   |colour - labels| image centroid
+  colour.estimate_mm.full_mean / .all_mean / .all_p95   |colour - labels| table estimate
+  colour.identity_switches_per_trial a true entity matched under another colour id than before
+  colour.ghosts_per_trial            colour ids that are no true entity's first one
+  colour.frames                      frames compared
+
+The seeds (default 4000-4005) are none the observation model was calibrated on.
+
+    tools/run python bench/colour_bench.py [--seeds 4000,4001,...] [--length 300] [--every 1.0]
+"""
+import argparse
+import json
+import sys
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+from gaze_common.observation_model import ObservationModel
+from gaze_common.vocabulary import KIND_OBJECT, SIDES
+from gaze_sim.world import GRASP_Z, PLANE_Z, TABLE_Z, TableWorld
+from perception.core import Frame, Perception, table_detections
+
+MATCH_PX = 5.0
+#: a held object's centre below the hand's grasp point (the grasp holds it that far below its top)
+GRASP_DROP = np.array([0.0, 0.0, GRASP_Z - PLANE_Z[KIND_OBJECT]])
+PLAN = ("moveToObject", "graspObject", "moveToContainer", "releaseObject", "moveToTable")
+
+
+def emit(name, value, unit):
+    print(json.dumps({"name": name, "value": value, "unit": unit}), flush=True)
+
+
+def full(d):
+    return not (d.cut_by_border or d.occluded or d.behind_entity) and d.pixel_count >= 12
+
+
+def match(truth, found):
+    """[(i_truth, j_found)] by image centroid within MATCH_PX, kinds equal, jointly."""
+    if not truth or not found:
+        return []
+    cost = np.full((len(truth), len(found)), 1e6)
+    for i, a in enumerate(truth):
+        for j, b in enumerate(found):
+            if a.kind == b.kind:
+                px = np.hypot(a.centroid_px[0] - b.centroid_px[0], a.centroid_px[1] - b.centroid_px[1])
+                if px <= MATCH_PX:
+                    cost[i, j] = px
+    rows, cols = linear_sum_assignment(cost)
+    return [(i, j) for i, j in zip(rows, cols) if cost[i, j] <= MATCH_PX]
+
+
+class Arms:
+    """Each arm carries its side's free objects to its container, with true positions."""
+
+    def __init__(self, w):
+        self.w, self.plan = w, {s: [] for s in SIDES}
+
+    def drive(self):
+        w = self.w
+        for side in SIDES:
+            if w.arm_busy(side):
+                continue
+            if not self.plan[side]:
+                free = [e for e in w.objects() if e.side == side and not e.held_by]
+                if not free:
+                    continue
+                self.plan[side] = [(o, free[0].entity_id) for o in PLAN]
+            option, ent = self.plan[side].pop(0)
+            target, eid = None, 0
+            if option in ("moveToObject", "graspObject"):
+                if not w.entities[ent].alive:
+                    self.plan[side] = []
+                    continue
+                target, eid = w.true_xyz(ent), ent
+            elif option == "moveToContainer":
+                cont = next(e for e in w.containers() if e.side == side)
+                target, eid = w.true_xyz(cont.entity_id), cont.entity_id
+            if not w.start_option(side, option, target, eid).accepted:
+                self.plan[side] = []
+
+
+def run_seed(seed, length, every, model, stats):
+    rng = np.random.default_rng(seed + 7)
+    labels, colour = Perception(), Perception(segmenter="colour")
+    with TableWorld(observation_model=model) as w:
+        w.reset(seed=seed)
+        colour.start_trial(seed, "table", 1.0, w.conditions.lens_k1, observation_model=model)
+        arms = Arms(w)
+        first_id, switches = {}, 0
+        next_look = 0.0
+        while w.t < length:
+            arms.drive()
+            w.step(1)
+            if w.t < next_look or not w.gaze_motion_done:
+                continue
+            ents = [e for e in w.entities.values() if e.alive]
+            if rng.random() < 0.7 and ents:
+                p = w.true_xyz(ents[rng.integers(len(ents))].entity_id)[:2] + rng.normal(0, 0.03, 2)
+            else:
+                p = [rng.uniform(0.18, 0.34), rng.uniform(-0.32, 0.32)]
+            if not w.look_at([p[0], p[1], TABLE_Z]).accepted:
+                continue
+            w.run_until(lambda: w.gaze_motion_done, 3.0)
+            next_look = w.t + every
+            frame = w.capture(with_noise=False)
+            held = {s: e for s, e in w.held().items() if e}
+            truth = table_detections(frame.detections, held.values())
+            f = Frame(frame.t, frame.intrinsics, frame.camera_position, frame.camera_rotation, frame.fixation_point,
+                      rgb=frame.rgb)
+            found = colour.detect(f, held=list(held.values()),
+                                  held_points=[w.grasp_point(s) - GRASP_DROP for s in held])
+            pairs = match(truth, found)
+            stats["frames"] += 1
+            stats["labels_all"] += len(truth)
+            stats["labels_full"] += sum(full(d) for d in truth)
+            stats["colour_all"] += len(found)
+            stats["matched_all"] += len(pairs)
+            for i, j in pairs:
+                a, b = truth[i], found[j]
+                px = float(np.hypot(a.centroid_px[0] - b.centroid_px[0], a.centroid_px[1] - b.centroid_px[1]))
+                mm = float(np.hypot(*(a.estimate_xy - b.estimate_xy))) * 1000
+                stats["px_all"].append(px)
+                stats["mm_all"].append(mm)
+                if full(a):
+                    stats["matched_full"] += 1
+                    stats["px_full"].append(px)
+                    stats["mm_full"].append(mm)
+                if a.entity_id in first_id and first_id[a.entity_id] != b.entity_id:
+                    switches += 1
+                first_id.setdefault(a.entity_id, b.entity_id)
+            labels.frames = stats["frames"]
+        ids = set(colour.associator.tracks) | set(first_id.values())
+        ghosts = len(ids - set(first_id.values()))
+        stats["switches"].append(switches)
+        stats["ghosts"].append(ghosts)
+        print(f"[colour_bench] seed {seed}: {stats['frames']} frames so far, {switches} identity switches, "
+              f"{ghosts} ghosts, {w.score.correct} placed", file=sys.stderr, flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", default="4000,4001,4002,4003,4004,4005")
+    ap.add_argument("--length", type=float, default=300.0)
+    ap.add_argument("--every", type=float, default=1.0, help="sim s between the end of a look and the next")
+    args = ap.parse_args(argv)
+    model = ObservationModel.load(depth_plane="table")
+    stats = {k: 0 for k in ("frames", "labels_all", "labels_full", "colour_all", "matched_all", "matched_full")}
+    stats.update({k: [] for k in ("px_all", "px_full", "mm_all", "mm_full", "switches", "ghosts")})
+    for seed in (int(s) for s in args.seeds.split(",")):
+        run_seed(seed, args.length, args.every, model, stats)
+    s = stats
+    emit("colour.frames", s["frames"], "frames")
+    emit("colour.recall.full", round(s["matched_full"] / max(s["labels_full"], 1), 4), "fraction")
+    emit("colour.recall.all", round(s["matched_all"] / max(s["labels_all"], 1), 4), "fraction")
+    emit("colour.precision.all", round(s["matched_all"] / max(s["colour_all"], 1), 4), "fraction")
+    for what, unit in (("px", "px"), ("mm", "mm")):
+        name = "centroid_px" if what == "px" else "estimate_mm"
+        emit(f"colour.{name}.full_mean", round(float(np.mean(s[f"{what}_full"])), 3), unit)
+        emit(f"colour.{name}.all_mean", round(float(np.mean(s[f"{what}_all"])), 3), unit)
+        emit(f"colour.{name}.all_p95", round(float(np.percentile(s[f"{what}_all"], 95)), 3), unit)
+    emit("colour.identity_switches_per_trial", round(float(np.mean(s["switches"])), 2), "per 300 s trial"
+         if args.length == 300 else f"per {args.length:.0f} s")
+    emit("colour.ghosts_per_trial", round(float(np.mean(s["ghosts"])), 2), "per 300 s trial"
+         if args.length == 300 else f"per {args.length:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
