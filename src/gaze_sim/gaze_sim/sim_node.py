@@ -9,6 +9,9 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
             /camera/detections      gaze_interfaces/Detections     at every fixation reached
             /camera/image_raw       sensor_msgs/Image              at fixations (and image_rate_hz)
             /camera/camera_info     sensor_msgs/CameraInfo         with every image
+            /camera/labels, /camera/depth, /camera/pose            perception_mode node: with every fixation's
+                                    Image 32SC1, Image 32FC1,      image, for the perception node (which then
+                                    geometry_msgs/PoseStamped      publishes /camera/detections instead)
             /gaze/state             gaze_interfaces/GazeState      at fixations and gaze_state_rate_hz, if subscribed
             /ground_truth           gaze_interfaces/GroundTruth    ground_truth_rate_hz, if subscribed (evaluation;
                                                                    at decision points on ground-truth perception)
