@@ -112,3 +112,23 @@ def test_the_sweep_refuses_a_missing_parameter_file(tmp_path, capsys):
     from gaze_experiments.sweep import cli
     code = cli.main(["--out", str(tmp_path / "rows.csv"), "--params-file", str(tmp_path / "none.yaml")])
     assert code == 2 and "--params-file" in capsys.readouterr().err and not (tmp_path / "rows.csv").exists()
+
+
+@pytest.mark.parametrize("compose", [False, True])
+def test_a_perception_node_worker_starts_the_node_and_tells_the_simulator(tmp_path, compose):
+    g = Graph(tmp_path, rtf=0.0, lockstep=True, options=GraphOptions("events", compose=compose, perception_node=True))
+    if compose:
+        tail = g.argv(COMPOSED)[g.argv(COMPOSED).index("ros2run"):]
+        own = _node_args(tail)
+        assert "--perception-node" in tail[:tail.index("--ros-args")] and "perception" in own
+        assert graph.parse_args(tail[3:tail.index("--ros-args")]).keys() == {*graph.NAMES, "perception"}
+        sim = own["gaze_sim"]
+    else:
+        assert g.names() == [n for n, *_ in GRAPH] + ["perception"]
+        argv = g.argv("perception")
+        assert argv[argv.index("ros2run"):argv.index("ros2run") + 3] == ["ros2run", "perception", "perception"]
+        sim = g.argv("gaze_sim")
+    assert "perception_mode:=node" in sim
+    plain = Graph(tmp_path, rtf=0.0, lockstep=True, options=GraphOptions("events", compose=compose))
+    assert not any("perception_mode" in a for a in plain.argv(COMPOSED if compose else "gaze_sim"))
+    assert GraphOptions(perception_node=True).flags() == "--executor single --perception-node"

@@ -35,7 +35,7 @@ NODES = (
 )
 #: with --perception-node: the perception node beside them (gaze_sim's perception_mode node)
 PERCEPTION = ("perception", "perception.perception_node", "PerceptionNode", ())
-NAMES = tuple(n for n, *_ in NODES) + (PERCEPTION[0],)
+NAMES = tuple(n for n, *_ in NODES)
 
 
 def parse_args(argv):
@@ -47,13 +47,11 @@ def parse_args(argv):
     ap.add_argument("--perception-node", action="store_true",
                     help="also compose the perception node (give gaze_sim -p perception_mode:=node)")
     ns = ap.parse_args(argv)
-    own = {n: [] for n in NAMES}
+    own = {n: [] for n in NAMES + ((PERCEPTION[0],) if ns.perception_node else ())}
     for name, words in ns.node_args:
         if name not in own:
-            ap.error(f"--node-args: unknown node {name!r}; the graph's nodes: {', '.join(NAMES)}")
+            ap.error(f"--node-args: unknown node {name!r}; the graph's nodes: {', '.join(own)}")
         own[name] += shlex.split(words)
-    if not ns.perception_node:
-        own.pop(PERCEPTION[0])
     return own
 
 
