@@ -18,8 +18,8 @@ used once). Prints JSON lines {"name", "value", "unit"} on stdout:
   colour.precision.all               matched colour detections / colour detections
   colour.centroid_px.full_mean / .all_mean / .all_p95   |colour - labels| image centroid
   colour.estimate_mm.full_mean / .all_mean / .all_p95   |colour - labels| table estimate
-  colour.identity_switches_per_trial a true entity matched under another colour id than before
-  colour.ghosts_per_trial            colour ids that are no true entity's first one
+  colour.identity_switches_per_trial a true entity matched under another colour id than the last time
+  colour.ghosts_per_trial            colour entities that are no true entity's usual id (its most frequent)
   colour.frames                      frames compared
 
 The seeds (default 4000-4005) are none the observation model was calibrated on.
@@ -29,6 +29,7 @@ The seeds (default 4000-4005) are none the observation model was calibrated on.
 import argparse
 import json
 import sys
+from collections import Counter
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -100,12 +101,12 @@ class Arms:
 
 def run_seed(seed, length, every, model, stats):
     rng = np.random.default_rng(seed + 7)
-    labels, colour = Perception(), Perception(segmenter="colour")
+    colour = Perception(segmenter="colour")
     with TableWorld(observation_model=model) as w:
         w.reset(seed=seed)
         colour.start_trial(seed, "table", 1.0, w.conditions.lens_k1, observation_model=model)
         arms = Arms(w)
-        first_id, switches = {}, 0
+        last_id, seen_as, switches = {}, {}, 0
         next_look = 0.0
         while w.t < length:
             arms.drive()
@@ -144,12 +145,14 @@ def run_seed(seed, length, every, model, stats):
                     stats["matched_full"] += 1
                     stats["px_full"].append(px)
                     stats["mm_full"].append(mm)
-                if a.entity_id in first_id and first_id[a.entity_id] != b.entity_id:
+                if a.entity_id in last_id and last_id[a.entity_id] != b.entity_id:
                     switches += 1
-                first_id.setdefault(a.entity_id, b.entity_id)
-            labels.frames = stats["frames"]
-        ids = set(colour.associator.tracks) | set(first_id.values())
-        ghosts = len(ids - set(first_id.values()))
+                last_id[a.entity_id] = b.entity_id
+                seen_as.setdefault(a.entity_id, Counter())[b.entity_id] += 1
+        # a colour id that is no true entity's usual one (its most frequent) is an entity the
+        # memory would hold that is not there, or a second belief of one that is
+        usual = {c.most_common(1)[0][0] for c in seen_as.values()}
+        ghosts = len(set(colour.associator.tracks) - usual)
         stats["switches"].append(switches)
         stats["ghosts"].append(ghosts)
         print(f"[colour_bench] seed {seed}: {stats['frames']} frames so far, {switches} identity switches, "
