@@ -26,6 +26,9 @@ The seeds (default 4000-4005) are none the observation model was calibrated on.
 
     tools/run python bench/colour_bench.py [--seeds 4000,4001,...] [--length 300] [--every 1.0]
 """
+import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
+
+# isort: split
 import argparse
 import json
 import sys
@@ -34,7 +37,6 @@ from collections import Counter
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
 from gaze_common.observation_model import ObservationModel
 from gaze_common.vocabulary import KIND_OBJECT, SIDES
 from gaze_sim.world import GRASP_Z, PLANE_Z, TABLE_Z, TableWorld
