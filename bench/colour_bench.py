@@ -9,7 +9,8 @@ containers), while the gaze fixates a new point every ``--every`` s of sim time 
 entity's true centre plus a few centimetres, or a point of the table, at random). At
 every fixation both segmenters see the same frame: the labels segmenter (the
 simulator's mask: the truth of which entity is where) and the colour segmenter (the
-RGB image, the hands' grasp points, its own association). A colour detection matches
+RGB image, the hands' grasp points, its own association; no memory runs, so a grasped
+object's track is dropped as the memory's removal of a placed entity would). A colour detection matches
 the labels detection of its kind with the nearest image centroid within 5 px (each
 used once). Prints JSON lines {"name", "value", "unit"} on stdout:
 
@@ -126,6 +127,10 @@ def run_seed(seed, length, every, model, stats):
             next_look = w.t + every
             frame = w.capture(with_noise=False)
             held = {s: e for s, e in w.held().items() if e}
+            # the memory's part: an object grasped is placed and its belief removed (the executive
+            # grasped it by the id it knew): the associator forgets that track, as at a Beliefs
+            for e in held.values():
+                colour.associator.tracks.pop(last_id.get(e, 0), None)
             truth = table_detections(frame.detections, held.values())
             f = Frame(frame.t, frame.intrinsics, frame.camera_position, frame.camera_rotation, frame.fixation_point,
                       rgb=frame.rgb)

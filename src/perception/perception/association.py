@@ -7,7 +7,9 @@ seen again under a new id would leave a ghost belief). The rule:
     among those within the gate, or starts a new entity. Entity e predicts z as
     N(mu_e + b, S_e), S_e = Sigma_e + R: mu_e and Sigma_e its belief's weighted mean and
     covariance (the memory's particles), b and R the observation model's error mean and
-    covariance at the view (k^2 Sigma_cell; without a model R = sigma_r^2 I, b = 0).
+    covariance at the view (k^2 Sigma_cell; without a model R = sigma_r^2 I, b = 0), plus
+    BORDER_CUT_SIGMA^2 I for a view cut by the image border (the memory's
+    border_cut_sigma_m: the completion of a cut view errs by centimetres at times).
     Its cost is the negative log-likelihood, d^2 / 2 + log det S_e / 2 (+ const), with the
     Mahalanobis distance d^2 = (z - mu_e - b)^T S_e^-1 (z - mu_e - b). The gate:
     d^2 <= GATE_CHI2 = 13.82, the 99.9 % quantile of chi^2 with 2 degrees of freedom
@@ -18,7 +20,8 @@ scipy's linear_sum_assignment): two detections never join one entity, as two obj
 never share a place. Entities in a hand are no candidates (their belief is not where
 the object is). A new entity takes the next id above every id the associator has seen.
 Between two belief messages the associator keeps its own track of each entity: the last
-estimate joined, with R as its covariance, growing by the memory's diffusion rate
+estimate joined (a cut view only starts a track, it never moves one), with R as its
+covariance, growing by the memory's diffusion rate
 (DIFFUSION_VAR_PER_S: 1 cm of noise per 1.5 s, the paper's, as a variance per second)
 from the time it was seen, as an unseen belief spreads; a track that is not an entity of
 the memory's beliefs when they come is forgotten.
@@ -33,6 +36,7 @@ from scipy.optimize import linear_sum_assignment
 GATE_CHI2 = 13.815510557964274        # chi^2_2 quantile 0.999 = -2 ln(0.001)
 SIGMA_R = 0.01                        # m: a detection's own spread without a model
 DIFFUSION_VAR_PER_S = 0.01 ** 2 / 1.5  # m^2/s: the memory's diffusion, 1 cm per 1.5 s
+BORDER_CUT_SIGMA = 0.02               # m: a view cut by the image border, as the memory weighs it
 
 
 @dataclass
@@ -83,6 +87,13 @@ class Associator:
                                      np.asarray(det_xy, float).reshape(1, 2), k)
         return np.asarray(mean).reshape(2), np.asarray(cov).reshape(2, 2)
 
+    def detection_moments(self, det, model, camera_xyz, fixation_xyz, k):
+        """(b, R) of a detection, R widened for a view cut by the border."""
+        b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
+        if getattr(det, "cut_by_border", False):
+            r = r + BORDER_CUT_SIGMA ** 2 * np.eye(2)
+        return b, r
+
     def track_cov(self, track, t):
         """A track's covariance at time ``t``: its own, grown by the diffusion since its time."""
         if track.t is None or t is None:
@@ -95,7 +106,7 @@ class Associator:
         ids = [i for i in sorted(self.tracks) if i not in held]
         cost = np.full((len(detections), len(ids)), np.inf)
         for a, det in enumerate(detections):
-            b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
+            b, r = self.detection_moments(det, model, camera_xyz, fixation_xyz, k)
             for j, e in enumerate(ids):
                 track = self.tracks[e]
                 if track.kind != det.kind:
@@ -126,6 +137,8 @@ class Associator:
             if out[a] == 0:
                 out[a] = self.next_id
                 self.next_id += 1
-            b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
+            elif getattr(det, "cut_by_border", False):
+                continue                       # a cut view joins a track but does not move it
+            b, r = self.detection_moments(det, model, camera_xyz, fixation_xyz, k)
             self.tracks[out[a]] = Track(out[a], det.kind, np.asarray(det.estimate_xy, float) - b, r, t)
         return out
