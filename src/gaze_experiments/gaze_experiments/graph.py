@@ -33,6 +33,8 @@ NODES = (
     ("left_arm_executive", "arm_executive.executive_node", "ArmExecutiveNode",
      ("-r", "__node:=left_arm_executive", "-p", "arm:=left")),
 )
+#: with --perception-node: the perception node beside them (gaze_sim's perception_mode node)
+PERCEPTION = ("perception", "perception.perception_node", "PerceptionNode", ())
 NAMES = tuple(n for n, *_ in NODES)
 
 
@@ -42,11 +44,13 @@ def parse_args(argv):
     ap.add_argument("--node-args", nargs=2, action="append", default=[], metavar=("NODE", "ARGS"),
                     help="ROS arguments for one node only, one string (shell words), "
                          f"e.g. --node-args gaze_sim '-p autostart:=false'; NODE: {', '.join(NAMES)}")
+    ap.add_argument("--perception-node", action="store_true",
+                    help="also compose the perception node (give gaze_sim -p perception_mode:=node)")
     ns = ap.parse_args(argv)
-    own = {n: [] for n in NAMES}
+    own = {n: [] for n in NAMES + ((PERCEPTION[0],) if ns.perception_node else ())}
     for name, words in ns.node_args:
         if name not in own:
-            ap.error(f"--node-args: unknown node {name!r}; the graph's nodes: {', '.join(NAMES)}")
+            ap.error(f"--node-args: unknown node {name!r}; the graph's nodes: {', '.join(own)}")
         own[name] += shlex.split(words)
     return own
 
@@ -56,7 +60,7 @@ def make_nodes(own):
     from gaze_common.rosnode import close_nodes
     nodes = []
     try:
-        for name, module, cls, fixed in NODES:
+        for name, module, cls, fixed in NODES + ((PERCEPTION,) if PERCEPTION[0] in own else ()):
             factory = getattr(importlib.import_module(module), cls)
             args = [*fixed, *own.get(name, ())]
             nodes.append(factory(cli_args=["--ros-args", *args]) if args else factory())
