@@ -28,3 +28,8 @@ uint32 decision_seq              # the decision point this status answers (0: a 
 uint32 request_decision_seq      # decision point of the running option's request (0: none running)
 float64 option_start            # sim s at which the running option started (0: none running)
 float64 option_duration         # its nominal duration (s; 0: none running)
+# Latencies of the answer to decision point decision_seq, wall s from the point's arrival at
+# the executive (NaN on a periodic status or an answer repeated for a resent point):
+float64 perception_latency       # to the arrival of the memory's beliefs it decided on (NaN: none came)
+float64 decision_latency         # to this status (its request, if any, went just before)
+bool late                        # decided on the latest inputs, not those of its point (or a later one)

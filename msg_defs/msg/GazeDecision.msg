@@ -13,3 +13,9 @@ float64[] search_gains           # search:=map: the search action's S_ms per arm
 uint32[] candidate_entities      # the perceptual actions P
 float64[] candidate_values       # V^p_{ms_f} per candidate
 float64 decision_time            # s (wall clock)
+# Latencies of this decision, wall s from its decision point's arrival at the arbiter
+# (measured in lockstep too: there the clock waits, so they cost no task time):
+float64 perception_latency       # to the arrival of the memory's beliefs it decided on (NaN: none came)
+float64 decision_latency         # to this decision (the Fixate follows at once)
+bool late                        # decided on the latest inputs: those of its point (or, free-running,
+                                 # of a later one) did not all come within the point's wait

@@ -12,10 +12,12 @@ uint32 spawns_skipped            # spawns that found the table full
 # Sim-time honesty: how long (sim s) the graph took to answer the simulator.
 # gaze: from a fixation reached to the next Fixate request; arms: from an
 # option's outcome to that arm's next ExecuteOption request while it had work.
-float64 gaze_latency_mean
+float64 gaze_latency_mean        # sim s from a fixation reached to the next fixation started
 float64 gaze_latency_max
-float64 arm_latency_mean
-float64 arm_latency_max
+float64 arm_latency_mean         # sim s from an option's end to the arm's next option (an arm with
+float64 arm_latency_max          # nothing to reach for waits: the wait counts)
+float64 arm_response_latency_mean  # sim s from a decision point to the option started that answers it
+float64 arm_response_latency_max   # (ExecuteOption.decision_seq): the graph's own delay; 0 in lockstep
 uint32 fixations
 uint32 options_executed
 float64 real_time_factor         # sim s per wall s over the trial so far

@@ -82,8 +82,10 @@ def test_the_layouts_and_keys_on_disk_are_the_ones_derived():
                                     "initial_objects", "depth_plane", "search", "decision_time_mode",
                                     "decision_time_s") + NEWER
     # the layout of the fifth, then the conditions added since (a layout of their own, at the end)
-    assert results.COLUMNS_V5[-2:] == ["reset_s", "gap_s"] and len(results.LAYOUTS) == 6
-    assert results.COLUMNS == results.COLUMNS_V5 + list(NEWER) and results.LAYOUTS[1] == results.COLUMNS_V5
+    assert results.COLUMNS_V5[-2:] == ["reset_s", "gap_s"] and len(results.LAYOUTS) == 7
+    assert results.LAYOUTS[1] == results.COLUMNS_V5 + list(NEWER) and results.LAYOUTS[2] == results.COLUMNS_V5
+    # then the graph's latencies (issue 33), a layout of their own
+    assert results.COLUMNS == results.COLUMNS_V5 + list(NEWER) + results.LATENCY_COLUMNS == results.LAYOUTS[0]
     assert results.BEFORE_THE_COLUMN == {"decision_time_mode": "free", "search": "raster",
                                          "depth_plane": "mid_height", **NEWER_BEFORE}
     # but the oracle's rows, which perceived the ground truth

@@ -27,6 +27,7 @@ else onTable; grasping when the grasp holds an object), once that report belongs
 the trial (published after its conditions) and no option is running; it acts on
 nothing before. Option outcomes keep the state from then on.
 """
+import math
 import time
 
 import numpy as np
@@ -39,7 +40,8 @@ from arm_executive.executive import ArmExecutiveCore, Belief, default_policy_pat
 from arm_executive.qlearning import QTable
 from gaze_common.convert import beliefs_from_msg, time_to_ns, time_to_s, to_point, world_of_msg
 from gaze_common.graphnode import DECISION_QOS, LATCHED, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate, executor_param
+from gaze_common.params import Param, declare_and_validate, executor_param, free_running_wait_param
+from gaze_common.point_inputs import WATCH_PERIOD_S, newest_at_or_after
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import DEFAULT_CONDITIONS, SIDES, condition_range
 from gaze_common.world_geometry import ICUB_TABLE
@@ -58,7 +60,8 @@ PARAMS = [
     Param("service_timeout_s", 30.0, "wall s to wait for an option's outcome before giving up (a dead "
           "simulator)", 1.0, 3600.0),
     Param("input_wait_s", 10.0, "wall s a decision point waits for its beliefs before the arm answers "
-          "that it waits (a dead memory)", 0.1, 600.0),
+          "that it waits (a dead memory), in lockstep", 0.1, 600.0),
+    free_running_wait_param("the beliefs of that point (or a later one)"),
     executor_param(),
 ]
 
@@ -90,7 +93,7 @@ class ArmExecutiveNode(GraphNode):
         self.follow_trials(self.on_new_trial)
         self.follow_decision_points(self.on_decision_point)
         # On the wall clock: sim-time timers stop with /clock when the simulator dies.
-        self.create_timer(0.2, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(WATCH_PERIOD_S, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if p["status_rate_hz"] > 0:
             self.create_timer(1.0 / p["status_rate_hz"], lambda: self.publish_status(0, self.beliefs))
         # After the parameters are set, never before: rclpy calls on-set callbacks
@@ -100,6 +103,7 @@ class ArmExecutiveNode(GraphNode):
     def _new_trial_state(self):
         self.beliefs = []            # the latest beliefs (periodic status only)
         self.point_beliefs = {}      # decision seq -> beliefs of that point
+        self.beliefs_wall = {}       # decision seq -> wall s its beliefs arrived (latencies)
         self.point = None            # the decision point to answer
         self.point_since = 0.0       # wall s it began to wait
         self.answered = 0            # the last decision point answered
@@ -132,6 +136,7 @@ class ArmExecutiveNode(GraphNode):
         self.beliefs = beliefs
         if msg.decision_seq and msg.decision_seq != self.answered:
             remember(self.point_beliefs, msg.decision_seq, beliefs)
+            remember(self.beliefs_wall, msg.decision_seq, time.monotonic())
             self.act()
 
     def on_hand_state(self, msg):
@@ -166,22 +171,38 @@ class ArmExecutiveNode(GraphNode):
         for outcome in msg.outcomes:
             if outcome.arm == self.arm:
                 self.on_outcome(outcome)
-        self.point, self.point_since = msg, time.monotonic()
+        if self.point is None or msg.lockstep:
+            self.point_since = time.monotonic()
+        # free-running, a point that supersedes one still waiting keeps its wait: it is due
+        # when the first was (its beliefs answer both: gaze_common.point_inputs)
+        self.point = msg
         self.act()
 
-    def act(self):
-        """Answer the waiting decision point once its beliefs (and the hand) are known."""
+    def act(self, late=False):
+        """Answer the waiting decision point once its beliefs (and the hand) are known: those
+        of the point, free-running those of it or of a later point, or with ``late`` (its
+        wait is over, free-running) the latest ones (gaze_common.point_inputs)."""
         point = self.point
-        if point is None or not self.sync() or point.seq not in self.point_beliefs:
+        if point is None or not self.sync():
             return
-        beliefs = self.point_beliefs.pop(point.seq)
+        got = newest_at_or_after(self.point_beliefs, point.seq, bool(point.lockstep))
+        if got is None and not late:
+            return
+        if got is not None:
+            beliefs = self.point_beliefs.pop(got[0])
+            arrived = self.beliefs_wall.get(got[0])
+            perception = max(0.0, arrived - self.point_since) if arrived is not None else math.nan
+        else:
+            beliefs, perception = self.beliefs, math.nan
+            self.get_logger().warning(f"decision point {point.seq}: no beliefs of it within "
+                                      f"{time.monotonic() - self.point_since:.2f} s; decided on the latest")
         self.point = None
         if self.pending is None:
             d = self.core.decide(beliefs)
             if d.option >= 0:
                 self.request(d, point)
         self.answered = point.seq
-        self.publish_status(point.seq, beliefs)
+        self.publish_status(point.seq, beliefs, latency=(perception, time.monotonic() - self.point_since, late))
 
     def request(self, d, point):
         xy = d.target_xy if d.target_xy is not None else np.zeros(2)
@@ -245,12 +266,16 @@ class ArmExecutiveNode(GraphNode):
         answered as waiting; an option whose outcome never comes in service_timeout_s (a
         dead simulator) is given up, and the state is taken from the hand again."""
         now = time.monotonic()
+        if self.point is not None and not self.point.lockstep and self.synced \
+                and now - self.point_since > self.p["free_running_wait_s"]:
+            self.act(late=True)     # free-running: decide on what has arrived when the point is due
         if self.point is not None and now - self.point_since > self.p["input_wait_s"]:
             point, self.point = self.point, None
             self.get_logger().warning(f"decision point {point.seq}: no beliefs within "
                                       f"{self.p['input_wait_s']:g} s; the arm waits")
             self.answered = point.seq
-            self.publish_status(point.seq, self.beliefs, waiting=True)
+            self.publish_status(point.seq, self.beliefs, waiting=True,
+                                latency=(math.nan, now - self.point_since, True))
         if self.pending is not None and now - self.pending["sent"] > self.p["service_timeout_s"]:
             option = smdp.OPTIONS[self.pending["decision"].option]
             self._drop_pending()
@@ -259,7 +284,10 @@ class ArmExecutiveNode(GraphNode):
                 f"{option}: no outcome within {self.p['service_timeout_s']} s (simulator gone?); given up, "
                 f"the state comes from the hand when it reports again")
 
-    def publish_status(self, decision_seq, beliefs, waiting=False):
+    def publish_status(self, decision_seq, beliefs, waiting=False, latency=(math.nan, math.nan, False)):
+        """``latency``: (perception, decision, late) of a decision point's answer (wall s from the
+        point's arrival to its beliefs' and to this status; late: on the latest inputs); NaN: none
+        measured (a periodic status, an answer again)."""
         if self.pending is not None:
             # Values of the decision that follows the running option (ArmStatus.msg).
             running = self.pending["decision"]
@@ -283,7 +311,9 @@ class ArmExecutiveNode(GraphNode):
                         last_request_id=self.last_request_id, decision_seq=int(decision_seq),
                         request_decision_seq=p["seq"] if p else 0,
                         option_start=p["start"] if p else 0.0,
-                        option_duration=smdp.MEAN_DURATIONS_S[option] if p else 0.0)
+                        option_duration=smdp.MEAN_DURATIONS_S[option] if p else 0.0,
+                        perception_latency=float(latency[0]), decision_latency=float(latency[1]),
+                        late=bool(latency[2]))
         msg.header.stamp = self.get_clock().now().to_msg()
         self.status_pub.publish(msg)
 

@@ -168,6 +168,17 @@ def executor_param():
                                        "callback)", choices=EXECUTORS, read_only=True)
 
 
+def free_running_wait_param(what):
+    """The ``free_running_wait_s`` parameter of a deciding node: how long a decision point of a
+    free-running world (``DecisionPoint.lockstep`` false: nothing holds the clock) waits for
+    ``what`` before the node decides on the latest inputs (gaze_common.point_inputs)."""
+    from gaze_common.point_inputs import FREE_RUNNING_WAIT_S
+
+    return Param("free_running_wait_s", FREE_RUNNING_WAIT_S,
+                 f"wall s a free-running decision point (nothing holds the clock) waits for {what} before "
+                 "the node decides on the latest inputs", 0.0, 10.0)
+
+
 #: parameters the arbiter and the executives had before the world announced its layout
 _WORLD_PARAMS = {"table_centre_x", "table_centre_y", "table_size_x", "table_size_y", "table_z", "spawn_x_min",
                  "spawn_x_max", "spawn_abs_y_min", "spawn_abs_y_max", "spawn_period_s", "spawn_per_placement",

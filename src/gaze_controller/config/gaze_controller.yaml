@@ -15,6 +15,7 @@
     map_plane_height: 0.03  # height above the table top a view must see a cell at (m): an object's centre (from the next trial); in [0.0, 0.5]
     map_margin_deg: 0.5  # taken off the roll-free view cone, min(FoV)/2 (deg; from the next trial); in [0.0, 10.0]
     search_spacing_m: 0.02  # spacing of the map search's candidate fixations (m; from the next trial); in [0.005, 0.2]
-    input_wait_s: 10.0  # wall s a decision point waits for the beliefs and arm statuses of that point before deciding on the latest ones (a dead node); in [0.1, 600.0]
+    input_wait_s: 10.0  # wall s a decision point waits for the beliefs and arm statuses of that point before deciding on the latest ones (a dead node), in lockstep; in [0.1, 600.0]
+    free_running_wait_s: 0.25  # wall s a free-running decision point (nothing holds the clock) waits for the beliefs and arm statuses of that point (or a later one) before the node decides on the latest inputs; in [0.0, 10.0]
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only
     reward_timed.gaze_time_s: 0.7  # sim s from a decision to the fixation reached (the neck's trajectory time; from the next trial); in [0.0, 10.0]

@@ -57,9 +57,11 @@ from gaze_common.params import (
     condition_param,
     declare_and_validate,
     executor_param,
+    free_running_wait_param,
     load_observation_models,
     model_file_params,
 )
+from gaze_common.point_inputs import WATCH_PERIOD_S, newest_at_or_after, newest_per_key, wait_s
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, KIND_OBJECT, ORACLE, SIDES
 from gaze_common.world_geometry import ICUB_TABLE
@@ -102,7 +104,8 @@ NODE_PARAMS = [
     Param("search_spacing_m", 0.02, "spacing of the map search's candidate fixations (m; from the next trial)",
           0.005, 0.2),
     Param("input_wait_s", 10.0, "wall s a decision point waits for the beliefs and arm statuses of that "
-          "point before deciding on the latest ones (a dead node)", 0.1, 600.0),
+          "point before deciding on the latest ones (a dead node), in lockstep", 0.1, 600.0),
+    free_running_wait_param("the beliefs and arm statuses of that point (or a later one)"),
     executor_param(),
 ]
 #: the parameters of the package's YAML file: the node's and its own strategies' (a plugin's
@@ -138,13 +141,14 @@ class GazeArbiterNode(GraphNode):
                                      lambda msg, arm=arm: self.on_arm_status(arm, msg), DECISION_QOS)
         self.follow_trials(self.on_new_trial)
         self.follow_decision_points(self.on_decision_point)
-        self.create_timer(0.2, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(WATCH_PERIOD_S, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _new_trial_state(self):
         self.strategy = None           # built once the camera position is known
         self.beliefs = []              # the latest beliefs and arm statuses (a fallback only)
         self.arms, self.waiting = {}, {}
         self.point_beliefs = {}        # decision seq -> beliefs of that point
+        self.beliefs_wall = {}         # decision seq -> wall s its beliefs arrived (latencies)
         self.point_arms = {}           # decision seq -> {arm: (ArmStatus, waiting)}
         self.point = None              # the decision point to decide at
         self.point_since = 0.0
@@ -192,6 +196,7 @@ class GazeArbiterNode(GraphNode):
         self.beliefs = [EntityBelief(*b, last_seen=seen[b[0]]) for b in beliefs]
         if msg.decision_seq:
             remember(self.point_beliefs, msg.decision_seq, self.beliefs)
+            remember(self.beliefs_wall, msg.decision_seq, time.monotonic())
             self.decide()
 
     def on_arm_status(self, arm, msg):
@@ -252,24 +257,32 @@ class GazeArbiterNode(GraphNode):
 
     def decide(self, late=False):
         """Decide at the waiting point once its beliefs and every arm's status for it are
-        in (``late``: with the latest ones, after input_wait_s)."""
+        in (free-running: those of it or of a later point; ``late``: with the latest ones,
+        once the point's wait is over: gaze_common.point_inputs)."""
         point = self.point
         if point is None or not self.fixate.service_is_ready():
             return
-        arms_in = self.point_arms.get(point.seq, {})
-        complete = point.seq in self.point_beliefs and all(a in arms_in for a in point.arms)
+        lockstep = bool(point.lockstep)
+        got_beliefs = newest_at_or_after(self.point_beliefs, point.seq, lockstep)
+        arms_in = newest_per_key(self.point_arms, point.seq, point.arms, lockstep)
+        complete = got_beliefs is not None and all(a in arms_in for a in point.arms)
         if not complete and not late:
             return
         self.point = None
         if complete:
-            beliefs = self.point_beliefs[point.seq]
+            beliefs = got_beliefs[1]
             arms = {a: s for a, (s, _) in arms_in.items()}
             waiting = {a: w for a, (_, w) in arms_in.items()}
         else:
-            beliefs, arms, waiting = self.beliefs, dict(self.arms), dict(self.waiting)
-            self.get_logger().warning(f"decision point {point.seq}: decided on the latest inputs (missing "
-                                      f"{'beliefs, ' if point.seq not in self.point_beliefs else ''}"
+            beliefs = got_beliefs[1] if got_beliefs is not None else self.beliefs
+            arms = {**self.arms, **{a: s for a, (s, _) in arms_in.items()}}
+            waiting = {**self.waiting, **{a: w for a, (_, w) in arms_in.items()}}
+            self.get_logger().warning(f"decision point {point.seq}: decided on the latest inputs after "
+                                      f"{time.monotonic() - self.point_since:.2f} s (missing "
+                                      f"{'beliefs, ' if got_beliefs is None else ''}"
                                       f"{sorted(set(point.arms) - set(arms_in))})")
+        arrived = self.beliefs_wall.get(got_beliefs[0]) if got_beliefs is not None else None
+        self.latency = (max(0.0, arrived - self.point_since) if arrived is not None else math.nan, not complete)
         camera = point_xyz(point.oculomotor.camera_position)
         if self.strategy is None:
             self._build_strategy(camera)
@@ -317,7 +330,9 @@ class GazeArbiterNode(GraphNode):
             self.send(fallback)
 
     def watchdog(self):
-        if self.point is not None and time.monotonic() - self.point_since > self.p["input_wait_s"]:
+        point = self.point
+        if point is not None and time.monotonic() - self.point_since > wait_s(
+                point.lockstep, self.p["input_wait_s"], self.p["free_running_wait_s"]):
             self.decide(late=True)
 
     def publish_decision(self, d, point):
@@ -331,6 +346,10 @@ class GazeArbiterNode(GraphNode):
                               candidate_entities=[int(e) for e in d.entity_ids],
                               candidate_values=[float(v) for v in d.values.get(d.arm, [])],
                               decision_time=float(d.decision_time_s))
+        perception, late = self.latency
+        msg.perception_latency = float(perception)
+        msg.decision_latency = time.monotonic() - self.point_since
+        msg.late = bool(late)
         msg.header.stamp = point.header.stamp
         self.decision_pub.publish(msg)
 

@@ -69,9 +69,10 @@ def main(argv=None):
               f"{conditions.trial_length:g} s, depth plane {conditions.depth_plane}"
               + "".join(f", {part}" for part in away_parts(conditions)), file=sys.stderr)
         t0 = time.monotonic()
-        _, score = client.run(conditions, progress=lambda s: print(
+        accepted, score = client.run(conditions, progress=lambda s: print(
             f"  t = {s.elapsed:5.0f} s: {s.placed_correct} placed", file=sys.stderr))
-        row = score_row(conditions, score, time.monotonic() - t0)
+        row = score_row(conditions, score, time.monotonic() - t0, client.decisions.get(accepted.trial_id),
+                        arm_latencies=client.arm_latencies.get(accepted.trial_id))
     except TrialError as err:
         print(f"run_trial: {err}", file=sys.stderr)
         return 1
@@ -84,6 +85,13 @@ def main(argv=None):
           f"({row['placed_wrong']} wrong, {row['dropped']} dropped, {row['fixations']} fixations; "
           f"{row['wall_s']:g} s wall, {row['real_time_factor']:g}x real time)")
     print(f"trial digest: {row['digest']}")
+    if row.get("decision_latency_max", "") != "":
+        print(f"latencies: gaze {row['gaze_latency_max']:g} s, arm {row['arm_response_latency_max']:g} s at most "
+              f"(sim s from a fixation reached to the next fixation started, from a decision point to the "
+              f"option answering it); perception "
+              f"{row['perception_latency_max'] or 0:g} s, decision {row['decision_latency_max']:g} s at most "
+              f"(wall s from a decision point to its beliefs and to the answer); {row['late_decisions']} "
+              "decisions on the latest inputs")
     if row["hold_timeouts"]:
         print(f"run_trial: {row['hold_timeouts']} lockstep hold(s) timed out: a node did not answer; "
               f"this trial's result depends on timing", file=sys.stderr)

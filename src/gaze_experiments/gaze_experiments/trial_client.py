@@ -14,15 +14,17 @@ A lost message is no less fatal: a trial starts only when the client's /score an
 client heard fewer gaze decisions than the simulator executed fixations raises
 TrialError (its decision counts and times would be silently short).
 """
+import math
 import os
 import time
 
-from gaze_interfaces.msg import GazeDecision, Score
+from gaze_interfaces.msg import ArmStatus, GazeDecision, Score
 from gaze_interfaces.srv import ResetTrial
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from gaze_common.convert import conditions_msg
+from gaze_common.vocabulary import SIDES
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -40,6 +42,7 @@ class TrialClient(Node):
         self.reset = self.create_client(ResetTrial, "/gaze_sim/reset_trial")
         self.scores = {}
         self.decisions = {}            # trial_id -> DecisionStats
+        self.arm_latencies = {}        # trial_id -> LatencyStats of the executives' answers
         # wall time between trials, for the rows: a stall between two trials is in the data
         self.last_end = None           # monotonic time the last trial's final score was heard
         self.timing = {}               # of the last run: reset_s, gap_s (see run)
@@ -47,6 +50,14 @@ class TrialClient(Node):
         self.decision_sub = self.create_subscription(
             GazeDecision, "/gaze/decision", self._on_decision,
             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        # the executives' answers to decision points carry their latencies (ArmStatus)
+        self.status_subs = [self.create_subscription(
+            ArmStatus, f"/{arm}_arm/status", self._on_status,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)) for arm in SIDES]
+
+    def _on_status(self, msg):
+        if msg.decision_seq and math.isfinite(msg.decision_latency):
+            self.arm_latencies.setdefault(msg.trial_id, LatencyStats()).add(msg)
 
     def _on_score(self, msg):
         self.scores[msg.trial_id] = msg
@@ -58,6 +69,7 @@ class TrialClient(Node):
         """Drop what was heard so far (a restarted simulator counts trial ids from 1 again)."""
         self.scores.clear()
         self.decisions.clear()
+        self.arm_latencies.clear()
         self.last_end = None
 
     def spin_for(self, predicate, timeout):
@@ -192,10 +204,49 @@ class TrialClient(Node):
         return response.conditions, score
 
 
-class DecisionStats:
-    """Running count, mean and max of GazeDecision.decision_time of one trial."""
+class LatencyStats:
+    """Running means and maxima of the perception and decision latencies of decisions (the
+    ``perception_latency``, ``decision_latency`` and ``late`` fields of GazeDecision and of
+    ArmStatus; a NaN perception latency, no beliefs at all, counts as late)."""
 
     def __init__(self):
+        self.n = self.perception_n = self.late = 0
+        self.perception_total = self.perception_max = self.decision_total = self.decision_max = 0.0
+
+    def add(self, msg):
+        self.n += 1
+        d = float(msg.decision_latency)
+        self.decision_total += d
+        self.decision_max = max(self.decision_max, d)
+        p = float(msg.perception_latency)
+        if math.isfinite(p):
+            self.perception_n += 1
+            self.perception_total += p
+            self.perception_max = max(self.perception_max, p)
+        self.late += bool(msg.late)
+
+    def merged(self, other):
+        out = LatencyStats()
+        for k in vars(out):
+            a, b = getattr(self, k), getattr(other, k)
+            setattr(out, k, max(a, b) if k.endswith("_max") else a + b)
+        return out
+
+    def row(self):
+        return dict(perception_latency_mean=round(self.perception_total / self.perception_n, 4)
+                    if self.perception_n else "",
+                    perception_latency_max=round(self.perception_max, 4) if self.perception_n else "",
+                    decision_latency_mean=round(self.decision_total / self.n, 4) if self.n else "",
+                    decision_latency_max=round(self.decision_max, 4) if self.n else "",
+                    late_decisions=self.late)
+
+
+class DecisionStats:
+    """Running count, mean and max of GazeDecision.decision_time of one trial (and the
+    latencies of the gaze decisions, ``latency``)."""
+
+    def __init__(self):
+        self.latency = LatencyStats()
         self.n = 0
         self.total = 0.0
         self.max = 0.0
@@ -205,6 +256,7 @@ class DecisionStats:
 
     def add(self, msg):
         t = float(msg.decision_time)
+        self.latency.add(msg)
         self.n += 1
         self.total += t
         self.max = max(self.max, t)
@@ -222,9 +274,11 @@ class DecisionStats:
                                                  if self.informed_n else 0.0))
 
 
-def score_row(conditions, score, wall_s, decisions=None, timing=None):
-    """One flat result row (a dict) of a finished trial (with its decision times, and the
-    reset's round trip and the gap since the previous trial, ``TrialClient.timing``, if given)."""
+def score_row(conditions, score, wall_s, decisions=None, timing=None, arm_latencies=None):
+    """One flat result row (a dict) of a finished trial (with its decision times and the
+    latencies of its gaze decisions and, ``arm_latencies`` (LatencyStats), of the arms'
+    answers, and the reset's round trip and the gap since the previous trial,
+    ``TrialClient.timing``, if given)."""
     row = dict(conditions.as_dict())
     row.update(trial_id=score.trial_id, placed_correct=score.placed_correct,
                placed_wrong=score.placed_wrong, dropped=score.dropped, spawned=score.spawned,
@@ -238,9 +292,12 @@ def score_row(conditions, score, wall_s, decisions=None, timing=None):
                gaze_latency_mean=round(score.gaze_latency_mean, 4),
                gaze_latency_max=round(score.gaze_latency_max, 4),
                arm_latency_mean=round(score.arm_latency_mean, 4),
-               arm_latency_max=round(score.arm_latency_max, 4))
+               arm_latency_max=round(score.arm_latency_max, 4),
+               arm_response_latency_mean=round(score.arm_response_latency_mean, 4),
+               arm_response_latency_max=round(score.arm_response_latency_max, 4))
     if decisions is not None:
         row.update(decisions.row())
+        row.update(decisions.latency.merged(arm_latencies or LatencyStats()).row())
     if timing is not None:
         row.update({k: "" if timing.get(k) is None else round(timing[k], 4) for k in ("reset_s", "gap_s")})
     return row

@@ -77,6 +77,7 @@ class Lockstep:
         self.gaze_orphaned = False        # the arbiter's answer to a fixation was given up on
         self.requested: dict[str, int] = {}   # arm -> seq of the latest point its request answered
         self.seq = 0
+        self.point_t: dict[int, float] = {}   # seq -> sim time of the latest points (response latencies)
         self.hold_timeouts = 0
         self.resends = 0
         self.held_wall = 0.0              # wall s the clock was held, over the trial
@@ -97,6 +98,8 @@ class Lockstep:
                               opened_wall=wall, announced_wall=wall)
         if fixation_reached:
             self.last_fixation_point = self.seq
+        self.point_t[self.seq] = float(t)
+        self.point_t.pop(self.seq - 64, None)
         self.point = point
         return point
 

@@ -54,6 +54,7 @@ class OptionServers:
         self.pending = {}                   # side -> (Future or None, request_id, decision_seq, start)
         self.t_option_done = {}             # side -> sim time of the last outcome
         self.latency = []                   # sim s from an arm's outcome to its next option
+        self.response_latency = []          # sim s from a decision point to the option answering it
         self.options_executed = 0
         self.request_id = 0
         self.last_request = {}              # side -> request_id of the last outcome
@@ -63,6 +64,7 @@ class OptionServers:
         """After the options of the last trial ended (:meth:`end` with no outcome)."""
         self.t_option_done = {}
         self.latency = []
+        self.response_latency = []
         self.options_executed = 0
         self.last_request = {}
 
@@ -92,6 +94,8 @@ class OptionServers:
             return False, started.reason, None
         if side in self.t_option_done:
             self.latency.append(self.world.t - self.t_option_done.pop(side))
+        if seq in self.lockstep.point_t:
+            self.response_latency.append(self.world.t - self.lockstep.point_t[seq])
         digest.add("option", self.world.t, side, request.option, *target, int(request.target_entity))
         self.request_id += 1
         future = make_future() if make_future is not None else None

@@ -5,8 +5,12 @@ import numpy as np
 
 
 def score_fields(trial_id, running, world, gaze_latency, arm_latency, fixations, options_executed,
-                 lockstep_on, lockstep, digest, wall_s):
+                 lockstep_on, lockstep, digest, wall_s, arm_response_latency=()):
     """The fields of the Score message (its header aside). ``world``: the gaze_sim.world.TableWorld;
+    ``gaze_latency``: sim s from each fixation reached to the next fixation started;
+    ``arm_latency``: from each outcome to the arm's next option (an arm that waits for an object
+    to appear counts the wait); ``arm_response_latency``: from each decision point to the option
+    started that answers it (ExecuteOption.decision_seq; the graph's own delay);
     ``lockstep``: its gaze_sim.lockstep.Lockstep (``lockstep_on``: the node's ``lockstep``
     parameter); ``digest``: the trial's TrialDigest; ``wall_s``: wall s since the trial began."""
     s = world.score
@@ -19,6 +23,8 @@ def score_fields(trial_id, running, world, gaze_latency, arm_latency, fixations,
                 gaze_latency_max=float(np.max(g)) if g else 0.0,
                 arm_latency_mean=float(np.mean(a)) if a else 0.0,
                 arm_latency_max=float(np.max(a)) if a else 0.0,
+                arm_response_latency_mean=float(np.mean(arm_response_latency)) if len(arm_response_latency) else 0.0,
+                arm_response_latency_max=float(np.max(arm_response_latency)) if len(arm_response_latency) else 0.0,
                 fixations=fixations, options_executed=options_executed,
                 real_time_factor=float(world.t / wall_s) if wall_s > 0 else 0.0,
                 lockstep=bool(lockstep_on), hold_timeouts=lockstep.hold_timeouts,

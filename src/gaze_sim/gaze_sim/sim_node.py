@@ -638,7 +638,8 @@ class SimNode(Node):
     def score_msg(self):
         msg = M.Score(**score_fields(self.trial_id, self.running, self.world, self.gaze_latency,
                                      self.options.latency, self.fixation_seq, self.options.options_executed,
-                                     self.p["lockstep"], self.lockstep, self.digest, self.sim_clock.elapsed()))
+                                     self.p["lockstep"], self.lockstep, self.digest, self.sim_clock.elapsed(),
+                                     self.options.response_latency))
         msg.header.stamp = s_to_time(self.world.t)
         return msg
 

@@ -13,5 +13,6 @@
     model_file_table: ""  # observation model JSON of the table depth plane ('' = the shipped one); any value of its type; read-only
     model_file_mid_height: ""  # observation model JSON of the mid_height depth plane ('' = the shipped one); any value of its type; read-only
     publish_rate_hz: 5.0  # rate (sim time) of the periodic belief publication (0: none, only at decision points and updates; no node of a lockstep graph reads the periodic ones); in [0.0, 200.0]; read-only
-    input_wait_s: 10.0  # wall s a decision point waits for its frame before the beliefs go out without it (a lost frame); in [0.1, 600.0]
+    input_wait_s: 10.0  # wall s a decision point waits for its frame before the beliefs go out without it (a lost frame), in lockstep; in [0.1, 600.0]
+    free_running_wait_s: 0.25  # wall s a free-running decision point (nothing holds the clock) waits for its frame before the node decides on the latest inputs; in [0.0, 10.0]
     executor: "single"  # rclpy executor to spin on: single (SingleThreadedExecutor) or events (rclpy.experimental.EventsExecutor, fewer CPU s per callback); one of 'single', 'events'; read-only

@@ -56,7 +56,15 @@ from gaze_common import condition_table
 from gaze_common.convert import belief_msg, conditions_of_msg, point_reason, point_xyz, time_to_ns, time_to_s
 from gaze_common.diffusion import DiffusionLaw
 from gaze_common.graphnode import DECISION_QOS, GraphNode, remember
-from gaze_common.params import Param, declare_and_validate, executor_param, load_observation_models, model_file_params
+from gaze_common.params import (
+    Param,
+    declare_and_validate,
+    executor_param,
+    free_running_wait_param,
+    load_observation_models,
+    model_file_params,
+)
+from gaze_common.point_inputs import WATCH_PERIOD_S, wait_s
 from gaze_common.rosnode import run_node
 from gaze_common.vocabulary import DEFAULT_DEPTH_PLANE, ESTIMATED, GROUND_TRUTH_SEEN, ORACLE_SPREAD_M
 from visual_memory.memory import OCCLUDED_VIEWS, Detections, VisualMemory
@@ -78,7 +86,8 @@ PARAMS = [
           "decision points and updates; no node of a lockstep graph reads the periodic ones)", 0.0, 200.0,
           read_only=True),
     Param("input_wait_s", 10.0, "wall s a decision point waits for its frame before the beliefs go "
-          "out without it (a lost frame)", 0.1, 600.0),
+          "out without it (a lost frame), in lockstep", 0.1, 600.0),
+    free_running_wait_param("its frame"),
     executor_param(),
 ]
 
@@ -108,7 +117,7 @@ class VisualMemoryNode(GraphNode):
         self.create_service(RemoveEntity, "/visual_memory/remove", self.on_remove)
         if p["publish_rate_hz"] > 0:
             self.create_timer(1.0 / p["publish_rate_hz"], self.on_timer)
-        self.create_timer(0.2, self.check_waits, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(WATCH_PERIOD_S, self.check_waits, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _new_memory(self, k, trial_seed=0, law=None):
         p = self.p
@@ -279,9 +288,11 @@ class VisualMemoryNode(GraphNode):
                                 xyz[keep, :2], ORACLE_SPREAD_M)
 
     def check_waits(self):
-        if self.point is not None and time.monotonic() - self.point_since > self.p["input_wait_s"]:
-            self.get_logger().warning(f"decision point {self.point.seq}: no frame {self.point.fixation_seq} "
-                                      f"within {self.p['input_wait_s']:g} s; answered without it")
+        point = self.point
+        wait = wait_s(point.lockstep, self.p["input_wait_s"], self.p["free_running_wait_s"]) if point else 0.0
+        if point is not None and time.monotonic() - self.point_since > wait:
+            self.get_logger().warning(f"decision point {point.seq}: no frame {point.fixation_seq} "
+                                      f"within {wait:g} s; answered without it")
             self.answer_point(force=True)
 
     def on_arm_event(self, msg):

@@ -38,9 +38,10 @@ the paper's findings 1-5, per baseline, against these numbers. DIR/runs.csv logs
 invocation with its wall time and code version.
 
 ``rtf-check`` runs the same seeds (reward strategy, the paper's conditions) on lockstep graphs
-at real-time factor 0 (as fast as possible) and at ``--rtf``, and optionally free-running at 0,
-lists each seed's score and trial digest per set, and compares the scores (paired and
-Welch t tests). It exits 1 if a lockstep set gave any seed another trial than rtf 0.
+at real-time factor 0 (as fast as possible) and at ``--rtf`` (not again at ``--rtf 0``), and
+optionally free-running at ``--free-running-rtf`` (0 by default), lists each seed's score,
+trial digest and largest latencies per set, and compares the scores (paired and Welch t
+tests). It exits 1 if a lockstep set gave any seed another trial than rtf 0.
 """
 import argparse
 import sys
@@ -167,7 +168,11 @@ def parse_args(argv):
     ap.add_argument("--base-seed", type=condition("seed"), default=1000)
     ap.add_argument("--domain-base", type=domain_id)
     ap.add_argument("--rtf", type=float_in(*RTF_RANGE), default=2.0, help="rtf-check: the second real-time factor")
-    ap.add_argument("--free-running", action="store_true", help="rtf-check: add a free-running set at rtf 0")
+    ap.add_argument("--free-running", action="store_true",
+                    help="rtf-check: add a free-running set (at --free-running-rtf)")
+    ap.add_argument("--free-running-rtf", type=float_in(*RTF_RANGE), default=0.0,
+                    help="rtf-check: the free-running set's real-time factor (default 0: as fast as it can; "
+                         "1: a wall clock, a robot's)")
     add_backend_args(ap)
     args = ap.parse_args(argv)
     if args.panel != "rtf-check":

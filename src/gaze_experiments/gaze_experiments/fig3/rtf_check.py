@@ -26,14 +26,27 @@ def seed_agreement(ref, other):
     return same, differ
 
 
+def _latency_cell(r):
+    if r is None:
+        return "-"
+    def g(c, d=3):
+        v = r.get(c, "")
+        return "-" if v == "" else _f(v, d) if isinstance(v, float) else str(v)
+    return (f"{g('gaze_latency_max')}, {g('arm_response_latency_max')} / {g('perception_latency_max')}, "
+            f"{g('decision_latency_max')} / {g('late_decisions')}")
+
+
 def cmd_rtf_check(args):
     out = Path(args.out or "results/fig3/rtf-check")
     out.mkdir(parents=True, exist_ok=True)
     cond = make_conditions({"trial_length": args.length})
     plan = build_plan([cond], ["reward"], args.trials, args.base_seed)
-    sets = [("lockstep, rtf 0", "rtf0.csv", 0.0, True), (f"lockstep, rtf {args.rtf:g}", "rtfX.csv", args.rtf, True)]
+    sets = [("lockstep, rtf 0", "rtf0.csv", 0.0, True)]
+    if args.rtf > 0:               # at rtf 0 the second set would repeat the first
+        sets.append((f"lockstep, rtf {args.rtf:g}", "rtfX.csv", args.rtf, True))
     if args.free_running:
-        sets.append(("free-running, rtf 0", "free0.csv", 0.0, False))
+        fr = getattr(args, "free_running_rtf", 0.0)
+        sets.append((f"free-running, rtf {fr:g}", "free0.csv" if fr == 0 else f"free{fr:g}.csv", fr, False))
     code = 0
     walls = {}
     for name, fn, rtf, lockstep in sets:
@@ -80,6 +93,21 @@ def cmd_rtf_check(args):
         if lockstep and differ:
             code = code or 1      # lockstep's promise broken: a result that cannot be trusted
             print(f"rtf-check: {name} differs from {ref} on seeds {differ}", file=sys.stderr)
+    L += ["", "Largest latencies per seed, each set: gaze and arm (sim s from a fixation reached to the next "
+          "fixation started, `gaze_latency_max`, and from a decision point to the option answering it, "
+          "`arm_response_latency_max`) / perception and decision "
+          "(wall s from a decision point's arrival at a deciding node to its beliefs and to its answer, "
+          "`perception_latency_max`, `decision_latency_max`) / decisions on the latest inputs "
+          "(`late_decisions`):", "",
+          "| seed | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+    for seed in sorted(data[ref]):
+        L.append(f"| {seed} | " + " | ".join(_latency_cell(data[n].get(seed)) for n in names) + " |")
+    for name in names:
+        rs = list(data[name].values())
+        worst = max((max(r["gaze_latency_max"], r["arm_response_latency_max"] or 0.0) for r in rs),
+                    default=float("nan"))
+        L.append("")
+        L.append(f"- {name}: largest gaze or arm latency of any trial {_f(worst, 3)} s")
     L += ["", f"Differences against '{ref}' (paired by seed, and Welch):", "",
           "| set | measure | paired diff [95% CI], p | Welch diff [95% CI], p | same? |", "|---|---|---|---|---|"]
     for name, *_ in sets[1:]:

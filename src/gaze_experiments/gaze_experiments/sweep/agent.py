@@ -316,7 +316,8 @@ def agent_main(config):
                     heal(str(err) if not graph.dead() else None)
                     continue
                 decisions = client.decisions.pop(accepted.trial_id, DecisionStats())
-                row = score_row(conditions, score, time.monotonic() - t0, decisions, client.timing)
+                row = score_row(conditions, score, time.monotonic() - t0, decisions, client.timing,
+                                client.arm_latencies.pop(accepted.trial_id, None))
                 emit(ev="result", key=key, row=row)
     except AgentStop:
         code = 0 if stopping["sig"] in (None, signal.SIGTERM, signal.SIGINT) else 1

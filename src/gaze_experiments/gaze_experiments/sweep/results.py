@@ -45,8 +45,19 @@ COLUMNS_V5 = COLUMNS_V4 + ["reset_s", "gap_s"]
 # a condition newer than these (condition_table: since None) adds its columns at the end: a
 # layout of its own, so the files above are still read and continued in theirs
 _NEWER = table.layout_columns(None)
-COLUMNS = COLUMNS_V5 + _NEWER if _NEWER else COLUMNS_V5
-LAYOUTS = ((COLUMNS,) if _NEWER else ()) + (COLUMNS_V5, COLUMNS_V4, COLUMNS_V3, COLUMNS_V2, COLUMNS_V1)
+COLUMNS_V5_NEWER = COLUMNS_V5 + _NEWER
+# the graph's own latencies (issue 33: a wall clock): the world's, sim s from a decision
+# point to the option started that answers it (arm_response_latency); wall s from a
+# decision point's arrival at a deciding node (the arbiter, an executive) to the beliefs it
+# decided on (perception) and to its answer (decision), over the trial's decisions; and
+# late_decisions: those taken on the latest inputs because the point's own had not come
+# within its wait
+LATENCY_COLUMNS = ["arm_response_latency_mean", "arm_response_latency_max", "perception_latency_mean",
+                   "perception_latency_max", "decision_latency_mean", "decision_latency_max", "late_decisions"]
+COLUMNS_V6 = COLUMNS_V5_NEWER + LATENCY_COLUMNS
+COLUMNS = COLUMNS_V6
+LAYOUTS = (COLUMNS_V6, COLUMNS_V5_NEWER) + (() if not _NEWER else (COLUMNS_V5,)) + (
+    COLUMNS_V4, COLUMNS_V3, COLUMNS_V2, COLUMNS_V1)
 
 
 def _condition_columns(kind):
@@ -56,11 +67,12 @@ def _condition_columns(kind):
 INT_COLUMNS = {"trial_index", "base_seed", "placed_correct", "placed_wrong",
                "dropped", "spawned", "spawns_skipped", "fixations", "options_executed", "decisions",
                "decisions_searching", "hold_timeouts", "attempt", "worker", "domain", "trial_id",
-               "decision_points", "resends"} | _condition_columns(int)
+               "decision_points", "resends", "late_decisions"} | _condition_columns(int)
 FLOAT_COLUMNS = {"decision_time_mean", "decision_time_informed_mean",
                  "decision_time_max", "sim_s", "wall_s", "real_time_factor", "gaze_latency_mean",
                  "gaze_latency_max", "arm_latency_mean", "arm_latency_max", "graph_rtf",
-                 "longest_wait_right", "longest_wait_left", "reset_s", "gap_s"} | _condition_columns(float)
+                 "longest_wait_right", "longest_wait_left", "reset_s", "gap_s",
+                 *LATENCY_COLUMNS[:6]} | _condition_columns(float)
 
 
 #: the columns of a row that say under which conditions it ran, seed and strategy aside:
