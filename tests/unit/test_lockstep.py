@@ -61,9 +61,9 @@ def test_a_resent_request_that_came_before_the_next_point_is_a_duplicate_not_sta
     ls.on_status("left", 1, False, 0)
     ls.open(2.0, False, 0, ["right", "left"], ["left"], gaze_client=True, wall=1.0)
     again = ls.on_request("right", 1)
-    assert not again.apply and again.duplicate and again.reason.startswith("duplicate"), again
+    assert not again.apply and again.duplicate and again.status == "duplicate", again
     late = ls.on_request("left", 1)           # left answered point 1 by its status, not a request
-    assert not late.apply and not late.duplicate and "stale" in late.reason
+    assert not late.apply and not late.duplicate and late.status == "stale" and "stale" in late.reason
     ls.reset()
     ls.open(1.0, False, 0, ["right"], ["right"], gaze_client=True, wall=0.0)
     assert ls.on_request("right", 1).apply    # a new trial: seq 1 again is no duplicate

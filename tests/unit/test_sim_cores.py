@@ -6,6 +6,7 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
+from gaze_common.vocabulary import OPTIONS
 from gaze_sim.clock import SimClock, decision_delay
 from gaze_sim.lockstep import Lockstep, TrialDigest
 from gaze_sim.option_server import OptionServers, answer, outcome_fields
@@ -60,13 +61,14 @@ def _request(option="moveToTable", x=0.3, seq=0):
 def test_an_option_request_is_checked_started_and_ended():
     servers, digest, answered = OptionServers(_world(), Lockstep()), TrialDigest(), []
     assert servers.start("right", _request(), False, digest, lambda: answered.append(1))[:2] == \
-        (False, "no trial running")
-    assert "unknown option 'fly'" in servers.start("right", _request("fly"), True, digest, list)[1]
-    assert "non-finite target" in servers.start("right", _request(x=math.nan), True, digest, list)[1]
+        ("no_trial", "no trial running")
+    assert servers.start("right", _request("fly"), True, digest, list)[:2] == \
+        ("refused", "unknown option 'fly'; expected one of " + ", ".join(OPTIONS))
+    assert servers.start("right", _request(x=math.nan), True, digest, list)[0] == "refused"
     assert answered == []                  # the world never saw those: no answer to the point
     ok, _, future = servers.start("right", _request(), True, digest, lambda: answered.append(1), make_future=list)
-    assert ok and future == [] and answered == [1] and digest.events == 1
-    assert servers.start("right", _request(), True, digest, list)[1] == "right arm is busy"
+    assert ok == "accepted" and future == [] and answered == [1] and digest.events == 1
+    assert servers.start("right", _request(), True, digest, list)[:2] == ("busy", "right arm is busy")
     assert servers.hand_state("right", 1)["executing"] and servers.hand_state("right", 1) is None
     outcome = NS(option="moveToTable", entity_id=0, success=True, reason="", duration=2.95,
                  final_offset=math.inf, placement="")

@@ -234,7 +234,7 @@ class ArmExecutiveNode(GraphNode):
             self.get_logger().warning(f"{smdp.OPTIONS[p['decision'].option]}: no answer ({err})")
             self.pending = None
             return
-        if not response.accepted and not response.reason.startswith("duplicate"):
+        if not response.accepted and response.status != ExecuteOption.Response.DUPLICATE:
             self.refuse(f"by the {self.arm} arm: {smdp.OPTIONS[p['decision'].option]}: {response.reason}")
             self.pending = None
 

@@ -60,6 +60,13 @@ DECISION_TIME_MODES = _T.entry("decision_time_mode").choices
 #: how the arbiter searches the table (TrialConditions.search; '' in a message is raster):
 #: the paper's systematic raster, or the discovery map (gaze_controller.discovery)
 SEARCHES = _T.entry("search").choices
+#: the status of a world's answer to a Fixate or ExecuteOption request, by wire value (the
+#: constants of their responses, msg_defs/srv; docs/bridge.md): unset (0: a world that does not
+#: set it), accepted, duplicate (a repeat for a decision point that has its answer: the
+#: first stands), stale (answers an older decision point: ignored), refused (the world cannot
+#: carry it out), no_trial, busy (the arm runs an option), aborted (cut off by a reset or the
+#: trial's end). The reason text beside it is for humans; the nodes read the status only.
+ANSWER_STATUSES = ("unset", "accepted", "duplicate", "stale", "refused", "no_trial", "busy", "aborted")
 EXECUTORS = ("single", "events")   # rclpy executors a node can spin on (gaze_common.rosnode)
 PAPER_DECISION_TIME_S = _T.entry("decision_time_s").default
 SEED_RANGE = (_T.entry("seed").low, _T.entry("seed").high)

@@ -317,7 +317,7 @@ class GazeArbiterNode(GraphNode):
             self.get_logger().warning(f"fixate failed: {err}")
             return
         if not response.accepted and self.decided and self.decided[1] is request \
-                and not response.reason.startswith(("decision point", "stale")):
+                and response.status in (Fixate.Response.REFUSED, Fixate.Response.STATUS_UNSET):
             # An unreachable point (a belief far off the table): look at the table
             # centre instead, which is always reachable, and decide again from there.
             self.get_logger().warning(f"fixation refused: {response.reason}; looking at the table centre")

@@ -60,6 +60,11 @@ class Verdict:
     reason: str = ""
     duplicate: bool = False
 
+    @property
+    def status(self) -> str:
+        """The answer's status (gaze_common.vocabulary.ANSWER_STATUSES)."""
+        return "accepted" if self.apply else "duplicate" if self.duplicate else "stale"
+
 
 class Lockstep:
     """Bookkeeping of the decision points of one trial (see the module doc)."""

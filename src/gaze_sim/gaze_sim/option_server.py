@@ -69,29 +69,30 @@ class OptionServers:
         self.last_request = {}
 
     def start(self, side, request, running, digest, answered, make_future=None):
-        """Check and start one option: ``(accepted, reason, future)``; the future (None if refused
+        """Check and start one option: ``(status, reason, future)``, the status one of
+        gaze_common.vocabulary.ANSWER_STATUSES (accepted: started); the future (None if refused
         or without ``make_future``) gets ``(OptionOutcome or None, reason)`` when it ends.
         ``answered()`` is called once the arm has answered its decision point (the option
         started or refused by the world); ``digest`` (gaze_sim.lockstep.TrialDigest) records it."""
         target = (request.target.x, request.target.y, request.target.z)
         if not running:
-            return False, "no trial running", None
+            return "no_trial", "no trial running", None
         if request.option not in OPTIONS:
-            return False, f"unknown option {request.option[:40]!r}; expected one of {', '.join(OPTIONS)}", None
+            return "refused", f"unknown option {request.option[:40]!r}; expected one of {', '.join(OPTIONS)}", None
         if not finite(*target):
-            return False, f"non-finite target {target}", None
+            return "refused", f"non-finite target {target}", None
         seq = int(request.decision_seq)
         verdict = self.lockstep.on_request(side, seq)
         if not verdict.apply:
-            return False, verdict.reason, None
+            return verdict.status, verdict.reason, None
         if side in self.pending:
-            return False, f"{side} arm is busy", None
+            return "busy", f"{side} arm is busy", None
         started = self.world.start_option(side, request.option, np.array(target),
                                           int(request.target_entity))
         self.lockstep.request_answered(side, seq)     # started or refused: the arm has answered
         answered()
         if not started.accepted:
-            return False, started.reason, None
+            return "refused", started.reason, None
         if side in self.t_option_done:
             self.latency.append(self.world.t - self.t_option_done.pop(side))
         if seq in self.lockstep.point_t:
@@ -100,7 +101,7 @@ class OptionServers:
         self.request_id += 1
         future = make_future() if make_future is not None else None
         self.pending[side] = (future, self.request_id, seq, self.world.t)
-        return True, "", future
+        return "accepted", "", future
 
     def end(self, side, outcome, trial_id):
         """``side``'s option ended, with ``outcome`` (the world's) or None (the trial reset or

@@ -60,7 +60,7 @@ from gaze_common.convert import (
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, condition_param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
-from gaze_common.vocabulary import DEPTH_PLANES, ESTIMATED, SIDES
+from gaze_common.vocabulary import ANSWER_STATUSES, DEPTH_PLANES, ESTIMATED, SIDES
 from gaze_sim import world as W
 from gaze_sim.clock import SimClock, decision_delay, no_second_chance
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
@@ -432,8 +432,10 @@ class SimNode(Node):
     # -- gaze ----------------------------------------------------------------
     def on_fixate(self, request, response):
         target = (request.target.x, request.target.y, request.target.z)
+        response.status = S.Fixate.Response.REFUSED
         if not self.running:
             response.accepted, response.reason = False, "no trial running"
+            response.status = S.Fixate.Response.NO_TRIAL
             return response
         if not finite(*target, request.neck_time, request.eyes_time):
             response.accepted, response.reason = False, f"non-finite fixation request {target}"
@@ -450,6 +452,7 @@ class SimNode(Node):
         self.kick()
         if not verdict.apply:
             response.accepted, response.reason = verdict.duplicate, verdict.reason
+            response.status = ANSWER_STATUSES.index(verdict.status)
             response.fixation_seq = self.fixation_seq
             return response
         gaze = self.world.gaze
@@ -468,6 +471,7 @@ class SimNode(Node):
         self.gaze_target = np.array(target)
         self.t_fixation_done = None
         response.accepted, response.fixation_seq = True, self.fixation_seq
+        response.status = S.Fixate.Response.ACCEPTED
         return response
 
     def on_fixation_reached(self):
@@ -565,6 +569,8 @@ class SimNode(Node):
             return response
         outcome_msg, reason = await future
         response.accepted = outcome_msg is not None
+        response.status = S.ExecuteOption.Response.ACCEPTED if outcome_msg is not None \
+            else S.ExecuteOption.Response.ABORTED
         response.reason = reason
         if outcome_msg is not None:
             response.outcome = outcome_msg
@@ -574,9 +580,10 @@ class SimNode(Node):
         """Check and start one option (OptionServers.start): ``(response, future)``; the future
         (None if refused or not ``await_outcome``) gets ``(OptionOutcome or None, reason)`` when
         it ends."""
-        accepted, reason, future = self.options.start(side, request, self.running, self.digest, self.kick,
-                                                      Future if await_outcome else None)
-        response.accepted = accepted
+        status, reason, future = self.options.start(side, request, self.running, self.digest, self.kick,
+                                                    Future if await_outcome else None)
+        accepted = status == "accepted"
+        response.accepted, response.status = accepted, ANSWER_STATUSES.index(status)
         if not accepted:
             response.reason = reason
             return response, None
