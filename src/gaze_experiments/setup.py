@@ -29,6 +29,7 @@ setup(
             "rerun_logger = gaze_experiments.rerun_logger:main",
             "graph = gaze_experiments.graph:main",
             "eye_hand = gaze_experiments.eye_hand:main",
+            "bridge_check = gaze_experiments.bridge_check:main",
         ],
     },
 )

@@ -1,0 +1,28 @@
+"""Issue 33 item 2: gaze_sim meets the world contract (docs/bridge.md) as the conformance kit
+(tools/bridge-check, gaze_experiments.bridge_check) checks it, in lockstep and free-running:
+the kit plays the rest of the graph against the real simulator and finds no breach."""
+import pytest
+
+from procs import spin_until, start_node
+
+
+@pytest.mark.parametrize("lockstep", ["true", "false"])
+def test_gaze_sim_meets_the_world_contract(ros_node, logdir, lockstep):
+    from gaze_experiments.bridge_check import parse_args, run
+    from gaze_experiments.bridge_contract import check
+    proc = start_node("gaze_sim", "sim", logdir, ros_args=[
+        "-p", "autostart:=false", "-p", "real_time_factor:=0.0", "-p", f"lockstep:={lockstep}",
+        "-p", "arms:=right,left", "-p", "gaze:=expected"])
+    try:
+        rec = run(ros_node, parse_args(["--points", "12", "--timeout", "120"]),
+                  lambda predicate, timeout: spin_until(ros_node, predicate, timeout))
+        findings = check(rec)
+    finally:
+        code, _ = proc.stop()
+    assert findings == [], findings
+    trial = rec.conditions[-1].trial_id
+    assert len({p.seq for p in rec.points if p.trial_id == trial}) >= 12
+    statuses = {a.what.split(" for ")[0]: a.response.status for a in rec.answers if a.response is not None}
+    assert len(rec.answers) >= 5 and "Fixate at NaN" in statuses and "ExecuteOption of an unknown option" in statuses
+    assert all(p.lockstep == (lockstep == "true") for p in rec.points if p.trial_id == trial)
+    assert code == 0, proc.output()
