@@ -60,6 +60,11 @@ class Verdict:
     reason: str = ""
     duplicate: bool = False
 
+    @property
+    def status(self) -> str:
+        """The answer's status (gaze_common.vocabulary.ANSWER_STATUSES)."""
+        return "accepted" if self.apply else "duplicate" if self.duplicate else "stale"
+
 
 class Lockstep:
     """Bookkeeping of the decision points of one trial (see the module doc)."""
@@ -77,6 +82,7 @@ class Lockstep:
         self.gaze_orphaned = False        # the arbiter's answer to a fixation was given up on
         self.requested: dict[str, int] = {}   # arm -> seq of the latest point its request answered
         self.seq = 0
+        self.point_t: dict[int, float] = {}   # seq -> sim time of the latest points (response latencies)
         self.hold_timeouts = 0
         self.resends = 0
         self.held_wall = 0.0              # wall s the clock was held, over the trial
@@ -97,6 +103,8 @@ class Lockstep:
                               opened_wall=wall, announced_wall=wall)
         if fixation_reached:
             self.last_fixation_point = self.seq
+        self.point_t[self.seq] = float(t)
+        self.point_t.pop(self.seq - 64, None)
         self.point = point
         return point
 
