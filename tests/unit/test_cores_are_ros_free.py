@@ -18,7 +18,8 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 WIRING = {"gaze_common/rosnode.py", "gaze_common/params.py", "gaze_common/graphnode.py",
           "ros2lite/graph_cli.py", "ros2lite/bag_cli.py", "gaze_experiments/trial_client.py",
           "gaze_experiments/run_trial.py", "gaze_experiments/sweep/agent.py",
-          "gaze_experiments/rerun_logger.py", "gaze_experiments/graph.py"}
+          "gaze_experiments/rerun_logger.py", "gaze_experiments/graph.py",
+          "gaze_experiments/bridge_check.py"}      # the kit's probes; its checks: bridge_contract.py
 RUNTIME_PACKAGES = ("gaze_common", "perception", "ros2lite", "visual_memory", "gaze_controller", "arm_executive",
                     "gaze_experiments")
 SIMULATOR_MODULES = ("gaze_sim", "gaze_offline", "pybullet", "pybullet_data")
