@@ -163,11 +163,13 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self.dp_pub = self.create_publisher(M.DecisionPoint, "/decision_point", DECISION_QOS)
         self.conditions_pub = self.create_publisher(M.TrialConditions, "/trial/conditions", LATCHED)
-        self.det_pub = self.create_publisher(M.Detections, "/camera/detections", DECISION_QOS)
-        self.fixation_frame = None      # the last frame at a fixation: sent again with its point
         # perception:=node: every fixation's frame goes to the perception node whole (reliable,
-        # deep enough for the frames of a held point); the viewers' images stay best effort
+        # deep enough for the frames of a held point); the viewers' images stay best effort;
+        # the detections are the node's alone (one publisher: a reader knows whose they are)
         self.node_perception = p["perception_mode"] == "node"
+        self.det_pub = (None if self.node_perception
+                        else self.create_publisher(M.Detections, "/camera/detections", DECISION_QOS))
+        self.fixation_frame = None      # the last frame at a fixation: sent again with its point
         image_qos = DECISION_QOS if self.node_perception else 2
         self.image_pub = self.create_publisher(Image, "/camera/image_raw", image_qos)
         self.info_pub = self.create_publisher(CameraInfo, "/camera/camera_info", image_qos)

@@ -31,7 +31,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 GATE_CHI2 = 13.815510557964274        # chi^2_2 quantile 0.999 = -2 ln(0.001)
 SIGMA_R = 0.01                        # m: a detection's own spread without a model
@@ -128,6 +127,9 @@ class Associator:
         cost, ids = self.costs(detections, held, model, camera_xyz, fixation_xyz, k, t)
         out = [0] * len(detections)
         if len(detections) and len(ids):
+            # scipy only here: importing it costs every simulator start a second, and the
+            # labels segmenter gaze_sim runs never associates
+            from scipy.optimize import linear_sum_assignment
             big = 1e9
             rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, big))
             for a, j in zip(rows, cols):
