@@ -212,11 +212,10 @@ def section_report(vary, values, focus, reference, bound):
 
     rows = []
     for v in order:
+        b = _bound_of(values, v, reference, bound)
         if bound is None:
-            b = values[v].get(ORACLE) or (values[reference].get(ORACLE) if reference in values else None)
             where = "the oracle" + ("" if values[v].get(ORACLE) else f" at {_label(vary, reference)}")
         else:
-            b = values.get(bound[1], {}).get(bound[0])
             where = f"{bound[0]} at {_label(vary, bound[1])}"
         if not b:
             continue
@@ -266,6 +265,15 @@ def report(rows, vary, where=None, focus="reward_timed", reference=None, bound=N
             f"{c} {_fmt(v)}" for c, v in away)
         out += [f"## {title_s}", ""] + section_report(vary, values, focus, ref, bnd)
     return "\n".join(out) + "\n"
+
+
+def _bound_of(values, v, reference, bound):
+    """The bound's series {seed: placed} at value v: the oracle there, else at the reference
+    (it perceives the ground truth: the varied condition may not reach it), or the ``bound``
+    (strategy, value) series at every value."""
+    if bound is not None:
+        return values.get(bound[1], {}).get(bound[0])
+    return values[v].get(ORACLE) or (values[reference].get(ORACLE) if reference in values else None)
 
 
 def _ordered(values):
@@ -319,10 +327,7 @@ def plot(rows, vary, path, where=None, reference=None, bound=None, title=None, s
                             markersize=5, label=label(s))
                 ytop = max(ytop, max(y + e for _, y, e in got))
         for v in order:
-            if bnd is not None:
-                b = values.get(bnd[1], {}).get(bnd[0])
-            else:
-                b = values[v].get(ORACLE) or (values[ref].get(ORACLE) if ref is not None else None)
+            b = _bound_of(values, v, ref, bnd)
             c = mean_ci(list(b.values())) if b else None
             panel["bound"].append(None if c is None else (
                 c.mean, c.low if math.isfinite(c.low) else c.mean, c.high if math.isfinite(c.high) else c.mean))
