@@ -1,28 +1,35 @@
 """Issue 33 item 2: gaze_sim meets the world contract (docs/bridge.md) as the conformance kit
 (tools/bridge-check, gaze_experiments.bridge_check) checks it, in lockstep and free-running:
-the kit plays the rest of the graph against the real simulator and finds no breach."""
+the kit launches the real simulator, plays the rest of the graph against it (withholding the
+arms' answers to one point: a lost message), stops it by SIGINT and starts it again, and
+finds no breach."""
 import pytest
 
-from procs import spin_until, start_node
+from procs import executable, spin_until
 
 
 @pytest.mark.parametrize("lockstep", ["true", "false"])
-def test_gaze_sim_meets_the_world_contract(ros_node, logdir, lockstep):
-    from gaze_experiments.bridge_check import parse_args, run
+def test_gaze_sim_meets_the_world_contract(ros_node, lockstep):
+    from gaze_experiments.bridge_check import LaunchedWorld, parse_args, run
     from gaze_experiments.bridge_contract import check
-    proc = start_node("gaze_sim", "sim", logdir, ros_args=[
-        "-p", "autostart:=false", "-p", "real_time_factor:=0.0", "-p", f"lockstep:={lockstep}",
-        "-p", "arms:=right,left", "-p", "gaze:=expected"])
+    args = parse_args(["--points", "12", "--timeout", "120", "--restart", "--launch",
+                       str(executable("gaze_sim", "sim")), "--ros-args", "-p", "autostart:=false",
+                       "-p", "real_time_factor:=0.0", "-p", f"lockstep:={lockstep}",
+                       "-p", "arms:=right,left", "-p", "gaze:=expected"])
+    world = LaunchedWorld(args.launch, args.sigint_wait)
+    world.start()
     try:
-        rec = run(ros_node, parse_args(["--points", "12", "--timeout", "120"]),
-                  lambda predicate, timeout: spin_until(ros_node, predicate, timeout))
-        findings = check(rec)
+        rec = run(ros_node, args, lambda predicate, timeout: spin_until(ros_node, predicate, timeout), world)
     finally:
-        code, _ = proc.stop()
+        if world.popen.poll() is None:
+            world.stop()
+    findings = check(rec)
     assert findings == [], findings
     trial = rec.conditions[-1].trial_id
     assert len({p.seq for p in rec.points if p.trial_id == trial}) >= 12
     statuses = {a.what.split(" for ")[0]: a.response.status for a in rec.answers if a.response is not None}
     assert len(rec.answers) >= 5 and "Fixate at NaN" in statuses and "ExecuteOption of an unknown option" in statuses
     assert all(p.lockstep == (lockstep == "true") for p in rec.points if p.trial_id == trial)
-    assert code == 0, proc.output()
+    # the parts of the contract the kit exercised, not merely allowed
+    assert rec.withheld is not None and rec.withheld[2] == (lockstep == "true")
+    assert rec.shutdown[0] == 0 and rec.restarted and rec.restart_conditions[-1].trial_id == 1

@@ -12,9 +12,10 @@ def _t(sec):
     return NS(sec=sec, nanosec=0)
 
 
-def _point(seq, t, fixation=None, outcomes=(), resend=0):
+def _point(seq, t, fixation=None, outcomes=(), resend=0, awaiting=("left",)):
     return NS(trial_id=1, seq=seq, resend=resend, header=NS(stamp=_t(t)), fixation_reached=fixation is not None,
-              fixation_seq=fixation or 0, arms=["right", "left"], idle_arms=["left"], outcomes=list(outcomes))
+              fixation_seq=fixation or 0, arms=["right", "left"], idle_arms=["left"], outcomes=list(outcomes),
+              awaiting_arms=list(awaiting))
 
 
 def _frame(fixation, t):
@@ -88,6 +89,46 @@ def test_endpoints_qos_frames_and_sequences_are_checked():
                           "fixations: fixation 2 was accepted but no decision point said it was reached"]
 
 
+def test_a_lost_answer_must_be_asked_for_again_in_lockstep_and_not_waited_for_free_running():
+    rec = conforming()
+    rec.withheld = (2, ("left",), True)       # conforming(): point 2 is announced again, awaiting left
+    assert check(rec) == []
+    rec.withheld = (3, ("left",), True)
+    assert check(rec) == ["lost message: the arms' statuses for point 3 were withheld, but the point was not "
+                          "announced again (`resend`): a lost answer would hold the trial until the hold timeout"]
+    rec.withheld = (2, ("left",), True)
+    rec.points[2] = _point(2, 1, resend=1, awaiting=())
+    assert check(rec) == ["lost message: point 2 was announced again awaiting arms [], not the withheld ['left']"]
+    rec.withheld = (2, ("left",), False)      # free-running: the world goes on to point 3
+    assert check(rec) == []
+    rec.withheld = (3, ("left",), False)
+    assert check(rec) == ["lost message: no decision point came after point 3, whose answers were withheld "
+                          "(a free-running world waits for nobody)"]
+
+
+def test_a_sigint_must_end_the_world_cleanly():
+    rec = conforming()
+    rec.shutdown = (0, 0.3, False)
+    assert check(rec) == []
+    rec.shutdown = (None, 10.0, False)
+    assert check(rec) == ["shutdown: the world did not exit within 10 s of a SIGINT"]
+    rec.shutdown = (-6, 0.3, True)
+    assert check(rec) == ["shutdown: the world exited -6 on SIGINT (the contract: 0)",
+                          "shutdown: the world printed a Python traceback on SIGINT"]
+
+
+def test_a_restarted_world_starts_at_trial_one_issued_later():
+    rec = conforming()
+    rec.restarted = True
+    assert check(rec) == ["restart: the relaunched world announced no /trial/conditions"]
+    rec.restart_conditions = [NS(trial_id=1, issued=_t(200))]
+    assert check(rec) == []
+    rec.restart_conditions = [NS(trial_id=2, issued=_t(50))]
+    assert check(rec) == ["restart: the relaunched world's first trial is 2 (the contract: 1 again)",
+                          "restart: the relaunched world's conditions are not issued after the old world's "
+                          "(the nodes would take its trial for the one they were in)"]
+
+
 def test_no_conditions_is_a_breach_on_its_own():
     rec = conforming()
     rec.conditions = []
@@ -107,3 +148,15 @@ def test_the_docs_name_every_endpoint_the_kit_checks():
         assert f"`{api_name}`" in api or f"`{generic}`" in api, name
     for status in ("STATUS_UNSET", "ACCEPTED", "DUPLICATE", "STALE", "REFUSED", "NO_TRIAL", "BUSY", "ABORTED"):
         assert f"`{status}" in bridge, status
+
+
+def test_the_kit_restarts_only_a_world_it_launched(capsys):
+    import pytest
+
+    from gaze_experiments.bridge_check import parse_args
+    args = parse_args(["--restart", "--launch", "ros2run", "gaze_sim", "sim", "--ros-args", "-p", "lockstep:=true"])
+    assert args.launch == ["ros2run", "gaze_sim", "sim", "--ros-args", "-p", "lockstep:=true"] and args.restart
+    for bad in (["--restart"], ["--launch"]):
+        with pytest.raises(SystemExit):
+            parse_args(bad)
+    assert "--restart needs --launch" in capsys.readouterr().err

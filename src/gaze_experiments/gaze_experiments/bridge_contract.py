@@ -60,6 +60,15 @@ class Recording:
     answers: list = field(default_factory=list)       # Answer
     accepted_fixations: list = field(default_factory=list)   # Fixate responses' fixation_seq
     simulation: bool = True
+    #: the lost message: (point seq, arms, lockstep) whose statuses the probe withheld once
+    withheld: tuple = None
+    #: the world's end on SIGINT (the kit launched it): (exit code or None if it did not exit
+    #: within the wait, seconds it took, whether its output had a Python traceback)
+    shutdown: tuple = None
+    #: the conditions a relaunched world announced (the kit launched it twice), and whether
+    #: the kit relaunched it at all
+    restarted: bool = False
+    restart_conditions: list = field(default_factory=list)
 
 
 def check(rec):
@@ -72,6 +81,9 @@ def check(rec):
     out += _hands(rec, trial)
     out += _points(rec, trial)
     out += _answers(rec)
+    out += _lost(rec, trial)
+    out += _shutdown(rec)
+    out += _restart(rec, trial)
     return out
 
 
@@ -182,4 +194,59 @@ def _answers(rec):
             out.append(f"answers: {a.what}: status accepted but not `accepted`")
         if name in ("stale", "refused", "no_trial", "busy", "aborted") and a.response.accepted:
             out.append(f"answers: {a.what}: status {name} but `accepted`")
+    return out
+
+
+def _lost(rec, c):
+    """A lost answer (docs/bridge.md, "Lockstep and free-running"): a lockstep world holds the
+    point and announces it again with ``resend`` and the arms it still awaits; a free-running
+    world goes on to its next point."""
+    if rec.withheld is None:
+        return []
+    seq, arms, lockstep = rec.withheld
+    points = [p for p in rec.points if p.trial_id == c.trial_id]
+    if lockstep:
+        again = [p for p in points if p.seq == seq and p.resend > 0]
+        if not again:
+            return [f"lost message: the arms' statuses for point {seq} were withheld, but the point was "
+                    "not announced again (`resend`): a lost answer would hold the trial until the hold timeout"]
+        if not set(arms) <= set(again[0].awaiting_arms):
+            return [f"lost message: point {seq} was announced again awaiting arms "
+                    f"{sorted(again[0].awaiting_arms)}, not the withheld {sorted(arms)}"]
+        return []
+    if not any(p.seq > seq for p in points):
+        return [f"lost message: no decision point came after point {seq}, whose answers were withheld "
+                "(a free-running world waits for nobody)"]
+    return []
+
+
+def _shutdown(rec):
+    """A clean SIGINT: the world exits 0, soon, without a traceback (as every node here)."""
+    if rec.shutdown is None:
+        return []
+    code, seconds, traceback = rec.shutdown
+    if code is None:
+        return [f"shutdown: the world did not exit within {seconds:.0f} s of a SIGINT"]
+    out = []
+    if code != 0:
+        out.append(f"shutdown: the world exited {code} on SIGINT (the contract: 0)")
+    if traceback:
+        out.append("shutdown: the world printed a Python traceback on SIGINT")
+    return out
+
+
+def _restart(rec, c):
+    """A restarted world starts its trials at 1 again, with an ``issued`` later than the old
+    world's, so the nodes tell its trial 1 from the one they were in (docs/bridge.md, ordering)."""
+    if not rec.restarted:
+        return []
+    if not rec.restart_conditions:
+        return ["restart: the relaunched world announced no /trial/conditions"]
+    n = rec.restart_conditions[-1]
+    out = []
+    if n.trial_id != 1:
+        out.append(f"restart: the relaunched world's first trial is {n.trial_id} (the contract: 1 again)")
+    if stamp_ns(n.issued) <= stamp_ns(c.issued):
+        out.append("restart: the relaunched world's conditions are not issued after the old world's "
+                   "(the nodes would take its trial for the one they were in)")
     return out
