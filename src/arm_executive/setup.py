@@ -23,7 +23,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "arm_executive = arm_executive.executive_node:main",
+            "arm_executive = arm_executive.entry:arm_executive",
         ],
     },
 )

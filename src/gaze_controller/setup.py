@@ -23,7 +23,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "gaze_arbiter = gaze_controller.arbiter_node:main",
+            "gaze_arbiter = gaze_controller.entry:gaze_arbiter",
         ],
         # the built-in gaze strategies, as any plugin registers its own
         # (gaze_common.strategy_registry; docs/strategies.md); this order is fig3's

@@ -22,7 +22,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "sim = gaze_sim.sim_node:main",
+            "sim = gaze_sim.entry:sim",
         ],
     },
 )

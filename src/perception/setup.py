@@ -22,7 +22,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "perception = perception.perception_node:main",
+            "perception = perception.entry:perception",
         ],
     },
 )

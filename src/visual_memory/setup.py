@@ -23,7 +23,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "visual_memory = visual_memory.memory_node:main",
+            "visual_memory = visual_memory.entry:visual_memory",
         ],
     },
 )

@@ -1,11 +1,19 @@
 """The integration tests' marker and fixtures: every test here is marked ``graph``; a log
 folder per test and an rclpy node in-process."""
 import os
+import signal
 from pathlib import Path
 
 import pytest
 
 from gaze_common.ros_env import ensure_localhost
+
+# Run as a background job, the harness starts with SIGINT ignored, and every node it starts
+# would inherit that; the tests stop nodes by SIGINT as a user's Ctrl-C would, so give the
+# harness (and through it each node) SIGINT's default back. The nodes' own early handler
+# is tested from a background start in test_node_shutdown.py.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 _HERE = Path(__file__).resolve().parent
 

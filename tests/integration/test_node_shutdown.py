@@ -1,7 +1,9 @@
 """Every node ends within 2 s of SIGINT at any moment of a trial: while it
-starts (loading its world or model), in the middle of a running trial (options in
+starts (loading its world or model; also started as a shell's background job, with SIGINT
+ignored until the node's entry hears it), in the middle of a running trial (options in
 flight, the clock held or stepping, images rendered for a subscriber), and after the
 trial's end. Exit code 0 each time; measured from the signal to the process's exit."""
+import signal
 import subprocess
 import sys
 import textwrap
@@ -10,7 +12,7 @@ import time
 import pytest
 
 from graphprobe import Probe
-from procs import GRAPH, Graph, start_node
+from procs import GRAPH, Graph, executable, start_node
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
@@ -26,6 +28,51 @@ def test_a_node_sigint_while_it_starts_ends_it_within_2s(logdir):
         code, took[name] = proc.stop(timeout=10.0)
         assert code in (0, -2), (name, code, proc.output())   # -2: SIGINT before rclpy took it
     print(f"stopped while starting: {({k: round(v, 2) for k, v in took.items()})}")
+    assert all(t < LIMIT_S for t in took.values()), took
+
+
+def _catches_sigint(pid):
+    """Whether process ``pid`` has a SIGINT handler of its own (/proc's SigCgt mask)."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            for line in status:
+                if line.startswith("SigCgt:"):
+                    return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+    except FileNotFoundError:
+        pass
+    return False
+
+
+@pytest.mark.parametrize("after_s", [0.0, 0.3])
+def test_a_node_started_as_a_background_job_stops_on_an_early_sigint(logdir, after_s):
+    """A script's `ros2run gaze_sim sim &` starts the node with SIGINT ignored (POSIX); it
+    was lost until rclpy.init, seconds later on a loaded machine, and the node ran until
+    SIGKILL (CI, twice: the 0.6 s test above, the harness run in the background). The
+    SIGINT comes ``after_s`` after the node's entry took SIGINT over, while it still loads."""
+    took = {}
+    for name in ("gaze_sim", "visual_memory", "gaze_arbiter", "right_arm_executive"):
+        package, exe, args = GRAPH[name]
+        log = open(logdir / f"{name}_background_{after_s}.log", "wb")
+        proc = subprocess.Popen(["bash", "-c", 'trap "" INT; exec "$0" "$@"', str(executable(package, exe)),
+                                 "--ros-args", *args], stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        try:
+            deadline = time.monotonic() + 30.0
+            while not _catches_sigint(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.002)
+            assert proc.poll() is None and _catches_sigint(proc.pid), name
+            time.sleep(after_s)
+            t0 = time.monotonic()
+            proc.send_signal(signal.SIGINT)
+            code = proc.wait(timeout=10.0)
+            took[name] = time.monotonic() - t0
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            log.close()
+        assert code == 0, (name, code, (logdir / f"{name}_background_{after_s}.log").read_text(errors="replace"))
+    print(f"stopped as background jobs, {after_s} s after their entry: {({k: round(v, 2) for k, v in took.items()})}")
     assert all(t < LIMIT_S for t in took.values()), took
 
 

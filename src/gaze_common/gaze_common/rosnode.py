@@ -25,11 +25,20 @@ def run_node(node_factory, args=None, spin_period=0.05):
     process on one executor, as in ros2/examples' composed.py). Returns the
     process exit code.
     """
+    from gaze_common import early_stop
     ensure_localhost()
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args)
+    if early_stop.requested():       # a SIGINT while the node's modules loaded: a stop
+        return 0
+    try:
+        rclpy.init(args=args)
+    except KeyboardInterrupt:
+        return 0
+    if early_stop.requested():       # heard before rclpy's own handler took over
+        _try_shutdown(rclpy)
+        return 0
     nodes = []
     executor = None
     code = 0

@@ -1,0 +1,6 @@
+"""The console scripts of this package's nodes: each hears SIGINT from its first import
+(:mod:`gaze_common.early_stop`), before the node's own modules load."""
+from gaze_common.early_stop import entry
+
+graph = entry("gaze_experiments.graph:main")
+rerun_logger = entry("gaze_experiments.rerun_logger:main")
