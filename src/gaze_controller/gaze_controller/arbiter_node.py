@@ -132,7 +132,9 @@ class GazeArbiterNode(GraphNode):
         self.decision_delay_s = 0.0
         self.diffusion = DiffusionLaw()   # the trial's diffusion law (its conditions; the memory's too)
         self._new_trial_state()
-        self.decision_pub = self.create_publisher(GazeDecisionMsg, "/gaze/decision", 10)
+        # the trial client counts these against the fixations executed: a reliable writer of
+        # depth 10 drops a sample a reader starved for ten decisions has not acknowledged
+        self.decision_pub = self.create_publisher(GazeDecisionMsg, "/gaze/decision", DECISION_QOS)
         self.map_pub = self.create_publisher(DiscoveryMapMsg, "/gaze/discovery_map", 2)
         self.fixate = self.create_client(Fixate, "/gaze/fixate")
         self.create_subscription(Beliefs, "/visual_memory/beliefs", self.on_beliefs, DECISION_QOS)
