@@ -32,4 +32,4 @@ def test_gaze_sim_meets_the_world_contract(ros_node, lockstep):
     assert all(p.lockstep == (lockstep == "true") for p in rec.points if p.trial_id == trial)
     # the parts of the contract the kit exercised, not merely allowed
     assert rec.withheld is not None and rec.withheld[2] == (lockstep == "true")
-    assert rec.shutdown[0] == 0 and rec.restarted and rec.restart_conditions[-1].trial_id == 1
+    assert rec.shutdown[0] == 0 and rec.restarted and rec.restart_conditions[0].trial_id <= rec.restart_resets

@@ -127,6 +127,9 @@ def test_a_restarted_world_starts_at_trial_one_issued_later():
     assert check(rec) == ["restart: the relaunched world's first trial is 2 (the contract: 1 again)",
                           "restart: the relaunched world's conditions are not issued after the old world's "
                           "(the nodes would take its trial for the one they were in)"]
+    rec.restart_conditions = [NS(trial_id=2, issued=_t(200))]
+    rec.restart_resets = 2            # the first reset's answer was lost: the kit asked twice
+    assert check(rec) == []
 
 
 def test_no_conditions_is_a_breach_on_its_own():

@@ -107,6 +107,7 @@ class Probe:
         self.pending = []                # (Answer, future, on_done)
         self.limit = 12                  # decision points to answer (--points)
         self.relaunched = False          # after the restart, only the new conditions are recorded
+        self.resets_asked = 0            # reset requests of the last start_trial (answers can be lost)
         node.create_subscription(TrialConditions, "/trial/conditions", self.on_conditions, LATCHED)
         for arm in SIDES:
             node.create_subscription(HandState, f"/{arm}_arm/hand_state",
@@ -246,13 +247,18 @@ def start_trial(probe, args, spin, deadline):
     if not args.no_reset and probe.reset.service_is_ready():
         from gaze_common.convert import conditions_msg
         from gaze_experiments.conditions import make_conditions
-        future = probe.reset.call_async(probe.M["ResetTrial"].Request(
-            conditions=conditions_msg(make_conditions(trial_length=36000.0))))    # no end while probed
-        if not spin(future.done, 5.0):     # a fresh server's first response can be lost: ask again
+        def ask():
+            return probe.reset.call_async(probe.M["ResetTrial"].Request(
+                conditions=conditions_msg(make_conditions(trial_length=36000.0))))    # no end while probed
+        future = ask()
+        probe.resets_asked = 1
+        # A fresh server's response can be lost while its reply writer has not matched the
+        # probe's reader yet (slow discovery on a loaded machine): ask again until one comes.
+        # A reset that ran but whose answer was lost started a trial the answered one replaces.
+        while not spin(future.done, 5.0) and time.monotonic() < deadline:
             probe.reset.remove_pending_request(future)
-            future = probe.reset.call_async(probe.M["ResetTrial"].Request(
-                conditions=conditions_msg(make_conditions(trial_length=36000.0))))
-        spin(future.done, max(1.0, deadline - time.monotonic()))
+            future = ask()
+            probe.resets_asked += 1
         if future.done() and not future.result().success:
             print(f"bridge-check: reset refused: {future.result().reason}", file=sys.stderr)
         if future.done() and future.result().success:
@@ -287,10 +293,15 @@ def run(node, args, spin, world=None):
     def names():
         return {n for n, _ in node.get_node_names_and_namespaces()}
 
+    def world_publishes(topic):
+        # by the world's name: an endpoint can be discovered before the discovery message
+        # that names its node (its node name is unknown until then), so a count is not enough
+        return any(i.node_name == args.world_node for i in node.get_publishers_info_by_topic(topic))
+
     def discovered():
         have = {s for s, _ in node.get_service_names_and_types()}
         return args.world_node in names() and set(services) <= have and all(
-            node.count_publishers(t) for t in REQUIRED_TOPICS)
+            world_publishes(t) for t in REQUIRED_TOPICS)
     spin(discovered, max(1.0, deadline - time.monotonic()))
     rec.services = {s for s, _ in node.get_service_names_and_types()}
     for topic in REQUIRED_TOPICS:
@@ -319,7 +330,9 @@ def run(node, args, spin, world=None):
         if args.restart:
             rec.restarted, probe.relaunched = True, True
             world.start()
+            probe.resets_asked = 1
             start_trial(probe, args, spin, time.monotonic() + args.timeout)
+            rec.restart_resets = probe.resets_asked
             again, _ = world.stop()
             if rec.shutdown[0] == 0 and not rec.shutdown[2]:
                 rec.shutdown = again

@@ -69,6 +69,9 @@ class Recording:
     #: the kit relaunched it at all
     restarted: bool = False
     restart_conditions: list = field(default_factory=list)
+    #: reset requests the kit sent the relaunched world (more than one when answers were lost:
+    #: each may have started a trial, so its first announced trial may be that many)
+    restart_resets: int = 1
 
 
 def check(rec):
@@ -242,9 +245,9 @@ def _restart(rec, c):
         return []
     if not rec.restart_conditions:
         return ["restart: the relaunched world announced no /trial/conditions"]
-    n = rec.restart_conditions[-1]
+    n = rec.restart_conditions[0]
     out = []
-    if n.trial_id != 1:
+    if not 1 <= n.trial_id <= max(1, rec.restart_resets):
         out.append(f"restart: the relaunched world's first trial is {n.trial_id} (the contract: 1 again)")
     if stamp_ns(n.issued) <= stamp_ns(c.issued):
         out.append("restart: the relaunched world's conditions are not issued after the old world's "
