@@ -14,8 +14,6 @@ axis, which is the frame of the ``r_eye`` link.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from perception import labels as perception_labels
@@ -31,26 +29,10 @@ from perception.noise import extra_noise
 from perception.silhouette import FIT_LEVELS, fit_silhouette
 
 from ._bullet import pb
+from .scene import CameraFrame  # noqa: F401  (defined without pybullet; re-exported)
 
 __all__ = ["FIT_LEVELS", "CameraFrame", "Detection", "EyeCamera", "Intrinsics", "detect", "distort_pixels",
            "extra_noise", "fit_silhouette", "intrinsics_from_fov", "pixel_rays_to_plane", "project_points"]
-
-
-@dataclass
-class CameraFrame:
-    """A rendered eye image with its detections and the camera it was taken with."""
-
-    t: float
-    rgb: np.ndarray                      # (H, W, 3) uint8
-    seg: np.ndarray                      # (H, W) int32: entity id, 0 = no entity
-    table_mask: np.ndarray               # (H, W) bool: table pixels
-    detections: list = field(default_factory=list)
-    intrinsics: Intrinsics | None = None
-    camera_position: np.ndarray | None = None     # (3,) robot frame
-    camera_rotation: np.ndarray | None = None     # (3, 3) columns = camera x, y, z axes
-    fixation_point: np.ndarray | None = None
-    labels: np.ndarray | None = None             # (H, W) int32: perception.labels codes, 0 = none
-    depth: np.ndarray | None = None              # (H, W) float32 depth buffer (nearer is smaller)
 
 
 class EyeCamera:

@@ -45,7 +45,8 @@ def outcome_fields(trial_id, side, entry, outcome):
 
 
 class OptionServers:
-    """The options of both arms of ``world`` (a gaze_sim.world.TableWorld), answered under
+    """The options of both arms of ``world`` (a gaze_sim.scene.TaskBook: gaze_sim.world.TableWorld or
+    ref_world.world.ReferenceWorld), answered under
     ``lockstep`` (gaze_sim.lockstep.Lockstep)."""
 
     def __init__(self, world, lockstep):
@@ -119,7 +120,7 @@ class OptionServers:
         """The fields of ``side``'s HandState (its stamps aside) when they differ from the last
         ones returned, else None."""
         arm = self.world.arms[side]
-        at_home = bool(np.allclose(self.world.q[arm.idx], self.world.home_q[side], atol=1e-6))
+        at_home = self.world.at_home(side)
         key = (trial_id, int(arm.held), side in self.pending, arm.option, at_home,
                self.last_request.get(side, 0))
         if key == self._hand_key.get(side):

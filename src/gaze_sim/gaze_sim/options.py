@@ -21,8 +21,6 @@ every phase of the option is scaled by drawn / mean.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from gaze_common.vocabulary import OPTIONS  # noqa: F401  (re-exported: world.OPTIONS)
@@ -30,55 +28,11 @@ from gaze_common.vocabulary import OPTIONS  # noqa: F401  (re-exported: world.OP
 from .durations import DurationDraws
 from .kinematics import slots
 from .robot_model import ARM_JOINTS
+
+# the options' timing and outcomes and their refusals need no physics (scene.py: the
+# reference world shares them); re-exported here, where they were defined first
+from .scene import OptionOutcome, OptionTiming, StartResult, option_refusal  # noqa: F401
 from .trajectories import MinJerkSegment
-
-
-@dataclass(frozen=True)
-class OptionTiming:
-    """Phase durations (sim s); the sums are the paper's mean option durations."""
-
-    move_to_object: float = 2.45
-    move_to_table: float = 2.75
-    move_to_container: float = 3.05
-    move_settle: float = 0.20
-    grasp_lower: float = 1.10
-    grasp_close: float = 0.40
-    grasp_lift: float = 1.10
-    grasp_settle: float = 0.27
-    release: float = 1.00
-
-    def total(self, option: str) -> float:
-        return {"moveToObject": self.move_to_object + self.move_settle,
-                "moveToTable": self.move_to_table + self.move_settle,
-                "moveToContainer": self.move_to_container + self.move_settle,
-                "graspObject": self.grasp_lower + self.grasp_close + self.grasp_lift + self.grasp_settle,
-                "releaseObject": self.release}[option]
-
-
-@dataclass(frozen=True)
-class StartResult:
-    accepted: bool
-    reason: str
-
-
-@dataclass(frozen=True)
-class OptionOutcome:
-    """How an option ended. ``placement`` is set by releaseObject only."""
-
-    side: str
-    option: str
-    success: bool
-    reason: str
-    t_start: float
-    t_end: float
-    final_offset: float          # m, grasp point to the real target (nan if none)
-    entity_id: int = 0           # target / grasped / released entity
-    placement: str = ""          # "correct" | "wrong" | "drop"
-    container_id: int = 0
-
-    @property
-    def duration(self) -> float:
-        return self.t_end - self.t_start
 
 
 class ArmController:
@@ -116,40 +70,11 @@ class ArmController:
     def start(self, option: str, target_xyz=None, entity_id: int = 0) -> StartResult:
         """Begin ``option``; refusals say why and change nothing."""
         w = self.world
-        if option not in OPTIONS:
-            return StartResult(False, f"unknown option {option!r}; expected one of {', '.join(OPTIONS)}")
-        if self.busy:
-            return StartResult(False, f"{self.side} arm is busy with {self.option}")
-        target = None
-        if option in ("moveToObject", "moveToContainer", "graspObject"):
-            if target_xyz is None:
-                return StartResult(False, f"{option} needs a target point")
-            target = np.asarray(target_xyz, dtype=float).ravel()
-            if target.shape not in ((2,), (3,)):
-                return StartResult(False, f"target must have 2 or 3 coordinates, got {target.size}")
-            if not np.all(np.isfinite(target)):
-                return StartResult(False, "target is not finite")
-            if np.hypot(target[0], target[1]) > 1.0:
-                return StartResult(False, "target is more than 1 m from the robot: outside the workspace")
+        reason, target = option_refusal(w, self.side, self.busy, self.option, self.held, option, target_xyz,
+                                        entity_id)
+        if reason is not None:
+            return StartResult(False, reason)
         kind = {"moveToContainer": "container"}.get(option, "object")
-        if entity_id:
-            ent = w.entities.get(int(entity_id))
-            if ent is None or not ent.alive:
-                return StartResult(False, f"unknown entity {entity_id}")
-            if option in ("moveToObject", "graspObject") and ent.kind_name != "object":
-                return StartResult(False, f"entity {entity_id} is not an object")
-            if option == "moveToContainer" and ent.kind_name != "container":
-                return StartResult(False, f"entity {entity_id} is not a container")
-        if option == "graspObject":
-            if self.held:
-                return StartResult(False, f"{self.side} hand already holds entity {self.held}")
-            hand = w.grasp_point(self.side)
-            near = w.free_objects_near(hand[:2], w.near_radius)
-            if not near:
-                return StartResult(False, f"no object within {w.near_radius * 100:.0f} cm of the "
-                                          f"{self.side} hand: move to an object first")
-        if option == "releaseObject" and not self.held:
-            return StartResult(False, f"{self.side} hand is empty: nothing to release")
         self.option = option
         self._t_start = w.t
         self._scale = self.durations.factor(self.timing.total(option))   # 1.0, nothing drawn, at cv 0

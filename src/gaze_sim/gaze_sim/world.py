@@ -31,26 +31,18 @@ fell off the table, where it is removed.
 
 Option durations: the paper's means (options.py), or at ``duration_cv`` > 0 drawn about
 them per execution, from a stream per arm keyed by the seed (durations.py).
+
+What needs no physics engine (the layout, conditions, entities, score, spawning, the
+judging of a release) is in scene.py, shared with the reference world (ref_world);
+this module re-exports its names.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, field
-
 import numpy as np
 
-from gaze_common import condition_table
-from gaze_common.vocabulary import (
-    CONDITION_RANGES,
-    DEFAULT_CONDITIONS,
-    KIND_CONTAINER,
-    KIND_NAMES,
-    KIND_OBJECT,
-    SIDES,
-)
+from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT, SIDES
 from gaze_common.world_geometry import ICUB_TABLE
 from perception import labels as perception_labels
-from perception import shapes as perception_shapes
 from perception.core import Frame, Perception
 
 from ._bullet import pb
@@ -58,161 +50,50 @@ from .camera import CameraFrame, EyeCamera
 from .durations import DurationDraws, duration_stream
 from .gaze import GAZE_JOINTS, GazeController, GazeResult
 from .kinematics import Kinematics, slots
-from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult
+from .options import OPTIONS, ArmController, OptionOutcome, OptionTiming, StartResult  # noqa: F401
 from .robot_model import ACTIVE_JOINTS, EYE_LINK, TORSO_JOINTS, connect_direct
 
-# the layout, defined once (gaze_common.world_geometry) and announced with every trial
-_G = ICUB_TABLE
-TABLE_Z = _G.table_z
-TABLE_X = (_G.table_x_min, _G.table_x_max)
-TABLE_Y = (_G.table_y_min, _G.table_y_max)
-TABLE_CENTRE = np.array([*_G.table_centre, TABLE_Z])
-TABLE_THICKNESS = 0.04
-OBJECT_RADIUS = _G.object_radius
-OBJECT_HEIGHT = _G.object_height
+# the pybullet-free part of the world (layout, conditions, entities, score, spawning and
+# judging), re-exported: this module's names are what they always were
+from .scene import (  # noqa: F401
+    CONTAINER_HEIGHT,
+    CONTAINER_SIZE,
+    CONTAINER_WALL,
+    CONTAINER_XY,
+    GRASP_Z,
+    HOME_ARM_Q,
+    HOVER_Z,
+    MIN_OBJECT_SPACING,
+    OBJECT_HEIGHT,
+    OBJECT_RADIUS,
+    OUTLINES,
+    PLANE_Z,
+    SPAWN_ABS_Y,
+    SPAWN_X,
+    TABLE_CENTRE,
+    TABLE_POSE,
+    TABLE_THICKNESS,
+    TABLE_X,
+    TABLE_Y,
+    TABLE_Z,
+    TORSO_LEAN,
+    Entity,
+    Event,
+    Score,
+    TaskBook,
+    TrialConditions,
+    cast_plane_z,
+    side_of,
+)
+
 OBJECT_MASS = 0.05
-CONTAINER_SIZE = _G.container_size
-CONTAINER_HEIGHT = _G.container_height
-CONTAINER_WALL = 0.005
-CONTAINER_XY = {s: np.array(_G.container_xy(s)) for s in SIDES}
-SPAWN_X = (_G.spawn_x_min, _G.spawn_x_max)
-SPAWN_ABS_Y = (_G.spawn_abs_y_min, _G.spawn_abs_y_max)
-MIN_OBJECT_SPACING = 2 * OBJECT_RADIUS + 0.02
-TORSO_LEAN = 0.35                       # rad of torso pitch: brings the table into reach
-GRASP_Z = TABLE_Z + OBJECT_HEIGHT - 0.015   # grasp point 1.5 cm below an object's top
-HOVER_Z = TABLE_Z + 0.12                # carrying height: a held object clears the others
-# arms down beside the body, elbows a little bent: the hand is below the table top and
-# behind its near edge (armPosition outsideTable); the arms reach nothing nearer the body
-HOME_ARM_Q = np.array([0.0, 0.3, 0.0, 0.5, 0.0, 0.0, 0.0])
-TABLE_POSE = {s: np.array([0.26, sg * 0.13, HOVER_Z]) for s, sg in (("right", -1), ("left", 1))}
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
-#: each kind's known mid-height: where its outline (OUTLINES) is centred, and the plane
-#: its estimates are cast onto at the depth plane "mid_height" (perception.shapes)
-PLANE_Z = perception_shapes.plane_z(ICUB_TABLE)
-
-
-def cast_plane_z(depth_plane: str):
-    """The z the camera casts its estimates onto at a trial's ``depth_plane``: the table
-    top (``table``), or None, each entity's PLANE_Z (``mid_height``), as camera.detect's
-    ``cast_z`` takes it (perception.shapes.cast_plane_z)."""
-    return perception_shapes.cast_plane_z(depth_plane, ICUB_TABLE)
-
-
-#: the camera's silhouette fit of partial views (camera.detect ``shapes``; perception.shapes)
-OUTLINES = perception_shapes.outlines(ICUB_TABLE)
 # collision groups: static (table, containers), free objects, held objects;
 # a held object passes through free objects, so carrying never knocks another one over
 _G_STATIC, _G_FREE, _G_HELD = 1, 2, 4
 
 
-def side_of(y: float) -> str:
-    return "right" if y < 0.0 else "left"
-
-
-_D = DEFAULT_CONDITIONS
-
-
-@dataclass
-class TrialConditions:
-    """Everything that defines one trial in the world: the trial conditions it uses, named
-    and defaulted as gaze_common.condition_table has them (the paper's, Sec. 3), and the
-    world's own."""
-
-    seed: int = _D["seed"]
-    threshold: float = _D["threshold"]            # m, reach/grasp sensitivity
-    noise_factor: float = _D["noise_factor"]      # k
-    fov_horizontal: float = _D["fov_horizontal"]  # rad
-    fov_vertical: float = _D["fov_vertical"]      # rad
-    trial_length: float = _D["trial_length"]      # s
-    initial_objects: int = _D["initial_objects"]
-    spawn_period: float = 60.0           # s
-    max_objects_on_table: int = 8
-    lens_k1: float = -0.4                # radial lens distortion the estimates do not correct (camera.py)
-    depth_plane: str = _D["depth_plane"]     # where estimates are cast: table | mid_height (camera.py)
-    duration_cv: float = _D["duration_cv"]   # option durations' coefficient of variation (durations.py)
-
-    @classmethod
-    def fields_of(cls, conditions) -> dict:
-        """The world's fields among the trial conditions ``conditions`` ({name: value}, e.g. a
-        message's: gaze_common.convert.conditions_of_msg), each of its table type."""
-        return {e.name: e.type(conditions[e.name]) for e in condition_table.TABLE
-                if e.name in cls.__dataclass_fields__}
-
-    @classmethod
-    def make(cls, conditions=None, **overrides) -> "TrialConditions":
-        if conditions is None:
-            base = {}
-        elif isinstance(conditions, TrialConditions):
-            base = asdict(conditions)
-        elif isinstance(conditions, dict):
-            base = dict(conditions)
-        else:
-            raise ValueError("conditions must be a TrialConditions, a dict or None")
-        base.update(overrides)
-        unknown = set(base) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError(f"unknown trial conditions: {sorted(unknown)}")
-        c = cls(**base)
-        c.validate()
-        return c
-
-    def validate(self) -> None:
-        """Raise ValueError naming the first field outside the ranges every node checks
-        (gaze_common.vocabulary.CONDITION_RANGES)."""
-        for name, low, high in CONDITION_RANGES:
-            if name not in self.__dataclass_fields__:
-                continue                  # a condition of the graph, not of the world
-            value = getattr(self, name)
-            if not (math.isfinite(value) and low <= value <= high):
-                raise ValueError(f"{name} must be in [{low}, {high}], got {value!r}")
-        if not (math.isfinite(self.spawn_period) and self.spawn_period > 0):
-            raise ValueError(f"spawn_period must be > 0 s, got {self.spawn_period!r}")
-        if self.max_objects_on_table < 0:
-            raise ValueError(f"max_objects_on_table must be >= 0, got {self.max_objects_on_table!r}")
-        cast_plane_z(self.depth_plane)       # raises for an unknown plane
-
-
-@dataclass
-class Entity:
-    entity_id: int
-    kind: int
-    body: int
-    side: str                      # containers: their side; objects: the half they lie in
-    alive: bool = True
-    held_by: str = ""
-
-    @property
-    def kind_name(self) -> str:
-        return KIND_NAMES[self.kind]
-
-
-@dataclass
-class Score:
-    correct: int = 0
-    wrong: int = 0
-    drops: int = 0
-    fallen: int = 0                # drops that left the table (removed)
-    spawned: int = 0
-    spawn_skipped: int = 0
-    #: per side, the longest sim-time span in which that side had an object to place (on
-    #: the table or in its hand) and its arm placed none (evaluation only: ground truth)
-    longest_wait: dict = field(default_factory=lambda: {s: 0.0 for s in SIDES})
-
-
-@dataclass(frozen=True)
-class Event:
-    """Something the world did: spawn, spawn_skipped, placement, drop, fallen, option_done."""
-
-    t: float
-    kind: str
-    entity_id: int = 0
-    side: str = ""
-    xyz: tuple = ()
-    detail: str = ""
-    outcome: OptionOutcome | None = None
-
-
-class TableWorld:
+class TableWorld(TaskBook):
     """Physics of the table scene, the kinematic iCub, its gaze, eye camera and arms."""
 
     def __init__(self, dt: float = 1.0 / 120.0, image_size=(320, 240),
@@ -274,10 +155,9 @@ class TableWorld:
         pb.setGravity(0, 0, -9.81, physicsClientId=cid)
         pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=self.solver_iterations,
                                      physicsClientId=cid)
+        self._start_book()
         self._build_static_scene()
         self.t, self.steps, self.frames = 0.0, 0, 0
-        self.score = Score()
-        self.events, self._pending = [], []
         self._constraints: dict[str, int] = {}
         self._hold_orn: dict[str, tuple] = {}
         for i, side in enumerate(SIDES):
@@ -291,26 +171,12 @@ class TableWorld:
         self.gaze.fixation_point = TABLE_CENTRE.copy() if res.accepted else None
         self.q[slots(GAZE_JOINTS)] = self.gaze.q
         self.kin.sync(self.q)
-        self._next_spawn_t = c.spawn_period
-        self._next_fall_check = 0.5
-        self._wait_since: dict = {}
         for _ in range(c.initial_objects):
             self._spawn("initial")
         return self._flush_events()
 
-    @property
-    def threshold(self) -> float:
-        return self.conditions.threshold
-
-    @property
-    def trial_over(self) -> bool:
-        return self.t >= self.conditions.trial_length - 1e-9
-
     def _build_static_scene(self) -> None:
         cid = self.client
-        self.entities = {}
-        self._next_id = 1
-        self._body_entity: dict[int, tuple] = {}
         half = [(TABLE_X[1] - TABLE_X[0]) / 2, (TABLE_Y[1] - TABLE_Y[0]) / 2, TABLE_THICKNESS / 2]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.72, 0.56, 0.38, 1),
@@ -339,48 +205,21 @@ class TableWorld:
         self._obj_vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=OBJECT_RADIUS, length=OBJECT_HEIGHT,
                                              rgbaColor=(0.85, 0.15, 0.1, 1), physicsClientId=cid)
 
-    def _add_entity(self, kind: int, body: int, side: str) -> Entity:
-        ent = Entity(self._next_id, kind, body, side)
-        self._next_id += 1
-        self.entities[ent.entity_id] = ent
-        self._body_entity[body] = (ent.entity_id, kind, PLANE_Z[kind])
-        return ent
-
-    # ---- spawning -------------------------------------------------------------------
-    def _free_spot(self, side: str):
-        sg = -1.0 if side == "right" else 1.0
-        others = np.array([self.true_xyz(e.entity_id)[:2] for e in self.objects()]).reshape(-1, 2)
-        for _ in range(60):
-            xy = np.array([self.rng_spawn.uniform(*SPAWN_X), sg * self.rng_spawn.uniform(*SPAWN_ABS_Y)])
-            if len(others) == 0 or np.min(np.linalg.norm(others - xy, axis=1)) >= MIN_OBJECT_SPACING:
-                return xy
-        return None
-
-    def _spawn(self, reason: str) -> Event:
-        c = self.conditions
-        if len(self.objects()) >= c.max_objects_on_table:
-            self.score.spawn_skipped += 1
-            return self._event("spawn_skipped", detail=f"{reason}: table full ({c.max_objects_on_table} objects)")
-        first = SIDES[int(self.rng_spawn.integers(2))]
-        for side in (first, SIDES[1 - SIDES.index(first)]):
-            xy = self._free_spot(side)
-            if xy is not None:
-                break
-        else:
-            self.score.spawn_skipped += 1
-            return self._event("spawn_skipped", detail=f"{reason}: no free spot")
-        pos = [xy[0], xy[1], TABLE_Z + OBJECT_HEIGHT / 2]
-        body = pb.createMultiBody(OBJECT_MASS, self._obj_col, self._obj_vis, pos,
-                                  physicsClientId=self.client)
+    # ---- spawning (TaskBook._spawn) ------------------------------------------------
+    def _new_object_body(self, pos) -> int:
+        """A new object's rigid body standing at ``pos`` (TaskBook's hook)."""
+        cid = self.client
+        body = pb.createMultiBody(OBJECT_MASS, self._obj_col, self._obj_vis, pos, physicsClientId=cid)
         pb.changeDynamics(body, -1, lateralFriction=0.8, rollingFriction=0.001, spinningFriction=0.001,
-                          restitution=0.0, physicsClientId=self.client)
-        pb.setCollisionFilterGroupMask(body, -1, _G_FREE, _G_STATIC | _G_FREE, physicsClientId=self.client)
+                          restitution=0.0, physicsClientId=cid)
+        pb.setCollisionFilterGroupMask(body, -1, _G_FREE, _G_STATIC | _G_FREE, physicsClientId=cid)
         # resting objects sleep (a step costs a third); contacts and the magnet wake them
         pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
-                          physicsClientId=self.client)
-        ent = self._add_entity(KIND_OBJECT, body, side)
-        self.score.spawned += 1
-        return self._event("spawn", ent.entity_id, side, tuple(pos), reason)
+                          physicsClientId=cid)
+        return body
+
+    def _drop_body(self, body: int) -> None:
+        pb.removeBody(body, physicsClientId=self.client)
 
     def place_object(self, xy, entity_id: int = 0) -> int:
         """Put an object upright at rest height at table-plane ``xy`` (no event, no score).
@@ -397,12 +236,7 @@ class TableWorld:
         pos = [float(xy[0]), float(xy[1]), TABLE_Z + OBJECT_HEIGHT / 2]
         cid = self.client
         if entity_id == 0:
-            body = pb.createMultiBody(OBJECT_MASS, self._obj_col, self._obj_vis, pos, physicsClientId=cid)
-            pb.changeDynamics(body, -1, lateralFriction=0.8, rollingFriction=0.001, spinningFriction=0.001,
-                              restitution=0.0, physicsClientId=cid)
-            pb.setCollisionFilterGroupMask(body, -1, _G_FREE, _G_STATIC | _G_FREE, physicsClientId=cid)
-            pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
-                              physicsClientId=cid)
+            body = self._new_object_body(pos)
             side = side_of(pos[1])
             return self._add_entity(KIND_OBJECT, body, side).entity_id
         ent = self.entities.get(int(entity_id))
@@ -424,16 +258,6 @@ class TableWorld:
             raise ValueError(f"entity {entity_id} is not a container of this world")
         pb.resetBasePositionAndOrientation(ent.body, [float(xy[0]), float(xy[1]), TABLE_Z], [0, 0, 0, 1],
                                            physicsClientId=self.client)
-
-    def _event(self, kind, entity_id=0, side="", xyz=(), detail="", outcome=None) -> Event:
-        ev = Event(self.t, kind, int(entity_id), side, tuple(float(v) for v in xyz), detail, outcome)
-        self._pending.append(ev)
-        return ev
-
-    def _flush_events(self) -> list:
-        out, self._pending = self._pending, []
-        self.events.extend(out)
-        return out
 
     # ---- stepping -------------------------------------------------------------------
     def step(self, n: int = 1, until_event: bool = False) -> list:
@@ -460,63 +284,16 @@ class TableWorld:
             if not self.gaze.motion_done:
                 self.q[gaze_idx] = self.gaze.tick(self.t)
             pb.stepSimulation(physicsClientId=cid)
-            if self.t >= self._next_spawn_t - 1e-9:
-                self._next_spawn_t += self.conditions.spawn_period
-                self._spawn("period")
-            if self.t >= self._next_fall_check:
-                self._next_fall_check += 0.5
-                self._remove_fallen()
-                self._track_waits()
+            self._spawn_and_fall_checks()
             if until_event and ((moving and self.gaze.motion_done)
                                 or any(ev.kind == "option_done" for ev in self._pending)):
                 break
         return self._flush_events()
 
-    def run_until(self, predicate, timeout: float) -> bool:
-        """Step until ``predicate()`` is true or ``timeout`` sim seconds pass."""
-        end = self.t + timeout
-        while self.t < end - 1e-9:
-            if predicate():
-                return True
-            self.step()
-        return bool(predicate())
-
-    def _track_waits(self, placed_side: str = "") -> None:
-        """Score.longest_wait: how long each side has had work without a placement."""
-        for side in SIDES:
-            has_work = bool(self.arms[side].held) or any(not e.held_by and e.side == side for e in self.objects())
-            since = self._wait_since.get(side)
-            if since is not None:
-                self.score.longest_wait[side] = max(self.score.longest_wait[side], self.t - since)
-            if side == placed_side or not has_work:
-                self._wait_since[side] = self.t if has_work else None
-            elif since is None:
-                self._wait_since[side] = self.t
-
-    def _remove_fallen(self) -> None:
-        for ent in self.objects():
-            if ent.held_by:
-                continue
-            xyz = self.true_xyz(ent.entity_id)
-            if xyz[2] < TABLE_Z - 0.05:
-                self._remove(ent)
-                self.score.fallen += 1
-                self._event("fallen", ent.entity_id, ent.side, xyz, "fell off the table")
-
-    def _remove(self, ent: Entity) -> None:
-        pb.removeBody(ent.body, physicsClientId=self.client)
-        self._body_entity.pop(ent.body, None)
-        ent.alive = False
-
     # ---- arms -----------------------------------------------------------------------
-    def start_option(self, side: str, option: str, target_xyz=None, entity_id: int = 0) -> StartResult:
-        """Start an option on one arm (non-blocking); outcomes come as option_done events."""
-        if side not in self.arms:
-            return StartResult(False, f"unknown side {side!r}; expected 'right' or 'left'")
-        return self.arms[side].start(option, target_xyz, entity_id)
-
-    def arm_busy(self, side: str) -> bool:
-        return self.arms[side].busy
+    def at_home(self, side: str) -> bool:
+        """Whether ``side``'s arm rests in its home posture (HandState.at_home)."""
+        return bool(np.allclose(self.q[self.arms[side].idx], self.home_q[side], atol=1e-6))
 
     def kin_solve(self, side, point, seeds):
         self.kin.sync(self.q)
@@ -568,47 +345,7 @@ class TableWorld:
                 return ent.entity_id
         return 0
 
-    def is_held(self, entity_id: int) -> bool:
-        ent = self.entities.get(entity_id)
-        return bool(ent and ent.alive and ent.held_by)
-
-    def judge_release(self, entity_id: int) -> tuple[str, int]:
-        """Where a released object came to rest: ('correct'|'wrong'|'drop', container id)."""
-        ent = self.entities.get(entity_id)
-        if ent is None or not ent.alive:
-            return "drop", 0
-        xyz = self.true_xyz(entity_id)
-        inner = CONTAINER_SIZE / 2 - CONTAINER_WALL
-        for cont in self.containers():
-            cxy = CONTAINER_XY[cont.side]
-            if (abs(xyz[0] - cxy[0]) <= inner and abs(xyz[1] - cxy[1]) <= inner
-                    and xyz[2] < TABLE_Z + CONTAINER_HEIGHT + OBJECT_HEIGHT / 2):
-                placement = "correct" if cont.side == ent.side else "wrong"
-                self._track_waits(placed_side=ent.side)
-                if placement == "correct":
-                    self.score.correct += 1
-                else:
-                    self.score.wrong += 1
-                self._remove(ent)
-                self._event("placement", entity_id, ent.side, xyz, f"{placement} (container {cont.entity_id})")
-                self._spawn("placement")
-                return placement, cont.entity_id
-        self.score.drops += 1
-        self._event("drop", entity_id, ent.side, xyz, "released outside the containers")
-        if xyz[2] < TABLE_Z - 0.05:
-            self._remove(ent)
-            self.score.fallen += 1
-        else:
-            ent.side = side_of(xyz[1])
-        return "drop", 0
-
     # ---- ground truth -----------------------------------------------------------------
-    def objects(self) -> list:
-        return [e for e in self.entities.values() if e.alive and e.kind == KIND_OBJECT]
-
-    def containers(self) -> list:
-        return [e for e in self.entities.values() if e.alive and e.kind == KIND_CONTAINER]
-
     def true_xyz(self, entity_id: int):
         """True centre of an entity (containers: their floor centre at the table top)."""
         ent = self.entities.get(int(entity_id))
@@ -616,36 +353,6 @@ class TableWorld:
             return None
         pos, _ = pb.getBasePositionAndOrientation(ent.body, physicsClientId=self.client)
         return np.array(pos)
-
-    @property
-    def geometry(self):
-        """The layout and spawn rules of this world, its trial's spawn settings in them: what
-        the simulator announces with the trial (TrialConditions.world)."""
-        import dataclasses
-        c = self.conditions
-        return dataclasses.replace(ICUB_TABLE, spawn_period_s=float(c.spawn_period),
-                                   max_objects_on_table=int(c.max_objects_on_table))
-
-    def true_positions(self) -> dict:
-        """{entity id: true (x, y, z)} of every entity in the world."""
-        return {i: self.true_xyz(i) for i, e in self.entities.items() if e.alive}
-
-    def held(self) -> dict:
-        """{side: entity id held by that hand, 0 when empty}."""
-        return {s: self.arms[s].held for s in SIDES}
-
-    def nearest_entity(self, xy, kind: str, free_only: bool = False) -> int:
-        pool = self.objects() if kind == "object" else self.containers()
-        if free_only:
-            pool = [e for e in pool if not e.held_by]
-        if not pool:
-            return 0
-        d = [np.hypot(*(self.true_xyz(e.entity_id)[:2] - np.asarray(xy)[:2])) for e in pool]
-        return pool[int(np.argmin(d))].entity_id
-
-    def free_objects_near(self, xy, radius: float) -> list:
-        return [e.entity_id for e in self.objects() if not e.held_by
-                and np.hypot(*(self.true_xyz(e.entity_id)[:2] - np.asarray(xy)[:2])) <= radius]
 
     def joint_positions(self) -> dict:
         """{joint name: position (rad)} of the 23 robot joints."""
@@ -707,24 +414,11 @@ class TableWorld:
                            camera_rotation=rot, fixation_point=frame.fixation_point,
                            labels=frame.labels, depth=depth)
 
-    def _label_codes(self, bodies):
-        """The label code (perception.labels) of each body's entity, in the order of ``bodies``."""
-        if not bodies:
-            return np.zeros(0, np.int32)
-        return perception_labels.label_code([self._body_entity[b][0] for b in bodies],
-                                            [self._body_entity[b][1] for b in bodies])
-
     def close(self) -> None:
         if self.client is not None and pb.isConnected(self.client):
             pb.disconnect(self.client)
         self.client = None
         self.kin.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 __all__ = ["TableWorld", "TrialConditions", "Score", "Event", "Entity", "OPTIONS", "SIDES",
