@@ -4,6 +4,7 @@
 /gaze_sim:
   ros__parameters:
     use_sim_time: false
+    world: "pybullet"  # the world behind the contract: pybullet (gaze_sim.world, the physics simulator) or reference (ref_world: analytic geometry, the options as timed motions, an OpenCV camera; no pybullet); one of 'pybullet', 'reference'; read-only
     real_time_factor: 1.0  # sim s per wall s (0: as fast as it can); in [0.0, 1000.0]
     clock_step_s: 0.05  # sim time between /clock messages (at most: a decision point comes at its event's physics step); keep below the graph's shortest sim-time timer (0.2 s); in [0.001, 0.1]; read-only
     lockstep: true  # hold the clock at every decision point until the graph has answered; true or false; read-only

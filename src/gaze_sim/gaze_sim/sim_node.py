@@ -1,4 +1,5 @@
-"""gaze_sim node: the table-top world on sim time, wiring around gaze_sim.world.TableWorld.
+"""gaze_sim node: the table-top world on sim time, wiring around gaze_sim.world.TableWorld
+(``world:=pybullet``, the default) or ref_world.world.ReferenceWorld (``world:=reference``).
 
 This node is the clock of the graph and the part a real iCub bridge replaces; a
 bridge offers the same topics and services (docs/graph-api.md, "Topics and services").
@@ -32,7 +33,8 @@ decision point it holds the clock (lockstep) until the graph has answered
 
 This module is the wiring: the parameters, topics, services and timers. What they do is
 ROS-free: the pacing and the holds in gaze_sim.clock, the arms' option servers in
-gaze_sim.option_server, the score in gaze_sim.score, the world in gaze_sim.world.
+gaze_sim.option_server, the score in gaze_sim.score, the world in gaze_sim.world (its
+pybullet-free contract in gaze_sim.scene) or ref_world.world.
 """
 import math
 import os
@@ -64,7 +66,7 @@ from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, condition_param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
 from gaze_common.vocabulary import ANSWER_STATUSES, DEPTH_PLANES, ESTIMATED, SIDES
-from gaze_sim import world as W
+from gaze_sim import scene as W
 from gaze_sim.clock import SimClock, decision_delay, no_second_chance
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
 from gaze_sim.option_server import OptionServers, answer, finite
@@ -72,8 +74,27 @@ from gaze_sim.score import ScoreChanges, score_fields
 from perception.core import table_detections
 
 PERCEPTION_MODES = ("internal", "node")
+#: the worlds this node can run: gaze_sim.world.TableWorld on pybullet, or ref_world's
+#: ReferenceWorld (analytic geometry, timed motions, an OpenCV camera: no pybullet is
+#: imported); both on gaze_sim.scene.TaskBook, the node the same
+WORLDS = ("pybullet", "reference")
+
+
+def world_class(name):
+    """The world class of ``world`` ``name``, imported only when asked for: on the reference
+    world this process never imports pybullet."""
+    if name == "reference":
+        from ref_world.world import ReferenceWorld
+        return ReferenceWorld
+    if name == "pybullet":
+        from gaze_sim.world import TableWorld
+        return TableWorld
+    raise ValueError(f"world must be one of {', '.join(WORLDS)}, got {name!r}")
 
 PARAMS = [
+    Param("world", "pybullet", "the world behind the contract: pybullet (gaze_sim.world, the physics simulator) "
+          "or reference (ref_world: analytic geometry, the options as timed motions, an OpenCV camera; "
+          "no pybullet)", choices=WORLDS, read_only=True),
     Param("real_time_factor", 1.0, "sim s per wall s (0: as fast as it can)", 0.0, 1000.0),
     Param("clock_step_s", 0.05, "sim time between /clock messages (at most: a decision point comes at its "
           "event's physics step); keep below the graph's shortest sim-time timer (0.2 s)", 0.001, 0.1,
@@ -139,7 +160,11 @@ class SimNode(Node):
         for plane in DEPTH_PLANES:
             if p[f"observation_model_file_{plane}"] or (p["noise_factor"] > 1.0 and plane == p["depth_plane"]):
                 self.models[plane] = self._load_model(plane)
-        self.world = W.TableWorld(image_size=(p["image_width"], p["image_height"]))
+        try:
+            world = world_class(p["world"])
+        except ImportError as err:      # ref_world is a package of its own (it builds on gaze_sim)
+            raise ParameterError(f"parameter 'world': {p['world']} cannot be loaded: {err}") from err
+        self.world = world(image_size=(p["image_width"], p["image_height"]))
         self.world.gaze.neck_time, self.world.gaze.eyes_time = p["neck_time"], p["eyes_time"]
         self.steps_per_clock = max(1, int(round(p["clock_step_s"] / self.world.dt)))
         self.trial_id = 0
