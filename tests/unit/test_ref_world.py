@@ -9,7 +9,16 @@ import numpy as np
 import pytest
 
 from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
-from gaze_sim.scene import CONTAINER_XY, GRASP_Z, HOVER_Z, OBJECT_HEIGHT, TABLE_CENTRE, TABLE_Z
+from gaze_sim.scene import (
+    CONTAINER_XY,
+    GRASP_Z,
+    HOVER_Z,
+    OBJECT_HEIGHT,
+    SPAWN_ABS_Y,
+    SPAWN_X,
+    TABLE_CENTRE,
+    TABLE_Z,
+)
 from perception import labels as L
 from perception.lens import project_points, rotation_of_quaternion
 from ref_world.motion import EYE_POSITION, quaternion_of_rotation
@@ -101,6 +110,34 @@ def test_the_same_seed_spawns_the_same_objects_as_gaze_sim():
                 assert ref.entities[i].kind == sim.entities[i].kind and ref.entities[i].side == sim.entities[i].side
     finally:
         sim.close()
+
+
+def test_the_oculomotor_range_is_gaze_sims_on_most_points():
+    """The eye refuses what gaze_sim's gaze solver refuses (joint limits), on a grid over and
+    around the table, but for a few points at the range's edge; the table's near half, under
+    the task's places are in range on both (a rule that refused every point nearer the
+    robot than the eye cost a free-running trial 158 looks)."""
+    from gaze_sim.world import TableWorld
+    ref, sim = ReferenceWorld(), TableWorld()
+    try:
+        agree, n = 0, 0
+        for x in np.linspace(0.0, 0.6, 13):
+            for y in np.linspace(-0.5, 0.5, 11):
+                for z in (-0.17, -0.12, -0.06):
+                    p = np.array([x, y, z])
+                    n += 1
+                    agree += ref.gaze.solve(p)[0].accepted == sim.gaze.solve(p, sim.q).accepted
+        assert agree / n > 0.9, (agree, n)
+        # every place of the task is in range on both: the spawn rectangles' corners, the
+        # containers, the table's centre (the raster search's points are checked above)
+        task = [np.r_[CONTAINER_XY[s], TABLE_Z] for s in ("right", "left")] + [TABLE_CENTRE] + [
+            np.array([x, sg * ay, TABLE_Z]) for x in SPAWN_X for ay in SPAWN_ABS_Y for sg in (-1, 1)]
+        for point in task:
+            assert ref.gaze.solve(point)[0].accepted and sim.gaze.solve(point, sim.q).accepted, point
+    finally:
+        sim.close()
+    assert "oculomotor" in ref.gaze.solve([0.10, -0.03, -0.30])[0].reason     # down, behind the eye
+    assert "behind" in ref.gaze.solve([-0.5, 0.0, 0.0])[0].reason
 
 
 def test_a_placed_object_is_labelled_where_it_projects_and_the_table_around_it():

@@ -8,7 +8,11 @@ through the fixation point. The turn is a min-jerk slerp of the camera's orienta
 that lasts as long as the slower of iKinGazeCtrl's two trajectories (``neck_time``,
 ``eyes_time``: 0.7 and 0.2 s by default), so the fixation is reached when gaze_sim's
 would be; ``motion_done`` is iKinGazeCtrl's checkMotionDone. A point closer than
-``min_distance`` to the eye, or behind it (not ahead along x), is refused.
+``min_distance`` to the eye, behind the head, or outside the oculomotor range is refused:
+the range is a box about the head's forward axis (gaze_sim's eye axis at zero neck and
+eye joints, pitched down by the torso's lean), 70 deg below it to 30 deg above and 80 deg
+to either side, which agreed with gaze_sim's gaze solver (joint limits) on 93.9 % of 2100
+points on a grid over and around the table (x 0-0.6, y -0.5-0.5, z -0.17-0).
 
 **Arms** (where a bridge calls the Cartesian controllers): each option is the sequence
 of grasp-point motions gaze_sim.options runs, with the same phases and durations (the
@@ -27,10 +31,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaze_sim.durations import DurationDraws
-from gaze_sim.scene import OptionOutcome, OptionTiming, StartResult, option_refusal
+from gaze_sim.scene import TORSO_LEAN, OptionOutcome, OptionTiming, StartResult, option_refusal
 from gaze_sim.trajectories import MinJerkSegment, min_jerk_profile
 from perception.lens import rotation_of_quaternion
 
+#: the head's forward axis: gaze_sim's eye axis at zero gaze joints, the torso leant forward
+HEAD_FORWARD = np.array([np.cos(TORSO_LEAN), 0.0, -np.sin(TORSO_LEAN)])
+#: the oculomotor range about it (deg): (lowest pitch, highest pitch, largest yaw either side)
+GAZE_RANGE_DEG = (-70.0, 30.0, 80.0)
 #: the camera's optical centre (base frame): gaze_sim's right-eye camera at the reset
 #: pose (looking at the table centre) was at (0.214, -0.027, 0.202)
 EYE_POSITION = np.array([0.21, -0.03, 0.20])
@@ -117,8 +125,16 @@ class EyeGaze:
         v = p - self.position
         if np.linalg.norm(v) < self.min_distance:
             return FixationResult(False, f"fixation point is closer than {self.min_distance} m to the eye"), None
-        if v[0] <= 0.0:
+        forward = float(v @ HEAD_FORWARD)
+        if forward <= 0.0:
             return FixationResult(False, "fixation point is behind the eyes"), None
+        up = np.cross(HEAD_FORWARD, [0.0, 1.0, 0.0])
+        pitch = np.degrees(np.arctan2(v @ up, np.hypot(forward, v[1])))
+        yaw = np.degrees(np.arctan2(v[1], forward))
+        lo, hi, side = GAZE_RANGE_DEG
+        if not (lo <= pitch <= hi and abs(yaw) <= side):
+            return FixationResult(False, f"fixation point is outside the oculomotor range (pitch {pitch:.1f} deg, "
+                                         f"yaw {yaw:.1f} deg about the head's axis)"), None
         return FixationResult(True, "accepted"), quaternion_of_rotation(look_rotation(v))
 
     def look_at(self, point, t: float) -> FixationResult:
