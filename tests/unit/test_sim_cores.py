@@ -3,7 +3,6 @@ option servers (gaze_sim.option_server) and the score (gaze_sim.score), on a sta
 import math
 from types import SimpleNamespace as NS
 
-import numpy as np
 import pytest
 
 from gaze_common.vocabulary import OPTIONS
@@ -49,8 +48,8 @@ def test_rates_and_the_charged_decision_time():
 
 
 def _world(accept=True):
-    arm = NS(idx=[0], held=0, option="")
-    return NS(t=1.0, arms={"right": arm}, q=np.zeros(1), home_q={"right": np.zeros(1)},
+    arm = NS(held=0, option="")
+    return NS(t=1.0, arms={"right": arm}, at_home=lambda side: True,     # the world's (TaskBook) surface
               start_option=lambda *a: NS(accepted=accept, reason="" if accept else "out of reach"))
 
 
