@@ -9,8 +9,10 @@ containers), while the gaze fixates a new point every ``--every`` s of sim time 
 entity's true centre plus a few centimetres, or a point of the table, at random). At
 every fixation both segmenters see the same frame: the labels segmenter (the
 simulator's mask: the truth of which entity is where) and the colour segmenter (the
-RGB image, the hands' grasp points, its own association; no memory runs, so a grasped
-object's track is dropped as the memory's removal of a placed entity would). A colour detection matches
+RGB image, the hands' grasp points, its own association; no memory runs: a grasped
+object's track is the robot's (the colour id the object was last seen under, as the
+executive asks for it) and is retired when the hand lets the object go into a
+container, as the memory removes a placed entity). A colour detection matches
 the labels detection of its kind with the nearest image centroid within 5 px (each
 used once). Prints JSON lines {"name", "value", "unit"} on stdout:
 
@@ -102,14 +104,49 @@ class Arms:
                 self.plan[side] = []
 
 
-def run_seed(seed, length, every, model, stats):
+def explain(w, frame, truth, found, pairs, held, last_id, assoc=None, grasped=None):
+    """--events: each unmatched colour detection, each missed full view and each identity
+    switch of the frame, with what the world knows of it, on stderr."""
+    got = {j for _, j in pairs}
+    hit = {i for i, _ in pairs}
+    held_ids = set(held.values())
+    for j, b in enumerate(found):
+        if j in got:
+            continue
+        near = min(((np.hypot(a.centroid_px[0] - b.centroid_px[0], a.centroid_px[1] - b.centroid_px[1]), a)
+                    for a in frame.detections if a.kind == b.kind), default=(np.inf, None), key=lambda x: x[0])
+        why = ("no entity of its kind" if near[1] is None
+               else f"nearest labels entity {near[1].entity_id} at {near[0]:.1f} px"
+               + (" (held)" if near[1].entity_id in held_ids else ""))
+        print(f"[events] t {w.t:.1f} false: colour id {b.entity_id} kind {b.kind} {b.pixel_count} px "
+              f"cut {b.cut_by_border} behind {b.behind_entity} occl {b.occluded}: {why}; held {held}",
+              file=sys.stderr)
+    for i, a in enumerate(truth):
+        if i not in hit and full(a):
+            print(f"[events] t {w.t:.1f} missed full view: entity {a.entity_id} kind {a.kind} {a.pixel_count} px "
+                  f"at {np.round(w.true_xyz(a.entity_id), 3).tolist()}; held {held}", file=sys.stderr)
+    for i, j in pairs:
+        a, b = truth[i], found[j]
+        if a.entity_id in last_id and last_id[a.entity_id] != b.entity_id:
+            print(f"[events] t {w.t:.1f} switch: entity {a.entity_id} kind {a.kind} was colour {last_id[a.entity_id]}"
+                  f" now {b.entity_id}; {b.pixel_count} px cut {a.cut_by_border} behind {a.behind_entity} "
+                  f"occl {a.occluded}, at {np.round(w.true_xyz(a.entity_id), 3).tolist()}; held {held}",
+                  file=sys.stderr)
+            if assoc is not None:
+                old = assoc.tracks.get(last_id[a.entity_id])
+                print(f"[events]    track {last_id[a.entity_id]}: "
+                      + (f"at {np.round(old.mean, 3).tolist()} seen {old.t}" if old else "gone")
+                      + f"; assoc held {sorted(assoc.held)}; grasped {grasped}", file=sys.stderr)
+
+
+def run_seed(seed, length, every, model, stats, events=False):
     rng = np.random.default_rng(seed + 7)
     colour = Perception(segmenter="colour")
     with TableWorld(observation_model=model) as w:
         w.reset(seed=seed)
         colour.start_trial(seed, "table", 1.0, w.conditions.lens_k1, observation_model=model)
         arms = Arms(w)
-        last_id, seen_as, switches = {}, {}, 0
+        last_id, seen_as, switches, seen_ids, grasped = {}, {}, 0, set(), {}
         next_look = 0.0
         while w.t < length:
             arms.drive()
@@ -127,16 +164,32 @@ def run_seed(seed, length, every, model, stats):
             next_look = w.t + every
             frame = w.capture(with_noise=False)
             held = {s: e for s, e in w.held().items() if e}
-            # the memory's part: an object grasped is placed and its belief removed (the executive
-            # grasped it by the id it knew): the associator forgets that track, as at a Beliefs
-            for e in held.values():
-                colour.associator.tracks.pop(last_id.get(e, 0), None)
+            # the robot's part: it grasps an object by the id it knows it as (the executive's
+            # request: the colour id it was last seen under), and that belief leaves the table
+            # when the hand lets it go (placed, as the memory removes it; a drop keeps it)
+            for side in SIDES:
+                was, now = grasped.get(side), held.get(side)
+                if was is not None and was[0] != now:
+                    colour.associator.released(was[1], placed=not w.entities[was[0]].alive)
+                    grasped.pop(side)
+                if now and side not in grasped:
+                    grasped[side] = (now, last_id.get(now, 0))
+                    colour.associator.grasped(grasped[side][1])
             truth = table_detections(frame.detections, held.values())
             f = Frame(frame.t, frame.intrinsics, frame.camera_position, frame.camera_rotation, frame.fixation_point,
                       rgb=frame.rgb)
             found = colour.detect(f, held=list(held.values()),
                                   held_points=[w.grasp_point(s) - GRASP_DROP for s in held])
             pairs = match(truth, found)
+            if events:
+                for i, j in pairs:
+                    if found[j].entity_id not in seen_ids:
+                        print(f"[events] t {w.t:.1f} new colour id {found[j].entity_id} for entity "
+                              f"{truth[i].entity_id} (last {last_id.get(truth[i].entity_id)}) "
+                              f"{found[j].pixel_count} px cut {found[j].cut_by_border} behind "
+                              f"{found[j].behind_entity} occl {found[j].occluded}", file=sys.stderr)
+                seen_ids.update(d.entity_id for d in found)
+                explain(w, frame, truth, found, pairs, held, last_id, colour.associator, grasped)
             stats["frames"] += 1
             stats["labels_all"] += len(truth)
             stats["labels_full"] += sum(full(d) for d in truth)
@@ -171,12 +224,14 @@ def main(argv=None):
     ap.add_argument("--seeds", default="4000,4001,4002,4003,4004,4005")
     ap.add_argument("--length", type=float, default=300.0)
     ap.add_argument("--every", type=float, default=1.0, help="sim s between the end of a look and the next")
+    ap.add_argument("--events", action="store_true",
+                    help="on stderr: each false detection, missed full view and identity switch, with its cause")
     args = ap.parse_args(argv)
     model = ObservationModel.load(depth_plane="table")
     stats = {k: 0 for k in ("frames", "labels_all", "labels_full", "colour_all", "matched_all", "matched_full")}
     stats.update({k: [] for k in ("px_all", "px_full", "mm_all", "mm_full", "switches", "ghosts")})
     for seed in (int(s) for s in args.seeds.split(",")):
-        run_seed(seed, args.length, args.every, model, stats)
+        run_seed(seed, args.length, args.every, model, stats, args.events)
     s = stats
     emit("colour.frames", s["frames"], "frames")
     emit("colour.recall.full", round(s["matched_full"] / max(s["labels_full"], 1), 4), "fraction")

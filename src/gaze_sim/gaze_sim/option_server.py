@@ -59,6 +59,13 @@ class OptionServers:
         self.request_id = 0
         self.last_request = {}              # side -> request_id of the last outcome
         self._hand_key = {}
+        # request_ids: the requests name entities by the robot's perception's ids (a colour
+        # segmenter's association), which the world cannot know: options find their entity
+        # by the target point, and outcomes name the entity the request named (the robot
+        # knows which belief it asked to grasp), the held one at its release
+        self.request_ids = False
+        self.asked = {}                     # side -> the request's target_entity
+        self.holding = {}                   # side -> the request's id of the object grasped
 
     def start_trial(self):
         """After the options of the last trial ended (:meth:`end` with no outcome)."""
@@ -67,6 +74,7 @@ class OptionServers:
         self.response_latency = []
         self.options_executed = 0
         self.last_request = {}
+        self.asked, self.holding = {}, {}
 
     def start(self, side, request, running, digest, answered, make_future=None):
         """Check and start one option: ``(status, reason, future)``, the status one of
@@ -88,7 +96,7 @@ class OptionServers:
         if side in self.pending:
             return "busy", f"{side} arm is busy", None
         started = self.world.start_option(side, request.option, np.array(target),
-                                          int(request.target_entity))
+                                          0 if self.request_ids else int(request.target_entity))
         self.lockstep.request_answered(side, seq)     # started or refused: the arm has answered
         answered()
         if not started.accepted:
@@ -101,6 +109,7 @@ class OptionServers:
         self.request_id += 1
         future = make_future() if make_future is not None else None
         self.pending[side] = (future, self.request_id, seq, self.world.t)
+        self.asked[side] = int(request.target_entity)
         return "accepted", "", future
 
     def end(self, side, outcome, trial_id):
@@ -113,18 +122,35 @@ class OptionServers:
             self.last_request[side] = entry[1]
         self.options_executed += 1
         self.t_option_done[side] = self.world.t
-        return entry, outcome_fields(trial_id, side, entry, outcome)
+        fields = outcome_fields(trial_id, side, entry, outcome)
+        if self.request_ids:
+            fields = self.in_request_ids(side, fields)
+        return entry, fields
+
+    def in_request_ids(self, side, fields):
+        """request_ids: the outcome's entities named as the requests named them."""
+        asked = self.asked.pop(side, 0)
+        fields["target_entity"] = asked
+        if fields.get("grasped_entity"):
+            fields["grasped_entity"] = self.holding[side] = asked
+        for name in ("placed_entity", "dropped_entity"):
+            if fields.get(name):
+                fields[name] = self.holding.pop(side, 0)
+        return fields
 
     def hand_state(self, side, trial_id):
         """The fields of ``side``'s HandState (its stamps aside) when they differ from the last
         ones returned, else None."""
         arm = self.world.arms[side]
         at_home = bool(np.allclose(self.world.q[arm.idx], self.world.home_q[side], atol=1e-6))
-        key = (trial_id, int(arm.held), side in self.pending, arm.option, at_home,
+        held = int(arm.held)
+        if self.request_ids and held:       # the object as the request named it (grasping: the asked one)
+            held = self.holding.get(side) or self.asked.get(side, 0)
+        key = (trial_id, held, side in self.pending, arm.option, at_home,
                self.last_request.get(side, 0))
         if key == self._hand_key.get(side):
             return None
         self._hand_key[side] = key
-        return dict(trial_id=trial_id, arm=side, held_entity=int(arm.held),
+        return dict(trial_id=trial_id, arm=side, held_entity=held,
                     executing=side in self.pending, option=arm.option if side in self.pending else "",
                     at_home=at_home, last_request_id=self.last_request.get(side, 0))

@@ -12,6 +12,8 @@ Publishes   /clock                  rosgraph_msgs/Clock            every clock_s
             /camera/labels, /camera/depth, /camera/pose            perception_mode node: with every fixation's
                                     Image 32SC1, Image 32FC1,      image, for the perception node (which then
                                     geometry_msgs/PoseStamped      publishes /camera/detections instead)
+            /<arm>_arm/held_point   geometry_msgs/PointStamped     perception_mode node: with every fixation's
+                                                                   image, where the hand holds an object's centre
             /gaze/state             gaze_interfaces/GazeState      at fixations and gaze_state_rate_hz, if subscribed
             /ground_truth           gaze_interfaces/GroundTruth    ground_truth_rate_hz, if subscribed (evaluation;
                                                                    at decision points on ground-truth perception)
@@ -63,7 +65,7 @@ from gaze_common.convert import (
 from gaze_common.graphnode import DECISION_QOS, LATCHED, RefusalLog
 from gaze_common.params import Param, condition_param, declare_and_validate, executor_param
 from gaze_common.rosnode import ParameterError, run_node
-from gaze_common.vocabulary import ANSWER_STATUSES, DEPTH_PLANES, ESTIMATED, SIDES
+from gaze_common.vocabulary import ANSWER_STATUSES, DEPTH_PLANES, ESTIMATED, KIND_OBJECT, SIDES
 from gaze_sim import world as W
 from gaze_sim.clock import SimClock, decision_delay, no_second_chance
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
@@ -100,6 +102,9 @@ PARAMS = [
           "the default, for sweep speed) or node (the perception node: this node publishes /camera/labels, "
           "/camera/depth and /camera/pose with every fixation's image, and no detections)",
           choices=PERCEPTION_MODES, read_only=True),
+    Param("request_ids", False, "the option requests name entities by the robot's perception's own ids "
+          "(the perception node's colour segmenter), not the world's: options find their entity by the target "
+          "point, and outcomes and hand states name the entity the request named", read_only=True),
     Param("publish_image", True, "publish the eye image and camera info at every fixation"),
     Param("image_rate_hz", 0.0, "extra image rate for viewing, sim time (0: fixations only)", 0.0, 30.0),
     Param("gaze_state_rate_hz", 10.0, "gaze state rate (sim time), only while subscribed", 0.1, 100.0),
@@ -155,6 +160,7 @@ class SimNode(Node):
             self.get_logger().warning(no_second_chance(p["hold_timeout_s"], p["resend_after_s"]))
         self.sim_clock = SimClock(self.lockstep)
         self.options = OptionServers(self.world, self.lockstep)
+        self.options.request_ids = p["request_ids"]
         self.digest = TrialDigest()
         self._fixation_now = False          # this clock step: a fixation was reached
         self._outcomes_now = []             # ... and these options ended (OptionOutcome messages)
@@ -178,6 +184,9 @@ class SimNode(Node):
             self.labels_pub = self.create_publisher(Image, "/camera/labels", DECISION_QOS)
             self.depth_pub = self.create_publisher(Image, "/camera/depth", DECISION_QOS)
             self.pose_pub = self.create_publisher(PoseStamped, "/camera/pose", DECISION_QOS)
+            from geometry_msgs.msg import PointStamped
+            self.held_point_pub = {s: self.create_publisher(PointStamped, f"/{s}_arm/held_point", DECISION_QOS)
+                                   for s in SIDES}
         self.gaze_pub = self.create_publisher(M.GazeState, "/gaze/state", 10)
         self.truth_pub = self.create_publisher(M.GroundTruth, "/ground_truth", 10)
         from sensor_msgs.msg import JointState
@@ -577,6 +586,12 @@ class SimNode(Node):
             img.header.stamp, img.header.frame_id = stamp, "r_eye_camera"
             img.data = np.ascontiguousarray(data).astype("<" + data.dtype.str[1:], copy=False).tobytes()
             pub.publish(img)
+        from geometry_msgs.msg import PointStamped
+        for side in SIDES:      # where each hand holds an object's centre (its kinematics and grasp)
+            below = np.array([0.0, 0.0, W.GRASP_Z - W.PLANE_Z[KIND_OBJECT]])   # the grasp holds it there
+            point = PointStamped(point=to_point(self.world.grasp_point(side) - below))
+            point.header.stamp, point.header.frame_id = stamp, "base"
+            self.held_point_pub[side].publish(point)
         pose = PoseStamped()
         pose.header.stamp, pose.header.frame_id = stamp, "base"
         pose.pose.position = to_point(frame.camera_position)

@@ -35,7 +35,11 @@ import numpy as np
 GATE_CHI2 = 13.815510557964274        # chi^2_2 quantile 0.999 = -2 ln(0.001)
 SIGMA_R = 0.01                        # m: a detection's own spread without a model
 DIFFUSION_VAR_PER_S = 0.01 ** 2 / 1.5  # m^2/s: the memory's diffusion, 1 cm per 1.5 s
-BORDER_CUT_SIGMA = 0.02               # m: a view cut by the image border, as the memory weighs it
+BORDER_CUT_SIGMA = 0.01               # m: a view cut by the image border (its completion errs by up to centimetres)
+MIN_SIGMA = 0.005                     # m: two views of an object differ by millimetres at least
+PARTIAL_SIGMA = 0.01                  # m: a view hidden in part, completed from the outline
+MAX_TRACK_SIGMA = 0.01                # m: an unseen track's spread at most (objects are 4 cm apart at least)
+DROPPED_SPREAD_M = 0.05               # m: where a dropped object may lie about where its track was
 
 
 @dataclass
@@ -61,19 +65,52 @@ class Associator:
     """The entities known to perception and the association of each frame's detections."""
 
     def __init__(self, gate_chi2: float = GATE_CHI2, sigma_r: float = SIGMA_R,
-                 diffusion_var_per_s: float = DIFFUSION_VAR_PER_S):
+                 diffusion_var_per_s: float = DIFFUSION_VAR_PER_S, n_containers: int = 0, start_from_cut: bool = False):
         self.gate_chi2, self.sigma_r = float(gate_chi2), float(sigma_r)
         self.diffusion_var_per_s = float(diffusion_var_per_s)
+        self.start_from_cut = bool(start_from_cut)
+        self.n_containers = int(n_containers)
+        self.reset()
+
+    def reset(self, n_containers: int | None = None) -> None:
+        """A new trial: no tracks, nothing held; ids 1..n_containers are the containers'."""
+        if n_containers is not None:
+            self.n_containers = int(n_containers)
         self.tracks: dict[int, Track] = {}
-        self.next_id = 1
+        self.held: set[int] = set()           # the entities the hands hold (the ids the robot grasped)
+        self.next_id = self.n_containers + 1
 
-    def reset(self) -> None:
-        self.tracks, self.next_id = {}, 1
+    def container_id(self, index: int) -> int:
+        """The fixed id of the world's container ``index`` (its geometry's order: SIDES)."""
+        return int(index) + 1
 
-    def set_beliefs(self, tracks) -> None:
-        """The memory's beliefs (Tracks) replace the associator's own of those entities; an
-        entity the memory no longer holds (placed, removed) is forgotten."""
-        self.tracks = {t.entity_id: t for t in tracks}
+    def grasped(self, entity_id: int) -> None:
+        """A hand holds ``entity_id`` (the belief the robot asked to grasp): no candidate."""
+        if entity_id:
+            self.held.add(int(entity_id))
+
+    def released(self, entity_id: int, placed: bool) -> None:
+        """The hand let ``entity_id`` go: placed in a container it has left the table (its
+        track is retired), dropped it lies somewhere on the table (a candidate again, its
+        track spread as the hand may have carried it anywhere)."""
+        self.held.discard(int(entity_id))
+        track = self.tracks.pop(int(entity_id), None)
+        if track is not None and not placed:
+            self.tracks[track.entity_id] = Track(track.entity_id, track.kind, track.mean,
+                                                 track.cov + DROPPED_SPREAD_M ** 2 * np.eye(2), track.t)
+
+    def set_beliefs(self, tracks, stamp: float | None = None) -> None:
+        """The memory's beliefs (Tracks) of time ``stamp``: the entities that exist. An
+        entity the memory no longer holds (placed, removed) is forgotten, unless its track
+        was joined after ``stamp`` (the beliefs predate that frame); one the associator
+        has no track of takes the belief's mean and spread; one it has keeps its own track
+        (the last estimate joined: an object on the table does not move while unseen, the
+        belief spreads as the memory forgets it)."""
+        own = self.tracks
+        self.tracks = {t.entity_id: own.get(t.entity_id, t) for t in tracks}
+        for e, track in own.items():
+            if e not in self.tracks and stamp is not None and track.t is not None and track.t > stamp:
+                self.tracks[e] = track
         if self.tracks:
             self.next_id = max(self.next_id, max(self.tracks) + 1)
 
@@ -87,17 +124,25 @@ class Associator:
         return np.asarray(mean).reshape(2), np.asarray(cov).reshape(2, 2)
 
     def detection_moments(self, det, model, camera_xyz, fixation_xyz, k):
-        """(b, R) of a detection, R widened for a view cut by the border."""
+        """(b, R) of a detection, R at least ``MIN_SIGMA`` per axis, widened for a view cut
+        by the border or hidden in part."""
         b, r = self.measurement(det.estimate_xy, det.kind, model, camera_xyz, fixation_xyz, k)
+        r = r + MIN_SIGMA ** 2 * np.eye(2)
         if getattr(det, "cut_by_border", False):
             r = r + BORDER_CUT_SIGMA ** 2 * np.eye(2)
+        elif getattr(det, "occluded", False) or getattr(det, "behind_entity", False):
+            r = r + PARTIAL_SIGMA ** 2 * np.eye(2)
         return b, r
 
     def track_cov(self, track, t):
-        """A track's covariance at time ``t``: its own, grown by the diffusion since its time."""
-        if track.t is None or t is None:
-            return track.cov
-        return track.cov + max(0.0, t - track.t) * self.diffusion_var_per_s * np.eye(2)
+        """A track's covariance at time ``t``: its own, grown by the diffusion since its time,
+        at most ``MAX_TRACK_SIGMA`` (an object on the table does not wander: the belief's
+        spread models the memory forgetting it, not it moving)."""
+        cov = track.cov
+        if track.t is not None and t is not None:
+            cov = cov + max(0.0, t - track.t) * self.diffusion_var_per_s * np.eye(2)
+        top = float(np.linalg.eigvalsh(cov)[-1])
+        return cov * (MAX_TRACK_SIGMA ** 2 / top) if top > MAX_TRACK_SIGMA ** 2 else cov
 
     def costs(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0, t=None):
         """(D, T) negative log-likelihoods (inf outside the gate or the kind) and the track ids."""
@@ -122,8 +167,8 @@ class Associator:
 
     def associate(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0,
                   t=None) -> list:
-        """The entity id of each detection (the rule above) in a frame of time ``t``; the
-        tracks take the estimates."""
+        """The entity id of each detection (the rule above) in a frame of time ``t``, -1 for
+        one left out (a cut view no track explains); the tracks take the estimates."""
         cost, ids = self.costs(detections, held, model, camera_xyz, fixation_xyz, k, t)
         out = [0] * len(detections)
         if len(detections) and len(ids):
@@ -136,10 +181,14 @@ class Associator:
                 if np.isfinite(cost[a, j]):
                     out[a] = ids[j]
         for a, det in enumerate(detections):
+            cut = getattr(det, "cut_by_border", False)
+            if out[a] == 0 and cut and not self.start_from_cut:
+                out[a] = -1                    # a cut view starts no entity: left out
+                continue
             if out[a] == 0:
                 out[a] = self.next_id
                 self.next_id += 1
-            elif getattr(det, "cut_by_border", False):
+            elif cut:
                 continue                       # a cut view joins a track but does not move it
             b, r = self.detection_moments(det, model, camera_xyz, fixation_xyz, k)
             self.tracks[out[a]] = Track(out[a], det.kind, np.asarray(det.estimate_xy, float) - b, r, t)

@@ -25,7 +25,17 @@ ids. Per frame:
    objects' centres, which the robot knows from its hand's pose), and is never split
    (nearer, it looks larger than one on the table). A pseudo-depth
    image of those distances goes to ``estimate.measure``, which then flags and completes
-   the partial views as it does with the simulator's depth buffer.
+   the partial views as it does with the simulator's depth buffer. A small object
+   component mostly within ``HELD_BAND_PX`` of a held object's silhouette (and under half
+   its size) is a piece of the held object (it swings on its magnet, the silhouette is
+   where it would hang): no region.
+5. **Containers where the world puts them.** The containers do not move, and the robot
+   knows where they stand (the world's geometry: ``containers``). Every container
+   component whose centroid casts within a container's half-diagonal (plus
+   ``CONTAINER_MARGIN_M``) is a piece of that container: an object or a held object in
+   front of it cuts its image in pieces, which are one region, one detection; a container
+   component far from both containers is none. The association then gives each its fixed
+   identity (association.py).
 """
 from __future__ import annotations
 
@@ -72,6 +82,13 @@ class Gates:
     min_fraction: float = 0.1
 
 
+#: px: the band about a held object's projected silhouette where a small component is a
+#: piece of that object (it swings on the magnet; the projection is where it hangs at rest)
+HELD_BAND_PX = 6
+#: m: how far beyond its half-diagonal a container's piece may cast (a piece's centroid
+#: casts onto the container's mid-height, its walls stand above and below it)
+CONTAINER_MARGIN_M = 0.03
+
 DEFAULT_PALETTE = Palette()
 DEFAULT_GATES = Gates()
 
@@ -89,12 +106,15 @@ def expected_area(kind: int, xy, z: float, outline: np.ndarray, intr: Intrinsics
 class Segmentation:
     """Regions of one frame: ``regions`` (H, W) int32 (r = 1..n, 0 none), ``kinds`` (n,),
     a pseudo-``depth`` (H, W) float32 (metres from the camera of each region's cast;
-    the held object 0), and the ``held`` region numbers."""
+    the held object 0), the ``held`` region numbers, and with known containers
+    ``containers``: the index of the known container of region r = 1..len (the container
+    regions are the first ones)."""
 
     regions: np.ndarray
     kinds: np.ndarray
     depth: np.ndarray
     held: list
+    containers: list | None = None        # the known container of each container region (first ones)
 
 
 def _cast(uv, z, intr, cam_pos, cam_rot):
@@ -103,8 +123,11 @@ def _cast(uv, z, intr, cam_pos, cam_rot):
 
 
 def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, outlines: dict,
-            palette: Palette = DEFAULT_PALETTE, gates: Gates = DEFAULT_GATES, held_points=()) -> Segmentation:
-    """The colour segmentation of one RGB frame (module docstring)."""
+            palette: Palette = DEFAULT_PALETTE, gates: Gates = DEFAULT_GATES, held_points=(),
+            containers=()) -> Segmentation:
+    """The colour segmentation of one RGB frame (module docstring). ``containers``: the
+    known containers' centres on the table (the world's geometry, (N, 2)); without them
+    every container component is a region of its own."""
     h, w = rgb.shape[:2]
     cam_pos = np.asarray(cam_pos, float)
     regions = np.zeros((h, w), np.int32)
@@ -112,11 +135,25 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
     n = 0
     silhouettes = _held_silhouettes(held_points, (h, w), intr, cam_pos, cam_rot, outlines[KIND_OBJECT])
     held = []
-    for kind, mask in palette.masks(rgb).items():
+    container_of = []
+    masks = palette.masks(rgb)
+    for kind in (KIND_CONTAINER, KIND_OBJECT):          # containers first (Segmentation.containers)
+        mask = masks[kind]
         count, comp, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+        if kind == KIND_CONTAINER and len(containers):
+            for part, i_cont in _containers(comp, count, stats, cents, plane_z[kind], intr, cam_pos, cam_rot,
+                                            containers, outlines[kind], gates):
+                n += 1
+                regions[part] = n
+                kinds.append(kind)
+                container_of.append(i_cont)
+                ys, xs = np.nonzero(part)
+                q, _ = _cast([xs.mean(), ys.mean()], plane_z[kind], intr, cam_pos, cam_rot)
+                dist.append(float(np.linalg.norm(q - cam_pos)))
+            continue
         # the component each held object's silhouette overlaps most is the hand's (never split:
         # it is nearer, so larger, than an object on the table)
-        in_hand, hand_of = set(), {}
+        in_hand, hand_of, fringe = set(), {}, set()
         if kind == KIND_OBJECT:
             for sil in silhouettes:
                 overlap = np.bincount(comp[sil], minlength=count)
@@ -127,9 +164,17 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
                 if overlap[c] > 0 and overlap[c] >= 0.5 * min(stats[c, cv2.CC_STAT_AREA], int(sil.sum())):
                     in_hand.add(c)
                     hand_of[c] = cv2.dilate(sil.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+                # the held object swings on its magnet: a piece of it outside the silhouette
+                # is a small component mostly within a wider band about it (step 4)
+                wide = cv2.dilate(sil.astype(np.uint8), np.ones((2 * HELD_BAND_PX + 1,) * 2, np.uint8)) > 0
+                near = np.bincount(comp[wide], minlength=count)
+                for c2 in np.flatnonzero(near[1:]) + 1:
+                    if c2 not in in_hand and near[c2] >= 0.5 * stats[c2, cv2.CC_STAT_AREA] \
+                            and stats[c2, cv2.CC_STAT_AREA] < 0.5 * max(int(sil.sum()), 1):
+                        fringe.add(int(c2))
         for c in range(1, count):
             area = int(stats[c, cv2.CC_STAT_AREA])
-            if area < gates.min_pixels:
+            if area < gates.min_pixels or c in fringe:
                 continue
             pix = comp == c
             p, ok = _cast(cents[c], plane_z[kind], intr, cam_pos, cam_rot)
@@ -139,8 +184,10 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
             if c in in_hand:
                 # the hand's object in front of a table object of its colour: one component;
                 # what lies outside its silhouette is that other object, a region of its own
+                # (a sliver is the held object's own edge: it swings on its magnet)
                 rest = pix & ~hand_of[c]
-                if rest.sum() >= gates.min_pixels:
+                if ok and rest.sum() >= max(gates.min_pixels, gates.min_fraction * expected_area(
+                        kind, p[:2], plane_z[kind], outlines[kind], intr, cam_pos, cam_rot)):
                     parts = [pix & hand_of[c], rest]
             a_exp = expected_area(kind, p[:2], plane_z[kind], outlines[kind], intr, cam_pos, cam_rot) if ok else np.nan
             if kind == KIND_OBJECT and c not in in_hand and np.isfinite(a_exp) and a_exp > 0:
@@ -167,10 +214,33 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
                 dist.append(float(np.linalg.norm(q - cam_pos)))
     kinds = np.array(kinds, dtype=np.int64)
     dist = np.array(dist, dtype=np.float32)
+    n_cont = len(container_of)            # the container regions come first: never flecks
     regions, kinds, dist, held = _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos,
-                                              cam_rot, gates)
+                                              cam_rot, gates, keep_first=n_cont)
     depth = np.where(regions > 0, np.concatenate([[np.inf], dist])[regions], np.inf).astype(np.float32)
-    return Segmentation(regions, kinds, depth, held)
+    return Segmentation(regions, kinds, depth, held, container_of if len(containers) else None)
+
+
+def _containers(comp, count, stats, cents, z, intr, cam_pos, cam_rot, containers, outline, gates):
+    """[(mask, i)]: the container components merged per known container ``i`` (the one
+    nearest where a component's centroid casts, within its half-diagonal and a margin).
+    A container is where the world's geometry puts it: an object or a hand in front of
+    it cuts its image in pieces, which are still that one container; a component far
+    from every container is none (step 5)."""
+    cxy = np.asarray(containers, float).reshape(-1, 2)
+    reach = float(np.hypot(*(np.ptp(outline[:, :2], axis=0)))) / 2 + CONTAINER_MARGIN_M
+    groups = {}
+    for c in range(1, count):
+        if int(stats[c, cv2.CC_STAT_AREA]) < gates.min_pixels:
+            continue
+        p, ok = _cast(cents[c], z, intr, cam_pos, cam_rot)
+        if not ok:
+            continue
+        d = np.hypot(*(cxy - p[:2]).T)
+        i = int(np.argmin(d))
+        if d[i] <= reach:
+            groups.setdefault(i, []).append(c)
+    return [(np.isin(comp, cs), i) for i, cs in sorted(groups.items())]
 
 
 def _split(xs, ys, k, shape):
@@ -204,7 +274,7 @@ def _held_silhouettes(held_points, shape, intr, cam_pos, cam_rot, outline):
     return out
 
 
-def _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos, cam_rot, gates):
+def _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos, cam_rot, gates, keep_first=0):
     """Drop regions far under their kind's expected area that touch neither the border nor
     another region nor are in a hand (step 3), and renumber."""
     if len(kinds) == 0:
@@ -226,7 +296,7 @@ def _gate_flecks(regions, kinds, dist, held, plane_z, outlines, intr, cam_pos, c
     su = np.bincount(regions.ravel(), weights=uu, minlength=n)
     sv = np.bincount(regions.ravel(), weights=vv, minlength=n)
     for r in range(1, n):
-        if border[r] or touch[r] or counts[r] == 0 or r in held:
+        if border[r] or touch[r] or counts[r] == 0 or r in held or r <= keep_first:
             continue
         kind = int(kinds[r - 1])
         p, ok = _cast([su[r] / counts[r], sv[r] / counts[r]], plane_z[kind], intr, cam_pos, cam_rot)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaze_common.vocabulary import SIDES
 from gaze_common.world_geometry import ICUB_TABLE, WorldGeometry
 
 from . import colour as C
@@ -58,6 +59,7 @@ class Perception:
         self.segmenter, self.palette, self.gates = segmenter, palette, gates
         self.associator = Associator()
         self.set_geometry(geometry)
+        self.associator.reset(n_containers=len(self.containers_xy))
         self.depth_plane, self.lens_k1, self.noise_factor = "table", 0.0, 1.0
         self.observation_model = None
         self.rng = noise_stream(0)
@@ -66,6 +68,8 @@ class Perception:
         self.geometry = geometry
         self.shapes = shapes.outlines(geometry)
         self.plane_z = shapes.plane_z(geometry)
+        # the containers where the world stands them, in SIDES order: colour's fixed ids 1, 2
+        self.containers_xy = np.array([geometry.container_xy(s) for s in SIDES], float)
 
     def start_trial(self, seed: int, depth_plane: str, noise_factor: float, lens_k1: float,
                     observation_model=None, geometry: WorldGeometry | None = None) -> None:
@@ -76,7 +80,7 @@ class Perception:
         self.depth_plane, self.noise_factor, self.lens_k1 = depth_plane, float(noise_factor), float(lens_k1)
         self.observation_model = observation_model
         self.rng = noise_stream(seed)
-        self.associator.reset()
+        self.associator.reset(n_containers=len(self.containers_xy))
 
     def regions(self, frame: Frame, known=None):
         """``(regions, ids, kinds)`` of the labels segmenter (labels.segment)."""
@@ -124,7 +128,7 @@ class Perception:
         if frame.rgb is None:
             raise ValueError("the colour segmenter needs an RGB image")
         seg = C.segment(frame.rgb, frame.intrinsics, frame.camera_position, frame.camera_rotation, self.plane_z,
-                        self.shapes, self.palette, self.gates, held_points)
+                        self.shapes, self.palette, self.gates, held_points, self.containers_xy)
         n = len(seg.kinds)
         if n == 0:
             return []
@@ -132,11 +136,16 @@ class Perception:
                        frame.camera_rotation, self.plane_z, self.lens_k1, seg.depth, held=seg.held,
                        shapes=self.shapes, cast_z=cast_z)
         free = [d for d in dets if d.entity_id not in seg.held]     # a region in a hand is no table entity
-        # the hands' ids (HandState) are the world's; the tracks are perception's own: no
-        # track is left out by them (a held object's region is found by its hand's point)
-        ids = self.associator.associate(free, (), model, frame.camera_position, frame.fixation_point,
-                                        self.noise_factor, frame.t)
-        out = [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids)]
+        # a container's region is that container: its identity is fixed by where the world puts it
+        n_cont = len(seg.containers or ())
+        fixed = [dataclasses.replace(d, entity_id=self.associator.container_id(seg.containers[d.entity_id - 1]))
+                 for d in free if d.entity_id <= n_cont]
+        free = [d for d in free if d.entity_id > n_cont]
+        # ``held`` (HandState) names the world's entities; the associator's own ``held`` are
+        # the beliefs the robot grasped (Associator.grasped): those tracks are no candidates
+        ids = self.associator.associate(free, self.associator.held, model, frame.camera_position,
+                                        frame.fixation_point, self.noise_factor, frame.t)
+        out = fixed + [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids) if e > 0]
         return sorted(out, key=lambda d: d.entity_id)
 
 

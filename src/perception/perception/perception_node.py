@@ -13,6 +13,9 @@ Subscribes  /camera/image_raw       sensor_msgs/Image (rgb8)        the eye imag
             /trial/conditions       gaze_interfaces/TrialConditions depth plane, k, seed, the world's sizes
             /decision_point         gaze_interfaces/DecisionPoint   which frame is a fixation's, and its gaze
             /visual_memory/beliefs  gaze_interfaces/Beliefs         segmenter colour: the association's beliefs
+            /<arm>_arm/held_point   geometry_msgs/PointStamped      segmenter colour: where the hand holds an
+                                                                    object's centre at the image's stamp (the
+                                                                    arm's kinematics and its grasp)
 Publishes   /camera/detections      gaze_interfaces/Detections      at every fixation reached, as gaze_sim's own
 
 A frame is a fixation's when a decision point says the gaze reached fixation N at the
@@ -20,6 +23,12 @@ image's stamp; the node then detects in it (once: a point announced again gets t
 message again, as the memory expects) and publishes the Detections of fixation N. The
 simulator publishes the hand states, the images and the pose before the point, and the
 node's subscriptions are made in that order, so a point finds its frame's inputs in.
+
+With the colour segmenter the ids are the association's own (perception.association).
+What the hands hold the node learns as the robot knows it: from the decision points'
+outcomes, whose ids are the ones the executives asked for (gaze_sim ``request_ids``): a
+grasped entity's track is no candidate, a placed one's is retired; HandState only tells
+which hand holds something, and ``held_point`` where.
 """
 from __future__ import annotations
 
@@ -28,7 +37,7 @@ from gaze_interfaces import msg as M
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import CameraInfo, Image
 
-from gaze_common.convert import beliefs_from_msg, conditions_of_msg, time_to_ns, to_point, world_of_msg
+from gaze_common.convert import beliefs_from_msg, conditions_of_msg, point_xyz, time_to_ns, to_point, world_of_msg
 from gaze_common.graphnode import DECISION_QOS, LATCHED, GraphNode
 from gaze_common.params import Param, declare_and_validate, executor_param
 from gaze_common.rosnode import run_node
@@ -50,7 +59,7 @@ PARAMS = [
     executor_param(),
 ]
 
-PARTS = ("image", "info", "pose", "labels", "depth")
+PARTS = ("image", "info", "pose", "labels", "depth", *(f"held_{s}" for s in SIDES))
 
 
 def image_array(msg: Image, encoding: str, dtype, channels: int = 1) -> np.ndarray:
@@ -97,12 +106,17 @@ class PerceptionNode(GraphNode):
         else:
             self.create_subscription(Image, "/camera/image_raw", lambda m: self.on_part("image", m), 10)
             self.create_subscription(M.Beliefs, "/visual_memory/beliefs", self.on_beliefs, 10)
+            from geometry_msgs.msg import PointStamped
+            for side in SIDES:
+                self.create_subscription(PointStamped, f"/{side}_arm/held_point",
+                                         lambda m, s=side: self.on_part(f"held_{s}", m), 10)
         if self.p["use_depth"]:
             self.create_subscription(Image, "/camera/depth", lambda m: self.on_part("depth", m), 10)
         self.follow_decision_points(self.on_point)
 
     def needed(self):
-        need = {"info", "pose", "labels" if self.p["segmenter"] == "labels" else "image"}
+        need = {"info", "pose"} | ({"labels"} if self.p["segmenter"] == "labels"
+                                   else {"image", *(f"held_{s}" for s in SIDES)})
         return need | ({"depth"} if self.p["use_depth"] else set())
 
     # -- inputs ---------------------------------------------------------------
@@ -137,7 +151,8 @@ class PerceptionNode(GraphNode):
         for reason in reasons:
             self.refuse(f"belief: {reason}")
         self.perception.associator.set_beliefs(
-            [Track(e, kind, *belief_moments(particles, weights)) for e, kind, particles, weights in beliefs])
+            [Track(e, kind, *belief_moments(particles, weights)) for e, kind, particles, weights in beliefs],
+            stamp=msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
 
     def on_part(self, part, msg):
         stamp = time_to_ns(msg.header.stamp)
@@ -149,6 +164,8 @@ class PerceptionNode(GraphNode):
 
     # -- a fixation's frame ---------------------------------------------------
     def on_point(self, msg):
+        if self.p["segmenter"] == "colour":
+            self.apply_outcomes(msg)
         if not msg.fixation_reached:
             return
         if self.last is not None and self.last[0] == msg.fixation_seq:
@@ -168,6 +185,19 @@ class PerceptionNode(GraphNode):
         self.last = (msg.fixation_seq, det_msg)
         self.det_pub.publish(det_msg)
 
+    def apply_outcomes(self, point):
+        """What the hands did before this point, in the ids the executives asked for: a
+        grasped entity is no candidate of the association, a placed one has left the table."""
+        a = self.perception.associator
+        for o in point.outcomes:
+            if o.trial_id != self.trial_id:
+                continue
+            a.grasped(int(o.grasped_entity))
+            if o.placed_entity:
+                a.released(int(o.placed_entity), placed=True)
+            if o.dropped_entity:
+                a.released(int(o.dropped_entity), placed=False)
+
     def detections(self, point, parts):
         intr, k1 = intrinsics_of(parts["info"])
         self.perception.lens_k1 = k1
@@ -184,7 +214,9 @@ class PerceptionNode(GraphNode):
         if "depth" in parts:
             frame.depth = image_array(parts["depth"], "32FC1", np.float32)
         held = [e for e in self.held.values() if e]
-        dets = self.perception.detect(frame, held=held)
+        held_points = [point_xyz(parts[f"held_{s}"].point) for s in SIDES
+                       if self.held[s] and f"held_{s}" in parts]
+        dets = self.perception.detect(frame, held=held, held_points=held_points)
         if self.p["segmenter"] == "labels":
             dets = table_detections(dets, held)     # colour leaves the hands' objects out itself
         c = self.conditions
