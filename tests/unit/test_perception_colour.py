@@ -9,7 +9,7 @@ from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 from gaze_sim._bullet import pb
 from gaze_sim.world import CONTAINER_XY, HOVER_Z, TABLE_Z, TableWorld
 from perception import colour as C
-from perception.association import GATE_CHI2, Associator, Track, belief_moments
+from perception.association import GATE_CHI2, MAX_TRACK_SIGMA, MIN_SIGMA, Associator, Track, belief_moments
 from perception.core import Frame, Perception
 from perception.estimate import Detection
 
@@ -133,9 +133,16 @@ def test_an_object_cut_by_the_image_border_is_flagged_and_completed(world):
             break
     else:
         pytest.fail("no fixation cut the object by the border")
-    c, px = match([d], colour_of(f))[obj]
+    # a cut view starts no entity (its completion may err by centimetres): alone it is left out
+    assert not [x for x in colour_of(f) if x.kind == KIND_OBJECT]
+    # of an entity perception knows (seen whole before) it is that entity's view
+    p = Perception(segmenter="colour")
+    p.start_trial(1, "table", 1.0, -0.4)
+    p.associator.set_beliefs([Track(50, KIND_OBJECT, np.asarray(obj_xy, float), np.diag([1e-5, 1e-5]))])
+    c, px = match([d], colour_of(f, p))[obj]
     err = np.hypot(*(c.estimate_xy - d.estimate_xy))
     print(f"cut by the border ({d.pixel_count} px): centroid {px:.2f} px, estimate {err * 1000:.2f} mm")
+    assert c.entity_id == 50
     assert c.cut_by_border and c.pixel_count == d.pixel_count and px < 0.5 and err < 0.001
 
 
@@ -175,9 +182,10 @@ def test_association_keeps_identities_starts_new_ones_and_never_joins_two():
 def test_the_gate_is_the_mahalanobis_distance_under_the_belief_and_the_measurement():
     a = Associator(sigma_r=0.01)
     a.set_beliefs([Track(7, KIND_OBJECT, np.array([0.25, 0.0]), np.diag([0.01 ** 2, 0.01 ** 2]))])
-    s = np.sqrt(2 * 0.01 ** 2)                        # the predicted spread per axis
+    s = np.sqrt(2 * 0.01 ** 2 + MIN_SIGMA ** 2)       # the predicted spread per axis
     inside = 0.999 * np.sqrt(GATE_CHI2) * s
     assert a.associate([det(KIND_OBJECT, (0.25 + inside, 0.0))]) == [7]
+    a = Associator(sigma_r=0.01)          # afresh: the associator keeps its own track of 7 now
     a.set_beliefs([Track(7, KIND_OBJECT, np.array([0.25, 0.0]), np.diag([0.01 ** 2, 0.01 ** 2]))])
     assert a.associate([det(KIND_OBJECT, (0.25 + 1.002 * np.sqrt(GATE_CHI2) * s, 0.0))]) == [8]
     # a held entity is no candidate
@@ -206,7 +214,8 @@ def test_identities_hold_across_fixations_on_the_simulator(world):
         assert w.look_at([xy[0], xy[1], TABLE_Z]).accepted
         w.run_until(lambda: w.gaze_motion_done, 3.0)
         f = w.capture(with_noise=False)
-        big = [d for d in f.detections if d.pixel_count >= C.Gates().min_pixels]   # colour drops slivers
+        # colour drops slivers, and a cut view of an entity it does not know yet
+        big = [d for d in f.detections if d.pixel_count >= C.Gates().min_pixels and not d.cut_by_border]
         for tid, (c, _) in match(big, colour_of(f, p)).items():
             pairs.add((tid, c.entity_id))
     truth_to_colour = {}
@@ -214,3 +223,72 @@ def test_identities_hold_across_fixations_on_the_simulator(world):
         truth_to_colour.setdefault(tid, set()).add(cid)
     assert all(len(v) == 1 for v in truth_to_colour.values()), f"identity switches: {truth_to_colour}"
     assert len({c for _, c in pairs}) == len(truth_to_colour) >= len(objs)
+
+
+def test_a_container_cut_in_pieces_is_one_detection_of_its_fixed_identity(world):
+    """A container whose image is cut in two (here: a band of the table's colour painted
+    across it, as a thin thing in front would) is still that one container, where the
+    world's geometry puts it, under its fixed id (1 right, 2 left)."""
+    w = world
+    for side, want in (("right", 1), ("left", 2)):
+        look(w, CONTAINER_XY[side], [])
+        f = w.capture(with_noise=False)
+        (cont,) = [d for d in f.detections if d.kind == KIND_CONTAINER]
+        rgb = f.rgb.copy()
+        u = int(round(cont.centroid_px[0]))
+        rgb[:, u - 2:u + 3] = (184, 143, 97)                  # the table's brown
+        cut = type(f)(**{**f.__dict__, "rgb": rgb})
+        seg = C.segment(rgb, f.intrinsics, f.camera_position, f.camera_rotation, Perception().plane_z,
+                        Perception().shapes)                  # without the geometry: two pieces
+        assert int((seg.kinds == KIND_CONTAINER).sum()) == 2
+        found = [d for d in colour_of(cut) if d.kind == KIND_CONTAINER]
+        assert len(found) == 1 and found[0].entity_id == want
+        err = np.hypot(*(found[0].estimate_xy - cont.estimate_xy))
+        print(f"{side} container in two pieces: one detection, {err * 1000:.2f} mm from the labels' estimate")
+        assert err < 0.002
+
+
+def test_a_piece_of_the_held_object_beside_its_silhouette_is_no_entity(world):
+    """The held object swings on its magnet: a piece of it outside its projected silhouette
+    (here: the silhouette projected a little off) is the hand's, not a table object."""
+    w = world
+    (obj,) = look(w, (0.26, -0.10), [(0.30, 0.20)])
+    held_at = np.array([0.26, -0.10, HOVER_Z - 0.03])
+    pb.resetBasePositionAndOrientation(w.entities[obj].body, held_at.tolist(), [0, 0, 0, 1],
+                                       physicsClientId=w.client)
+    f = w.capture(with_noise=False)
+    off = held_at + np.array([0.0, 0.004, 0.0])               # the hand's point 4 mm to the side
+    found = colour_of(f, held_points=[off], held=[obj])
+    assert not [d for d in found if d.kind == KIND_OBJECT], "a piece of the held object taken for an object"
+    blind = colour_of(f)                                      # the control: without the hand it is seen
+    assert [d.kind for d in blind].count(KIND_OBJECT) >= 1
+
+
+def test_held_tracks_are_no_candidates_and_placed_ones_retire():
+    a = Associator(sigma_r=0.003, n_containers=2)
+    assert a.associate([det(KIND_OBJECT, (0.25, -0.10))]) == [3]       # ids 1, 2: the containers'
+    a.grasped(3)
+    assert a.associate([det(KIND_OBJECT, (0.25, -0.10))]) == [4]       # the hand's: no candidate
+    a.released(3, placed=True)
+    assert 3 not in a.tracks and 3 not in a.held
+    a.released(4, placed=False)                                        # dropped: still a candidate
+    assert a.associate([det(KIND_OBJECT, (0.26, -0.11))]) == [4]
+
+
+def test_beliefs_keep_the_associators_own_tracks_and_newer_ones():
+    a = Associator(sigma_r=0.003)
+    a.associate([det(KIND_OBJECT, (0.25, -0.10)), det(KIND_OBJECT, (0.25, 0.10))], t=10.0)
+    wide = np.diag([0.05 ** 2, 0.05 ** 2])
+    a.set_beliefs([Track(1, KIND_OBJECT, np.array([0.25, -0.10]), wide)], stamp=9.0)
+    assert a.tracks[1].cov[0, 0] < wide[0, 0]           # its own: the belief's spread is forgetting
+    assert 2 in a.tracks                                # joined after the beliefs' stamp: kept
+    a.set_beliefs([Track(1, KIND_OBJECT, np.array([0.25, -0.10]), wide)], stamp=11.0)
+    assert 2 not in a.tracks                            # the memory no longer holds it: forgotten
+    a.set_beliefs([Track(9, KIND_OBJECT, np.array([0.30, 0.0]), wide)], stamp=12.0)
+    assert np.allclose(a.tracks[9].cov, wide)           # unknown to it: the belief as it is
+    assert np.linalg.eigvalsh(a.track_cov(a.tracks[9], 12.0))[-1] <= MAX_TRACK_SIGMA ** 2 + 1e-12
+    # a cut view no track explains starts nothing; of a known one it joins without moving it
+    cut = Detection(0, KIND_OBJECT, np.array([0.40, 0.20]), True, 100, (0.0, 0.0))
+    assert a.associate([cut]) == [-1]
+    near = Detection(0, KIND_OBJECT, np.array([0.301, 0.0]), True, 100, (0.0, 0.0))
+    assert a.associate([near]) == [9] and np.allclose(a.tracks[9].mean, [0.30, 0.0])

@@ -146,9 +146,10 @@ class Associator:
 
     def costs(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0, t=None):
         """(D, T) negative log-likelihoods (inf outside the gate or the kind) and the track ids."""
-        held, now = {int(e) for e in held}, t
+        held, now = {int(e) for e in held} | self.held, t
         ids = [i for i in sorted(self.tracks) if i not in held]
         cost = np.full((len(detections), len(ids)), np.inf)
+        self.half_logdet = np.full((len(detections), len(ids)), np.inf)
         for a, det in enumerate(detections):
             b, r = self.detection_moments(det, model, camera_xyz, fixation_xyz, k)
             for j, e in enumerate(ids):
@@ -162,7 +163,8 @@ class Associator:
                 except np.linalg.LinAlgError:
                     continue
                 if d2 <= self.gate_chi2:
-                    cost[a, j] = 0.5 * d2 + 0.5 * float(np.log(np.linalg.det(s)))
+                    self.half_logdet[a, j] = 0.5 * float(np.log(np.linalg.det(s)))
+                    cost[a, j] = 0.5 * d2 + self.half_logdet[a, j]
         return cost, ids
 
     def associate(self, detections, held=(), model=None, camera_xyz=None, fixation_xyz=None, k=1.0,
@@ -176,9 +178,17 @@ class Associator:
             # labels segmenter gaze_sim runs never associates
             from scipy.optimize import linear_sum_assignment
             big = 1e9
-            rows, cols = linear_sum_assignment(np.where(np.isfinite(cost), cost, big))
+            # a column per detection: it is no entity seen before, at the cost of the gate's
+            # edge (the rule: joining a track is worth what its likelihood is above that)
+            n_det = len(detections)
+            edge = 0.5 * self.gate_chi2 + np.min(np.where(np.isfinite(self.half_logdet), self.half_logdet, 0.0),
+                                                 axis=1)
+            new = np.full((n_det, n_det), big)
+            new[np.arange(n_det), np.arange(n_det)] = edge
+            full = np.hstack([np.where(np.isfinite(cost), cost, big), new])
+            rows, cols = linear_sum_assignment(full)
             for a, j in zip(rows, cols):
-                if np.isfinite(cost[a, j]):
+                if j < len(ids) and np.isfinite(cost[a, j]):
                     out[a] = ids[j]
         for a, det in enumerate(detections):
             cut = getattr(det, "cut_by_border", False)
