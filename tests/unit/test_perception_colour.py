@@ -288,7 +288,31 @@ def test_beliefs_keep_the_associators_own_tracks_and_newer_ones():
     assert np.allclose(a.tracks[9].cov, wide)           # unknown to it: the belief as it is
     assert np.linalg.eigvalsh(a.track_cov(a.tracks[9], 12.0))[-1] <= MAX_TRACK_SIGMA ** 2 + 1e-12
     # a cut view no track explains starts nothing; of a known one it joins without moving it
-    cut = Detection(0, KIND_OBJECT, np.array([0.40, 0.20]), True, 100, (0.0, 0.0))
+    cut = Detection(0, KIND_OBJECT, np.array([0.40, 0.20]), True, 500, (0.0, 0.0))
     assert a.associate([cut]) == [-1]
-    near = Detection(0, KIND_OBJECT, np.array([0.301, 0.0]), True, 100, (0.0, 0.0))
+    near = Detection(0, KIND_OBJECT, np.array([0.301, 0.0]), True, 500, (0.0, 0.0))
     assert a.associate([near]) == [9] and np.allclose(a.tracks[9].mean, [0.30, 0.0])
+
+
+def test_a_sliver_at_the_border_neither_joins_nor_starts():
+    a = Associator(sigma_r=0.003)
+    a.set_beliefs([Track(4, KIND_OBJECT, np.array([0.30, 0.0]), np.diag([1e-5, 1e-5]))])
+    sliver = Detection(0, KIND_OBJECT, np.array([0.30, 0.0]), True, 40, (0.0, 0.0))
+    assert a.associate([sliver]) == [-1]
+    whole = Detection(0, KIND_OBJECT, np.array([0.30, 0.0]), False, 40, (0.0, 0.0))
+    assert a.associate([whole]) == [4]       # small but whole: no sliver
+
+
+def test_a_new_entity_is_cheaper_than_forcing_a_view_onto_a_far_track():
+    """A whole view next to track 1 (and inside track 2's gate, 3.3 cm off) and a cut view
+    2 cm from track 1 only: the whole view joins track 1 and the cut view is no entity
+    seen before (left out), instead of the assignment of the most pairs (cut -> 1,
+    whole -> 2) that swapped identities in colour_bench."""
+    a = Associator(sigma_r=0.005)
+    a.set_beliefs([Track(1, KIND_OBJECT, np.array([0.25, 0.0]), np.diag([2.5e-5, 2.5e-5])),
+                   Track(2, KIND_OBJECT, np.array([0.25, 0.035]), np.diag([1.44e-4, 1.44e-4]))])
+    whole = det(KIND_OBJECT, (0.25, 0.002))
+    cut = Detection(0, KIND_OBJECT, np.array([0.25, -0.02]), True, 800, (0.0, 0.0))
+    cost, ids = a.costs([whole, cut])
+    assert np.isfinite(cost).tolist() == [[True, True], [True, False]], "not the case this test is about"
+    assert a.associate([whole, cut]) == [1, -1]

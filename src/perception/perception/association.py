@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GATE_CHI2 = 13.815510557964274        # chi^2_2 quantile 0.999 = -2 ln(0.001)
+GATE_CHI2 = 9.210340371976182         # chi^2_2 quantile 0.99 = -2 ln(0.01)
+MIN_CUT_PIXELS = 150                  # px: a cut view smaller than this is a sliver, its completion a guess
 SIGMA_R = 0.01                        # m: a detection's own spread without a model
 DIFFUSION_VAR_PER_S = 0.01 ** 2 / 1.5  # m^2/s: the memory's diffusion, 1 cm per 1.5 s
 BORDER_CUT_SIGMA = 0.01               # m: a view cut by the image border (its completion errs by up to centimetres)
@@ -192,6 +193,9 @@ class Associator:
                     out[a] = ids[j]
         for a, det in enumerate(detections):
             cut = getattr(det, "cut_by_border", False)
+            if cut and getattr(det, "pixel_count", MIN_CUT_PIXELS) < MIN_CUT_PIXELS:
+                out[a] = -1                    # a sliver at the border: neither joins nor starts
+                continue
             if out[a] == 0 and cut and not self.start_from_cut:
                 out[a] = -1                    # a cut view starts no entity: left out
                 continue
