@@ -94,6 +94,37 @@ def test_an_outcome_says_what_was_placed_or_dropped_and_answers_a_waiting_future
     assert done == [("msg", "")]
 
 
+def test_request_ids_the_world_finds_entities_by_the_target_and_outcomes_name_the_requests_ids():
+    """request_ids (a perception's own ids, the colour segmenter's): the world gets no id
+    (it finds the entity nearest the target), the outcome and the hand state name the
+    entity as the request named it, the held one at its release."""
+    started = []
+    world = _world()
+    world.start_option = lambda side, option, target, entity: started.append(entity) or NS(accepted=True, reason="")
+    servers, digest = OptionServers(world, Lockstep()), TrialDigest()
+    servers.request_ids = True
+    grasp = _request("graspObject")
+    grasp.target_entity = 41                        # the perception's id; the world's is 7
+    assert servers.start("right", grasp, True, digest, list)[0] == "accepted" and started == [0]
+    world.arms["right"].held = 7                    # the magnet holds the world's entity 7
+    assert servers.hand_state("right", 1)["held_entity"] == 41
+    outcome = NS(option="graspObject", entity_id=7, success=True, reason="", duration=1.0, final_offset=0.0,
+                 placement="")
+    _, fields = servers.end("right", outcome, 1)
+    assert fields["target_entity"] == 41 and fields["grasped_entity"] == 41
+    release = _request("releaseObject", seq=1)      # no target entity: the held one is released
+    assert servers.start("right", release, True, digest, list)[0] == "accepted"
+    world.arms["right"].held = 0
+    outcome = NS(option="releaseObject", entity_id=7, success=True, reason="", duration=1.0, final_offset=0.0,
+                 placement="correct")
+    _, fields = servers.end("right", outcome, 1)
+    assert fields["placed_entity"] == 41 and fields["target_entity"] == 0 and not servers.holding
+    # without request_ids the world's ids pass through (the labels segmenter's are the world's)
+    plain = OptionServers(_world(), Lockstep())
+    assert plain.end("right", NS(option="graspObject", entity_id=7, success=True, reason="", duration=1.0,
+                                 final_offset=0.0, placement=""), 1)[1]["grasped_entity"] == 7
+
+
 def test_the_score_is_due_on_change_or_when_forced():
     changes, s = ScoreChanges(), NS(correct=0, wrong=0, drops=0, spawned=3, spawn_skipped=0)
     assert changes.due(1, True, s) and not changes.due(1, True, s) and changes.due(1, True, s, force=True)

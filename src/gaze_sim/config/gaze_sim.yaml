@@ -15,6 +15,7 @@
     gaze: "auto"  # whether a decision point at a fixation waits for the gaze arbiter's answer: 'auto' (when a /gaze/fixate client is there, as discovery sees it: a race at a graph's start), 'expected' (always: an arbiter that is not there costs a hold timeout) or 'none'; one of 'auto', 'expected', 'none'; read-only
     digest_events_file: ""  # append each trial's digest events, one per line, to this file at the trial's end ('' = none): two trials whose digests differ diff to their first difference; any value of its type
     perception_mode: "internal"  # who detects: internal (this node, with the perception package's core: the default, for sweep speed) or node (the perception node: this node publishes /camera/labels, /camera/depth and /camera/pose with every fixation's image, and no detections); one of 'internal', 'node'; read-only
+    request_ids: false  # the option requests name entities by the robot's perception's own ids (the perception node's colour segmenter), not the world's: options find their entity by the target point, and outcomes and hand states name the entity the request named; true or false; read-only
     publish_image: true  # publish the eye image and camera info at every fixation; true or false
     image_rate_hz: 0.0  # extra image rate for viewing, sim time (0: fixations only); in [0.0, 30.0]
     gaze_state_rate_hz: 10.0  # gaze state rate (sim time), only while subscribed; in [0.1, 100.0]

@@ -3,28 +3,46 @@
 A real camera gives no ids, and the visual memory trusts the ids it is given (an object
 seen again under a new id would leave a ghost belief). The rule:
 
-    A detection z of kind c joins the entity e of kind c that makes it most likely,
-    among those within the gate, or starts a new entity. Entity e predicts z as
-    N(mu_e + b, S_e), S_e = Sigma_e + R: mu_e and Sigma_e its belief's weighted mean and
-    covariance (the memory's particles), b and R the observation model's error mean and
-    covariance at the view (k^2 Sigma_cell; without a model R = sigma_r^2 I, b = 0), plus
-    BORDER_CUT_SIGMA^2 I for a view cut by the image border (the memory's
-    border_cut_sigma_m: the completion of a cut view errs by centimetres at times).
-    Its cost is the negative log-likelihood, d^2 / 2 + log det S_e / 2 (+ const), with the
-    Mahalanobis distance d^2 = (z - mu_e - b)^T S_e^-1 (z - mu_e - b). The gate:
-    d^2 <= GATE_CHI2 = 13.82, the 99.9 % quantile of chi^2 with 2 degrees of freedom
-    (one true association in a thousand falls outside it).
+    Containers are where the world's geometry puts them: a container region (colour.py,
+    step 5) is the container it lies on, under that container's fixed id (1, 2: the
+    order of SIDES); containers are never associated and never new.
+
+    An object detection z joins the object e that makes it most likely, among those
+    within the gate, if that is likelier than z being an object not seen before;
+    otherwise it starts a new entity, unless it is a view cut by the image border (a
+    cut view starts nothing: its completion may err by centimetres) or a sliver of
+    one (under MIN_CUT_PIXELS: it neither joins nor starts). Entity e predicts z as
+    N(mu_e + b, S_e), S_e = Sigma_e + R: mu_e its track's mean, Sigma_e its track's
+    spread (at most MAX_TRACK_SIGMA per axis), b and R the observation model's error
+    mean and covariance at the view (k^2 Sigma_cell; without a model R = sigma_r^2 I,
+    b = 0) plus MIN_SIGMA^2 I, and BORDER_CUT_SIGMA^2 I more for a cut view,
+    PARTIAL_SIGMA^2 I for one hidden in part. Its cost is the negative log-likelihood,
+    d^2 / 2 + log det S_e / 2 (+ const), with the Mahalanobis distance
+    d^2 = (z - mu_e - b)^T S_e^-1 (z - mu_e - b). The gate: d^2 <= GATE_CHI2 = 9.21,
+    the 99 % quantile of chi^2 with 2 degrees of freedom. "Not seen before" costs what
+    joining costs at the gate's edge: GATE_CHI2 / 2 + log det S / 2 of the detection's
+    likeliest track.
 
 One frame's detections are assigned jointly (the assignment of least total cost,
-scipy's linear_sum_assignment): two detections never join one entity, as two objects
-never share a place. Entities in a hand are no candidates (their belief is not where
-the object is). A new entity takes the next id above every id the associator has seen.
-Between two belief messages the associator keeps its own track of each entity: the last
-estimate joined (a cut view only starts a track, it never moves one), with R as its
-covariance, growing by the memory's diffusion rate
-(DIFFUSION_VAR_PER_S: 1 cm of noise per 1.5 s, the paper's, as a variance per second)
-from the time it was seen, as an unseen belief spreads; a track that is not an entity of
-the memory's beliefs when they come is forgotten.
+scipy's linear_sum_assignment, with a "not seen before" column per detection): two
+detections never join one entity, as two objects never share a place, and no detection
+is forced onto a far track so that more pairs join (in colour_bench that swapped the
+identities of two objects, a cut view taking the track of a whole one). The entities the
+hands hold are no candidates: those the robot grasped (``grasped``: the ids it asked
+for, from the outcomes), not the world's ids; a placed one's track is retired
+(``released``), a dropped one's spreads by DROPPED_SPREAD_M. A new entity takes the next
+id above every id the associator has seen (objects start above the containers').
+
+The track of an entity is the associator's own: the last estimate joined (a cut view
+joins a track but never moves it), with R as its spread, growing by the memory's
+diffusion rate (DIFFUSION_VAR_PER_S) up to MAX_TRACK_SIGMA. The memory's beliefs (when
+they come) say which entities exist: a track the memory no longer holds is forgotten
+(unless joined after the beliefs' stamp), an entity it has no track of takes the
+belief's mean and spread. Not the belief's spread for its own tracks: the belief spreads
+as the memory forgets (1 cm per 1.5 s), but an object on the table does not move while
+unseen; at that spread a new object 7-9 cm from an unseen one's belief joined it
+(colour_bench: 9.5 identity switches per 300 s trial; capped at 1 cm, as objects stand
+4 cm apart at least: none on seeds 4000-4005 and 4100-4105, docs/results/perception.md).
 """
 from __future__ import annotations
 
