@@ -9,7 +9,15 @@ from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
 from gaze_sim._bullet import pb
 from gaze_sim.world import CONTAINER_XY, HOVER_Z, TABLE_Z, TableWorld
 from perception import colour as C
-from perception.association import GATE_CHI2, MAX_TRACK_SIGMA, MIN_SIGMA, Associator, Track, belief_moments
+from perception.association import (
+    GATE_CHI2,
+    MAX_TRACK_SIGMA,
+    MIN_SIGMA,
+    START_CUT_PIXELS,
+    Associator,
+    Track,
+    belief_moments,
+)
 from perception.core import Frame, Perception
 from perception.estimate import Detection
 
@@ -133,8 +141,10 @@ def test_an_object_cut_by_the_image_border_is_flagged_and_completed(world):
             break
     else:
         pytest.fail("no fixation cut the object by the border")
-    # a cut view starts no entity (its completion may err by centimetres): alone it is left out
-    assert not [x for x in colour_of(f) if x.kind == KIND_OBJECT]
+    # a cut view of a third of an object or more starts an entity (the border is where new
+    # objects are first seen); a smaller one only joins a known one (its completion may err
+    # by centimetres)
+    assert [x.cut_by_border for x in colour_of(f) if x.kind == KIND_OBJECT] == [d.pixel_count >= START_CUT_PIXELS]
     # of an entity perception knows (seen whole before) it is that entity's view
     p = Perception(segmenter="colour")
     p.start_trial(1, "table", 1.0, -0.4)
@@ -289,7 +299,7 @@ def test_beliefs_keep_the_associators_own_tracks_and_newer_ones():
     assert np.linalg.eigvalsh(a.track_cov(a.tracks[9], 12.0))[-1] <= MAX_TRACK_SIGMA ** 2 + 1e-12
     # a cut view no track explains starts nothing; of a known one it joins without moving it
     cut = Detection(0, KIND_OBJECT, np.array([0.40, 0.20]), True, 500, (0.0, 0.0))
-    assert a.associate([cut]) == [-1]
+    assert a.associate([cut]) == [-1]                   # under START_CUT_PIXELS
     near = Detection(0, KIND_OBJECT, np.array([0.301, 0.0]), True, 500, (0.0, 0.0))
     assert a.associate([near]) == [9] and np.allclose(a.tracks[9].mean, [0.30, 0.0])
 
@@ -305,9 +315,9 @@ def test_a_sliver_at_the_border_neither_joins_nor_starts():
 
 def test_a_new_entity_is_cheaper_than_forcing_a_view_onto_a_far_track():
     """A whole view next to track 1 (and inside track 2's gate, 3.3 cm off) and a cut view
-    2 cm from track 1 only: the whole view joins track 1 and the cut view is no entity
-    seen before (left out), instead of the assignment of the most pairs (cut -> 1,
-    whole -> 2) that swapped identities in colour_bench."""
+    2 cm from track 1 only: the whole view joins track 1 and the cut view is an entity
+    not seen before, instead of the assignment of the most pairs (cut -> 1, whole -> 2)
+    that swapped identities in colour_bench."""
     a = Associator(sigma_r=0.005)
     a.set_beliefs([Track(1, KIND_OBJECT, np.array([0.25, 0.0]), np.diag([2.5e-5, 2.5e-5])),
                    Track(2, KIND_OBJECT, np.array([0.25, 0.035]), np.diag([1.44e-4, 1.44e-4]))])
@@ -315,4 +325,21 @@ def test_a_new_entity_is_cheaper_than_forcing_a_view_onto_a_far_track():
     cut = Detection(0, KIND_OBJECT, np.array([0.25, -0.02]), True, 800, (0.0, 0.0))
     cost, ids = a.costs([whole, cut])
     assert np.isfinite(cost).tolist() == [[True, True], [True, False]], "not the case this test is about"
-    assert a.associate([whole, cut]) == [1, -1]
+    assert a.associate([whole, cut]) == [1, 3]            # the cut view (800 px) is a new entity
+
+
+def test_an_object_in_a_container_has_left_the_table(world):
+    """An object resting in a container (released there, before the world removes it) is
+    seen by the labels segmenter but is no table entity for colour: under its own ids a
+    new entity there would be a belief of an object already placed. One beside the
+    container is a table object."""
+    w = world
+    cxy = CONTAINER_XY["left"]
+    (inside, beside) = look(w, cxy, [(cxy[0], cxy[1]), (cxy[0], cxy[1] - 0.075)])
+    w.step(120)                                          # let it settle in the tray
+    f = w.capture(with_noise=False)
+    assert {inside, beside} <= {d.entity_id for d in f.detections}, "the labels see both: not this test"
+    found = [d for d in colour_of(f) if d.kind == KIND_OBJECT]
+    assert len(found) == 1
+    b = next(d for d in f.detections if d.entity_id == beside)
+    assert np.hypot(found[0].centroid_px[0] - b.centroid_px[0], found[0].centroid_px[1] - b.centroid_px[1]) < 1.0

@@ -52,6 +52,7 @@ import numpy as np
 
 GATE_CHI2 = 9.210340371976182         # chi^2_2 quantile 0.99 = -2 ln(0.01)
 MIN_CUT_PIXELS = 150                  # px: a cut view smaller than this is a sliver, its completion a guess
+START_CUT_PIXELS = 600                # px: a cut view smaller than this (a third of a whole object) starts nothing
 SIGMA_R = 0.01                        # m: a detection's own spread without a model
 DIFFUSION_VAR_PER_S = 0.01 ** 2 / 1.5  # m^2/s: the memory's diffusion, 1 cm per 1.5 s
 BORDER_CUT_SIGMA = 0.01               # m: a view cut by the image border (its completion errs by up to centimetres)
@@ -84,7 +85,7 @@ class Associator:
     """The entities known to perception and the association of each frame's detections."""
 
     def __init__(self, gate_chi2: float = GATE_CHI2, sigma_r: float = SIGMA_R,
-                 diffusion_var_per_s: float = DIFFUSION_VAR_PER_S, n_containers: int = 0, start_from_cut: bool = False):
+                 diffusion_var_per_s: float = DIFFUSION_VAR_PER_S, n_containers: int = 0, start_from_cut: bool = True):
         self.gate_chi2, self.sigma_r = float(gate_chi2), float(sigma_r)
         self.diffusion_var_per_s = float(diffusion_var_per_s)
         self.start_from_cut = bool(start_from_cut)
@@ -214,7 +215,8 @@ class Associator:
             if cut and getattr(det, "pixel_count", MIN_CUT_PIXELS) < MIN_CUT_PIXELS:
                 out[a] = -1                    # a sliver at the border: neither joins nor starts
                 continue
-            if out[a] == 0 and cut and not self.start_from_cut:
+            if out[a] == 0 and cut and (not self.start_from_cut
+                                        or getattr(det, "pixel_count", START_CUT_PIXELS) < START_CUT_PIXELS):
                 out[a] = -1                    # a cut view starts no entity: left out
                 continue
             if out[a] == 0:

@@ -23,7 +23,7 @@ from . import labels as L
 from . import shapes
 from .association import Associator
 from .estimate import Detection, measure
-from .lens import Intrinsics
+from .lens import Intrinsics, pixel_rays_to_plane
 from .noise import extra_noise, noise_stream
 
 
@@ -70,6 +70,16 @@ class Perception:
         self.plane_z = shapes.plane_z(geometry)
         # the containers where the world stands them, in SIDES order: colour's fixed ids 1, 2
         self.containers_xy = np.array([geometry.container_xy(s) for s in SIDES], float)
+
+    def in_container(self, det, frame: Frame) -> bool:
+        """Whether an object detection stands in a container's footprint (with half an
+        object's radius: an object standing beside a container is a radius further out).
+        Its image point is cast onto the object's mid-height, where it is the object's
+        centre (the table-plane cast of a standing object lands centimetres beyond it)."""
+        g = self.geometry
+        pts, ok = pixel_rays_to_plane(np.atleast_2d(det.centroid_px), frame.intrinsics, frame.camera_position,
+                                      frame.camera_rotation, self.plane_z[det.kind])
+        return bool(ok[0]) and _in_box(pts[0, :2], self.containers_xy, g.container_size / 2 + g.object_radius / 2)
 
     def start_trial(self, seed: int, depth_plane: str, noise_factor: float, lens_k1: float,
                     observation_model=None, geometry: WorldGeometry | None = None) -> None:
@@ -140,13 +150,20 @@ class Perception:
         n_cont = len(seg.containers or ())
         fixed = [dataclasses.replace(d, entity_id=self.associator.container_id(seg.containers[d.entity_id - 1]))
                  for d in free if d.entity_id <= n_cont]
-        free = [d for d in free if d.entity_id > n_cont]
+        # an object in a container has been placed: it leaves the table (the world removes it),
+        # and it is no entity of the table for the memory to keep
+        free = [d for d in free if d.entity_id > n_cont and not self.in_container(d, frame)]
         # ``held`` (HandState) names the world's entities; the associator's own ``held`` are
         # the beliefs the robot grasped (Associator.grasped): those tracks are no candidates
         ids = self.associator.associate(free, self.associator.held, model, frame.camera_position,
                                         frame.fixation_point, self.noise_factor, frame.t)
         out = fixed + [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids) if e > 0]
         return sorted(out, key=lambda d: d.entity_id)
+
+
+def _in_box(xy, centres, half):
+    d = np.abs(np.asarray(centres, float) - np.asarray(xy, float)[None, :2])
+    return bool(((d[:, 0] <= half) & (d[:, 1] <= half)).any())
 
 
 def table_detections(detections, held) -> list:
