@@ -178,8 +178,11 @@ def run_seed(seed, length, every, model, stats, events=False):
             truth = table_detections(frame.detections, held.values())
             f = Frame(frame.t, frame.intrinsics, frame.camera_position, frame.camera_rotation, frame.fixation_point,
                       rgb=frame.rgb)
+            # a hand releasing its object: the object falls from its point (the robot knows it releases)
+            releasing = [s for s in SIDES if not held.get(s) and w.arm_busy(s) and w.arms[s].option == "releaseObject"]
             found = colour.detect(f, held=list(held.values()),
-                                  held_points=[w.grasp_point(s) - GRASP_DROP for s in held])
+                                  held_points=[w.grasp_point(s) - GRASP_DROP for s in held],
+                                  released_points=[w.grasp_point(s) - GRASP_DROP for s in releasing])
             pairs = match(truth, found)
             if events:
                 for i, j in pairs:

@@ -22,7 +22,9 @@ ids. Per frame:
    seen from above), and an object in a hand is nearer than everything (it is carried
    above the table); it is found as the object component its silhouette overlaps most,
    the kind's outline projected about where the hand holds it (``held_points``: the held
-   objects' centres, which the robot knows from its hand's pose), and is never split
+   objects' centres, which the robot knows from its hand's pose; for a hand releasing its
+   object, ``released_points``, the column the object falls in down to the table), and is
+   never split
    (nearer, it looks larger than one on the table). A pseudo-depth
    image of those distances goes to ``estimate.measure``, which then flags and completes
    the partial views as it does with the simulator's depth buffer. A small object
@@ -124,16 +126,20 @@ def _cast(uv, z, intr, cam_pos, cam_rot):
 
 def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, outlines: dict,
             palette: Palette = DEFAULT_PALETTE, gates: Gates = DEFAULT_GATES, held_points=(),
-            containers=()) -> Segmentation:
+            containers=(), released_points=()) -> Segmentation:
     """The colour segmentation of one RGB frame (module docstring). ``containers``: the
     known containers' centres on the table (the world's geometry, (N, 2)); without them
-    every container component is a region of its own."""
+    every container component is a region of its own. ``released_points``: the points of
+    hands releasing their object (it falls from there: step 4)."""
     h, w = rgb.shape[:2]
     cam_pos = np.asarray(cam_pos, float)
     regions = np.zeros((h, w), np.int32)
     kinds, dist = [], []
     n = 0
     silhouettes = _held_silhouettes(held_points, (h, w), intr, cam_pos, cam_rot, outlines[KIND_OBJECT])
+    # a released object falls from the hand's point to the table: the column it falls in
+    silhouettes += _held_silhouettes(released_points, (h, w), intr, cam_pos, cam_rot, outlines[KIND_OBJECT],
+                                     down_to=plane_z[KIND_OBJECT])
     held = []
     container_of = []
     masks = palette.masks(rgb)
@@ -260,12 +266,16 @@ def _split(xs, ys, k, shape):
     return parts
 
 
-def _held_silhouettes(held_points, shape, intr, cam_pos, cam_rot, outline):
+def _held_silhouettes(held_points, shape, intr, cam_pos, cam_rot, outline, down_to=None):
     """(H, W) bool masks: each held object's outline projected about its centre (none for
-    one behind the camera)."""
+    one behind the camera); with ``down_to`` (a z), the column it sweeps falling from
+    there down to that height."""
     out = []
     for centre in np.asarray(held_points, float).reshape(-1, 3):
-        uv, depth = project_points(centre + outline, intr, cam_pos, cam_rot)
+        pts = centre + outline
+        if down_to is not None:
+            pts = np.vstack([pts, pts + np.array([0.0, 0.0, min(0.0, down_to - centre[2])])])
+        uv, depth = project_points(pts, intr, cam_pos, cam_rot)
         if not (depth > 0).all():
             continue
         mask = np.zeros(shape, np.uint8)

@@ -99,12 +99,13 @@ class Perception:
         return L.segment(frame.labels, known)
 
     def detect(self, frame: Frame, held=(), known=None, observation_model=None,
-               with_noise: bool = True, held_points=()) -> list:
+               with_noise: bool = True, held_points=(), released_points=()) -> list:
         """Every detection of the frame (sorted by id; with labels the hands' objects among
         them, ``table_detections`` drops them; colour leaves them out itself, its ids
         being its own), with the trial's extra noise. ``held``: the entity ids the hands hold;
         ``held_points`` (colour): where the held objects' centres are (base, (N, 3): the
-        hand's grasp point and the grasp's known offset).
+        hand's grasp point and the grasp's known offset); ``released_points`` (colour):
+        those of hands releasing their object, which falls from there.
 
         Extra noise (k > 1) needs an observation model, of the trial's depth plane (the
         camera that made the estimate): ``observation_model``, else the trial's; without
@@ -114,7 +115,7 @@ class Perception:
         model = observation_model if observation_model is not None else self.observation_model
         cast_z = shapes.cast_plane_z(self.depth_plane, self.geometry)
         if self.segmenter == "colour":
-            dets = self._colour(frame, held, held_points, model, cast_z)
+            dets = self._colour(frame, held, held_points, model, cast_z, released_points)
         else:
             regions, ids, kinds = self.regions(frame, known)
             held_regions = [int(r) + 1 for r in np.flatnonzero(np.isin(ids, list(held)))] if held else []
@@ -132,13 +133,14 @@ class Perception:
             dets = [dataclasses.replace(d, estimate_xy=noisy[i]) for i, d in enumerate(dets)]
         return dets
 
-    def _colour(self, frame: Frame, held, held_points, model, cast_z) -> list:
+    def _colour(self, frame: Frame, held, held_points, model, cast_z, released_points=()) -> list:
         """The colour segmenter's regions measured as the labels', then associated
         (association.py); the regions of the hands' objects are left out."""
         if frame.rgb is None:
             raise ValueError("the colour segmenter needs an RGB image")
         seg = C.segment(frame.rgb, frame.intrinsics, frame.camera_position, frame.camera_rotation, self.plane_z,
-                        self.shapes, self.palette, self.gates, held_points, self.containers_xy)
+                        self.shapes, self.palette, self.gates, held_points, self.containers_xy,
+                        released_points)
         n = len(seg.kinds)
         if n == 0:
             return []

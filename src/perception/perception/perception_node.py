@@ -28,7 +28,8 @@ With the colour segmenter the ids are the association's own (perception.associat
 What the hands hold the node learns as the robot knows it: from the decision points'
 outcomes, whose ids are the ones the executives asked for (gaze_sim ``request_ids``): a
 grasped entity's track is no candidate, a placed one's is retired; HandState only tells
-which hand holds something, and ``held_point`` where.
+which hand holds something (or is releasing it: the object falls from the hand's point,
+and what the segmenter sees in that column is no table entity), and ``held_point`` where.
 """
 from __future__ import annotations
 
@@ -91,6 +92,7 @@ class PerceptionNode(GraphNode):
         self.conditions = None
         self.frames: dict[int, dict] = {}          # stamp ns -> {part: message}
         self.held = {s: 0 for s in SIDES}
+        self.releasing = {s: False for s in SIDES}    # the hand lets its object fall
         self.pending = None                        # a fixation's point whose frame is not complete yet
         self.last = None                           # (fixation seq, Detections) last published
         self.det_pub = self.create_publisher(M.Detections, "/camera/detections", DECISION_QOS)
@@ -143,6 +145,7 @@ class PerceptionNode(GraphNode):
     def on_hand(self, side, msg):
         if msg.arm == side and msg.trial_id == self.trial_id:
             self.held[side] = int(msg.held_entity)
+            self.releasing[side] = bool(msg.executing and msg.option == "releaseObject")
 
     def on_beliefs(self, msg):
         if msg.trial_id != self.trial_id:
@@ -216,7 +219,9 @@ class PerceptionNode(GraphNode):
         held = [e for e in self.held.values() if e]
         held_points = [point_xyz(parts[f"held_{s}"].point) for s in SIDES
                        if self.held[s] and f"held_{s}" in parts]
-        dets = self.perception.detect(frame, held=held, held_points=held_points)
+        released = [point_xyz(parts[f"held_{s}"].point) for s in SIDES
+                    if self.releasing[s] and not self.held[s] and f"held_{s}" in parts]
+        dets = self.perception.detect(frame, held=held, held_points=held_points, released_points=released)
         if self.p["segmenter"] == "labels":
             dets = table_detections(dets, held)     # colour leaves the hands' objects out itself
         c = self.conditions
