@@ -14,23 +14,26 @@ LENGTH = 40.0
 NAMED = ["-p", "arms:=right,left", "-p", "gaze:=expected"]
 
 
-def _trial(ros_node, logdir, node_mode):
+def _trial(ros_node, logdir, node_mode, colour=False, noise_factor=2.0):
     """Seed 23 (k = 2: the extra noise's stream too) on a graph of its own; its score,
-    the nodes publishing /camera/detections and the Detections seen."""
+    the nodes publishing /camera/detections and the Detections seen. ``colour``: the
+    perception node's colour segmenter, gaze_sim taking the requests' ids as its own."""
     from gaze_interfaces.msg import Detections
 
     from gaze_common.graphnode import DECISION_QOS
     seen = []
     sub = ros_node.create_subscription(Detections, "/camera/detections", seen.append, DECISION_QOS)
-    sim = NAMED + (["-p", "perception_mode:=node"] if node_mode else [])
+    sim = NAMED + (["-p", "perception_mode:=node"] if node_mode else []) + (["-p", "request_ids:=true"] if colour
+                                                                             else [])
     graph = Graph(logdir, extra_args={"gaze_sim": sim})
-    perception = start_node("perception", "perception", logdir, name="perception") if node_mode else None
+    perception = start_node("perception", "perception", logdir, name="perception",
+                            ros_args=["-p", "segmenter:=colour"] if colour else ()) if node_mode else None
     try:
         graph.wait_visible(ros_node)
         probe = Probe(ros_node)
         assert spin_until(ros_node, lambda: ros_node.count_publishers("/camera/detections") == 1, 30.0)
         publishers = {i.node_name for i in ros_node.get_publishers_info_by_topic("/camera/detections")}
-        trial = probe.reset(trial_length=LENGTH, seed=23, noise_factor=2.0)
+        trial = probe.reset(trial_length=LENGTH, seed=23, noise_factor=noise_factor)
         score = probe.final_score(trial, timeout=600.0)
         spin_until(ros_node, lambda: False, 0.5)       # the last frames in
         outputs = graph.outputs() + (perception.output()[-3000:] if perception else "")
@@ -55,6 +58,24 @@ def test_the_perception_node_detects_and_the_trial_is_the_same(ros_node, logdir)
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs))) and len(seqs) >= node.fixations, seqs
     assert sum(len(m.detections) for m in frames) > len(frames)
     assert node.digest == internal.digest, out
+
+
+def test_a_colour_trial_places_objects_under_its_own_ids_without_ghosts(ros_node, logdir):
+    """The colour segmenter on the real graph (k = 1): the world finds the requests'
+    entities by their targets and names them as the requests did, so the arms place
+    objects; the containers keep their fixed ids, and perception starts no more object
+    entities than the world had objects (no ghost)."""
+    from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
+    score, pubs, frames, out = _trial(ros_node, logdir, node_mode=True, colour=True, noise_factor=1.0)
+    dets = [d for m in frames for d in m.detections]
+    objects = {d.entity_id for d in dets if d.kind == KIND_OBJECT}
+    containers = {d.entity_id for d in dets if d.kind == KIND_CONTAINER}
+    print(f"colour, seed 23, {LENGTH:.0f} s: {score.placed_correct} placed, {score.placed_wrong} wrong, "
+          f"{len(objects)} object ids for {score.spawned} objects, containers {sorted(containers)}")
+    assert pubs == {"perception"} and score.hold_timeouts == 0, out
+    assert score.placed_correct >= 2 and score.placed_wrong == 0, out
+    assert containers <= {1, 2} and containers
+    assert len(objects) <= score.spawned and min(objects) > 2, (sorted(objects), score.spawned)
 
 
 def test_the_node_refuses_a_parameter_out_of_range_naming_it(logdir):
