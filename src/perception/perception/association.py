@@ -9,9 +9,11 @@ seen again under a new id would leave a ghost belief). The rule:
 
     An object detection z joins the object e that makes it most likely, among those
     within the gate, if that is likelier than z being an object not seen before;
-    otherwise it starts a new entity, unless it is a view cut by the image border (a
-    cut view starts nothing: its completion may err by centimetres) or a sliver of
-    one (under MIN_CUT_PIXELS: it neither joins nor starts). Entity e predicts z as
+    otherwise it starts a new entity, unless it is a view cut by the image border of
+    under START_CUT_PIXELS (a third of an object: its completion may err by
+    centimetres; it only joins) or a sliver of one (under MIN_CUT_PIXELS: it neither
+    joins nor starts). The border is where new objects are first seen, so a larger
+    cut view starts one. Entity e predicts z as
     N(mu_e + b, S_e), S_e = Sigma_e + R: mu_e its track's mean, Sigma_e its track's
     spread (at most MAX_TRACK_SIGMA per axis), b and R the observation model's error
     mean and covariance at the view (k^2 Sigma_cell; without a model R = sigma_r^2 I,
@@ -42,7 +44,8 @@ belief's mean and spread. Not the belief's spread for its own tracks: the belief
 as the memory forgets (1 cm per 1.5 s), but an object on the table does not move while
 unseen; at that spread a new object 7-9 cm from an unseen one's belief joined it
 (colour_bench: 9.5 identity switches per 300 s trial; capped at 1 cm, as objects stand
-4 cm apart at least: none on seeds 4000-4005 and 4100-4105, docs/results/perception.md).
+4 cm apart at least: one switch in 12 trials of seeds 4000-4005 and 4100-4105, after a
+bad split of two touching objects; docs/results/perception.md).
 """
 from __future__ import annotations
 
