@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaze_common.vocabulary import SIDES
 from gaze_common.world_geometry import ICUB_TABLE, WorldGeometry
 
 from . import colour as C
@@ -22,7 +23,7 @@ from . import labels as L
 from . import shapes
 from .association import Associator
 from .estimate import Detection, measure
-from .lens import Intrinsics
+from .lens import Intrinsics, pixel_rays_to_plane
 from .noise import extra_noise, noise_stream
 
 
@@ -58,6 +59,7 @@ class Perception:
         self.segmenter, self.palette, self.gates = segmenter, palette, gates
         self.associator = Associator()
         self.set_geometry(geometry)
+        self.associator.reset(n_containers=len(self.containers_xy))
         self.depth_plane, self.lens_k1, self.noise_factor = "table", 0.0, 1.0
         self.observation_model = None
         self.rng = noise_stream(0)
@@ -66,6 +68,18 @@ class Perception:
         self.geometry = geometry
         self.shapes = shapes.outlines(geometry)
         self.plane_z = shapes.plane_z(geometry)
+        # the containers where the world stands them, in SIDES order: colour's fixed ids 1, 2
+        self.containers_xy = np.array([geometry.container_xy(s) for s in SIDES], float)
+
+    def in_container(self, det, frame: Frame) -> bool:
+        """Whether an object detection stands in a container's footprint (with half an
+        object's radius: an object standing beside a container is a radius further out).
+        Its image point is cast onto the object's mid-height, where it is the object's
+        centre (the table-plane cast of a standing object lands centimetres beyond it)."""
+        g = self.geometry
+        pts, ok = pixel_rays_to_plane(np.atleast_2d(det.centroid_px), frame.intrinsics, frame.camera_position,
+                                      frame.camera_rotation, self.plane_z[det.kind])
+        return bool(ok[0]) and _in_box(pts[0, :2], self.containers_xy, g.container_size / 2 + g.object_radius / 2)
 
     def start_trial(self, seed: int, depth_plane: str, noise_factor: float, lens_k1: float,
                     observation_model=None, geometry: WorldGeometry | None = None) -> None:
@@ -76,7 +90,7 @@ class Perception:
         self.depth_plane, self.noise_factor, self.lens_k1 = depth_plane, float(noise_factor), float(lens_k1)
         self.observation_model = observation_model
         self.rng = noise_stream(seed)
-        self.associator.reset()
+        self.associator.reset(n_containers=len(self.containers_xy))
 
     def regions(self, frame: Frame, known=None):
         """``(regions, ids, kinds)`` of the labels segmenter (labels.segment)."""
@@ -85,12 +99,13 @@ class Perception:
         return L.segment(frame.labels, known)
 
     def detect(self, frame: Frame, held=(), known=None, observation_model=None,
-               with_noise: bool = True, held_points=()) -> list:
+               with_noise: bool = True, held_points=(), released_points=()) -> list:
         """Every detection of the frame (sorted by id; with labels the hands' objects among
         them, ``table_detections`` drops them; colour leaves them out itself, its ids
         being its own), with the trial's extra noise. ``held``: the entity ids the hands hold;
         ``held_points`` (colour): where the held objects' centres are (base, (N, 3): the
-        hand's grasp point and the grasp's known offset).
+        hand's grasp point and the grasp's known offset); ``released_points`` (colour):
+        those of hands releasing their object, which falls from there.
 
         Extra noise (k > 1) needs an observation model, of the trial's depth plane (the
         camera that made the estimate): ``observation_model``, else the trial's; without
@@ -100,7 +115,7 @@ class Perception:
         model = observation_model if observation_model is not None else self.observation_model
         cast_z = shapes.cast_plane_z(self.depth_plane, self.geometry)
         if self.segmenter == "colour":
-            dets = self._colour(frame, held, held_points, model, cast_z)
+            dets = self._colour(frame, held, held_points, model, cast_z, released_points)
         else:
             regions, ids, kinds = self.regions(frame, known)
             held_regions = [int(r) + 1 for r in np.flatnonzero(np.isin(ids, list(held)))] if held else []
@@ -118,13 +133,14 @@ class Perception:
             dets = [dataclasses.replace(d, estimate_xy=noisy[i]) for i, d in enumerate(dets)]
         return dets
 
-    def _colour(self, frame: Frame, held, held_points, model, cast_z) -> list:
+    def _colour(self, frame: Frame, held, held_points, model, cast_z, released_points=()) -> list:
         """The colour segmenter's regions measured as the labels', then associated
         (association.py); the regions of the hands' objects are left out."""
         if frame.rgb is None:
             raise ValueError("the colour segmenter needs an RGB image")
         seg = C.segment(frame.rgb, frame.intrinsics, frame.camera_position, frame.camera_rotation, self.plane_z,
-                        self.shapes, self.palette, self.gates, held_points)
+                        self.shapes, self.palette, self.gates, held_points, self.containers_xy,
+                        released_points)
         n = len(seg.kinds)
         if n == 0:
             return []
@@ -132,12 +148,24 @@ class Perception:
                        frame.camera_rotation, self.plane_z, self.lens_k1, seg.depth, held=seg.held,
                        shapes=self.shapes, cast_z=cast_z)
         free = [d for d in dets if d.entity_id not in seg.held]     # a region in a hand is no table entity
-        # the hands' ids (HandState) are the world's; the tracks are perception's own: no
-        # track is left out by them (a held object's region is found by its hand's point)
-        ids = self.associator.associate(free, (), model, frame.camera_position, frame.fixation_point,
-                                        self.noise_factor, frame.t)
-        out = [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids)]
+        # a container's region is that container: its identity is fixed by where the world puts it
+        n_cont = len(seg.containers or ())
+        fixed = [dataclasses.replace(d, entity_id=self.associator.container_id(seg.containers[d.entity_id - 1]))
+                 for d in free if d.entity_id <= n_cont]
+        # an object in a container has been placed: it leaves the table (the world removes it),
+        # and it is no entity of the table for the memory to keep
+        free = [d for d in free if d.entity_id > n_cont and not self.in_container(d, frame)]
+        # ``held`` (HandState) names the world's entities; the associator's own ``held`` are
+        # the beliefs the robot grasped (Associator.grasped): those tracks are no candidates
+        ids = self.associator.associate(free, self.associator.held, model, frame.camera_position,
+                                        frame.fixation_point, self.noise_factor, frame.t)
+        out = fixed + [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids) if e > 0]
         return sorted(out, key=lambda d: d.entity_id)
+
+
+def _in_box(xy, centres, half):
+    d = np.abs(np.asarray(centres, float) - np.asarray(xy, float)[None, :2])
+    return bool(((d[:, 0] <= half) & (d[:, 1] <= half)).any())
 
 
 def table_detections(detections, held) -> list:
