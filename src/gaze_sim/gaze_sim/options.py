@@ -31,11 +31,11 @@ from .robot_model import ARM_JOINTS
 
 # the options' timing and outcomes and their refusals need no physics (scene.py: the
 # reference world shares them); re-exported here, where they were defined first
-from .scene import OptionOutcome, OptionTiming, StartResult, option_refusal  # noqa: F401
+from .scene import OptionOutcome, OptionRule, OptionTiming, StartResult, option_refusal  # noqa: F401
 from .trajectories import MinJerkSegment
 
 
-class ArmController:
+class ArmController(OptionRule):
     """One arm of the kinematic robot, driven option by option."""
 
     PATH_SAMPLES = 24
@@ -127,30 +127,6 @@ class ArmController:
     def _wait(self, duration):
         yield self.world.t + duration
 
-    def _phase(self, duration: float) -> float:
-        """A phase's duration in this execution: its mean share scaled by drawn / mean."""
-        return duration if self._scale == 1.0 else duration * self._scale
-
-    def _outcome(self, success, reason, offset, entity_id=0, placement="", container_id=0):
-        return OptionOutcome(self.side, self.option, bool(success), reason, self._t_start, self.world.t,
-                             float(offset), int(entity_id), placement, int(container_id))
-
-    def _judge(self, target_entity: int, z: float):
-        """Offset (m) from the grasp point to the real target at height z, or None if gone."""
-        true = self.world.true_xyz(target_entity)
-        if true is None:
-            return None
-        hand = self.world.grasp_point(self.side)
-        return float(np.linalg.norm(hand - np.array([true[0], true[1], z])))
-
-    def _verdict(self, what, ent, offset):
-        thr = self.world.threshold
-        if offset is None:
-            return False, f"the {what} is no longer there"
-        if offset > thr:
-            return False, f"offset {offset * 100:.2f} cm to the real {what} exceeds the {thr * 100:.2f} cm threshold"
-        return True, f"within {thr * 100:.2f} cm of the real {what} ({offset * 100:.2f} cm)"
-
     # ---- options -------------------------------------------------------------------
     def _move_to_object(self, target, entity_id, _kind):
         w = self.world
@@ -159,7 +135,7 @@ class ArmController:
         yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_object))
         yield from self._wait(self._phase(self.timing.move_settle))
         off = self._judge(ent, z) if ent else None
-        ok, why = self._verdict("object", ent, off)
+        ok, why = self._verdict("object", off)
         return self._outcome(ok, why, np.nan if off is None else off, ent)
 
     def _move_to_table(self, _target, _entity_id, _kind):
@@ -179,7 +155,7 @@ class ArmController:
         yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_container))
         yield from self._wait(self._phase(self.timing.move_settle))
         off = self._judge(ent, z) if ent else None
-        ok, why = self._verdict("container", ent, off)
+        ok, why = self._verdict("container", off)
         return self._outcome(ok, why, np.nan if off is None else off, ent)
 
     def _grasp(self, target, entity_id, _kind):
@@ -189,7 +165,7 @@ class ArmController:
         z = w.grasp_z
         yield from self._move((target[0], target[1], z), self._phase(t.grasp_lower))
         off = self._judge(ent, z) if ent and not w.is_held(ent) else None
-        ok, why = self._verdict("object", ent, off)
+        ok, why = self._verdict("object", off)
         if ok:
             ok = w.attach(self.side, ent)
             if ok:

@@ -215,6 +215,40 @@ class OptionOutcome:
         return self.t_end - self.t_start
 
 
+class OptionRule:
+    """The paper's outcome rule (Sec. 2, "Modelling the task") and a phase's duration, shared
+    by both worlds' arms (gaze_sim.options.ArmController, ref_world.motion.CartesianArm): an
+    option fails when the grasp point ends farther than the threshold from the *true*
+    target at the height the option commands. The arm provides ``world`` (with
+    ``true_xyz``, ``grasp_point``, ``threshold`` and ``t``), ``side``, ``option``,
+    ``_t_start`` and ``_scale`` (this execution's drawn / mean duration)."""
+
+    def _phase(self, duration: float) -> float:
+        """A phase's duration in this execution: its mean share scaled by drawn / mean."""
+        return duration if self._scale == 1.0 else duration * self._scale
+
+    def _outcome(self, success, reason, offset, entity_id=0, placement="", container_id=0):
+        return OptionOutcome(self.side, self.option, bool(success), reason, self._t_start, self.world.t,
+                             float(offset), int(entity_id), placement, int(container_id))
+
+    def _judge(self, target_entity: int, z: float):
+        """Offset (m) from the grasp point to the real target at height z, or None if gone."""
+        true = self.world.true_xyz(target_entity)
+        if true is None:
+            return None
+        hand = self.world.grasp_point(self.side)
+        return float(np.linalg.norm(hand - np.array([true[0], true[1], z])))
+
+    def _verdict(self, what, offset):
+        """(success, reason) of an offset against the trial's threshold."""
+        thr = self.world.threshold
+        if offset is None:
+            return False, f"the {what} is no longer there"
+        if offset > thr:
+            return False, f"offset {offset * 100:.2f} cm to the real {what} exceeds the {thr * 100:.2f} cm threshold"
+        return True, f"within {thr * 100:.2f} cm of the real {what} ({offset * 100:.2f} cm)"
+
+
 @dataclass(frozen=True)
 class Event:
     """Something the world did: spawn, spawn_skipped, placement, drop, fallen, option_done."""

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaze_sim.durations import DurationDraws
-from gaze_sim.scene import TORSO_LEAN, OptionOutcome, OptionTiming, StartResult, option_refusal
+from gaze_sim.scene import TORSO_LEAN, OptionRule, OptionTiming, StartResult, option_refusal
 from gaze_sim.trajectories import MinJerkSegment, min_jerk_profile
 from perception.lens import rotation_of_quaternion
 
@@ -172,7 +172,7 @@ class EyeGaze:
         return rotation_of_quaternion(self.q)
 
 
-class CartesianArm:
+class CartesianArm(OptionRule):
     """One arm as its grasp point, driven option by option (module docstring); the same
     option generators, phases and outcome rule as gaze_sim.options.ArmController."""
 
@@ -239,27 +239,6 @@ class CartesianArm:
 
     def _wait(self, duration):
         yield self.world.t + duration
-
-    def _phase(self, duration: float) -> float:
-        return duration if self._scale == 1.0 else duration * self._scale
-
-    def _outcome(self, success, reason, offset, entity_id=0, placement="", container_id=0):
-        return OptionOutcome(self.side, self.option, bool(success), reason, self._t_start, self.world.t,
-                             float(offset), int(entity_id), placement, int(container_id))
-
-    def _judge(self, target_entity: int, z: float):
-        true = self.world.true_xyz(target_entity)
-        if true is None:
-            return None
-        return float(np.linalg.norm(self.point - np.array([true[0], true[1], z])))
-
-    def _verdict(self, what, offset):
-        thr = self.world.threshold
-        if offset is None:
-            return False, f"the {what} is no longer there"
-        if offset > thr:
-            return False, f"offset {offset * 100:.2f} cm to the real {what} exceeds the {thr * 100:.2f} cm threshold"
-        return True, f"within {thr * 100:.2f} cm of the real {what} ({offset * 100:.2f} cm)"
 
     # ---- options (gaze_sim.options, phase for phase) -------------------------------------
     def _move_to_object(self, target, entity_id):
