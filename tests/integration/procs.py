@@ -86,6 +86,18 @@ def spin_until(node, predicate, timeout, period=0.02):
     return predicate()
 
 
+def named_publishers(node, topic, count, timeout=30.0):
+    """The node names of ``topic``'s publishers once there are ``count`` of them and
+    discovery has named each: an endpoint can be discovered before the discovery message
+    that names its node (its name reads ``_NODE_NAME_UNKNOWN_`` until then). None if not
+    within ``timeout``."""
+    def names():
+        return [i.node_name for i in node.get_publishers_info_by_topic(topic)]
+
+    ok = spin_until(node, lambda: len(names()) == count and "_NODE_NAME_UNKNOWN_" not in names(), timeout)
+    return set(names()) if ok else None
+
+
 GRAPH = {  # name: (package, executable, ros args)
     # A loaded machine (CI, a sweep beside) can take over 2 s to answer: hold longer.
     "gaze_sim": ("gaze_sim", "sim", ["-p", "autostart:=false", "-p", "real_time_factor:=0.0",

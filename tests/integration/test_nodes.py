@@ -36,8 +36,9 @@ def _console_scripts(package):
                     yield item.value.split(" = ")[0].strip()
 
 
-#: packages with no executable of their own (the shared core: its shell tool is ros2lite's)
-LIBRARIES = ("gaze_common",)
+#: packages with no executable of their own: the shared core (its shell tool is ros2lite's),
+#: and the reference world, which runs behind gaze_sim's node (``world:=reference``)
+LIBRARIES = ("gaze_common", "ref_world")
 
 
 @pytest.mark.parametrize("package", sorted(p.name for p in (ROOT / "src").iterdir()

@@ -6,7 +6,7 @@ detection inside gaze_sim. The node refuses a parameter value out of its range, 
 import pytest
 
 from graphprobe import Probe
-from procs import Graph, spin_until, start_node
+from procs import Graph, named_publishers, spin_until, start_node
 
 pytestmark = [pytest.mark.graph]
 
@@ -31,8 +31,8 @@ def _trial(ros_node, logdir, node_mode, colour=False, noise_factor=2.0):
     try:
         graph.wait_visible(ros_node)
         probe = Probe(ros_node)
-        assert spin_until(ros_node, lambda: ros_node.count_publishers("/camera/detections") == 1, 30.0)
-        publishers = {i.node_name for i in ros_node.get_publishers_info_by_topic("/camera/detections")}
+        publishers = named_publishers(ros_node, "/camera/detections", 1)
+        assert publishers is not None, "not one named publisher of /camera/detections"
         trial = probe.reset(trial_length=LENGTH, seed=23, noise_factor=noise_factor)
         score = probe.final_score(trial, timeout=600.0)
         spin_until(ros_node, lambda: False, 0.5)       # the last frames in

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from graphprobe import Probe
-from procs import ROOT, Graph, spin_until, start_node
+from procs import ROOT, Graph, named_publishers, start_node
 from test_sweep import _domain
 
 LENGTH = 30.0
@@ -29,8 +29,8 @@ def _trial(ros_node, logdir, node_mode):
     try:
         graph.wait_visible(ros_node)
         probe = Probe(ros_node)
-        assert spin_until(ros_node, lambda: ros_node.count_publishers("/camera/detections") == 1, 30.0)
-        publishers = {i.node_name for i in ros_node.get_publishers_info_by_topic("/camera/detections")}
+        publishers = named_publishers(ros_node, "/camera/detections", 1)
+        assert publishers is not None, "not one named publisher of /camera/detections"
         trial = probe.reset(trial_length=LENGTH, seed=1000)
         score = probe.final_score(trial, timeout=300.0)
         pybullet = _maps_pybullet(graph.procs["gaze_sim"].pid)
