@@ -181,12 +181,15 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
                     continue
                 if probe is None:
                     probe = (i, sims[i][0], ScoreProbe(domain_of(sims[i][0])))
-                _, sim, score_probe = probe
+                # the probed graph's worker: ``i`` is the first with a simulator *now*, which
+                # changes when the other graph's starts (CI: the idle worker was killed, so no
+                # trial was retried)
+                watched, sim, score_probe = probe
                 if score_probe.freeze_under_way(sim) is not None:
                     assert data_rows(out) < PLANNED
-                    os.kill(actor_pid[i], signal.SIGKILL)
+                    os.kill(actor_pid[watched], signal.SIGKILL)
                     os.kill(sim, signal.SIGCONT)      # it takes the agent's death signal now
-                    victim = i
+                    victim = watched
         finally:
             if probe is not None:
                 probe[2].close()
