@@ -1,5 +1,10 @@
 """gaze_sim on real pybullet: model, spawning, options, gaze, camera, determinism."""
 
+import os
+import signal
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -76,6 +81,28 @@ def test_reduced_model_has_the_task_joints_and_links():
     finally:
         pb.disconnect(cid)
 
+
+_KILLED_WHILE_LOADING = """
+import os, signal
+from gaze_sim import robot_model
+from gaze_sim.robot_model import connect_direct, load_robot
+
+def dies(*args, **kw):          # a node SIGKILLed in the middle of loading the model
+    os.kill(os.getpid(), signal.SIGKILL)
+
+robot_model.pb.loadURDF = dies
+load_robot(connect_direct())
+"""
+
+
+def test_a_process_killed_while_loading_the_model_leaves_no_file(tmp_path):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp), "TMP": str(tmp), "TEMP": str(tmp)}
+    proc = subprocess.run([sys.executable, "-c", _KILLED_WHILE_LOADING], env=env,
+                          capture_output=True, timeout=60)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()[-2000:]
+    assert list(tmp.iterdir()) == []
 
 def test_ik_reaches_the_spawn_region_at_grasp_and_hover_height():
     kin = Kinematics()

@@ -9,7 +9,6 @@ run time, so no model file is ever committed here.
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,19 +78,21 @@ def load_robot(client: int, with_geometry: bool = False,
                base_position=(0.0, 0.0, 0.0), base_orientation=BASE_ORIENTATION) -> RobotModel:
     """Load the reduced iCub into ``client`` with a fixed base, facing +x.
 
-    The URDF goes to a temporary file (pybullet loads only from files) that is deleted
-    as soon as the body exists.
+    pybullet loads only from a path, so the URDF goes to an anonymous in-memory file
+    (``memfd_create``) read through ``/proc/self/fd``: unlike a file in /tmp, it cannot
+    outlive a process killed while loading (a SIGKILL between write and unlink left an
+    empty ``/tmp/icub_reduced_*.urdf`` behind). Mesh paths in the text are absolute.
     """
     text = reduced_urdf_text(with_geometry=with_geometry)
-    fd, path = tempfile.mkstemp(prefix="icub_reduced_", suffix=".urdf")
+    fd = os.memfd_create("icub_reduced.urdf", os.MFD_CLOEXEC)
     try:
-        with os.fdopen(fd, "w") as f:
+        with os.fdopen(fd, "w", closefd=False) as f:
             f.write(text)
         with silenced_stdout():
-            body = pb.loadURDF(path, base_position, base_orientation, useFixedBase=True,
+            body = pb.loadURDF(f"/proc/self/fd/{fd}", base_position, base_orientation, useFixedBase=True,
                                flags=pb.URDF_MERGE_FIXED_LINKS, physicsClientId=client)
     finally:
-        os.unlink(path)
+        os.close(fd)
     if body < 0:
         raise RuntimeError("loading the reduced iCub failed")
     robot = RobotModel(client=client, body=body)
