@@ -21,7 +21,8 @@ rtf 0) and prints JSON lines {"name", "value", "unit"} on stdout:
 Categories (a sample goes to the first that matches, innermost frame first):
   physics       all under World.step (pybullet's stepping, the scripted arms and gaze)
   render        the camera's frame (Camera.render: pybullet's TinyRenderer)
-  perception    the rest of gaze_sim/camera.py: detection and completion of partial views
+  perception    the perception package (perception.core: segmentation, detection, completion of
+                partial views) and the rest of gaze_sim/camera.py
   sim_other     the rest of the simulator's own Python (world, options, gaze, sim node)
   ser_msg       building/reading message objects and (de)serialising them: generated
                 message modules, ros2lite.msgconv, rclpy publish/take
@@ -98,7 +99,7 @@ def classify(frames):
         if f.startswith(("EyeCamera.render ", "pybullet_getCameraImage ")):
             return "render"
     for f in frames:
-        if "(gaze_sim/camera.py:" in f:
+        if "(gaze_sim/camera.py:" in f or "(perception/" in f:
             return "perception"
         if MSG.search(f):
             return "ser_msg"
