@@ -32,6 +32,8 @@ from perception import labels as perception_labels
 from perception import shapes as perception_shapes
 from perception.lens import Intrinsics
 
+from .durations import DurationDraws
+
 # the layout, defined once (gaze_common.world_geometry) and announced with every trial
 _G = ICUB_TABLE
 TABLE_Z = _G.table_z
@@ -247,6 +249,159 @@ class OptionRule:
         if offset > thr:
             return False, f"offset {offset * 100:.2f} cm to the real {what} exceeds the {thr * 100:.2f} cm threshold"
         return True, f"within {thr * 100:.2f} cm of the real {what} ({offset * 100:.2f} cm)"
+
+
+class OptionSequencer(OptionRule):
+    """The paper's five options (Sec. 2, "Modelling the task") as generators of timed
+    phases, once for both worlds' arms (gaze_sim.options.ArmController moves joints by IK,
+    ref_world.motion.CartesianArm moves a grasp point): the same phases, durations,
+    judgements and outcomes, so that the two worlds cannot drift apart.
+
+    ``start(option, target_xyz, entity_id)`` checks the request and returns at once; the
+    world then calls ``tick(t)`` every step until an :class:`OptionOutcome` comes back.
+    Each option yields the sim time it next wants to be woken at, so it reads in the order
+    the arm moves. A subclass provides the motion: ``_move(point, duration)``, a generator
+    that yields the sim time its motion ends, with the grasp point at ``point`` then, and
+    ``_follow(t)``, the motion's progress at sim time ``t``; ``_attached()`` and
+    ``_released()`` are told when the hand takes and lets go of an object. Its world
+    provides ``grasp_point``, ``nearest_entity``, ``attach``, ``detach``, ``is_held``,
+    ``judge_release``, the heights and ``table_pose_point``."""
+
+    #: the reason of a grasp whose hand could not take the object
+    ATTACH_FAILED = "the hand could not take the object"
+    #: the reason of a moveToTable that ended too far from the table pose ({cm}: the offset)
+    TABLE_POSE_MISS = "{cm:.2f} cm off the table pose"
+
+    def _init_options(self, world, side: str, timing: OptionTiming | None) -> None:
+        self.world = world
+        self.side = side
+        self.timing = timing or OptionTiming()
+        self.option = ""
+        self.held = 0                      # entity id in the hand, 0 = empty
+        self._gen = None
+        self._wake = 0.0
+        self._t_start = 0.0
+        #: this trial's draws of option durations (the world sets them at reset)
+        self.durations = DurationDraws()
+        self._scale = 1.0                  # this execution's phases: drawn duration / mean
+
+    @property
+    def busy(self) -> bool:
+        return self._gen is not None
+
+    def _reset_options(self) -> None:
+        self.option, self.held, self._gen = "", 0, None
+
+    def start(self, option: str, target_xyz=None, entity_id: int = 0) -> StartResult:
+        """Begin ``option``; refusals say why and change nothing."""
+        w = self.world
+        reason, target = option_refusal(w, self.side, self.busy, self.option, self.held, option, target_xyz,
+                                        entity_id)
+        if reason is not None:
+            return StartResult(False, reason)
+        self.option = option
+        self._t_start = w.t
+        self._scale = self.durations.factor(self.timing.total(option))   # 1.0, nothing drawn, at cv 0
+        gen = {"moveToObject": self._move_to_object, "moveToTable": self._move_to_table,
+               "moveToContainer": self._move_to_container, "graspObject": self._grasp,
+               "releaseObject": self._release}[option]
+        self._gen = gen(target, int(entity_id))
+        self._wake = next(self._gen)       # the first phase begins now (e.g. IK, release)
+        return StartResult(True, "started")
+
+    def tick(self, t: float) -> OptionOutcome | None:
+        """Advance to sim time ``t``; returns the outcome on the step the option ends."""
+        self._follow(t)
+        if self._gen is None or t < self._wake - 1e-9:
+            return None
+        try:
+            self._wake = next(self._gen)
+            return None
+        except StopIteration as stop:
+            self._gen = None
+            self.option = ""
+            return stop.value
+
+    def _follow(self, t: float) -> None:
+        raise NotImplementedError
+
+    def _move(self, point, duration):
+        raise NotImplementedError
+
+    def _attached(self) -> None:
+        """The hand has just taken ``self.held``."""
+
+    def _released(self) -> None:
+        """The hand has just let go."""
+
+    def _wait(self, duration):
+        yield self.world.t + duration
+
+    # ---- the options -----------------------------------------------------------------
+    def _move_to_object(self, target, entity_id):
+        w = self.world
+        ent = entity_id or w.nearest_entity(target[:2], "object")
+        z = w.hover_z
+        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_object))
+        yield from self._wait(self._phase(self.timing.move_settle))
+        off = self._judge(ent, z) if ent else None
+        ok, why = self._verdict("object", off)
+        return self._outcome(ok, why, np.nan if off is None else off, ent)
+
+    def _move_to_table(self, _target, _entity_id):
+        w = self.world
+        point = w.table_pose_point[self.side]
+        yield from self._move(point, self._phase(self.timing.move_to_table))
+        yield from self._wait(self._phase(self.timing.move_settle))
+        off = float(np.linalg.norm(w.grasp_point(self.side) - point))
+        ok = off <= w.threshold
+        return self._outcome(ok, "over the table" if ok else self.TABLE_POSE_MISS.format(cm=off * 100), off)
+
+    def _move_to_container(self, target, entity_id):
+        w = self.world
+        ent = entity_id or w.nearest_entity(target[:2], "container")
+        z = w.container_hover_z
+        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_container))
+        yield from self._wait(self._phase(self.timing.move_settle))
+        off = self._judge(ent, z) if ent else None
+        ok, why = self._verdict("container", off)
+        return self._outcome(ok, why, np.nan if off is None else off, ent)
+
+    def _grasp(self, target, entity_id):
+        w = self.world
+        t = self.timing
+        ent = entity_id or w.nearest_entity(target[:2], "object", free_only=True)
+        z = w.grasp_z
+        yield from self._move((target[0], target[1], z), self._phase(t.grasp_lower))
+        off = self._judge(ent, z) if ent and not w.is_held(ent) else None
+        ok, why = self._verdict("object", off)
+        if ok:
+            ok = w.attach(self.side, ent)
+            if ok:
+                self.held = ent
+                self._attached()
+            else:
+                why = self.ATTACH_FAILED
+        yield from self._wait(self._phase(t.grasp_close))
+        hand = w.grasp_point(self.side)
+        yield from self._move((hand[0], hand[1], w.hover_z), self._phase(t.grasp_lift))
+        yield from self._wait(self._phase(t.grasp_settle))
+        if ok and not w.is_held(ent):
+            ok, why = False, "the object slipped out of the hand"
+            self.held = 0
+        return self._outcome(ok, why, np.nan if off is None else off, ent)
+
+    def _release(self, _target, _entity_id):
+        w = self.world
+        ent = self.held
+        w.detach(self.side)
+        self.held = 0
+        self._released()
+        yield from self._wait(self._phase(self.timing.release))
+        placement, container = w.judge_release(ent)
+        why = {"correct": "placed in its own side's container", "wrong": "placed in the other side's container",
+               "drop": "released outside any container"}[placement]
+        return self._outcome(True, why, np.nan, ent, placement, container)
 
 
 @dataclass(frozen=True)

@@ -15,13 +15,14 @@ to either side, which agreed with gaze_sim's gaze solver (joint limits) on 93.9 
 points on a grid over and around the table (x 0-0.6, y -0.5-0.5, z -0.17-0).
 
 **Arms** (where a bridge calls the Cartesian controllers): each option is the sequence
-of grasp-point motions gaze_sim.options runs, with the same phases and durations (the
-paper's means, scaled by the trial's duration draws at ``duration_cv`` > 0): min-jerk
-straight lines of the grasp point to the commanded point, reached exactly (a perfect
-Cartesian controller: what remains of the outcome is the estimate's error). The outcome
-rule is the paper's, as gaze_sim.options states it: an option but releaseObject fails
-when the grasp point is farther than the threshold from the real target (the true
-(x, y) of the entity at the commanded height). The magnet of gaze_sim is a grip that
+of grasp-point motions gaze_sim runs (one code for both: gaze_sim.scene.OptionSequencer),
+with the same phases and durations (the paper's means, scaled by the trial's duration
+draws at ``duration_cv`` > 0): min-jerk straight lines of the grasp point to the
+commanded point, reached exactly (a perfect Cartesian controller: what remains of the
+outcome is the estimate's error). The outcome rule is the paper's, as gaze_sim.options
+states it: an option but releaseObject fails when the grasp point is farther than the
+threshold from the real target (the true (x, y) of the entity at the commanded height).
+The magnet of gaze_sim is a grip that
 never slips: a held object keeps its offset to the grasp point.
 """
 from __future__ import annotations
@@ -30,8 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaze_sim.durations import DurationDraws
-from gaze_sim.scene import TORSO_LEAN, OptionRule, OptionTiming, StartResult, option_refusal
+from gaze_sim.scene import TORSO_LEAN, OptionSequencer, OptionTiming
 from gaze_sim.trajectories import MinJerkSegment, min_jerk_profile
 from perception.lens import rotation_of_quaternion
 
@@ -172,130 +172,29 @@ class EyeGaze:
         return rotation_of_quaternion(self.q)
 
 
-class CartesianArm(OptionRule):
-    """One arm as its grasp point, driven option by option (module docstring); the same
-    option generators, phases and outcome rule as gaze_sim.options.ArmController."""
+class CartesianArm(OptionSequencer):
+    """One arm as its grasp point, driven option by option (module docstring): the options
+    of :class:`~gaze_sim.scene.OptionSequencer`, as gaze_sim's arms run them, each move a
+    min-jerk straight line of the grasp point."""
 
     def __init__(self, world, side: str, timing: OptionTiming | None = None):
-        self.world = world
-        self.side = side
-        self.timing = timing or OptionTiming()
+        self._init_options(world, side, timing)
         self.home = HOME_POINT[side].copy()
         self.point = self.home.copy()      # the grasp point now
-        self.option = ""
-        self.held = 0
-        self._gen = None
-        self._wake = 0.0
         self._seg: MinJerkSegment | None = None
-        self._t_start = 0.0
-        self.durations = DurationDraws()
-        self._scale = 1.0
-
-    @property
-    def busy(self) -> bool:
-        return self._gen is not None
 
     def reset(self) -> None:
-        self.option, self.held, self._gen, self._seg = "", 0, None, None
+        self._reset_options()
+        self._seg = None
         self.point = self.home.copy()
 
-    def start(self, option: str, target_xyz=None, entity_id: int = 0):
-        w = self.world
-        reason, target = option_refusal(w, self.side, self.busy, self.option, self.held, option, target_xyz,
-                                        entity_id)
-        if reason is not None:
-            return StartResult(False, reason)
-        self.option = option
-        self._t_start = w.t
-        self._scale = self.durations.factor(self.timing.total(option))
-        gen = {"moveToObject": self._move_to_object, "moveToTable": self._move_to_table,
-               "moveToContainer": self._move_to_container, "graspObject": self._grasp,
-               "releaseObject": self._release}[option]
-        self._gen = gen(target, int(entity_id))
-        self._wake = next(self._gen)
-        return StartResult(True, "started")
-
-    def tick(self, t: float):
-        """Advance to sim time ``t``; the outcome on the step the option ends."""
+    def _follow(self, t: float) -> None:
         if self._seg is not None:
             s = self._seg.progress(t)
             self.point = self._seg.q0 + s * self._seg.dq
             if s >= 1.0:
                 self._seg = None
-        if self._gen is None or t < self._wake - 1e-9:
-            return None
-        try:
-            self._wake = next(self._gen)
-            return None
-        except StopIteration as stop:
-            self._gen = None
-            self.option = ""
-            return stop.value
 
-    # ---- phases ------------------------------------------------------------------------
     def _move(self, point, duration):
         self._seg = MinJerkSegment(self.point.copy(), np.asarray(point, dtype=float), self.world.t, duration)
         yield self._seg.t_end
-
-    def _wait(self, duration):
-        yield self.world.t + duration
-
-    # ---- options (gaze_sim.options, phase for phase) -------------------------------------
-    def _move_to_object(self, target, entity_id):
-        w = self.world
-        ent = entity_id or w.nearest_entity(target[:2], "object")
-        z = w.hover_z
-        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_object))
-        yield from self._wait(self._phase(self.timing.move_settle))
-        off = self._judge(ent, z) if ent else None
-        ok, why = self._verdict("object", off)
-        return self._outcome(ok, why, np.nan if off is None else off, ent)
-
-    def _move_to_table(self, _target, _entity_id):
-        w = self.world
-        point = w.table_pose_point[self.side]
-        yield from self._move(point, self._phase(self.timing.move_to_table))
-        yield from self._wait(self._phase(self.timing.move_settle))
-        off = float(np.linalg.norm(self.point - point))
-        ok = off <= w.threshold
-        return self._outcome(ok, "over the table" if ok else f"{off * 100:.2f} cm off the table pose", off)
-
-    def _move_to_container(self, target, entity_id):
-        w = self.world
-        ent = entity_id or w.nearest_entity(target[:2], "container")
-        z = w.container_hover_z
-        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_container))
-        yield from self._wait(self._phase(self.timing.move_settle))
-        off = self._judge(ent, z) if ent else None
-        ok, why = self._verdict("container", off)
-        return self._outcome(ok, why, np.nan if off is None else off, ent)
-
-    def _grasp(self, target, entity_id):
-        w = self.world
-        t = self.timing
-        ent = entity_id or w.nearest_entity(target[:2], "object", free_only=True)
-        z = w.grasp_z
-        yield from self._move((target[0], target[1], z), self._phase(t.grasp_lower))
-        off = self._judge(ent, z) if ent and not w.is_held(ent) else None
-        ok, why = self._verdict("object", off)
-        if ok:
-            ok = w.attach(self.side, ent)
-            if ok:
-                self.held = ent
-            else:
-                why = "the hand could not take the object"
-        yield from self._wait(self._phase(t.grasp_close))
-        yield from self._move((self.point[0], self.point[1], w.hover_z), self._phase(t.grasp_lift))
-        yield from self._wait(self._phase(t.grasp_settle))
-        return self._outcome(ok, why, np.nan if off is None else off, ent)
-
-    def _release(self, _target, _entity_id):
-        w = self.world
-        ent = self.held
-        w.detach(self.side)
-        self.held = 0
-        yield from self._wait(self._phase(self.timing.release))
-        placement, container = w.judge_release(ent)
-        why = {"correct": "placed in its own side's container", "wrong": "placed in the other side's container",
-               "drop": "released outside any container"}[placement]
-        return self._outcome(True, why, np.nan, ent, placement, container)
