@@ -62,8 +62,22 @@ fixation (``calibration.fixations``: index, held out, samples used, samples cut,
 fixation xy, camera xyz, mean error xy) so that tests can check that the command
 with the file's seed reproduces it.
 
+* Calibration bags (gaze_offline.calibration_bag; docs/bridge.md, "Calibration
+  bags"): ``--bag-out DIR`` writes every calibration frame of the run (image, label
+  image, camera info, camera pose, and as visualization_msgs/MarkerArray the placed
+  entities and the fixation) to a bag; ``--from-bag BAG`` fits from such a bag, or
+  from one a real robot recorded (with ``--placements FILE``, a YAML of the measured
+  placements per time span), without the simulator: every frame through the node's
+  perception core (``--segmenter labels|colour``), each detection matched to the
+  placement nearest its estimate (``match_placements``), the same samples, hold-out
+  (``held_out_fixation`` of the fixation's index and ``--seed``) and fit. The
+  simulator's own bag gives the model of the run that wrote it, sample for sample.
+
     calibrate_obsmodel [--depth-plane table|mid_height] [--seed 1] [--out PATH]
                        [--samples-out PATH.npz] [--quick] [--kind both|object|container]
+                       [--bag-out DIR]
+    calibrate_obsmodel --from-bag BAG [--placements FILE.yaml] [--segmenter labels|colour]
+                       [--depth-plane ...] [--seed 1] [--holdout F] [--out PATH] [--kind ...]
     python -m gaze_offline.calibrate ...   (same, from the source tree)
 """
 from __future__ import annotations
@@ -207,6 +221,7 @@ class RunReport:
     fixations_skipped: list = field(default_factory=list)
     candidates_dropped: int = 0        # positions that could never be packed
     missed: int = 0                    # placed in view but not detected
+    unmatched: int = 0                 # (from a bag) detections of a placed kind matching no placement
     digest_rows: list = field(default_factory=list)
 
 
@@ -335,14 +350,38 @@ def fixation_stream(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
 
 
+def held_out_fixation(seed: int, index: int, holdout: float) -> bool:
+    """Whether fixation ``index`` is held out: the first draw of its own stream (the
+    simulator run draws its layout from the same stream after it)."""
+    return bool(fixation_stream(seed, index).random() < holdout)
+
+
+def sample_row(f, fr, held, camera_xyz, fixation_xyz, true_xy, det) -> dict:
+    """One sample (a Samples row): a calibration entity placed at ``true_xy`` and its
+    detection ``det`` (perception.estimate.Detection) in frame ``fr`` of fixation ``f``."""
+    return {"fixation": f, "frame": fr, "held_out": held, "camera_xyz": camera_xyz, "fixation_xyz": fixation_xyz,
+            "true_xy": true_xy, "estimate_xy": det.estimate_xy, "cut_by_border": det.cut_by_border,
+            "pixel_count": det.pixel_count}
+
+
+def fixation_digest_row(f, held, fixation_xyz, camera_xyz, f_rows) -> list:
+    """The fixation's digest row (_DIGEST_COLUMNS) of its samples ``f_rows``."""
+    used = [r for r in f_rows if not r["cut_by_border"]]
+    err = np.mean([r["estimate_xy"] - r["true_xy"] for r in used], axis=0) if used else np.zeros(2)
+    return [int(f), bool(held), len(used), len(f_rows) - len(used), *np.asarray(fixation_xyz)[:2].tolist(),
+            *np.asarray(camera_xyz).tolist(), *err.tolist()]
+
+
 def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None = None,
                     only_fixations=None, world: TableWorld | None = None,
                     log=None, kind: int = KIND_OBJECT,
-                    depth_plane: str = DEFAULT_DEPTH_PLANE) -> tuple[Samples, RunReport]:
+                    depth_plane: str = DEFAULT_DEPTH_PLANE, bag=None) -> tuple[Samples, RunReport]:
     """Drive the simulator over the design for one entity ``kind`` (objects placed
     around the fixations, or the two containers moved there), its camera casting onto
     ``depth_plane``; returns the samples and a run report. The fixations (and so the
-    gaze) are the same for both kinds and both planes."""
+    gaze) are the same for both kinds and both planes. ``bag``
+    (calibration_bag.CalibrationBagWriter): every calibration frame is written to it
+    too, with what was placed where (``samples_from_bag`` fits the same model from it)."""
     if kind not in (KIND_OBJECT, KIND_CONTAINER):
         raise ValueError(f"kind must be {KIND_OBJECT} (object) or {KIND_CONTAINER} (container)")
     if depth_plane not in DEPTH_PLANES:
@@ -362,7 +401,7 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
             if not 0 <= f < design.n_fixations():
                 raise ValueError(f"fixation index {f} outside 0..{design.n_fixations() - 1}")
             rng = fixation_stream(seed, f)
-            held = bool(rng.random() < design.holdout)
+            held = bool(rng.random() < design.holdout)     # = held_out_fixation(seed, f, design.holdout)
             # the container pass draws its layout from a stream of its own, after the same
             # hold-out and fixation draws, so both passes share fixations and hold-out
             layout_rng = fixation_stream(seed + 1_000_003, f) if container else rng
@@ -406,25 +445,23 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
                 frame = w.capture()
                 report.frames += 1
                 cam = frame.camera_position
+                if bag is not None:
+                    bag.write_frame(frame.rgb, frame.labels, frame.intrinsics, w.perception.lens_k1, cam,
+                                    w.camera_quaternion(), f, fix,
+                                    [(kind, pool[slot], xy[c]) for slot, c in enumerate(chosen)])
                 det = {d.entity_id: d for d in frame.detections if d.kind == kind}
                 for slot, c in enumerate(chosen):
                     d = det.get(pool[slot])
                     if d is None:
                         report.missed += 1
                         continue
-                    f_rows.append({"fixation": f, "frame": fr, "held_out": held, "camera_xyz": cam,
-                                   "fixation_xyz": fix, "true_xy": xy[c], "estimate_xy": d.estimate_xy,
-                                   "cut_by_border": d.cut_by_border, "pixel_count": d.pixel_count})
+                    f_rows.append(sample_row(f, fr, held, cam, fix, xy[c], d))
                 parked = set(pool[len(chosen):]) & set(det)
                 if parked:
                     raise RuntimeError(f"parked calibration entities {parked} are in view")
             rows.extend(f_rows)
             report.fixations_run += 1
-            used = [r for r in f_rows if not r["cut_by_border"]]
-            err = (np.mean([r["estimate_xy"] - r["true_xy"] for r in used], axis=0)
-                   if used else np.zeros(2))
-            report.digest_rows.append([int(f), held, len(used), len(f_rows) - len(used),
-                                       *fix[:2].tolist(), *cam_pos.tolist(), *err.tolist()])
+            report.digest_rows.append(fixation_digest_row(f, held, fix, cam_pos, f_rows))
             if log is not None and report.fixations_run % 50 == 0:
                 print(f"[calibrate] {report.fixations_run} fixations, {report.frames} frames, "
                       f"{len(rows)} samples, {time.perf_counter() - t0:.0f} s", file=log, flush=True)
@@ -438,6 +475,128 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
     return Samples.concat([cols]), report
 
 
+#: default gate of the match of a detection to a placement (pixels): the nearest-both-ways
+#: rule pairs them; the gate refuses the detection of something that was not placed (or
+#: was placed elsewhere than written down). In the simulator's quick run (seed 7) a
+#: full view's centroid lies within 4.7 px of its placement's projected centre, a 4 cm
+#: object covers a disc 65 px across or more, and two placements are 81 px apart or more.
+DEFAULT_MATCH_GATE_PX = 8.0
+
+
+def placement_pixels(placements, intr, lens_k1: float, cam_pos, cam_rot, plane_z: dict):
+    """Where each placement's centre (its kind's mid-height over its measured xy) appears in
+    the image, through the perception's own lens model (the pinhole projection, then the
+    radial distortion ``lens_k1``: what ``estimate.measure`` does to a silhouette's
+    centroid), and whether it is in front of the camera."""
+    from perception.lens import distort_pixels, project_points as project
+    if not placements:
+        return np.zeros((0, 2)), np.zeros(0, bool)
+    pts = np.array([[p.xy[0], p.xy[1], plane_z[p.kind]] for p in placements], float)
+    uv, depth = project(pts, intr, cam_pos, cam_rot)
+    return distort_pixels(uv, intr, lens_k1), depth > 0.0
+
+
+def match_placements(detections, placements, kind: int, placement_uv, gate_px: float = DEFAULT_MATCH_GATE_PX):
+    """Which detection of ``kind`` is which placed entity of ``kind`` (a real camera names
+    none), in the image: each placement (its centre seen through the lens model,
+    ``placement_uv``, from placement_pixels) takes the detection whose silhouette's centroid
+    (``centroid_px``, the point the estimate is cast from) lies nearest, when the placement
+    is also the detection's nearest and the two are within ``gate_px``. In the image, not
+    on the table: there the table-plane cast's bias (up to 4-5 cm for a 6 cm object far from
+    the camera) is as large as the spacing of two objects. Returns [(placement index,
+    detection)] in the placements' order and the number of detections of ``kind`` left
+    unmatched."""
+    dets = [d for d in detections if d.kind == kind]
+    idx = [i for i, p in enumerate(placements) if p.kind == kind]
+    if not dets or not idx:
+        return [], len(dets)
+    seen = np.array([d.centroid_px for d in dets], float)
+    placed = np.asarray(placement_uv, float)[idx]
+    dist = np.hypot(*(placed[:, None, :] - seen[None, :, :]).transpose(2, 0, 1))     # (placements, detections)
+    best_det, best_pl = dist.argmin(axis=1), dist.argmin(axis=0)
+    pairs = [(idx[a], dets[b]) for a, b in enumerate(best_det)
+             if best_pl[b] == a and dist[a, b] <= gate_px]
+    return pairs, len(dets) - len(pairs)
+
+
+def _optical_axis_on_table(cam_pos, cam_rot, table_z: float):
+    """Where the optical axis meets the table plane: the fixation point of a bag that
+    records none (the gaze fixates that point)."""
+    axis = np.asarray(cam_rot)[:, 2]
+    if axis[2] >= -1e-9:
+        return None
+    return np.asarray(cam_pos) + axis * (table_z - cam_pos[2]) / axis[2]
+
+
+def samples_from_bag(frames, seed: int = DEFAULT_SEED, holdout: float = CalibrationDesign.holdout,
+                     kind: int = KIND_OBJECT, depth_plane: str = DEFAULT_DEPTH_PLANE, segmenter: str = "labels",
+                     gate_px: float = DEFAULT_MATCH_GATE_PX, log=None) -> tuple[Samples, RunReport]:
+    """The samples of recorded calibration frames (calibration_bag.read_frames): each
+    frame through perception.core.Perception (the node's core, ``segmenter``; k = 1, no
+    hands, estimates cast onto ``depth_plane``), its detections of ``kind`` matched to
+    the placements of ``kind`` (match_placements), the rows and the hold-out as the
+    simulator run makes them (sample_row; held_out_fixation of the fixation's index).
+    The frames of a fixation are numbered in stamp order among those with ``kind``."""
+    from perception.core import Frame, Perception
+    from perception.lens import rotation_of_quaternion
+    perception = Perception(segmenter=segmenter)
+    perception.start_trial(0, depth_plane, 1.0, 0.0)
+    fixed_containers = perception.containers_xy.copy()
+    report = RunReport()
+    rows, per_fix = [], {}
+    t0 = time.perf_counter()
+    for bf in frames:
+        placed = [p for p in bf.placements if p.kind == kind]
+        if not placed:
+            continue
+        cam_rot = rotation_of_quaternion(bf.camera_quaternion)
+        fix = bf.fixation_point
+        if fix is None:
+            fix = _optical_axis_on_table(bf.camera_position, cam_rot, perception.geometry.table_z)
+            if fix is None:
+                raise ValueError(f"the frame at {bf.stamp_ns / 1e9:.9f} s records no fixation point and its "
+                                 f"optical axis does not meet the table")
+        f = bf.fixation_index
+        if f is None:
+            raise ValueError(f"the frame at {bf.stamp_ns / 1e9:.9f} s has no fixation index")
+        if f not in per_fix:
+            per_fix[f] = {"held": held_out_fixation(seed, f, holdout), "frames": 0, "rows": [],
+                          "fix": np.asarray(fix, float), "cam": bf.camera_position}
+        pf = per_fix[f]
+        fr = pf["frames"]
+        pf["frames"] += 1
+        perception.lens_k1 = bf.lens_k1
+        if segmenter == "colour":
+            # the colour segmenter knows where the containers stand: where the world's geometry
+            # puts them, or, in a frame that calibrates containers, where they were placed
+            cont = [p.xy for p in bf.placements if p.kind == KIND_CONTAINER]
+            perception.containers_xy = np.array(cont, float) if cont else fixed_containers
+            perception.associator.reset(n_containers=len(perception.containers_xy))   # each view on its own
+        frame = Frame(bf.stamp_ns / 1e9, bf.intrinsics, bf.camera_position, cam_rot, np.asarray(fix, float),
+                      rgb=bf.rgb, labels=bf.labels, depth=bf.depth)
+        dets = perception.detect(frame, with_noise=False)
+        uv, _ = placement_pixels(bf.placements, bf.intrinsics, bf.lens_k1, bf.camera_position, cam_rot,
+                                 perception.plane_z)
+        pairs, unmatched = match_placements(dets, bf.placements, kind, uv, gate_px)
+        report.frames += 1
+        report.unmatched += unmatched
+        report.missed += len(placed) - len(pairs)
+        for i, d in pairs:
+            row = sample_row(f, fr, pf["held"], bf.camera_position, pf["fix"], bf.placements[i].xy, d)
+            rows.append(row)
+            pf["rows"].append(row)
+        if log is not None and report.frames % 500 == 0:
+            print(f"[calibrate] {report.frames} frames, {len(rows)} samples, {time.perf_counter() - t0:.0f} s",
+                  file=log, flush=True)
+    report.fixations_run = len(per_fix)
+    report.digest_rows = [fixation_digest_row(f, pf["held"], pf["fix"], pf["cam"], pf["rows"])
+                          for f, pf in per_fix.items()]
+    report.seconds = time.perf_counter() - t0
+    if not rows:
+        return Samples.concat([]), report
+    return Samples.concat([{k: [r[k] for r in rows] for k in Samples.FIELDS}]), report
+
+
 _SAMPLES_NOTE = {KIND_OBJECT: "objects only; detections cut by the image border excluded",
                  KIND_CONTAINER: "containers only (moved over the table, no objects); detections "
                                  "cut by the image border excluded"}
@@ -445,10 +604,12 @@ _SAMPLES_NOTE = {KIND_OBJECT: "objects only; detections cut by the image border 
 
 def fit_model(samples: Samples, report: RunReport, seed: int, design: CalibrationDesign,
               created_by: str = "gaze_offline.calibrate", cov_floor_m: float | None = None,
-              kind: int = KIND_OBJECT, depth_plane: str = DEFAULT_DEPTH_PLANE):
+              kind: int = KIND_OBJECT, depth_plane: str = DEFAULT_DEPTH_PLANE, source: dict | None = None):
     """Fit the 405 cells on the training samples (default bin edges and fit settings of
     observation_model.py; azimuth / elevation edges = tertiles of the training gaze
-    directions) and record the provenance, the baseline and the held-out validation."""
+    directions) and record the provenance, the baseline and the held-out validation.
+    ``source``: where recorded samples came from (a bag: its file, segmenter, gate),
+    recorded instead of the simulator's view."""
     from gaze_common.observation_model import DEFAULT_COV_FLOOR_M, GlobalGaussian, ObservationModel, loglik_gain
     train, valid = samples.fit_set(), samples.validation_set()
     floor = DEFAULT_COV_FLOOR_M if cov_floor_m is None else float(cov_floor_m)
@@ -464,9 +625,12 @@ def fit_model(samples: Samples, report: RunReport, seed: int, design: Calibratio
     model.meta.update(
         depth_plane=depth_plane,
         calibration={"design": {k: list(v) if isinstance(v, tuple) else v
-                                for k, v in asdict(design).items()},
-                     "view": f"fov 60 x 40 deg, k = 1, lens_k1 = -0.4 (TrialConditions defaults), "
-                             f"estimates cast onto the {depth_plane} plane",
+                                for k, v in asdict(design).items()} if source is None
+                     else {"holdout": design.holdout},          # a bag's views are its own
+                     "view": (f"fov 60 x 40 deg, k = 1, lens_k1 = -0.4 (TrialConditions defaults), "
+                              f"estimates cast onto the {depth_plane} plane") if source is None else
+                             f"recorded (camera_info of each frame), k = 1, estimates cast onto the "
+                             f"{depth_plane} plane",
                      "samples": _SAMPLES_NOTE[kind],
                      "seconds": round(report.seconds, 1), "frames": report.frames,
                      "fixations_run": report.fixations_run,
@@ -474,7 +638,8 @@ def fit_model(samples: Samples, report: RunReport, seed: int, design: Calibratio
                      "n_recorded": len(samples), "n_cut": int(samples.cut_by_border.sum()),
                      "fixation_columns": list(_DIGEST_COLUMNS),
                      "fixations": [[r[0], bool(r[1]), r[2], r[3]] + [rnd(v) for v in r[4:]]
-                                   for r in report.digest_rows]},
+                                   for r in report.digest_rows],
+                     **({} if source is None else {"source": source})},
         baseline_global_gaussian={"mean": baseline.mean.tolist(), "cov": baseline.cov.tolist(),
                                   "frame": "robot (x, y)"},
         validation=validation)
@@ -510,12 +675,45 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--kind", choices=("both", "object", "container"), default="both",
                     help="which entities to calibrate (default both, a fresh file); 'object' or "
                          "'container' replaces only that part of the existing --out file")
+    bag = ap.add_argument_group("calibration bags (docs/bridge.md, 'Calibration bags')")
+    bag.add_argument("--bag-out", type=Path, default=None,
+                     help="also write every calibration frame of the simulator run (image, label image, "
+                          "camera info, camera pose, placements with the fixation) to this bag folder "
+                          "(must not exist)")
+    bag.add_argument("--from-bag", type=Path, default=None,
+                     help="fit from a recorded bag (folder or .mcap) instead of running the simulator: "
+                          "every frame with placements through perception.core, detections matched to "
+                          "the placements")
+    bag.add_argument("--placements", type=Path, default=None,
+                     help="with --from-bag: a YAML file of placements per time span, used instead of "
+                          "the bag's /calibration/placements")
+    bag.add_argument("--segmenter", choices=("labels", "colour"), default="labels",
+                     help="with --from-bag: labels (the bag's /camera/labels) or colour (the RGB image "
+                          "alone, as on a real robot); default %(default)s")
+    bag.add_argument("--match-gate-px", type=positive_float, default=None,
+                     help=f"with --from-bag: farthest a detection's centroid may lie from the placement it "
+                          f"is matched to, in the image (px; default {DEFAULT_MATCH_GATE_PX})")
     return ap
 
 
 def parse_args(argv=None):
     ap = build_parser()
     args = ap.parse_args(argv)
+    if args.from_bag is None:
+        for name in ("placements", "match_gate_px"):
+            if getattr(args, name) is not None:
+                ap.error(f"--{name.replace('_', '-')} needs --from-bag")
+        if args.segmenter != "labels":
+            ap.error("--segmenter needs --from-bag (the simulator run detects with its label image)")
+    else:
+        given = [f"--{k.replace('_', '-')}" for k in ("bag_out", "only_fixations", "fix_nx", "fix_ny",
+                                                      "obj_spacing", "max_per_frame")
+                 if getattr(args, k) is not None] + (["--quick"] if args.quick else [])
+        if given:
+            ap.error(f"{', '.join(given)}: the simulator run's options, not --from-bag's (a bag's views are "
+                     f"its own; --seed and --holdout choose the held-out fixations)")
+    if args.bag_out is not None and args.bag_out.exists():
+        ap.error(f"--bag-out {args.bag_out} exists (a bag is written to a new folder)")
     n = design_from_args(args).n_fixations()
     if args.only_fixations and max(args.only_fixations) >= n:
         ap.error(f"--only-fixations: index {max(args.only_fixations)} is outside the design's 0..{n - 1}")
@@ -562,27 +760,71 @@ def main(argv=None) -> int:
             print(f"[calibrate] --kind {args.kind} updates an existing model file: {exc}", file=err)
             return 2
     models = {}
-    for kind in kinds:
-        name = KIND_NAMES[kind]
-        print(f"[calibrate] {name}s, {plane} plane: seed {args.seed}, {design.n_fixations()} fixation cells"
-              f"{'' if only is None else f' (only {len(only)})'}", file=err, flush=True)
-        samples, report = run_calibration(args.seed, design, only, log=err, kind=kind, depth_plane=plane)
-        n_cut = int(samples.cut_by_border.sum())
-        print(f"[calibrate] {name}s: {report.seconds:.1f} s: {report.fixations_run} fixations "
-              f"({len(report.fixations_skipped)} unreachable), {report.frames} frames, "
-              f"{len(samples)} samples ({n_cut} cut by the border, {report.missed} missed), "
-              f"{len(samples.fit_set())} used for the fit, {len(samples.validation_set())} held out",
-              file=err, flush=True)
-        if args.samples_out is not None:
-            path = save_samples(samples_path(args.samples_out, kind), samples, args.seed, design, plane)
-            print(f"[calibrate] wrote {path}", file=err)
-        if args.no_model:
-            continue
-        model, _, validation = fit_model(samples, report, args.seed, design, cov_floor_m=args.cov_floor_m,
-                                         kind=kind, depth_plane=plane)
-        print(f"[calibrate] {name}s: cells with data {int((model.fills == 'data').sum())}/405, "
-              f"with any sample {int((model.counts > 0).sum())}; held-out {validation}", file=err)
-        models[kind] = model
+    reader = source = bag = None
+    if args.from_bag is not None:
+        from gaze_offline.calibration_bag import CalibrationBagError, read_frames
+        gate = DEFAULT_MATCH_GATE_PX if args.match_gate_px is None else args.match_gate_px
+        try:      # every frame is checked here, before anything is fitted or written
+            reader = read_frames(args.from_bag, args.segmenter, args.placements)
+        except CalibrationBagError as exc:
+            print(f"[calibrate] {exc}", file=err)
+            return 2
+        source = {"bag": Path(reader.path).name, "segmenter": args.segmenter, "match_gate_px": gate,
+                  "placements": None if args.placements is None else Path(args.placements).name}
+        print(f"[calibrate] bag {reader.path}: {len(reader)} frames with placements "
+              f"({reader.skipped} images without), segmenter {args.segmenter}", file=err, flush=True)
+    elif args.bag_out is not None:
+        from gaze_offline.calibration_bag import CalibrationBagWriter
+        bag = CalibrationBagWriter(args.bag_out)
+    try:
+        for kind in kinds:
+            name = KIND_NAMES[kind]
+            if reader is not None:
+                print(f"[calibrate] {name}s, {plane} plane, from the bag: seed {args.seed} (hold-out)",
+                      file=err, flush=True)
+                try:
+                    samples, report = samples_from_bag(reader, args.seed, design.holdout, kind, plane,
+                                                       args.segmenter, gate, log=err)
+                except ValueError as exc:
+                    print(f"[calibrate] bag {reader.path}: {exc}", file=err)
+                    return 2
+                if not len(samples.fit_set()):
+                    print(f"[calibrate] bag {reader.path}: no {name} samples to fit ({report.frames} frames "
+                          f"with {name} placements, {len(samples)} samples)"
+                          + ("; --kind object calibrates the objects alone" if kind == KIND_CONTAINER else ""),
+                          file=err)
+                    return 2
+                print(f"[calibrate] {name}s: {report.seconds:.1f} s: {report.fixations_run} fixations, "
+                      f"{report.frames} frames, {len(samples)} samples ({int(samples.cut_by_border.sum())} cut "
+                      f"by the border, {report.missed} placements not matched, {report.unmatched} detections "
+                      f"not matched), {len(samples.fit_set())} used for the fit, "
+                      f"{len(samples.validation_set())} held out", file=err, flush=True)
+            else:
+                print(f"[calibrate] {name}s, {plane} plane: seed {args.seed}, {design.n_fixations()} fixation "
+                      f"cells{'' if only is None else f' (only {len(only)})'}", file=err, flush=True)
+                samples, report = run_calibration(args.seed, design, only, log=err, kind=kind, depth_plane=plane,
+                                                  bag=bag)
+                n_cut = int(samples.cut_by_border.sum())
+                print(f"[calibrate] {name}s: {report.seconds:.1f} s: {report.fixations_run} fixations "
+                      f"({len(report.fixations_skipped)} unreachable), {report.frames} frames, "
+                      f"{len(samples)} samples ({n_cut} cut by the border, {report.missed} missed), "
+                      f"{len(samples.fit_set())} used for the fit, {len(samples.validation_set())} held out",
+                      file=err, flush=True)
+            print(f"[calibrate] {name}s: samples digest {samples.digest()}", file=err)
+            if args.samples_out is not None:
+                path = save_samples(samples_path(args.samples_out, kind), samples, args.seed, design, plane)
+                print(f"[calibrate] wrote {path}", file=err)
+            if args.no_model:
+                continue
+            model, _, validation = fit_model(samples, report, args.seed, design, cov_floor_m=args.cov_floor_m,
+                                             kind=kind, depth_plane=plane, source=source)
+            print(f"[calibrate] {name}s: cells with data {int((model.fills == 'data').sum())}/405, "
+                  f"with any sample {int((model.counts > 0).sum())}; held-out {validation}", file=err)
+            models[kind] = model
+    finally:
+        if bag is not None:
+            bag.close()
+            print(f"[calibrate] wrote {bag.bag.folder} ({bag.frames} frames)", file=err)
     if args.no_model:
         return 0
     model = models.get(KIND_OBJECT, base)

@@ -46,7 +46,8 @@ from gaze_common.vocabulary import DEPTH_PLANES, SIDES
 from perception import labels as L
 from perception.association import Track, belief_moments
 from perception.core import SEGMENTERS, Frame, Perception, table_detections
-from perception.lens import Intrinsics, rotation_of_quaternion
+from perception.images import image_array, intrinsics_of
+from perception.lens import rotation_of_quaternion
 
 PARAMS = [
     Param("segmenter", "labels", "labels (the simulator's label image: the same detections as gaze_sim's) or "
@@ -61,26 +62,6 @@ PARAMS = [
 ]
 
 PARTS = ("image", "info", "pose", "labels", "depth", *(f"held_{s}" for s in SIDES))
-
-
-def image_array(msg: Image, encoding: str, dtype, channels: int = 1) -> np.ndarray:
-    """The pixels of an Image of ``encoding`` as an (H, W[, C]) array (ValueError otherwise)."""
-    if msg.encoding != encoding:
-        raise ValueError(f"encoding {msg.encoding!r}, expected {encoding}")
-    item = np.dtype(dtype).itemsize * channels
-    if msg.step != msg.width * item or len(msg.data) != msg.height * msg.step:
-        raise ValueError(f"{msg.width}x{msg.height} image of step {msg.step} with {len(msg.data)} bytes")
-    dt = np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
-    a = np.frombuffer(bytes(msg.data), dtype=dt).astype(dtype)
-    return a.reshape(msg.height, msg.width, channels) if channels > 1 else a.reshape(msg.height, msg.width)
-
-
-def intrinsics_of(info: CameraInfo) -> tuple[Intrinsics, float]:
-    k = info.k
-    if not (k[0] > 0 and k[4] > 0 and info.width > 0 and info.height > 0):
-        raise ValueError("camera info without a camera matrix")
-    k1 = float(info.d[0]) if len(info.d) else 0.0
-    return Intrinsics(int(info.width), int(info.height), float(k[0]), float(k[4]), float(k[2]), float(k[5])), k1
 
 
 class PerceptionNode(GraphNode):
