@@ -2,14 +2,13 @@
 --bag-out`` / ``--from-bag``): the simulator's own bag gives the model the simulator run
 fitted, sample for sample; a YAML placements file gives the same; bad input is refused
 with a message naming the problem, and nothing is written."""
-import json
-
 import numpy as np
 import pytest
 import yaml
 
+from gaze_common.vocabulary import KIND_CONTAINER
 from gaze_offline import calibrate
-from gaze_offline.calibration_bag import PLACEMENTS, POSE, CalibrationBagError, load_placements
+from gaze_offline.calibration_bag import LABELS, PLACEMENTS, POSE, CalibrationBagError, load_placements
 
 SEED = "7"
 
@@ -81,11 +80,6 @@ def _samples(path):
     return {k: z[k] for k in calibrate.Samples.FIELDS}
 
 
-def _cells(path):
-    doc = json.loads(path.read_text())
-    return doc
-
-
 def _assert_same_samples(a, b):
     for k in calibrate.Samples.FIELDS:
         assert np.array_equal(a[k], b[k]), k
@@ -139,7 +133,7 @@ def test_a_typed_placements_file_parses_with_defaults(tmp_path):
     a, b = load_placements(p)
     assert (a["start_ns"], a["end_ns"], len(a["placements"]), a["fixation"]) == (2_000_000_000, 3_500_000_000,
                                                                                  2, None)
-    assert b["placements"][0].kind == 2 and np.allclose(b["fixation"], [0.3, 0.0, -0.12])
+    assert b["placements"][0].kind == KIND_CONTAINER and np.allclose(b["fixation"], [0.3, 0.0, -0.12])
 
 
 @pytest.mark.parametrize("text,needle", [
@@ -196,14 +190,17 @@ def test_the_bag_options_are_checked(sim, capsys):
 
 
 def test_the_colour_segmenter_finds_the_placed_objects_from_the_rgb_image_alone(sim, tmp_path, capsys):
-    rc, err = _run(["--from-bag", sim / "bag", "--segmenter", "colour", "--seed", SEED, "--kind", "object",
-                    "--no-model", "--samples-out", tmp_path / "c.npz"], capsys)
+    """A bag without label images, as a real robot records it: the colour segmenter on the
+    RGB images finds every placed object and container, at the labels' estimates."""
+    rgb_only = copy_bag(_mcap(sim), tmp_path / "rgb.mcap", keep=lambda topic, i: topic != LABELS)
+    rc, err = _run(["--from-bag", rgb_only, "--no-model"], capsys)
+    assert rc == 2 and "no messages on /camera/labels" in err and "--segmenter colour" in err
+    rc, err = _run(["--from-bag", rgb_only, "--segmenter", "colour", "--seed", SEED, "--no-model",
+                    "--samples-out", tmp_path / "c.npz"], capsys)
     assert rc == 0, err
-    lab, col = _samples(sim / "direct.npz"), _samples(tmp_path / "c.npz")
-    key = lambda s: {(int(f), int(r), tuple(np.round(t, 9))): e for f, r, t, e in   # noqa: E731
-                     zip(s["fixation"], s["frame"], s["true_xy"], s["estimate_xy"])}
-    kl, kc = key(lab), key(col)
-    assert len(kc) >= 0.95 * len(kl)
-    both = sorted(set(kl) & set(kc))
-    diff = np.array([kc[k] - kl[k] for k in both])
-    assert np.median(np.hypot(diff[:, 0], diff[:, 1])) < 0.002
+    assert err.count("0 placements not matched, 0 detections not matched") == 2
+    for suffix in ("", "_container"):
+        lab, col = _samples(sim / f"direct{suffix}.npz"), _samples(tmp_path / f"c{suffix}.npz")
+        for k in ("fixation", "frame", "held_out", "true_xy", "camera_xyz"):
+            assert np.array_equal(lab[k], col[k]), k
+        assert np.abs(lab["estimate_xy"] - col["estimate_xy"]).max() < 1e-4

@@ -488,12 +488,12 @@ def placement_pixels(placements, intr, lens_k1: float, cam_pos, cam_rot, plane_z
     the image, through the perception's own lens model (the pinhole projection, then the
     radial distortion ``lens_k1``: what ``estimate.measure`` does to a silhouette's
     centroid), and whether it is in front of the camera."""
-    from perception.lens import distort_pixels, project_points as project
+    from perception import lens
     if not placements:
         return np.zeros((0, 2)), np.zeros(0, bool)
     pts = np.array([[p.xy[0], p.xy[1], plane_z[p.kind]] for p in placements], float)
-    uv, depth = project(pts, intr, cam_pos, cam_rot)
-    return distort_pixels(uv, intr, lens_k1), depth > 0.0
+    uv, depth = lens.project_points(pts, intr, cam_pos, cam_rot)
+    return lens.distort_pixels(uv, intr, lens_k1), depth > 0.0
 
 
 def match_placements(detections, placements, kind: int, placement_uv, gate_px: float = DEFAULT_MATCH_GATE_PX):
