@@ -55,8 +55,9 @@ def copy_bag(src, dst, keep=lambda topic, index: True):
     return dst
 
 
-def _placements_yaml(sim, path):
-    """The bag's placements as a user would type them: one span per frame."""
+def _placements_yaml(sim, path, fixations=True):
+    """The bag's placements as a user would type them: one span per frame (``fixations``
+    False: without the fixation's point and index)."""
     from mcap_ros2.reader import read_ros2_messages
     spans = []
     for m in read_ros2_messages(str(_mcap(sim)), topics=[PLACEMENTS]):
@@ -67,7 +68,8 @@ def _placements_yaml(sim, path):
         for mk in marks:
             p = mk.pose.position
             if mk.ns == "fixation":
-                span["fixation"], span["fixation_index"] = [p.x, p.y, p.z], int(mk.id)
+                if fixations:
+                    span["fixation"], span["fixation_index"] = [p.x, p.y, p.z], int(mk.id)
             else:
                 span.setdefault(mk.ns + "s", []).append([p.x, p.y])
         spans.append(span)
@@ -124,6 +126,19 @@ def test_a_yaml_placements_file_gives_the_same_samples_without_the_placements_to
     assert rc == 0, err
     for suffix in ("", "_container"):
         _assert_same_samples(_samples(sim / f"direct{suffix}.npz"), _samples(tmp_path / f"y{suffix}.npz"))
+
+
+def test_without_fixations_each_span_is_one_and_the_optical_axis_gives_its_point(sim, tmp_path, capsys):
+    spans = _placements_yaml(sim, tmp_path / "placements.yaml", fixations=False)
+    rc, err = _run(["--from-bag", _mcap(sim), "--placements", spans, "--kind", "object", "--no-model",
+                    "--samples-out", tmp_path / "n.npz"], capsys)
+    assert rc == 0, err
+    a, b = _samples(sim / "direct.npz"), _samples(tmp_path / "n.npz")
+    assert np.array_equal(a["estimate_xy"], b["estimate_xy"]) and np.array_equal(a["true_xy"], b["true_xy"])
+    frames = len({(f, r) for f, r in zip(a["fixation"], a["frame"])})
+    assert len(set(b["fixation"])) == frames and not b["frame"].any()        # one frame each
+    off = np.hypot(*(a["fixation_xyz"] - b["fixation_xyz"])[:, :2].T)
+    assert off.max() < 1e-3 and np.allclose(b["fixation_xyz"][:, 2], a["fixation_xyz"][:, 2])
 
 
 def test_a_typed_placements_file_parses_with_defaults(tmp_path):
@@ -183,6 +198,7 @@ def test_the_bag_options_are_checked(sim, capsys):
     for argv, needle in ((["--placements", "p.yaml"], "needs --from-bag"),
                          (["--segmenter", "colour"], "needs --from-bag"),
                          (["--from-bag", "b", "--quick"], "not --from-bag's"),
+                         (["--from-bag", "b"], "needs --out"),
                          (["--bag-out", str(sim / "bag")], "exists")):
         with pytest.raises(SystemExit):
             calibrate.parse_args(argv)

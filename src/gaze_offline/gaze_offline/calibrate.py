@@ -64,7 +64,7 @@ with the file's seed reproduces it.
 
 * Calibration bags (gaze_offline.calibration_bag; docs/bridge.md, "Calibration
   bags"): ``--bag-out DIR`` writes every calibration frame of the run (image, label
-  image, camera info, camera pose, and as visualization_msgs/MarkerArray the placed
+  image, depth, camera info, camera pose, and as visualization_msgs/MarkerArray the placed
   entities and the fixation) to a bag; ``--from-bag BAG`` fits from such a bag, or
   from one a real robot recorded (with ``--placements FILE``, a YAML of the measured
   placements per time span), without the simulator: every frame through the node's
@@ -446,7 +446,7 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
                 report.frames += 1
                 cam = frame.camera_position
                 if bag is not None:
-                    bag.write_frame(frame.rgb, frame.labels, frame.intrinsics, w.perception.lens_k1, cam,
+                    bag.write_frame(frame.rgb, frame.labels, frame.depth, frame.intrinsics, w.perception.lens_k1, cam,
                                     w.camera_quaternion(), f, fix,
                                     [(kind, pool[slot], xy[c]) for slot, c in enumerate(chosen)])
                 det = {d.entity_id: d for d in frame.detections if d.kind == kind}
@@ -676,21 +676,21 @@ def build_parser() -> argparse.ArgumentParser:
                     help="which entities to calibrate (default both, a fresh file); 'object' or "
                          "'container' replaces only that part of the existing --out file")
     bag = ap.add_argument_group("calibration bags (docs/bridge.md, 'Calibration bags')")
-    bag.add_argument("--bag-out", type=Path, default=None,
+    bag.add_argument("--bag-out", type=Path, default=None, metavar="DIR",
                      help="also write every calibration frame of the simulator run (image, label image, "
-                          "camera info, camera pose, placements with the fixation) to this bag folder "
+                          "depth, camera info, camera pose, placements with the fixation) to this bag folder "
                           "(must not exist)")
-    bag.add_argument("--from-bag", type=Path, default=None,
+    bag.add_argument("--from-bag", type=Path, default=None, metavar="BAG",
                      help="fit from a recorded bag (folder or .mcap) instead of running the simulator: "
                           "every frame with placements through perception.core, detections matched to "
                           "the placements")
-    bag.add_argument("--placements", type=Path, default=None,
+    bag.add_argument("--placements", type=Path, default=None, metavar="FILE",
                      help="with --from-bag: a YAML file of placements per time span, used instead of "
                           "the bag's /calibration/placements")
     bag.add_argument("--segmenter", choices=("labels", "colour"), default="labels",
                      help="with --from-bag: labels (the bag's /camera/labels) or colour (the RGB image "
                           "alone, as on a real robot); default %(default)s")
-    bag.add_argument("--match-gate-px", type=positive_float, default=None,
+    bag.add_argument("--match-gate-px", type=positive_float, default=None, metavar="PX",
                      help=f"with --from-bag: farthest a detection's centroid may lie from the placement it "
                           f"is matched to, in the image (px; default {DEFAULT_MATCH_GATE_PX})")
     return ap
@@ -712,6 +712,8 @@ def parse_args(argv=None):
         if given:
             ap.error(f"{', '.join(given)}: the simulator run's options, not --from-bag's (a bag's views are "
                      f"its own; --seed and --holdout choose the held-out fixations)")
+        if args.out is None and not args.no_model:
+            ap.error("--from-bag needs --out (a bag's model does not replace the shipped file)")
     if args.bag_out is not None and args.bag_out.exists():
         ap.error(f"--bag-out {args.bag_out} exists (a bag is written to a new folder)")
     n = design_from_args(args).n_fixations()

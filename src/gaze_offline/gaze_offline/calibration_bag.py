@@ -15,7 +15,9 @@ perception core the node runs (docs/bridge.md, "Calibration bags"):
     /camera/pose             geometry_msgs/PoseStamped         the camera in ``base`` at the image's stamp
                                                                (exactly that stamp, as the node needs)
     /camera/labels           sensor_msgs/Image (32SC1)         optional: label image (labels segmenter)
-    /camera/depth            sensor_msgs/Image (32FC1)         optional: occlusion flags (not used by the fit)
+    /camera/depth            sensor_msgs/Image (32FC1)         optional: who hides whom (nearer is smaller):
+                                                               a view touching a nearer one's is completed
+                                                               from its outline, as the node does
     /calibration/placements  visualization_msgs/MarkerArray    what stands where at the image's stamp:
                                                                one marker per calibration entity, ns
                                                                "object" or "container", pose.position its
@@ -106,24 +108,27 @@ class CalibrationBagWriter:
     """Writes calibration frames to a bag folder (ros2lite.bag_cli.BagWriter: MCAP,
     profile ros2, CDR, each topic's schema), one stamp per frame."""
 
-    def __init__(self, folder, labels: bool = True):
+    def __init__(self, folder, labels: bool = True, depth: bool = True):
         from mcap_ros2._dynamic import serialize_dynamic
 
         from ros2lite.bag_cli import BagWriter, ros2msg_schema
         self.bag = BagWriter(str(folder))
         self.encode = {}
-        topics = [INFO, POSE, PLACEMENTS, IMAGE] + ([LABELS] if labels else [])
+        topics = [INFO, POSE, PLACEMENTS, IMAGE] + ([LABELS] if labels else []) + ([DEPTH] if depth else [])
         for topic in topics:
             type_name = TYPES[topic]
             self.bag.add_topic(topic, type_name, _QOS)
             short = type_name.replace("/msg/", "/")
             self.encode[topic] = serialize_dynamic(short, ros2msg_schema(type_name))[short]
-        self.labels = labels
+        self.labels, self.depth = labels, depth
         self.frames = 0
 
-    def write_frame(self, rgb, labels, intrinsics, lens_k1, camera_position, camera_quaternion,
+    def write_frame(self, rgb, labels, depth, intrinsics, lens_k1, camera_position, camera_quaternion,
                     fixation_index, fixation_point, placements) -> int:
-        """One view: ``placements`` [(kind, entity id, xy)]; returns its stamp (ns)."""
+        """One view: ``placements`` [(kind, entity id, xy)]; returns its stamp (ns). The
+        depth buffer goes in too (the node reads it, ``use_depth``): it flags the views that
+        touch a nearer entity's, which the perception completes from their outlines; NaN
+        where no entity is seen."""
         ns = SIM_START_NS + self.frames * SIM_FRAME_NS
         self.frames += 1
         cam_header = {"stamp": _stamp(ns), "frame_id": "r_eye_camera"}
@@ -148,6 +153,12 @@ class CalibrationBagWriter:
         msgs.append((IMAGE, _image(cam_header, np.ascontiguousarray(rgb[:, :, :3], dtype=np.uint8), "rgb8", 3)))
         if self.labels:
             msgs.append((LABELS, _image(cam_header, np.ascontiguousarray(labels, dtype="<i4"), "32SC1", 4)))
+        if self.depth:
+            # only where an entity is seen: the perception compares the depths across edges
+            # between two entities alone, and the table's and the floor's depths (all
+            # different) would make the bag 20 times larger
+            seen = np.where(np.asarray(labels) != 0, np.asarray(depth, dtype="<f4"), np.float32(np.nan))
+            msgs.append((DEPTH, _image(cam_header, np.ascontiguousarray(seen, dtype="<f4"), "32FC1", 4)))
         for topic, msg in msgs:
             self.bag.write(topic, self.encode[topic](msg), ns, ns)
         return ns
@@ -358,6 +369,8 @@ class BagReader:
                 if not placed:
                     self.skipped += 1
                     continue
+                if index is None:          # no fixation marker: the frame is a fixation of its own
+                    index = ordinal_of_span.setdefault(ns, len(ordinal_of_span))
             pose = poses.get(ns)
             if pose is None:
                 near = pose_stamps[np.argsort(np.abs(pose_stamps - ns))[:2]] if len(pose_stamps) else []
