@@ -220,3 +220,25 @@ def test_the_colour_segmenter_finds_the_placed_objects_from_the_rgb_image_alone(
         for k in ("fixation", "frame", "held_out", "true_xy", "camera_xyz"):
             assert np.array_equal(lab[k], col[k]), k
         assert np.abs(lab["estimate_xy"] - col["estimate_xy"]).max() < 1e-4
+
+
+def test_a_detection_is_matched_to_the_placement_nearest_both_ways_within_the_gate():
+    from gaze_offline.calibration_bag import Placement
+    from perception.estimate import Detection
+
+    def det(u, v, kind=0):
+        return Detection(entity_id=9, kind=kind, estimate_xy=np.zeros(2), cut_by_border=False, pixel_count=100,
+                         centroid_px=(u, v), occluded=False, behind_entity=False)
+    placed = [Placement(0, np.zeros(2)), Placement(0, np.zeros(2)), Placement(KIND_CONTAINER, np.zeros(2))]
+    uv = np.array([[100.0, 100.0], [104.0, 100.0], [101.0, 100.0]])
+    # the detection at 101 px is both placements' nearest and the first's: the first takes it;
+    # the one at 130 px has the second placement nearest, whose nearest is the other one:
+    # no pair, whatever the gate
+    near, far = det(101.0, 100.0), det(130.0, 100.0)
+    for gate in (8.0, 40.0):
+        pairs, unmatched = calibrate.match_placements([far, near], placed, 0, uv, gate_px=gate)
+        assert [(i, d is near) for i, d in pairs] == [(0, True)] and unmatched == 1
+    # alone, 26 px from the second placement: beyond the default gate, within a wider one
+    assert calibrate.match_placements([far], placed[1:2], 0, uv[1:2]) == ([], 1)
+    assert calibrate.match_placements([far], placed[1:2], 0, uv[1:2], gate_px=30.0)[0][0][0] == 0
+    assert calibrate.match_placements([near], placed, KIND_CONTAINER, uv) == ([], 0)
