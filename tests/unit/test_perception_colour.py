@@ -87,6 +87,65 @@ def test_two_objects_touching_are_split_and_completed(world):
     assert any(c.behind_entity for c, _ in m.values())       # the farther one is a partial view
 
 
+def test_a_merged_blob_is_split_by_the_tracks_of_the_objects_it_holds(world):
+    """colour_bench seed 4000, t 56.8 s: a whole object touching one that the image border
+    cuts and the whole one hides in part are one component; k-means cut it into halves of
+    about equal size (neither an object), and the half that started an entity took the
+    whole one's identity two looks later. Seen whole before, the two are tracked, and the
+    tracks' silhouettes split the blob where the objects are: the labels' regions, under
+    the identities they had."""
+    w = world
+    near, far = look(w, (0.28, 0.09), [(0.2815, 0.0615), (0.2956, 0.1277)])
+    p = Perception(segmenter="colour")
+    p.start_trial(1, "table", 1.0, w.conditions.lens_k1)
+    f = w.capture(with_noise=False)
+    objs = [d for d in f.detections if d.kind == KIND_OBJECT]
+    assert len(objs) == 2 and not any(d.cut_by_border or d.behind_entity for d in objs), "not seen whole first"
+    first = {tid: c.entity_id for tid, (c, _) in match(objs, colour_of(f, p)).items()}
+    assert w.look_at([0.271, -0.059, TABLE_Z]).accepted
+    assert w.run_until(lambda: w.gaze_motion_done, 3.0)
+    f = w.capture(with_noise=False)
+    truth = {d.entity_id: d for d in f.detections if d.kind == KIND_OBJECT}
+    assert set(truth) == {near, far} and truth[far].cut_by_border and truth[far].behind_entity
+    # the control: without tracks (a new trial) the blob is cut by k-means, far from the objects
+    blind = {tid: px for tid, (_, px) in match(list(truth.values()), colour_of(f)).items()}
+    assert max(blind.values()) > 5.0, f"k-means split it well ({blind}): not this test"
+    found = [c for c in colour_of(f, p) if c.kind == KIND_OBJECT]
+    assert len(found) == 2
+    for tid, (c, px) in match(list(truth.values()), found).items():
+        print(f"split by the tracks: entity {tid} {c.pixel_count} px (labels {truth[tid].pixel_count}), "
+              f"centroid {px:.2f} px off; k-means {blind[tid]:.1f} px off")
+        assert px < 1.0 and abs(c.pixel_count - truth[tid].pixel_count) <= 0.01 * truth[tid].pixel_count
+        assert c.entity_id == first[tid], "an identity switch"
+        assert c.cut_by_border == truth[tid].cut_by_border and c.behind_entity == truth[tid].behind_entity
+
+
+def _disc(shape, centre, r):
+    vv, uu = np.mgrid[:shape[0], :shape[1]]
+    return np.hypot(uu - centre[0], vv - centre[1]) <= r
+
+
+def test_the_tracks_split_a_blob_only_where_they_explain_it():
+    """C.split_by_tracks: the nearer disc hides the farther; a blob the tracks do not
+    explain (a tracked object moved, an object no track knows, one track only) is no
+    split of theirs (None: k-means splits it)."""
+    shape = (120, 160)
+    a, b = _disc(shape, (60, 60), 25), _disc(shape, (95, 60), 25)          # b farther, behind a
+    blob = a | b
+    parts = C.split_by_tracks(blob, [(1.0, a), (1.2, b)])
+    assert len(parts) == 2 and (parts[0] == a).all() and (parts[1] == (b & ~a)).all()
+    # the tracks a pixel or two off: the pixels in neither silhouette go to the nearest one
+    a1, b1 = _disc(shape, (61, 60), 25), _disc(shape, (96, 60), 25)
+    parts = C.split_by_tracks(blob, [(1.0, a1), (1.2, b1)])
+    assert len(parts) == 2 and sum(int(q.sum()) for q in parts) == int(blob.sum())
+    assert abs(int(parts[0].sum()) - int(a.sum())) < 0.05 * a.sum()
+    assert C.split_by_tracks(blob, [(1.0, a)]) is None                    # one track: no split of theirs
+    moved = _disc(shape, (130, 60), 25)                                    # b's track is elsewhere now
+    assert C.split_by_tracks(blob, [(1.0, a), (1.2, moved)]) is None
+    third = blob | _disc(shape, (78, 95), 25)                              # an object no track knows
+    assert C.split_by_tracks(third, [(1.0, a), (1.2, b)]) is None
+
+
 def test_an_object_partly_behind_a_container_is_flagged_and_completed(world):
     cxy = CONTAINER_XY["right"]
     (obj,) = look(world, cxy, [(cxy[0] + 0.08, cxy[1])])     # beyond the container, seen over its wall

@@ -35,6 +35,17 @@ for, from the outcomes), not the world's ids; a placed one's track is retired
 (``released``), a dropped one's spreads by DROPPED_SPREAD_M. A new entity takes the next
 id above every id the associator has seen (objects start above the containers').
 
+The tracks also guide the segmenter (colour.py, step 3): a component of touching
+objects is split by the silhouettes of the tracked objects it holds, where their last
+joined views put their centres (perception.core: the view's centroid cast onto the
+object's mid-height, corrected for where a silhouette's centroid lies; the tracks of
+the hands and tracks spread over 2 cm seed nothing), the nearer hiding the farther, when
+two tracks or more lie in it and explain 95 % of its pixels; otherwise by k-means. So a
+split's parts are the tracked objects' views and join their own tracks: k-means cut a
+whole object and a border-cut one behind it into two halves, the half that started an
+entity took the whole one's identity two looks later (colour_bench seed 4000, the last
+identity switch of seeds 4000-4005 and 4100-4105; docs/results/perception.md).
+
 The track of an entity is the associator's own: the last estimate joined (a cut view
 joins a track but never moves it), with R as its spread, growing by the memory's
 diffusion rate (DIFFUSION_VAR_PER_S) up to MAX_TRACK_SIGMA. The memory's beliefs (when
@@ -45,7 +56,8 @@ as the memory forgets (1 cm per 1.5 s), but an object on the table does not move
 unseen; at that spread a new object 7-9 cm from an unseen one's belief joined it
 (colour_bench: 9.5 identity switches per 300 s trial; capped at 1 cm, as objects stand
 4 cm apart at least: one switch in 12 trials of seeds 4000-4005 and 4100-4105, after a
-bad split of two touching objects; docs/results/perception.md).
+bad split of two touching objects, which the tracks' split above removed;
+docs/results/perception.md).
 """
 from __future__ import annotations
 

@@ -14,7 +14,17 @@ ids. Per frame:
    mid-height. An object component larger than ``split_ratio`` A_exp, or whose solidity
    (area over convex hull area) is under ``min_solidity``, is two or more objects
    touching in the image: it is split into n = max(round(area / A_exp), 2) parts by
-   k-means on its pixel coordinates (at most ``max_split``). A component of under
+   k-means on its pixel coordinates (at most ``max_split``), unless the association's
+   tracks explain it (``tracked_points``: where the tracked objects' centres are
+   predicted in this view; ``split_by_tracks``): when at least two tracked objects'
+   projected silhouettes lie at least ``TRACK_SEED_OVERLAP`` inside the component and
+   together (widened by ``TRACK_BAND_PX``) hold ``TRACK_COVER`` of its pixels, each
+   pixel is the nearest tracked object's whose silhouette holds it (the nearer hides
+   the farther), a pixel in none the object's whose silhouette is nearest. K-means cuts
+   a blob into parts of about equal size: a whole object touching one that the border
+   or the whole one hides in part came out as two halves, neither an object (colour_bench
+   seed 4000: 1634 and 1504 px for 2517 and 621), and the half that started an entity
+   took the whole one's identity two looks later. A component of under
    ``min_fraction`` A_exp that touches neither the image border nor another entity's
    region is no entity (a fleck of colour, not an object hidden in part).
 4. **Who hides whom.** Without depth the nearer of two regions that share an edge is the
@@ -90,6 +100,15 @@ HELD_BAND_PX = 6
 #: m: how far beyond its half-diagonal a container's piece may cast (a piece's centroid
 #: casts onto the container's mid-height, its walls stand above and below it)
 CONTAINER_MARGIN_M = 0.03
+#: a tracked object seeds the split of a component when at least this fraction of its
+#: silhouette (the part in the image) lies in the component: it is there, whole or hidden
+#: by the component's nearer object, which has its colour
+TRACK_SEED_OVERLAP = 0.5
+#: the seeds' silhouettes, widened by TRACK_BAND_PX (a track is a few mm off: ~1.4 px per
+#: mm at the table), must hold this fraction of the component: else an object the tracks
+#: do not know is part of it, and k-means splits it
+TRACK_COVER = 0.95
+TRACK_BAND_PX = 3
 
 DEFAULT_PALETTE = Palette()
 DEFAULT_GATES = Gates()
@@ -119,6 +138,29 @@ class Segmentation:
     containers: list | None = None        # the known container of each container region (first ones)
 
 
+def object_centre(uv, intr: Intrinsics, cam_pos, cam_rot, z: float, outline: np.ndarray, iterations: int = 4):
+    """xy (2,) of the object standing at mid-height ``z`` whose whole silhouette (the
+    convex hull of its projected ``outline``) has its centroid at undistorted image point
+    ``uv``; None for a ray missing the plane. A silhouette's centroid is no projected
+    centre (the top of a cylinder seen from above lies beyond it): the cast of ``uv`` is
+    corrected by where the silhouette of the cast puts its own centroid, a few times."""
+    target, ok = _cast(uv, z, intr, cam_pos, cam_rot)
+    if not ok:
+        return None
+    xy = target[:2].copy()
+    for _ in range(iterations):
+        pts = np.column_stack([xy[0] + outline[:, 0], xy[1] + outline[:, 1], z + outline[:, 2]])
+        proj, depth = project_points(pts, intr, cam_pos, cam_rot)
+        m = cv2.moments(cv2.convexHull(proj.astype(np.float32)))
+        if not (depth > 0).all() or m["m00"] <= 0:
+            return None
+        seen, ok = _cast([m["m10"] / m["m00"], m["m01"] / m["m00"]], z, intr, cam_pos, cam_rot)
+        if not ok:
+            return None
+        xy += target[:2] - seen[:2]
+    return xy
+
+
 def _cast(uv, z, intr, cam_pos, cam_rot):
     pts, ok = pixel_rays_to_plane(np.atleast_2d(uv), intr, cam_pos, cam_rot, z)
     return pts[0], bool(ok[0])
@@ -126,11 +168,13 @@ def _cast(uv, z, intr, cam_pos, cam_rot):
 
 def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, outlines: dict,
             palette: Palette = DEFAULT_PALETTE, gates: Gates = DEFAULT_GATES, held_points=(),
-            containers=(), released_points=()) -> Segmentation:
+            containers=(), released_points=(), tracked_points=()) -> Segmentation:
     """The colour segmentation of one RGB frame (module docstring). ``containers``: the
     known containers' centres on the table (the world's geometry, (N, 2)); without them
     every container component is a region of its own. ``released_points``: the points of
-    hands releasing their object (it falls from there: step 4)."""
+    hands releasing their object (it falls from there: step 4). ``tracked_points``: the
+    predicted centres (base, (N, 3)) of the objects the association tracks on the table,
+    the seeds of a merged component's split (step 3)."""
     h, w = rgb.shape[:2]
     cam_pos = np.asarray(cam_pos, float)
     regions = np.zeros((h, w), np.int32)
@@ -142,6 +186,7 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
                                      down_to=plane_z[KIND_OBJECT])
     held = []
     container_of = []
+    tracked = None
     masks = palette.masks(rgb)
     for kind in (KIND_CONTAINER, KIND_OBJECT):          # containers first (Segmentation.containers)
         mask = masks[kind]
@@ -206,7 +251,10 @@ def segment(rgb: np.ndarray, intr: Intrinsics, cam_pos, cam_rot, plane_z: dict, 
                 else:
                     k = 1
                 if k > 1 and area >= 2 * k:
-                    parts = _split(xs, ys, k, (h, w))
+                    if tracked is None:           # rendered once a frame, when a split needs them
+                        tracked = _tracked_silhouettes(tracked_points, (h, w), intr, cam_pos, cam_rot,
+                                                       outlines[kind])
+                    parts = split_by_tracks(pix, tracked) or _split(xs, ys, k, (h, w))
             for i_part, part in enumerate(parts):
                 n += 1
                 regions[part] = n
@@ -264,6 +312,55 @@ def _split(xs, ys, k, shape):
         if m.any():
             parts.append(m)
     return parts
+
+
+def split_by_tracks(pix, tracked):
+    """The parts of component ``pix`` (H, W) bool by the tracked objects it holds (step 3),
+    or None when the tracks do not explain it. ``tracked``: [(distance from the camera,
+    silhouette (H, W) bool)] of each tracked object's predicted centre. A seed is a
+    tracked object whose silhouette lies at least ``TRACK_SEED_OVERLAP`` in the component;
+    with two seeds or more whose silhouettes, widened by ``TRACK_BAND_PX``, hold
+    ``TRACK_COVER`` of it, a pixel belongs to the nearest seed whose silhouette holds it
+    (nearer objects hide farther ones) and a pixel in none to the seed whose silhouette
+    is nearest (the tracks are millimetres off)."""
+    seeds = []
+    for d, sil in tracked:
+        a = int(sil.sum())
+        if a and int((sil & pix).sum()) >= TRACK_SEED_OVERLAP * a:
+            seeds.append((d, sil))
+    if len(seeds) < 2:
+        return None
+    seeds.sort(key=lambda s: s[0])                      # nearest first
+    band = np.ones((2 * TRACK_BAND_PX + 1,) * 2, np.uint8)
+    near = np.zeros(pix.shape, bool)
+    for _, sil in seeds:
+        near |= cv2.dilate(sil.astype(np.uint8), band) > 0
+    if int((pix & near).sum()) < TRACK_COVER * int(pix.sum()):
+        return None
+    label = np.full(pix.shape, -1, np.int32)
+    for i in range(len(seeds) - 1, -1, -1):             # the nearest written last: it hides the others
+        label[seeds[i][1] & pix] = i
+    rest = pix & (label < 0)
+    if rest.any():
+        far = np.stack([cv2.distanceTransform((~sil).astype(np.uint8), cv2.DIST_L2, 3)[rest] for _, sil in seeds])
+        label[rest] = np.argmin(far, axis=0)
+    parts = [pix & (label == i) for i in range(len(seeds))]
+    return [p for p in parts if p.any()]
+
+
+def _tracked_silhouettes(points, shape, intr, cam_pos, cam_rot, outline):
+    """[(distance from the camera, silhouette)] of objects standing with their centres at
+    ``points`` (N, 3); none for one behind the camera or wholly out of the image."""
+    out = []
+    for centre in np.asarray(points, float).reshape(-1, 3):
+        uv, depth = project_points(centre + outline, intr, cam_pos, cam_rot)
+        if not (depth > 0).all():
+            continue
+        mask = np.zeros(shape, np.uint8)
+        cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, lineType=cv2.LINE_8, shift=4)
+        if mask.any():
+            out.append((float(np.linalg.norm(centre - cam_pos)), mask > 0))
+    return out
 
 
 def _held_silhouettes(held_points, shape, intr, cam_pos, cam_rot, outline, down_to=None):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaze_common.vocabulary import SIDES
+from gaze_common.vocabulary import KIND_OBJECT, SIDES
 from gaze_common.world_geometry import ICUB_TABLE, WorldGeometry
 
 from . import colour as C
@@ -23,8 +23,12 @@ from . import labels as L
 from . import shapes
 from .association import Associator
 from .estimate import Detection, measure
-from .lens import Intrinsics, pixel_rays_to_plane
+from .lens import Intrinsics, pixel_rays_to_plane, undistort_pixels
 from .noise import extra_noise, noise_stream
+
+#: m: a track seeds the split of a merged component only if it knows where its object is
+#: to this spread (a dropped object's track, or a belief the memory has forgotten, does not)
+SEED_MAX_SIGMA = 0.02
 
 
 @dataclass
@@ -63,6 +67,7 @@ class Perception:
         self.depth_plane, self.lens_k1, self.noise_factor = "table", 0.0, 1.0
         self.observation_model = None
         self.rng = noise_stream(0)
+        self._centres = {}                 # colour: entity id -> its object's centre xy (_remember_centres)
 
     def set_geometry(self, geometry: WorldGeometry) -> None:
         self.geometry = geometry
@@ -91,6 +96,7 @@ class Perception:
         self.observation_model = observation_model
         self.rng = noise_stream(seed)
         self.associator.reset(n_containers=len(self.containers_xy))
+        self._centres = {}
 
     def regions(self, frame: Frame, known=None):
         """``(regions, ids, kinds)`` of the labels segmenter (labels.segment)."""
@@ -133,6 +139,32 @@ class Perception:
             dets = [dataclasses.replace(d, estimate_xy=noisy[i]) for i, d in enumerate(dets)]
         return dets
 
+    def tracked_points(self) -> np.ndarray:
+        """(N, 3): the centres of the objects the associator tracks on the table (not the
+        hands', spread at most ``SEED_MAX_SIGMA``), where their last view joined put them
+        (``_centres``): the seeds of the split of a merged component (colour.py, step 3)."""
+        a = self.associator
+        pts = [self._centres[e] for e, track in sorted(a.tracks.items())
+               if e in self._centres and track.kind == KIND_OBJECT and e not in a.held
+               and np.linalg.eigvalsh(track.cov)[-1] <= SEED_MAX_SIGMA ** 2]
+        z = self.plane_z[KIND_OBJECT]
+        return np.array([[x, y, z] for x, y in pts]).reshape(-1, 3)
+
+    def _remember_centres(self, frame: Frame, dets, ids) -> None:
+        """Each joined object view's centre on its mid-height, from the image alone (the
+        view's centroid, undistorted: colour.object_centre); a cut view joins a track but
+        does not move it, nor its centre. The estimate is no centre: it is cast onto the
+        table plane, centimetres beyond the object, and the observation model's bias of a
+        cell is coarser than a view's."""
+        for d, e in zip(dets, ids):
+            if e <= 0 or d.cut_by_border or d.kind != KIND_OBJECT:
+                continue
+            uv = undistort_pixels(d.centroid_px, frame.intrinsics, self.lens_k1)[0]
+            c = C.object_centre(uv, frame.intrinsics, frame.camera_position, frame.camera_rotation,
+                                self.plane_z[KIND_OBJECT], self.shapes[KIND_OBJECT])
+            if c is not None:
+                self._centres[int(e)] = c
+
     def _colour(self, frame: Frame, held, held_points, model, cast_z, released_points=()) -> list:
         """The colour segmenter's regions measured as the labels', then associated
         (association.py); the regions of the hands' objects are left out."""
@@ -140,7 +172,7 @@ class Perception:
             raise ValueError("the colour segmenter needs an RGB image")
         seg = C.segment(frame.rgb, frame.intrinsics, frame.camera_position, frame.camera_rotation, self.plane_z,
                         self.shapes, self.palette, self.gates, held_points, self.containers_xy,
-                        released_points)
+                        released_points, self.tracked_points())
         n = len(seg.kinds)
         if n == 0:
             return []
@@ -159,6 +191,7 @@ class Perception:
         # the beliefs the robot grasped (Associator.grasped): those tracks are no candidates
         ids = self.associator.associate(free, self.associator.held, model, frame.camera_position,
                                         frame.fixation_point, self.noise_factor, frame.t)
+        self._remember_centres(frame, free, ids)
         out = fixed + [dataclasses.replace(d, entity_id=int(e)) for d, e in zip(free, ids) if e > 0]
         return sorted(out, key=lambda d: d.entity_id)
 

@@ -72,6 +72,21 @@ def distort_pixels(pixels_uv, intr: Intrinsics, k1: float):
     return np.column_stack([xn * f * intr.fx + intr.cx, yn * f * intr.fy + intr.cy])
 
 
+def undistort_pixels(pixels_uv, intr: Intrinsics, k1: float, iterations: int = 20):
+    """The inverse of ``distort_pixels``: x = x_d / (1 + k1 r(x)^2) by fixed-point
+    iteration (it contracts for |k1| r^2 well under 1, the eye camera's field)."""
+    uv = np.atleast_2d(np.asarray(pixels_uv, dtype=float))
+    if k1 == 0.0:
+        return uv.copy()
+    xd = (uv[:, 0] - intr.cx) / intr.fx
+    yd = (uv[:, 1] - intr.cy) / intr.fy
+    xn, yn = xd.copy(), yd.copy()
+    for _ in range(iterations):
+        f = 1.0 + k1 * (xn * xn + yn * yn)
+        xn, yn = xd / f, yd / f
+    return np.column_stack([xn * intr.fx + intr.cx, yn * intr.fy + intr.cy])
+
+
 def project_points(points_xyz, intr: Intrinsics, cam_pos, cam_rot):
     """Pixel coordinates (N, 2) and depths (N,) of world points (inverse of the above)."""
     p = (np.atleast_2d(np.asarray(points_xyz, dtype=float)) - np.asarray(cam_pos)) @ np.asarray(cam_rot)
