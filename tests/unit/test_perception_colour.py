@@ -20,6 +20,7 @@ from perception.association import (
 )
 from perception.core import Frame, Perception
 from perception.estimate import Detection
+from perception.lens import distort_pixels, pixel_rays_to_plane, undistort_pixels
 
 
 @pytest.fixture(scope="module")
@@ -118,6 +119,32 @@ def test_a_merged_blob_is_split_by_the_tracks_of_the_objects_it_holds(world):
         assert px < 1.0 and abs(c.pixel_count - truth[tid].pixel_count) <= 0.01 * truth[tid].pixel_count
         assert c.entity_id == first[tid], "an identity switch"
         assert c.cut_by_border == truth[tid].cut_by_border and c.behind_entity == truth[tid].behind_entity
+
+
+def test_a_views_centre_is_the_object_whose_silhouette_has_its_centroid(world):
+    """C.object_centre, the tracks' seeds: the labels' centroids of full views (lens
+    distortion undone: lens.undistort_pixels) give each object's true centre to a
+    millimetre or two, where the plain cast of the centroid onto the object's mid-height
+    lies several millimetres beyond it (the top of the cylinder, seen from above)."""
+    w = world
+    objs = look(w, (0.26, 0.0), [(0.26, 0.10), (0.30, -0.04), (0.22, -0.12)])
+    f = w.capture(with_noise=False)
+    p = Perception()
+    z, outline = p.plane_z[KIND_OBJECT], p.shapes[KIND_OBJECT]
+    full = [d for d in f.detections if d.entity_id in objs and not (d.cut_by_border or d.behind_entity)]
+    assert len(full) == 3, "not three full views: not this test"
+    plain = []
+    for d in full:
+        uv = undistort_pixels(d.centroid_px, f.intrinsics, w.conditions.lens_k1)[0]
+        assert np.allclose(distort_pixels(uv, f.intrinsics, w.conditions.lens_k1)[0], d.centroid_px, atol=1e-6)
+        c = C.object_centre(uv, f.intrinsics, f.camera_position, f.camera_rotation, z, outline)
+        true = w.true_xyz(d.entity_id)[:2]
+        cast, _ = pixel_rays_to_plane(uv, f.intrinsics, f.camera_position, f.camera_rotation, z)
+        plain.append(np.hypot(*(cast[0, :2] - true)))
+        print(f"entity {d.entity_id}: centre {np.hypot(*(c - true)) * 1000:.2f} mm off, plain cast "
+              f"{plain[-1] * 1000:.2f} mm")
+        assert np.hypot(*(c - true)) < 0.002
+    assert max(plain) > 0.002                  # the control: the plain cast is no centre
 
 
 def _disc(shape, centre, r):
