@@ -242,3 +242,28 @@ def test_a_detection_is_matched_to_the_placement_nearest_both_ways_within_the_ga
     assert calibrate.match_placements([far], placed[1:2], 0, uv[1:2]) == ([], 1)
     assert calibrate.match_placements([far], placed[1:2], 0, uv[1:2], gate_px=30.0)[0][0][0] == 0
     assert calibrate.match_placements([near], placed, KIND_CONTAINER, uv) == ([], 0)
+
+
+_NO_PYBULLET = """
+import sys
+class NoPybullet:                  # a robot's machine without the simulator
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] == "pybullet":
+            raise ImportError("pybullet is not installed here")
+sys.meta_path.insert(0, NoPybullet())
+from gaze_offline import calibrate
+rc = calibrate.main(sys.argv[1:])
+assert "pybullet" not in sys.modules
+sys.exit(rc)
+"""
+
+
+def test_fitting_from_a_bag_needs_no_simulator(sim, tmp_path):
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-c", _NO_PYBULLET, "--from-bag", str(sim / "bag"), "--seed", SEED,
+                           "--kind", "object", "--out", str(tmp_path / "bag.json"),
+                           "--samples-out", str(tmp_path / "bag.npz")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    _assert_same_samples(_samples(sim / "direct.npz"), _samples(tmp_path / "bag.npz"))

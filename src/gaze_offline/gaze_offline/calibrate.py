@@ -88,6 +88,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -100,8 +101,10 @@ from gaze_common.vocabulary import (
     KIND_OBJECT,
     condition_range,
 )
-from gaze_sim.camera import project_points
-from gaze_sim.world import (
+
+# the world's geometry from gaze_sim.scene (no pybullet): --from-bag needs no simulator;
+# TableWorld is imported where a simulator run makes one (run_calibration)
+from gaze_sim.scene import (
     CONTAINER_SIZE,
     CONTAINER_XY,
     OBJECT_HEIGHT,
@@ -111,8 +114,11 @@ from gaze_sim.world import (
     TABLE_X,
     TABLE_Y,
     TABLE_Z,
-    TableWorld,
 )
+from perception.lens import project_points
+
+if TYPE_CHECKING:
+    from gaze_sim.world import TableWorld
 
 DEFAULT_SEED = 1
 #: where the shipped models live in the source tree (gaze_common/data, see its README)
@@ -389,7 +395,10 @@ def run_calibration(seed: int = DEFAULT_SEED, design: CalibrationDesign | None =
     container = kind == KIND_CONTAINER
     design = design or CalibrationDesign()
     own_world = world is None
-    w = world or TableWorld()
+    if world is None:
+        from gaze_sim.world import TableWorld
+        world = TableWorld()
+    w = world
     report = RunReport()
     rows = []
     t0 = time.perf_counter()
