@@ -262,8 +262,9 @@ def test_fitting_from_a_bag_needs_no_simulator(sim, tmp_path):
     import subprocess
     import sys
     proc = subprocess.run([sys.executable, "-c", _NO_PYBULLET, "--from-bag", str(sim / "bag"), "--seed", SEED,
-                           "--kind", "object", "--out", str(tmp_path / "bag.json"),
+                           "--out", str(tmp_path / "bag.json"),
                            "--samples-out", str(tmp_path / "bag.npz")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    _assert_same_samples(_samples(sim / "direct.npz"), _samples(tmp_path / "bag.npz"))
+    for suffix in ("", "_container"):
+        _assert_same_samples(_samples(sim / f"direct{suffix}.npz"), _samples(tmp_path / f"bag{suffix}.npz"))
