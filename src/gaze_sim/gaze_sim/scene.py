@@ -339,14 +339,7 @@ class OptionSequencer(OptionRule):
 
     # ---- the options -----------------------------------------------------------------
     def _move_to_object(self, target, entity_id):
-        w = self.world
-        ent = entity_id or w.nearest_entity(target[:2], "object")
-        z = w.hover_z
-        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_object))
-        yield from self._wait(self._phase(self.timing.move_settle))
-        off = self._judge(ent, z) if ent else None
-        ok, why = self._verdict("object", off)
-        return self._outcome(ok, why, np.nan if off is None else off, ent)
+        return self._move_over(target, entity_id, "object", self.world.hover_z, self.timing.move_to_object)
 
     def _move_to_table(self, _target, _entity_id):
         w = self.world
@@ -358,13 +351,17 @@ class OptionSequencer(OptionRule):
         return self._outcome(ok, "over the table" if ok else self.TABLE_POSE_MISS.format(cm=off * 100), off)
 
     def _move_to_container(self, target, entity_id):
-        w = self.world
-        ent = entity_id or w.nearest_entity(target[:2], "container")
-        z = w.container_hover_z
-        yield from self._move((target[0], target[1], z), self._phase(self.timing.move_to_container))
+        return self._move_over(target, entity_id, "container", self.world.container_hover_z,
+                               self.timing.move_to_container)
+
+    def _move_over(self, target, entity_id, what: str, z: float, duration: float):
+        """moveToObject / moveToContainer: to the target at hover height ``z``, settle,
+        judged against the real entity (the nearest of its kind if none was named)."""
+        ent = entity_id or self.world.nearest_entity(target[:2], what)
+        yield from self._move((target[0], target[1], z), self._phase(duration))
         yield from self._wait(self._phase(self.timing.move_settle))
         off = self._judge(ent, z) if ent else None
-        ok, why = self._verdict("container", off)
+        ok, why = self._verdict(what, off)
         return self._outcome(ok, why, np.nan if off is None else off, ent)
 
     def _grasp(self, target, entity_id):
