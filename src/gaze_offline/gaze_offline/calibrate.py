@@ -115,7 +115,7 @@ from gaze_sim.scene import (
     TABLE_Y,
     TABLE_Z,
 )
-from perception.lens import project_points
+from perception.lens import distort_pixels, project_points, rotation_of_quaternion
 
 if TYPE_CHECKING:
     from gaze_sim.world import TableWorld
@@ -497,12 +497,11 @@ def placement_pixels(placements, intr, lens_k1: float, cam_pos, cam_rot, plane_z
     the image, through the perception's own lens model (the pinhole projection, then the
     radial distortion ``lens_k1``: what ``estimate.measure`` does to a silhouette's
     centroid), and whether it is in front of the camera."""
-    from perception import lens
     if not placements:
         return np.zeros((0, 2)), np.zeros(0, bool)
     pts = np.array([[p.xy[0], p.xy[1], plane_z[p.kind]] for p in placements], float)
-    uv, depth = lens.project_points(pts, intr, cam_pos, cam_rot)
-    return lens.distort_pixels(uv, intr, lens_k1), depth > 0.0
+    uv, depth = project_points(pts, intr, cam_pos, cam_rot)
+    return distort_pixels(uv, intr, lens_k1), depth > 0.0
 
 
 def match_placements(detections, placements, kind: int, placement_uv, gate_px: float = DEFAULT_MATCH_GATE_PX):
@@ -547,7 +546,6 @@ def samples_from_bag(frames, seed: int = DEFAULT_SEED, holdout: float = Calibrat
     simulator run makes them (sample_row; held_out_fixation of the fixation's index).
     The frames of a fixation are numbered in stamp order among those with ``kind``."""
     from perception.core import Frame, Perception
-    from perception.lens import rotation_of_quaternion
     perception = Perception(segmenter=segmenter)
     perception.start_trial(0, depth_plane, 1.0, 0.0)
     fixed_containers = perception.containers_xy.copy()

@@ -262,17 +262,6 @@ def _points(value, dim, where):
 # ----------------------------------------------------------------------------
 # Reading
 # ----------------------------------------------------------------------------
-def _topics(path) -> dict:
-    from mcap.reader import make_reader
-    with open(path, "rb") as fh:
-        summary = make_reader(fh).get_summary()
-    if summary is None:
-        raise CalibrationBagError(f"bag {path} has no summary section (a recording cut short?)")
-    counts = summary.statistics.channel_message_counts if summary.statistics else {}
-    return {ch.topic: (summary.schemas[ch.schema_id].name if ch.schema_id in summary.schemas else "?",
-                       counts.get(cid, 0)) for cid, ch in summary.channels.items()}
-
-
 def _messages(path, topics):
     from mcap_ros2.reader import read_ros2_messages
     for m in read_ros2_messages(str(path), topics=list(topics)):
@@ -296,15 +285,13 @@ class BagReader:
     every frame is checked before anything is fitted), then the images one by one."""
 
     def __init__(self, bag, segmenter: str = "labels", placements_file=None):
-        from ros2lite.bag_cli import mcap_path
+        from ros2lite.bag_cli import mcap_path, summary
         try:
             self.path = mcap_path(str(bag))
         except FileNotFoundError as err:
             raise CalibrationBagError(str(err)) from err
         try:
-            topics = _topics(self.path)
-        except CalibrationBagError:
-            raise
+            topics = {t: (ty, n) for t, (ty, n, _qos) in summary(self.path)[1].items()}
         except Exception as err:       # noqa: BLE001  (mcap's own errors: not an MCAP file, truncated)
             raise CalibrationBagError(f"bag {self.path} cannot be read as MCAP: {err}") from err
         self.image_topic = LABELS if segmenter == "labels" else IMAGE
