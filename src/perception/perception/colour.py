@@ -353,14 +353,21 @@ def _tracked_silhouettes(points, shape, intr, cam_pos, cam_rot, outline):
     ``points`` (N, 3); none for one behind the camera or wholly out of the image."""
     out = []
     for centre in np.asarray(points, float).reshape(-1, 3):
-        uv, depth = project_points(centre + outline, intr, cam_pos, cam_rot)
-        if not (depth > 0).all():
-            continue
-        mask = np.zeros(shape, np.uint8)
-        cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, lineType=cv2.LINE_8, shift=4)
-        if mask.any():
-            out.append((float(np.linalg.norm(centre - cam_pos)), mask > 0))
+        mask = _silhouette(centre + outline, shape, intr, cam_pos, cam_rot)
+        if mask is not None and mask.any():
+            out.append((float(np.linalg.norm(centre - cam_pos)), mask))
     return out
+
+
+def _silhouette(pts, shape, intr, cam_pos, cam_rot):
+    """(H, W) bool: the convex hull of points ``pts`` (N, 3) in the image, None when one is
+    behind the camera."""
+    uv, depth = project_points(pts, intr, cam_pos, cam_rot)
+    if not (depth > 0).all():
+        return None
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, lineType=cv2.LINE_8, shift=4)
+    return mask > 0
 
 
 def _held_silhouettes(held_points, shape, intr, cam_pos, cam_rot, outline, down_to=None):
@@ -372,12 +379,9 @@ def _held_silhouettes(held_points, shape, intr, cam_pos, cam_rot, outline, down_
         pts = centre + outline
         if down_to is not None:
             pts = np.vstack([pts, pts + np.array([0.0, 0.0, min(0.0, down_to - centre[2])])])
-        uv, depth = project_points(pts, intr, cam_pos, cam_rot)
-        if not (depth > 0).all():
-            continue
-        mask = np.zeros(shape, np.uint8)
-        cv2.fillConvexPoly(mask, cv2.convexHull(np.round(uv * 16).astype(np.int32)), 1, lineType=cv2.LINE_8, shift=4)
-        out.append(mask > 0)
+        mask = _silhouette(pts, shape, intr, cam_pos, cam_rot)
+        if mask is not None:
+            out.append(mask)
     return out
 
 
