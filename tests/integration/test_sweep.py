@@ -9,13 +9,14 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import psutil
 import pytest
 
 from gaze_common.numerics import X86_64_PINS, pins
 from gaze_experiments.sweep import read_results
-from procs import INSTALL
+from procs import INSTALL, start_python
 from proctree import Watch, data_rows
 
 pytestmark = pytest.mark.slow
@@ -139,3 +140,37 @@ def test_sweep_is_crash_safe_and_resumes(tmp_path):
         assert not left, (f"/dev/shm leftovers of the {run} (file: processes that mapped it): {left}; "
                           f"agent logs: {notes}")
     print(f"killed at {kill_time:.1f} s with {k} rows; whole test {time.monotonic() - t0:.1f} s")
+
+
+def test_a_worker_leaves_a_busy_domain_untouched(tmp_path):
+    """A node already in the worker's domain is another graph: the worker goes on to the next
+    domain, and none of its nodes ever joins the busy one (they start gated, loading their
+    modules while the worker looks, and the gate of a busy domain sends them home)."""
+    busy = _domain(121)
+    out = tmp_path / "results.csv"
+    watcher = start_python(Path(__file__).parent / "peers" / "domain_watcher.py", tmp_path, "watcher",
+                           env=dict(os.environ, ROS_DOMAIN_ID=str(busy)))
+    try:
+        deadline = time.monotonic() + 30
+        while "up" not in watcher.output() and watcher.alive() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert "up" in watcher.output(), watcher.output()
+        argv = [str(SWEEP), "--out", str(out), "--trials", "1", "--strategies", "random", "--length", "5",
+                "--jobs", "1", "--domain-base", str(busy), "--logs", str(tmp_path / "logs")]
+        run = subprocess.run(argv, capture_output=True, text=True, timeout=150)
+        assert run.returncode == 0, run.stderr
+    finally:
+        code, _ = watcher.stop(timeout=10)
+    assert code == 0, watcher.output()
+    assert f"domain {busy} has nodes ['domain_watcher']" in run.stderr, run.stderr
+    rows = read_results(out).rows
+    assert len(rows) == 1 and rows[0]["domain"] != busy, rows
+    seen = watcher.output().split("\n", 1)[1].split()
+    # the worker's own trial client looked into the domain (which shows the watcher sees
+    # a newcomer); no node of its graph joined it
+    assert "sweep_worker_0" in seen, seen
+    joined = [n for n in seen if n != "sweep_worker_0"]
+    assert joined == [], f"nodes joined the busy domain {busy}: {joined}"
+    # the gated processes of the busy domain exited 0 without a traceback
+    first = (tmp_path / "logs" / "w0").glob("*.log")
+    assert not any("Traceback" in f.read_text(errors="replace") for f in first)

@@ -21,6 +21,9 @@ from gaze_common.ros_env import ensure_localhost
 def run_node(node_factory, args=None, spin_period=0.05):
     """Create the node(s) returned by ``node_factory()`` and spin until shutdown.
 
+    A process started gated (:mod:`gaze_common.start_gate`) waits for its gate before
+    ``rclpy.init``, and exits 0 without joining the graph if the gate closes.
+
     ``node_factory`` may return one node or a list of nodes (composed in one
     process on one executor, as in ros2/examples' composed.py). Returns the
     process exit code.
@@ -31,6 +34,12 @@ def run_node(node_factory, args=None, spin_period=0.05):
     from rclpy.executors import ExternalShutdownException
 
     if early_stop.requested():       # a SIGINT while the node's modules loaded: a stop
+        return 0
+    from gaze_common import start_gate
+    try:
+        if not start_gate.passed():  # a sweep worker's gate closed: never join the graph
+            return 0
+    except KeyboardInterrupt:
         return 0
     try:
         rclpy.init(args=args)

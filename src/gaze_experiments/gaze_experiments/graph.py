@@ -76,6 +76,16 @@ def main(args=None):
     from gaze_common.rosnode import run_node
     argv = list(sys.argv if args is None else args)
     own = parse_args(remove_ros_args(argv)[1:])
+    # The nodes' modules (numpy, pybullet) load before run_node: a gated start
+    # (gaze_common.start_gate) waits for its gate with them loaded.
+    from gaze_common import early_stop
+    try:
+        for _, module, _, _ in NODES + ((PERCEPTION,) if PERCEPTION[0] in own else ()):
+            importlib.import_module(module)
+    except BaseException:
+        if early_stop.requested():   # a SIGINT while they loaded (early_stop.entry's rule)
+            return 0
+        raise
     return run_node(lambda: make_nodes(own), argv)
 
 

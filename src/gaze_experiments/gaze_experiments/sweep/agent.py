@@ -9,8 +9,9 @@ reads trial requests as JSON lines on stdin and answers with JSON lines (ready,
 progress, result, error, restarted, busy) on stdout; its own output
 goes to its log. Whoever starts it (the local supervisor, or a Ray actor on another
 machine) gives it a ROS domain in ROS_DOMAIN_ID; it claims that domain on this
-machine (gaze_experiments.sweep.domains) and checks it is empty before it starts a
-node. Between trials the simulator is reset, no process restarted; a node that died
+machine (gaze_experiments.sweep.domains) and checks it is empty before a node of its
+own joins it: the nodes start gated (gaze_common.start_gate), loading their modules
+while it looks, and join once it is found empty (a busy domain sends them home). Between trials the simulator is reset, no process restarted; a node that died
 is restarted (the whole graph if it was the simulator, whose trial ids start again,
 or the composed process) once the dead nodes have left the ROS graph, and the trial
 it spoiled is reported as an error, to be run again.
@@ -32,6 +33,7 @@ import sys
 import time
 from pathlib import Path
 
+from gaze_common import start_gate
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
 from gaze_common.numerics import describe
 from gaze_experiments.conditions import make_conditions
@@ -81,6 +83,7 @@ class Graph:
         self.compose = options.compose      # the five nodes in one process (gaze_experiments.graph)
         self.procs = {}
         self.logs = {}
+        self.gates = {}             # name -> start_gate.Gate of a process started gated
         self.shm = set()            # Fast DDS files its nodes mapped, reaped once they are gone
 
     def note_shm(self):
@@ -147,17 +150,34 @@ class Graph:
         files += [a for f in self.options.params_files for a in ("--params-file", f)]   # after: they win
         return pdeathsig_prefix("TERM") + ["ros2run", pkg, exe, "--ros-args", *files, *ros_args]
 
-    def start(self, name):
+    def start(self, name, gated=False):
+        """Start process ``name``; ``gated``, it loads its modules and waits for
+        :meth:`open_gates` before it joins the ROS graph (gaze_common.start_gate)."""
         log = open(self.logdir / f"{name}.log", "ab")
-        self.procs[name] = subprocess.Popen(self.argv(name), stdin=subprocess.DEVNULL, stdout=log,
-                                            stderr=subprocess.STDOUT, close_fds=True)
+        gate = start_gate.Gate() if gated else None
+        try:
+            self.procs[name] = subprocess.Popen(
+                self.argv(name), stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                close_fds=True, pass_fds=(gate.read_fd,) if gate else (),
+                env=gate.child_env() if gate else None)
+        finally:
+            if gate:
+                gate.started()
+        if gate:
+            self.gates[name] = gate
         if name in self.logs:
             self.logs[name].close()
         self.logs[name] = log
 
-    def start_all(self):
+    def start_all(self, gated=False):
         for name in self.names():
-            self.start(name)
+            self.start(name, gated)
+
+    def open_gates(self):
+        """Let the processes started gated join the graph."""
+        for gate in self.gates.values():
+            gate.open()
+        self.gates.clear()
 
     def dead(self):
         return [n for n, p in self.procs.items() if p.poll() is not None]
@@ -169,6 +189,10 @@ class Graph:
         """SIGINT ``names`` (all), SIGKILL those still running after ``timeout`` s, then
         reap the Fast DDS files a killed node leaves."""
         names = list(self.procs) if names is None else list(names)
+        for n in names:              # a gated process goes home without joining the graph
+            gate = self.gates.pop(n, None)
+            if gate:
+                gate.close()
         self.note_shm()
         for n in names:
             p = self.procs[n]
@@ -231,6 +255,24 @@ def agent_main(config):
         emit(ev="busy", nodes=[], reason=f"domain {domain} is claimed by another sweep agent on this machine")
         return 3
 
+    # The graph's processes load their modules while this one looks into the domain;
+    # they join it only once it is found empty (their gates open below).
+    graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"),
+                  GraphOptions.from_config(config))
+    try:
+        graph.start_all(gated=True)
+        return _serve(config, domain, graph, emit, parent_gone, stopping)
+    except AgentStop:        # a signal before _serve's own clean-up took over
+        return 0 if stopping["sig"] in (None, signal.SIGTERM, signal.SIGINT) else 1
+    finally:
+        for s in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+            signal.signal(s, lambda *_: None)
+        graph.stop()     # the gated ones go home; after _serve's own stop there is nothing left
+
+
+def _serve(config, domain, graph, emit, parent_gone, stopping):
+    """agent_main's part from rclpy's start on: the domain looked into, the gates opened,
+    trials served until the runner quits or dies."""
     from gaze_common.ros_env import ensure_localhost
     ensure_localhost()
     import rclpy
@@ -244,8 +286,6 @@ def agent_main(config):
         score_row,
     )
 
-    graph = Graph(config["logdir"], config["rtf"], config["lockstep"], config.get("hold_timeout"),
-                  GraphOptions.from_config(config))
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     client = TrialClient(name=f"sweep_worker_{config['index']}")
     executor = SingleThreadedExecutor()
@@ -260,7 +300,7 @@ def agent_main(config):
         if others:
             emit(ev="busy", nodes=others, reason=f"domain {domain} has nodes {others}")
             return 3
-        graph.start_all()
+        graph.open_gates()
         client.wait_for_graph(timeout=90.0)
         graph.note_shm()
         emit(ev="ready", pids=graph.pids(), machine=describe())
