@@ -12,9 +12,10 @@ machine) gives it a ROS domain in ROS_DOMAIN_ID; it claims that domain on this
 machine (gaze_experiments.sweep.domains) and checks it is empty before a node of its
 own joins it: the nodes start gated (gaze_common.start_gate), loading their modules
 while it looks, and join once it is found empty (a busy domain sends them home).
-Between trials the simulator is reset, no process restarted; a node that died is restarted (the whole graph if it was the simulator, whose trial ids start again,
-or the composed process) once the dead nodes have left the ROS graph, and the trial
-it spoiled is reported as an error, to be run again.
+Between trials the simulator is reset, no process restarted; a node that died is
+restarted (the whole graph if it was the simulator, whose trial ids start again, or the
+composed process) once the dead nodes have left the ROS graph, and the trial it spoiled
+is reported as an error, to be run again.
 
 It stops its nodes (SIGINT, then SIGKILL by PID) when its parent dies (it runs under
 ``setpriv --pdeathsig TERM``), on SIGTERM/SIGINT, or when stdin closes; the nodes
