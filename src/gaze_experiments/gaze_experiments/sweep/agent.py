@@ -289,7 +289,13 @@ def _serve(config, domain, graph, emit, parent_gone, stopping):
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     client = TrialClient(name=f"sweep_worker_{config['index']}")
-    executor = SingleThreadedExecutor()
+    # The client spins on the graph's kind of executor: on SingleThreadedExecutor, which
+    # rebuilds its wait set at every wake-up, it took three quarters of its CPU there.
+    if graph.options.executor == "events":
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    else:
+        executor = SingleThreadedExecutor()
     executor.add_node(client)
     stdin_fd = sys.stdin.fileno()
     inbuf = b""
