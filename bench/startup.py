@@ -11,9 +11,19 @@ the strategy registry (gaze_common.strategy_registry), which every node that che
   startup.<exe>.visible_s.median    spawn to visible in the graph, median over the repeats
   startup.<exe>.visible_s.max       the same, the slowest
 
+With ``--worker`` it measures a sweep worker instead (gaze_experiments.sweep.local.Worker:
+the agent and its graph, as a sweep starts them), ``--repeat`` times per setting,
+alternating the settings (the baseline's five processes on SingleThreadedExecutor, and
+the composed lean graph on EventsExecutor):
+
+  startup.worker.<setting>.ready_s.median / .max   spawn to the agent's "ready" (its domain
+                                                   looked into, the graph up and matched)
+  startup.worker.<setting>.stop_s.median           "quit" to the agent's exit, graph stopped
+
 Run it loopback-only, on a domain of its own:
 
     ROS_DOMAIN_ID=93 unshare -n bash -c 'ip link set lo up; exec tools/run python bench/startup.py'
+    ROS_DOMAIN_ID=93 unshare -n bash -c 'ip link set lo up; exec tools/run python bench/startup.py --worker --domain-base 93'
 """
 import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
 
@@ -47,7 +57,12 @@ def emit(name, value, unit):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--worker", action="store_true", help="time a sweep worker's start and stop instead")
+    ap.add_argument("--domain-base", type=int, default=int(os.environ.get("ROS_DOMAIN_ID", "93") or 93),
+                    help="--worker: the workers' ROS domain")
     args = ap.parse_args()
+    if args.worker:
+        return workers(args.repeat, args.domain_base)
 
     t = time.perf_counter()
     strategy_registry._entries.cache_clear()
@@ -86,6 +101,42 @@ def main():
         executor.shutdown()
         probe.destroy_node()
         rclpy.try_shutdown()
+
+
+def workers(repeat, domain):
+    import select
+    import tempfile
+
+    from gaze_experiments.sweep.graph_options import GraphOptions
+    from gaze_experiments.sweep.local import Worker
+    settings = {"baseline": GraphOptions(),
+                "composed_events_lean": GraphOptions(executor="events", compose=True, lean=True)}
+    ready = {k: [] for k in settings}
+    stop = {k: [] for k in settings}
+    with tempfile.TemporaryDirectory(prefix="startup-worker-") as logdir:
+        for i in range(repeat):
+            for name, options in settings.items():
+                t0 = time.monotonic()
+                w = Worker(i, domain, logdir, 0.0, True, options=options)
+                try:
+                    while not w.ready:
+                        if w.dead or time.monotonic() - t0 > 120:
+                            sys.exit(f"worker of {name} not ready ({w.dead}); see {logdir}")
+                        select.select([w], [], [], 0.5)
+                        for ev in w.read_events():
+                            if ev.get("ev") == "ready":
+                                w.ready = True
+                            elif ev.get("ev") == "busy":
+                                sys.exit(f"domain {domain} is busy: {ev.get('reason')}")
+                    ready[name].append(time.monotonic() - t0)
+                finally:
+                    t1 = time.monotonic()
+                    w.stop()
+                    stop[name].append(time.monotonic() - t1)
+    for name in settings:
+        emit(f"startup.worker.{name}.ready_s.median", statistics.median(ready[name]), "s")
+        emit(f"startup.worker.{name}.ready_s.max", max(ready[name]), "s")
+        emit(f"startup.worker.{name}.stop_s.median", statistics.median(stop[name]), "s")
 
 
 if __name__ == "__main__":
