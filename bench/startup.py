@@ -23,7 +23,7 @@ the composed lean graph on EventsExecutor):
 Run it loopback-only, on a domain of its own:
 
     ROS_DOMAIN_ID=93 unshare -n bash -c 'ip link set lo up; exec tools/run python bench/startup.py'
-    ROS_DOMAIN_ID=93 unshare -n bash -c 'ip link set lo up; exec tools/run python bench/startup.py --worker --domain-base 93'
+    ROS_DOMAIN_ID=93 unshare -n bash -c 'ip link set lo up; exec tools/run python bench/startup.py --worker'
 """
 import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
 
