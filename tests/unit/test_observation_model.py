@@ -351,6 +351,12 @@ def test_error_mean_cov_cells_is_error_mean_cov_bit_for_bit(model, k):
     box = _constant_model([0.0, 0.004], 0.003, seed=1)
     box.edges["lateral"] = box.edges["lateral"] * 0.5             # other bins than the objects'
     two = ObservationModel.from_dict(model.to_dict()).with_kind_model(KIND_CONTAINER, box)
+    # the same relative bins as the objects' but other oculomotor ones (as the shipped
+    # models): one relative-cell pass serves both kinds
+    same_rel = _constant_model([0.0, 0.004], 0.003, seed=1)
+    same_rel.edges["lateral"], same_rel.edges["depth"] = model.edges["lateral"].copy(), model.edges["depth"].copy()
+    same_rel.edges["azimuth"] = model.edges["azimuth"] + 0.05
+    two_same = ObservationModel.from_dict(model.to_dict()).with_kind_model(KIND_CONTAINER, same_rel)
     rng = np.random.default_rng(4)
     r, n = 7, 60
     cam = CAMERA + rng.uniform(-0.02, 0.02, (r, 3))
@@ -358,7 +364,7 @@ def test_error_mean_cov_cells_is_error_mean_cov_bit_for_bit(model, k):
     loc = fix[:, None, :2] + rng.uniform(-0.2, 0.2, (r, n, 2))
     kinds = np.array([KIND_OBJECT, KIND_CONTAINER, KIND_OBJECT, KIND_OBJECT, KIND_CONTAINER, KIND_OBJECT,
                       KIND_CONTAINER])
-    for m, kk in ((model, None), (two, kinds)):
+    for m, kk in ((model, None), (two, kinds), (two_same, kinds), (two_same, kinds)):
         rel, table = m.error_mean_cov_cells(cam, fix, loc, k, kinds=kk)
         assert rel.shape == (r, n) and table.shape == (r, 5, 45)
         for i in range(r):

@@ -430,12 +430,19 @@ class ObservationModel:
             rel, cells = groups[0][0]._cells(az, el, depth, lateral)
             params = groups[0][0]._cov_table
         else:                   # each kind's bins, and its table beside the others'
-            rel = np.empty(lateral.shape, np.intp)
             cells = np.empty((len(az), N_RELATIVE), np.intp)
-            for g, (m, rows) in enumerate(groups):
-                rel[rows], cells[rows] = m._cells(az[rows], el[rows], depth[rows], lateral[rows])
-                cells[rows] += g * N_CELLS
-            params = np.concatenate([m._cov_table for m, _ in groups], axis=1)
+            same, params = _kinds_layout([m for m, _ in groups])
+            if same:
+                # the kinds share the relative bins (the shipped models do): every row's
+                # relative cells in one pass, only the oculomotor cell (one per row) by kind
+                rel = groups[0][0]._relative(depth, lateral)
+                for g, (m, rows) in enumerate(groups):
+                    cells[rows] = m._oculomotor(az[rows], el[rows]) + g * N_CELLS
+            else:
+                rel = np.empty(lateral.shape, np.intp)
+                for g, (m, rows) in enumerate(groups):
+                    rel[rows], cells[rows] = m._cells(az[rows], el[rows], depth[rows], lateral[rows])
+                    cells[rows] += g * N_CELLS
         p = params.take(cells, axis=1)                                   # (5, R, 45)
         table = np.empty((len(cells), 5, N_RELATIVE))
         table[:, 0], table[:, 1] = _to_robot(p[0], p[1], ux, uy)
@@ -449,12 +456,20 @@ class ObservationModel:
     def _cells(self, az, el, depth, lateral):
         """Relative cell (R, N) of each location and the row's 45 cells (R, 45), for
         :meth:`error_mean_cov_cells` (the bins of :meth:`_locate`)."""
-        ocu = (_bin_many(az, self.edges["azimuth"]) * N_ELEVATION
-               + _bin_many(el, self.edges["elevation"]))
+        return self._relative(depth, lateral), self._oculomotor(az, el)
+
+    def _relative(self, depth, lateral):
+        """Relative cell (R, N) of each location (:meth:`_cells`)."""
         rel = _bin_many(lateral, self.edges["lateral"])
         rel *= N_DEPTH
         rel += _bin_many(depth, self.edges["depth"])
-        return rel, ocu[:, None] * N_RELATIVE + np.arange(N_RELATIVE)
+        return rel
+
+    def _oculomotor(self, az, el):
+        """The 45 cells (R, 45) of each row's oculomotor state (:meth:`_cells`)."""
+        ocu = (_bin_many(az, self.edges["azimuth"]) * N_ELEVATION
+               + _bin_many(el, self.edges["elevation"]))
+        return ocu[:, None] * N_RELATIVE + _RELATIVE_CELLS
 
     # ---------------------------------------------------------------- likelihood
     def log_likelihood_parts(self, observation_xy, hypotheses_xy, camera_xyz, fixation_xyz,
@@ -767,6 +782,29 @@ def _check_plane(depth_plane):
     if depth_plane not in DEPTH_PLANES:
         raise ValueError(f"depth_plane must be one of {', '.join(DEPTH_PLANES)}, got {depth_plane!r}")
     return depth_plane
+
+
+_RELATIVE_CELLS = np.arange(N_RELATIVE)
+#: per tuple of kind models: whether they share the relative bins, and their parameter
+#: tables side by side (built once: a model's edges and table never change after its
+#: construction), for error_mean_cov_cells; bounded, a few models serve a process
+_LAYOUTS: dict = {}
+
+
+def _kinds_layout(models) -> tuple:
+    """(same relative edges, (5, 405 x len(models)) tables) of :meth:`ObservationModel.error_mean_cov_cells`'s
+    kind groups: when every model bins a location's offset from the fixation alike (lateral
+    and depth edges equal), one relative-cell pass serves them all."""
+    key = tuple(id(m) for m in models)
+    got = _LAYOUTS.get(key)
+    if got is None or any(a is not b for a, b in zip(got[0], models)):
+        if len(_LAYOUTS) > 64:
+            _LAYOUTS.clear()
+        same = all(np.array_equal(models[0].edges[e], m.edges[e])
+                   for m in models[1:] for e in ("lateral", "depth"))
+        got = _LAYOUTS[key] = (tuple(models), same,
+                               np.concatenate([m._cov_table for m in models], axis=1))
+    return got[1], got[2]
 
 
 def kind_groups(model, kinds) -> list:
