@@ -400,6 +400,33 @@ def test_posterior_exp_is_np_exp_bit_for_bit():
     assert (want[x < _EXP_ZERO] == 0.0).all() and (want[(x > -745.1) & (x < -740.0)] > 0.0).all()
 
 
+def test_posterior_exp_with_a_shift_is_np_exp_of_the_difference_bit_for_bit():
+    # eq. 3's weights subtract each row's shift in the exp pass: the numbers of x - shift, then exp
+    from gaze_controller.strategies.kernel import _exp
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-1500.0, 5.0, (6, 7, 300))
+    shift = rng.uniform(-20.0, 20.0, (6, 7, 1))
+    keep = x.copy()
+    got = _exp(x, np.empty_like(x), np.empty(x.shape, bool), shift=shift)
+    with np.errstate(under="ignore"):
+        want = np.exp(x - shift)
+    assert got.tobytes() == want.tobytes() and x.tobytes() == keep.tobytes()
+
+
+def test_optical_frames_are_optical_frame_number_for_number():
+    # fov_mask_many's frames, all fixations at once, must be fov_mask's own numbers
+    # (a vertical gaze, no horizontal direction, included)
+    from gaze_controller.search import _optical_frame, _optical_frames
+    rng = np.random.default_rng(6)
+    fixes = np.column_stack([rng.uniform(-0.5, 0.9, 300), rng.uniform(-0.9, 0.9, 300), rng.uniform(-0.1, 0.1, 300)])
+    fixes[7] = [CAMERA[0], CAMERA[1], 0.0]
+    _, axis, left, up = _optical_frames(CAMERA, fixes)
+    for p, f in enumerate(fixes):
+        _, a1, l1, u1 = _optical_frame(CAMERA, f)
+        assert tuple(float(c[p, 0]) for c in axis + left + up) == a1 + l1 + u1
+    assert (left[0][7, 0], left[1][7, 0]) == (0.0, 1.0)
+
+
 def test_exp_float32_option_is_off_by_default_and_close_when_on():
     # the changed-arithmetic option: never on unless asked for; when on, eq. 3's values
     # move only in the digits float32 cannot hold

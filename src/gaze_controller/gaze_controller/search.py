@@ -70,12 +70,31 @@ def fov_mask_many(camera_xyz, fixations_xyz, points_xyz, fov_h_deg: float,
                   fov_v_deg: float) -> np.ndarray:
     """(P, N) bool: row p is :func:`fov_mask` for fixation p, element for element the
     same arithmetic (each frame as fov_mask computes it, the points in one pass)."""
-    frames = [_optical_frame(camera_xyz, f) for f in np.asarray(fixations_xyz, dtype=float).reshape(-1, 3)]
-    if not frames:
+    fix = np.asarray(fixations_xyz, dtype=float).reshape(-1, 3)
+    if not len(fix):
         return np.zeros((0, np.asarray(points_xyz).reshape(-1, 3).shape[0]), dtype=bool)
-    cols = tuple(tuple(np.array([fr[i][j] for fr in frames])[:, None] for j in range(len(frames[0][i])))
-                 for i in range(4))
-    return _in_frustum(cols, np.asarray(points_xyz, dtype=float).reshape(1, -1, 3), fov_h_deg, fov_v_deg)
+    return _in_frustum(_optical_frames(camera_xyz, fix),
+                       np.asarray(points_xyz, dtype=float).reshape(1, -1, 3), fov_h_deg, fov_v_deg)
+
+
+def _optical_frames(camera_xyz, fixations_xyz) -> tuple:
+    """:func:`_optical_frame` of P fixations (P, 3) as (P, 1) columns, element for element
+    its arithmetic (the same operations in the same order; its ``math.hypot`` too, which
+    rounds differently from ``np.hypot``), in a few array operations instead of a Python
+    loop per fixation."""
+    c = np.asarray(camera_xyz, dtype=float).reshape(3)
+    d = fixations_xyz - c                                   # (P, 3)
+    fx, fy, fz = d[:, 0:1], d[:, 1:2], d[:, 2:3]
+    n = np.sqrt(fx * fx + fy * fy + fz * fz)
+    fx, fy, fz = fx / n, fy / n, fz / n                     # optical axis
+    h = np.array([math.hypot(a, b) for a, b in zip(fx[:, 0].tolist(), fy[:, 0].tolist())])[:, None]
+    ok = h > 1e-9
+    safe = np.where(ok, h, 1.0)
+    lx = np.where(ok, -fy / safe, 0.0)                      # left = z x axis, no roll
+    ly = np.where(ok, fx / safe, 1.0)
+    ux, uy, uz = -fz * ly, fz * lx, fx * ly - fy * lx       # up = axis x left
+    cx, cy, cz = (float(v) for v in c)
+    return (cx, cy, cz), (fx, fy, fz), (lx, ly), (ux, uy, uz)
 
 
 def make_in_view(camera_xyz, fov_h_deg: float = 60.0, fov_v_deg: float = 40.0,
