@@ -342,6 +342,32 @@ def test_posterior_underflow_rows_are_redone():
     assert out[0, 0, 1] == pytest.approx(1.0, abs=1e-12)
 
 
+def test_posterior_underflow_rows_are_redone_with_a_shift_array_too():
+    # eq. 3's rows shifted in the exp pass (ll left as it is): the numbers of shifting first
+    rng = np.random.default_rng(8)
+    x = rng.normal(0.0, 0.01, (3, 50, 2))
+    ll = rng.uniform(-60.0, 0.0, (3, 4, 50))
+    shift = rng.uniform(-5.0, 5.0, (3, 4, 1))
+    shift[1, 2] = 2000.0                                     # a row that underflows
+    keep = ll.copy()
+    got = RewardBasedStrategy._posterior_mass(ll, x, [0.006, 0.01], shifted=shift)
+    want = RewardBasedStrategy._posterior_mass(keep - shift, x, [0.006, 0.01], shifted=True)
+    assert got.tobytes() == want.tobytes() and ll.tobytes() == keep.tobytes()
+    assert np.isfinite(got).all()
+
+
+def test_scene_means_are_each_beliefs_weighted_mean_bit_for_bit():
+    # the stacked matmul of the scene's means must be w @ g's numbers, belief by belief
+    from gaze_controller.strategies import _Scene
+    rng = np.random.default_rng(9)
+    for n in (1, 7, 200, 513):
+        beliefs = [EntityBelief(i + 1, KIND_OBJECT, cloud((0.3, 0.1 * i), 0.01, n=n, seed=i),
+                                rng.uniform(0.5, 1.5, n)) for i in range(9)]
+        sc = _Scene(ctx(beliefs, []), 0.0)
+        want = np.array([(b.weights / b.weights.sum()) @ b.particles for b in beliefs])
+        assert sc.means.tobytes() == want.tobytes()
+
+
 def test_runs_with_gaze_common_observation_model():
     om = pytest.importorskip("gaze_common.observation_model")
     rng = np.random.default_rng(0)

@@ -84,17 +84,18 @@ def _augmented(x) -> np.ndarray:
     return np.concatenate([x, (x * x).sum(-1, keepdims=True)], axis=-1)
 
 
-def _all_weights(beliefs, g) -> list:
+def _all_weights(beliefs, g):
     """Every belief's normalised weights (:func:`~gaze_controller.strategies.api._weights`,
     the same numbers): one pass over all of them when they are alike (weights given,
-    as many particles each, a positive finite sum each), else belief by belief."""
+    as many particles each, a positive finite sum each; an (E, N) array, row e belief e's),
+    else belief by belief (a list)."""
     n = {len(x) for x in g}
     if len(n) == 1 and all(b.weights is not None for b in beliefs):
         w = np.array([b.weights for b in beliefs], dtype=float)
         if w.shape == (len(beliefs), n.pop()):
             total = w.sum(axis=1)
             if np.isfinite(total).all() and (total > 0.0).all():
-                return list(w / total[:, None])
+                return w / total[:, None]            # (E, N): row e is belief e's
     return [_weights(b) for b in beliefs]
 
 
@@ -107,7 +108,11 @@ class _Scene:
         self.index = {e: i for i, e in enumerate(self.ids)}
         self.g = [np.asarray(b.particles, dtype=float).reshape(-1, 2) for b in self.beliefs]
         self.w = _all_weights(self.beliefs, self.g)
-        self.means = np.array([w @ g for w, g in zip(self.w, self.g)]).reshape(-1, 2)
+        if len(self.g) > 1 and isinstance(self.w, np.ndarray):
+            # one stacked matmul: each (1, N) @ (N, 2) is the same BLAS call as w @ g
+            self.means = np.matmul(self.w[:, None, :], np.array(self.g))[:, 0, :]
+        else:
+            self.means = np.array([w @ g for w, g in zip(self.w, self.g)]).reshape(-1, 2)
         self.fixations = np.column_stack([self.means, np.full(len(self.ids), table_z)])
         self.cache = {}
         self.targ, self.pairs = [], np.zeros((0, 2), dtype=np.int64)
@@ -219,17 +224,26 @@ class ImaginedObservations:
         fix = fixations[pp]                          # (K, 3)
         xw = xc if post is None else xc + post       # the particles of the within test
         if context.camera_for_fixation is None:
-            cam = np.broadcast_to(np.asarray(context.camera_xyz, dtype=float), (kk, 3))
+            cam = np.empty((kk, 3))                  # (a broadcast view costs more to make)
+            cam[:] = np.asarray(context.camera_xyz, dtype=float)
         else:
             cam = np.array([context.camera_for_fixation(f) for f in fix], dtype=float)
 
-        # particles g_j by weight, one inverse-CDF search per target entity
+        # particles g_j by weight, one inverse-CDF search per target entity: the pairs
+        # ordered by target, each target's draws of all its pairs in one search
         u = rng.random((kk, m))
         cdf = np.cumsum(wt, axis=1)                  # (n_t, N), row by row
         scaled = u * cdf[tt, -1][:, None]
+        by_target = np.argsort(tt, kind="stable")
+        ends = np.cumsum(np.bincount(tt, minlength=n_t)).tolist()
+        j_sorted = np.empty((kk, m), dtype=np.int64)
+        start = 0
+        for t, end in enumerate(ends):
+            if end > start:
+                j_sorted[start:end] = cdf[t].searchsorted(scaled[by_target[start:end]], side="right")
+            start = end
         j = np.empty((kk, m), dtype=np.int64)
-        for r in range(kk):
-            j[r] = cdf[tt[r]].searchsorted(scaled[r], side="right")
+        j[by_target] = j_sorted
         np.minimum(j, n_max - 1, out=j)
 
         pair_kind = (np.zeros(kk, np.int64) if kinds is None
@@ -366,12 +380,12 @@ class ImaginedObservations:
         if shifted is False:
             ll -= ll.max(axis=2, keepdims=True)
         elif shifted is not True:
-            shift = np.broadcast_to(shifted, ll.shape)
+            shift = shifted
         w = _exp(ll, _scratch(work, key, ll.shape), _scratch(work, "exp mask", ll.shape, bool), exp32, shift)
         s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
-            rows = ll[bad] if shift is None else ll[bad] - shift[bad]
+            rows = ll[bad] if shift is None else ll[bad] - np.broadcast_to(shift, ll.shape)[bad]
             w[bad] = np.exp(rows - rows.max(axis=1, keepdims=True))
             s[bad] = w[bad].sum(axis=1)
         return w, s
