@@ -108,9 +108,11 @@ class _Scene:
         self.index = {e: i for i, e in enumerate(self.ids)}
         self.g = [np.asarray(b.particles, dtype=float).reshape(-1, 2) for b in self.beliefs]
         self.w = _all_weights(self.beliefs, self.g)
-        if len(self.g) > 1 and isinstance(self.w, np.ndarray):
+        #: (E, N, 2) every belief's particles when they have as many each (and weights), else None
+        self.stack = np.array(self.g) if isinstance(self.w, np.ndarray) else None
+        if self.stack is not None:
             # one stacked matmul: each (1, N) @ (N, 2) is the same BLAS call as w @ g
-            self.means = np.matmul(self.w[:, None, :], np.array(self.g))[:, 0, :]
+            self.means = np.matmul(self.w[:, None, :], self.stack)[:, 0, :]
         else:
             self.means = np.array([w @ g for w, g in zip(self.w, self.g)]).reshape(-1, 2)
         self.fixations = np.column_stack([self.means, np.full(len(self.ids), table_z)])
@@ -120,6 +122,10 @@ class _Scene:
     def d2(self, i) -> np.ndarray:
         """(N,) squared distances of entity i's particles from its mean (kept: eq. 1's
         P_within and the spread both need them)."""
+        if self.stack is not None:         # every entity's at once (the same numbers)
+            if "d2" not in self.cache:
+                self.cache["d2"] = ((self.stack - self.means[:, None, :]) ** 2).sum(2)
+            return self.cache["d2"][i]
         key = ("d2", i)
         if key not in self.cache:
             self.cache[key] = ((self.g[i] - self.means[i]) ** 2).sum(1)

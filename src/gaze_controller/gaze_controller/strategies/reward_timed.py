@@ -79,10 +79,17 @@ class TimedRewardStrategy(RewardBasedStrategy):
         # the noise draws of every entity, then of every entity again per arm: one call
         # (the generator's normals are a stream, so the pieces are those of one call each)
         sizes = [g.size for g in sc.g]
-        z = iter(np.split(rng.standard_normal(sum(sizes) * (1 + len(context.arms))),
-                          np.cumsum(sizes * (1 + len(context.arms)))[:-1]))
-        t["z_pre"] = [next(z).reshape(g.shape) for g in sc.g]
-        t["z_post"] = [[next(z).reshape(g.shape) for g in sc.g] for _ in context.arms]
+        n_arms = len(context.arms)
+        draws = rng.standard_normal(sum(sizes) * (1 + n_arms))
+        if sc.stack is not None:
+            # as many particles each: the pieces are the rows of one reshape (the same numbers)
+            t["z_stack"] = draws.reshape((1 + n_arms,) + sc.stack.shape)
+            t["z_pre"] = list(t["z_stack"][0])
+            t["z_post"] = [list(t["z_stack"][1 + a]) for a in range(n_arms)]
+        else:
+            z = iter(np.split(draws, np.cumsum(sizes * (1 + n_arms))[:-1]))
+            t["z_pre"] = [next(z).reshape(g.shape) for g in sc.g]
+            t["z_post"] = [[next(z).reshape(g.shape) for g in sc.g] for _ in context.arms]
         t["k_pre"] = d.events(last, t_look) - applied                      # to the look
         t["k_cur"] = [d.events(last, T) - applied for T in t["decide"]]   # no look, to T
         t["k_post"] = [int(d.events(t_look, T)) for T in t["decide"]]     # after the look
@@ -100,11 +107,27 @@ class TimedRewardStrategy(RewardBasedStrategy):
             return super()._p_now(context, sc, k, i, thr)
         key = ("at decision", k, i, thr)
         if key not in sc.cache:
+            sc.cache[key] = float(sc.w[i][self._d2_at_decision(t, sc, k, i) <= thr * thr].sum())
+        return sc.cache[key]
+
+    def _d2_at_decision(self, t, sc, k, i) -> np.ndarray:
+        """(N,) squared distances of entity i's particles, predicted to arm k's decision,
+        from their weighted mean. When the beliefs have as many particles each, every
+        entity's at once on first use (the same operations element for element: the
+        noise, the stacked matmul of the means, the squares), else entity by entity."""
+        if sc.stack is None:
             noise = self._noise(t, t["z_post"][k][i], int(t["k_cur"][k][i]))
             g = sc.g[i] if noise is None else sc.g[i] + noise
-            mean = sc.w[i] @ g
-            sc.cache[key] = float(sc.w[i][((g - mean) ** 2).sum(1) <= thr * thr].sum())
-        return sc.cache[key]
+            return ((g - sc.w[i] @ g) ** 2).sum(1)
+        key = ("d2 at decision", k)
+        if key not in sc.cache:
+            kc = np.asarray(t["k_cur"][k])
+            moved = np.flatnonzero(kc > 0)
+            g = sc.stack.copy()
+            g[moved] += (self.diffusion.sigma_m * np.sqrt(kc[moved]))[:, None, None] * t["z_stack"][1 + k][moved]
+            mean = np.matmul(sc.w[:, None, :], g)                  # (E, 1, 2)
+            sc.cache[key] = ((g - mean) ** 2).sum(2)
+        return sc.cache[key][i]
 
     def _p_within_pairs(self, context, sc, k) -> np.ndarray:
         t = self._timing(context, sc)
