@@ -342,20 +342,6 @@ def test_posterior_underflow_rows_are_redone():
     assert out[0, 0, 1] == pytest.approx(1.0, abs=1e-12)
 
 
-def test_posterior_underflow_rows_are_redone_with_a_shift_array_too():
-    # eq. 3's rows shifted in the exp pass (ll left as it is): the numbers of shifting first
-    rng = np.random.default_rng(8)
-    x = rng.normal(0.0, 0.01, (3, 50, 2))
-    ll = rng.uniform(-60.0, 0.0, (3, 4, 50))
-    shift = rng.uniform(-5.0, 5.0, (3, 4, 1))
-    shift[1, 2] = 2000.0                                     # a row that underflows
-    keep = ll.copy()
-    got = RewardBasedStrategy._posterior_mass(ll, x, [0.006, 0.01], shifted=shift)
-    want = RewardBasedStrategy._posterior_mass(keep - shift, x, [0.006, 0.01], shifted=True)
-    assert got.tobytes() == want.tobytes() and ll.tobytes() == keep.tobytes()
-    assert np.isfinite(got).all()
-
-
 def test_scene_means_are_each_beliefs_weighted_mean_bit_for_bit():
     # the stacked matmul of the scene's means must be w @ g's numbers, belief by belief
     from gaze_controller.strategies import _Scene
@@ -424,19 +410,6 @@ def test_posterior_exp_is_np_exp_bit_for_bit():
         want = np.exp(x)
     assert got.tobytes() == want.tobytes()
     assert (want[x < _EXP_ZERO] == 0.0).all() and (want[(x > -745.1) & (x < -740.0)] > 0.0).all()
-
-
-def test_posterior_exp_with_a_shift_is_np_exp_of_the_difference_bit_for_bit():
-    # eq. 3's weights subtract each row's shift in the exp pass: the numbers of x - shift, then exp
-    from gaze_controller.strategies.kernel import _exp
-    rng = np.random.default_rng(4)
-    x = rng.uniform(-1500.0, 5.0, (6, 7, 300))
-    shift = rng.uniform(-20.0, 20.0, (6, 7, 1))
-    keep = x.copy()
-    got = _exp(x, np.empty_like(x), np.empty(x.shape, bool), shift=shift)
-    with np.errstate(under="ignore"):
-        want = np.exp(x - shift)
-    assert got.tobytes() == want.tobytes() and x.tobytes() == keep.tobytes()
 
 
 def test_optical_frames_are_optical_frame_number_for_number():

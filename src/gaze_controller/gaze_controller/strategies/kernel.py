@@ -45,32 +45,22 @@ def _scratch(work: Optional[_Scratch], name: str, shape, dtype=float) -> np.ndar
 _EXP_ZERO = -746.0
 
 
-def _exp(x, out, mask, float32=False, shift=None) -> np.ndarray:
-    """np.exp(x) into ``out`` (``out`` may be ``x``), element for element the same numbers,
-    faster: exp() is 0.0 below _EXP_ZERO, where libm's underflow path costs several times a
-    normal exp(), and a posterior's far particles (several percent of eq. 3's
-    log-likelihoods) are there. Those become -inf, whose exp() is libm's quickest exit
-    (0.0), so one unmasked exp() pass does the rest (a masked pass is slower: it calls the
-    loop run by run between the masked elements).
-
-    ``shift`` (broadcast against ``x``): exp(x - shift), the subtraction (the same float64
-    operation as ``x -= shift``) written straight into ``out``, which saves a pass over
-    (K, M, N) and leaves ``x`` as it was.
+def _exp(x, out, mask, float32=False) -> np.ndarray:
+    """np.exp(x) into ``out``, element for element the same numbers, faster: exp() is 0.0
+    below _EXP_ZERO, where libm's underflow path costs several times a normal exp(), and
+    a posterior's far particles (several percent of eq. 3's log-likelihoods) are there.
 
     ``float32`` (the strategies' ``exp_float32`` option, off by default): CHANGED
     ARITHMETIC, exp() in float32 (numpy's vectorised loop; relative error ~1e-7, zero
     below about -103, overflow above 88.7, where the caller redoes the row in float64)."""
-    if shift is not None:
-        x = np.subtract(x, shift, out=out)
     if float32:
         with np.errstate(over="ignore", under="ignore"):
             return np.exp(x, out=out, dtype=np.float32, casting="unsafe")
-    np.less(x, _EXP_ZERO, out=mask)            # NaN is not: it stays NaN
-    if out is not x:
-        np.copyto(out, x)
-    np.copyto(out, -np.inf, where=mask)
+    np.less(x, _EXP_ZERO, out=mask)
+    np.logical_not(mask, out=mask)             # NaN stays NaN
+    out.fill(0.0)
     with np.errstate(over="ignore", under="ignore"):
-        return np.exp(out, out=out)
+        return np.exp(x, out=out, where=mask)
 
 
 def _moment_features(x) -> np.ndarray:
@@ -308,11 +298,11 @@ class ImaginedObservations:
             ref = np.einsum("kmf,kfm->km", feat, coef_j) \
                 - lw[kidx, j] + lw.max(axis=1)[:, None]
             ll = np.matmul(feat, coef, out=work.get("ll", (kk, m, n_max)))    # (K, M, N)
-            # ll - ref, the shifted rows, is taken in the posterior weights' own pass
-            shifted = ref[..., None]
+            ll -= ref[..., None]
             if want == "logdet":
-                return self._posterior_logdet(ll, x, shifted=shifted, work=work, feats=_moment_features(xc)[tt],
+                return self._posterior_logdet(ll, x, shifted=True, work=work, feats=_moment_features(xc)[tt],
                                               exp32=self.exp_float32)
+            shifted = True
         else:
             ll = np.empty((kk, m, n_max))
             for r in range(kk):
@@ -376,22 +366,18 @@ class ImaginedObservations:
     def _posterior_weights(ll, shifted=False, work=None, key="w", exp32=False):
         """Unnormalised posterior weights (K, M, N) from log-likelihoods and their sums (K, M).
 
-        ``shifted``: True if the rows are already shifted so that their max is moderate
-        (see ``_imagine``), or an array to subtract from ``ll`` to shift them (``ll`` is
-        left as it is); otherwise (False) the row max is subtracted first. ``work``: a
+        ``shifted``: rows already shifted so that their max is moderate (see
+        ``_imagine``); otherwise the row max is subtracted first. ``work``: a
         :class:`_Scratch` for the weights (else a new array), under ``key``. ``exp32``: the
         ``exp_float32`` option (:func:`_exp`; changed arithmetic, off by default).
         """
-        shift = None
-        if shifted is False:
+        if not shifted:
             ll -= ll.max(axis=2, keepdims=True)
-        elif shifted is not True:
-            shift = shifted
-        w = _exp(ll, _scratch(work, key, ll.shape), _scratch(work, "exp mask", ll.shape, bool), exp32, shift)
+        w = _exp(ll, _scratch(work, key, ll.shape), _scratch(work, "exp mask", ll.shape, bool), exp32)
         s = w.sum(axis=2)
         bad = ~(np.isfinite(s) & (s > 0))
         if bad.any():        # extreme models only: redo those rows with the row max
-            rows = ll[bad] if shift is None else ll[bad] - np.broadcast_to(shift, ll.shape)[bad]
+            rows = ll[bad]
             w[bad] = np.exp(rows - rows.max(axis=1, keepdims=True))
             s[bad] = w[bad].sum(axis=1)
         return w, s
