@@ -342,6 +342,18 @@ def test_posterior_underflow_rows_are_redone():
     assert out[0, 0, 1] == pytest.approx(1.0, abs=1e-12)
 
 
+def test_scene_means_are_each_beliefs_weighted_mean_bit_for_bit():
+    # the stacked matmul of the scene's means must be w @ g's numbers, belief by belief
+    from gaze_controller.strategies import _Scene
+    rng = np.random.default_rng(9)
+    for n in (1, 7, 200, 513):
+        beliefs = [EntityBelief(i + 1, KIND_OBJECT, cloud((0.3, 0.1 * i), 0.01, n=n, seed=i),
+                                rng.uniform(0.5, 1.5, n)) for i in range(9)]
+        sc = _Scene(ctx(beliefs, []), 0.0)
+        want = np.array([(b.weights / b.weights.sum()) @ b.particles for b in beliefs])
+        assert sc.means.tobytes() == want.tobytes()
+
+
 def test_runs_with_gaze_common_observation_model():
     om = pytest.importorskip("gaze_common.observation_model")
     rng = np.random.default_rng(0)
@@ -398,6 +410,20 @@ def test_posterior_exp_is_np_exp_bit_for_bit():
         want = np.exp(x)
     assert got.tobytes() == want.tobytes()
     assert (want[x < _EXP_ZERO] == 0.0).all() and (want[(x > -745.1) & (x < -740.0)] > 0.0).all()
+
+
+def test_optical_frames_are_optical_frame_number_for_number():
+    # fov_mask_many's frames, all fixations at once, must be fov_mask's own numbers
+    # (a vertical gaze, no horizontal direction, included)
+    from gaze_controller.search import _optical_frame, _optical_frames
+    rng = np.random.default_rng(6)
+    fixes = np.column_stack([rng.uniform(-0.5, 0.9, 300), rng.uniform(-0.9, 0.9, 300), rng.uniform(-0.1, 0.1, 300)])
+    fixes[7] = [CAMERA[0], CAMERA[1], 0.0]
+    _, axis, left, up = _optical_frames(CAMERA, fixes)
+    for p, f in enumerate(fixes):
+        _, a1, l1, u1 = _optical_frame(CAMERA, f)
+        assert tuple(float(c[p, 0]) for c in axis + left + up) == a1 + l1 + u1
+    assert (left[0][7, 0], left[1][7, 0]) == (0.0, 1.0)
 
 
 def test_exp_float32_option_is_off_by_default_and_close_when_on():
