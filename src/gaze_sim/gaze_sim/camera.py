@@ -30,9 +30,11 @@ from perception.silhouette import FIT_LEVELS, fit_silhouette
 
 from ._bullet import pb
 from .scene import CameraFrame  # noqa: F401  (defined without pybullet; re-exported)
+from .table_fill import TABLE_RENDERS, TableBox, check_table_render, fill_table, pixel_rays
 
-__all__ = ["FIT_LEVELS", "CameraFrame", "Detection", "EyeCamera", "Intrinsics", "detect", "distort_pixels",
-           "extra_noise", "fit_silhouette", "intrinsics_from_fov", "pixel_rays_to_plane", "project_points"]
+__all__ = ["FIT_LEVELS", "TABLE_RENDERS", "CameraFrame", "Detection", "EyeCamera", "Intrinsics", "TableBox",
+           "detect", "distort_pixels", "extra_noise", "fit_silhouette", "intrinsics_from_fov", "pixel_rays_to_plane",
+           "project_points"]
 
 
 class EyeCamera:
@@ -42,11 +44,17 @@ class EyeCamera:
     image shows table, containers and objects only: 15 ms per 320x240 frame instead of 80
     with the robot meshes. The camera sits ``offset`` m along the optical axis from the
     eye centre, as the pupil mesh would otherwise fill the image.
+
+    ``table_render`` ``plane``: the table (its visual shape
+    transparent, world.py) is
+    filled in after the render where its box wins the depth test (gaze_sim.table_fill):
+    about a third of the frame's cost, the same image but for a few pixels where the
+    mesh render z-fights at the feet of objects and containers.
     """
 
     def __init__(self, hfov: float = np.radians(60.0), vfov: float = np.radians(40.0),
                  width: int = 320, height: int = 240, offset: float = 0.04,
-                 near: float = 0.01, far: float = 3.0):
+                 near: float = 0.01, far: float = 3.0, table_render: str = "mesh"):
         if not (0.0 < hfov < np.pi and 0.0 < vfov < np.pi):
             raise ValueError("field of view angles must be in (0, pi) rad")
         if width < 8 or height < 8:
@@ -57,15 +65,24 @@ class EyeCamera:
         self.intrinsics = intrinsics_from_fov(self.hfov, self.vfov, self.width, self.height)
         aspect = np.tan(self.hfov / 2.0) / np.tan(self.vfov / 2.0)
         self._proj = pb.computeProjectionMatrixFOV(np.degrees(self.vfov), aspect, self.near, self.far)
+        self.table_render = check_table_render(table_render)
+        k = self.intrinsics
+        # TinyRenderer's pixel rays, once per camera (the fill's slab test takes them each frame)
+        self._rays = (pixel_rays(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+                      if self.table_render == "plane" else None)
 
     def pose(self, eye_pos, eye_rot) -> tuple[np.ndarray, np.ndarray]:
         """Camera position and rotation from the eye link frame."""
         eye_rot = np.asarray(eye_rot, dtype=float)
         return np.asarray(eye_pos, dtype=float) + self.offset * eye_rot[:, 2], eye_rot
 
-    def render(self, client: int, cam_pos, cam_rot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render(self, client: int, cam_pos, cam_rot, table: TableBox | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB (H, W, 3) uint8, the raw segmentation mask (H, W) of body ids (-1 none) and the
-        depth buffer (H, W) float32 (nonlinear in distance, but monotonic: nearer is smaller)."""
+        depth buffer (H, W) float32 (nonlinear in distance, but monotonic: nearer is smaller).
+
+        ``table``: the table's box, drawn in after the render when ``table_render`` is
+        ``plane`` (the client must then hold the table with its visual transparent)."""
         cam_rot = np.asarray(cam_rot)
         view = pb.computeViewMatrix(cameraEyePosition=list(cam_pos),
                                     cameraTargetPosition=list(np.asarray(cam_pos) + cam_rot[:, 2]),
@@ -73,9 +90,12 @@ class EyeCamera:
         _, _, rgba, depth, seg = pb.getCameraImage(self.width, self.height, view, self._proj,
                                                renderer=pb.ER_TINY_RENDERER, shadow=0,
                                                physicsClientId=client)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
-        return (np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width),
-                np.asarray(depth, dtype=np.float32).reshape(self.height, self.width))
+        rgb = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3])
+        seg = np.array(seg, dtype=np.int32).reshape(self.height, self.width)
+        depth = np.array(depth, dtype=np.float32).reshape(self.height, self.width)
+        if self._rays is not None and table is not None:
+            fill_table(rgb, seg, depth, self._rays, cam_pos, cam_rot, table, self.near, self.far)
+        return rgb, seg, depth
 
 
 def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot,

@@ -46,7 +46,7 @@ from perception import labels as perception_labels
 from perception.core import Frame, Perception
 
 from ._bullet import pb
-from .camera import CameraFrame, EyeCamera
+from .camera import CameraFrame, EyeCamera, TableBox
 from .durations import DurationDraws, duration_stream
 from .gaze import GAZE_JOINTS, GazeController, GazeResult
 from .kinematics import Kinematics, slots
@@ -85,6 +85,7 @@ from .scene import (  # noqa: F401
     cast_plane_z,
     side_of,
 )
+from .table_fill import check_table_render
 
 OBJECT_MASS = 0.05
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
@@ -94,13 +95,18 @@ _G_STATIC, _G_FREE, _G_HELD = 1, 2, 4
 
 
 class TableWorld(TaskBook):
-    """Physics of the table scene, the kinematic iCub, its gaze, eye camera and arms."""
+    """Physics of the table scene, the kinematic iCub, its gaze, eye camera and arms.
+
+    ``table_render``: how the eye camera draws the table, ``mesh`` (TinyRenderer draws
+    its box) or ``plane`` (the table's visual is transparent and the camera fills it in
+    analytically, a third of a frame's cost; gaze_sim.table_fill)."""
 
     def __init__(self, dt: float = 1.0 / 120.0, image_size=(320, 240),
                  timing: OptionTiming | None = None, near_radius: float = 0.06,
-                 solver_iterations: int = 20, observation_model=None):
+                 solver_iterations: int = 20, observation_model=None, table_render: str = "mesh"):
         self.dt = float(dt)
         self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.table_render = check_table_render(table_render)
         self.near_radius = float(near_radius)
         self.solver_iterations = int(solver_iterations)
         self.observation_model = observation_model
@@ -149,7 +155,8 @@ class TableWorld(TaskBook):
         self.rng_noise = self.perception.rng
         cam = self.camera
         if cam is None or (cam.hfov, cam.vfov) != (c.fov_horizontal, c.fov_vertical):
-            self.camera = EyeCamera(c.fov_horizontal, c.fov_vertical, *self.image_size)
+            self.camera = EyeCamera(c.fov_horizontal, c.fov_vertical, *self.image_size,
+                                    table_render=self.table_render)
         cid = self.client
         pb.resetSimulation(physicsClientId=cid)
         pb.setGravity(0, 0, -9.81, physicsClientId=cid)
@@ -179,10 +186,16 @@ class TableWorld(TaskBook):
         cid = self.client
         half = [(TABLE_X[1] - TABLE_X[0]) / 2, (TABLE_Y[1] - TABLE_Y[0]) / 2, TABLE_THICKNESS / 2]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.72, 0.56, 0.38, 1),
+        # plane: a transparent visual, which TinyRenderer skips (a body without a visual
+        # shape would be drawn from its collision shape, in grey), and the camera fills the
+        # table in (gaze_sim.table_fill, whose face colours are of this rgb)
+        alpha = 0.0 if self.table_render == "plane" else 1.0
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.72, 0.56, 0.38, alpha),
                                    physicsClientId=cid)
         centre = [(TABLE_X[0] + TABLE_X[1]) / 2, (TABLE_Y[0] + TABLE_Y[1]) / 2, TABLE_Z - TABLE_THICKNESS / 2]
         self.table_body = pb.createMultiBody(0, col, vis, centre, physicsClientId=cid)
+        self.table_box = TableBox(self.table_body, (TABLE_X[0], TABLE_Y[0], TABLE_Z - TABLE_THICKNESS),
+                                  (TABLE_X[1], TABLE_Y[1], TABLE_Z))
         pb.setCollisionFilterGroupMask(self.table_body, -1, _G_STATIC, _G_FREE | _G_HELD, physicsClientId=cid)
         # open box: floor + four walls as one static compound body
         s, hgt, wall = CONTAINER_SIZE / 2, CONTAINER_HEIGHT, CONTAINER_WALL
@@ -397,7 +410,7 @@ class TableWorld(TaskBook):
         rendering error. A model that records another plane is refused.
         """
         pos, rot = self.camera_pose()
-        rgb, seg, depth = self.camera.render(self.client, pos, rot)
+        rgb, seg, depth = self.camera.render(self.client, pos, rot, self.table_box)
         self.frames += 1
         bodies = sorted(self._body_entity)
         codes = self._label_codes(bodies)
