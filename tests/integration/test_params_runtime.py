@@ -138,7 +138,7 @@ def test_read_only_means_read_at_start_only(nodes):
         "sim": {"clock_step_s", "image_width", "image_height", "autostart", "seed", "threshold",
                 "noise_factor", "fov_horizontal", "fov_vertical", "trial_length", "initial_objects",
                 "strategy", "decision_time_mode", "decision_time_s", "search", "depth_plane", "perception",
-                    "perception_mode", "world", "request_ids",
+                    "perception_mode", "world", "request_ids", "table_render",
                 "duration_cv", "diffusion_after_s", "diffusion_interval_s", "diffusion_sigma_m", "diffusion_law",
                 "lockstep", "arms", "gaze", "executor",
                 *(f"observation_model_file_{p}" for p in planes)},

@@ -12,6 +12,7 @@
     resend_after_s: 1.0  # wall s after which a decision point still waiting is announced again; in [0.01, 60.0]
     image_width: 320  # eye camera image width (px); in [16, 1920]; read-only
     image_height: 240  # eye camera image height (px); in [16, 1080]; read-only
+    table_render: "mesh"  # how the pybullet world's eye camera draws the table: mesh (TinyRenderer draws its box) or plane (filled in analytically after the render: a third of a frame's cost, the same image but for a few pixels at the feet of objects and containers; gaze_sim.table_fill); one of 'mesh', 'plane'; read-only
     arms: "auto"  # arm executives each decision point waits for: 'auto' (those whose status is published, as discovery sees them: a race at a graph's start), 'none', or a list such as 'right,left' (a named arm that is not there costs a hold timeout); any value of its type; read-only
     gaze: "auto"  # whether a decision point at a fixation waits for the gaze arbiter's answer: 'auto' (when a /gaze/fixate client is there, as discovery sees it: a race at a graph's start), 'expected' (always: an arbiter that is not there costs a hold timeout) or 'none'; one of 'auto', 'expected', 'none'; read-only
     digest_events_file: ""  # append each trial's digest events, one per line, to this file at the trial's end ('' = none): two trials whose digests differ diff to their first difference; any value of its type

@@ -73,6 +73,7 @@ from gaze_sim.clock import SimClock, decision_delay, no_second_chance
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
 from gaze_sim.option_server import OptionServers, answer, finite
 from gaze_sim.score import ScoreChanges, score_fields
+from gaze_sim.table_fill import TABLE_RENDERS
 from perception.core import table_detections
 
 PERCEPTION_MODES = ("internal", "node")
@@ -109,6 +110,10 @@ PARAMS = [
           0.01, 60.0),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
     Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
+    Param("table_render", "mesh", "how the pybullet world's eye camera draws the table: mesh (TinyRenderer "
+          "draws its box) or plane (filled in analytically after the render: a third of a frame's cost, the "
+          "same image but for a few pixels at the feet of objects and containers; gaze_sim.table_fill)",
+          choices=TABLE_RENDERS, read_only=True),
     Param("arms", "auto", "arm executives each decision point waits for: 'auto' (those whose status "
           "is published, as discovery sees them: a race at a graph's start), 'none', or a list such as "
           "'right,left' (a named arm that is not there costs a hold timeout)",
@@ -169,7 +174,9 @@ class SimNode(Node):
             world = world_class(p["world"])
         except ImportError as err:      # ref_world is a package of its own (it builds on gaze_sim)
             raise ParameterError(f"parameter 'world': {p['world']} cannot be loaded: {err}") from err
-        self.world = world(image_size=(p["image_width"], p["image_height"]))
+        # the reference world draws its table analytically always (ref_world.render)
+        extra = {"table_render": p["table_render"]} if p["world"] == "pybullet" else {}
+        self.world = world(image_size=(p["image_width"], p["image_height"]), **extra)
         self.world.gaze.neck_time, self.world.gaze.eyes_time = p["neck_time"], p["eyes_time"]
         self.steps_per_clock = max(1, int(round(p["clock_step_s"] / self.world.dt)))
         self.trial_id = 0
