@@ -5,7 +5,16 @@ import numpy as np
 import pytest
 from scipy.ndimage import binary_dilation
 
-from gaze_sim.table_fill import TABLE_FACE_RGB, TABLE_RENDERS, box_hits, check_table_render, depth_buffer
+from gaze_sim.table_fill import (
+    TABLE_FACE_RGB,
+    TABLE_RENDERS,
+    box_hits,
+    check_table_render,
+    depth_buffer,
+    pixel_rays,
+    sees_top_only,
+    top_depth,
+)
 from gaze_sim.world import TABLE_CENTRE, TABLE_THICKNESS, TABLE_X, TABLE_Y, TABLE_Z, TableWorld
 
 
@@ -115,7 +124,7 @@ def test_box_hits_faces_and_depth():
     pos = np.array([TABLE_X[0] - 0.5, 0.0, TABLE_Z - TABLE_THICKNESS / 2])
     rot = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
     rays = np.array([[0.0, 0.0, 0.0, 1.0], [0.0, -0.01, -0.1, 0.0]])
-    z, face = box_hits(rays, pos, rot, lo, hi)
+    z, face = box_hits(*rays, pos, rot, lo, hi)
     # the centre ray (parallel to the y and z slabs) and one climbing 1 cm per metre meet
     # the front face at eye depth 0.5; one climbing 10 cm per metre passes over it (and
     # leaves the top's plane before the table), one 45 deg aside passes beside it
@@ -125,12 +134,30 @@ def test_box_hits_faces_and_depth():
     # from above, looking down: the top at eye depth 0.3, a ray beyond the far edge misses
     pos = np.array([0.32, 0.0, TABLE_Z + 0.3])
     rot = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-    z, face = box_hits(np.array([[0.0, 0.0], [0.0, -1.0]]), pos, rot, lo, hi)
+    z, face = box_hits(*np.array([[0.0, 0.0], [0.0, -1.0]]), pos, rot, lo, hi)
     assert z[0] == pytest.approx(0.3) and face[0] == 5
     assert np.isinf(z[1])
     # a camera inside the box sees no entry face
-    z, _ = box_hits(rays, (lo + hi) / 2, rot, lo, hi)
+    z, _ = box_hits(*rays, (lo + hi) / 2, rot, lo, hi)
     assert np.isinf(z).all()
+
+
+def test_the_top_faces_shortcut_is_the_slab_test(worlds):
+    """From over the table (the robot's eye) the fill takes the top's affine forms; they
+    give the slab test's depth buffer on every pixel, and the same pixels."""
+    mesh, _ = worlds
+    box = mesh.table_box
+    k, cam = mesh.camera.intrinsics, mesh.camera
+    x, y = pixel_rays(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+    for pos, rot in (mesh.camera_pose(), look([0.5, 0.4, 0.1], [0.2, -0.3, TABLE_Z])):
+        assert sees_top_only(pos, box.lo, box.hi)
+        fast = top_depth(x, y, pos, rot, box.lo, box.hi, cam.near, cam.far)
+        z, face = box_hits(x, y, pos, rot, box.lo, box.hi)
+        assert np.array_equal(np.isfinite(fast), np.isfinite(z))
+        assert np.isfinite(z).sum() > 1000 and np.all(face[np.isfinite(z)] == 5)
+        assert np.abs(fast[np.isfinite(z)] - depth_buffer(z[np.isfinite(z)], cam.near, cam.far)).max() < 1e-12
+    for name, ((pos, _), _) in SIDE_VIEWS.items():
+        assert not sees_top_only(pos, box.lo, box.hi), name
 
 
 def test_depth_buffer_convention():

@@ -90,12 +90,16 @@ class EyeCamera:
         _, _, rgba, depth, seg = pb.getCameraImage(self.width, self.height, view, self._proj,
                                                renderer=pb.ER_TINY_RENDERER, shadow=0,
                                                physicsClientId=client)
-        rgb = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3])
+        if self._rays is None or table is None:
+            rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
+            return (np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width),
+                    np.asarray(depth, dtype=np.float32).reshape(self.height, self.width))
+        # writable copies, C-contiguous, for the fill to draw into
+        rgba = np.array(rgba, dtype=np.uint8, order="C").reshape(self.height, self.width, 4)
         seg = np.array(seg, dtype=np.int32).reshape(self.height, self.width)
         depth = np.array(depth, dtype=np.float32).reshape(self.height, self.width)
-        if self._rays is not None and table is not None:
-            fill_table(rgb, seg, depth, self._rays, cam_pos, cam_rot, table, self.near, self.far)
-        return rgb, seg, depth
+        fill_table(rgba, seg, depth, self._rays, cam_pos, cam_rot, table, self.near, self.far)
+        return np.ascontiguousarray(rgba[:, :, :3]), seg, depth
 
 
 def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot,

@@ -56,11 +56,15 @@ def check_table_render(value: str) -> str:
     return value
 
 
-def pixel_rays(width: int, height: int, fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
-    """(2, H*W) camera-frame x and y of the rays through TinyRenderer's sample points at
-    unit depth (z = 1): a ray's parameter at a hit is the hit's eye depth. Once per camera."""
-    u, v = np.meshgrid(np.arange(width) + SAMPLE_SHIFT[0], np.arange(height) + SAMPLE_SHIFT[1])
-    return np.stack([((u - cx) / fx).ravel(), ((v - cy) / fy).ravel()])
+def pixel_rays(width: int, height: int, fx: float, fy: float, cx: float, cy: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-frame x (1, W) and y (H, 1) of the rays through TinyRenderer's sample
+    points at unit depth (z = 1: a ray's parameter at a hit is the hit's eye depth). A
+    ray's x depends on its column only and y on its row, so every affine form of the
+    rays is one broadcast sum over the image. Once per camera."""
+    x = (np.arange(width) + SAMPLE_SHIFT[0] - cx) / fx
+    y = (np.arange(height) + SAMPLE_SHIFT[1] - cy) / fy
+    return x[None, :], y[:, None]
 
 
 def depth_buffer(z, near: float, far: float) -> np.ndarray:
@@ -77,26 +81,31 @@ class TableBox:
     hi: tuple
 
 
-def box_hits(rays: np.ndarray, cam_pos, cam_rot, lo, hi) -> tuple[np.ndarray, np.ndarray]:
-    """Slab test of the camera rays (``pixel_rays``) against the axis-aligned box [lo, hi].
+def _affine(x, y, c0: float, c1: float, c2: float) -> np.ndarray:
+    """c0 x + c1 y + c2 over the broadcast of x and y (pixel_rays: one pass over the image)."""
+    return c0 * x + (c1 * y + c2)
+
+
+def box_hits(x, y, cam_pos, cam_rot, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """Slab test of the camera rays (x, y, 1) (``pixel_rays``, or any arrays that
+    broadcast) against the axis-aligned box [lo, hi].
 
     Returns the eye depth of each ray's entry into the box (inf where it misses, or the
-    camera is inside it) and the entry face as axis * 2 + (1 if the upper-bound face).
-    One axis at a time on flat arrays: a (N, 3) @ (3, 3) product goes through BLAS, whose
-    threads cost tens of ms on a loaded machine."""
-    x, y = rays
+    camera is inside it) and the entry face as axis * 2 + (1 if the upper-bound face)."""
     r = np.asarray(cam_rot, dtype=float)
     p = np.asarray(cam_pos, dtype=float)
-    t_in = np.full(x.shape, -np.inf)
-    t_out = np.full(x.shape, np.inf)
-    face = np.zeros(x.shape, dtype=np.intp)
+    shape = np.broadcast_shapes(np.shape(x), np.shape(y))
+    t_in = np.full(shape, -np.inf)
+    t_out = np.full(shape, np.inf)
+    face = np.zeros(shape, dtype=np.intp)
     for a in range(3):
-        d = r[a, 0] * x + r[a, 1] * y + r[a, 2]            # world direction's axis a, eye depth 1
+        d = _affine(x, y, r[a, 0], r[a, 1], r[a, 2])       # world direction's axis a, eye depth 1
         with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = (lo[a] - p[a]) / d
-            t2 = (hi[a] - p[a]) / d
+            inv = 1.0 / d
+        t1 = (lo[a] - p[a]) * inv
+        t2 = (hi[a] - p[a]) * inv
         if not np.all(d):
-            # a ray parallel to the slab: inside it for ever, or never (0 / 0 is nan)
+            # a ray parallel to the slab: inside it for ever, or never (0 * inf is nan)
             inside = lo[a] <= p[a] <= hi[a]
             t1 = np.where(d == 0.0, -np.inf if inside else np.inf, t1)
             t2 = np.where(d == 0.0, np.inf if inside else -np.inf, t2)
@@ -109,19 +118,59 @@ def box_hits(rays: np.ndarray, cam_pos, cam_rot, lo, hi) -> tuple[np.ndarray, np
     return np.where(hit, t_in, np.inf), face
 
 
-def fill_table(rgb: np.ndarray, seg: np.ndarray, depth: np.ndarray, rays: np.ndarray, cam_pos, cam_rot,
+def sees_top_only(cam_pos, lo, hi) -> bool:
+    """Whether a camera at ``cam_pos`` sees no face of the box but its top: above it and
+    within its footprint (the robot's eye over the table, always)."""
+    p = np.asarray(cam_pos, dtype=float)
+    return bool(p[2] > hi[2] and lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1])
+
+
+def top_depth(x, y, cam_pos, cam_rot, lo, hi, near: float, far: float) -> np.ndarray:
+    """The depth buffer of the box's top face where the rays meet it, inf elsewhere; for
+    a camera above the top (``sees_top_only``).
+
+    On a plane the inverse eye depth w = 1 / z is affine in the ray's (x, y), and so are
+    the depth buffer (a - b w) and the four edge tests of the hit point (X - p_x = D_x / w,
+    so X >= lo_x is D_x - (lo_x - p_x) w >= 0 for w > 0): six broadcast sums, a third of
+    the slab test's passes over the image."""
+    r = np.asarray(cam_rot, dtype=float)
+    p = np.asarray(cam_pos, dtype=float)
+    s = 1.0 / (hi[2] - p[2])
+    cw = s * r[2]                                          # w = cw . (x, y, 1), > 0 in front
+    inside = _affine(x, y, *cw) > 0.0
+    for a in (0, 1):
+        for bound, sign in ((lo[a], 1.0), (hi[a], -1.0)):
+            c = sign * (r[a] - (bound - p[a]) * cw)
+            inside &= _affine(x, y, *c) >= 0.0
+    a_, b_ = far / (far - near), far * near / (far - near)
+    d = _affine(x, y, *(-b_ * cw + np.array([0.0, 0.0, a_])))
+    return np.where(inside, d, np.inf)
+
+
+#: the faces' colours as RGBA pixels (opaque) read as one uint32 each, by face code
+_PALETTE = np.array([(*TABLE_FACE_RGB[(a, s)], 255) for a in range(3) for s in (-1, +1)],
+                    dtype=np.uint8).view(np.uint32)[:, 0]
+
+
+def fill_table(rgba: np.ndarray, seg: np.ndarray, depth: np.ndarray, rays, cam_pos, cam_rot,
                table: TableBox, near: float, far: float) -> None:
     """Draw the table into a frame TinyRenderer rendered without it, in place: every
     pixel whose ray meets the box nearer than what was drawn there (TinyRenderer's depth
     test; the empty pixels hold the clear depth ~1) takes the table's body id, its depth
-    buffer value and its face's colour."""
-    z, face = box_hits(rays, cam_pos, cam_rot, table.lo, table.hi)
-    hit = np.isfinite(z)
-    d = np.ones(z.shape)
-    d[hit] = depth_buffer(z[hit], near, far)
-    win = hit & (d.astype(np.float32) < depth.reshape(-1))
-    idx = np.flatnonzero(win)
-    seg.reshape(-1)[idx] = table.body
-    depth.reshape(-1)[idx] = d[idx]
-    palette = np.array([TABLE_FACE_RGB[(a, s)] for a in range(3) for s in (-1, +1)], dtype=np.uint8)
-    rgb.reshape(-1, 3)[idx] = palette[face[idx]]
+    buffer value and its face's colour. ``rgba`` is TinyRenderer's (H, W, 4) uint8 image,
+    C-contiguous: a pixel is written as one uint32 (per channel it costs twice the rest)."""
+    x, y = rays
+    if sees_top_only(cam_pos, table.lo, table.hi):
+        d = top_depth(x, y, cam_pos, cam_rot, table.lo, table.hi, near, far)
+        face = None
+    else:
+        z, face = box_hits(x, y, cam_pos, cam_rot, table.lo, table.hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = np.where(np.isfinite(z), depth_buffer(z, near, far), np.inf)
+    d32 = d.astype(np.float32)
+    win = d32 < depth
+    # copyto with where: no gather of the (most) pixels that change
+    np.copyto(seg, table.body, where=win)
+    np.copyto(depth, d32, where=win)
+    colour = _PALETTE[5] if face is None else _PALETTE[face]
+    np.copyto(rgba.view(np.uint32)[..., 0], colour, where=win)
