@@ -15,10 +15,13 @@ transparent and the camera's fill. Prints JSON lines {"name", "value", "unit"}:
   table_render.label_px_differ.mean / .max  pixels per frame whose body id differs
   table_render.label_px_differ.near_entity  of them, within 2 px of an entity's silhouette
                                             in either render (an object's or container's foot)
-  table_render.label_px_differ.elsewhere    the others (a bug of the fill if not 0)
+  table_render.label_px_differ.table_edge   of the others, within 1 px of the table's own outline
+                                            (table against background: a ray grazing its edge)
+  table_render.label_px_differ.elsewhere    the rest (a bug of the fill if not 0)
   table_render.frames_with_label_diff       frames with at least one such pixel
-  table_render.rgb_px_differ.elsewhere      pixels whose colour differs, away from silhouettes
-  table_render.depth_max_abs.away           max |depth mesh - plane| away from silhouettes
+  table_render.rgb_px_differ.elsewhere      pixels whose colour differs, away from silhouettes and
+                                            the table's outline
+  table_render.depth_max_abs.away           max |depth mesh - plane| there
 
     tools/run python bench/table_render_bench.py [--seeds 4000,...] [--length 300] [--every 1.0]
 """
@@ -49,6 +52,13 @@ def silhouettes(seg, table, width=2):
     """Pixels of an entity (any body but the table) of a render, or within ``width`` px of one."""
     ent = (seg >= 0) & (seg != table)
     return binary_dilation(ent, iterations=width) if ent.any() else ent
+
+
+def table_outline(seg, table, width=1):
+    """Pixels within ``width`` px of the border between the table and the background."""
+    tab, empty = seg == table, seg == -1
+    return (binary_dilation(tab, iterations=width) & binary_dilation(empty, iterations=width)
+            if tab.any() and empty.any() else np.zeros(seg.shape, dtype=bool))
 
 
 def run_seed(seed, length, every, st):
@@ -88,12 +98,14 @@ def run_seed(seed, length, every, st):
             diff = seg_m != seg_p
             st["diff"].append(int(diff.sum()))
             st["near"] += int((diff & near).sum())
-            st["elsewhere"] += int((diff & ~near).sum())
+            edge = table_outline(seg_m, w.table_body) | table_outline(seg_p, w.table_body)
+            st["table_edge"] += int((diff & ~near & edge).sum())
+            st["elsewhere"] += int((diff & ~near & ~edge).sum())
             for v, u in zip(*np.nonzero(diff & ~near)):
                 print(f"[table_render_bench] seed {seed} t {w.t:.2f}: pixel ({u}, {v}) mesh body {seg_m[v, u]} "
                       f"plane body {seg_p[v, u]}, depth {d_m[v, u]:.7f} / {d_p[v, u]:.7f}", file=sys.stderr)
-            st["rgb_elsewhere"] += int(((rgb_m != rgb_p).any(-1) & ~near).sum())
-            away = ~near & ~diff
+            st["rgb_elsewhere"] += int(((rgb_m != rgb_p).any(-1) & ~near & ~edge).sum())
+            away = ~near & ~edge
             if away.any():
                 st["depth_away"] = max(st["depth_away"], float(np.abs(d_m - d_p)[away].max()))
         print(f"[table_render_bench] seed {seed}: {len(st['diff'])} frames so far", file=sys.stderr, flush=True)
@@ -105,7 +117,7 @@ def main(argv=None):
     ap.add_argument("--length", type=float, default=300.0)
     ap.add_argument("--every", type=float, default=1.0, help="sim s between the end of a look and the next")
     args = ap.parse_args(argv)
-    st = {"ms_mesh": [], "ms_plane": [], "diff": [], "near": 0, "elsewhere": 0, "rgb_elsewhere": 0,
+    st = {"ms_mesh": [], "ms_plane": [], "diff": [], "near": 0, "table_edge": 0, "elsewhere": 0, "rgb_elsewhere": 0,
           "depth_away": 0.0}
     for seed in (int(s) for s in args.seeds.split(",")):
         run_seed(seed, args.length, args.every, st)
@@ -115,6 +127,7 @@ def main(argv=None):
     emit("table_render.label_px_differ.mean", round(float(np.mean(st["diff"])), 3), "px per frame")
     emit("table_render.label_px_differ.max", int(np.max(st["diff"])), "px per frame")
     emit("table_render.label_px_differ.near_entity", st["near"], "px")
+    emit("table_render.label_px_differ.table_edge", st["table_edge"], "px")
     emit("table_render.label_px_differ.elsewhere", st["elsewhere"], "px")
     emit("table_render.frames_with_label_diff", int(np.count_nonzero(st["diff"])), "frames")
     emit("table_render.rgb_px_differ.elsewhere", st["rgb_elsewhere"], "px")
