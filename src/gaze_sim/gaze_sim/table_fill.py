@@ -2,14 +2,15 @@
 
 Rendering is not part of the paper (Nunez-Varela et al. 2012 take the camera as given);
 this is a cost lever of the simulated eye (issue 37). ER_TINY_RENDERER's cost is per
-pixel it rasterises and the table's box covers most of the eye image: a 320x240 frame
-costs ~15 ms with the table, ~1-2 ms without. With ``plane`` the table's visual shape
-is transparent, which TinyRenderer skips (its collision body stays; a body without a
-visual shape would be drawn from its collision shape), and after the render every pixel where the table
-would win TinyRenderer's depth test gets the table's label, depth and colour from a
-ray-box (slab) test. Where the mesh render z-fights (the table top against an object's
-or a container's side at its foot) the two ways can differ by a few pixels; everywhere
-else they agree (tests/unit/test_table_render.py).
+pixel it rasterises and the table's box covers most of the eye image; a render without
+it, filled in here, takes about a third of the time (bench/table_render_bench.py). With
+``plane`` the table's visual shape is transparent, which TinyRenderer skips (its
+collision body stays; a body without a visual shape would be drawn from its collision
+shape), and after the render every pixel where the table would win TinyRenderer's depth
+test gets the table's label, depth and colour from a ray-box (slab) test. Where the
+mesh render z-fights (the table top against an object's or a container's side at its
+foot) the two ways can differ by a few pixels; everywhere else they agree
+(tests/unit/test_table_render.py).
 
 What is matched, measured against mesh renders of pybullet 3.2.x's TinyRenderer:
 
