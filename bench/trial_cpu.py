@@ -34,7 +34,7 @@ Categories (a sample goes to the first that matches, innermost frame first):
     tools/run python bench/trial_cpu.py [--length 300] [--seed 0] [--strategy reward]
                                         [--domain D] [--rate 97] [--keep DIR]
                                         [--no-profile | --split-from DIR] [--executor single|events]
-                                        [--compose] [--lean]
+                                        [--compose] [--lean] [--params-file FILE]
 
 py-spy needs ptrace rights on the nodes (root, or kernel.yama.ptrace_scope 0). Its
 stops (it pauses a process for each sample) inflate the CPU time of the threads it
@@ -173,6 +173,9 @@ def parse_args(argv=None):
                     help="the five nodes in one process (the sweep's --compose)")
     ap.add_argument("--lean", action="store_true",
                     help="only what the graph's nodes read is published (the sweep's --lean)")
+    ap.add_argument("--params-file", action="append", default=[], metavar="FILE",
+                    help="a ROS parameter file every node gets after its own (the sweep's --params-file), "
+                         "e.g. /gaze_sim: ros__parameters: table_render: plane")
     return ap.parse_args(argv)
 
 
