@@ -28,7 +28,7 @@ used once). Prints JSON lines {"name", "value", "unit"} on stdout:
 The seeds (default 4000-4005) are none the observation model was calibrated on.
 
     tools/run python bench/colour_bench.py [--seeds 4000,4001,...] [--length 300] [--every 1.0]
-                                           [--table-render plane]
+                                           [--table-render mesh]
 """
 import _environment  # noqa: F401  (re-runs this script inside the environment when started outside it)
 
@@ -43,7 +43,7 @@ from scipy.optimize import linear_sum_assignment
 
 from gaze_common.observation_model import ObservationModel
 from gaze_common.vocabulary import KIND_OBJECT, SIDES
-from gaze_sim.table_fill import TABLE_RENDERS
+from gaze_sim.table_fill import DEFAULT_TABLE_RENDER, TABLE_RENDERS
 from gaze_sim.world import GRASP_Z, PLANE_Z, TABLE_Z, TableWorld
 from perception.core import Frame, Perception, table_detections
 
@@ -141,7 +141,7 @@ def explain(w, frame, truth, found, pairs, held, last_id, assoc=None, grasped=No
                       + f"; assoc held {sorted(assoc.held)}; grasped {grasped}", file=sys.stderr)
 
 
-def run_seed(seed, length, every, model, stats, events=False, table_render="mesh"):
+def run_seed(seed, length, every, model, stats, events=False, table_render=DEFAULT_TABLE_RENDER):
     rng = np.random.default_rng(seed + 7)
     colour = Perception(segmenter="colour")
     with TableWorld(observation_model=model, table_render=table_render) as w:
@@ -231,7 +231,7 @@ def main(argv=None):
     ap.add_argument("--every", type=float, default=1.0, help="sim s between the end of a look and the next")
     ap.add_argument("--events", action="store_true",
                     help="on stderr: each false detection, missed full view and identity switch, with its cause")
-    ap.add_argument("--table-render", choices=TABLE_RENDERS, default="mesh",
+    ap.add_argument("--table-render", choices=TABLE_RENDERS, default=DEFAULT_TABLE_RENDER,
                     help="how the eye camera draws the table (gaze_sim.table_fill)")
     args = ap.parse_args(argv)
     model = ObservationModel.load(depth_plane="table")

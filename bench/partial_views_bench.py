@@ -67,7 +67,7 @@ def collect(world, model, errors, held=0):
             continue
         world.run_until(lambda: world.gaze_motion_done, 2.0)
         pos, rot = world.camera_pose()
-        _, seg, depth = world.camera.render(world.client, pos, rot)
+        _, seg, depth = world.camera.render(world.client, pos, rot, world.table_box)
         args = (seg, body_entity, world.camera.intrinsics, pos, rot, world.conditions.lens_k1, depth)
         cast_z = cast_plane_z(world.conditions.depth_plane)
         fitted = {d.entity_id: d for d in detect(*args, occluders=hand, shapes=OUTLINES, cast_z=cast_z)[0]}

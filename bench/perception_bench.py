@@ -25,7 +25,7 @@ plane its own shipped model (gaze_common/data/observation_model_<plane>.json):
 Prints one JSON line per figure on stdout; everything else goes to stderr.
 
     tools/run python bench/perception_bench.py [--seed 1001] [--fix-nx 7] [--fix-ny 12]
-                                               [--planes table,mid_height] [--table-render plane]
+                                               [--planes table,mid_height] [--table-render mesh]
 """
 from __future__ import annotations
 
@@ -44,7 +44,7 @@ from gaze_common.cli_types import nonnegative_int, positive_int
 from gaze_common.observation_model import ObservationModel
 from gaze_common.vocabulary import DEPTH_PLANES, KIND_CONTAINER, KIND_OBJECT
 from gaze_offline.calibrate import CalibrationDesign, run_calibration
-from gaze_sim.table_fill import TABLE_RENDERS
+from gaze_sim.table_fill import DEFAULT_TABLE_RENDER, TABLE_RENDERS
 from gaze_sim.world import TableWorld
 from visual_memory.memory import Detections, VisualMemory
 
@@ -116,7 +116,7 @@ def parse_args(argv=None):
     ap.add_argument("--fix-nx", type=positive_int, default=7)
     ap.add_argument("--fix-ny", type=positive_int, default=12)
     ap.add_argument("--planes", default=",".join(DEPTH_PLANES))
-    ap.add_argument("--table-render", choices=TABLE_RENDERS, default="mesh",
+    ap.add_argument("--table-render", choices=TABLE_RENDERS, default=DEFAULT_TABLE_RENDER,
                     help="how the eye camera draws the table (gaze_sim.table_fill)")
     return ap.parse_args(argv)
 

@@ -6,7 +6,7 @@ back to back (ground-truth targets: this measures the simulator, not a policy), 
 fixation about every second with one camera frame once the gaze motion is done.
 Prints one JSON line per figure on stdout; everything else goes to stderr.
 
-    .venv/bin/python bench/sim_bench.py [--sim-time 60] [--seed 0] [--table-render plane]
+    .venv/bin/python bench/sim_bench.py [--sim-time 60] [--seed 0] [--table-render mesh]
     .venv/bin/python bench/sim_bench.py --write-eye-png docs/eye_camera.png
 """
 from __future__ import annotations
@@ -26,7 +26,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from gaze_common.cli_types import condition, positive_float  # noqa: E402
 from gaze_sim.options import OPTIONS  # noqa: E402
-from gaze_sim.table_fill import TABLE_RENDERS  # noqa: E402
+from gaze_sim.table_fill import DEFAULT_TABLE_RENDER, TABLE_RENDERS  # noqa: E402
 from gaze_sim.world import SIDES, TABLE_Z, TableWorld, TrialConditions  # noqa: E402
 
 
@@ -83,7 +83,7 @@ def parse_args(argv=None):
     ap.add_argument("--fixation-period", type=positive_float, default=1.0)
     ap.add_argument("--dt", type=positive_float, default=1.0 / 120.0, help="physics step (s)")
     ap.add_argument("--write-eye-png", metavar="PATH")
-    ap.add_argument("--table-render", choices=TABLE_RENDERS, default="mesh",
+    ap.add_argument("--table-render", choices=TABLE_RENDERS, default=DEFAULT_TABLE_RENDER,
                     help="how the eye camera draws the table (gaze_sim.table_fill)")
     return ap.parse_args(argv)
 

@@ -63,7 +63,7 @@ def table_outline(seg, table, width=1):
 
 def run_seed(seed, length, every, st):
     rng = np.random.default_rng(seed + 7)
-    with TableWorld() as w:
+    with TableWorld(table_render="mesh") as w:
         w.reset(seed=seed)
         c = w.conditions
         plane_cam = EyeCamera(c.fov_horizontal, c.fov_vertical, *w.image_size, table_render="plane")

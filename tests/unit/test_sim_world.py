@@ -351,7 +351,7 @@ def test_an_object_held_over_a_container_occludes_it_and_displaces_its_estimate(
     try:
         held, held_err = view()
         pos, rot = w.camera_pose()
-        _, seg, depth = w.camera.render(w.client, pos, rot)
+        _, seg, depth = w.camera.render(w.client, pos, rot, w.table_box)
         visible_part = {d.entity_id: d for d in detect(seg, w._body_entity, w.camera.intrinsics, pos, rot,
                                                        w.conditions.lens_k1, depth, occluders=[obj.body],
                                                        cast_z=cast_plane_z(w.conditions.depth_plane))[0]}[cont]

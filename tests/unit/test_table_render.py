@@ -42,7 +42,7 @@ FIXATIONS = ([0.27, -0.20, TABLE_Z], [0.25, 0.15, TABLE_Z], TABLE_CENTRE)
 
 @pytest.fixture(scope="module")
 def worlds():
-    mesh, plane = TableWorld(), TableWorld(table_render="plane")
+    mesh, plane = TableWorld(table_render="mesh"), TableWorld(table_render="plane")
     for w in (mesh, plane):
         w.reset(seed=3, initial_objects=6)
     yield mesh, plane
@@ -84,7 +84,9 @@ def test_plane_world_renders_no_table_of_its_own(worlds):
     below finds of the table is the fill's."""
     mesh, plane = worlds
     pos, rot = mesh.camera_pose()
-    _, seg, depth = plane.camera.render(plane.client, pos, rot)
+    with pytest.raises(ValueError, match="table's box"):
+        plane.camera.render(plane.client, pos, rot)       # a frame without its table is refused
+    _, seg, depth = plane.camera.render(plane.client, pos, rot, fill=False)
     assert not (seg == plane.table_body).any()
     assert (seg == -1).sum() > 0.5 * seg.size          # the table's place is empty
     _, seg_m, _ = mesh.camera.render(mesh.client, pos, rot)
@@ -166,3 +168,12 @@ def test_depth_buffer_convention():
     assert depth_buffer(far, near, far) == pytest.approx(1.0)
     z = np.array([0.1, 0.3, 1.0])
     assert np.all(np.diff(depth_buffer(z, near, far)) > 0)
+
+
+def test_plane_is_the_default_and_mesh_the_recorded_trials():
+    """Issue 37's change of default, made once: a world without the option draws the plane;
+    mesh stays for the trials recorded before it (CHANGELOG, docs/results)."""
+    from gaze_sim.table_fill import DEFAULT_TABLE_RENDER
+    assert DEFAULT_TABLE_RENDER == "plane"
+    with TableWorld() as w:
+        assert w.table_render == "plane"

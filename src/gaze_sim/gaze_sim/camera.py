@@ -30,7 +30,7 @@ from perception.silhouette import FIT_LEVELS, fit_silhouette
 
 from ._bullet import pb
 from .scene import CameraFrame  # noqa: F401  (defined without pybullet; re-exported)
-from .table_fill import TABLE_RENDERS, TableBox, check_table_render, fill_table, pixel_rays
+from .table_fill import DEFAULT_TABLE_RENDER, TABLE_RENDERS, TableBox, check_table_render, fill_table, pixel_rays
 
 __all__ = ["FIT_LEVELS", "TABLE_RENDERS", "CameraFrame", "Detection", "EyeCamera", "Intrinsics", "TableBox",
            "detect", "distort_pixels", "extra_noise", "fit_silhouette", "intrinsics_from_fov", "pixel_rays_to_plane",
@@ -54,7 +54,7 @@ class EyeCamera:
 
     def __init__(self, hfov: float = np.radians(60.0), vfov: float = np.radians(40.0),
                  width: int = 320, height: int = 240, offset: float = 0.04,
-                 near: float = 0.01, far: float = 3.0, table_render: str = "mesh"):
+                 near: float = 0.01, far: float = 3.0, table_render: str = DEFAULT_TABLE_RENDER):
         if not (0.0 < hfov < np.pi and 0.0 < vfov < np.pi):
             raise ValueError("field of view angles must be in (0, pi) rad")
         if width < 8 or height < 8:
@@ -76,13 +76,18 @@ class EyeCamera:
         eye_rot = np.asarray(eye_rot, dtype=float)
         return np.asarray(eye_pos, dtype=float) + self.offset * eye_rot[:, 2], eye_rot
 
-    def render(self, client: int, cam_pos, cam_rot, table: TableBox | None = None
+    def render(self, client: int, cam_pos, cam_rot, table: TableBox | None = None, fill: bool = True
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """RGB (H, W, 3) uint8, the raw segmentation mask (H, W) of body ids (-1 none) and the
         depth buffer (H, W) float32 (nonlinear in distance, but monotonic: nearer is smaller).
 
         ``table``: the table's box, drawn in after the render when ``table_render`` is
-        ``plane`` (the client must then hold the table with its visual transparent)."""
+        ``plane`` (the client must then hold the table with its visual transparent); a
+        plane camera refuses to render without it, as the frame would have no table, unless
+        ``fill`` is False (a test of what TinyRenderer alone draws)."""
+        if self._rays is not None and table is None and fill:
+            raise ValueError("table_render plane: render() needs the table's box (TableWorld.table_box) "
+                             "to fill the table in")
         cam_rot = np.asarray(cam_rot)
         view = pb.computeViewMatrix(cameraEyePosition=list(cam_pos),
                                     cameraTargetPosition=list(np.asarray(cam_pos) + cam_rot[:, 2]),
@@ -90,7 +95,7 @@ class EyeCamera:
         _, _, rgba, depth, seg = pb.getCameraImage(self.width, self.height, view, self._proj,
                                                renderer=pb.ER_TINY_RENDERER, shadow=0,
                                                physicsClientId=client)
-        if self._rays is None or table is None:
+        if self._rays is None or not fill:
             rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
             return (np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width),
                     np.asarray(depth, dtype=np.float32).reshape(self.height, self.width))

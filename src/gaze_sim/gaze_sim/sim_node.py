@@ -73,7 +73,7 @@ from gaze_sim.clock import SimClock, decision_delay, no_second_chance
 from gaze_sim.lockstep import GAZE_MODES, Lockstep, TrialDigest, expected_arms, gaze_awaited
 from gaze_sim.option_server import OptionServers, answer, finite
 from gaze_sim.score import ScoreChanges, score_fields
-from gaze_sim.table_fill import TABLE_RENDERS
+from gaze_sim.table_fill import DEFAULT_TABLE_RENDER, TABLE_RENDERS
 from perception.core import table_detections
 
 PERCEPTION_MODES = ("internal", "node")
@@ -110,9 +110,10 @@ PARAMS = [
           0.01, 60.0),
     Param("image_width", 320, "eye camera image width (px)", 16, 1920, read_only=True),
     Param("image_height", 240, "eye camera image height (px)", 16, 1080, read_only=True),
-    Param("table_render", "mesh", "how the pybullet world's eye camera draws the table: mesh (TinyRenderer "
-          "draws its box) or plane (filled in analytically after the render: a third of a frame's cost, the "
-          "same image but for a few pixels at the feet of objects and containers; gaze_sim.table_fill)",
+    Param("table_render", DEFAULT_TABLE_RENDER, "how the pybullet world's eye camera draws the table: plane "
+          "(filled in analytically after the render: a third of a frame's cost, the same image but for a few "
+          "pixels at the feet of objects and containers; gaze_sim.table_fill) or mesh (TinyRenderer draws its "
+          "box: the trials recorded before plane became the default)",
           choices=TABLE_RENDERS, read_only=True),
     Param("arms", "auto", "arm executives each decision point waits for: 'auto' (those whose status "
           "is published, as discovery sees them: a race at a graph's start), 'none', or a list such as "

@@ -33,6 +33,8 @@ import numpy as np
 #: the camera's table renderings: TinyRenderer draws the table's box (``mesh``, the
 #: default) or the table is filled in analytically after the render (``plane``)
 TABLE_RENDERS = ("mesh", "plane")
+#: the default since issue 37 (mesh gives the trials recorded before it)
+DEFAULT_TABLE_RENDER = "plane"
 
 #: where TinyRenderer samples pixel (u, v), relative to its centre (measured, module docstring)
 SAMPLE_SHIFT = (-0.5, 0.5)

@@ -85,7 +85,7 @@ from .scene import (  # noqa: F401
     cast_plane_z,
     side_of,
 )
-from .table_fill import check_table_render
+from .table_fill import DEFAULT_TABLE_RENDER, check_table_render
 
 OBJECT_MASS = 0.05
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
@@ -97,13 +97,15 @@ _G_STATIC, _G_FREE, _G_HELD = 1, 2, 4
 class TableWorld(TaskBook):
     """Physics of the table scene, the kinematic iCub, its gaze, eye camera and arms.
 
-    ``table_render``: how the eye camera draws the table, ``mesh`` (TinyRenderer draws
-    its box) or ``plane`` (the table's visual is transparent and the camera fills it in
-    analytically, a third of a frame's cost; gaze_sim.table_fill)."""
+    ``table_render``: how the eye camera draws the table, ``plane`` (the default: the
+    table's visual is transparent and the camera fills it in analytically, a third of a
+    frame's cost; gaze_sim.table_fill) or ``mesh`` (TinyRenderer draws its box: the
+    trials recorded before issue 37's change of default)."""
 
     def __init__(self, dt: float = 1.0 / 120.0, image_size=(320, 240),
                  timing: OptionTiming | None = None, near_radius: float = 0.06,
-                 solver_iterations: int = 20, observation_model=None, table_render: str = "mesh"):
+                 solver_iterations: int = 20, observation_model=None,
+                 table_render: str = DEFAULT_TABLE_RENDER):
         self.dt = float(dt)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.table_render = check_table_render(table_render)
