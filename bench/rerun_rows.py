@@ -16,13 +16,15 @@ and one line per row on stderr. ``--select first-trials`` takes each graph's fir
 (trial_id 1) and the trial after it on the same worker (a control); ``--where`` filters
 on a column (``finished_at<2026-12-23``, ``strategy=reward``); ``--limit`` keeps the
 first N. ``--env VAR=VALUE`` runs the graphs with VAR set (for example
-``OPENBLAS_CORETYPE=Prescott``: other BLAS kernels). ``--out F`` keeps the new rows.
+``OPENBLAS_CORETYPE=Prescott``: other BLAS kernels). ``--params-file F`` gives the graph's
+nodes ROS parameters (``results/table-render-mesh.yaml``: the camera of the rows recorded
+before ``table_render`` plane became the default). ``--out F`` keeps the new rows.
 ``--compare F`` runs nothing: it compares the rows of F (run before, anywhere) with the
 selected rows of the same key.
 
     tools/run python bench/rerun_rows.py results/fig3/results.csv [--select all|first-trials]
         [--where COLUMN<VALUE|COLUMN=VALUE ...] [--limit N] [--jobs N] [--env VAR=VALUE ...]
-        [--out F] [--domain-base D]
+        [--params-file F ...] [--out F] [--domain-base D]
     tools/run python bench/rerun_rows.py results/fig3/results.csv --compare F [--where ...]
 """
 import argparse
@@ -100,6 +102,9 @@ def parse_args(argv=None):
     ap.add_argument("--limit", type=positive_int, default=None)
     ap.add_argument("--jobs", type=positive_int, default=None)
     ap.add_argument("--env", action="append", default=[], metavar="VAR=VALUE")
+    ap.add_argument("--params-file", action="append", default=[], metavar="FILE",
+                    help="ROS parameters for the graph's nodes, as the sweep's --params-file: "
+                         "results/table-render-mesh.yaml for rows recorded before table_render plane")
     ap.add_argument("--out", default=None, help="keep the new rows in this results file")
     ap.add_argument("--domain-base", type=domain_id, default=None)
     ap.add_argument("--compare", default=None, metavar="F", help="run nothing: compare F's rows by key")
@@ -129,7 +134,8 @@ def main(argv=None):
     plan = [spec_of(r) for r in rows]
     if len({s.key for s in plan}) != len(plan):
         raise SystemExit("rerun_rows: a key is selected twice")
-    options = GraphOptions(executor="events", compose=True, lean=True)   # the same trials, less CPU
+    # the same trials, less CPU
+    options = GraphOptions(executor="events", compose=True, lean=True, params_files=tuple(args.params_file))
     sweep = dict(jobs=args.jobs, options=options, domain_base=args.domain_base, progress_every=60.0)
     if compared is not None:
         new = compared
