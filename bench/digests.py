@@ -16,6 +16,8 @@ and each differing trial on stderr. Exit 1 if any differs.
 
     tools/run python bench/digests.py --out before.json     (on the code before the change)
     tools/run python bench/digests.py --out after.json --against before.json
+    tools/run python bench/digests.py --out after.json --against before.json \
+        --params-file results/table-render-mesh.yaml     (against code before 02b0c92)
 """
 import argparse
 import json
@@ -54,6 +56,9 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="JSON file of {trial: digest} to write")
     ap.add_argument("--against", help="JSON file of an earlier run to compare with")
+    ap.add_argument("--params-file", action="append", default=[], metavar="FILE",
+                    help="ROS parameters for the graph's nodes (results/table-render-mesh.yaml: the "
+                         "camera of code before 02b0c92, to compare with it)")
     ap.add_argument("--domain-base", type=domain_id, default=int(os.environ.get("ROS_DOMAIN_ID", "150") or 150))
     return ap.parse_args(argv)
 
@@ -66,7 +71,8 @@ def main(argv=None):
             before = json.load(f)
     trials = plan()
     t0 = time.monotonic()
-    rows = sweep_rows(trials, "digests", jobs=2, options=GraphOptions("events", compose=True, lean=True),
+    options = GraphOptions("events", compose=True, lean=True, params_files=tuple(args.params_file))
+    rows = sweep_rows(trials, "digests", jobs=2, options=options,
                       domain_base=args.domain_base, progress_every=60.0)
     if rows is None:
         return 1
