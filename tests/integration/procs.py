@@ -51,16 +51,25 @@ class Proc:
 
         Returns (exit code, seconds it took to exit)."""
         t0 = time.monotonic()
+        self.signal(sig)
+        return self.reap(time.monotonic() + timeout, t0)
+
+    def signal(self, sig=signal.SIGINT):
+        """Send ``sig`` to this PID if it still runs (the first half of :meth:`stop`)."""
         if self.alive():
             try:
                 os.kill(self.pid, sig)
             except ProcessLookupError:
                 pass
-            try:
-                self.popen.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.kill(self.pid, signal.SIGKILL)
-                self.popen.wait(timeout=5.0)
+
+    def reap(self, deadline, t0):
+        """Wait for the exit until ``deadline`` (time.monotonic()), SIGKILL this PID after
+        it; close the log. Returns (exit code, seconds since ``t0``)."""
+        try:
+            self.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            os.kill(self.pid, signal.SIGKILL)
+            self.popen.wait(timeout=5.0)
         self._log.close()
         return self.popen.returncode, time.monotonic() - t0
 
@@ -138,9 +147,15 @@ class Graph:
     def outputs(self):
         return "\n".join(f"--- {n}\n{p.output()[-3000:]}" for n, p in self.procs.items())
 
-    def stop(self):
-        codes = {name: proc.stop()[0] for name, proc in self.procs.items()}
-        return codes
+    def stop(self, timeout=5.0):
+        """SIGINT every node at once, then wait for each (SIGKILL after ``timeout`` s):
+        the nodes' shutdowns overlap instead of queueing (a node takes 0.4-1 s to exit,
+        five in a row were 3 s of every graph's stop). {name: exit code}."""
+        t0 = time.monotonic()
+        for proc in self.procs.values():
+            proc.signal()
+        deadline = time.monotonic() + timeout
+        return {name: proc.reap(deadline, t0)[0] for name, proc in self.procs.items()}
 
 
 class ComposedGraph(Graph):

@@ -14,6 +14,7 @@ from procs import Graph
 from test_graph import Probe
 
 pytestmark = [pytest.mark.graph]
+TABLE_S = 40.0
 
 
 @pytest.fixture
@@ -25,7 +26,9 @@ def test_a_table_plane_trial_places_objects_and_the_nodes_follow_the_plane(ros_n
     graph = Graph(logdir)
     try:
         graph.wait_visible(ros_node)
-        trial = probe.reset(trial_length=90.0, depth_plane="table")
+        # the checks need one placement and the beliefs seen in the last 5 s: 4 placed
+        # in 40 s, median error 2.4 mm (seed 5, lockstep: the same at any load; was 90 s)
+        trial = probe.reset(trial_length=TABLE_S, depth_plane="table")
         score = probe.final_score(trial, timeout=600.0)
         errors = probe.belief_errors(trial, seen_within_s=5.0)
         mid = probe.reset(trial_length=10.0, depth_plane="mid_height", seed=6)
@@ -34,7 +37,7 @@ def test_a_table_plane_trial_places_objects_and_the_nodes_follow_the_plane(ros_n
         logs = {n: p.output() for n, p in graph.procs.items()}
     finally:
         codes = graph.stop()
-    print(f"table plane, 90 s: {score.placed_correct} placed, {score.placed_wrong} wrong, "
+    print(f"table plane, {TABLE_S:.0f} s: {score.placed_correct} placed, {score.placed_wrong} wrong, "
           f"{score.fixations} fixations; belief errors (mm) {sorted(round(e * 1000, 1) for _, e in errors.values())}")
     assert score.placed_correct >= 1 and score.hold_timeouts == 0, graph.outputs()
     assert errors and np.median([e for _, e in errors.values()]) < 0.01, errors

@@ -10,11 +10,15 @@ from procs import Graph, named_publishers, spin_until, start_node
 
 pytestmark = [pytest.mark.graph]
 
-LENGTH = 40.0
+# The digest test compares every event of its trials, and its other checks need only a
+# few fixations: 20 s gives 30 frames (5 needed) and 2 placements in the compared events
+# (the suite's slowest test at 40 s). The colour trial must place 2: 4 in 40 s, kept.
+LENGTH = 20.0
+COLOUR_LENGTH = 40.0
 NAMED = ["-p", "arms:=right,left", "-p", "gaze:=expected"]
 
 
-def _trial(ros_node, logdir, node_mode, colour=False, noise_factor=2.0):
+def _trial(ros_node, logdir, node_mode, colour=False, noise_factor=2.0, length=LENGTH):
     """Seed 23 (k = 2: the extra noise's stream too) on a graph of its own; its score,
     the nodes publishing /camera/detections and the Detections seen. ``colour``: the
     perception node's colour segmenter, gaze_sim taking the requests' ids as its own."""
@@ -33,7 +37,7 @@ def _trial(ros_node, logdir, node_mode, colour=False, noise_factor=2.0):
         probe = Probe(ros_node)
         publishers = named_publishers(ros_node, "/camera/detections", 1)
         assert publishers is not None, "not one named publisher of /camera/detections"
-        trial = probe.reset(trial_length=LENGTH, seed=23, noise_factor=noise_factor)
+        trial = probe.reset(trial_length=length, seed=23, noise_factor=noise_factor)
         score = probe.final_score(trial, timeout=600.0)
         spin_until(ros_node, lambda: False, 0.5)       # the last frames in
         outputs = graph.outputs() + (perception.output()[-3000:] if perception else "")
@@ -66,11 +70,12 @@ def test_a_colour_trial_places_objects_under_its_own_ids_without_ghosts(ros_node
     objects; the containers keep their fixed ids, and perception starts no more object
     entities than the world had objects (no ghost)."""
     from gaze_common.vocabulary import KIND_CONTAINER, KIND_OBJECT
-    score, pubs, frames, out = _trial(ros_node, logdir, node_mode=True, colour=True, noise_factor=1.0)
+    score, pubs, frames, out = _trial(ros_node, logdir, node_mode=True, colour=True, noise_factor=1.0,
+                                       length=COLOUR_LENGTH)
     dets = [d for m in frames for d in m.detections]
     objects = {d.entity_id for d in dets if d.kind == KIND_OBJECT}
     containers = {d.entity_id for d in dets if d.kind == KIND_CONTAINER}
-    print(f"colour, seed 23, {LENGTH:.0f} s: {score.placed_correct} placed, {score.placed_wrong} wrong, "
+    print(f"colour, seed 23, {COLOUR_LENGTH:.0f} s: {score.placed_correct} placed, {score.placed_wrong} wrong, "
           f"{len(objects)} object ids for {score.spawned} objects, containers {sorted(containers)}")
     assert pubs == {"perception"} and score.hold_timeouts == 0, out
     assert score.placed_correct >= 2 and score.placed_wrong == 0, out

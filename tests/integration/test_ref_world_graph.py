@@ -13,7 +13,9 @@ from graphprobe import Probe
 from procs import ROOT, Graph, named_publishers, start_node
 from test_sweep import _domain
 
-LENGTH = 30.0
+# 43 fixations and 3 placed in 30 s at seed 1000 (a lockstep trial is the same trial at
+# any load); the checks need 6 fixations, 4 options and one placement
+LENGTH = 20.0
 REFERENCE = ["-p", "world:=reference", "-p", "arms:=right,left", "-p", "gaze:=expected"]
 
 
