@@ -147,10 +147,12 @@ class Graph:
     def outputs(self):
         return "\n".join(f"--- {n}\n{p.output()[-3000:]}" for n, p in self.procs.items())
 
-    def stop(self, timeout=5.0):
+    def stop(self, timeout=10.0):
         """SIGINT every node at once, then wait for each (SIGKILL after ``timeout`` s):
         the nodes' shutdowns overlap instead of queueing (a node takes 0.4-1 s to exit,
-        five in a row were 3 s of every graph's stop). {name: exit code}."""
+        five in a row were 3 s of every graph's stop). The five share the 2 cores while
+        they exit (2.1-2.6 s for all five at load 10), so the deadline is twice one
+        node's old 5 s. {name: exit code}."""
         t0 = time.monotonic()
         for proc in self.procs.values():
             proc.signal()
