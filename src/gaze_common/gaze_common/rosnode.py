@@ -15,6 +15,7 @@ option starts, not when it ends).
 """
 import sys
 
+from gaze_common import start_gate
 from gaze_common.ros_env import ensure_localhost
 
 
@@ -35,7 +36,6 @@ def run_node(node_factory, args=None, spin_period=0.05):
 
     if early_stop.requested():       # a SIGINT while the node's modules loaded: a stop
         return 0
-    from gaze_common import start_gate
     try:
         if not start_gate.passed():  # a sweep worker's gate closed: never join the graph
             return 0

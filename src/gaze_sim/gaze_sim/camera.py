@@ -45,9 +45,8 @@ class EyeCamera:
     with the robot meshes. The camera sits ``offset`` m along the optical axis from the
     eye centre, as the pupil mesh would otherwise fill the image.
 
-    ``table_render`` ``plane``: the table (its visual shape
-    transparent, world.py) is
-    filled in after the render where its box wins the depth test (gaze_sim.table_fill):
+    ``table_render`` ``plane``: the table (its visual box moved out of every view,
+    world.py) is filled in after the render where its box wins the depth test (gaze_sim.table_fill):
     about a third of the frame's cost, the same image but for a few pixels where the
     mesh render z-fights at the feet of objects and containers.
     """
@@ -82,7 +81,7 @@ class EyeCamera:
         depth buffer (H, W) float32 (nonlinear in distance, but monotonic: nearer is smaller).
 
         ``table``: the table's box, drawn in after the render when ``table_render`` is
-        ``plane`` (the client must then hold the table with its visual transparent); a
+        ``plane`` (the client must then hold the table with its visual out of view); a
         plane camera refuses to render without it, as the frame would have no table, unless
         ``fill`` is False (a test of what TinyRenderer alone draws)."""
         if self._rays is not None and table is None and fill:

@@ -4,9 +4,9 @@ Rendering is not part of the paper (Nunez-Varela et al. 2012 take the camera as 
 this is a cost lever of the simulated eye (issue 37). ER_TINY_RENDERER's cost is per
 pixel it rasterises and the table's box covers most of the eye image; a render without
 it, filled in here, takes about a third of the time (bench/table_render_bench.py). With
-``plane`` the table's visual shape is transparent, which TinyRenderer skips (its
-collision body stays; a body without a visual shape would be drawn from its collision
-shape), and after the render every pixel where the table would win TinyRenderer's depth
+``plane`` the table's visual box is moved out of every view, which TinyRenderer clips
+(its collision body stays; world.py says why not a transparent visual or none), and
+after the render every pixel where the table would win TinyRenderer's depth
 test gets the table's label, depth and colour from a ray-box (slab) test. Where the
 mesh render z-fights (the table top against an object's or a container's side at its
 foot) the two ways can differ by a few pixels; everywhere else they agree

@@ -88,6 +88,7 @@ from .scene import (  # noqa: F401
 from .table_fill import DEFAULT_TABLE_RENDER, check_table_render
 
 OBJECT_MASS = 0.05
+TABLE_VISUAL_AWAY = 100.0               # m: where table_render plane keeps the table's visual box
 MAGNET_FORCE = 5.0                      # N: holds 50 g against gravity and min-jerk accelerations
 # collision groups: static (table, containers), free objects, held objects;
 # a held object passes through free objects, so carrying never knocks another one over
@@ -188,12 +189,15 @@ class TableWorld(TaskBook):
         cid = self.client
         half = [(TABLE_X[1] - TABLE_X[0]) / 2, (TABLE_Y[1] - TABLE_Y[0]) / 2, TABLE_THICKNESS / 2]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-        # plane: a transparent visual, which TinyRenderer skips (a body without a visual
-        # shape would be drawn from its collision shape, in grey), and the camera fills the
-        # table in (gaze_sim.table_fill, whose face colours are of this rgb)
-        alpha = 0.0 if self.table_render == "plane" else 1.0
-        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.72, 0.56, 0.38, alpha),
-                                   physicsClientId=cid)
+        # plane: the visual box moved out of every view (TABLE_VISUAL_AWAY m below, past the
+        # camera's far plane), which TinyRenderer clips whole, and the camera fills the
+        # table in (gaze_sim.table_fill, whose face colours are of this rgb). Not a
+        # transparent visual: with one, a node SIGINTed in its first seconds crashed in
+        # pb.disconnect (SIGSEGV, 5 of 40 starts); nor no visual, which pybullet draws from
+        # the collision shape, in grey.
+        away = [0.0, 0.0, -TABLE_VISUAL_AWAY] if self.table_render == "plane" else [0.0, 0.0, 0.0]
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.72, 0.56, 0.38, 1.0),
+                                   visualFramePosition=away, physicsClientId=cid)
         centre = [(TABLE_X[0] + TABLE_X[1]) / 2, (TABLE_Y[0] + TABLE_Y[1]) / 2, TABLE_Z - TABLE_THICKNESS / 2]
         self.table_body = pb.createMultiBody(0, col, vis, centre, physicsClientId=cid)
         self.table_box = TableBox(self.table_body, (TABLE_X[0], TABLE_Y[0], TABLE_Z - TABLE_THICKNESS),
