@@ -82,3 +82,18 @@ def test_every_node_console_script_goes_through_the_entry():
         assert module.endswith(".entry"), (name, target)
         source = (ROOT / "src" / module.split(".")[0] / (module.replace(".", "/") + ".py")).read_text()
         assert f"{attr} = entry(" in source, (name, target)
+
+
+def test_a_sigint_before_main_runs_is_a_stop_without_a_traceback(tmp_path):
+    """The console script's own code runs between entry() and main() (importlib's load(),
+    the getattr of main): a SIGINT there is noted, and main() stops at once with 0 (it
+    raised in importlib's code before: a traceback and exit -2 in CI)."""
+    (tmp_path / "fake_node.py").write_text(NODE_MODULE)
+    script = SCRIPT.replace('sys.exit(entry("fake_node:main")())',
+                            'import os\nmain = entry("fake_node:main")\nos.kill(os.getpid(), signal.SIGINT)\n'
+                            'after = [i for i in range(1000)]\nsys.exit(main())')
+    env = {"MODE": "none", "PYTHONPATH": f"{tmp_path}:{ROOT / 'src' / 'gaze_common'}", "PATH": "/usr/bin:/bin"}
+    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "the node ran" not in run.stdout
+    assert "Traceback" not in run.stderr, run.stderr
