@@ -80,7 +80,9 @@ def test_composed_sweep_survives_a_killed_graph(tmp_path):
             watch.scan()
             graphs = [pid for pid, name in watch.alive() if name == "graph"]
             if probe is None:
-                if graphs:
+                # only once the worker says this graph is up: a probe in the domain before
+                # the worker's look would be another graph to it (the graph starts gated)
+                if graphs and f"'graph': {graphs[0]}" in err_c.read_text(errors="replace"):
                     probe = ScoreProbe(domain_of(graphs[0]))
                 time.sleep(0.05)
                 continue

@@ -175,7 +175,10 @@ def test_ray_sweep_on_two_nodes_survives_a_worker_and_a_driver_kill(tmp_path, ra
             while victim is None and time.monotonic() < deadline:
                 sims = {i: [c.pid for c in psutil.Process(a).children(recursive=True) if c.name() == "sim"]
                         for i, a in actor_pid.items()}
-                i = min((i for i, pids in sims.items() if pids), default=None)
+                # a graph is probed once its worker says it is up (its pids in the ready line):
+                # a probe in the domain before the worker's look would be another graph to it
+                i = min((i for i, pids in sims.items() if pids and f"'gaze_sim': {pids[0]}" in text1()),
+                        default=None)
                 if i is None:
                     time.sleep(0.05)
                     continue
