@@ -106,6 +106,28 @@ class Arms:
                 self.plan[side] = []
 
 
+def looks(w, rng, length, every):
+    """Drive the arms (Arms) and the gaze for ``length`` sim s, yielding at each fixation
+    reached: a look every ``every`` s, at a random entity (0.7) or table point (0.3)."""
+    arms = Arms(w)
+    next_look = 0.0
+    while w.t < length:
+        arms.drive()
+        w.step(1)
+        if w.t < next_look or not w.gaze_motion_done:
+            continue
+        ents = [e for e in w.entities.values() if e.alive]
+        if rng.random() < 0.7 and ents:
+            p = w.true_xyz(ents[rng.integers(len(ents))].entity_id)[:2] + rng.normal(0, 0.03, 2)
+        else:
+            p = [rng.uniform(0.18, 0.34), rng.uniform(-0.32, 0.32)]
+        if not w.look_at([p[0], p[1], TABLE_Z]).accepted:
+            continue
+        w.run_until(lambda: w.gaze_motion_done, 3.0)
+        next_look = w.t + every
+        yield
+
+
 def explain(w, frame, truth, found, pairs, held, last_id, assoc=None, grasped=None):
     """--events: each unmatched colour detection, each missed full view and each identity
     switch of the frame, with what the world knows of it, on stderr."""
@@ -147,23 +169,8 @@ def run_seed(seed, length, every, model, stats, events=False, table_render=DEFAU
     with TableWorld(observation_model=model, table_render=table_render) as w:
         w.reset(seed=seed)
         colour.start_trial(seed, "table", 1.0, w.conditions.lens_k1, observation_model=model)
-        arms = Arms(w)
         last_id, seen_as, switches, seen_ids, grasped = {}, {}, 0, set(), {}
-        next_look = 0.0
-        while w.t < length:
-            arms.drive()
-            w.step(1)
-            if w.t < next_look or not w.gaze_motion_done:
-                continue
-            ents = [e for e in w.entities.values() if e.alive]
-            if rng.random() < 0.7 and ents:
-                p = w.true_xyz(ents[rng.integers(len(ents))].entity_id)[:2] + rng.normal(0, 0.03, 2)
-            else:
-                p = [rng.uniform(0.18, 0.34), rng.uniform(-0.32, 0.32)]
-            if not w.look_at([p[0], p[1], TABLE_Z]).accepted:
-                continue
-            w.run_until(lambda: w.gaze_motion_done, 3.0)
-            next_look = w.t + every
+        for _ in looks(w, rng, length, every):
             frame = w.capture(with_noise=False)
             held = {s: e for s, e in w.held().items() if e}
             # the robot's part: it grasps an object by the id it knows it as (the executive's

@@ -36,10 +36,10 @@ import time
 import numpy as np
 from scipy.ndimage import binary_dilation
 
-from colour_bench import Arms
+from colour_bench import looks
 from gaze_sim._bullet import pb
 from gaze_sim.camera import EyeCamera
-from gaze_sim.world import TABLE_Z, TableWorld
+from gaze_sim.world import TableWorld
 
 TABLE_RGBA = (0.72, 0.56, 0.38)
 
@@ -67,22 +67,7 @@ def run_seed(seed, length, every, st):
         w.reset(seed=seed)
         c = w.conditions
         plane_cam = EyeCamera(c.fov_horizontal, c.fov_vertical, *w.image_size, table_render="plane")
-        arms = Arms(w)
-        next_look = 0.0
-        while w.t < length:
-            arms.drive()
-            w.step(1)
-            if w.t < next_look or not w.gaze_motion_done:
-                continue
-            ents = [e for e in w.entities.values() if e.alive]
-            if rng.random() < 0.7 and ents:
-                p = w.true_xyz(ents[rng.integers(len(ents))].entity_id)[:2] + rng.normal(0, 0.03, 2)
-            else:
-                p = [rng.uniform(0.18, 0.34), rng.uniform(-0.32, 0.32)]
-            if not w.look_at([p[0], p[1], TABLE_Z]).accepted:
-                continue
-            w.run_until(lambda: w.gaze_motion_done, 3.0)
-            next_look = w.t + every
+        for _ in looks(w, rng, length, every):
             pos, rot = w.camera_pose()
             t0 = time.perf_counter()
             rgb_m, seg_m, d_m = w.camera.render(w.client, pos, rot)
