@@ -30,8 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: the camera's table renderings: TinyRenderer draws the table's box (``mesh``, the
-#: default) or the table is filled in analytically after the render (``plane``)
+#: the camera's table renderings: TinyRenderer draws the table's box (``mesh``: the
+#: trials recorded before 02b0c92) or the table is filled in analytically after the
+#: render (``plane``)
 TABLE_RENDERS = ("mesh", "plane")
 #: the default since issue 37 (mesh gives the trials recorded before it)
 DEFAULT_TABLE_RENDER = "plane"
