@@ -138,7 +138,12 @@ def make_executor(nodes):
     if len(kinds) > 1:
         raise ParameterError(f"parameter 'executor': nodes composed in one process must agree, got "
                              f"{', '.join(sorted(kinds))}")
-    kind = kinds.pop() if kinds else "single"
+    return executor_of(kinds.pop() if kinds else "single")
+
+
+def executor_of(kind):
+    """A new executor of ``kind`` (gaze_common.vocabulary.EXECUTORS): ``events``, rclpy's
+    EventsExecutor, else SingleThreadedExecutor."""
     if kind == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()

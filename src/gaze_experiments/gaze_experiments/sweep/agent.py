@@ -37,6 +37,7 @@ from pathlib import Path
 from gaze_common import start_gate
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
 from gaze_common.numerics import describe
+from gaze_common.rosnode import executor_of
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import domains
 from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS, GraphOptions
@@ -277,7 +278,6 @@ def _serve(config, domain, graph, emit, parent_gone, stopping):
     from gaze_common.ros_env import ensure_localhost
     ensure_localhost()
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from gaze_experiments.trial_client import (
@@ -291,11 +291,7 @@ def _serve(config, domain, graph, emit, parent_gone, stopping):
     client = TrialClient(name=f"sweep_worker_{config['index']}")
     # The client spins on the graph's kind of executor: on SingleThreadedExecutor, which
     # rebuilds its wait set at every wake-up, it took three quarters of its CPU there.
-    if graph.options.executor == "events":
-        from rclpy.experimental import EventsExecutor
-        executor = EventsExecutor()
-    else:
-        executor = SingleThreadedExecutor()
+    executor = executor_of(graph.options.executor)
     executor.add_node(client)
     stdin_fd = sys.stdin.fileno()
     inbuf = b""
