@@ -76,6 +76,56 @@ def test_a_node_started_as_a_background_job_stops_on_an_early_sigint(logdir, aft
     assert all(t < LIMIT_S for t in took.values()), took
 
 
+@pytest.mark.parametrize("pause_s", [0.0001, 0.0003, 0.0005] * 4)
+def test_a_sigint_is_done_with_before_the_executor_goes(pause_s):
+    """rclpy's signal thread triggers every registered SIGINT guard condition from a list it
+    reads without a lock; an executor shut down before that thread is done with the list
+    freed it under the thread: SIGSEGV in rcl_trigger_guard_condition (a gaze_sim core, 1 of
+    120 starts SIGINTed 1.5-3.5 s in). Here the window is made wide: one CPU, that thread at
+    SCHED_IDLE (it runs only while the main thread waits), 3000 guard conditions for it to
+    trigger, and the node's close() waits ``pause_s`` (the thread starts on the list), then
+    frees them all and reuses the memory. Without run_node's release_signal_thread 7 of these 12
+    runs died of SIGSEGV; with it the thread is joined before anything is freed."""
+    code = textwrap.dedent(f"""
+        import ctypes, os, signal, time
+        os.sched_setaffinity(0, {{min(os.sched_getaffinity(0))}})
+        import rclpy
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerGuardCondition
+        from gaze_common.rosnode import run_node
+
+        class Probe(Node):
+            def __init__(self):
+                super().__init__("sigint_thread_probe")
+                self.gcs = [SignalHandlerGuardCondition() for _ in range(3000)]
+                self.create_timer(0.01, self.interrupt)
+
+            def interrupt(self):
+                os.kill(os.getpid(), signal.SIGINT)
+                while True:                  # busy until the KeyboardInterrupt
+                    pass
+
+            def close(self):
+                time.sleep({pause_s})
+                for gc in self.gcs:
+                    gc.destroy()
+                libc = ctypes.CDLL(None)
+                libc.malloc.restype = ctypes.c_void_p
+                for size in (8, 16, 24, 32, 48, 64, 96, 128, 160, 256) * 200:
+                    ctypes.memset(libc.malloc(size), 0x41, size)
+                time.sleep(0.3)              # the signal thread's turn, if it has work left
+
+        def factory():
+            for tid in os.listdir("/proc/self/task"):     # rclpy's signal thread among them
+                if int(tid) != os.getpid():
+                    os.sched_setscheduler(int(tid), os.SCHED_IDLE, os.sched_param(0))
+            return Probe()
+        raise SystemExit(run_node(factory, args=[]))
+    """)
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, (run.returncode, run.stdout + run.stderr)
+
+
 def test_a_sigint_while_the_parameters_are_declared_is_a_stop_not_a_refusal():
     """The race above, at a chosen moment: rclpy's SIGINT handler shuts the context down
     while a node declares its parameters; declaring (it publishes a parameter event) then

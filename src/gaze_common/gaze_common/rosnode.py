@@ -89,10 +89,29 @@ def run_node(node_factory, args=None, spin_period=0.05):
         if not stopping:
             raise
     finally:
+        release_signal_thread()
         _shutdown_executor(executor)
         close_nodes(nodes)
         _try_shutdown(rclpy)
     return code
+
+
+def release_signal_thread():
+    """Join rclpy's signal thread; call it before an executor is shut down.
+
+    On SIGINT, rclpy's C handler wakes a thread of its own, which triggers every executor's
+    SIGINT guard condition from a list it reads without a lock. An executor shut down
+    before that thread is done with the list frees its guard condition (and the list) under
+    it, and the process dies of SIGSEGV in ``rcl_trigger_guard_condition`` (gdb on the core
+    of a gaze_sim SIGINTed 3.4 s after its start, 1 of 120 such starts; its main thread was
+    already in ``pb.disconnect``). ``uninstall_signal_handlers`` wakes and joins that thread,
+    and gives SIGINT back to the handler rclpy's passed it on to (the node's early_stop
+    handler, or Python's). rclpy.shutdown calls it too, but after the executor is gone."""
+    from rclpy.signals import uninstall_signal_handlers
+    try:
+        uninstall_signal_handlers()
+    except Exception as err:     # never keep the nodes from closing
+        print(f"[WARN] rclpy's signal handlers: {err}", file=sys.stderr)
 
 
 def _shutdown_executor(executor):

@@ -55,6 +55,7 @@ from collections import deque
 
 from gaze_common.cli_types import nonnegative_float, nonnegative_int, positive_float, positive_int
 from gaze_common.ros_env import ensure_localhost
+from gaze_common.rosnode import release_signal_thread
 from ros2lite import msgconv
 from ros2lite.msgconv import ConversionError, InterfaceError
 
@@ -206,6 +207,7 @@ class Graph:
         stack and exits 1."""
         faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT, exit=True)
         try:
+            release_signal_thread()
             self.executor.shutdown(timeout_sec=1.0)
             self.node.destroy_node()
         finally:

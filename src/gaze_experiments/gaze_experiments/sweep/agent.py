@@ -37,7 +37,7 @@ from pathlib import Path
 from gaze_common import start_gate
 from gaze_common.fastdds_shm import fastdds_files, mapped_shm, reap
 from gaze_common.numerics import describe
-from gaze_common.rosnode import executor_of
+from gaze_common.rosnode import executor_of, release_signal_thread
 from gaze_experiments.conditions import make_conditions
 from gaze_experiments.sweep import domains
 from gaze_experiments.sweep.graph_options import DEFAULT_OPTIONS, GraphOptions
@@ -380,8 +380,8 @@ def _serve(config, domain, graph, emit, parent_gone, stopping):
         # Each step runs even if one before it failed: a participant never destroyed
         # leaves its shared memory behind when the process exits.
         own = fastdds_files(mapped_shm(os.getpid()))
-        for step in (graph.stop, lambda: executor.shutdown(timeout_sec=0.5), client.destroy_node,
-                     rclpy.try_shutdown, lambda: graph.reap_shm(own)):
+        for step in (graph.stop, release_signal_thread, lambda: executor.shutdown(timeout_sec=0.5),
+                     client.destroy_node, rclpy.try_shutdown, lambda: graph.reap_shm(own)):
             try:
                 step()
             except Exception:
