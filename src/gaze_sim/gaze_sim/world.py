@@ -191,10 +191,10 @@ class TableWorld(TaskBook):
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
         # plane: the visual box moved out of every view (TABLE_VISUAL_AWAY m below, past the
         # camera's far plane), which TinyRenderer clips whole, and the camera fills the
-        # table in (gaze_sim.table_fill, whose face colours are of this rgb). Not a
-        # transparent visual: with one, a node SIGINTed in its first seconds crashed in
-        # pb.disconnect (SIGSEGV, 5 of 40 starts); nor no visual, which pybullet draws from
-        # the collision shape, in grey.
+        # table in (gaze_sim.table_fill, whose face colours are of this rgb). Not no
+        # visual, which pybullet draws from the collision shape, in grey. (A transparent
+        # visual did as well; it was dropped for early-SIGINT crashes that turned out to be
+        # rclpy's signal thread racing the executor's shutdown, rosnode.release_signal_thread.)
         away = [0.0, 0.0, -TABLE_VISUAL_AWAY] if self.table_render == "plane" else [0.0, 0.0, 0.0]
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=(0.72, 0.56, 0.38, 1.0),
                                    visualFramePosition=away, physicsClientId=cid)
