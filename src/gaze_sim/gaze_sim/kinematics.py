@@ -59,6 +59,7 @@ class Kinematics:
         self.max_iterations = max_iterations
         self.tolerance = tolerance
         self._pb_index = np.array([self.robot.joint_index[n] for n in ACTIVE_JOINTS])
+        self._pb_index_list = [int(j) for j in self._pb_index]
         self._cur = np.zeros(len(ACTIVE_JOINTS))
         for j in self._pb_index:
             pb.resetJointState(self.robot.body, int(j), 0.0, physicsClientId=self.client)
@@ -80,12 +81,32 @@ class Kinematics:
 
     # ---- state -------------------------------------------------------------------
     def sync(self, q_full) -> None:
-        """Copy a full joint vector in (ACTIVE_JOINTS order); only changed joints are reset."""
+        """Copy a full joint vector in (ACTIVE_JOINTS order); only changed joints are reset,
+        all in one pybullet command (a command per joint costs ~5 us each)."""
         q_full = np.asarray(q_full, dtype=float)
-        for i in np.flatnonzero(q_full != self._cur):
-            pb.resetJointState(self.robot.body, int(self._pb_index[i]), float(q_full[i]),
-                               physicsClientId=self.client)
+        changed = np.flatnonzero(q_full != self._cur)
+        if changed.size:
+            self._reset(self._pb_index[changed].tolist(), q_full[changed].tolist())
         self._cur[:] = q_full
+
+    def _reset(self, joints: list, values: list) -> None:
+        """Teleport pybullet joints to ``values`` at rest (as resetJointState's default)."""
+        pb.resetJointStatesMultiDof(self.robot.body, joints, [[v] for v in values],
+                                    targetVelocities=[[0.0]] * len(joints), physicsClientId=self.client)
+
+    def sync_slots(self, slots_, q_full) -> None:
+        """``sync(q_full)`` for a vector known to equal the current one outside ``slots_``
+        (a list of ints): only those are compared, the same joints are reset."""
+        cur, index = self._cur, self._pb_index_list
+        joints, values = [], []
+        for i in slots_:
+            v = q_full[i]
+            if v != cur[i]:
+                joints.append(index[i])
+                values.append(float(v))
+                cur[i] = v
+        if joints:
+            self._reset(joints, values)
 
     def set_slots(self, idx, values) -> None:
         q = self._cur.copy()
