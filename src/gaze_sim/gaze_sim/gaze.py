@@ -26,6 +26,11 @@ _EYE_VARS = (3, 4)                        # tilt, right pan
 _L_PAN = 5
 
 
+def _peak(e) -> float:
+    """max |e_i| of a short vector, in Python floats (the same value as np.max(np.abs(e)))."""
+    return max(map(abs, e.tolist()))
+
+
 @dataclass(frozen=True)
 class GazeResult:
     """Outcome of a fixation request; ``q`` is the (6,) GAZE_JOINTS target when accepted."""
@@ -49,6 +54,7 @@ class GazeController:
         self.tolerance = float(tolerance)          # rad; 1 mrad is ~0.3 px at 60 deg / 320 px
         self.min_distance = float(min_distance)
         self._idx = slots(GAZE_JOINTS)
+        self._idx_list = [int(i) for i in self._idx]
         self.lower = kin.lower[self._idx]
         self.upper = kin.upper[self._idx]
         self.q = np.zeros(len(GAZE_JOINTS))        # current commanded gaze joints
@@ -60,20 +66,27 @@ class GazeController:
     def _axis_error(self, q_full, qg, eye_link="r_eye", point=None) -> np.ndarray:
         """(horizontal, vertical) angles of the point off the eye's optical axis."""
         q_full[self._idx] = qg
-        self.kin.sync(q_full)
+        self.kin.sync_slots(self._idx_list, q_full)   # solve synced the other joints already
         pos, rot = self.kin.link_pose(eye_link)
         v = rot.T @ (point - pos)
         return np.array([np.arctan2(v[0], v[2]), np.arctan2(v[1], v[2])])
 
-    def _newton(self, q_full, qg, var, point, rows=(0, 1), eye_link="r_eye", iters=25):
+    def _newton(self, q_full, qg, var, point, rows=(0, 1), eye_link="r_eye", iters=25, e0=None):
         """Projected Gauss-Newton on the axis error over gaze joints ``var`` (finite
-        differences); a joint pinned at a limit drops out so the others keep working."""
+        differences); a joint pinned at a limit drops out so the others keep working.
+
+        ``e0``: the error at ``qg`` when the caller has it (the same eye and rows). Skipping
+        that evaluation leaves the kinematic model as it was: the next evaluation (the first
+        Jacobian column, or the left eye's first when already converged) syncs every gaze joint."""
         rows = list(rows)
         h = 1e-5
         lo, hi = self.lower, self.upper
-        e = self._axis_error(q_full, qg, eye_link, point)[rows]
+        if e0 is None:
+            e = self._axis_error(q_full, qg, eye_link, point)[rows]
+        else:
+            e = e0
         for _ in range(iters):
-            if np.max(np.abs(e)) < self.tolerance * 0.05:
+            if _peak(e) < self.tolerance * 0.05:
                 break
             active = list(var)
             jac_all = {}
@@ -94,7 +107,7 @@ class GazeController:
             q_new = qg.copy()
             q_new[active] = np.clip(qg[active] + step, lo[active], hi[active])
             e_new = self._axis_error(q_full, q_new, eye_link, point)[rows]
-            if np.max(np.abs(e_new)) >= np.max(np.abs(e)) - 1e-12:
+            if _peak(e_new) >= _peak(e) - 1e-12:
                 break                             # no more progress
             qg, e = q_new, e_new
         return qg, e
@@ -116,8 +129,8 @@ class GazeController:
         if (eye_rot.T @ (p - eye_pos))[2] <= 0.0:
             return GazeResult(False, "fixation point is behind the eyes")
         qg = np.zeros(len(GAZE_JOINTS))
-        qg, _ = self._newton(q_full, qg, _NECK_VARS, p)        # neck aims the head
-        qg, e = self._newton(q_full, qg, _EYE_VARS, p)         # eyes take the rest
+        qg, e = self._newton(q_full, qg, _NECK_VARS, p)        # neck aims the head
+        qg, e = self._newton(q_full, qg, _EYE_VARS, p, e0=e)   # eyes take the rest
         err = float(np.hypot(*e))
         if not err < self.tolerance:
             self.kin.sync(np.asarray(q_full))
