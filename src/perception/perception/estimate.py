@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lens import Intrinsics, distort_pixels, pixel_rays_to_plane
-from .silhouette import fit_silhouette
+from .silhouette import fit_silhouette_window, fit_window
 
 
 @dataclass(frozen=True)
@@ -70,14 +70,17 @@ def measure(regions: np.ndarray, ids, kinds, intr: Intrinsics, cam_pos, cam_rot,
     container's fixation and moved the centroid 7 mm; the belief converged there and a
     0.5 cm moveToContainer then failed for the whole trial.
     """
-    h, w = regions.shape
+    lab2d = np.asarray(regions)
+    h, w = lab2d.shape
     n = len(ids) + 1
-    label = np.asarray(regions).ravel().astype(np.int64)
-    counts = np.bincount(label, minlength=n)
-    vv, uu = np.divmod(np.arange(h * w), w)
-    su = np.bincount(label, weights=uu, minlength=n)
-    sv = np.bincount(label, weights=vv, minlength=n)
-    lab2d = label.reshape(h, w)
+    # every sum runs over the entities' pixels only (region 0, most of the image, is never
+    # read): integer sums in float64, exact, so the same centroids as over every pixel
+    nz = np.flatnonzero(lab2d)
+    lab = lab2d.ravel()[nz].astype(np.intp)
+    vv, uu = np.divmod(nz, w)
+    counts = np.bincount(lab, minlength=n)
+    su = np.bincount(lab, weights=uu, minlength=n)
+    sv = np.bincount(lab, weights=vv, minlength=n)
     border = np.zeros(n, dtype=bool)
     border[np.concatenate([lab2d[0], lab2d[-1], lab2d[:, 0], lab2d[:, -1]])] = True
     occluded = np.zeros(n, dtype=bool)
@@ -88,11 +91,13 @@ def measure(regions: np.ndarray, ids, kinds, intr: Intrinsics, cam_pos, cam_rot,
         z = np.asarray(depth).reshape(h, w)
         for a, b, za, zb in ((lab2d[:, :-1], lab2d[:, 1:], z[:, :-1], z[:, 1:]),
                              (lab2d[:-1], lab2d[1:], z[:-1], z[1:])):
-            edge = (a != b) & (a > 0) & (b > 0)
-            far_a = edge & (za > zb)                 # the farther side is hidden
-            far_b = edge & (zb > za)
-            hidden_by[a[far_a], b[far_a]] = True
-            hidden_by[b[far_b], a[far_b]] = True
+            e = np.nonzero(a != b)                   # the few pixels on a region's edge
+            a_e, b_e, za_e, zb_e = a[e], b[e], za[e], zb[e]
+            edge = (a_e > 0) & (b_e > 0)
+            far_a = edge & (za_e > zb_e)             # the farther side is hidden
+            far_b = edge & (zb_e > za_e)
+            hidden_by[a_e[far_a], b_e[far_a]] = True
+            hidden_by[b_e[far_b], a_e[far_b]] = True
         is_held = np.zeros(n, dtype=bool)
         is_held[occ_labels] = True
         occluded = (hidden_by & is_held[None, :]).any(axis=1)
@@ -107,13 +112,18 @@ def measure(regions: np.ndarray, ids, kinds, intr: Intrinsics, cam_pos, cam_rot,
         partial = [j for j, i in enumerate(seen)
                    if (border[i] or occluded[i] or behind[i]) and seen_kind[j] in shapes]
         if partial:
+            box = _Extents(lab, vv, uu)
             c0, ok0 = pixel_rays_to_plane(uv[partial], intr, cam_pos, cam_rot, plane[partial])
             for j, p0, good in zip(partial, c0, ok0):
                 if not good:
                     continue
                 i = seen[j]
-                _, uv[j] = fit_silhouette(lab2d == i, hidden_by[i][lab2d],
-                                          shapes[seen_kind[j]], p0[:2], plane[j], intr, cam_pos, cam_rot)
+                # the window of the pixels that show it or may hide it: the union of the
+                # extents of its region and of the regions nearer along its edge
+                v0, v1, u0, u1 = fit_window(box.union([i, *np.flatnonzero(hidden_by[i])]), h, w)
+                win = lab2d[v0:v1, u0:u1]
+                _, uv[j] = fit_silhouette_window(win == i, hidden_by[i][win], (u0, v0), shapes[seen_kind[j]],
+                                                 p0[:2], plane[j], intr, cam_pos, cam_rot)
     uv = distort_pixels(uv, intr, lens_k1)
     pts, ok = pixel_rays_to_plane(uv, intr, cam_pos, cam_rot, plane if cast_z is None else cast_z)
     dets = []
@@ -125,3 +135,24 @@ def measure(regions: np.ndarray, ids, kinds, intr: Intrinsics, cam_pos, cam_rot,
                               centroid_px=(float(uv[j, 0]), float(uv[j, 1])),
                               occluded=bool(occluded[i]), behind_entity=bool(behind[i])))
     return dets
+
+
+class _Extents:
+    """The bounding boxes of regions, from their pixels (``lab`` region, ``vv`` row and
+    ``uu`` column of each, in raster order), made on demand: a frame fits few views."""
+
+    def __init__(self, lab, vv, uu):
+        self.lab, self.vv, self.uu, self.boxes = lab, vv, uu, {}
+
+    def of(self, r) -> tuple:
+        """(v0, v1, u0, u1), ends exclusive, of region ``r`` (seen: it has pixels)."""
+        if r not in self.boxes:
+            sel = self.lab == r
+            v, u = self.vv[sel], self.uu[sel]
+            self.boxes[r] = (int(v[0]), int(v[-1]) + 1, int(u.min()), int(u.max()) + 1)   # raster order: rows sorted
+        return self.boxes[r]
+
+    def union(self, regions) -> tuple:
+        boxes = [self.of(int(r)) for r in regions]
+        return (min(b[0] for b in boxes), max(b[1] for b in boxes),
+                min(b[2] for b in boxes), max(b[3] for b in boxes))

@@ -35,13 +35,31 @@ def fit_silhouette(visible, unknown, offsets, xy0, plane_z, intr: Intrinsics, ca
     """
     h, w = visible.shape
     rows, cols = np.nonzero(visible | unknown)
-    v0, v1, u0, u1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    v0, v1, u0, u1 = fit_window((rows.min(), rows.max() + 1, cols.min(), cols.max() + 1), h, w)
+    return fit_silhouette_window(visible[v0:v1, u0:u1], unknown[v0:v1, u0:u1], (u0, v0), offsets, xy0,
+                                 plane_z, intr, cam_pos, cam_rot, levels)
+
+
+def fit_window(bbox, h: int, w: int) -> tuple:
+    """The image window ``(v0, v1, u0, u1)`` a fit looks at: the bounding box ``(v0, v1,
+    u0, u1)`` (end exclusive) of the pixels that show or may hide the entity, padded by
+    12 px and a quarter of its larger side (room for the silhouette to move), clipped to
+    the image (``h`` x ``w``)."""
+    v0, v1, u0, u1 = bbox
     pad = 12 + int(0.25 * max(v1 - v0, u1 - u0))
-    v0, u0, v1, u1 = max(v0 - pad, 0), max(u0 - pad, 0), min(v1 + pad, h), min(u1 + pad, w)
-    vis = visible[v0:v1, u0:u1]
+    return max(v0 - pad, 0), min(v1 + pad, h), max(u0 - pad, 0), min(u1 + pad, w)
+
+
+def fit_silhouette_window(vis, unknown, origin, offsets, xy0, plane_z, intr: Intrinsics, cam_pos, cam_rot,
+                          levels=None):
+    """``fit_silhouette`` on its window (``fit_window``): ``vis`` and ``unknown`` the
+    window's (h, w) bool pixels, ``origin`` (u0, v0) its top-left pixel in the image.
+    What the caller that knows the regions' extents calls (estimate.measure), sparing
+    the whole-image masks and their search."""
+    u0, v0 = origin
     n_vis = int(vis.sum())
     # cost = n_vis + sum over the silhouette of (+1 known background, -1 visible, 0 unknown)
-    weight = np.where(vis, -1.0, np.where(unknown[v0:v1, u0:u1], 0.0, 1.0)).astype(np.float32).ravel()
+    weight = np.where(vis, -1.0, np.where(unknown, 0.0, 1.0)).astype(np.float32).ravel()
     canvas = np.zeros(vis.shape, np.float32)
     flat = canvas.ravel()
     offsets = np.asarray(offsets, dtype=float)
