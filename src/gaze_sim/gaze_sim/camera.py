@@ -14,6 +14,7 @@ axis, which is the frame of the ``r_eye`` link.
 """
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from perception import labels as perception_labels
@@ -94,16 +95,18 @@ class EyeCamera:
         _, _, rgba, depth, seg = pb.getCameraImage(self.width, self.height, view, self._proj,
                                                renderer=pb.ER_TINY_RENDERER, shadow=0,
                                                physicsClientId=client)
-        if self._rays is None or not fill:
-            rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
-            return (np.ascontiguousarray(rgb), np.asarray(seg, dtype=np.int32).reshape(self.height, self.width),
-                    np.asarray(depth, dtype=np.float32).reshape(self.height, self.width))
-        # writable copies, C-contiguous, for the fill to draw into
-        rgba = np.array(rgba, dtype=np.uint8, order="C").reshape(self.height, self.width, 4)
-        seg = np.array(seg, dtype=np.int32).reshape(self.height, self.width)
-        depth = np.array(depth, dtype=np.float32).reshape(self.height, self.width)
-        fill_table(rgba, seg, depth, self._rays, cam_pos, cam_rot, table, self.near, self.far)
-        return np.ascontiguousarray(rgba[:, :, :3]), seg, depth
+        # pybullet (numpy built in) returns fresh arrays of these types that own their
+        # data: taken as they are, writable and C-contiguous for the fill to draw into
+        # (np.require copies only what is not; pybullet without numpy gives lists)
+        h, w = self.height, self.width
+        rgba = np.require(rgba, np.uint8, ("C", "W", "O")).reshape(h, w, 4)
+        seg = np.require(seg, np.int32, ("C", "W", "O")).reshape(h, w)
+        depth = np.require(depth, np.float32, ("C", "W", "O")).reshape(h, w)
+        if self._rays is not None and fill:
+            fill_table(rgba, seg, depth, self._rays, cam_pos, cam_rot, table, self.near, self.far)
+        # the RGB bytes of RGBA, C-contiguous: OpenCV's channel drop copies them a dozen
+        # times faster than numpy's strided copy, byte for byte the same
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), seg, depth
 
 
 def detect(seg_body: np.ndarray, body_entity: dict, intr: Intrinsics, cam_pos, cam_rot,

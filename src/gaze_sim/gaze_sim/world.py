@@ -427,7 +427,7 @@ class TableWorld(TaskBook):
             model = observation_model if observation_model is not None else self.observation_model
             dets = self.perception.detect(frame, held=[e for e in self.held().values() if e], known=codes,
                                           observation_model=model, with_noise=with_noise)
-        seg_ent = np.where(frame.labels > 0, frame.labels & perception_labels.ID_MASK, 0).astype(np.int32)
+        seg_ent = frame.labels & perception_labels.ID_MASK      # the codes are >= 0: one pass, int32
         return CameraFrame(t=self.t, rgb=rgb, seg=seg_ent, table_mask=seg == self.table_body,
                            detections=dets, intrinsics=self.camera.intrinsics, camera_position=pos,
                            camera_rotation=rot, fixation_point=frame.fixation_point,
