@@ -88,11 +88,12 @@ def measure(regions: np.ndarray, ids, kinds, intr: Intrinsics, cam_pos, cam_rot,
     hidden_by = np.zeros((n, n), dtype=bool)        # [a, b]: b is nearer than a along their edge
     occ_labels = np.asarray(sorted(held), dtype=np.int64)
     if depth is not None:
-        z = np.asarray(depth).reshape(h, w)
-        for a, b, za, zb in ((lab2d[:, :-1], lab2d[:, 1:], z[:, :-1], z[:, 1:]),
-                             (lab2d[:-1], lab2d[1:], z[:-1], z[1:])):
-            e = np.nonzero(a != b)                   # the few pixels on a region's edge
-            a_e, b_e, za_e, zb_e = a[e], b[e], za[e], zb[e]
+        flat, z = lab2d.ravel(), np.asarray(depth).ravel()
+        for step in (1, w):                          # each pixel and its right, its lower neighbour
+            e = np.flatnonzero(flat[:-step] != flat[step:])     # the few pixels on a region's edge
+            if step == 1:
+                e = e[e % w != w - 1]                # a row's last pixel has no right neighbour
+            a_e, b_e, za_e, zb_e = flat[e], flat[e + step], z[e], z[e + step]
             edge = (a_e > 0) & (b_e > 0)
             far_a = edge & (za_e > zb_e)             # the farther side is hidden
             far_b = edge & (zb_e > za_e)
