@@ -88,9 +88,11 @@ def _regions_by_id(lab, codes, ids) -> np.ndarray:
     beyond the table, clipped onto its last entry, is no entity): two gathers instead
     of a search of the codes."""
     region_of = np.zeros(int(ids[-1]) + 1, np.int32)
-    code_of = np.zeros(int(ids[-1]) + 1, np.int64)
+    i32 = np.iinfo(np.int32)
+    wide = codes.min() < i32.min or codes.max() > i32.max          # a label image's codes are int32
+    code_of = np.zeros(int(ids[-1]) + 1, np.int64 if wide else np.int32)
     region_of[ids] = np.arange(1, len(ids) + 1)
     code_of[ids] = codes
     pid = lab & ID_MASK if lab.dtype == np.int32 else lab.astype(np.int64) & ID_MASK   # signed ints
     region = np.take(region_of, pid, mode="clip")
-    return np.where(np.take(code_of, pid, mode="clip") == lab, region, 0).astype(np.int32)
+    return np.where(np.take(code_of, pid, mode="clip") == lab, region, 0).astype(np.int32, copy=False)
